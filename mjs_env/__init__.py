@@ -1,0 +1,33 @@
+"""mjs-ism environment package: the plant, the exact simulator and the ``MJS-ISM-v0`` env.
+
+Importing this package registers ``MJS-ISM-v0`` with Gymnasium.
+"""
+
+from mjs_env.disturbances import DISTURBANCES, Disturbance, make_disturbance
+from mjs_env.env import EnvConfig, MJSISMEnv
+from mjs_env.markov import ModeChain, sample_path
+from mjs_env.plant import MJSPlant, paper_plant, stationary_distribution, validate_generator
+from mjs_env.registration import ENV_ID, MAX_EPISODE_STEPS, register_envs
+from mjs_env.simulator import JumpSimulator
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DISTURBANCES",
+    "ENV_ID",
+    "MAX_EPISODE_STEPS",
+    "Disturbance",
+    "EnvConfig",
+    "JumpSimulator",
+    "MJSISMEnv",
+    "MJSPlant",
+    "ModeChain",
+    "make_disturbance",
+    "paper_plant",
+    "register_envs",
+    "sample_path",
+    "stationary_distribution",
+    "validate_generator",
+]
+
+register_envs()

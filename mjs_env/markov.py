@@ -1,0 +1,91 @@
+"""Exact sampling of a continuous-time Markov chain (the mode process r_t).
+
+Holding times in mode i are exponential with rate ``-pi_ii``; the next mode is drawn with probabilities
+``pi_ij / -pi_ii``. Nothing is approximated by per-step Bernoulli draws, so the chain's law does not
+depend on the control interval.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mjs_env.plant import validate_generator
+
+__all__ = ["ModeChain", "sample_path"]
+
+
+class ModeChain:
+    """A sample path of the chain, drawn lazily from its own generator.
+
+    The path depends only on ``rng``'s state, ``mode0`` and ``Pi``: it is the same whatever the caller
+    does between queries, which is what makes comparisons of policies paired.
+
+    Parameters
+    ----------
+    Pi : array_like, shape (N, N)
+        Generator of the chain.
+    rng : numpy.random.Generator
+        Random stream reserved for this chain.
+    mode0 : int
+        Mode at time 0.
+    """
+
+    __slots__ = ("_rates", "_jump_cdf", "_rng", "mode", "next_time", "next_mode")
+
+    def __init__(self, Pi: ArrayLike, rng: np.random.Generator, mode0: int) -> None:
+        P = validate_generator(Pi)
+        n = P.shape[0]
+        if not 0 <= int(mode0) < n:
+            raise ValueError(f"mode0: expected an int in [0, {n}), got {mode0!r}")
+        self._rates = -np.diag(P).copy()
+        # Cumulative jump probabilities per row (unused for absorbing modes).
+        jump = np.where(self._rates[:, None] > 0, P / np.maximum(self._rates[:, None], 1e-300), 0.0)
+        np.fill_diagonal(jump, 0.0)
+        self._jump_cdf = np.cumsum(jump, axis=1)
+        self._rng = rng
+        self.mode = int(mode0)
+        self.next_time = 0.0
+        self.next_mode = self.mode
+        self._draw_next(0.0)
+
+    def _draw_next(self, t: float) -> None:
+        rate = self._rates[self.mode]
+        if rate <= 0.0:  # absorbing mode: never leaves
+            self.next_time = np.inf
+            self.next_mode = self.mode
+            return
+        self.next_time = t + self._rng.exponential(1.0 / rate)
+        cdf = self._jump_cdf[self.mode]
+        u = self._rng.random() * cdf[-1]
+        self.next_mode = int(np.searchsorted(cdf, u, side="right"))
+        if self.next_mode == self.mode:  # u landed on a zero-width diagonal slot
+            self.next_mode = int(np.searchsorted(cdf, u, side="left"))
+
+    def jump(self) -> tuple[float, int]:
+        """Take the pending jump: return ``(time, new_mode)`` and draw the one after it."""
+        t, m = self.next_time, self.next_mode
+        self.mode = m
+        self._draw_next(t)
+        return t, m
+
+
+def sample_path(
+    Pi: ArrayLike, t_end: float, rng: np.random.Generator, mode0: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Jump times and modes of one path on ``[0, t_end]``.
+
+    Returns
+    -------
+    times : ndarray, shape (K+1,)
+        ``0`` followed by the jump instants before ``t_end``.
+    modes : ndarray, shape (K+1,)
+        Mode held from ``times[k]`` on.
+    """
+    chain = ModeChain(Pi, rng, mode0)
+    times, modes = [0.0], [chain.mode]
+    while chain.next_time <= t_end:
+        t, m = chain.jump()
+        times.append(t)
+        modes.append(m)
+    return np.array(times), np.array(modes, dtype=np.int64)

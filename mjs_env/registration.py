@@ -1,0 +1,21 @@
+"""Registration of ``MJS-ISM-v0`` with Gymnasium."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+ENV_ID = "MJS-ISM-v0"
+# 10 s at the default 10 ms control interval.
+MAX_EPISODE_STEPS = 1000
+
+
+def register_envs() -> None:
+    """Register the environments once (idempotent)."""
+    if ENV_ID in gym.registry:
+        return
+    gym.register(
+        id=ENV_ID,
+        entry_point="mjs_env.env:MJSISMEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+        vector_entry_point="mjs_env.vector:MJSISMVectorEnv",
+    )
