@@ -1,4 +1,6 @@
-"""Bounded disturbances d(t) with ``||d||_inf <= amplitude <= 1``, sampled on the control grid.
+"""Bounded disturbances d(t) with ``||d||_inf <= amplitude``, sampled on the control grid.
+
+The paper normalizes the bound to 1 (the default); larger amplitudes are stress tests.
 
 Each generator is a small object that, given its own random stream, yields the value of ``d`` held
 over control interval ``k`` (a sampled-and-held disturbance, which is what keeps the simulator exact).
@@ -25,14 +27,14 @@ class Disturbance:
     Parameters
     ----------
     amplitude : float
-        Bound on ``||d||_inf``, in [0, 1] (the paper normalizes to 1).
+        Bound on ``||d||_inf`` (>= 0; the paper normalizes it to 1).
     """
 
     name = "base"
 
     def __init__(self, amplitude: float = 1.0) -> None:
-        if not (np.isfinite(amplitude) and 0.0 <= amplitude <= 1.0):
-            raise ValueError(f"amplitude: expected a float in [0, 1], got {amplitude!r}")
+        if not (np.isfinite(amplitude) and amplitude >= 0.0):
+            raise ValueError(f"amplitude: expected a finite float >= 0, got {amplitude!r}")
         self.amplitude = float(amplitude)
         self._buf = np.zeros((0, 1))
         self._start = 0

@@ -1,0 +1,3 @@
+from mjs_ism.cli import main
+
+raise SystemExit(main())
