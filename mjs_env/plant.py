@@ -90,14 +90,14 @@ def validate_generator(Pi: ArrayLike, name: str = "Pi") -> FloatArray:
     if np.any(off < 0):
         i, j = np.argwhere(off < 0)[0]
         raise ValueError(
-            f"{name}: off-diagonal rates must be >= 0, got {name}[{i},{j}] = {P[i, j]!r}"
+            f"{name}: off-diagonal rates must be >= 0, got {name}[{i},{j}] = {float(P[i, j])!r}"
         )
     sums = P.sum(axis=1)
     scale = np.maximum(np.abs(P).max(axis=1), 1.0)
     bad = np.abs(sums) > _GENERATOR_RTOL * scale
     if np.any(bad):
         i = int(np.argmax(bad))
-        raise ValueError(f"{name}: every row must sum to zero, row {i} sums to {sums[i]!r}")
+        raise ValueError(f"{name}: every row must sum to zero, row {i} sums to {float(sums[i])!r}")
     P.setflags(write=False)
     return P
 

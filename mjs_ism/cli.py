@@ -74,7 +74,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
-        if only is None or name == only:
+        if name == only:  # only the chosen subcommand's module is imported
             importlib.import_module(module).add_arguments(sp)
         sp.add_argument("--json", metavar="PATH", default=None,
                         help="also write the machine-readable result to PATH")
