@@ -158,3 +158,15 @@ def test_bad_dt_and_plant() -> None:
         JumpSimulator(paper_plant(), -0.1)
     with pytest.raises(TypeError, match=r"plant: expected an MJSPlant, got dict"):
         JumpSimulator({}, 0.01)  # type: ignore[arg-type]
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), size=st.integers(1, 14), scale=st.floats(1e-6, 20.0))
+def test_expm_small_matches_scipy(seed: int, size: int, scale: float) -> None:
+    from scipy.linalg import expm
+
+    from mjs_env.simulator import expm_small
+
+    A = np.random.default_rng(seed).normal(size=(size, size)) * scale / size
+    ref = expm(A)
+    np.testing.assert_allclose(expm_small(A), ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())
