@@ -308,6 +308,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._out_F = np.concatenate([self.sim.F, self._out @ self.sim.F], axis=1)
         self._bound2 = self.divergence_bound**2
         self._n_xbar = plant.n_aug
+        self._u_sl, self._d_sl = self.sim.u_slice, self.sim.d_slice
         self._e_r = slice(self.sim.n_s + self._e_sl.start, self.sim.n_s + self._e_sl.stop)
         self._inv_e2 = 1.0 / self.e_scale**2
         self._inv_u2 = 1.0 / self.u_max**2
@@ -375,8 +376,9 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"action: expected finite values, got {a_list}")
         sim, u_max = self.sim, self.u_max
         s = self._s.copy()  # a fresh array: views handed out in earlier infos stay untouched
-        s[sim.u_slice] = [u_max * (1.0 if v > 1.0 else -1.0 if v < -1.0 else v) for v in a_list]
-        s[sim.d_slice] = self.disturbance.value(self._k)
+        clipped = [1.0 if v > 1.0 else -1.0 if v < -1.0 else v for v in a_list]
+        s[self._u_sl] = [u_max * v for v in clipped]
+        s[self._d_sl] = self.disturbance.value(self._k)
         t, chain = self._k * self.dt, self.chain
         if chain.next_time > t + self.dt:  # no jump in this interval: state and outputs at once
             R = self._out_F[chain.mode] @ s
@@ -399,7 +401,9 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if diverged:
             reward -= self.divergence_penalty
         obs = self._obs_from(Y, mode, diverged)
-        info = self._info_from(Y, s, mode, np.array([u_max * v for v in a_list]), jumps, cost)
+        # The unclipped input is the applied one (a view) unless the action left [-1, 1].
+        u_raw = s[self._u_sl] if clipped == a_list else np.array([u_max * v for v in a_list])
+        info = self._info_from(Y, s, mode, u_raw, jumps, cost)
         if self.render_mode is not None:
             self._record(info)
         return obs, reward, diverged, False, info
