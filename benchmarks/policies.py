@@ -1,0 +1,198 @@
+"""Resolve the policies named on the command line.
+
+A policy spec is one of (optionally prefixed by ``LABEL=`` to name it in tables):
+
+* a built-in baseline name from :data:`baselines.registry.BASELINES` (``ism``, ``jump-lq``, ...);
+* a saved agent: a path to a model zip or run folder, or a shipped name such as ``ppo-pretrained``,
+  loaded by :func:`agents.load.load_policy` (the RL extra must be installed);
+* ``module:callable`` (``pkg.mod:attr``, dotted attributes allowed) naming either a factory
+  ``callable(config) -> policy`` that receives the env's nominal :class:`~mjs_env.EnvConfig`, or a
+  ready policy object (anything with ``predict``), used as is.
+
+A policy has the SB3 predictor interface ``predict(obs, state, episode_start, deterministic) ->
+(action, state)`` and must accept a batch of observations (n_envs, obs_dim). Resolution is lazy: the
+baselines and the agents packages are imported only when a spec needs them, so a missing optional
+part only affects the specs that use it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mjs_env import EnvConfig
+
+__all__ = [
+    "PRETRAINED_DEFAULT",
+    "PolicySpec",
+    "build_policy",
+    "known_baselines",
+    "parse_policy_spec",
+    "pretrained_available",
+]
+
+PRETRAINED_DEFAULT = "ppo-pretrained"
+_CALLABLE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+_LABEL = re.compile(r"^([A-Za-z0-9_.+-]+)=(.+)$")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A resolved policy spec: what to build, not yet built (picklable, for worker processes).
+
+    Attributes
+    ----------
+    label : str
+        Name in tables and files.
+    kind : str
+        ``"baseline"``, ``"agent"`` or ``"callable"``.
+    target : str
+        Baseline name, agent path or shipped name, or ``module:attr``.
+    """
+
+    label: str
+    kind: str
+    target: str
+
+
+def known_baselines() -> dict[str, str]:
+    """``baselines.registry.BASELINES`` (name -> description); ValueError if it cannot be imported."""
+    try:
+        registry = importlib.import_module("baselines.registry")
+    except ImportError as exc:
+        raise ValueError("the built-in baselines are unavailable: cannot import baselines.registry "
+                         f"({exc})") from exc
+    return dict(registry.BASELINES)
+
+
+def _pretrained_dir() -> Path | None:
+    try:
+        spec = importlib.util.find_spec("agents")
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    return Path(next(iter(spec.submodule_search_locations))) / "pretrained"
+
+
+def _shipped_agents() -> list[str]:
+    """Names of the agents shipped under ``agents/pretrained/`` (file stems and folder names)."""
+    folder = _pretrained_dir()
+    if folder is None or not folder.is_dir():
+        return []
+    names = {p.stem for p in folder.glob("*.zip")} | {p.name for p in folder.iterdir() if p.is_dir()}
+    return sorted(n for n in names if not n.startswith((".", "_")))
+
+
+def pretrained_available(name: str = PRETRAINED_DEFAULT) -> tuple[bool, str]:
+    """Whether the shipped agent ``name`` can be loaded, and why not if it cannot."""
+    if name not in _shipped_agents():
+        return False, f"no shipped agent {name!r} under agents/pretrained/"
+    try:  # find, do not import: importing the loader pulls in torch, which the workers load themselves
+        found = importlib.util.find_spec("agents.load") is not None
+    except ImportError as exc:
+        return False, f"cannot find agents.load ({exc})"
+    if not found:
+        return False, "agents.load does not exist (yet)"
+    return True, ""
+
+
+def parse_policy_spec(text: str) -> PolicySpec:
+    """Classify and check a policy spec without building it.
+
+    Raises
+    ------
+    ValueError
+        Unknown name, malformed ``module:callable``, or the baselines unavailable for a baseline name.
+    FileNotFoundError
+        A path that does not exist.
+    TypeError
+        ``module:attr`` that names neither a callable nor an object with ``predict``.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise TypeError(f"policy spec: expected a non-empty string, got {text!r}")
+    text = text.strip()
+    label, target = text, text
+    m = _LABEL.match(text)
+    if m and not Path(text).exists():
+        label, target = m.group(1), m.group(2)
+    if ":" in target and not Path(target).exists():
+        if not _CALLABLE.match(target):
+            raise ValueError(f"policy {text!r}: expected module:callable such as 'mypkg.mymod:make_policy', "
+                             f"got {target!r}")
+        _import_target(target)  # fail now, with a clear message, rather than in a worker
+        return PolicySpec(label, "callable", target)
+    path = Path(target).expanduser()
+    if path.exists():
+        return PolicySpec(label, "agent", str(path.resolve()))
+    if "/" in target or target.endswith(".zip"):
+        raise FileNotFoundError(f"policy {text!r}: no such file or folder {str(path)!r}")
+    try:
+        baselines = known_baselines()
+    except ValueError:
+        baselines = {}
+    if target in baselines:
+        return PolicySpec(label, "baseline", target)
+    shipped = _shipped_agents()
+    if target in shipped:
+        return PolicySpec(label, "agent", target)
+    hint = ("" if baselines else " (the built-in baselines are unavailable: baselines.registry "
+            "cannot be imported)")
+    raise ValueError(
+        f"unknown policy {text!r}: expected a baseline name (one of {sorted(baselines)}){hint}, a shipped "
+        f"agent (one of {shipped}), a path to a saved agent, or module:callable"
+    )
+
+
+def _import_target(target: str) -> Any:
+    module_name, attr_path = target.split(":", 1)
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"policy {target!r}: cannot import module {module_name!r} ({exc})") from exc
+    for attr in attr_path.split("."):
+        try:
+            obj = getattr(obj, attr)
+        except AttributeError:
+            raise ValueError(f"policy {target!r}: module {module_name!r} has no attribute {attr_path!r}") \
+                from None
+    if not (callable(obj) or hasattr(obj, "predict")):
+        raise TypeError(f"policy {target!r}: expected a callable(config) -> policy or an object with "
+                        f"predict, got {type(obj).__name__}")
+    return obj
+
+
+def build_policy(spec: PolicySpec, config: EnvConfig) -> Any:
+    """Build the policy of ``spec`` for an env with configuration ``config`` (the nominal one).
+
+    Raises
+    ------
+    ValueError
+        The policy does not apply to this config (e.g. it needs the mode and the mode is hidden); the
+        comparison reports it as not applicable with this message.
+    TypeError
+        What was built has no ``predict``.
+    """
+    if spec.kind == "baseline":
+        registry = importlib.import_module("baselines.registry")
+        policy = registry.make_baseline(spec.target, config)
+    elif spec.kind == "agent":
+        try:
+            load = importlib.import_module("agents.load")
+        except ImportError as exc:
+            raise ValueError(f"policy {spec.label!r}: cannot load agents: cannot import agents.load ({exc}); "
+                             "install the RL extra: pip install -e '.[rl]'") from exc
+        policy = load.load_policy(spec.target, config)
+    elif spec.kind == "callable":
+        obj = _import_target(spec.target)
+        policy = obj if hasattr(obj, "predict") else obj(config)
+    else:
+        raise ValueError(f"policy kind: expected 'baseline', 'agent' or 'callable', got {spec.kind!r}")
+    if not hasattr(policy, "predict"):
+        raise TypeError(f"policy {spec.label!r}: expected an object with predict(observation, state, "
+                        f"episode_start, deterministic), got {type(policy).__name__}")
+    return policy

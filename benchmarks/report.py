@@ -1,0 +1,355 @@
+"""Tables, files and figures of a comparison (and of a single simulated episode).
+
+Files written into the output folder:
+
+* ``summary.md``: the console table per scenario, then every metric's mean +- std and the paired
+  differences against the reference.
+* ``summary.csv``: one row per (policy, scenario), flat columns (an interval ``x_ci95`` becomes
+  ``x_ci95_lo`` and ``x_ci95_hi``).
+* ``episodes.csv``: one row per episode (policy, scenario, seed, how it ended, every metric).
+* ``results.json``: ``{"results": [...], "meta": {...}, "episodes": [...]}``.
+* ``trajectories-<scenario>.png``, ``boxplots-<scenario>.png``: figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.metadata
+import math
+import platform
+import subprocess
+import sys
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from benchmarks.metrics import METRICS, Trace
+
+if TYPE_CHECKING:
+    from benchmarks.compare import Comparison
+
+__all__ = [
+    "TABLE_COLUMNS",
+    "console_table",
+    "fmt",
+    "metadata",
+    "plot_boxplots",
+    "plot_episode",
+    "plot_trajectories",
+    "write_outputs",
+    "write_results_json",
+]
+
+# (header, key in a result entry, kind) for the main table; kind "ci" adds the 95% interval.
+TABLE_COLUMNS: list[tuple[str, str, str]] = [
+    ("policy", "policy", "str"),
+    ("status", "status", "str"),
+    ("div", "diverged", "int"),
+    ("cost", "cost_mean", "ci"),
+    ("cost/ref", "cost_ratio_vs_expert", "ratio"),
+    ("dcost vs ref", "cost_diff_vs_expert_mean", "diff"),
+    ("IAE", "iae_mean", "num"),
+    ("dIAE vs ref", "iae_diff_vs_expert_mean", "diff"),
+    ("mean|e|>Ttr", "mean_abs_e_after_transient_mean", "num"),
+    ("max|e|>Ttr", "max_abs_e_after_transient_mean", "num"),
+    ("recov s", "recovery_time_mean", "num"),
+    ("peak|u|", "peak_abs_u", "num"),
+    ("energy", "control_energy_mean", "num"),
+    ("TV(u)", "tv_u_mean", "num"),
+    ("sat s", "time_at_limit_mean", "num"),
+    ("|y|<=y_h", "frac_y_within_y_h_mean", "num"),
+    ("h RMS", "h_rms_mean", "num"),
+]
+
+
+def fmt(x: Any) -> str:
+    """Four significant digits; '-' for a missing value, 'nan' for NaN."""
+    if x is None:
+        return "-"
+    if isinstance(x, (bool, np.bool_)):
+        return str(bool(x))
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        if math.isnan(x):
+            return "nan"
+        return f"{float(x):.4g}"
+    return str(x)
+
+
+def _ci(pair: Any) -> str:
+    if not pair or pair[0] is None or any(isinstance(v, float) and math.isnan(v) for v in pair):
+        return ""
+    return f" [{fmt(pair[0])}, {fmt(pair[1])}]"
+
+
+def _cell(entry: dict[str, Any], key: str, kind: str) -> str:
+    value = entry.get(key)
+    if kind in ("str", "int", "num"):
+        return fmt(value)
+    if kind == "ci":
+        return fmt(value) + _ci(entry.get(key.replace("_mean", "_ci95")))
+    if kind == "ratio":
+        return fmt(value) + _ci(entry.get("cost_ratio_vs_expert_ci95"))
+    if kind == "diff":
+        return fmt(value) + _ci(entry.get(key.replace("_mean", "_ci95")))
+    raise ValueError(f"column kind: expected str, int, num, ci, ratio or diff, got {kind!r}")
+
+
+def table_rows(comp: Comparison, scenario: str) -> list[list[str]]:
+    """The main table of one scenario as strings (header first)."""
+    rows = [[h for h, _, _ in TABLE_COLUMNS]]
+    for entry in comp.results:
+        if entry["scenario"] == scenario:
+            rows.append([_cell(entry, k, kind) for _, k, kind in TABLE_COLUMNS])
+    return rows
+
+
+def _caption(comp: Comparison, scenario: str) -> str:
+    desc = next(s.description for s in comp.scenarios if s.name == scenario)
+    return (f"scenario {scenario}: {desc}. {len(comp.seeds)} seeds {comp.seeds[0]}..{comp.seeds[-1]}; "
+            f"T_tr = {comp.options.transient:g} s. Means over seeds [95% t-interval]; cost/ref = mean cost "
+            f"/ mean cost of {comp.reference!r} on the same seeds [paired bootstrap 95%]; d... vs ref = "
+            f"mean per-seed difference [paired 95% t-interval]. Metrics other than cost exclude diverged "
+            f"episodes.")
+
+
+def console_table(comp: Comparison) -> str:
+    """Plain-text tables, one per scenario, with notes on policies that do not apply."""
+    out = []
+    for sc in comp.scenarios:
+        rows = table_rows(comp, sc.name)
+        widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
+        out.append(_caption(comp, sc.name))
+        for i, r in enumerate(rows):
+            out.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+            if i == 0:
+                out.append("  ".join("-" * w for w in widths))
+        for entry in comp.results:
+            if entry["scenario"] == sc.name and entry["status"] == "n/a":
+                out.append(f"  {entry['policy']}: not applicable: {entry['reason']}")
+            if entry["scenario"] == sc.name and entry.get("diverged"):
+                out.append(f"  {entry['policy']}: diverged on {entry['diverged']}/{entry['episodes']} "
+                           f"episodes (seeds {entry['diverged_seeds'][:10]}"
+                           f"{'...' if entry['diverged'] > 10 else ''})")
+            if (entry["scenario"] == sc.name and entry.get("reference_note")
+                    and entry["policy"] == comp.reference):
+                out.append(f"  {entry['reference_note']}")
+        out.append("")
+    return "\n".join(out)
+
+
+def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
+    lines = ["# Policy comparison", "",
+             f"Reference: `{comp.reference}`. Seeds: {len(comp.seeds)} ({comp.seeds[0]}..{comp.seeds[-1]}). "
+             f"Run time: {comp.elapsed_s:.1f} s. Commit: `{meta.get('git_commit')}`. "
+             "Metric definitions: docs/compare.md.", ""]
+    for note in comp.notes:
+        lines += [f"> {note}", ""]
+    for sc in comp.scenarios:
+        rows = table_rows(comp, sc.name)
+        lines += [f"## Scenario `{sc.name}`", "", _caption(comp, sc.name), ""]
+        lines.append("| " + " | ".join(rows[0]) + " |")
+        lines.append("|" + "---|" * len(rows[0]))
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows[1:]]
+        lines.append("")
+        entries = [e for e in comp.results if e["scenario"] == sc.name and e["episodes"]]
+        for e in comp.results:
+            if e["scenario"] == sc.name and e["status"] == "n/a":
+                lines.append(f"- `{e['policy']}`: not applicable: {e['reason']}")
+        lines += ["", "All metrics, mean +- std over seeds (diverged episodes excluded except for cost):", ""]
+        lines.append("| metric | unit | " + " | ".join(e["policy"] for e in entries) + " |")
+        lines.append("|---|---|" + "---|" * len(entries))
+        for name, (unit, _) in METRICS.items():
+            cells = [f"{fmt(e[f'{name}_mean'])} +- {fmt(e[f'{name}_std'])}" for e in entries]
+            lines.append(f"| {name} | {unit} | " + " | ".join(cells) + " |")
+        lines.append("")
+        paired = [e for e in entries if "paired_vs_expert" in e]
+        if paired:
+            lines += [f"Paired per-seed differences against `{comp.reference}`, mean [95% t-interval]:", ""]
+            lines.append("| metric | " + " | ".join(e["policy"] for e in paired) + " |")
+            lines.append("|---|" + "---|" * len(paired))
+            for name in paired[0]["paired_vs_expert"]:
+                cells = [fmt(e["paired_vs_expert"][name]["mean"]) + _ci(e["paired_vs_expert"][name]["ci95"])
+                         for e in paired]
+                lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def _flat(entry: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {}
+    for k, v in entry.items():
+        if k in ("paired_vs_expert", "diverged_seeds"):
+            continue
+        if isinstance(v, (list, tuple)) and len(v) == 2:
+            row[f"{k}_lo"], row[f"{k}_hi"] = v
+        elif isinstance(v, (list, tuple)) and v is not None:
+            row[k] = None
+        else:
+            row[k] = v
+    return row
+
+
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else repr(float(r[k])) if isinstance(r.get(k), float)
+                            else r.get(k)) for k in fields})
+
+
+def metadata(comp: Comparison, argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Versions, seeds, scenarios, policies, options and the git commit of the run."""
+    versions: dict[str, str | None] = {}
+    for dist in ("mjs-ism", "numpy", "scipy", "gymnasium", "stable-baselines3", "torch", "cvxpy"):
+        try:
+            versions[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            versions[dist] = None
+    root = Path(__file__).resolve().parent.parent
+    commit, dirty = None, None
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip() or None
+        dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True, timeout=10).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "command": list(sys.argv if argv is None else argv),
+        "versions": versions,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "reference": comp.reference,
+        "seeds": {"n": len(comp.seeds), "first": comp.seeds[0], "last": comp.seeds[-1], "list": comp.seeds},
+        "scenarios": [s.as_dict() for s in comp.scenarios],
+        "policies": [{"label": p.label, "kind": p.kind, "spec": p.target} for p in comp.policies],
+        "options": {"transient": comp.options.transient, "band": comp.options.band,
+                    "hold": comp.options.hold},
+        "ci_method": "mean +- t_{0.975,n-1} s/sqrt(n) over seeds (Student t); paired differences per seed "
+                     "with the same t-interval; cost ratio: paired percentile bootstrap, 2000 resamples, "
+                     "seed 0",
+        "elapsed_s": comp.elapsed_s,
+        "notes": list(comp.notes),
+    }
+
+
+def write_results_json(path: Path, comp: Comparison, meta: dict[str, Any]) -> Path:
+    from mjs_ism.cli import write_json
+
+    return write_json(path, {"results": comp.results, "meta": meta, "episodes": comp.episodes}, force=True)
+
+
+def write_outputs(comp: Comparison, out: Path, meta: dict[str, Any], plots: bool = True,
+                  plot_seed: int | None = None) -> list[Path]:
+    """Write every file of the output folder (creating it); return their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "summary.md", out / "summary.csv", out / "episodes.csv", out / "results.json"]
+    files[0].write_text(_markdown(comp, meta) + "\n")
+    _write_csv(files[1], [_flat(e) for e in comp.results])
+    _write_csv(files[2], comp.episodes)
+    write_results_json(files[3], comp, meta)
+    if plots:
+        for sc in comp.scenarios:
+            seed = comp.seeds[0] if plot_seed is None else plot_seed
+            runs = {p.label: comp.traces[(p.label, sc.name)][seed] for p in comp.policies
+                    if seed in comp.traces.get((p.label, sc.name), {})}
+            if runs:
+                files.append(plot_trajectories(runs, out / f"trajectories-{sc.name}.png",
+                                               f"{sc.name}, seed {seed}"))
+            files.append(plot_boxplots(comp, sc.name, out / f"boxplots-{sc.name}.png"))
+    return files
+
+
+# ------------------------------------------------------------------------------------- figures
+def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 8.0)) -> tuple[Any, Any]:
+    # Figure + Agg canvas directly: no pyplot state, no GUI backend, safe in worker processes.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, sharex=(cols == 1), squeeze=False)
+    return fig, axes
+
+
+def plot_trajectories(runs: dict[str, Trace], path: Path, title: str) -> Path:
+    """Output vs reference, input and mode timeline of several policies on one seed."""
+    fig, axes = _figure(3)
+    ax_y, ax_u, ax_m = axes[:, 0]
+    first = next(iter(runs.values()))
+    ax_y.plot(first.t, first.y_h[:, 0], "k--", lw=1.2, label="y_h")
+    for label, tr in runs.items():
+        ax_y.plot(tr.t, tr.y[:, 0], lw=1.0, label=label + (" (diverged)" if tr.diverged else ""))
+        ax_u.step(tr.t[1:], tr.u[1:, 0], where="pre", lw=0.8, label=label)
+    ax_y.set_ylabel("output y")
+    ax_y.legend(fontsize=7, ncol=2)
+    ax_u.set_ylabel("input u (applied)")
+    longest = max(runs.values(), key=lambda tr: len(tr.t))
+    ax_m.step(longest.t, longest.mode + 1, where="post", color="k")
+    ax_m.set_ylabel("mode")
+    ax_m.set_yticks(sorted(set((longest.mode + 1).tolist())))
+    ax_m.set_xlabel("t (s)")
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_boxplots(comp: Comparison, scenario: str, path: Path) -> Path:
+    """Box plots over seeds of the main metrics, one box per policy."""
+    names = ["cost", "iae", "mean_abs_e_after_transient", "max_abs_e_after_transient", "peak_abs_u",
+             "tv_u"]
+    fig, axes = _figure(2, 3, size=(12.0, 7.0))
+    labels = [p.label for p in comp.policies]
+    for ax, name in zip(axes.ravel(), names, strict=True):
+        data, used = [], []
+        for label in labels:
+            vals = [e[name] for e in comp.episodes if e["policy"] == label and e["scenario"] == scenario
+                    and (name == "cost" or not e["diverged"]) and np.isfinite(e[name])]
+            if vals:
+                data.append(vals)
+                used.append(label)
+        if data:
+            ax.boxplot(data, tick_labels=used)
+        ax.set_title(f"{name} ({METRICS[name][0]})", fontsize=9)
+        ax.tick_params(axis="x", labelrotation=30, labelsize=7)
+    fig.suptitle(f"{scenario}: {len(comp.seeds)} seeds")
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def plot_episode(trace: Trace, path: Path, title: str) -> Path:
+    """One episode: y vs y_h, mode, input, and h vs h_hat where the policy estimates it."""
+    fig, axes = _figure(4, size=(9.0, 9.0))
+    ax_y, ax_m, ax_u, ax_h = axes[:, 0]
+    ax_y.plot(trace.t, trace.y_h[:, 0], "k--", lw=1.2, label="y_h")
+    ax_y.plot(trace.t, trace.y[:, 0], lw=1.0, label="y")
+    ax_y.set_ylabel("output")
+    ax_y.legend(fontsize=8)
+    ax_m.step(trace.t, trace.mode + 1, where="post", color="k")
+    ax_m.set_ylabel("mode")
+    ax_u.step(trace.t[1:], trace.u[1:, 0], where="pre", lw=0.8)
+    ax_u.axhline(trace.u_max, color="grey", lw=0.5, ls=":")
+    ax_u.axhline(-trace.u_max, color="grey", lw=0.5, ls=":")
+    ax_u.set_ylabel("input u")
+    if trace.h is not None:
+        ax_h.plot(trace.t, trace.h[:, 0], lw=1.0, label="h")
+    if trace.h_hat is not None:
+        ax_h.plot(trace.t[: len(trace.h_hat)], trace.h_hat[:, 0], lw=1.0, ls="--", label="h_hat")
+    ax_h.set_ylabel("disturbance h")
+    ax_h.legend(fontsize=8)
+    ax_h.set_xlabel("t (s)")
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    return path
