@@ -74,6 +74,18 @@ PAIRED_METRICS = ("cost", "cost_transient", "cost_steady", "iae", "ise", "itae",
 
 
 # ------------------------------------------------------------------------------------ rollouts
+# Per-process pool of envs: making one costs tens of ms (matrix exponentials), and ``reset(seed=s)``
+# redraws everything an episode depends on, so reusing an env changes no result.
+_ENV_POOL: dict[tuple[str, int | None], list[Any]] = {}
+
+
+def _envs(scenario: Scenario, max_steps: int | None, n: int) -> list[Any]:
+    pool = _ENV_POOL.setdefault((scenario.name, max_steps), [])
+    while len(pool) < n:
+        pool.append(scenario.make_env(max_steps))
+    return pool[:n]
+
+
 def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
             label: str = "policy") -> list[Trace]:
     """Run one episode per seed, all in lockstep, with one ``predict`` call per step for the batch.
@@ -83,7 +95,7 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
     observation, and their actions are ignored.
     """
     B = len(seeds)
-    envs = [scenario.make_env(max_steps) for _ in range(B)]
+    envs = _envs(scenario, max_steps, B)
     first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds, strict=True)]
     obs = np.stack([o for o, _ in first])
     infos: list[list[dict[str, Any]]] = [[i] for _, i in first]
@@ -126,8 +138,6 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
                 diverged[i], reason[i] = True, "diverged"
             if terminated or truncated:
                 active[i] = False
-    for env in envs:
-        env.close()
     dt, u_max = float(unwrapped.dt), float(unwrapped.u_max)
     return [Trace.from_infos(infos[i], rewards[i], dt, u_max, h_hat=h_hat[i] or None,
                              diverged=diverged[i], penalty=penalty[i], reason=reason[i])
@@ -152,7 +162,7 @@ class TaskResult:
     policy: str
     scenario: str
     seeds: tuple[int, ...]
-    status: str  # "ok" or "n/a"
+    status: str  # "ok", "n/a" (does not apply to the scenario) or "error" (could not be built)
     reason: str = ""
     metrics: list[dict[str, float]] = field(default_factory=list)
     reasons: list[str] = field(default_factory=list)
@@ -164,9 +174,11 @@ class TaskResult:
 _BUILT: dict[tuple[PolicySpec, str], Any] = {}
 
 
-class _NotApplicable:
-    def __init__(self, reason: str) -> None:
-        self.reason = reason
+class _NotBuilt:
+    """Why a policy could not be built: ``status`` "n/a" (it does not apply) or "error"."""
+
+    def __init__(self, status: str, reason: str) -> None:
+        self.status, self.reason = status, reason
 
 
 def _prototype(spec: PolicySpec, scenario: Scenario) -> Any:
@@ -174,8 +186,10 @@ def _prototype(spec: PolicySpec, scenario: Scenario) -> Any:
     if key not in _BUILT:
         try:
             _BUILT[key] = build_policy(spec, scenario.policy_config())
-        except (ValueError, NotImplementedError) as exc:
-            _BUILT[key] = _NotApplicable(str(exc))
+        except (ValueError, NotImplementedError) as exc:  # the documented "does not apply" signal
+            _BUILT[key] = _NotBuilt("n/a", str(exc))
+        except Exception as exc:  # noqa: BLE001 - reported in the table, the other policies go on
+            _BUILT[key] = _NotBuilt("error", f"{type(exc).__name__}: {exc}")
     return _BUILT[key]
 
 
@@ -192,8 +206,8 @@ def run_task(task: Task) -> TaskResult:
     """Run one task; a policy that does not apply to the scenario gives status ``"n/a"``."""
     scenario = get_scenario(task.scenario)
     proto = _prototype(task.policy, scenario)
-    if isinstance(proto, _NotApplicable):
-        return TaskResult(task.policy.label, task.scenario, task.seeds, "n/a", proto.reason)
+    if isinstance(proto, _NotBuilt):
+        return TaskResult(task.policy.label, task.scenario, task.seeds, proto.status, proto.reason)
     try:
         traces = rollout(_fresh(proto), scenario, task.seeds, task.max_steps, task.policy.label)
     except ValueError as exc:
@@ -279,6 +293,10 @@ def compare(
         # fork is cheap (no re-import); but never fork a process whose torch threads have started.
         method = "fork" if sys.platform == "linux" and "torch" not in sys.modules else "spawn"
         ctx = multiprocessing.get_context(method)
+        if method == "fork":  # build the model-based policies once here; the workers inherit them
+            for task in tasks:
+                if task.policy.kind != "agent":
+                    _prototype(task.policy, get_scenario(task.scenario))
         with cf.ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx,
                                     initializer=_init_worker) as pool:
             futures = [pool.submit(run_task, t) for t in tasks]
@@ -333,7 +351,7 @@ def aggregate(
             parts = by_key.get(key, [])
             na = [r for r in parts if r.status != "ok"]
             if na:
-                status[key] = ("n/a", na[0].reason)
+                status[key] = (na[0].status, na[0].reason)
                 continue
             status[key] = ("ok", "")
             rows: dict[int, dict[str, float]] = {}

@@ -131,6 +131,8 @@ def console_table(comp: Comparison) -> str:
         for entry in comp.results:
             if entry["scenario"] == sc.name and entry["status"] == "n/a":
                 out.append(f"  {entry['policy']}: not applicable: {entry['reason']}")
+            if entry["scenario"] == sc.name and entry["status"] == "error":
+                out.append(f"  {entry['policy']}: could not be built: {entry['reason']}")
             if entry["scenario"] == sc.name and entry.get("diverged"):
                 out.append(f"  {entry['policy']}: diverged on {entry['diverged']}/{entry['episodes']} "
                            f"episodes (seeds {entry['diverged_seeds'][:10]}"
@@ -158,8 +160,9 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
         lines.append("")
         entries = [e for e in comp.results if e["scenario"] == sc.name and e["episodes"]]
         for e in comp.results:
-            if e["scenario"] == sc.name and e["status"] == "n/a":
-                lines.append(f"- `{e['policy']}`: not applicable: {e['reason']}")
+            if e["scenario"] == sc.name and e["status"] in ("n/a", "error"):
+                what = "not applicable" if e["status"] == "n/a" else "could not be built"
+                lines.append(f"- `{e['policy']}`: {what}: {e['reason']}")
         lines += ["", "All metrics, mean +- std over seeds (diverged episodes excluded except for cost):", ""]
         lines.append("| metric | unit | " + " | ".join(e["policy"] for e in entries) + " |")
         lines.append("|---|---|" + "---|" * len(entries))

@@ -11,6 +11,7 @@ The same holds for the switching rates: ``fast-switching`` multiplies the env's 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +21,14 @@ import numpy as np
 import mjs_env
 from mjs_env import ENV_ID, EnvConfig, MJSPlant, paper_plant
 
-__all__ = ["SCENARIOS", "Scenario", "get_scenario", "perturbed_plant", "resolve_scenarios"]
+__all__ = ["SCENARIOS", "Scenario", "get_scenario", "nominal_plant", "perturbed_plant", "resolve_scenarios"]
+
+
+@functools.lru_cache(maxsize=1)
+def nominal_plant() -> MJSPlant:
+    """The paper plant, one object per process: designs cached per plant object are then shared by
+    every scenario that keeps the nominal model."""
+    return paper_plant()
 
 
 def perturbed_plant(plant: MJSPlant, fraction: float, seed: int) -> MJSPlant:
@@ -64,7 +72,7 @@ class Scenario:
         """The plant the env runs (None: the env's default, the paper plant)."""
         if self.perturbation == 0.0:
             return None
-        return perturbed_plant(paper_plant(), self.perturbation, self.perturbation_seed)
+        return perturbed_plant(nominal_plant(), self.perturbation, self.perturbation_seed)
 
     def make_env(self, max_steps: int | None = None) -> gym.Env[Any, Any]:
         """The env of this scenario (perturbed plant included), with ``max_steps`` as time limit."""
@@ -80,7 +88,7 @@ class Scenario:
     def policy_config(self) -> EnvConfig:
         """The nominal config a policy is built from: the scenario's env without the perturbation."""
         mjs_env.register_envs()
-        env = gym.make(ENV_ID, disable_env_checker=True, **self.env_kwargs)
+        env = gym.make(ENV_ID, disable_env_checker=True, **{"plant": nominal_plant(), **self.env_kwargs})
         config: EnvConfig = env.unwrapped.config  # type: ignore[attr-defined]
         env.close()
         return dataclasses.replace(config)
