@@ -1,0 +1,271 @@
+"""The batched vector env against SyncVectorEnv of the single env (the model is Gymnasium's
+``test_cartpole_vector_equiv``): same seeds, same actions, same trajectories, across autoresets."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import expm
+
+import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
+from mjs_env.vector import INFO_KEYS, MJSISMVectorEnv, expm_stack
+
+# Kwargs that exercise every reset draw, many jumps (some intervals hold several: rates x 20..60),
+# divergence (a bound the open-loop plant crosses under random inputs) and a short horizon.
+CASES: dict[str, dict[str, Any]] = {
+    "default": {},
+    "randomized": dict(x0_range=5.0, sigma0_range=0.1, random_mode0=True, y_h_range=(20.0, 40.0),
+                       disturbance="noise"),
+    "fast_switching": dict(rate_scale_range=(20.0, 60.0), disturbance="sinusoid"),
+    "diverging": dict(divergence_bound=70.0, x0_range=2.0, rate_scale_range=(1.0, 5.0)),
+}
+N, HORIZON, STEPS = 4, 40, 130  # three autoresets per copy at least
+
+
+def _sync(mode: AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any) -> SyncVectorEnv:
+    return SyncVectorEnv([lambda: gym.make("MJS-ISM-v0", max_episode_steps=HORIZON, **kwargs)
+                          for _ in range(N)], autoreset_mode=mode)
+
+
+def _actions(seed: int) -> np.ndarray:
+    # Beyond [-1, 1] on purpose: clipping and u_raw are compared too.
+    return np.random.default_rng(seed).uniform(-1.5, 1.5, (STEPS, N, 1)).astype(np.float32)
+
+
+def _assert_info_equal(got: dict[str, Any], ref: dict[str, Any], exact: bool, where: str) -> None:
+    assert set(got) == set(ref), where
+    for key in ref:
+        g, r = got[key], ref[key]
+        if isinstance(r, dict):
+            _assert_info_equal(g, r, exact, f"{where}/{key}")
+        elif r.dtype == object:  # final_obs: one array or None per copy
+            for gi, ri in zip(g, r, strict=True):
+                assert (gi is None) == (ri is None), where
+                if ri is not None:
+                    _assert_close(gi, ri, exact, f"{where}/{key}")
+        else:
+            assert g.dtype == r.dtype and g.shape == r.shape, f"{where}/{key}"
+            _assert_close(g, r, exact, f"{where}/{key}")
+
+
+def _assert_close(g: np.ndarray, r: np.ndarray, exact: bool, where: str) -> None:
+    if exact or g.dtype.kind in "biu":
+        assert np.array_equal(g, r, equal_nan=True), where
+    elif g.dtype == np.float32:
+        # The float64 values differ by ~1e-13 relative, so a float32 rounding can flip one ulp.
+        np.testing.assert_array_max_ulp(g, r, maxulp=1)
+    else:
+        # Rounding differences of batched products grow slowly along a trajectory: relative to each
+        # copy's scale (its largest entry of that key, at least 1) they stay below 1e-9.
+        scale = np.maximum(np.max(np.abs(r), axis=tuple(range(1, r.ndim)), keepdims=True)
+                           if r.ndim > 1 else np.abs(r), 1.0)
+        assert np.all(np.abs(g - r) <= 1e-9 * scale), (where, np.max(np.abs(g - r) / scale))
+
+
+def _run_pair(kwargs: dict[str, Any], bitwise: bool, mode: AutoresetMode, seed: int = 11
+              ) -> tuple[int, int, int]:
+    vec = MJSISMVectorEnv(num_envs=N, max_episode_steps=HORIZON, bitwise=bitwise, autoreset_mode=mode,
+                          **kwargs)
+    ref = _sync(mode, **kwargs)
+    obs, info = vec.reset(seed=seed)
+    obs_r, info_r = ref.reset(seed=seed)
+    _assert_close(obs, obs_r, bitwise, "reset obs")
+    _assert_info_equal(info, info_r, bitwise, "reset info")
+    jumps = multi = ended = 0
+    for k, a in enumerate(_actions(seed)):
+        got, want = vec.step(a), ref.step(a)
+        _assert_close(got[0], want[0], bitwise, f"obs {k}")
+        _assert_close(got[1], want[1], bitwise, f"reward {k}")
+        assert np.array_equal(got[2], want[2]) and np.array_equal(got[3], want[3]), k
+        _assert_info_equal(got[4], want[4], bitwise, f"info {k}")
+        jumps += int(np.sum(want[4]["jumps"]))
+        multi += int(np.sum(want[4]["jumps"] > 1))
+        ended += int(np.sum(want[2] | want[3]))
+    return jumps, multi, ended
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bitwise_mode_reproduces_sync_vector_env_exactly(case: str) -> None:
+    jumps, multi, ended = _run_pair(CASES[case], bitwise=True, mode=AutoresetMode.NEXT_STEP)
+    assert ended >= N * 2  # autoresets were crossed
+    if case == "fast_switching":
+        assert multi > 0  # intervals with several jumps were split
+    if case == "diverging":
+        assert ended > N * 3  # terminations on top of truncations
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_batched_mode_matches_sync_vector_env_to_rounding(case: str) -> None:
+    jumps, _, ended = _run_pair(CASES[case], bitwise=False, mode=AutoresetMode.NEXT_STEP)
+    assert jumps > 0 and ended >= N * 2
+
+
+@pytest.mark.parametrize("bitwise", [True, False])
+def test_same_step_autoreset_matches_sync_vector_env(bitwise: bool) -> None:
+    _, _, ended = _run_pair(CASES["diverging"], bitwise=bitwise, mode=AutoresetMode.SAME_STEP)
+    assert ended > N * 3
+
+
+def test_disabled_autoreset_and_reset_mask_match_sync_vector_env() -> None:
+    kw = CASES["diverging"]
+    vec = MJSISMVectorEnv(num_envs=N, max_episode_steps=HORIZON, bitwise=True,
+                          autoreset_mode="Disabled", **kw)
+    ref = _sync(AutoresetMode.DISABLED, **kw)
+    vec.reset(seed=5)
+    ref.reset(seed=5)
+    resets = 0
+    for k, a in enumerate(_actions(5)):
+        got, want = vec.step(a), ref.step(a)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), k
+        done = want[2] | want[3]
+        if done.any():
+            with pytest.raises(RuntimeError, match="reset_mask"):
+                vec.step(a)
+            o, i = vec.reset(options={"reset_mask": done.copy()})
+            o_r, i_r = ref.reset(options={"reset_mask": done.copy()})
+            assert np.array_equal(o, o_r)
+            _assert_info_equal(i, i_r, True, f"masked reset {k}")
+            resets += 1
+    assert resets >= 3
+
+
+def test_make_vec_reaches_the_batched_env_and_truncates_at_the_registered_horizon() -> None:
+    env = gym.make_vec("MJS-ISM-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(env.unwrapped, MJSISMVectorEnv)
+    assert env.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    assert env.unwrapped.max_episode_steps == 1000
+    assert env.observation_space.shape == (3, 9) and env.action_space.shape == (3, 1)
+    short = gym.make_vec("MJS-ISM-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                         max_episode_steps=5, disturbance="none")
+    obs0, _ = short.reset(seed=0)
+    a = np.zeros((2, 1), dtype=np.float32)
+    for k in range(1, 6):
+        _, _, term, trunc, info = short.step(a)
+        assert not term.any() and trunc.all() == (k == 5)
+        np.testing.assert_allclose(info["t"], k * 0.01)
+    obs, reward, term, trunc, info = short.step(a)  # next-step autoreset: the reset observation
+    assert np.array_equal(obs, obs0) and np.all(reward == 0) and np.all(info["t"] == 0.0)
+
+
+def test_seeding_is_deterministic_and_follows_the_sync_convention() -> None:
+    a = _actions(0)[:30]
+
+    def trace(seed: int | list[int | None], actions: np.ndarray = a) -> np.ndarray:
+        env = MJSISMVectorEnv(num_envs=N, rate_scale_range=(5.0, 10.0), x0_range=3.0)
+        obs = [env.reset(seed=seed)[0]]
+        obs += [env.step(ak)[0] for ak in actions]
+        return np.stack(obs)
+
+    base = trace(3)
+    assert np.array_equal(base, trace(3))
+    assert np.array_equal(base, trace([3, 4, 5, 6]))
+    # Copy k is seed 3 + k: seeding from 4 with the actions shifted by one copy shifts the copies.
+    assert np.array_equal(base[:, 1:], trace(4, np.roll(a, -1, axis=1))[:, :-1])
+    assert not np.array_equal(base, trace(4))
+
+
+def test_bad_input_is_refused_with_clear_errors() -> None:
+    env = MJSISMVectorEnv(num_envs=3)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((3, 1)))
+    env.reset(seed=0)
+    for bad in (np.zeros((2, 1)), np.zeros((3, 2)), np.zeros(4)):
+        with pytest.raises(ValueError, match=r"expected shape \(3, 1\)"):
+            env.step(bad)
+    for value in (np.nan, np.inf):
+        a = np.zeros((3, 1))
+        a[1, 0] = value
+        with pytest.raises(ValueError, match=r"finite.*\[1\]"):
+            env.step(a)
+    env.step(np.zeros(3))  # (N,) is accepted when p = 1
+    with pytest.raises(ValueError, match="num_envs"):
+        MJSISMVectorEnv(num_envs=0)
+    with pytest.raises(TypeError, match="num_envs"):
+        MJSISMVectorEnv(num_envs=2.0)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        MJSISMVectorEnv(num_envs=2, autoreset_mode="sometimes")
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        MJSISMVectorEnv(num_envs=2, max_episode_steps=0)
+    with pytest.raises(ValueError, match="dt"):
+        MJSISMVectorEnv(num_envs=2, dt=-1.0)  # validated by the single env
+    with pytest.raises(ValueError, match="length"):
+        env.reset(seed=[1, 2])
+    with pytest.raises(ValueError, match="reset_mask"):
+        env.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 6), st.floats(0.01, 40.0), st.integers(0, 2**32 - 1))
+def test_expm_stack_agrees_with_scipy(k: int, norm: float, seed: int) -> None:
+    A = np.random.default_rng(seed).normal(size=(k, 6, 6))
+    A *= norm / np.abs(A).sum(axis=1).max(axis=1)[:, None, None]
+    E = expm_stack(A)
+    # Both are backward stable; their normwise difference grows like ||A|| u (squarings amplify).
+    tol = 200 * np.finfo(float).eps * (1.0 + norm)
+    for Ai, Ei in zip(A, E, strict=True):
+        ref = expm(Ai)
+        assert np.abs(Ei - ref).max() <= tol * np.abs(ref).max()
+
+
+def test_jump_split_propagation_agrees_with_scipy() -> None:
+    env = MJSISMVectorEnv(num_envs=1)
+    rng = np.random.default_rng(0)
+    K = 40
+    s = rng.normal(size=(K, env.sim.n_s)) * 30
+    mode = rng.integers(0, 2, K)
+    tau = rng.uniform(0.0, env.dt, K)
+    tau[:3] = [0.0, env.dt, env.dt / 64]  # grid points and the no-op
+    got = env._propagate(s, mode, tau)
+    for i in range(K):
+        ref = expm(env.sim.S[mode[i]] * tau[i]) @ s[i]
+        np.testing.assert_allclose(got[i], ref, rtol=1e-13, atol=1e-12 * np.abs(s[i]).max())
+    assert np.array_equal(got[0], s[0])
+
+
+def test_sb3_adapter_follows_dummy_vec_env_and_ppo_learns_on_it() -> None:
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.vec_env import MJSISMSB3VecEnv
+
+    torch.set_num_threads(1)
+    kw: dict[str, Any] = dict(divergence_bound=70.0, x0_range=2.0)
+    ours = MJSISMSB3VecEnv(num_envs=N, max_episode_steps=HORIZON, bitwise=True, full_info=True, **kw)
+    ref = DummyVecEnv([lambda: gym.make("MJS-ISM-v0", max_episode_steps=HORIZON, **kw)
+                       for _ in range(N)])
+    ours.seed(21)
+    ref.seed(21)
+    assert np.array_equal(np.asarray(ours.reset()), np.asarray(ref.reset()))
+    ended = 0
+    for a in _actions(21)[:90]:
+        o, r, d, infos = ours.step(a)
+        o_r, r_r, d_r, infos_r = ref.step(a)
+        assert np.array_equal(np.asarray(o), np.asarray(o_r))
+        assert np.array_equal(r, r_r) and np.array_equal(d, d_r)
+        for i in range(N):
+            assert set(infos[i]) == set(infos_r[i])
+            for key, v in infos_r[i].items():
+                assert np.array_equal(infos[i][key], v), key
+            assert set(ours.reset_infos[i]) == set(ref.reset_infos[i])
+        ended += int(d.sum())
+    assert ended >= N
+    assert ours.get_attr("dt") == [0.01] * N and ours.env_is_wrapped(gym.Wrapper) == [False] * N
+    assert ours.env_method("_output_maps", indices=[1])[0].shape == (2, 13, 10)
+    with pytest.raises(ValueError, match="step"):
+        ours.env_method("step", np.zeros(1))
+    with pytest.raises(AttributeError):
+        ours.set_attr("dt", 0.1)
+
+    model = PPO("MlpPolicy", MJSISMSB3VecEnv(num_envs=4, max_episode_steps=20), n_steps=16,
+                batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(128)
+    assert model.num_timesteps >= 128
+    assert tuple(gym.make("MJS-ISM-v0").reset(seed=0)[1]) == INFO_KEYS
