@@ -1,0 +1,192 @@
+"""Named model-based baselines: ``make_baseline(name, config, **kwargs)``.
+
+The names are a public contract (the comparison command and saved results use them):
+
+=====================  ==================================================================================
+name                   policy
+=====================  ==================================================================================
+``ism``                corrected design: LMI gains (:func:`baselines.lmi.synthesize` defaults), observer
+                       re-initialized at jumps, ``s(0) = 0``, boundary-layer switching, (18) per ERRATA 6
+``ism-printed``        the paper as printed (printed L_i, K_i, ``s(0) = F x_bar(0)``, sign law, ``omega``
+                       continuous at jumps, ``omega(0) = 0``) but with the stable ``u1 = -K x_bar``
+``ism-printed-literal`` the same with ``u1 = +K x_bar`` exactly as printed (diverges, ERRATA 13)
+``ism-lq``             ISM layer (corrected observer and surface) over the jump-aware LQ nominal control
+``jump-lq``            jump-aware LQ state feedback (coupled Riccati, sampled) + steady-state feedforward
+``lqr-per-mode``       per-mode LQR ignoring the jumps + steady-state feedforward
+``printed-gains``      ``u = -K_printed x_bar`` (no observer, no ISM)
+``zero``               ``u = 0``
+=====================  ==================================================================================
+
+Designs are computed from ``config.plant`` and ``config.dt`` and cached per plant object, so making
+the same baseline many times (one per evaluation) solves the LMIs/Riccati equations once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from baselines.policy import ModelPolicy, check_config
+from mjs_env.env import EnvConfig
+
+__all__ = ["BASELINES", "make_baseline", "design_cache_clear"]
+
+BASELINES: dict[str, str] = {
+    "ism": "corrected ISM: synthesized coupled-LMI gains, observer re-initialized at jumps, s(0)=0, "
+           "boundary-layer switching",
+    "ism-printed": "the paper's ISM as printed (printed L_i, K_i, s(0)=F x(0), sign law, no observer "
+                   "re-init) with the stable sign u1 = -K x_bar",
+    "ism-printed-literal": "the paper's ISM exactly as printed, u1 = +K x_bar (diverges, ERRATA 13)",
+    "ism-lq": "ISM layer (corrected observer and surface) over the jump-aware LQ nominal control",
+    "jump-lq": "jump-aware LQ state feedback (sampled coupled Riccati) with steady-state feedforward",
+    "lqr-per-mode": "per-mode LQR ignoring the jumps, with steady-state feedforward",
+    "printed-gains": "plain linear feedback u = -K_printed x_bar (no observer, no ISM)",
+    "zero": "u = 0",
+}
+
+_CACHE: dict[tuple[int, float, str, str], tuple[Any, Any]] = {}
+
+
+def design_cache_clear() -> None:
+    """Forget the cached designs."""
+    _CACHE.clear()
+
+
+def _cached(kind: str, config: EnvConfig, kwargs: dict[str, Any], make: Callable[[], Any]) -> Any:
+    key = (id(config.plant), float(config.dt), kind, repr(sorted(kwargs.items())))
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is config.plant:  # the plant object itself: ids can be reused
+        return hit[1]
+    design = make()
+    _CACHE[key] = (config.plant, design)
+    return design
+
+
+def _ism_design(config: EnvConfig, synthesis: dict[str, Any]) -> Any:
+    from baselines.lmi import synthesize
+
+    return _cached("lmi", config, synthesis, lambda: synthesize(config.plant, **synthesis))
+
+
+def _observer_gains(config: EnvConfig, synthesis: dict[str, Any]) -> np.ndarray:
+    from baselines.lmi import synthesize_observer
+
+    res = _cached("observer", config, synthesis, lambda: synthesize_observer(config.plant, **synthesis))
+    return np.asarray(res.gains)
+
+
+def _jump_lq(config: EnvConfig, lq: dict[str, Any]) -> Any:
+    from baselines.riccati import jump_lq
+
+    return _cached("jump_lq", config, lq, lambda: jump_lq(config.plant, config.dt, **lq))
+
+
+def _make_ism(config: EnvConfig, synthesis: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
+    from baselines.ism import ISMPolicy
+
+    design = _ism_design(config, dict(synthesis or {}))
+    return ISMPolicy(config, design.L, design.K, name="ism", **kw)
+
+
+def _make_ism_printed(config: EnvConfig, literal: bool, **kw: Any) -> ModelPolicy:
+    from baselines.ism import ISMPolicy
+    from baselines.printed import PRINTED_K, PRINTED_L
+
+    _check_paper_sizes(config, PRINTED_K.shape, "ism-printed")
+    opts: dict[str, Any] = dict(switching="sign", surface="printed", reinit_at_jumps=False,
+                                sigma_hat0="omega0")
+    opts.update(kw)
+    K = PRINTED_K if literal else -PRINTED_K
+    return ISMPolicy(config, PRINTED_L, K, name="ism-printed-literal" if literal else "ism-printed", **opts)
+
+
+def _make_ism_lq(config: EnvConfig, synthesis: dict[str, Any] | None = None,
+                 lq: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
+    from baselines.ism import ISMPolicy
+    from baselines.linear import reference_feedforward
+
+    L = _observer_gains(config, dict(synthesis or {}))
+    design = _jump_lq(config, dict(lq or {}))
+    K = np.asarray(design.K)
+    return ISMPolicy(config, L, K, feedforward=reference_feedforward(config.plant, K), name="ism-lq", **kw)
+
+
+def _make_jump_lq(config: EnvConfig, **lq: Any) -> ModelPolicy:
+    from baselines.linear import LinearPolicy
+
+    design = _jump_lq(config, lq)
+    return LinearPolicy(config, design.K, feedforward="steady_state", name="jump-lq")
+
+
+def _make_per_mode(config: EnvConfig, **lq: Any) -> ModelPolicy:
+    from baselines.linear import LinearPolicy
+    from baselines.riccati import per_mode_lqr
+
+    design = _cached("per_mode", config, lq, lambda: per_mode_lqr(config.plant, config.dt, **lq))
+    return LinearPolicy(config, design.K, feedforward="steady_state", name="lqr-per-mode")
+
+
+def _make_printed_gains(config: EnvConfig) -> ModelPolicy:
+    from baselines.linear import printed_gains_policy
+    from baselines.printed import PRINTED_K
+
+    _check_paper_sizes(config, PRINTED_K.shape, "printed-gains")
+    return printed_gains_policy(config)
+
+
+def _make_zero(config: EnvConfig) -> ModelPolicy:
+    from baselines.linear import ZeroPolicy
+
+    return ZeroPolicy(config)
+
+
+def _check_paper_sizes(config: EnvConfig, K_shape: tuple[int, ...], name: str) -> None:
+    p = config.plant
+    if (p.n_modes, p.n_inputs, p.n_aug) != tuple(K_shape):
+        raise ValueError(f"{name}: the printed gains have shape {tuple(K_shape)} (modes, inputs, n + n_y) "
+                         f"and only fit the paper's plant, got a plant with shape "
+                         f"({p.n_modes}, {p.n_inputs}, {p.n_aug})")
+
+
+_FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
+    "ism": _make_ism,
+    "ism-printed": lambda config, **kw: _make_ism_printed(config, literal=False, **kw),
+    "ism-printed-literal": lambda config, **kw: _make_ism_printed(config, literal=True, **kw),
+    "ism-lq": _make_ism_lq,
+    "jump-lq": _make_jump_lq,
+    "lqr-per-mode": _make_per_mode,
+    "printed-gains": _make_printed_gains,
+    "zero": _make_zero,
+}
+
+
+def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
+    """Build the baseline ``name`` for the env whose configuration is ``config``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`BASELINES`.
+    config : EnvConfig
+        ``env.unwrapped.config`` of the env the policy will act on.
+    **kwargs
+        ``ism``: ``synthesis=dict(...)`` for :func:`baselines.lmi.synthesize`, other keywords for
+        :class:`baselines.ism.ISMPolicy` (``alpha``, ``epsilon``, ``switching``, ``boundary_width``, ...).
+        ``ism-printed(-literal)``: :class:`~baselines.ism.ISMPolicy` keywords (override the printed
+        choices). ``ism-lq``: ``synthesis=`` (observer LMI), ``lq=`` (for
+        :func:`baselines.riccati.jump_lq`) and ISMPolicy keywords. ``jump-lq``, ``lqr-per-mode``: keywords
+        of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.
+
+    Raises
+    ------
+    ValueError
+        Unknown name (the message lists the valid ones), or a config the policy cannot use.
+    TypeError
+        ``config`` is not an :class:`~mjs_env.env.EnvConfig`, or unexpected keywords.
+    """
+    if not isinstance(name, str) or name not in _FACTORIES:
+        raise ValueError(f"baseline: expected one of {sorted(BASELINES)}, got {name!r}")
+    check_config(config, need_state=False, need_mode=False, who=f"baseline {name!r}")
+    return _FACTORIES[name](config, **kwargs)

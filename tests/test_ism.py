@@ -1,0 +1,210 @@
+"""Integral sliding mode controller: surface accuracy, switching law, input checks, closed loop."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import expm
+
+import mjs_env
+from baselines.ism import ISMPolicy, surface_matrices
+from baselines.observer import place_gains
+from baselines.printed import PRINTED_K, PRINTED_L
+from baselines.registry import make_baseline
+
+
+def _config(**kw):
+    return gym.make("MJS-ISM-v0", **kw).unwrapped.config
+
+
+def _obs(cfg, z, mode):
+    """Observation (float64) of the simulator state z = [x, xi, sigma] as the env builds it."""
+    plant, sl = cfg.plant, cfg.obs_slices()
+    o = np.zeros(cfg.obs_dim)
+    x, xi = z[:4], z[4:5]
+    o[sl["x"]] = x / cfg.obs_scale
+    o[sl["xi"]] = xi / cfg.obs_scale
+    o[sl["e"]] = (plant.D[mode] @ x - plant.y_h) / cfg.obs_scale
+    o[sl["y_h"]] = plant.y_h / cfg.obs_scale
+    o[sl["mode"]][mode] = 1.0
+    return o
+
+
+def _closed_loop_vs_continuous(dt, sigma0, T=1.0, mode=0):
+    """Run the policy on exact samples of a no-jump plant (d = 0) and, alongside, the exact continuous
+    observer (6) and surface integral J = x_bar - x_bar(0) - int (A x + B u1 + C h_hat + H y_h) fed the
+    same held u and u1 (joint linear system, one matrix exponential per interval)."""
+    plant = mjs_env.paper_plant().replace(Pi=np.zeros((2, 2)), mode0=mode, sigma0=sigma0)
+    cfg = _config(plant=plant, dt=dt)
+    L = place_gains(plant, np.array([-3.0, -4.0]))
+    pol = ISMPolicy(cfg, L, -PRINTED_K)
+    sim = mjs_env.JumpSimulator(plant, dt)
+    na, q, p = plant.n_aug, plant.n_exo, plant.n_inputs
+    nz = sim.n_z
+    A, B, H, C, V, W = (plant.A_bar[mode], plant.B_bar[mode], plant.H_bar[mode], plant.C_bar[mode],
+                        plant.V[mode], plant.W[mode])
+    Li = L[mode]
+    W_L = W + Li @ C @ V
+    # Joint state [z (nz), omega (q), J (na)], held inputs [u (p), u1 (p), y_h (1)]; d = 0.
+    n = nz + q + na
+    big = np.zeros((n + 2 * p + 1, n + 2 * p + 1))
+    iu, iu1, iy = n, n + p, n + 2 * p
+    big[:nz, :nz] = sim.M[mode]
+    big[:nz, iu : iu + p] = sim.G[mode][:, :p]
+    big[:nz, iy:] = sim.G[mode][:, -1:]
+    big[nz : nz + q, :na] = Li @ A - W_L @ Li
+    big[nz : nz + q, nz : nz + q] = W_L
+    big[nz : nz + q, iu : iu + p] = Li @ B
+    big[nz : nz + q, iy:] = Li @ H
+    # J' = B (u - u1) + C V sigma - C V (omega - L x_bar)
+    big[nz + q : n, iu : iu + p] = B
+    big[nz + q : n, iu1 : iu1 + p] = -B
+    big[nz + q : n, na:nz] = C @ V
+    big[nz + q : n, nz : nz + q] = -C @ V
+    big[nz + q : n, :na] = C @ V @ Li
+    Fexp = expm(big * dt)
+    s = np.zeros(n + 2 * p + 1)
+    s[:nz] = sim.initial_state(plant.x0, plant.sigma0)
+    s[nz : nz + q] = Li @ s[:na]  # sigma_hat(0) = 0
+    s[iy] = plant.y_h[0]
+    state = None
+    for _ in range(round(T / dt)):
+        a, state = pol.predict(_obs(cfg, s[:nz], mode), state)
+        s[iu : iu + p] = np.clip(a.astype(np.float64), -1, 1) * cfg.u_max
+        s[iu1 : iu1 + p] = pol.last_u1[0]
+        s = Fexp @ s
+    pol.predict(_obs(cfg, s[:nz], mode), state)  # the update of the last interval
+    sig_ref = s[nz : nz + q] - Li @ s[:na]
+    s_ref = pol.F[mode] @ s[nz + q : n]
+    h_err = abs(pol.last_h_hat[0, 0] - V @ sig_ref)
+    return float(np.max(h_err)), float(abs(pol.last_s[0, 0] - s_ref[0])), float(abs(s_ref[0]))
+
+
+def test_surface_and_observer_second_order_in_closed_loop():
+    errs = [_closed_loop_vs_continuous(dt, np.array([0.04, 0.98])) for dt in (0.02, 0.01, 0.005)]
+    for j in (0, 1):
+        e = [r[j] for r in errs]
+        assert 3.0 < e[0] / e[1] < 6.0 and 3.0 < e[1] / e[2] < 6.0, e
+    assert errs[1][1] < 1e-3 * max(1.0, errs[1][2])
+
+
+def test_surface_exact_without_disturbance():
+    h_err, s_err, _ = _closed_loop_vs_continuous(0.01, np.zeros(2))
+    assert h_err < 1e-9 and s_err < 1e-9
+
+
+def test_surface_matrices_and_singular_FB():
+    plant = mjs_env.paper_plant()
+    F = surface_matrices(plant, "pinv")
+    np.testing.assert_allclose(F @ plant.B_bar, np.ones((2, 1, 1)), atol=1e-12)
+    Ft = surface_matrices(plant, "transpose")
+    np.testing.assert_allclose(Ft, np.transpose(plant.B_bar, (0, 2, 1)))
+    # F orthogonal to B in mode 1: F B = 0.
+    bad = F.copy()
+    bad[1] = np.array([[1.0, 0.0, 0.0, 0.0, 0.0]]) * 0 + np.array([[0.0, 0.0, 0.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match="nonsingular"):
+        surface_matrices(plant, bad)
+    cfg = _config()
+    with pytest.raises(ValueError, match="nonsingular"):
+        ISMPolicy(cfg, PRINTED_L, -PRINTED_K, F=bad)
+    with pytest.raises(ValueError, match=r"expected shape \(2, 1, 5\)"):
+        surface_matrices(plant, np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="'pinv', 'transpose'"):
+        surface_matrices(plant, "inverse")
+
+
+@settings(max_examples=60, deadline=None)
+@given(s=st.floats(-10, 10).filter(lambda v: abs(v) > 1e-6),
+       e_h=st.floats(-1, 1), d=st.floats(-1, 1), mode=st.integers(0, 1),
+       F_kind=st.sampled_from(["pinv", "transpose"]))
+def test_sign_law_gives_the_reaching_condition(s, e_h, d, mode, F_kind):
+    """(25) with ERRATA 6, p = 1: s s' <= -alpha |F B| |s| whenever |e_h| <= epsilon and |d| <= 1."""
+    cfg = _config()
+    alpha, eps = 0.7, 1.0
+    pol = ISMPolicy(cfg, PRINTED_L, -PRINTED_K, F=F_kind, alpha=alpha, epsilon=eps, switching="sign")
+    plant = cfg.plant
+    Fi, Bi, Ci, Cdi = pol.F[mode], plant.B_bar[mode], plant.C_bar[mode], plant.C_d_bar[mode]
+    u2 = pol.switching_control(np.array([[s]]), np.array([mode]))[0]
+    s_dot = Fi @ (Bi @ u2 + Ci @ np.array([e_h]) + Cdi @ np.array([d]))
+    bound = -alpha * np.linalg.norm(Bi.T @ Fi.T, 2) * abs(s)
+    assert s * s_dot[0] <= bound + 1e-9 * abs(s)
+
+
+def test_boundary_layer_is_linear_inside_and_saturates_outside():
+    cfg = _config()
+    pol = ISMPolicy(cfg, PRINTED_L, -PRINTED_K, boundary_width=0.1)
+    sign = ISMPolicy(cfg, PRINTED_L, -PRINTED_K, switching="sign")
+    m = np.array([0])
+    G = pol.G[0, 0, 0]
+    assert G > 0
+    np.testing.assert_allclose(pol.switching_control(np.array([[0.05]]), m), [[-G * 0.5]])
+    np.testing.assert_allclose(pol.switching_control(np.array([[3.0]]), m), [[-G]])
+    np.testing.assert_allclose(sign.switching_control(np.array([[1e-6]]), m), [[-G]])
+    np.testing.assert_allclose(sign.switching_control(np.array([[0.0]]), m), [[0.0]])
+
+
+def test_config_and_shape_errors():
+    with pytest.raises(ValueError, match="observe_mode=True"):
+        ISMPolicy(_config(observe_mode=False), PRINTED_L, -PRINTED_K)
+    with pytest.raises(ValueError, match="observation='state'"):
+        ISMPolicy(_config(observation="output"), PRINTED_L, -PRINTED_K)
+    with pytest.raises(TypeError, match="EnvConfig"):
+        ISMPolicy(mjs_env.paper_plant(), PRINTED_L, -PRINTED_K)  # type: ignore[arg-type]
+    cfg = _config()
+    with pytest.raises(ValueError, match=r"K: expected shape \(2, 1, 5\)"):
+        ISMPolicy(cfg, PRINTED_L, np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="switching"):
+        ISMPolicy(cfg, PRINTED_L, -PRINTED_K, switching="tanh")
+    pol = ISMPolicy(cfg, PRINTED_L, -PRINTED_K)
+    with pytest.raises(ValueError, match=r"expected shape \(9,\) or \(n_envs, 9\), got \(8,\)"):
+        pol.predict(np.zeros(8))
+    with pytest.raises(ValueError, match=r"state: expected shape \(1, "):
+        pol.predict(np.zeros(9), state=np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        pol.predict(np.full(9, np.nan))
+
+
+def test_batch_equals_single_runs_with_resets():
+    """A batch of 3 envs with staggered episode starts gives the same actions as 3 separate runs."""
+    cfg = _config()
+    pol = ISMPolicy(cfg, PRINTED_L, -PRINTED_K)
+    envs = [gym.make("MJS-ISM-v0") for _ in range(3)]
+    obs = np.stack([e.reset(seed=10 + i)[0] for i, e in enumerate(envs)])
+    singles = [None, None, None]
+    state = None
+    for k in range(60):
+        starts = np.array([k == 0, k == 0 or k == 30, k == 0])
+        if k == 30:
+            obs[1] = envs[1].reset(seed=99)[0]
+        a, state = pol.predict(obs, state, episode_start=starts)
+        for i in range(3):
+            ai, singles[i] = pol.predict(obs[i], singles[i], episode_start=np.array([starts[i]]))
+            np.testing.assert_allclose(ai, a[i], atol=1e-6)
+        obs = np.stack([e.step(a[i])[0] for i, e in enumerate(envs)])
+
+
+def _rollout(policy, seed, steps=1000, **env_kw):
+    env = gym.make("MJS-ISM-v0", **env_kw)
+    obs, info = env.reset(seed=seed)
+    state, e = None, []
+    for k in range(steps):
+        a, state = policy.predict(obs, state, episode_start=np.array([k == 0]))
+        obs, _, term, _, info = env.step(a)
+        e.append(abs(info["e"][0]))
+        if term:
+            return np.array(e), True
+    return np.array(e), False
+
+
+def test_printed_literal_diverges_and_printed_stable_sign_does_not():
+    cfg = _config()
+    lit = make_baseline("ism-printed-literal", cfg)
+    fixed = make_baseline("ism-printed", cfg)
+    for seed in range(3):
+        _, div = _rollout(lit, seed, steps=600)
+        assert div, "u1 = +K x_bar as printed should diverge within a few seconds"
+        e, div = _rollout(fixed, seed)
+        assert not div and np.all(np.isfinite(e))
