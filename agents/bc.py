@@ -1,0 +1,276 @@
+"""Behaviour cloning from a model-based expert, alone or as PPO's warm start.
+
+The expert (by default the corrected ISM controller ``ism`` of :mod:`baselines.registry`) is
+stateful: its disturbance observer integrates over the episode. The student is the usual memoryless
+MLP on the observation: it can copy the expert only where the observation determines the expert's
+action, and the measured gap is reported (``docs/agents.md``).
+
+Cloning fits the mean action of an SB3 ``ActorCriticPolicy`` (``mlp_extractor.policy_net`` then
+``action_net``) to the expert's actions, clipped to [-1, 1] because the env clips anyway, with a mean
+squared error on observations normalized by the expert data's own mean and variance. Those statistics
+become the ``VecNormalize`` statistics of the saved model, so the student sees exactly what PPO's
+network will see after the warm start.
+
+``python -m agents.bc --out DIR`` saves a cloned policy as a PPO model zip (actor cloned, critic
+untrained) loadable with :func:`agents.load.load_policy`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.rollout import ENV_ID, Rollouts, evaluate_cost, rollout
+
+__all__ = ["behaviour_clone", "choose_log_std", "clone_into_ppo", "make_expert", "warm_start_ppo"]
+
+
+def make_expert(expert: Any, env_kwargs: dict[str, Any] | None = None) -> Any:
+    """A policy object: ``expert`` itself if it has ``predict``, else ``baselines.registry.make_baseline``."""
+    if hasattr(expert, "predict"):
+        return expert
+    if not isinstance(expert, str):
+        raise TypeError(f"expert: expected a baseline name or a policy with predict(), got {expert!r}")
+    import gymnasium as gym
+
+    import mjs_env  # noqa: F401
+
+    try:
+        from baselines.registry import make_baseline
+    except ImportError as exc:
+        raise ValueError(f"expert: baselines.registry is not available ({exc})") from exc
+    env = gym.make(ENV_ID, **(env_kwargs or {}))
+    config = env.unwrapped.config  # type: ignore[attr-defined]
+    env.close()
+    return make_baseline(expert, config)
+
+
+def _actor_parameters(policy: Any) -> list[Any]:
+    """Parameters of the mean-action path (features extractor shared or not, then policy net, action net)."""
+    params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
+    params += list(policy.pi_features_extractor.parameters())
+    return params
+
+
+def _mean_action(policy: Any, obs: Any) -> Any:
+    features = policy.extract_features(obs, policy.pi_features_extractor)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def behaviour_clone(policy: Any, obs: NDArray[Any], actions: NDArray[Any], epochs: int = 30,
+                    batch_size: int = 256, learning_rate: float = 1e-3, seed: int = 0,
+                    weights: NDArray[Any] | None = None) -> list[float]:
+    """Fit the mean action of ``policy`` (an SB3 ``ActorCriticPolicy``) to ``actions`` by weighted MSE.
+
+    Parameters
+    ----------
+    policy : ActorCriticPolicy
+        Trained in place (only the actor's parameters; the critic and ``log_std`` are untouched).
+    obs : ndarray (T, obs_dim)
+        Observations *as the network sees them* (already normalized).
+    actions : ndarray (T, p)
+        Target actions, clipped to [-1, 1] here.
+    epochs, batch_size, learning_rate : int, int, float
+        Adam over shuffled minibatches; the learning rate decays linearly to 0 over the epochs.
+    seed : int
+        Seed of the minibatch shuffling.
+    weights : ndarray (T,), optional
+        Per-sample weights (default uniform).
+
+    Returns
+    -------
+    list of float
+        Mean training loss of each epoch (the first entry is the loss before any update).
+    """
+    import torch as th
+
+    for name, value in (("epochs", epochs), ("batch_size", batch_size)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name}: expected an int >= 1, got {value!r}")
+    obs = np.asarray(obs, dtype=np.float32)
+    actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+    if obs.ndim != 2 or actions.ndim != 2 or obs.shape[0] != actions.shape[0]:
+        raise ValueError(f"obs, actions: expected (T, obs_dim) and (T, p), got {obs.shape} and "
+                         f"{actions.shape}")
+    T = obs.shape[0]
+    w = np.ones(T, np.float32) if weights is None else np.asarray(weights, dtype=np.float32)
+    if w.shape != (T,):
+        raise ValueError(f"weights: expected ({T},), got {w.shape}")
+    w = w / w.mean()
+    device = policy.device
+    O, A, W = (th.as_tensor(v, device=device) for v in (obs, actions, w))
+    params = _actor_parameters(policy)
+    opt = th.optim.Adam(params, lr=learning_rate)
+    sched = th.optim.lr_scheduler.LambdaLR(opt, lambda k: 1.0 - k / epochs)
+    gen = th.Generator().manual_seed(int(seed))
+    policy.set_training_mode(True)
+
+    def full_loss() -> float:
+        with th.no_grad():
+            return float((W[:, None] * (_mean_action(policy, O) - A) ** 2).mean())
+
+    losses = [full_loss()]
+    for _ in range(epochs):
+        perm = th.randperm(T, generator=gen)
+        total = 0.0
+        for i in range(0, T, batch_size):
+            idx = perm[i : i + batch_size]
+            loss = (W[idx, None] * (_mean_action(policy, O[idx]) - A[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        sched.step()
+        losses.append(total / T)
+    policy.set_training_mode(False)
+    return losses
+
+
+def _set_obs_stats(vec_normalize: Any, obs: NDArray[Any]) -> None:
+    """Make ``vec_normalize``'s observation statistics those of ``obs`` (count = number of samples)."""
+    rms = vec_normalize.obs_rms
+    rms.mean = obs.mean(axis=0).astype(np.float64)
+    rms.var = obs.var(axis=0).astype(np.float64)
+    rms.count = float(obs.shape[0])
+
+
+def choose_log_std(policy: Any, normalize: Any, data: Rollouts, seed: int, env_kwargs: dict[str, Any] | None,
+                   candidates: tuple[float, ...] = (-1.0, -1.5, -2.0, -2.5, -3.0, -4.0),
+                   tolerance: float = 0.25, n_episodes: int = 4) -> float:
+    """The largest exploration ``log_std`` whose stochastic cost stays within ``tolerance`` of the mean.
+
+    PPO explores with ``N(mean, exp(log_std)^2)``. After cloning, too large a ``log_std`` hides what
+    the clone learned (the first rollouts are noise-dominated and PPO's early updates undo the
+    clone); too small a one stops exploration. We pick the largest candidate whose stochastic
+    episode cost is at most ``(1 + tolerance)`` times the deterministic one (on ``n_episodes``
+    training-side seeds), and the smallest candidate if none qualifies.
+    """
+    import torch as th
+
+    from agents.load import SB3Policy
+
+    class _Wrapped:
+        def __init__(self, model: Any) -> None:
+            self.policy = model
+            self.observation_space = model.observation_space
+            self.action_space = model.action_space
+
+        def predict(self, obs: Any, deterministic: bool = True) -> Any:
+            return self.policy.predict(obs, deterministic=deterministic)
+
+    rms = normalize.obs_rms
+    student = SB3Policy(_Wrapped(policy), rms.mean, rms.var, normalize.clip_obs, normalize.epsilon)
+    base = float(np.mean(evaluate_cost(student, n_episodes, seed, env_kwargs)))
+    chosen = candidates[-1]
+    with th.no_grad():
+        saved = policy.log_std.detach().clone()
+        for c in candidates:
+            policy.log_std.fill_(c)
+            cost = float(np.mean(rollout(student, n_episodes, seed, env_kwargs, record=False,
+                                         deterministic=False).costs))
+            if cost <= (1.0 + tolerance) * base:
+                chosen = c
+                break
+        policy.log_std.copy_(saved)
+    return float(chosen)
+
+
+def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs: int = 30, seed: int = 0,
+                   env_kwargs: dict[str, Any] | None = None, set_log_std: bool = True) -> dict[str, Any]:
+    """Behaviour-clone ``expert`` into ``model`` (a PPO with ``VecNormalize``) in place.
+
+    Expert rollouts on seeds ``seed .. seed + n_episodes - 1`` (training-side seeds, below the test
+    seeds); the VecNormalize observation statistics are set to those of the expert data; the actor
+    is fitted; ``log_std`` is set by :func:`choose_log_std` if ``set_log_std``.
+
+    Returns
+    -------
+    dict
+        ``expert, n_samples, expert_cost_mean, loss_first, loss_last, losses, log_std``.
+    """
+    import torch as th
+
+    vec_normalize = model.get_vec_normalize_env()
+    if vec_normalize is None or not vec_normalize.norm_obs:
+        raise ValueError("behaviour cloning: the PPO model must train on a VecNormalize(norm_obs=True) env")
+    policy_expert = make_expert(expert, env_kwargs)
+    data = rollout(policy_expert, n_episodes, seed, env_kwargs)
+    _set_obs_stats(vec_normalize, data.obs)
+    obs_n = vec_normalize.normalize_obs(data.obs)
+    losses = behaviour_clone(model.policy, obs_n, data.actions, epochs=epochs, seed=seed)
+    info: dict[str, Any] = {"expert": expert if isinstance(expert, str) else type(expert).__name__,
+                            "n_samples": int(data.obs.shape[0]),
+                            "expert_cost_mean": float(np.mean(data.costs)),
+                            "loss_first": losses[0], "loss_last": losses[-1], "losses": losses}
+    if set_log_std:
+        log_std = choose_log_std(model.policy, vec_normalize, data, seed, env_kwargs)
+        with th.no_grad():
+            model.policy.log_std.fill_(log_std)
+    info["log_std"] = float(model.policy.log_std.detach().mean())
+    return info
+
+
+def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs: int = 30, seed: int = 0,
+                   env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """:func:`clone_into_ppo` for ``agents.train --bc-warmstart`` (log_std chosen by measurement)."""
+    return clone_into_ppo(model, expert, n_episodes, epochs, seed, env_kwargs, set_log_std=True)
+
+
+# ------------------------------------------------------------------------------------------- script
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.bc --out DIR``: clone the expert and save the student as a loadable model."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.config import load_hyperparams, parse_env_kwargs
+    from agents.load import load_policy
+    from agents.train import TEST_SEED, _prepare_out, _save, _write_run, git_commit, make_train_env, versions
+
+    parser = argparse.ArgumentParser(prog="python -m agents.bc", description=main.__doc__)
+    parser.add_argument("--expert", default="ism", help="baseline name (default ism)")
+    parser.add_argument("--episodes", type=int, default=16, help="expert episodes (default 16)")
+    parser.add_argument("--epochs", type=int, default=30, help="epochs (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE")
+    parser.add_argument("--hyperparams", default=None, help="PPO YAML (network shape; default ours)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--final-eval-episodes", type=int, default=20)
+    parser.add_argument("--force", action="store_true", help="replace an existing output folder")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
+        hp = load_hyperparams("ppo", args.hyperparams)
+        out = Path(args.out)
+        _prepare_out(out, args.force, resume=False)
+        venv = make_train_env(1, args.seed, env_kwargs, hp.normalize or {"norm_obs": True})
+        model = PPO(hp.policy, venv, seed=args.seed, device="cpu", **hp.algo_kwargs)
+        info = clone_into_ppo(model, args.expert, args.episodes, args.epochs, args.seed, env_kwargs,
+                              set_log_std=False)
+        _save(model, out / "model.zip")
+        result: dict[str, Any] = {"kind": "behaviour-cloning", "bc": info,
+                                  "model_path": str(out / "model.zip")}
+        if args.final_eval_episodes > 0:
+            costs = evaluate_cost(load_policy(out), args.final_eval_episodes, TEST_SEED, env_kwargs)
+            result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
+        command = " ".join(["python", "-m", "agents.bc", *(sys.argv[1:] if argv is None else argv)])
+        _write_run(out, {"algo": "bc", "command": command,
+                         "seed": args.seed, "env_kwargs": env_kwargs, "versions": versions(),
+                         "commit": git_commit(), "result": result})
+    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"cloned {args.expert!r}: loss {info['loss_first']:.3g} -> {info['loss_last']:.3g}; "
+          f"expert cost {info['expert_cost_mean']:.4g}; student test cost {result.get('eval_cost_mean')}")
+    print(json.dumps({k: v for k, v in result.items() if k != "bc"}, default=str)[:400])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,17 @@
+# TD3 on MJS-ISM-v0 (rl-zoo3 format). Gaussian exploration noise of 0.1 (in action units).
+MJS-ISM-v0:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  n_envs: 1
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  noise_type: 'normal'
+  noise_std: 0.1
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[64, 64])"

@@ -1,0 +1,280 @@
+"""Tests of the RL layer: training, reload, resume, interruption, behaviour cloning, argument errors.
+
+Budgets are tiny (a few hundred env steps, 8-unit nets): these tests check the machinery, not the
+learning; the learning results are measured by the commands in docs/agents.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+import mjs_env  # noqa: E402,F401
+from agents.bc import behaviour_clone, clone_into_ppo  # noqa: E402
+from agents.config import linear_schedule, load_hyperparams, parse_env_kwargs  # noqa: E402
+from agents.load import load_policy, pretrained_names, resolve_model_files  # noqa: E402
+from agents.rollout import evaluate_cost, rollout  # noqa: E402
+from agents.train import TEST_SEED, main, train  # noqa: E402
+
+TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])"}
+FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
+            checkpoint_freq=10_000)
+
+# The paper's printed state-feedback gains (Section 6), applied as u = -K_i x_bar (stable that way):
+# a simple, stable, mode-dependent linear policy to clone, independent of the baselines package.
+K_PRINTED = np.array([[-1.2344, -5.7755, -1.3298, -4.1037, -0.7188],
+                      [-0.9829, -4.9555, -1.2187, -1.1060, -0.5233]])
+
+
+class LinearExpert:
+    """``u = -K_mode x_bar`` from the observation (x, xi, mode), memoryless."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.atleast_2d(observation).astype(np.float64)
+        x_bar = obs[:, :5] * 100.0  # x (4) and xi, scaled by obs_scale = 100
+        mode = np.argmax(obs[:, 7:9], axis=1)
+        u = -np.einsum("bj,bj->b", K_PRINTED[mode], x_bar)[:, None]
+        a = np.clip(u / 100.0, -1.0, 1.0).astype(np.float32)
+        return (a if np.ndim(observation) == 2 else a[0]), None
+
+
+class ZeroExpert:
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros((np.atleast_2d(observation).shape[0], 1), np.float32), None
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "ppo"
+    result = train(timesteps=256, seed=3, out=out, **FAST)
+    return out, result
+
+
+def _test_obs(n: int = 6) -> np.ndarray:
+    env = gym.make("MJS-ISM-v0", x0_range=10.0)
+    obs = [env.reset(seed=TEST_SEED + k)[0] for k in range(n)]
+    return np.stack(obs)
+
+
+def test_train_writes_a_loadable_model_with_its_normalization(trained_run):
+    out, result = trained_run
+    assert result["algo"] == "ppo" and result["timesteps"] == 256 and result["seed"] == 3
+    assert Path(result["model_path"]) == out / "model.zip"  # no validation run: the last model
+    for name in ("model.zip", "model_vecnormalize.pkl", "run.json", "checkpoints/rl_model_256_steps.zip",
+                 "checkpoints/rl_model_vecnormalize_256_steps.pkl"):
+        assert (out / name).is_file(), name
+    assert any((out / "tb").rglob("events.out.tfevents.*"))
+    record = json.loads((out / "run.json").read_text())
+    assert record["result"]["timesteps"] == 256 and record["versions"]["stable_baselines3"]
+
+    policy = load_policy(out)
+    obs = _test_obs()
+    # The policy applies the saved VecNormalize statistics: compare with the SB3 model fed by a
+    # VecNormalize loaded independently.
+    import pickle
+
+    with open(out / "model_vecnormalize.pkl", "rb") as fh:
+        vn = pickle.load(fh)
+    expected, _ = policy.model.predict(vn.normalize_obs(obs.astype(np.float32)), deterministic=True)
+    actions, state = policy.predict(obs)
+    assert state is None and actions.shape == (6, 1)
+    np.testing.assert_allclose(actions, expected, rtol=0, atol=1e-6)
+    # Observation normalization is not the identity here, so the check above has teeth.
+    raw, _ = policy.model.predict(obs, deterministic=True)
+    assert not np.allclose(raw, expected, atol=1e-4)
+    # Reload: identical deterministic actions; single observation equals the batch row.
+    again, _ = load_policy(out / "model.zip").predict(obs)
+    np.testing.assert_array_equal(actions, again)
+    single, _ = policy.predict(obs[2])
+    assert single.shape == (1,)
+    np.testing.assert_allclose(single, actions[2], atol=1e-6)
+    # SB3's evaluate_policy can score it, and agrees with our lock-step rollout on the same seed.
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    venv = make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED)
+    returns, _ = evaluate_policy(policy, venv, n_eval_episodes=1, return_episode_rewards=True)
+    costs = evaluate_cost(policy, 1, TEST_SEED)
+    assert 0 < costs[0] <= 2000
+    assert -returns[0] == pytest.approx(costs[0], rel=1e-5)
+
+
+def test_resume_continues_the_step_count(trained_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "resumed"
+    shutil.copytree(trained_run[0], out)
+    result = train(timesteps=512, out=out, resume=True, **FAST)
+    assert result["timesteps"] == 512
+    assert (out / "checkpoints" / "rl_model_512_steps.zip").is_file()
+    record = json.loads((out / "run.json").read_text())
+    assert record["seed"] == 3 and record["resumed_from"][0].endswith("rl_model_256_steps.zip")
+    assert load_policy(out).model.num_timesteps == 512
+    with pytest.raises(ValueError, match="already at 512 steps"):
+        train(timesteps=300, out=out, resume=True, **FAST)
+
+
+def test_sigterm_leaves_a_checkpoint_that_resumes(tmp_path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class KillAt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 128:
+                os.kill(os.getpid(), signal.SIGTERM)
+            return True
+
+    out = tmp_path / "killed"
+    result = train(timesteps=100_000, out=out, callbacks=[KillAt()], **FAST)
+    assert result["interrupted"] and 128 <= result["timesteps"] < 1000
+    n = result["timesteps"]
+    assert (out / "checkpoints" / f"rl_model_{n}_steps.zip").is_file()
+    assert signal.getsignal(signal.SIGTERM) is not None  # handler restored, not left ours
+    resumed = train(timesteps=n + 128, out=out, resume=True, **FAST)
+    assert resumed["timesteps"] == n + 128 and not resumed["interrupted"]
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train_and_load(algo, tmp_path):
+    params = {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32,
+              "policy_kwargs": "dict(net_arch=[8])"}
+    result = train(algo=algo, timesteps=120, out=tmp_path / algo, n_envs=1, params=params, eval_freq=0,
+                   final_eval_episodes=0, progress_bar=False)
+    assert result["timesteps"] == 120
+    policy = load_policy(tmp_path / algo)
+    assert type(policy.model).__name__ == algo.upper()
+    actions, _ = policy.predict(_test_obs(3))
+    assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
+
+
+def test_validation_picks_a_best_model_and_final_eval_runs_on_test_seeds(tmp_path):
+    out = tmp_path / "val"
+    result = train(timesteps=256, out=out, n_envs=2, params=TINY, eval_freq=128, eval_episodes=1,
+                   final_eval_episodes=2, progress_bar=False)
+    assert Path(result["model_path"]) == out / "best_model.zip"
+    assert (out / "best_model_vecnormalize.pkl").is_file()
+    with np.load(out / "eval" / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [128, 256]
+    # eval_costs are the test-seed costs of the chosen model, reproducible with evaluate_cost.
+    again = evaluate_cost(load_policy(out), 2, TEST_SEED)
+    np.testing.assert_allclose(result["eval_costs"], again, rtol=1e-9)
+    assert result["eval_cost_mean"] == pytest.approx(np.mean(again))
+
+
+def test_behaviour_cloning_lowers_the_loss_and_tracks_better_than_zero(tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.train import _save, make_train_env
+
+    torch.manual_seed(0)
+    venv = make_train_env(1, 0, {}, {"norm_obs": True, "norm_reward": True})
+    model = PPO("MlpPolicy", venv, policy_kwargs={"net_arch": [32, 32]}, device="cpu", seed=0)
+    info = clone_into_ppo(model, LinearExpert(), n_episodes=4, epochs=15, seed=0, set_log_std=False)
+    assert info["loss_last"] < 0.05 * info["loss_first"]
+    _save(model, tmp_path / "bc" / "model.zip")
+    student = load_policy(tmp_path / "bc")
+    seeds = dict(n_episodes=3, seed=TEST_SEED)
+    cost_student = np.mean(evaluate_cost(student, **seeds))
+    cost_expert = np.mean(evaluate_cost(LinearExpert(), **seeds))
+    cost_zero = np.mean(evaluate_cost(ZeroExpert(), **seeds))
+    assert cost_expert < 0.2 * cost_zero  # the expert is worth cloning
+    assert cost_student < 0.25 * cost_zero
+    assert cost_student < 1.5 * cost_expert
+    # The VecNormalize statistics are those of the expert data.
+    data = rollout(LinearExpert(), 4, 0)
+    np.testing.assert_allclose(student.obs_mean, data.obs.mean(axis=0), rtol=1e-5, atol=1e-7)
+
+
+def test_behaviour_clone_fits_a_linear_map_closely():
+    """On a linear target in the network's input, the fitted actor's MSE drops below 3% of the start."""
+    import torch
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(2000, 3)).astype(np.float32)
+    target = (0.3 * obs[:, :1] - 0.2 * obs[:, 1:2]).astype(np.float32)
+    policy = ActorCriticPolicy(spaces.Box(-10, 10, (3,)), spaces.Box(-1, 1, (1,)), linear_schedule(1e-3),
+                               net_arch=[16])
+    losses = behaviour_clone(policy, obs, target, epochs=40, seed=0)
+    assert losses[-1] < 0.03 * losses[0]
+    with pytest.raises(ValueError, match="expected"):
+        behaviour_clone(policy, obs, target[:10])
+
+
+def test_hyperparameter_files_parse():
+    for algo in ("ppo", "sac", "td3"):
+        hp = load_hyperparams(algo)
+        assert hp.n_timesteps > 0 and hp.policy == "MlpPolicy" and hp.normalize["norm_obs"] is True
+        assert isinstance(hp.algo_kwargs["policy_kwargs"], dict)
+    assert load_hyperparams("td3").algo_kwargs["action_noise"] == ("normal", 0.1)
+    hp = load_hyperparams("ppo", overrides={"learning_rate": "lin_1e-3", "n_envs": 3})
+    assert hp.n_envs == 3 and hp.algo_kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
+    with pytest.raises(ValueError, match="not supported"):
+        load_hyperparams("ppo", overrides={"frame_stack": 4})
+    with pytest.raises(ValueError, match="policy_kwargs"):
+        load_hyperparams("ppo", overrides={"policy_kwargs": "dict(net_arch=[64,"})
+
+
+def test_env_kwargs_are_python_literals():
+    assert parse_env_kwargs(["x0_range=5", "y_h_range=(20, 40)", "disturbance='sinusoid'",
+                             "observation=output", "random_mode0=True"]) == {
+        "x0_range": 5, "y_h_range": (20, 40), "disturbance": "sinusoid", "observation": "output",
+        "random_mode0": True}
+    with pytest.raises(ValueError, match="key=value"):
+        parse_env_kwargs(["x0_range"])
+
+
+def test_bad_arguments_give_clear_errors(trained_run, tmp_path, capsys):
+    out = trained_run[0]
+    with pytest.raises(ValueError, match="expected one of"):
+        train(algo="dqn", out=tmp_path / "a", **FAST)
+    with pytest.raises(ValueError, match="--timesteps: expected an int >= 1, got -5"):
+        train(timesteps=-5, out=tmp_path / "b", **FAST)
+    with pytest.raises(FileExistsError, match="--force"):
+        train(timesteps=64, out=out, **FAST)
+    with pytest.raises(TypeError, match="--env-kwargs"):
+        train(timesteps=64, out=tmp_path / "c", env_kwargs={"no_such_kwarg": 1}, **FAST)
+    with pytest.raises(FileNotFoundError, match="no model"):
+        load_policy(tmp_path / "missing.zip")
+    with pytest.raises(FileNotFoundError, match="holds no training run"):
+        train(timesteps=64, out=tmp_path / "d", resume=True, **FAST)
+    with pytest.raises(ValueError, match="only implemented for ppo"):
+        train(algo="sac", bc_warmstart=True, out=tmp_path / "e", **FAST)
+    (tmp_path / "user").mkdir()
+    (tmp_path / "user" / "precious.txt").write_text("keep me")
+    with pytest.raises(FileExistsError, match="refusing"):
+        train(timesteps=64, out=tmp_path / "user", force=True, **FAST)
+    assert (tmp_path / "user" / "precious.txt").read_text() == "keep me"
+    # The config check catches an env of another shape.
+    config = gym.make("MJS-ISM-v0", observation="output").unwrapped.config
+    with pytest.raises(ValueError, match="observations of size 9"):
+        load_policy(out, config=config)
+    # The script's own entry point reports errors and exits 2.
+    assert main(["--algo", "a2c", "--out", str(tmp_path / "f")]) == 2
+    assert "expected one of" in capsys.readouterr().err
+
+
+def test_shipped_models_reproduce_their_cards():
+    names = pretrained_names()
+    if not names:
+        pytest.skip("no shipped models")
+    for name in names:
+        model_path, stats = resolve_model_files(name)
+        assert stats is not None and model_path.stat().st_size < 1_000_000
+        card = json.loads(model_path.with_suffix(".json").read_text())
+        for key in ("command", "seed", "versions", "commit", "eval"):
+            assert key in card, (name, key)
+        # The first test seed's cost, recomputed now, equals the recorded one.
+        cost = evaluate_cost(load_policy(name), 1, TEST_SEED)[0]
+        assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
