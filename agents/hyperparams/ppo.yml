@@ -6,10 +6,10 @@ MJS-ISM-v0:
   n_envs: 8
   # Observation normalization matters: e, xi and x live on very different scales. Rewards are
   # normalized too (their magnitude spans 1e-6 to 1 per step between steady state and transient).
-  normalize: "{'norm_obs': True, 'norm_reward': True, 'gamma': 0.99}"
-  n_steps: 256
+  normalize: "{'norm_obs': True, 'norm_reward': True, 'gamma': 0.995}"
+  n_steps: 512
   batch_size: 256
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   n_epochs: 10
   learning_rate: !!float 3e-4
