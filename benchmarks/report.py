@@ -56,6 +56,7 @@ TABLE_COLUMNS: list[tuple[str, str, str]] = [
     ("mean|e|>Ttr", "mean_abs_e_after_transient_mean", "num"),
     ("max|e|>Ttr", "max_abs_e_after_transient_mean", "num"),
     ("recov s", "recovery_time_mean", "num"),
+    ("recov'd", "recovered_fraction_mean", "num"),
     ("peak|u|", "peak_abs_u", "num"),
     ("energy", "control_energy_mean", "num"),
     ("TV(u)", "tv_u_mean", "num"),
@@ -108,18 +109,22 @@ def table_rows(comp: Comparison, scenario: str) -> list[list[str]]:
     return rows
 
 
-def _caption(comp: Comparison, scenario: str) -> str:
-    desc = next(s.description for s in comp.scenarios if s.name == scenario)
-    return (f"scenario {scenario}: {desc}. {len(comp.seeds)} seeds {comp.seeds[0]}..{comp.seeds[-1]}; "
+def _legend(comp: Comparison) -> str:
+    return (f"{len(comp.seeds)} seeds {comp.seeds[0]}..{comp.seeds[-1]}, every policy on the same seeds; "
             f"T_tr = {comp.options.transient:g} s. Means over seeds [95% t-interval]; cost/ref = mean cost "
             f"/ mean cost of {comp.reference!r} on the same seeds [paired bootstrap 95%]; d... vs ref = "
             f"mean per-seed difference [paired 95% t-interval]. Metrics other than cost exclude diverged "
             f"episodes.")
 
 
+def _caption(comp: Comparison, scenario: str) -> str:
+    desc = next(s.description for s in comp.scenarios if s.name == scenario)
+    return f"scenario {scenario}: {desc}"
+
+
 def console_table(comp: Comparison) -> str:
     """Plain-text tables, one per scenario, with notes on policies that do not apply."""
-    out = []
+    out = [_legend(comp), ""]
     for sc in comp.scenarios:
         rows = table_rows(comp, sc.name)
         widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
@@ -137,9 +142,9 @@ def console_table(comp: Comparison) -> str:
                 out.append(f"  {entry['policy']}: diverged on {entry['diverged']}/{entry['episodes']} "
                            f"episodes (seeds {entry['diverged_seeds'][:10]}"
                            f"{'...' if entry['diverged'] > 10 else ''})")
-            if (entry["scenario"] == sc.name and entry.get("reference_note")
-                    and entry["policy"] == comp.reference):
-                out.append(f"  {entry['reference_note']}")
+        notes = {e["reference_note"] for e in comp.results
+                 if e["scenario"] == sc.name and e.get("reference_note")}
+        out += [f"  {n}; no ratios or paired differences" for n in sorted(notes)]
         out.append("")
     return "\n".join(out)
 
@@ -153,7 +158,7 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
         lines += [f"> {note}", ""]
     for sc in comp.scenarios:
         rows = table_rows(comp, sc.name)
-        lines += [f"## Scenario `{sc.name}`", "", _caption(comp, sc.name), ""]
+        lines += [f"## Scenario `{sc.name}`", "", _caption(comp, sc.name) + ". " + _legend(comp), ""]
         lines.append("| " + " | ".join(rows[0]) + " |")
         lines.append("|" + "---|" * len(rows[0]))
         lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows[1:]]
@@ -276,27 +281,47 @@ def write_outputs(comp: Comparison, out: Path, meta: dict[str, Any], plots: bool
 
 
 # ------------------------------------------------------------------------------------- figures
-def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 8.0)) -> tuple[Any, Any]:
+def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 8.0),
+            heights: Sequence[float] | None = None) -> tuple[Any, Any]:
     # Figure + Agg canvas directly: no pyplot state, no GUI backend, safe in worker processes.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, cols, sharex=(cols == 1), squeeze=False)
+    axes = fig.subplots(rows, cols, sharex=(cols == 1), squeeze=False,
+                        gridspec_kw=None if heights is None else {"height_ratios": list(heights)})
     return fig, axes
+
+
+def _output_axis(ax: Any, traces: Sequence[Trace]) -> None:
+    """Label the output axis; clip it to y_h +- 3 max(|y_h|, |y_h - y(0)|) when some output leaves that.
+
+    Keeps the tracking visible: a diverging or untracked output would set the scale otherwise.
+    """
+    first = traces[0]
+    yh = float(np.max(np.abs(first.y_h[:, 0])))
+    span = 3.0 * max(yh, float(np.max(np.abs(first.y_h[0] - first.y[0]))), 1.0)
+    lo, hi = float(np.min(first.y_h[:, 0])) - span, float(np.max(first.y_h[:, 0])) + span
+    data = np.concatenate([tr.y[:, 0] for tr in traces])
+    data = data[np.isfinite(data)]
+    if len(data) and (data.min() < lo or data.max() > hi):
+        ax.set_ylim(max(lo, float(data.min())), min(hi, float(data.max())))
+        ax.set_ylabel("output y (axis clipped)")
+    else:
+        ax.set_ylabel("output y")
 
 
 def plot_trajectories(runs: dict[str, Trace], path: Path, title: str) -> Path:
     """Output vs reference, input and mode timeline of several policies on one seed."""
-    fig, axes = _figure(3)
+    fig, axes = _figure(3, heights=(3, 2, 1))
     ax_y, ax_u, ax_m = axes[:, 0]
     first = next(iter(runs.values()))
     ax_y.plot(first.t, first.y_h[:, 0], "k--", lw=1.2, label="y_h")
     for label, tr in runs.items():
         ax_y.plot(tr.t, tr.y[:, 0], lw=1.0, label=label + (" (diverged)" if tr.diverged else ""))
         ax_u.step(tr.t[1:], tr.u[1:, 0], where="pre", lw=0.8, label=label)
-    ax_y.set_ylabel("output y")
+    _output_axis(ax_y, list(runs.values()))
     ax_y.legend(fontsize=7, ncol=2)
     ax_u.set_ylabel("input u (applied)")
     longest = max(runs.values(), key=lambda tr: len(tr.t))
@@ -325,7 +350,8 @@ def plot_boxplots(comp: Comparison, scenario: str, path: Path) -> Path:
                 used.append(label)
         if data:
             ax.boxplot(data, tick_labels=used)
-        ax.set_title(f"{name} ({METRICS[name][0]})", fontsize=9)
+        note = "" if name == "cost" else ", diverged excluded"
+        ax.set_title(f"{name} ({METRICS[name][0]}{note})", fontsize=9)
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
     fig.suptitle(f"{scenario}: {len(comp.seeds)} seeds")
     fig.savefig(path, dpi=100)
@@ -334,14 +360,15 @@ def plot_boxplots(comp: Comparison, scenario: str, path: Path) -> Path:
 
 def plot_episode(trace: Trace, path: Path, title: str) -> Path:
     """One episode: y vs y_h, mode, input, and h vs h_hat where the policy estimates it."""
-    fig, axes = _figure(4, size=(9.0, 9.0))
+    fig, axes = _figure(4, size=(9.0, 9.0), heights=(3, 1, 2, 2))
     ax_y, ax_m, ax_u, ax_h = axes[:, 0]
     ax_y.plot(trace.t, trace.y_h[:, 0], "k--", lw=1.2, label="y_h")
     ax_y.plot(trace.t, trace.y[:, 0], lw=1.0, label="y")
-    ax_y.set_ylabel("output")
+    _output_axis(ax_y, [trace])
     ax_y.legend(fontsize=8)
     ax_m.step(trace.t, trace.mode + 1, where="post", color="k")
     ax_m.set_ylabel("mode")
+    ax_m.set_yticks(sorted(set((trace.mode + 1).tolist())))
     ax_u.step(trace.t[1:], trace.u[1:, 0], where="pre", lw=0.8)
     ax_u.axhline(trace.u_max, color="grey", lw=0.5, ls=":")
     ax_u.axhline(-trace.u_max, color="grey", lw=0.5, ls=":")
