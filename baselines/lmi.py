@@ -1,0 +1,691 @@
+"""LMI synthesis of the disturbance observer (Theorem 1) and the nominal controller (Theorems 3, 4).
+
+Every LMI is a ``cp.bmat`` of named variables with the lower blocks written as transposes of the upper
+ones; strict inequalities are imposed with a margin (``<= -2 margin I``) beyond the solver tolerance and
+re-checked in numpy after the solve: each block's largest eigenvalue must be ``< -margin``. A solution
+that fails its re-check is never returned: :class:`~baselines.errors.SynthesisError` is raised instead.
+Clarabel is the default solver and SCS the named fallback.
+
+Corrections to the paper applied here (see ``/work/shared/paper/ERRATA.md`` and ``docs/synthesis.md``):
+
+* (8), ERRATA 3, 4: the term is ``T_1i C_bar_i V_i``; only the first ``n`` columns of ``L_i`` act in the
+  error dynamics (7) (``C_bar_i`` has zero rows for the integral), so we fix the free columns to zero by
+  writing ``T_1i = [T_x, 0]``; then ``L_i = P_1i^-1 T_1i`` has zero last columns too.
+* (30), ERRATA 10: the Schur complement needs ``-lambda^2 I`` on the diagonal.
+* (30), ERRATA 12: ``form="coupled"`` (default) adds ``pi_ii Q_i`` to the (1,1) block and the blocks
+  ``sqrt(pi_ij) Q_i`` against ``-Q_j`` for ``j != i``: the Schur complement of
+  ``sum_{j != i} pi_ij Q_i Q_j^-1 Q_i``, which is what ``Q_i (sum_j pi_ij P_j) Q_i`` contributes.
+  ``form="printed"`` keeps the paper's uncoupled LMI for reproduction.
+* (37)/(38), ERRATA 11: the dimensionally consistent (38), ``zeta`` fixed (or searched on a grid) and
+  ``x_bar(0)^T P_2i x_bar(0) <= zeta`` imposed separately as an LMI.
+
+The decay term: the paper's ``+Q_i`` in (30) is ``Gamma < -P_2i``, i.e. the generator of
+``V = x_bar^T P_2i x_bar`` satisfies ``LV <= -V``. We write it ``+decay Q_i`` (and ``+decay P_1i`` in
+(8)), so ``decay`` is the certified decay rate of the mean-square Lyapunov function: the second moment
+of the undisturbed loop decays at least like ``exp(-decay t)``. ``decay = 1`` is the paper's value.
+
+Sign convention: ``u1 = +K_i x_bar`` (16) with ``K_i = T_2i Q_i^-1``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines._checks import check_plant
+from baselines.errors import SynthesisError
+from baselines.stability import (
+    StabilityResult,
+    closed_loop_continuous,
+    ms_stability_continuous,
+)
+from mjs_env.plant import MJSPlant
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "COUPLED_DECAY_DEFAULT",
+    "ISMDesign",
+    "LMIResult",
+    "PRINTED_DECAY",
+    "synthesize",
+    "synthesize_controller",
+    "synthesize_observer",
+]
+
+# Decay rate of the coupled form by default. On the Section 6 plant the coupled LMI is feasible (Clarabel,
+# margins re-checked) up to about 0.357 and infeasible from about 0.36 on; the gains grow without bound
+# towards that limit (docs/synthesis.md), so we take 0.25, about 70% of it: solid margins, moderate gains.
+COUPLED_DECAY_DEFAULT = 0.25
+# The paper's "+Q_i" in (30).
+PRINTED_DECAY = 1.0
+# Lower bound on the Lyapunov matrices: (8) and (30) are not homogeneous, so some normalization is
+# needed to keep the solution away from singular matrices; P_1i >= I and Q_i >= I fix the scale.
+_NORMALIZATION = 1.0
+
+_OK_STATUSES = ("optimal", "optimal_inaccurate")
+_FALLBACK_SOLVER = "SCS"
+_SUPPORTED_SOLVERS = ("CLARABEL", "SCS")
+
+Builder = Callable[[dict[str, Any], Callable[..., Any]], Any]
+
+
+@dataclass(frozen=True)
+class LMIResult:
+    """Outcome of one LMI synthesis, with its certificate re-checked in numpy.
+
+    Attributes
+    ----------
+    gains : ndarray, shape (N, rows, cols)
+        Observer gains ``L_i`` (N, q, n_aug) or controller gains ``K_i`` (N, p, n_aug), ``u1 = +K x_bar``.
+    certificates : dict[str, ndarray]
+        The solved variables, stacked per mode: ``P1``, ``T1`` (observer); ``Q``, ``T2``, ``P2`` (controller).
+    solver : str
+        Solver that produced the accepted solution (``"CLARABEL"`` or ``"SCS"``).
+    status : str
+        Its cvxpy status.
+    solve_time_s : float
+        Wall time of problem construction and solve (all tries), seconds.
+    margins : dict[str, float]
+        For each LMI block (named by equation and mode), the largest eigenvalue of ``M`` for an LMI
+        ``M < 0`` and of ``-M`` for ``M > 0``, evaluated in numpy. Every entry is ``< -margin`` on success.
+    recheck_ok : bool
+        True: every margin passed (always True on a returned result).
+    theorem : str
+        Which conditions were solved, e.g. ``"Theorem 3, LMI (30), coupled form (ERRATA 10, 12)"``.
+    params : dict
+        Parameters (lambdas, decay, form, margin, ...) and derived values (``beta``, ``zeta``,
+        ``ms_abscissa``).
+    """
+
+    gains: FloatArray
+    certificates: dict[str, FloatArray]
+    solver: str
+    status: str
+    solve_time_s: float
+    margins: dict[str, float]
+    recheck_ok: bool
+    theorem: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (gains and parameters; certificates left out)."""
+        return {
+            "gains": self.gains.tolist(),
+            "solver": self.solver,
+            "status": self.status,
+            "solve_time_s": self.solve_time_s,
+            "min_margin": float(-max(self.margins.values())),
+            "recheck_ok": self.recheck_ok,
+            "theorem": self.theorem,
+            "params": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.params.items()},
+        }
+
+
+# ----------------------------------------------------------------------------- LMI plumbing
+@dataclass(frozen=True)
+class _LMI:
+    """One matrix inequality ``build(v) < 0`` (sense -1) or ``> 0`` (sense +1)."""
+
+    name: str
+    sense: int
+    build: Builder
+
+
+def _sym_bmat(row: Sequence[Any], diag: Sequence[Any], bmat: Callable[..., Any]) -> Any:
+    """``[[row0, row1, ...], [row1^T, diag0, 0], [row2^T, 0, diag1], ...]`` with transposed lower blocks."""
+    k = len(row)
+    rows: list[list[Any]] = [list(row)]
+    for a in range(1, k):
+        line: list[Any] = [row[a].T]
+        for b in range(1, k):
+            if a == b:
+                line.append(diag[a - 1])
+            else:
+                line.append(np.zeros((row[a].shape[1], row[b].shape[1])))
+        rows.append(line)
+    return bmat(rows)
+
+
+def _np_bmat(rows: list[list[Any]]) -> FloatArray:
+    return np.asarray(np.block([[np.asarray(b, dtype=np.float64) for b in r] for r in rows]))
+
+
+def _recheck(lmis: Sequence[_LMI], values: dict[str, Any], margin: float) -> dict[str, float]:
+    """Largest eigenvalue of ``sense * (-M)`` sign-normalized, per LMI, from numpy values."""
+    out: dict[str, float] = {}
+    for lmi in lmis:
+        M = np.asarray(lmi.build(values, _np_bmat), dtype=np.float64)
+        M = 0.5 * (M + M.T)
+        # For "M < 0" report lambda_max(M); for "M > 0" report lambda_max(-M): both must be < -margin.
+        out[lmi.name] = float(np.linalg.eigvalsh(-lmi.sense * M).max())
+    return out
+
+
+def _solve(
+    lmis: Sequence[_LMI],
+    variables: dict[str, Any],
+    objective: Any,
+    solver: str,
+    margin: float,
+    theorem: str,
+    hint: str,
+    extra: Sequence[Any] = (),
+) -> tuple[dict[str, Any], str, str, dict[str, float], float]:
+    """Solve with ``solver`` then the fallback; return numpy values, solver, status, margins, time."""
+    t0 = time.perf_counter()
+    constraints = list(extra)
+    for lmi in lmis:
+        M = lmi.build(variables, cp.bmat)
+        M = 0.5 * (M + M.T)  # explicit symmetry for cvxpy's PSD cone
+        eye = np.eye(M.shape[0])
+        if lmi.sense < 0:
+            constraints.append(M << -2.0 * margin * eye)
+        else:
+            constraints.append(M >> 2.0 * margin * eye)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    tries = [solver] + ([_FALLBACK_SOLVER] if solver != _FALLBACK_SOLVER else [])
+    report: list[str] = []
+    for name in tries:
+        try:
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate": the status says so and the re-check decides.
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=name)
+        except cp.error.SolverError as exc:
+            report.append(f"{name}: solver error ({str(exc).splitlines()[0]})")
+            continue
+        status = str(problem.status)
+        if status not in _OK_STATUSES:
+            report.append(f"{name}: status {status!r}")
+            continue
+        values = {k: np.asarray(v.value, dtype=np.float64) for k, v in variables.items()}
+        margins = _recheck(lmis, values, margin)
+        bad = {k: m for k, m in margins.items() if not m < -margin}
+        if bad:
+            worst = ", ".join(f"{k}: {m:.3g}" for k, m in bad.items())
+            report.append(f"{name}: status {status!r} but the numpy re-check failed ({worst} >= -{margin:g})")
+            continue
+        return values, name, status, margins, time.perf_counter() - t0
+    raise SynthesisError(f"{theorem}: no certified solution. " + "; ".join(report) + f". Try {hint}.")
+
+
+def _check_common(solver: str, margin: float) -> str:
+    if not isinstance(solver, str) or solver.upper() not in _SUPPORTED_SOLVERS:
+        raise ValueError(f"solver: expected one of {_SUPPORTED_SOLVERS}, got {solver!r}")
+    if not (isinstance(margin, (int, float)) and np.isfinite(margin) and margin > 0):
+        raise ValueError(f"margin: expected a float > 0, got {margin!r}")
+    return solver.upper()
+
+
+def _positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name}: expected a float > 0, got {value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: expected a finite float > 0, got {value!r}")
+    return float(value)
+
+
+def _nonneg(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name}: expected a float >= 0, got {value!r}")
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name}: expected a finite float >= 0, got {value!r}")
+    return float(value)
+
+
+# ----------------------------------------------------------------------------- Theorem 1
+def synthesize_observer(
+    plant: MJSPlant,
+    lam1: float = 0.8,
+    decay: float = 0.0,
+    solver: str = "CLARABEL",
+    margin: float = 1e-6,
+) -> LMIResult:
+    """Disturbance-observer gains from Theorem 1, LMI (8) with ERRATA 3 and 4.
+
+    For each mode ``i``::
+
+        [[sym(P_1i W_i + T_1i C_bar_i V_i) + sum_j pi_ij P_1j + decay P_1i,  T_1i C_bar_di],
+         [*,                                                                -lam1^2 I   ]] < 0,
+        P_1i >= I,    T_1i = [T_x,i, 0]
+
+    and ``L_i = P_1i^-1 T_1i``. The error dynamics (7) are ``e' = (W_i + L_i C_bar_i V_i) e + ...``; only
+    ``L_i C_bar_i = L_i[:, :n] C_i`` acts there, so ``L_i`` is not unique (ERRATA 3); the columns of the
+    integral state are fixed to zero. ``decay`` certifies ``E[e^T P_1 e]`` decaying like
+    ``exp(-decay t)`` (the paper has ``decay = 0``).
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    lam1 : float
+        Attenuation level of ``d`` in the estimation error (> 0).
+    decay : float
+        Certified decay rate of the Lyapunov function (>= 0).
+    solver : {"CLARABEL", "SCS"}
+        First solver to try; SCS is the fallback.
+    margin : float
+        Strictness margin of the LMIs, re-checked in numpy.
+
+    Returns
+    -------
+    LMIResult
+        ``gains`` is ``L`` of shape (N, q, n_aug); certificates ``P1`` (N, q, q) and ``T1`` (N, q, n_aug).
+
+    Raises
+    ------
+    SynthesisError
+        If no solver returns a solution that passes the re-check.
+    """
+    check_plant(plant)
+    solver = _check_common(solver, margin)
+    lam1 = _positive("lam1", lam1)
+    decay = _nonneg("decay", decay)
+    N, n, na, q = plant.n_modes, plant.n_states, plant.n_aug, plant.n_exo
+    Pi, W, V, Cb, Cdb = plant.Pi, plant.W, plant.V, plant.C_bar, plant.C_d_bar
+    P = {f"P1_{i + 1}": cp.Variable((q, q), symmetric=True, name=f"P1_{i + 1}") for i in range(N)}
+    Tx = {f"T1x_{i + 1}": cp.Variable((q, n), name=f"T1x_{i + 1}") for i in range(N)}
+    variables: dict[str, Any] = {**P, **Tx}
+
+    def T1(v: dict[str, Any], i: int, bmat: Callable[..., Any]) -> Any:
+        return bmat([[v[f"T1x_{i + 1}"], np.zeros((q, na - n))]])
+
+    def lmi8(i: int) -> Builder:
+        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+            Pi_ = v[f"P1_{i + 1}"]
+            Ti = T1(v, i, bmat)
+            M = Pi_ @ W[i] + Ti @ (Cb[i] @ V[i])
+            X = M + M.T + decay * Pi_
+            for j in range(N):
+                X = X + Pi[i, j] * v[f"P1_{j + 1}"]
+            row: list[Any] = [X]
+            diag: list[Any] = []
+            if Cdb.shape[2] > 0:
+                row.append(Ti @ Cdb[i])
+                diag.append(-(lam1**2) * np.eye(Cdb.shape[2]))
+            return _sym_bmat(row, diag, bmat)
+
+        return build
+
+    def pos(i: int) -> Builder:
+        return lambda v, bmat: v[f"P1_{i + 1}"] - _NORMALIZATION * np.eye(q)
+
+    lmis = [_LMI(f"(8) mode {i + 1}", -1, lmi8(i)) for i in range(N)]
+    lmis += [_LMI(f"P1_{i + 1} > I", +1, pos(i)) for i in range(N)]
+    theorem = f"Theorem 1, LMI (8) with ERRATA 3, 4 (lam1={lam1:g}, decay={decay:g})"
+    hint = "a smaller decay rate, a larger lam1, or solver='SCS'"
+    objective = sum(cp.trace(P[f"P1_{i + 1}"]) for i in range(N))  # keeps P bounded, well conditioned
+    values, used, status, margins, elapsed = _solve(lmis, variables, objective, solver, margin, theorem, hint)
+    P1 = np.stack([values[f"P1_{i + 1}"] for i in range(N)])
+    # L_i enters (7) and (8) only through L_i C_bar_i and L_i C_bar_di. Replace the solver's L by the
+    # minimum-norm gain with the same two products: the certificate is unchanged (re-checked below) and
+    # no large entries sit in directions that only amplify model error and the jump of sigma_hat at
+    # switches (ERRATA 14).
+    L = np.zeros((N, q, na))
+    for i in range(N):
+        Li = np.linalg.solve(P1[i], T1(values, i, _np_bmat))
+        G = np.hstack([plant.C[i], plant.C_d[i]])
+        L[i, :, :n] = (Li[:, :n] @ G) @ np.linalg.pinv(G)
+    T1s = P1 @ L
+    values.update({f"T1x_{i + 1}": T1s[i, :, :n] for i in range(N)})
+    margins = _recheck(lmis, values, margin)
+    bad = {k: m for k, m in margins.items() if not m < -margin}
+    if bad:
+        raise SynthesisError(f"{theorem}: the minimum-norm gain failed the re-check ({bad}). Try {hint}.")
+    return LMIResult(
+        gains=L,
+        certificates={"P1": P1, "T1": T1s},
+        solver=used,
+        status=status,
+        solve_time_s=elapsed,
+        margins=margins,
+        recheck_ok=True,
+        theorem=theorem,
+        params={"lam1": lam1, "decay": decay, "margin": margin, "free_columns": "integral columns set to 0"},
+    )
+
+
+# ----------------------------------------------------------------------------- Theorems 3 and 4
+def synthesize_controller(
+    plant: MJSPlant,
+    form: str = "coupled",
+    decay: float | None = None,
+    lambdas: Sequence[float] = (0.8, 0.8, 0.8),
+    theorem4: bool = False,
+    beta: float | None = None,
+    zeta: float | None = None,
+    solver: str = "CLARABEL",
+    margin: float = 1e-6,
+) -> LMIResult:
+    """Nominal controller gains ``K_i`` from Theorem 3, LMI (30) (ERRATA 10), optionally Theorem 4.
+
+    For each mode ``i``, with ``G_h = (I - B_bar B_bar^+) C_bar``, ``G_d = (I - B_bar B_bar^+) C_bar_d``::
+
+        [[X_i,  G_h,          G_d,          H_bar,        sqrt(pi_ij) Q_i ...],
+         [*,   -lam1^2 I,     0,            0,            0                 ],
+         [*,    *,           -lam2^2 I,     0,            0                 ],
+         [*,    *,            *,           -lam3^2 I,     0                 ],
+         [*,    *,            *,            *,           -Q_j ...           ]] < 0,    Q_i >= I
+
+    with ``X_i = sym(A_bar_i Q_i + B_bar_i T_2i) + decay Q_i (+ pi_ii Q_i)``. The bracketed terms and the
+    last block row/column (``j != i`` with ``pi_ij > 0``) are present only in ``form="coupled"``
+    (ERRATA 12). ``K_i = T_2i Q_i^-1``, ``u1 = +K_i x_bar``.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    form : {"coupled", "printed"}
+        ``"coupled"`` (default) certifies mean-square stability of the jump system; ``"printed"`` is
+        the paper's uncoupled LMI, kept for reproduction (its gains need not stabilize the jump system).
+    decay : float, optional
+        Certified decay rate of ``V = x_bar^T Q_i^-1 x_bar`` (>= 0). Default: ``COUPLED_DECAY_DEFAULT``
+        (0.25) for the coupled form, the paper's ``PRINTED_DECAY`` (1.0) for the printed one.
+    lambdas : (lam1, lam2, lam3)
+        The weights of ``h``, ``d`` and ``y_h`` in (30), all > 0.
+    theorem4 : bool
+        Also impose Theorem 4 as corrected by ERRATA 11 and minimize ``beta``::
+
+            [[Q_i, Q_i D_bar_i^T], [*, (y_h^2 / zeta) I]] > 0                       (37)
+            [[zeta, x_bar0^T], [x_bar0, Q_m0]] >= 0      (x_bar0^T P_2 x_bar0 <= zeta, initial mode)
+            [[Q_i, 0, Q_i D_bar_di^T], [*, (beta - zeta) I, E_bar_di^T], [*, *, beta I]] > 0   (38)
+
+    beta : float, optional
+        With ``theorem4``: a fixed ``beta`` (feasibility) instead of minimizing it.
+    zeta : float, optional
+        With ``theorem4``: the fixed ``zeta``; default: the best of a logarithmic grid.
+    solver : {"CLARABEL", "SCS"}
+    margin : float
+
+    Returns
+    -------
+    LMIResult
+        ``gains`` is ``K`` (N, p, n_aug); certificates ``Q``, ``T2``, ``P2``; ``params`` holds ``form``,
+        ``decay``, ``lambdas``, ``ms_abscissa`` (continuous second-moment test of
+        ``A_bar + B_bar K``) and, with ``theorem4``, ``beta`` and ``zeta`` (``||y_d||_inf <= beta``).
+
+    Raises
+    ------
+    SynthesisError
+        Infeasible, or no solution passed the re-check, or (coupled form) the certified gains fail the
+        independent mean-square test, which would mean a numerical failure.
+    """
+    check_plant(plant)
+    solver = _check_common(solver, margin)
+    if form not in ("coupled", "printed"):
+        raise ValueError(f"form: expected 'coupled' or 'printed', got {form!r}")
+    if decay is None:
+        decay = COUPLED_DECAY_DEFAULT if form == "coupled" else PRINTED_DECAY
+    decay = _nonneg("decay", decay)
+    lam = tuple(lambdas)
+    if len(lam) != 3:
+        raise ValueError(f"lambdas: expected 3 values (lam1, lam2, lam3), got {len(lam)}")
+    lam1, lam2, lam3 = (_positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
+    if not isinstance(theorem4, bool):
+        raise TypeError(f"theorem4: expected a bool, got {theorem4!r}")
+    if theorem4 and zeta is None:
+        return _theorem4_grid(plant, form, decay, (lam1, lam2, lam3), beta, solver, margin)
+    if zeta is not None:
+        zeta = _positive("zeta", zeta)
+    if beta is not None:
+        beta = _positive("beta", beta)
+
+    N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
+    Ab, Bb, Cb, Cdb, Hb, Pi = plant.A_bar, plant.B_bar, plant.C_bar, plant.C_d_bar, plant.H_bar, plant.Pi
+    coupled = form == "coupled"
+    Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
+    T = {f"T2_{i + 1}": cp.Variable((p, na), name=f"T2_{i + 1}") for i in range(N)}
+    variables: dict[str, Any] = {**Q, **T}
+    proj = [np.eye(na) - Bb[i] @ np.linalg.pinv(Bb[i]) for i in range(N)]
+    Gh = [proj[i] @ Cb[i] for i in range(N)]
+    Gd = [proj[i] @ Cdb[i] for i in range(N)]
+
+    def lmi30(i: int) -> Builder:
+        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+            Qi = v[f"Q_{i + 1}"]
+            M = Ab[i] @ Qi + Bb[i] @ v[f"T2_{i + 1}"]
+            X = M + M.T + decay * Qi
+            if coupled:
+                X = X + Pi[i, i] * Qi
+            row: list[Any] = [X]
+            diag: list[Any] = []
+            for G, lam_k in ((Gh[i], lam1), (Gd[i], lam2), (Hb[i], lam3)):
+                if G.shape[1] > 0:
+                    row.append(G)
+                    diag.append(-(lam_k**2) * np.eye(G.shape[1]))
+            if coupled:
+                for j in range(N):
+                    if j != i and Pi[i, j] > 0:
+                        row.append(np.sqrt(Pi[i, j]) * Qi)
+                        diag.append(-v[f"Q_{j + 1}"])
+            return _sym_bmat(row, diag, bmat)
+
+        return build
+
+    def pos(i: int) -> Builder:
+        return lambda v, bmat: v[f"Q_{i + 1}"] - _NORMALIZATION * np.eye(na)
+
+    lmis = [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)]
+    lmis += [_LMI(f"Q_{i + 1} > I", +1, pos(i)) for i in range(N)]
+    label = "coupled form (ERRATA 10, 12)" if coupled else "printed uncoupled form (ERRATA 10)"
+    theorem = f"Theorem 3, LMI (30), {label}, decay={decay:g}, lambdas=({lam1:g}, {lam2:g}, {lam3:g})"
+    objective: Any = 0
+    extra: list[Any] = []
+    params: dict[str, Any] = {"form": form, "decay": decay, "lambdas": [lam1, lam2, lam3], "margin": margin}
+    if zeta is not None:
+        theorem = theorem.replace("Theorem 3", "Theorems 3 and 4").replace(
+            "LMI (30)", "LMIs (30), (37), (38) (ERRATA 11)"
+        ) + f", zeta={zeta:g}"
+        beta_var = cp.Variable(name="beta")
+        if beta is None:
+            variables["beta"] = beta_var
+            objective = beta_var
+        lmis += _theorem4_lmis(plant, zeta, beta)
+        params["zeta"] = zeta
+    hint = (
+        "a smaller decay rate (on the paper plant the coupled form is feasible up to about 0.35, "
+        "the printed form only up to about 0.1, not at the paper's 1), other lambdas, or solver='SCS'"
+    )
+    if theorem4 or zeta is not None:
+        hint = "a larger zeta or beta, a smaller decay rate, or other lambdas"
+    values, used, status, margins, elapsed = _solve(
+        lmis, variables, objective, solver, margin, theorem, hint, extra
+    )
+    Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
+    T2 = np.stack([values[f"T2_{i + 1}"] for i in range(N)])
+    K = np.linalg.solve(Qs, np.transpose(T2, (0, 2, 1))).transpose(0, 2, 1)  # T Q^-1, Q symmetric
+    ms: StabilityResult = ms_stability_continuous(closed_loop_continuous(plant, K), plant.Pi)
+    params["ms_abscissa"] = ms.abscissa_or_radius
+    if zeta is not None:
+        params["beta"] = float(values["beta"]) if beta is None else beta
+    if coupled and not ms.stable:
+        raise SynthesisError(
+            f"{theorem}: the certificate passed its re-check but the second-moment test finds the loop "
+            f"mean-square unstable (abscissa {ms.abscissa_or_radius:.3g}); a numerical failure of solver "
+            f"{used} (status {status!r}). Try {hint}."
+        )
+    return LMIResult(
+        gains=K,
+        certificates={"Q": Qs, "T2": T2, "P2": np.linalg.inv(Qs)},
+        solver=used,
+        status=status,
+        solve_time_s=elapsed,
+        margins=margins,
+        recheck_ok=True,
+        theorem=theorem,
+        params=params,
+    )
+
+
+def _theorem4_lmis(plant: MJSPlant, zeta: float, beta: float | None) -> list[_LMI]:
+    """(37), the initial-state bound and (38) as corrected by ERRATA 11, for every mode."""
+    N, na = plant.n_modes, plant.n_aug
+    ny, nd = plant.n_outputs, plant.D_d.shape[1]
+    Db, Ddb, Ed = plant.D_bar, plant.D_d_bar, plant.E_d
+    yh2 = float(plant.y_h @ plant.y_h)
+    if yh2 <= 0:
+        raise ValueError("theorem4: (37) needs a nonzero reference y_h, got y_h = 0")
+    x_bar0 = np.concatenate([plant.x0, np.zeros(ny)]).reshape(-1, 1)
+    m0 = plant.mode0
+
+    def lmi37(i: int) -> Builder:
+        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+            Qi = v[f"Q_{i + 1}"]
+            return _sym_bmat([Qi, Qi @ Db[i].T], [(yh2 / zeta) * np.eye(ny)], bmat)
+
+        return build
+
+    def lmi38(i: int) -> Builder:
+        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+            Qi = v[f"Q_{i + 1}"]
+            b = v["beta"] if beta is None else beta
+            e_p = Ed.shape[2]
+            top = [Qi, np.zeros((na, e_p)), Qi @ Ddb[i].T]
+            mid = [np.zeros((e_p, na)), (b - zeta) * np.eye(e_p), Ed[i].T]
+            bot = [Ddb[i] @ Qi, Ed[i], b * np.eye(nd)]
+            M = bmat([top, mid, bot])
+            return M
+
+        return build
+
+    def initial(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+        # [[zeta, x0^T], [x0, Q]] >= 0  <=>  x0^T Q^-1 x0 <= zeta (Schur complement).
+        return _sym_bmat([np.array([[zeta]]), x_bar0.T], [v[f"Q_{m0 + 1}"]], bmat)
+
+    out = [_LMI(f"(37) mode {i + 1}", +1, lmi37(i)) for i in range(N)]
+    out += [_LMI(f"(38) mode {i + 1}", +1, lmi38(i)) for i in range(N)]
+    out.append(_LMI(f"x_bar(0)^T P_2,{m0 + 1} x_bar(0) <= zeta", +1, initial))
+    return out
+
+
+def _theorem4_grid(
+    plant: MJSPlant,
+    form: str,
+    decay: float,
+    lambdas: tuple[float, float, float],
+    beta: float | None,
+    solver: str,
+    margin: float,
+) -> LMIResult:
+    """Theorem 4 with zeta searched on a logarithmic grid (zeta makes (37)/(38) non-convex jointly)."""
+    x_bar0 = np.concatenate([plant.x0, np.zeros(plant.n_outputs)])
+    base = max(float(x_bar0 @ x_bar0), 1.0)  # x0^T P x0 <= |x0|^2 since Q >= I
+    best: LMIResult | None = None
+    errors: list[str] = []
+    t0 = time.perf_counter()
+    for zeta in base * np.logspace(-3, 0, 7):
+        try:
+            res = synthesize_controller(plant, form, decay, lambdas, False, beta, float(zeta), solver, margin)
+        except SynthesisError as exc:
+            errors.append(f"zeta={zeta:.3g}: {str(exc).split('. ')[1] if '. ' in str(exc) else exc}")
+            continue
+        if best is None or res.params["beta"] < best.params["beta"]:
+            best = res
+    if best is None:
+        raise SynthesisError(
+            "Theorems 3 and 4 (ERRATA 11): infeasible for every zeta on the grid "
+            f"{base:.3g} * logspace(-3, 0, 7): " + "; ".join(errors[:2])
+            + ". Try a smaller decay rate, other lambdas, or a given zeta/beta."
+        )
+    params = dict(best.params, zeta_search="logspace grid of 7 values, best beta kept")
+    return LMIResult(best.gains, best.certificates, best.solver, best.status, time.perf_counter() - t0,
+                     best.margins, best.recheck_ok, best.theorem, params)
+
+
+# ----------------------------------------------------------------------------- both
+@dataclass(frozen=True)
+class ISMDesign:
+    """Observer and nominal controller of the ISM scheme, with the stability verdict.
+
+    Attributes
+    ----------
+    L : ndarray (N, q, n_aug)
+        Observer gains (6).
+    K : ndarray (N, p, n_aug)
+        Nominal controller gains, ``u1 = +K_i x_bar - K_hi h_hat`` (16).
+    observer, controller : LMIResult
+    mean_square_stable : bool
+        Continuous-time second-moment test of ``A_bar_i + B_bar_i K_i`` (undisturbed ISM sliding motion).
+    ms_stability : StabilityResult
+    status : str
+        ``"ok"`` when both syntheses passed their re-checks and the loop is mean-square stable, else a
+        short reason.
+    recheck_ok : bool
+    solve_time_s : float
+        Observer plus controller, construction included.
+    """
+
+    L: FloatArray
+    K: FloatArray
+    observer: LMIResult
+    controller: LMIResult
+    mean_square_stable: bool
+    ms_stability: StabilityResult
+    status: str
+    recheck_ok: bool
+    solve_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "K": self.K.tolist(),
+            "L": self.L.tolist(),
+            "status": self.status,
+            "recheck_ok": self.recheck_ok,
+            "mean_square_stable": self.mean_square_stable,
+            "ms_abscissa": self.ms_stability.abscissa_or_radius,
+            "solve_time_s": self.solve_time_s,
+            "observer": self.observer.to_dict(),
+            "controller": self.controller.to_dict(),
+        }
+
+
+def synthesize(
+    plant: MJSPlant,
+    lam1: float = 0.8,
+    observer_decay: float = 0.0,
+    **controller_kwargs: Any,
+) -> ISMDesign:
+    """Observer (Theorem 1) and nominal controller (Theorem 3/4) for ``plant``.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    lam1 : float
+        Observer's ``lambda_1`` in (8).
+    observer_decay : float
+        Observer's certified decay rate.
+    **controller_kwargs
+        Passed to :func:`synthesize_controller` (``form``, ``decay``, ``lambdas``, ``theorem4``, ``beta``,
+        ``zeta``, ``solver``, ``margin``); ``solver`` and ``margin`` also apply to the observer.
+
+    Returns
+    -------
+    ISMDesign
+    """
+    t0 = time.perf_counter()
+    obs_kwargs = {k: controller_kwargs[k] for k in ("solver", "margin") if k in controller_kwargs}
+    observer = synthesize_observer(plant, lam1=lam1, decay=observer_decay, **obs_kwargs)
+    controller = synthesize_controller(plant, **controller_kwargs)
+    ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)
+    recheck = observer.recheck_ok and controller.recheck_ok
+    status = "ok" if (recheck and ms.stable) else (
+        "mean-square unstable (printed form gives no jump-system guarantee)" if recheck else "re-check failed"
+    )
+    return ISMDesign(
+        L=observer.gains,
+        K=controller.gains,
+        observer=observer,
+        controller=controller,
+        mean_square_stable=ms.stable,
+        ms_stability=ms,
+        status=status,
+        recheck_ok=recheck,
+        solve_time_s=time.perf_counter() - t0,
+    )

@@ -1,0 +1,186 @@
+"""LMI synthesis: certificates re-checked independently, Monte Carlo of the certified decay, closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import expm
+
+from baselines.errors import SynthesisError
+from baselines.lmi import synthesize, synthesize_controller, synthesize_observer
+from baselines.stability import closed_loop_continuous, ms_stability_continuous
+from mjs_env import MJSPlant, ModeChain
+
+
+def coupled_lyapunov_max_eig(A_cl: np.ndarray, P: np.ndarray, Pi: np.ndarray, decay: float) -> float:
+    """max_i lambda_max(sym(P_i A_i) + sum_j pi_ij P_j + decay P_i): < 0 certifies L V <= -decay V."""
+    N = A_cl.shape[0]
+    out = -np.inf
+    for i in range(N):
+        M = P[i] @ A_cl[i]
+        X = M + M.T + sum(Pi[i, j] * P[j] for j in range(N)) + decay * P[i]
+        out = max(out, float(np.linalg.eigvalsh(X).max()))
+    return out
+
+
+def test_default_controller_certificate(plant: MJSPlant) -> None:
+    res = synthesize_controller(plant)
+    assert res.recheck_ok and res.solver == "CLARABEL" and res.params["decay"] == 0.25
+    assert all(m < -res.params["margin"] for m in res.margins.values())
+    assert res.gains.shape == (2, 1, 5)
+    # Independent check: the Lyapunov functions x^T P_2i x satisfy the coupled generator inequality with
+    # the certified decay, computed directly (no Schur complement, no lambda terms).
+    A_cl = closed_loop_continuous(plant, res.gains)
+    P2 = np.linalg.inv(res.certificates["Q"])
+    assert coupled_lyapunov_max_eig(A_cl, P2, plant.Pi, 0.25) < 0
+    ms = ms_stability_continuous(A_cl, plant.Pi)
+    assert ms.stable and ms.abscissa_or_radius <= -0.25 + 1e-9
+    assert res.params["ms_abscissa"] == pytest.approx(ms.abscissa_or_radius)
+
+
+def test_certified_decay_by_monte_carlo(plant: MJSPlant) -> None:
+    # E[x^T P_r x](T) <= exp(-decay T) V(0): checked on exact sample paths of the jump system.
+    res = synthesize_controller(plant)
+    A_cl = closed_loop_continuous(plant, res.gains)
+    P2 = np.linalg.inv(res.certificates["Q"])
+    x0 = np.array([20.0, -20.0, 40.0, -20.0, 0.0])
+    T, n_paths = 6.0, 200
+    rng = np.random.default_rng(11)
+    V = np.empty(n_paths)
+    for k in range(n_paths):
+        chain = ModeChain(plant.Pi, rng, 0)
+        x, t = x0.copy(), 0.0
+        while chain.next_time < T:
+            x = expm(A_cl[chain.mode] * (chain.next_time - t)) @ x
+            t = chain.next_time
+            chain.jump()
+        x = expm(A_cl[chain.mode] * (T - t)) @ x
+        V[k] = x @ P2[chain.mode] @ x
+    bound = np.exp(-0.25 * T) * (x0 @ P2[0] @ x0)
+    assert V.mean() < bound + 4 * V.std(ddof=1) / np.sqrt(n_paths)
+    # Anti-test: the open loop (K = 0) breaks the same bound (mode 2 is unstable).
+    assert not ms_stability_continuous(plant.A_bar, plant.Pi).stable
+
+
+def test_printed_form_is_not_jump_stable(plant: MJSPlant) -> None:
+    # ERRATA 12: the uncoupled LMI certifies every mode alone, not the jump system.
+    res = synthesize_controller(plant, form="printed", decay=0.05)
+    A_cl = closed_loop_continuous(plant, res.gains)
+    assert np.all(np.linalg.eigvals(A_cl).real < -0.025 + 1e-9)  # each mode decays at rate decay/2
+    assert not ms_stability_continuous(A_cl, plant.Pi).stable
+    assert "printed" in res.theorem
+
+
+def test_paper_decay_is_infeasible(plant: MJSPlant) -> None:
+    # The paper's "+Q_i" (decay 1) is infeasible in both forms on its own plant (docs/synthesis.md).
+    for form in ("printed", "coupled"):
+        with pytest.raises(SynthesisError, match=rf"Theorem 3, LMI \(30\), {form}.*decay=1,.*CLARABEL: "
+                                                 r"status .*infeasible.*SCS.*Try a smaller decay rate"):
+            synthesize_controller(plant, form=form, decay=1.0)
+
+
+def test_observer_paper_plant(plant: MJSPlant) -> None:
+    res = synthesize_observer(plant, decay=1.0)
+    L = res.gains
+    assert L.shape == (2, 2, 5) and np.all(L[:, :, 4] == 0.0)  # ERRATA 3: the free column fixed to 0
+    E = plant.W + L @ plant.C_bar @ plant.V  # error dynamics (7)
+    ms = ms_stability_continuous(E, plant.Pi)
+    assert ms.stable and ms.abscissa_or_radius <= -1.0 + 1e-9
+    assert coupled_lyapunov_max_eig(E, res.certificates["P1"], plant.Pi, 1.0) < 0
+    np.testing.assert_allclose(res.certificates["T1"], res.certificates["P1"] @ L, atol=1e-12)
+
+
+def _scalar_plant(a: float, b: float, w: float, c: float, v: float, c_d: float) -> MJSPlant:
+    one = np.ones((1, 1, 1))
+    return MJSPlant(A=a * one, B=b * one, C=c * one, C_d=c_d * one, D=one, D_d=one, E_d=0.1 * one,
+                    W=w * one, V=v * one, Pi=np.zeros((1, 1)), x0=np.ones(1), sigma0=np.ones(1),
+                    y_h=np.ones(1))
+
+
+def test_observer_scalar_closed_form() -> None:
+    # One mode, n = q = 1: with P >= 1 the LMI holds for some L iff
+    # min_l 2 w + decay + 2 l c v + l^2 c_d^2 / lam^2 < 0, i.e. decay < c^2 v^2 lam^2 / c_d^2 - 2 w.
+    w, c, v, c_d, lam = 0.5, 1.0, 1.0, 1.0, 2.0
+    threshold = c * c * v * v * lam * lam / (c_d * c_d) - 2 * w  # = 3
+    pl = _scalar_plant(-1.0, 1.0, w, c, v, c_d)
+    res = synthesize_observer(pl, lam1=lam, decay=threshold - 0.2)
+    ell = res.gains[0, 0, 0]
+    P = res.certificates["P1"][0, 0, 0]
+    assert 2 * P * (w + ell * c * v) + (threshold - 0.2) * P + (P * ell * c_d) ** 2 / lam**2 < 0
+    with pytest.raises(SynthesisError, match=r"Theorem 1, LMI \(8\).*decay=3.2"):
+        synthesize_observer(pl, lam1=lam, decay=threshold + 0.2)
+
+
+def test_controller_scalar_closed_form() -> None:
+    # x' = a x + b u with its error integral: controllable for b != 0, so any decay is feasible and the
+    # poles move left of -decay/2; with b = 0 the integrator's pole at 0 is uncontrollable: infeasible.
+    pl = _scalar_plant(0.3, 1.0, -1.0, 1.0, 1.0, 1.0)
+    res = synthesize_controller(pl, decay=4.0)
+    assert np.all(np.linalg.eigvals(closed_loop_continuous(pl, res.gains)).real < -2.0)
+    with pytest.raises(SynthesisError, match="no certified solution"):
+        synthesize_controller(_scalar_plant(-1.0, 0.0, -1.0, 1.0, 1.0, 1.0), decay=0.0)
+
+
+def _random_plant(N: int, n: int, seed: int) -> MJSPlant:
+    """Random jump system that is mean-square stabilizable by construction.
+
+    p = n with B_i near I, and one D for all modes: then u can set x' = -alpha x - b D^T xi in every
+    mode, and P = [[I, eps D^T], [eps D, b]] is a common Lyapunov matrix (docs/synthesis.md), whatever
+    Pi is. q = p_h <= n with V_i invertible and C_i of full column rank makes the observer feasible.
+    """
+    rng = np.random.default_rng(seed)
+    q = max(1, n - 1)
+    A = rng.normal(size=(N, n, n))
+    B = np.eye(n) + 0.3 * rng.normal(size=(N, n, n))
+    D = np.broadcast_to(rng.normal(size=(1, n)) + 0.5, (N, 1, n))
+    C = rng.normal(size=(N, n, q))
+    C[:, :q, :q] += 3 * np.eye(q)
+    R = rng.uniform(0.1, 3.0, size=(N, N))
+    np.fill_diagonal(R, 0.0)
+    Pi = R - np.diag(R.sum(axis=1))
+    W = rng.normal(size=(N, q, q))
+    V = np.eye(q) + 0.2 * rng.normal(size=(N, q, q))
+    return MJSPlant(A=A, B=B, C=C, C_d=0.3 * rng.normal(size=(N, n, 1)), D=D, D_d=D.copy(),
+                    E_d=np.full((N, 1, 1), 0.1), W=W, V=V, Pi=Pi, x0=np.ones(n), sigma0=np.ones(q),
+                    y_h=np.ones(1))
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 3), st.integers(0, 2**31 - 1))
+def test_random_stabilizable_systems(N: int, n: int, seed: int) -> None:
+    pl = _random_plant(N, n, seed)
+    design = synthesize(pl, observer_decay=0.1, decay=0.1)
+    assert design.recheck_ok and design.mean_square_stable and design.status == "ok"
+    assert design.ms_stability.abscissa_or_radius <= -0.1 + 1e-7
+    E = pl.W + design.L @ pl.C_bar @ pl.V
+    assert ms_stability_continuous(E, pl.Pi).abscissa_or_radius <= -0.1 + 1e-7
+
+
+def test_theorem4_reports_beta_or_infeasibility(plant: MJSPlant) -> None:
+    # Corrected Theorem 4 (ERRATA 11) is feasible on the paper plant only without decay and for zeta
+    # near 100, with large gains; beta bounds ||y_d||_inf and exceeds zeta by (38).
+    res = synthesize_controller(plant, decay=0.0, zeta=100.0)
+    assert res.params["beta"] > 100.0 and "Theorems 3 and 4" in res.theorem
+    with pytest.raises(SynthesisError, match="Theorems 3 and 4"):
+        synthesize_controller(plant, decay=0.25, zeta=100.0)
+
+
+def test_bad_input_messages(plant: MJSPlant) -> None:
+    with pytest.raises(TypeError, match="plant: expected an mjs_env.MJSPlant, got dict"):
+        synthesize_controller({})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="form: expected 'coupled' or 'printed', got 'paper'"):
+        synthesize_controller(plant, form="paper")
+    with pytest.raises(ValueError, match="decay: expected a finite float >= 0, got -0.1"):
+        synthesize_controller(plant, decay=-0.1)
+    with pytest.raises(ValueError, match=r"lambdas: expected 3 values"):
+        synthesize_controller(plant, lambdas=(0.8, 0.8))
+    with pytest.raises(ValueError, match=r"lambdas\[1\]: expected a finite float > 0, got 0"):
+        synthesize_controller(plant, lambdas=(0.8, 0, 0.8))
+    with pytest.raises(ValueError, match="solver: expected one of"):
+        synthesize_observer(plant, solver="MOSEK")
+    with pytest.raises(ValueError, match="lam1: expected a finite float > 0"):
+        synthesize_observer(plant, lam1=-1.0)
+    with pytest.raises(ValueError, match="Pi: every row must sum to zero"):
+        plant.replace(Pi=np.array([[-1.0, 2.0], [1.0, -1.0]]))
