@@ -188,5 +188,7 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
     """
     if not isinstance(name, str) or name not in _FACTORIES:
         raise ValueError(f"baseline: expected one of {sorted(BASELINES)}, got {name!r}")
-    check_config(config, need_state=False, need_mode=False, who=f"baseline {name!r}")
+    # Check what the policy reads before any design is solved (a clear error, no wasted LMI solve).
+    needs = name != "zero"
+    check_config(config, need_state=needs, need_mode=needs, who=f"baseline {name!r}")
     return _FACTORIES[name](config, **kwargs)

@@ -208,3 +208,48 @@ def test_printed_literal_diverges_and_printed_stable_sign_does_not():
         assert div, "u1 = +K x_bar as printed should diverge within a few seconds"
         e, div = _rollout(fixed, seed)
         assert not div and np.all(np.isfinite(e))
+
+
+def _lockstep(name, seeds, steps=1000, **env_kw):
+    """Run baseline ``name`` on several seeds in lockstep (one batched predict per step)."""
+    envs = [gym.make("MJS-ISM-v0", **env_kw) for _ in seeds]
+    pol = make_baseline(name, envs[0].unwrapped.config)
+    obs = np.stack([e.reset(seed=int(s))[0] for e, s in zip(envs, seeds, strict=True)])
+    alive = np.ones(len(seeds), dtype=bool)
+    abs_e = np.full((steps, len(seeds)), np.nan)
+    peak_x = np.zeros(len(seeds))
+    state = None
+    for k in range(steps):
+        a, state = pol.predict(obs, state, episode_start=np.full(len(seeds), k == 0))
+        for i in np.flatnonzero(alive):
+            obs[i], _, term, _, info = envs[i].step(a[i])
+            abs_e[k, i] = abs(info["e"][0])
+            peak_x[i] = max(peak_x[i], float(np.linalg.norm(info["x_bar"])))
+            alive[i] = not term
+    return alive, abs_e, peak_x
+
+
+def test_corrected_ism_bounded_and_tracks_statistically_on_20_seeds():
+    """ERRATA 16: tracking as a statistic. Measured on seeds 0-19 (10 s, default task): every episode
+    bounded (max ||x_bar|| 115-223), mean |e| over t >= 2 s 14.6 for y_h = 30 (the zero input:
+    about 176). The bounds below leave room for solver-level changes of the synthesized gains."""
+    alive, abs_e, peak_x = _lockstep("ism", range(20))
+    assert alive.all()
+    assert np.max(peak_x) < 2e3
+    mean_after = float(np.mean(abs_e[199:]))
+    assert mean_after < 20.0
+    # Statistically stationary, not growing: the last 4 s are no worse than seconds 2-6.
+    assert np.mean(abs_e[600:]) < 1.5 * np.mean(abs_e[199:600])
+
+
+def test_switching_gain_equals_unit_vector_form_for_scalar_input():
+    """For p = 1, (18) with ERRATA 6 is u2 = -(F B)^-1 (alpha |F B| + eps ||F C|| + d ||F C_d||) sign(s)."""
+    plant = mjs_env.paper_plant()
+    cfg = _config()
+    for F in ("pinv", "transpose"):
+        pol = ISMPolicy(cfg, PRINTED_L, -PRINTED_K, F=F, alpha=0.7, epsilon=1.3, d_bound=0.9)
+        for i in range(2):
+            FB = (pol.F[i] @ plant.B_bar[i])[0, 0]
+            expected = (0.7 * abs(FB) + 1.3 * np.linalg.norm(pol.F[i] @ plant.C_bar[i])
+                        + 0.9 * np.linalg.norm(pol.F[i] @ plant.C_d_bar[i])) / FB
+            np.testing.assert_allclose(pol.G[i, 0, 0], expected, rtol=1e-12)
