@@ -121,7 +121,9 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
                              f"observations, got shape {np.shape(action)}")
         a = a.reshape(B, p).astype(np.float32)
         hh = getattr(policy, "last_h_hat", None)
-        hh = None if hh is None else np.asarray(hh, dtype=np.float64).reshape(B, -1)
+        if hh is not None:
+            hh = np.asarray(hh, dtype=np.float64)
+            hh = hh.reshape(B, -1) if hh.size and hh.size % B == 0 else None  # ignore a malformed one
         start = np.zeros(B, dtype=bool)
         for i in np.flatnonzero(active):
             if hh is not None:

@@ -80,12 +80,12 @@ def _pretrained_dir() -> Path | None:
 
 
 def _shipped_agents() -> list[str]:
-    """Names of the agents shipped under ``agents/pretrained/`` (file stems and folder names)."""
+    """Names of the agents shipped under ``agents/pretrained/``."""
     folder = _pretrained_dir()
     if folder is None or not folder.is_dir():
         return []
-    names = {p.stem for p in folder.glob("*.zip")} | {p.name for p in folder.iterdir() if p.is_dir()}
-    return sorted(n for n in names if not n.startswith((".", "_")))
+    # As agents.load.pretrained_names: the model zips (their VecNormalize .pkl sits next to them).
+    return sorted(p.stem for p in folder.glob("*.zip") if not p.name.startswith((".", "_")))
 
 
 def pretrained_available(name: str = PRETRAINED_DEFAULT) -> tuple[bool, str]:

@@ -245,3 +245,23 @@ def test_metric_options_reach_the_metrics() -> None:
     a, b = short.episodes[0], long.episodes[0]
     assert a["cost_transient"] < b["cost_transient"]
     assert a["cost"] == b["cost"]
+
+
+def test_saved_agent_by_path(tmp_path: Path) -> None:
+    """A stable-baselines3 model zip (untrained: only the loading path matters) is compared by path."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("agents.load")
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", gym.make("MJS-ISM-v0"), n_steps=64, batch_size=32, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [8]})
+    model.save(tmp_path / "tiny.zip")
+    comp = run(("zero=test_compare:make_zero", f"tiny={tmp_path / 'tiny.zip'}"),
+               scenarios=("default", "mode-hidden"), seeds=2, steps=40)
+    by = {(r["policy"], r["scenario"]): r for r in comp.results}
+    assert by[("tiny", "default")]["status"] == "ok" and by[("tiny", "default")]["episodes"] == 2
+    assert by[("tiny", "mode-hidden")]["status"] == "n/a"  # trained with the mode: 9 inputs, env gives 7
+    assert parse_policy_spec(str(tmp_path / "tiny.zip")).kind == "agent"
