@@ -1,0 +1,157 @@
+"""Aggregate scores over training runs and tasks: IQM, median/IQR and stratified bootstrap CIs.
+
+A small numpy re-implementation of the interval estimates of rliable (Agarwal et al., 2021), which
+cannot be installed with our dependency versions. Scores come as one array per *task* (here: per
+evaluation scenario), each holding one score per *run* (here: per training seed); NaN entries are
+runs for which the task does not apply and are dropped.
+
+* :func:`iqm` is the interquartile mean: the mean of the middle 50% of the pooled scores, with
+  ``floor(0.25 n)`` values cut from each end, as ``scipy.stats.trim_mean(x, 0.25)`` and rliable do.
+* :func:`stratified_bootstrap_ci` resamples the runs *within each task* independently, with
+  replacement, recomputes the statistic on the pooled resample, and reports the percentile interval.
+  Tasks are the strata: every resample keeps the number of runs of every task, so a statistic never
+  sees a task more or less often than the data has it.
+
+References
+----------
+R. Agarwal, M. Schwarzer, P. S. Castro, A. Courville, M. G. Bellemare. "Deep reinforcement learning
+at the edge of the statistical precipice." NeurIPS 2021.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "STATISTICS",
+    "iqm",
+    "median_iqr",
+    "stratified_bootstrap_ci",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def _finite(values: ArrayLike) -> FloatArray:
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    return v[np.isfinite(v)]
+
+
+def iqm(values: ArrayLike) -> float:
+    """Interquartile mean of the finite values: ``floor(0.25 n)`` cut from each end, the rest averaged.
+
+    >>> iqm([1, 2, 3, 4, 100, 5, 6, 7])   # sorted 1..7, 100: cut 2 each side, mean of 3, 4, 5, 6
+    4.5
+    """
+    v = np.sort(_finite(values))
+    n = len(v)
+    if n == 0:
+        return math.nan
+    k = int(0.25 * n)
+    return float(np.mean(v[k : n - k]))
+
+
+def _median(values: ArrayLike) -> float:
+    v = _finite(values)
+    return float(np.median(v)) if len(v) else math.nan
+
+
+def _mean(values: ArrayLike) -> float:
+    v = _finite(values)
+    return float(np.mean(v)) if len(v) else math.nan
+
+
+STATISTICS: dict[str, Callable[[ArrayLike], float]] = {"iqm": iqm, "median": _median, "mean": _mean}
+
+
+def median_iqr(values: ArrayLike) -> dict[str, Any]:
+    """Median, quartiles (numpy linear interpolation) and count of the finite values."""
+    v = _finite(values)
+    if len(v) == 0:
+        return {"median": math.nan, "q25": math.nan, "q75": math.nan, "n": 0}
+    q25, med, q75 = np.quantile(v, [0.25, 0.5, 0.75])
+    return {"median": float(med), "q25": float(q25), "q75": float(q75), "n": int(len(v))}
+
+
+def stratified_bootstrap_ci(
+    per_task: Sequence[ArrayLike],
+    statistic: str | Callable[[ArrayLike], float] = "iqm",
+    n_boot: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Point estimate and stratified-bootstrap percentile interval of ``statistic`` over pooled scores.
+
+    Parameters
+    ----------
+    per_task : sequence of array_like
+        One 1-d array of run scores per task (lengths may differ; NaNs are dropped).
+    statistic : str or callable
+        ``"iqm"``, ``"median"``, ``"mean"``, or a function of the pooled 1-d scores.
+    n_boot : int
+        Number of bootstrap resamples (>= 1).
+    level : float
+        Confidence level in (0, 1).
+    seed : int
+        Seed of the ``numpy.random.default_rng`` that draws the resamples (deterministic).
+
+    Returns
+    -------
+    dict
+        ``estimate`` (the statistic on the data), ``ci`` ([low, high], the ``(1 -+ level) / 2``
+        quantiles of the bootstrap distribution; [nan, nan] when no task has 2 or more runs, since
+        then every resample equals the data), ``n_runs`` per task, ``n_boot``, ``level``.
+    """
+    if isinstance(statistic, str):
+        if statistic not in STATISTICS:
+            raise ValueError(
+                f"statistic: expected one of {sorted(STATISTICS)} or a callable, got {statistic!r}"
+            )
+        fn = STATISTICS[statistic]
+    elif callable(statistic):
+        fn = statistic
+    else:
+        raise TypeError(f"statistic: expected a name or a callable, got {type(statistic).__name__}")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
+        raise ValueError(f"n_boot: expected an int >= 1, got {n_boot!r}")
+    if not (0 < level < 1):
+        raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
+    tasks = [_finite(t) for t in per_task]
+    tasks = [t for t in tasks if len(t)]
+    n_runs = [int(len(t)) for t in tasks]
+    if not tasks:
+        return {
+            "estimate": math.nan,
+            "ci": [math.nan, math.nan],
+            "n_runs": n_runs,
+            "n_boot": int(n_boot),
+            "level": level,
+        }
+    estimate = float(fn(np.concatenate(tasks)))
+    if max(n_runs) < 2:
+        return {
+            "estimate": estimate,
+            "ci": [math.nan, math.nan],
+            "n_runs": n_runs,
+            "n_boot": int(n_boot),
+            "level": level,
+        }
+    rng = np.random.default_rng(seed)
+    # One index matrix per task, drawn in task order: reproducible for a given seed and data shape.
+    idx = [rng.integers(0, len(t), size=(n_boot, len(t))) for t in tasks]
+    boot = np.empty(n_boot)
+    for b in range(n_boot):
+        boot[b] = fn(np.concatenate([t[i[b]] for t, i in zip(tasks, idx, strict=True)]))
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return {
+        "estimate": estimate,
+        "ci": [float(lo), float(hi)],
+        "n_runs": n_runs,
+        "n_boot": int(n_boot),
+        "level": level,
+    }

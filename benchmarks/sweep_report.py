@@ -1,0 +1,553 @@
+"""The report of a sweep: tables over training seeds, ratios, aggregate scores, learning curves.
+
+Statistics (also in ``docs/sweep.md``):
+
+* A *run* is one policy at one training seed (a baseline is a single run: it has no training seed).
+  Its value of a metric in a scenario is the mean over the evaluation seeds (the same seeds for every
+  policy: paired). ``cost``, ``cost_transient``, ``cost_steady`` and the divergence rate use every
+  episode (the divergence penalty is part of the cost); the other metrics use the episodes that did not
+  diverge. Agents are always scored with their *final* model, never the best on evaluation seeds.
+* Per policy, the tables give the median and the interquartile range (numpy's linear quantiles) of
+  the run values over training seeds.
+* Ratios to a reference (``ism``, ``jump-lq``) are per run: the run's mean cost over the evaluation
+  seeds divided by the reference's mean cost over the same seeds; median and IQR over training seeds.
+* Aggregate scores pool the per-run ratios to the first reference over every evaluated scenario: the
+  interquartile mean (IQM) and the median, with percentile intervals from the stratified bootstrap
+  (training seeds resampled within each scenario), :mod:`benchmarks.aggregate`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
+from benchmarks.sweep_config import SweepConfig, baseline_label, expand
+from benchmarks.sweep_store import SweepStore
+
+__all__ = ["ALL_EPISODES", "HEADLINE", "collect", "headline_text", "run_values", "write_report"]
+
+# Metrics averaged over every episode (diverged ones included); the others skip diverged episodes.
+ALL_EPISODES = ("return", "cost", "cost_transient", "cost_steady", "diverged")
+# (metric, column title) of the headline table.
+HEADLINE = (
+    ("cost", "episode cost"),
+    ("cost_transient", "cost, t <= T_tr"),
+    ("cost_steady", "cost, t > T_tr"),
+    ("mean_abs_e_after_transient", "mean abs(e), t >= T_tr"),
+    ("peak_abs_u", "peak abs(u)"),
+    ("diverged", "divergence rate"),
+)
+RunKey = tuple[str, int | None, str]  # (policy, train_seed, scenario)
+
+
+# ------------------------------------------------------------------------------------ numbers
+def run_values(
+    results: list[dict[str, Any]],
+) -> tuple[dict[RunKey, dict[str, float]], dict[RunKey, list[int]]]:
+    """Per run and scenario: the mean of every metric over the evaluation seeds, and those seeds."""
+    episodes: dict[RunKey, dict[int, dict[str, float]]] = defaultdict(lambda: defaultdict(dict))
+    for r in results:
+        episodes[(r["policy"], r["train_seed"], r["scenario"])][int(r["eval_seed"])][r["metric"]] = r["value"]
+    out: dict[RunKey, dict[str, float]] = {}
+    seeds: dict[RunKey, list[int]] = {}
+    for key, by_seed in episodes.items():
+        ordered = sorted(by_seed)
+        seeds[key] = ordered
+        names = sorted({m for s in ordered for m in by_seed[s]})
+        diverged = np.array([bool(by_seed[s].get("diverged", 0.0)) for s in ordered])
+        vals: dict[str, float] = {}
+        for name in names:
+            v = np.array([by_seed[s].get(name, math.nan) for s in ordered], dtype=np.float64)
+            if name not in ALL_EPISODES:
+                v = v[~diverged]
+            v = v[np.isfinite(v)]
+            vals[name] = float(np.mean(v)) if len(v) else math.nan
+        out[key] = vals
+    return out, seeds
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v:.{digits}g}"
+
+
+def _fmt_stat(s: dict[str, Any] | None, digits: int = 4) -> str:
+    if s is None or s.get("n", 0) == 0:
+        return "n/a"
+    if s["n"] == 1:
+        return _fmt(s["median"], digits)
+    return f"{_fmt(s['median'], digits)} [{_fmt(s['q25'], digits)}, {_fmt(s['q75'], digits)}]"
+
+
+def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
+    """Everything the report shows, computed from the database (only the tasks of ``config``)."""
+    tasks = expand(config)
+    keys = {t.key for t in tasks}
+    with SweepStore(db, lock=False) as store:
+        rows = store.task_rows(keys=keys)
+        results = store.results(keys)
+        curves = store.curves(keys)
+        invocations = store.invocations()
+    by_key = {r["key"]: r for r in rows}
+    values, seeds_of = run_values(results)
+    agents = [a.label for a in config.agents]
+    baselines = [baseline_label(b) for b in config.baselines]
+    policies = agents + baselines
+    expected = sorted(config.eval_seeds)
+
+    # which runs a policy has (per scenario), complete on every evaluation seed
+    na: dict[tuple[str, str], str] = {}
+    for t in tasks:
+        if t.kind != "eval":
+            continue
+        r = by_key.get(t.key)
+        if r is not None and r["status"] == "done" and (r["result"] or {}).get("status") == "n/a":
+            na[(t.spec["label"], t.spec["scenario"])] = (r["result"] or {}).get("reason", "")
+    runs: dict[tuple[str, str], list[int | None]] = {}
+    incomplete: list[str] = []
+    for sc in config.scenarios:
+        for p in policies:
+            tseeds: list[int | None] = list(config.train_seeds) if p in agents else [None]
+            have = []
+            for s in tseeds:
+                if seeds_of.get((p, s, sc)) == expected:
+                    have.append(s)
+                elif (p, sc) not in na:
+                    incomplete.append(f"{p} (train seed {s}) on {sc}")
+            runs[(p, sc)] = have
+
+    def stat(p: str, sc: str, metric: str) -> dict[str, Any]:
+        return median_iqr([values[(p, s, sc)].get(metric, math.nan) for s in runs[(p, sc)]])
+
+    def ratios(p: str, sc: str, ref: str) -> list[float]:
+        if not runs.get((ref, sc)):
+            return []
+        den = values[(ref, None, sc)]["cost"]
+        return [values[(p, s, sc)]["cost"] / den if den > 0 else math.nan for s in runs[(p, sc)]]
+
+    table: dict[str, dict[str, Any]] = {}
+    for sc in config.scenarios:
+        for p in policies:
+            entry: dict[str, Any] = {
+                "policy": p,
+                "scenario": sc,
+                "kind": "agent" if p in agents else "baseline",
+                "n_runs": len(runs[(p, sc)]),
+                "train_seeds": runs[(p, sc)],
+                "status": "n/a" if (p, sc) in na else "ok",
+                "reason": na.get((p, sc), ""),
+            }
+            for metric, _ in HEADLINE:
+                entry[metric] = stat(p, sc, metric)
+            entry["per_run"] = {
+                str(s): {m: values[(p, s, sc)].get(m, math.nan) for m, _ in HEADLINE} for s in runs[(p, sc)]
+            }
+            for ref in config.references:
+                rr = ratios(p, sc, ref)
+                entry[f"ratio_to_{ref}"] = median_iqr(rr)
+                entry[f"ratio_to_{ref}_per_run"] = rr
+            table[f"{p}|{sc}"] = entry
+
+    aggregate: dict[str, Any] = {}
+    if config.references:
+        ref = config.references[0]
+        for p in policies:
+            per_task = [ratios(p, sc, ref) for sc in config.scenarios]
+            per_task = [t for t in per_task if t]
+            aggregate[p] = {
+                "score": f"cost / {ref}",
+                "scenarios": [sc for sc in config.scenarios if ratios(p, sc, ref)],
+                "iqm": stratified_bootstrap_ci(
+                    per_task, "iqm", config.n_boot, config.level, config.report_seed
+                ),
+                "median": stratified_bootstrap_ci(
+                    per_task, "median", config.n_boot, config.level, config.report_seed
+                ),
+            }
+
+    # learning curves: per agent, the evaluations at the steps every training seed reached
+    curve_runs: dict[str, dict[int, dict[int, float]]] = defaultdict(dict)
+    for c in curves:
+        curve_runs[c["policy"]].setdefault(int(c["train_seed"]), {})[int(c["timesteps"])] = (
+            math.nan if c["cost_mean"] is None else float(c["cost_mean"])
+        )
+    learning: dict[str, Any] = {}
+    for p in agents:
+        by_seed = curve_runs.get(p, {})
+        if not by_seed:
+            continue
+        common = sorted(set.intersection(*(set(v) for v in by_seed.values())))
+        mat = np.array([[by_seed[s][t] for t in common] for s in sorted(by_seed)], dtype=np.float64)
+        q = np.quantile(mat, [0.25, 0.5, 0.75], axis=0) if mat.size else np.zeros((3, 0))
+        learning[p] = {
+            "timesteps": common,
+            "median": q[1].tolist(),
+            "q25": q[0].tolist(),
+            "q75": q[2].tolist(),
+            "n_seeds": len(by_seed),
+            "per_seed": {str(s): [by_seed[s][t] for t in common] for s in sorted(by_seed)},
+        }
+
+    training: dict[str, Any] = {}
+    for a in config.agents:
+        recs = [by_key.get(f"train/{a.label}/seed{s}") for s in config.train_seeds]
+        done = [r for r in recs if r is not None and r["status"] == "done"]
+        sps = [((r["result"] or {}).get("summary") or {}).get("env_steps_per_s") for r in done]
+        training[a.label] = {
+            "algo": a.algo,
+            "start": a.start,
+            "timesteps": a.timesteps,
+            "runs_done": len(done),
+            "runs_failed": sum(r is not None and r["status"] == "failed" for r in recs),
+            "wall_s": median_iqr([r["wall_s"] for r in done]),
+            "env_steps_per_s": median_iqr([v for v in sps if v is not None]),
+        }
+
+    return {
+        "name": config.name,
+        "policies": policies,
+        "agents": agents,
+        "baselines": baselines,
+        "scenarios": list(config.scenarios),
+        "train_scenario": config.train_scenario,
+        "references": list(config.references),
+        "eval_seeds": expected,
+        "train_seeds": list(config.train_seeds),
+        "transient": config.transient,
+        "table": table,
+        "aggregate": aggregate,
+        "learning_curves": learning,
+        "training": training,
+        "incomplete": incomplete,
+        "tasks": _task_summary(rows),
+        "timing": _timing(rows, invocations),
+        "invocations": invocations,
+        "config": config.raw,
+    }
+
+
+def _task_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    counts: dict[str, int] = defaultdict(int)
+    for r in rows:
+        counts[r["status"]] += 1
+    failed = [
+        {"key": r["key"], "error": (r["error"] or "").strip().splitlines()[-1:]}
+        for r in rows
+        if r["status"] == "failed"
+    ]
+    return {"total": len(rows), "counts": dict(counts), "failed": failed}
+
+
+def _timing(rows: list[dict[str, Any]], invocations: list[dict[str, Any]]) -> dict[str, Any]:
+    """Wall time summed over the driver invocations (a killed one ends at its last finished task)."""
+    ends = sorted(r["finished_at"] for r in rows if r["finished_at"] is not None)
+    wall = 0.0
+    for i, inv in enumerate(invocations):
+        end = inv["finished_at"]
+        if end is None:
+            nxt = invocations[i + 1]["started_at"] if i + 1 < len(invocations) else math.inf
+            inside = [e for e in ends if inv["started_at"] <= e < nxt]
+            end = max(inside) if inside else inv["started_at"]
+        wall += end - inv["started_at"]
+    busy = sum(r["wall_s"] or 0.0 for r in rows if r["status"] == "done")
+    workers = sorted({int(inv["workers"] or 0) for inv in invocations})
+    backends = sorted({str(inv["backend"]) for inv in invocations})
+    commits = sorted({str(inv["git_commit"]) for inv in invocations if inv["git_commit"]})
+    return {
+        "wall_s": wall,
+        "task_s": busy,
+        "invocations": len(invocations),
+        "workers": workers,
+        "backends": backends,
+        "commits": commits,
+    }
+
+
+# ------------------------------------------------------------------------------------ text
+def _headline_rows(data: dict[str, Any], scenario: str) -> tuple[list[str], list[list[str]]]:
+    head = ["policy", "runs"] + [title for _, title in HEADLINE] + [f"cost / {r}" for r in data["references"]]
+    body = []
+    for p in data["policies"]:
+        e = data["table"][f"{p}|{scenario}"]
+        if e["status"] == "n/a":
+            body.append([p, "0"] + ["n/a"] * (len(head) - 2))
+            continue
+        row = [p, str(e["n_runs"])] + [_fmt_stat(e[m], 3 if m == "diverged" else 4) for m, _ in HEADLINE]
+        row += [_fmt_stat(e[f"ratio_to_{r}"], 3) for r in data["references"]]
+        body.append(row)
+    return head, body
+
+
+def _markdown_table(head: list[str], body: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in body]
+    return "\n".join(lines)
+
+
+def _plain_table(head: list[str], body: list[list[str]]) -> str:
+    widths = [max(len(x) for x in col) for col in zip(head, *body, strict=True)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join(
+        [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in body]
+    )
+
+
+def headline_text(db: str | Path, config: SweepConfig) -> str:
+    """The headline table (training scenario) as plain text, for the console."""
+    data = collect(db, config)
+    sc = config.train_scenario if config.train_scenario in config.scenarios else config.scenarios[0]
+    head, body = _headline_rows(data, sc)
+    return (
+        f"scenario {sc!r}: median [IQR] over training seeds of the mean over {len(data['eval_seeds'])} "
+        f"evaluation seeds\n" + _plain_table(head, body)
+    )
+
+
+def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
+    sc0 = data["train_scenario"] if data["train_scenario"] in data["scenarios"] else data["scenarios"][0]
+    t = data["timing"]
+    n_eval = len(data["eval_seeds"])
+    out = [f"# Sweep `{data['name']}`: RL agents against the model-based experts", ""]
+    out.append(
+        f"Command: `mjs-ism sweep {data.get('config_path', 'CONFIG.yaml')}`. Wall time "
+        f"{t['wall_s']:.0f} s over {t['invocations']} invocation(s) (backend {', '.join(t['backends'])}, "
+        f"workers {', '.join(map(str, t['workers']))}); task time {t['task_s']:.0f} s; commit(s) "
+        f"{', '.join(c[:12] for c in t['commits']) or 'unknown'}; written "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}."
+    )
+    counts = data["tasks"]["counts"]
+    out.append(
+        f"Tasks: {data['tasks']['total']} ({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}). "
+        f"Training seeds {data['train_seeds']}; {n_eval} evaluation seeds "
+        f"{data['eval_seeds'][0]}..{data['eval_seeds'][-1]} shared by every policy; agents trained on "
+        f"`{data['train_scenario']}`; T_tr = {data['transient']} s."
+    )
+    if data["incomplete"]:
+        out.append(f"Incomplete (left out of the tables): {', '.join(data['incomplete'])}.")
+    out += [
+        "",
+        f"## Headline: scenario `{sc0}`",
+        "",
+        "Median [interquartile range] over training seeds of each run's mean over the evaluation seeds; "
+        "baselines are single runs. Final models, never the best on evaluation seeds. Cost = -return "
+        "(divergence penalty included); the transient part is the cost of t <= T_tr.",
+        "",
+    ]
+    out.append(_markdown_table(*_headline_rows(data, sc0)))
+    if data["aggregate"]:
+        ref = data["references"][0]
+        level = int(round(100 * next(iter(data["aggregate"].values()))["iqm"]["level"]))
+        out += [
+            "",
+            f"## Aggregate over scenarios: cost / {ref}",
+            "",
+            f"Per-run cost ratios to `{ref}` pooled over the scenarios; IQM and median with {level}% "
+            "stratified-bootstrap intervals (training seeds resampled within each scenario). Lower is "
+            "better; 1 = as good as the reference.",
+            "",
+        ]
+        head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI"]
+        body = []
+        for p in data["policies"]:
+            a = data["aggregate"][p]
+            ci = a["iqm"]["ci"]
+            mci = a["median"]["ci"]
+            body.append(
+                [
+                    p,
+                    str(len(a["scenarios"])),
+                    str(sum(a["iqm"]["n_runs"])),
+                    _fmt(a["iqm"]["estimate"], 3),
+                    f"[{_fmt(ci[0], 3)}, {_fmt(ci[1], 3)}]",
+                    _fmt(a["median"]["estimate"], 3),
+                    f"[{_fmt(mci[0], 3)}, {_fmt(mci[1], 3)}]",
+                ]
+            )
+        out.append(_markdown_table(head, body))
+    if len(data["scenarios"]) > 1 and data["references"]:
+        ref = data["references"][0]
+        out += [
+            "",
+            f"## Generalization: cost / {ref} per scenario",
+            "",
+            f"Agents trained on `{data['train_scenario']}` only; median [IQR] over training seeds.",
+            "",
+        ]
+        head = ["policy"] + data["scenarios"]
+        body = []
+        for p in data["policies"]:
+            row = [p]
+            for sc in data["scenarios"]:
+                e = data["table"][f"{p}|{sc}"]
+                row.append("n/a" if e["status"] == "n/a" else _fmt_stat(e[f"ratio_to_{ref}"], 3))
+            body.append(row)
+        out.append(_markdown_table(head, body))
+        out += ["", "Episode cost per scenario (median over training seeds):", ""]
+        body = []
+        for p in data["policies"]:
+            row = [p]
+            for sc in data["scenarios"]:
+                e = data["table"][f"{p}|{sc}"]
+                row.append("n/a" if e["status"] == "n/a" else _fmt(e["cost"]["median"]))
+            body.append(row)
+        out.append(_markdown_table(head, body))
+        if "generalization" in files:
+            out += ["", f"![generalization]({Path(files['generalization']).name})"]
+    if data["learning_curves"]:
+        out += [
+            "",
+            "## Learning curves",
+            "",
+            "Mean cost of the periodic evaluations during training (fixed validation seeds from 2,000,000, "
+            "not the test seeds), median and interquartile band over training seeds.",
+            "",
+        ]
+        if "learning_curves" in files:
+            out.append(f"![learning curves]({Path(files['learning_curves']).name})")
+    out += ["", "## Training runs", ""]
+    head = [
+        "agent",
+        "algo",
+        "start",
+        "RL steps",
+        "runs done",
+        "failed",
+        "wall s (median)",
+        "env steps/s (median)",
+    ]
+    body = [
+        [
+            lab,
+            tr["algo"],
+            tr["start"],
+            str(tr["timesteps"]),
+            str(tr["runs_done"]),
+            str(tr["runs_failed"]),
+            _fmt(tr["wall_s"]["median"], 3),
+            _fmt(tr["env_steps_per_s"]["median"], 3),
+        ]
+        for lab, tr in data["training"].items()
+    ]
+    out.append(_markdown_table(head, body))
+    if data["tasks"]["failed"]:
+        out += ["", "## Failed tasks", ""] + [
+            f"- `{f['key']}`: {' '.join(f['error'])}" for f in data["tasks"]["failed"]
+        ]
+    out += ["", "Statistics: see docs/sweep.md. Raw per-episode results: `sweep.db` (table `results`).", ""]
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------------ figures
+def _plot_learning(data: dict[str, Any], path: Path) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = {p: c for p, c in data["learning_curves"].items() if len(c["timesteps"]) > 1}
+    points = {p: c for p, c in data["learning_curves"].items() if len(c["timesteps"]) == 1}
+    if not curves and not points:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for p, c in curves.items():
+        t = np.asarray(c["timesteps"])
+        (line,) = ax.plot(t, c["median"], label=f"{p} (median of {c['n_seeds']})")
+        ax.fill_between(t, c["q25"], c["q75"], color=line.get_color(), alpha=0.2)
+    for p, c in points.items():
+        ax.axhline(c["median"][0], ls=":", color="gray", lw=1)
+        ax.text(
+            ax.get_xlim()[1] if curves else 1, c["median"][0], f" {p}", va="bottom", ha="right", fontsize=8
+        )
+    sc = data["train_scenario"]
+    for ref, style in zip(data["references"], ("--", "-."), strict=False):
+        e = data["table"].get(f"{ref}|{sc}")
+        if e and e["cost"]["n"]:
+            ax.axhline(e["cost"]["median"], color="k", ls=style, lw=1, label=f"{ref} (test seeds)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode cost")
+    ax.set_yscale("log")
+    ax.set_title(f"learning curves on '{sc}' (band: interquartile range over seeds)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def _plot_generalization(data: dict[str, Any], path: Path) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not data["references"] or len(data["scenarios"]) < 2:
+        return False
+    ref = data["references"][0]
+    scen = data["scenarios"]
+    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(scen) + 2), 4.2))
+    n = len(data["policies"])
+    for i, p in enumerate(data["policies"]):
+        x, y, lo, hi = [], [], [], []
+        for j, sc in enumerate(scen):
+            s = data["table"][f"{p}|{sc}"][f"ratio_to_{ref}"]
+            if s["n"] and math.isfinite(s["median"]):
+                x.append(j + (i - (n - 1) / 2) * 0.8 / max(n, 1))
+                y.append(s["median"])
+                lo.append(s["median"] - s["q25"])
+                hi.append(s["q75"] - s["median"])
+        if x:
+            ax.errorbar(x, y, yerr=[lo, hi], fmt="o", ms=4, capsize=2, label=p)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xticks(range(len(scen)), scen, rotation=25, ha="right")
+    ax.set_yscale("log")
+    ax.set_ylabel(f"cost / {ref} (median, IQR over seeds)")
+    ax.set_title(f"generalization: trained on '{data['train_scenario']}'")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3, which="both", axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_report(
+    db: str | Path, config: SweepConfig, out: str | Path, config_path: str | None = None
+) -> dict[str, str]:
+    """Write ``report.md``, ``report.json`` and the figures into ``out``; return their paths by name."""
+    out = Path(out)
+    data = collect(db, config)
+    if config_path:
+        data["config_path"] = config_path
+    files: dict[str, str] = {}
+    if _plot_learning(data, out / "learning_curves.png"):
+        files["learning_curves"] = str(out / "learning_curves.png")
+    if _plot_generalization(data, out / "generalization.png"):
+        files["generalization"] = str(out / "generalization.png")
+    md = out / "report.md"
+    md.write_text(_markdown(data, files))
+    files["markdown"] = str(md)
+    js = out / "report.json"
+    js.write_text(json.dumps(_json_safe(data), indent=1, allow_nan=False) + "\n")
+    files["json"] = str(js)
+    return files

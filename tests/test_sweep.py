@@ -1,0 +1,479 @@
+"""Tests of the sweep: grid expansion, config validation, the store's resume semantics (a real killed
+subprocess), the report against the raw results, the statistics of benchmarks.aggregate, Ray."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
+from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
+from benchmarks.sweep_config import expand, load_config, parse_config
+from benchmarks.sweep_report import collect
+from benchmarks.sweep_store import SweepLockedError, SweepStore
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SLEEPY = '''
+import time
+import numpy as np
+
+class Sleepy:
+    """u = 0, slowly: a stand-in for a long task."""
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        time.sleep(0.01)
+        obs = np.asarray(observation)
+        shape = (obs.shape[0], 1) if obs.ndim == 2 else (1,)
+        return np.zeros(shape, dtype=np.float32), None
+
+def make(config):
+    return Sleepy()
+'''
+
+
+# ------------------------------------------------------------------------------------ aggregate
+def test_iqm_hand_computed() -> None:
+    # n = 8: floor(0.25 * 8) = 2 cut from each end of 1..7, 100 -> mean(3, 4, 5, 6)
+    assert iqm([1, 2, 3, 4, 100, 5, 6, 7]) == 4.5
+    # n = 5: floor(1.25) = 1 cut each side -> mean(2, 3, 4)
+    assert iqm([5, 1, 4, 2, 3]) == 3.0
+    # n = 3: nothing cut
+    assert iqm([1.0, 2.0, 9.0]) == 4.0
+    assert iqm([1.0, math.nan, 2.0, 9.0]) == 4.0  # NaN (not applicable) dropped
+    assert math.isnan(iqm([]))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=40))
+def test_iqm_matches_scipy_trim_mean(values: list[float]) -> None:
+    assert iqm(values) == pytest.approx(stats.trim_mean(values, 0.25), rel=1e-12, abs=1e-9)
+
+
+def test_median_iqr_hand_computed() -> None:
+    s = median_iqr([4, 1, 3, 2])
+    assert (s["median"], s["q25"], s["q75"], s["n"]) == (2.5, 1.75, 3.25, 4)
+    assert median_iqr([math.nan])["n"] == 0
+
+
+def test_stratified_bootstrap_hand_computed() -> None:
+    # Task A has runs (0, 1), task B the single run 5. A stratified resample keeps one run of B and two
+    # of A, so the pooled mean is (a1 + a2 + 5) / 3 in {5/3, 2, 7/3} with probabilities 1/4, 1/2, 1/4:
+    # the 2.5% and 97.5% quantiles are 5/3 and 7/3. Pooling the runs without strata would reach 5.
+    out = stratified_bootstrap_ci([[0.0, 1.0], [5.0]], "mean", n_boot=4000, level=0.95, seed=1)
+    assert out["estimate"] == pytest.approx(2.0)
+    assert out["ci"] == pytest.approx([5 / 3, 7 / 3])
+    assert out["n_runs"] == [2, 1]
+    # a constant task gives a degenerate interval; a single run per task gives none
+    assert stratified_bootstrap_ci([[3.0, 3.0, 3.0]], "iqm", n_boot=50)["ci"] == [3.0, 3.0]
+    assert all(math.isnan(x) for x in stratified_bootstrap_ci([[1.0], [2.0]], "iqm")["ci"])
+    # deterministic for a seed
+    a = stratified_bootstrap_ci([[1, 2, 3, 10], [4, 5]], "iqm", n_boot=300, seed=7)
+    b = stratified_bootstrap_ci([[1, 2, 3, 10], [4, 5]], "iqm", n_boot=300, seed=7)
+    assert a == b
+    with pytest.raises(ValueError, match="statistic"):
+        stratified_bootstrap_ci([[1.0]], "mode")
+    with pytest.raises(ValueError, match="n_boot"):
+        stratified_bootstrap_ci([[1.0]], "iqm", n_boot=0)
+
+
+def test_stratified_bootstrap_coverage() -> None:
+    # The 90% interval of the mean of N(0, 1) samples (2 tasks x 30 runs) covers 0 about 90% of the time.
+    rng = np.random.default_rng(0)
+    hits = 0
+    trials = 200
+    for i in range(trials):
+        data = [rng.normal(size=30), rng.normal(size=30)]
+        lo, hi = stratified_bootstrap_ci(data, "mean", n_boot=200, level=0.9, seed=i)["ci"]
+        hits += lo <= 0.0 <= hi
+    # binomial(200, ~0.88) (percentile intervals undercover slightly at n = 60): 4-sigma band
+    assert 0.78 <= hits / trials <= 0.97
+
+
+# ------------------------------------------------------------------------------------ config
+def _base_config(**changes: Any) -> dict[str, Any]:
+    cfg = yaml.safe_load(QUICK_CONFIG.read_text())
+    for path, value in changes.items():
+        node = cfg
+        keys = path.split(".")
+        for k in keys[:-1]:
+            node = node[int(k)] if isinstance(node, list) else node[k]
+        if isinstance(node, list):
+            node[int(keys[-1])] = value
+        else:
+            node[keys[-1]] = value
+    return cfg
+
+
+def test_default_config_grid() -> None:
+    cfg = load_config(DEFAULT_CONFIG)
+    labels = [a.label for a in cfg.agents]
+    assert {"ppo", "bc", "bc+ppo", "sac"} <= set(labels)
+    assert {"ism", "ism-printed", "jump-lq", "lqr-per-mode", "zero"} <= set(cfg.baselines)
+    assert len(cfg.train_seeds) >= 3 and "default" in cfg.scenarios and len(cfg.scenarios) >= 4
+    tasks = expand(cfg)
+    train = [t for t in tasks if t.kind == "train"]
+    ev = [t for t in tasks if t.kind == "eval"]
+    n_batches = math.ceil(len(cfg.eval_seeds) / cfg.batch_size)
+    assert len(train) == len(cfg.agents) * len(cfg.train_seeds)
+    assert len(ev) == len(cfg.scenarios) * n_batches * (len(cfg.agents) * len(cfg.train_seeds) + len(cfg.baselines))
+    assert len({t.key for t in tasks}) == len(tasks)  # keys unique
+    train_keys = {t.key for t in train}
+    for t in ev:
+        if t.spec["policy_kind"] == "agent":
+            assert t.deps == (f"train/{t.spec['label']}/seed{t.spec['train_seed']}",) and t.deps[0] in train_keys
+        else:
+            assert t.deps == ()
+    # every evaluation seed appears exactly once per (policy, train seed, scenario)
+    per_run: dict[tuple[Any, ...], list[int]] = {}
+    for t in ev:
+        per_run.setdefault((t.spec["label"], t.spec["train_seed"], t.spec["scenario"]), []).extend(t.spec["seeds"])
+    assert all(sorted(s) == sorted(cfg.eval_seeds) for s in per_run.values())
+    bc = next(t for t in train if t.spec["label"] == "bc+ppo")
+    assert bc.spec["start"] == "bc" and bc.spec["timesteps"] > 0
+
+
+def test_quick_config_grid_is_tiny() -> None:
+    cfg = load_config(QUICK_CONFIG)
+    assert all(a.timesteps <= 1024 for a in cfg.agents)
+    assert cfg.eval_max_episode_steps is not None and cfg.eval_max_episode_steps <= 200
+    assert len(cfg.eval_seeds) == 2
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"train.agents.0.algo": "dqn"}, r"train\.agents\[0\]\.algo: unknown algorithm 'dqn'"),
+        ({"evaluate.scenarios": ["default", "moon"]}, r"evaluate\.scenarios\[1\]: unknown scenario 'moon'"),
+        ({"train.agents.0.timesteps": -5}, r"train\.agents\[0\]\.timesteps: expected an int >= 0, got -5"),
+        ({"evaluate.baselines": ["ism", "nope"]}, r"evaluate\.baselines\[1\]: unknown policy 'nope'"),
+        ({"train.agents.3.start": "bc"}, r"bc warm start is implemented for ppo only"),
+        ({"train.agents.0.timesteps": 0}, r"0 is only meaningful with start: bc"),
+        ({"train.seeds": [0, 0]}, r"train\.seeds: duplicate seeds \[0\]"),
+        ({"evaluate.seeds": [5]}, r"evaluate\.seeds: expected held-out seeds >= 1000000"),
+        ({"report.references": ["ppo"]}, r"report\.references\[0\]: 'ppo' is not an evaluated baseline"),
+        ({"evaluate.colour": 3}, r"evaluate: unknown key\(s\) \['colour'\]"),
+        ({"train.scenario": "mars"}, r"train\.scenario: unknown scenario 'mars'"),
+    ],
+)
+def test_bad_config_refused(changes: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        parse_config(_base_config(**changes))
+
+
+def test_bad_config_refused_by_cli_before_any_work(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mjs_ism.cli import main
+
+    out = tmp_path / "sweep-out"
+    cfg = _base_config(**{"train.agents.1.timesteps": -1, "output": str(out)})
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["sweep", str(path)]) == 2
+    assert "train.agents[1].timesteps: expected an int >= 0, got -1" in capsys.readouterr().err
+    assert not out.exists()  # nothing was created
+    with pytest.raises(TypeError, match=r"train\.seeds\[0\]: expected an int, got 'a'"):
+        parse_config(_base_config(**{"train.seeds": ["a"]}))
+
+
+# ------------------------------------------------------------------------------------ fake runner
+def fake_cost(label: str, train_seed: int | None, scenario: str, eval_seed: int) -> float:
+    base = {"ppo": 40.0, "bc": 55.0, "ism": 50.0, "zero": 80.0}[label]
+    k = 0 if train_seed is None else (1 + train_seed // 1000)
+    return base * (1 + 0.1 * k) * (1.5 if scenario == "fast-switching" else 1.0) + (eval_seed - 1_000_000)
+
+
+def fake_runner(task: dict[str, Any]) -> dict[str, Any]:
+    """Deterministic stand-in results, so the report can be checked against hand computations."""
+    spec = task["spec"]
+    if task["kind"] == "train":
+        curve = [(t, 100.0 / (1 + t / 100 + spec["seed"] / 1000), 0.0, 2) for t in (0, 100, 200)]
+        return {"summary": {"algo": spec["algo"], "timesteps": spec["timesteps"], "env_steps_per_s": 10.0},
+                "curve": curve, "files": {"model.zip": b"fake " + spec["label"].encode()}}
+    assert task["payload"].get("files", {}).get("model.zip", b"fake").startswith(b"fake")
+    metrics = []
+    for s in spec["seeds"]:
+        c = fake_cost(spec["label"], spec["train_seed"], spec["scenario"], s)
+        diverged = spec["label"] == "ppo" and spec["train_seed"] == 1000 and s == 1_000_001
+        metrics.append({"cost": c, "cost_transient": 0.25 * c, "cost_steady": 0.75 * c,
+                        "mean_abs_e_after_transient": 1e9 if diverged else c / 10,
+                        "peak_abs_u": 100.0 if diverged else 10.0 + s - 1_000_000, "diverged": float(diverged)})
+    return {"status": "ok", "reason": "", "seeds": spec["seeds"], "metrics": metrics,
+            "reasons": ["time limit"] * len(spec["seeds"])}
+
+
+def _fake_config(out: Path) -> Any:
+    cfg = _base_config(output=str(out))
+    cfg["train"]["seeds"] = [0, 1000, 2000]
+    cfg["train"]["agents"] = [cfg["train"]["agents"][0], cfg["train"]["agents"][1]]  # ppo, bc
+    cfg["evaluate"]["baselines"] = ["ism", "zero"]
+    cfg["evaluate"]["batch_size"] = 1
+    cfg["report"]["references"] = ["ism"]
+    return parse_config(cfg)
+
+
+def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
+    config = _fake_config(tmp_path / "s")
+    res = run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
+    assert res["status"] == "complete" and res["counts"]["done"] == len(expand(config))
+    data = json.loads((tmp_path / "s" / "report.json").read_text())
+    con = sqlite3.connect(tmp_path / "s" / "sweep.db")
+
+    def per_seed(policy: str, scenario: str, metric: str, skip_diverged: bool) -> dict[Any, float]:
+        q = ("SELECT r.train_seed, AVG(r.value) FROM results r JOIN results d ON d.task_key = r.task_key AND "
+             "d.eval_seed = r.eval_seed AND d.metric = 'diverged' WHERE r.policy = ? AND r.scenario = ? AND "
+             "r.metric = ?" + (" AND d.value = 0" if skip_diverged else "") + " GROUP BY r.train_seed")
+        return dict(con.execute(q, (policy, scenario, metric)).fetchall())
+
+    for sc in ("default", "fast-switching"):
+        ism = per_seed("ism", sc, "cost", False)[None]
+        assert ism == pytest.approx(np.mean([fake_cost("ism", None, sc, s) for s in config.eval_seeds]))
+        for p in ("ppo", "bc"):
+            e = data["table"][f"{p}|{sc}"]
+            cost = per_seed(p, sc, "cost", False)
+            assert sorted(cost) == [0, 1000, 2000]
+            v = np.array([cost[s] for s in (0, 1000, 2000)])
+            assert e["cost"]["median"] == pytest.approx(np.median(v))
+            assert [e["cost"]["q25"], e["cost"]["q75"]] == pytest.approx(np.quantile(v, [0.25, 0.75]))
+            ratio = v / ism
+            assert e["ratio_to_ism"]["median"] == pytest.approx(np.median(ratio))
+            mae = per_seed(p, sc, "mean_abs_e_after_transient", True)
+            assert e["mean_abs_e_after_transient"]["median"] == pytest.approx(np.median(list(mae.values())))
+            div = per_seed(p, sc, "diverged", False)
+            assert e["diverged"]["median"] == pytest.approx(np.median(list(div.values())))
+    # the diverged episode is out of mean |e| (1e9 would dominate) but in the divergence rate
+    assert data["table"]["ppo|default"]["per_run"]["1000"]["mean_abs_e_after_transient"] < 100
+    assert data["table"]["ppo|default"]["per_run"]["1000"]["diverged"] == 0.5
+    # aggregate: IQM of the pooled per-run ratios over both scenarios, by hand
+    pooled = [r for sc in ("default", "fast-switching") for r in data["table"][f"ppo|{sc}"]["ratio_to_ism_per_run"]]
+    assert data["aggregate"]["ppo"]["iqm"]["estimate"] == pytest.approx(stats.trim_mean(pooled, 0.25))
+    # learning curves: median over seeds at each step
+    lc = data["learning_curves"]["ppo"]
+    assert lc["timesteps"] == [0, 100, 200]
+    assert lc["median"][1] == pytest.approx(np.median([100.0 / (2 + s / 1000) for s in (0, 1000, 2000)]))
+    md = (tmp_path / "s" / "report.md").read_text()
+    assert "| ppo | 3 |" in md and (tmp_path / "s" / "learning_curves.png").stat().st_size > 1000
+    # a second run finds everything done and does nothing
+    again = run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
+    assert again["done_now"] == [] and again["status"] == "complete"
+
+
+def test_changed_config_and_second_driver_refused(tmp_path: Path) -> None:
+    config = _fake_config(tmp_path / "s")
+    run_sweep(config, backend="serial", runner=fake_runner, quiet=True, max_tasks=2, report=False)
+    raw = dict(config.raw)
+    raw["train"] = dict(raw["train"], bc_epochs=7)
+    with pytest.raises(ValueError, match="exists with a different spec"):
+        run_sweep(parse_config(raw), backend="serial", runner=fake_runner, quiet=True)
+    with SweepStore(tmp_path / "s" / "sweep.db"), pytest.raises(SweepLockedError, match="another sweep driver"):
+        SweepStore(tmp_path / "s" / "sweep.db")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "precious.txt").write_text("x")
+    with pytest.raises(FileExistsError, match="not a sweep folder"):
+        run_sweep(config, out=tmp_path / "other", backend="serial", runner=fake_runner, quiet=True)
+
+
+def test_failed_training_blocks_its_evaluations(tmp_path: Path) -> None:
+    config = _fake_config(tmp_path / "s")
+    res = run_sweep(config, backend="serial", runner=failing_runner, quiet=True)
+    assert res["status"] == "complete with failures"
+    with SweepStore(tmp_path / "s" / "sweep.db", lock=False) as store:
+        rows = {r["key"]: r for r in store.task_rows()}
+    assert "boom" in rows["train/bc/seed1000"]["error"]
+    assert rows["eval/bc/seed1000/default/b0"]["status"] == "failed"
+    assert "dependency train/bc/seed1000 failed" in rows["eval/bc/seed1000/default/b0"]["error"]
+    assert rows["eval/bc/seed0/default/b0"]["status"] == "done"
+    again = run_sweep(config, backend="serial", runner=fake_runner, quiet=True, retry_failed=True)
+    assert again["status"] == "complete" and "train/bc/seed1000" in again["done_now"]
+
+
+def failing_runner(task: dict[str, Any]) -> dict[str, Any]:
+    if task["key"] == "train/bc/seed1000":
+        raise RuntimeError("boom")
+    return fake_runner(task)
+
+
+# ------------------------------------------------------------------------------------ kill and resume
+def _sleepy_config(tmp_path: Path, out: Path) -> dict[str, Any]:
+    (tmp_path / "sleepy_policy.py").write_text(SLEEPY)
+    return {"name": "kill-test", "output": str(out), "train": {"agents": []},
+            "evaluate": {"baselines": ["slow=sleepy_policy:make"], "scenarios": ["default", "y_h-10", "y_h-50"],
+                         "seeds": {"first": 1_000_000, "count": 4}, "batch_size": 1, "max_episode_steps": 25,
+                         "transient": 0.1},
+            "report": {"references": ["slow"], "n_boot": 50}}
+
+
+def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "s"
+    cfg = _sleepy_config(tmp_path, out)
+    path = tmp_path / "kill.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-m", "mjs_ism", "sweep", str(path), "--workers", "1", "--quiet"],
+                            cwd=tmp_path, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    db = out / "sweep.db"
+    try:
+        deadline = time.time() + 45
+        n_done = 0
+        while time.time() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+            if db.exists():
+                try:
+                    with sqlite3.connect(db, timeout=1) as c:
+                        n_done = c.execute("SELECT COUNT(*) FROM tasks WHERE status = 'done'").fetchone()[0]
+                except sqlite3.OperationalError:
+                    continue
+                if n_done >= 3:
+                    break
+        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()!r}"
+        assert n_done >= 3, "the sweep did not make progress in time"
+        proc.send_signal(signal.SIGKILL)  # the driver only, no chance to clean up
+        proc.wait(timeout=10)
+        # its orphaned worker notices and exits: the process group empties
+        for _ in range(50):
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("a worker outlived its killed driver")
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    with sqlite3.connect(db) as c:
+        before = {k: (s, a, f) for k, s, a, f in c.execute("SELECT key, status, attempts, finished_at FROM tasks")}
+        n_rows_before = c.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+    done_before = {k for k, v in before.items() if v[0] == "done"}
+    running_before = {k for k, v in before.items() if v[0] == "running"}
+    assert len(done_before) >= 3 and len(before) == 12
+    assert n_rows_before > 0
+
+    res = run_sweep(parse_config(cfg), backend="serial", quiet=True)
+    assert res["status"] == "complete"
+    assert set(res["recovered"]) == running_before
+    assert set(res["done_now"]) == set(before) - done_before  # nothing finished was redone
+    with sqlite3.connect(db) as c:
+        after = {k: (s, a, f) for k, s, a, f in c.execute("SELECT key, status, attempts, finished_at FROM tasks")}
+        n_metrics = c.execute("SELECT COUNT(DISTINCT metric) FROM results").fetchone()[0]
+        n_rows = c.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+        per_task = c.execute("SELECT COUNT(DISTINCT task_key), COUNT(DISTINCT eval_seed) FROM results").fetchone()
+    for k in done_before:
+        assert after[k] == before[k]  # same attempt, same finish time: kept, not redone
+    for k in running_before:
+        assert after[k][0] == "done" and after[k][1] == 2
+    assert all(v[0] == "done" for v in after.values())
+    assert per_task == (12, 4) and n_rows == 12 * n_metrics  # one episode per task, every metric
+    assert (out / "report.md").is_file()
+
+
+# ------------------------------------------------------------------------------------ real end to end
+def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
+    """A slice of configs/sweep-quick.yaml with real training (PPO from scratch, BC) and evaluation."""
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    import mjs_env
+    from agents.load import load_policy
+    from baselines.registry import make_baseline
+
+    cfg = _base_config(output=str(tmp_path / "q"))
+    cfg["train"]["agents"] = cfg["train"]["agents"][:2]  # ppo (512 steps), bc
+    cfg["evaluate"]["baselines"] = ["ism", "zero"]
+    cfg["evaluate"]["scenarios"] = ["default"]
+    cfg["report"]["references"] = ["ism"]
+    config = parse_config(cfg)
+    # serial: no worker start-up (torch import) in the test; the local pool runs in the kill test
+    res = run_sweep(config, backend="serial", quiet=True)
+    assert res["status"] == "complete", res
+    out = tmp_path / "q"
+    data = json.loads((out / "report.json").read_text())
+    for label in ("ppo", "bc"):
+        for seed in config.train_seeds:
+            assert (out / "runs" / f"{label}-seed{seed}" / "model.zip").is_file()
+    assert data["table"]["ppo|default"]["n_runs"] == 2
+    assert len(data["learning_curves"]["ppo"]["timesteps"]) >= 2  # eval_freq 256 over 512 steps
+
+    # The stored costs are those of independent rollouts: the final PPO model and the ISM expert.
+    mjs_env.register_envs()
+    seed = config.eval_seeds[0]
+
+    def episode_cost(policy: Any) -> float:
+        env = gym.make("MJS-ISM-v0", max_episode_steps=config.eval_max_episode_steps)
+        obs, _ = env.reset(seed=seed)
+        state, start, total, done = None, np.ones(1, dtype=bool), 0.0, False
+        while not done:
+            a, state = policy.predict(obs[None], state=state, episode_start=start, deterministic=True)
+            start = np.zeros(1, dtype=bool)
+            obs, r, term, trunc, _ = env.step(np.asarray(a, dtype=np.float32).reshape(-1))
+            total -= float(r)
+            done = term or trunc
+        return total
+
+    con = sqlite3.connect(out / "sweep.db")
+
+    def stored(policy: str, train_seed: Any) -> float:
+        q = ("SELECT value FROM results WHERE policy = ? AND train_seed IS ? AND scenario = 'default' "
+             "AND eval_seed = ? AND metric = 'cost'")
+        return float(con.execute(q, (policy, train_seed, seed)).fetchone()[0])
+
+    ppo = load_policy(out / "runs" / "ppo-seed0" / "model.zip")
+    # float32 network: a batch of 2 and a single observation round differently (~1e-8 relative)
+    assert stored("ppo", 0) == pytest.approx(episode_cost(ppo), rel=1e-6)
+    env = gym.make("MJS-ISM-v0")
+    ism = make_baseline("ism", env.unwrapped.config)
+    assert stored("ism", None) == pytest.approx(episode_cost(ism), rel=1e-9)
+    ism_mean = np.mean([float(v) for (v,) in con.execute(
+        "SELECT value FROM results WHERE policy = 'ism' AND scenario = 'default' AND metric = 'cost'")])
+    assert data["table"]["ism|default"]["cost"]["median"] == pytest.approx(ism_mean)
+
+
+@pytest.mark.slow
+def test_quick_config_full(tmp_path: Path) -> None:
+    """The whole configs/sweep-quick.yaml through the CLI (a few minutes on a busy 2-core machine)."""
+    from mjs_ism.cli import main
+
+    assert main(["sweep", "--quick", "--out", str(tmp_path / "q"), "--quiet"]) == 0
+    data = json.loads((tmp_path / "q" / "report.json").read_text())
+    assert data["tasks"]["counts"] == {"done": len(expand(load_config(QUICK_CONFIG)))}
+
+
+# ------------------------------------------------------------------------------------ Ray
+def test_ray_backend_matches_local(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    cfg = {"name": "ray-test", "output": str(tmp_path / "ray"), "train": {"agents": []},
+           "evaluate": {"baselines": ["zero", "printed-gains"], "scenarios": ["default", "y_h-10"],
+                        "seeds": {"first": 1_000_000, "count": 2}, "batch_size": 1, "max_episode_steps": 20,
+                        "transient": 0.1},
+           "report": {"references": ["zero"], "n_boot": 20}}
+    config = parse_config(cfg)
+    res = run_sweep(config, backend="ray", workers=2, quiet=True)
+    assert res["status"] == "complete" and res["counts"]["done"] == 8
+    ref = run_sweep(config, out=tmp_path / "serial", backend="serial", quiet=True)
+    assert ref["status"] == "complete"
+
+    def rows(db: Path) -> list[tuple[Any, ...]]:
+        with sqlite3.connect(db) as c:
+            return c.execute("SELECT task_key, eval_seed, metric, value FROM results ORDER BY 1, 2, 3").fetchall()
+
+    assert rows(tmp_path / "ray" / "sweep.db") == rows(tmp_path / "serial" / "sweep.db")
+    with SweepStore(tmp_path / "ray" / "sweep.db", lock=False) as store:
+        assert store.invocations()[0]["backend"] == "ray"
+    assert collect(tmp_path / "ray" / "sweep.db", config)["table"]["zero|default"]["n_runs"] == 1
