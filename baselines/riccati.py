@@ -1,0 +1,300 @@
+"""Jump-aware linear-quadratic design on the sampled plant: the coupled discrete-time Riccati equations.
+
+The env holds ``u`` over ``dt`` and the mode is observed at every sample, so the design model is the
+discrete-time MJLS ``x_bar_{k+1} = A_d,r x_bar_k + B_d,r u_k`` (exact ZOH of the augmented system (5),
+:func:`~baselines.stability.zoh_augmented`) with mode chain ``P = expm(Pi dt)`` (DESIGN-NOTES 2). For
+the cost ``E sum_k x_bar^T Q_r x_bar + u^T R u`` the optimal law is ``u = K_i x_bar`` with
+``K_i = -(R + B_i^T E_i(P) B_i)^-1 B_i^T E_i(P) A_i``, ``E_i(P) = sum_j p_ij P_j``, and ``P`` solving
+the coupled Riccati equations [1, Ch. 4]::
+
+    P_i = Q_i + A_i^T E_i(P) A_i - A_i^T E_i(P) B_i (R + B_i^T E_i(P) B_i)^-1 B_i^T E_i(P) A_i.
+
+We solve them by value iteration until the gains are mean-square stabilizing, then by Lyapunov
+(policy, Newton-Kleinman) iterations, each of which solves the coupled Lyapunov equations exactly as one
+linear system; the result's ``residual`` is the largest relative Frobenius residual of the equations.
+
+Regulation about the steady state (DESIGN-NOTES 3). Each mode has its own equilibrium for ``y = y_h``:
+``A_i x_ss,i + B_i u_ss,i = 0``, ``D_i x_ss,i = y_h`` (:meth:`MJSPlant.steady_state`). The law is::
+
+    u = u_ss,i + K_i (x_bar - x_bar_ss,i),    x_bar_ss,i = [x_ss,i, 0]
+      = K_i x_bar + u_ff,i,                   u_ff,i = u_ss,i - K_i x_bar_ss,i
+
+The integral's equilibrium value is free in every mode; we fix it to 0 in all modes so that the law is
+consistent across switches (the only offset that changes at a jump is ``x_ss``, which the plant itself
+imposes) and the integrator's job is to reject what the model does not know (disturbances, model
+error), not to supply the nominal input. ZOH preserves equilibria, so the same ``x_ss, u_ss`` hold for
+the sampled plant. :func:`affine_terms` computes them for any gains (LMI ones too).
+
+References
+----------
+[1] O.L.V. Costa, M.D. Fragoso, R.P. Marques, *Discrete-Time Markov Jump Linear Systems*, Springer 2005.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import solve_discrete_are
+
+from baselines._checks import as_gain_stack, check_dt, check_plant
+from baselines.stability import (
+    StabilityResult,
+    jump_probabilities,
+    ms_stability_sampled,
+    zoh_augmented,
+)
+from mjs_env.plant import MJSPlant
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["LQDesign", "affine_terms", "default_weights", "jump_lq", "per_mode_lqr"]
+
+# Default weights, per second of the env's reward -dt*((e/10)^2 + 0.01 (u/u_max)^2) (docs/synthesis.md):
+# the error weight is the reward's 1/10^2 on e = D_i (x - x_ss,i); the integral, which the reward does not
+# see, gets XI_WEIGHT (it must be > 0 for detectability, and sets the offset-rejection speed); the input
+# weight is R_WEIGHT / u_max^2, a hundred times the reward's 0.01 / u_max^2, which keeps the feedback gain
+# from saturating the actuator (u_max = 100) on the paper's initial deviation.
+E_WEIGHT = 1.0 / 10.0**2
+XI_WEIGHT = 1e-2
+R_WEIGHT = 1.0
+U_MAX = 100.0
+
+
+@dataclass(frozen=True)
+class LQDesign:
+    """A sampled-data LQ design for the jump system.
+
+    Attributes
+    ----------
+    K : ndarray (N, p, n_aug)
+        Feedback gains, ``u = K_i x_bar + u_ff_i``.
+    x_ss : ndarray (N, n_aug)
+        Per-mode equilibrium ``x_bar_ss,i = [x_ss,i, 0]`` for the plant's ``y_h``.
+    u_ss : ndarray (N, p)
+        Per-mode equilibrium input.
+    u_ff : ndarray (N, p)
+        Affine term ``u_ss,i - K_i x_bar_ss,i``.
+    P : ndarray (N, n_aug, n_aug)
+        Cost-to-go matrices.
+    residual : float
+        Largest relative Frobenius residual of the (coupled, for ``jump_lq``) Riccati equations.
+    iterations : int
+        Value plus Lyapunov iterations (0 for ``per_mode_lqr``).
+    ms_stable : StabilityResult
+        Sampled mean-square test of ``A_d,i + B_d,i K_i`` with ``expm(Pi dt)``.
+    dt : float
+    method : str
+    Q, R : ndarray
+        The weights used, per step: Q (N, n_aug, n_aug), R (p, p).
+    """
+
+    K: FloatArray
+    x_ss: FloatArray
+    u_ss: FloatArray
+    u_ff: FloatArray
+    P: FloatArray
+    residual: float
+    iterations: int
+    ms_stable: StabilityResult
+    dt: float
+    method: str
+    Q: FloatArray
+    R: FloatArray
+
+    def control(self, mode: int, x_bar: ArrayLike) -> FloatArray:
+        """``u = K_i x_bar + u_ff,i`` (physical units, unsaturated)."""
+        return np.asarray(self.K[mode] @ np.asarray(x_bar, dtype=np.float64) + self.u_ff[mode])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "method": self.method,
+            "dt": self.dt,
+            "K": self.K.tolist(),
+            "u_ff": self.u_ff.tolist(),
+            "x_ss": self.x_ss.tolist(),
+            "u_ss": self.u_ss.tolist(),
+            "residual": self.residual,
+            "iterations": self.iterations,
+            "ms_stable": self.ms_stable.to_dict(),
+        }
+
+
+def default_weights(plant: MJSPlant, dt: float, u_max: float = U_MAX) -> tuple[FloatArray, FloatArray]:
+    """Per-step weights ``Q_i = dt (E_WEIGHT D_bar_i^T D_bar_i + XI_WEIGHT e_xi e_xi^T)``,
+    ``R = dt R_WEIGHT / u_max^2 I``."""
+    check_plant(plant)
+    h = check_dt(dt)
+    N, n, na, p = plant.n_modes, plant.n_states, plant.n_aug, plant.n_inputs
+    Db = plant.D_bar
+    Q = np.empty((N, na, na))
+    for i in range(N):
+        Q[i] = E_WEIGHT * Db[i].T @ Db[i]
+        Q[i, n:, n:] += XI_WEIGHT * np.eye(na - n)
+    return h * Q, h * (R_WEIGHT / u_max**2) * np.eye(p)
+
+
+def affine_terms(plant: MJSPlant, K: ArrayLike, y_h: ArrayLike | None = None
+                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(x_bar_ss, u_ss, u_ff)`` per mode for ``u = K_i x_bar + u_ff,i`` to hold ``y = y_h``.
+
+    ``x_bar_ss,i = [x_ss,i, 0]`` (integral equilibrium fixed to 0 in every mode), ``u_ff,i = u_ss,i -
+    K_i x_bar_ss,i``; shapes (N, n_aug), (N, p), (N, p).
+    """
+    check_plant(plant)
+    N, n, na, p = plant.n_modes, plant.n_states, plant.n_aug, plant.n_inputs
+    Kg = as_gain_stack("K", K, (N, p, na))
+    x_ss = np.zeros((N, na))
+    u_ss = np.zeros((N, p))
+    for i in range(N):
+        xs, us = plant.steady_state(i, y_h)
+        x_ss[i, :n], u_ss[i] = xs, us
+    u_ff = u_ss - np.einsum("ipk,ik->ip", Kg, x_ss)
+    return x_ss, u_ss, u_ff
+
+
+def _weights(plant: MJSPlant, dt: float, Q: ArrayLike | None, R: ArrayLike | None
+             ) -> tuple[FloatArray, FloatArray]:
+    Qd, Rd = default_weights(plant, dt)
+    N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
+    if Q is not None:
+        Qd = as_gain_stack("Q", Q, (N, na, na))
+        if not np.allclose(Qd, np.transpose(Qd, (0, 2, 1))) or np.any(np.linalg.eigvalsh(Qd) < -1e-12):
+            raise ValueError("Q: expected symmetric positive semidefinite (N, n_aug, n_aug) weights")
+    if R is not None:
+        Rd = np.array(R, dtype=np.float64)
+        if Rd.shape != (p, p):
+            raise ValueError(f"R: expected shape ({p}, {p}), got {Rd.shape}")
+        if not np.allclose(Rd, Rd.T) or np.linalg.eigvalsh(Rd).min() <= 0:
+            raise ValueError("R: expected a symmetric positive definite (p, p) weight")
+    return Qd, Rd
+
+
+def _gains(A: FloatArray, B: FloatArray, E: FloatArray, R: FloatArray) -> FloatArray:
+    """``K_i = -(R + B_i^T E_i B_i)^-1 B_i^T E_i A_i`` per mode."""
+    BtE = np.transpose(B, (0, 2, 1)) @ E
+    return np.asarray(-np.linalg.solve(R[None] + BtE @ B, BtE @ A), dtype=np.float64)
+
+
+def _riccati_map(A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, Pm: FloatArray,
+                 P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    E = np.einsum("ij,jab->iab", Pm, P)
+    K = _gains(A, B, E, R)
+    At = np.transpose(A, (0, 2, 1))
+    # A^T E A + A^T E B K  is the Riccati right-hand side minus Q (K is the minimizer).
+    new = Q + At @ E @ A + At @ E @ B @ K
+    return 0.5 * (new + np.transpose(new, (0, 2, 1))), K
+
+
+def _coupled_lyapunov(Phi: FloatArray, S: FloatArray, Pm: FloatArray) -> FloatArray:
+    """Solve ``P_i = S_i + Phi_i^T (sum_j p_ij P_j) Phi_i`` exactly as one linear system."""
+    N, n, _ = Phi.shape
+    m = n * n
+    big = np.eye(N * m)
+    for i in range(N):
+        kr = np.kron(Phi[i].T, Phi[i].T)  # vec_r(Phi^T X Phi) = (Phi^T (x) Phi^T) vec_r(X)
+        for j in range(N):
+            big[i * m:(i + 1) * m, j * m:(j + 1) * m] -= Pm[i, j] * kr
+    P = np.linalg.solve(big, S.reshape(N * m)).reshape(N, n, n)
+    return np.asarray(0.5 * (P + np.transpose(P, (0, 2, 1))))
+
+
+def _residual(A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, Pm: FloatArray,
+              P: FloatArray) -> float:
+    new, _ = _riccati_map(A, B, Q, R, Pm, P)
+    num = np.linalg.norm(new - P, axis=(1, 2))
+    den = np.maximum(np.linalg.norm(P, axis=(1, 2)), 1e-300)
+    return float(np.max(num / den))
+
+
+def jump_lq(
+    plant: MJSPlant,
+    dt: float,
+    Q: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 10000,
+) -> LQDesign:
+    """Jump-aware LQ gains from the coupled discrete-time Riccati equations of the sampled MJLS.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    dt : float
+        Control (hold) interval, seconds.
+    Q : array_like (N, n_aug, n_aug), optional
+        Per-step state weights; default :func:`default_weights`.
+    R : array_like (p, p), optional
+        Per-step input weight; default :func:`default_weights`.
+    tol : float
+        Stop when the relative residual of the coupled equations is below ``tol``.
+    max_iter : int
+        Cap on value plus Lyapunov iterations.
+
+    Returns
+    -------
+    LQDesign
+
+    Raises
+    ------
+    RuntimeError
+        If the iterations do not reach ``tol`` (the message gives the residual reached).
+    """
+    check_plant(plant)
+    h = check_dt(dt)
+    Qw, Rw = _weights(plant, h, Q, R)
+    A, B = zoh_augmented(plant, h)
+    Pm = jump_probabilities(plant.Pi, h)
+    N, na, _ = A.shape
+    P = np.broadcast_to(Qw, (N, na, na)).copy()
+    it = 0
+    # Value iteration until the greedy gains stabilize in the mean-square sense.
+    K = _gains(A, B, np.einsum("ij,jab->iab", Pm, P), Rw)
+    while it < max_iter:
+        P, K = _riccati_map(A, B, Qw, Rw, Pm, P)
+        it += 1
+        if it % 25 == 0 and ms_stability_sampled(A + B @ K, Pm).stable:
+            break
+    # Lyapunov (Newton-Kleinman) iterations: quadratic convergence from a stabilizing gain.
+    res = _residual(A, B, Qw, Rw, Pm, P)
+    while res > tol and it < max_iter:
+        Phi = A + B @ K
+        S = Qw + np.transpose(K, (0, 2, 1)) @ Rw[None] @ K
+        P = _coupled_lyapunov(Phi, S, Pm)
+        K = _gains(A, B, np.einsum("ij,jab->iab", Pm, P), Rw)
+        res = _residual(A, B, Qw, Rw, Pm, P)
+        it += 1
+    if res > tol:
+        raise RuntimeError(f"jump_lq: the coupled Riccati iterations stopped at residual {res:.3g} > tol "
+                           f"{tol:g} after {it} iterations; raise max_iter or check stabilizability")
+    K = _gains(A, B, np.einsum("ij,jab->iab", Pm, P), Rw)
+    ms = ms_stability_sampled(A + B @ K, Pm)
+    x_ss, u_ss, u_ff = affine_terms(plant, K)
+    return LQDesign(K=K, x_ss=x_ss, u_ss=u_ss, u_ff=u_ff, P=P, residual=res, iterations=it, ms_stable=ms,
+                    dt=h, method="jump_lq (coupled discrete-time Riccati, ZOH, expm(Pi dt))", Q=Qw, R=Rw)
+
+
+def per_mode_lqr(plant: MJSPlant, dt: float, Q: ArrayLike | None = None, R: ArrayLike | None = None
+                 ) -> LQDesign:
+    """Discrete-time LQR per mode that ignores the jumps (``solve_discrete_are`` on each ``A_d,i``).
+
+    Kept as the cautionary baseline of DESIGN-NOTES 1: on the paper plant its integral gains have
+    opposite signs in the two modes and the switched loop is mean-square unstable.
+    """
+    check_plant(plant)
+    h = check_dt(dt)
+    Qw, Rw = _weights(plant, h, Q, R)
+    A, B = zoh_augmented(plant, h)
+    Pm = jump_probabilities(plant.Pi, h)
+    N = A.shape[0]
+    P = np.stack([solve_discrete_are(A[i], B[i], Qw[i], Rw) for i in range(N)])
+    K = _gains(A, B, P, Rw)
+    # Residual of each mode's own Riccati equation (no coupling: p_ij = delta_ij).
+    res = _residual(A, B, Qw, Rw, np.eye(N), P)
+    ms = ms_stability_sampled(A + B @ K, Pm)
+    x_ss, u_ss, u_ff = affine_terms(plant, K)
+    return LQDesign(K=K, x_ss=x_ss, u_ss=u_ss, u_ff=u_ff, P=P, residual=res, iterations=0, ms_stable=ms,
+                    dt=h, method="per_mode_lqr (solve_discrete_are per mode, jumps ignored)", Q=Qw, R=Rw)
