@@ -265,3 +265,20 @@ def test_saved_agent_by_path(tmp_path: Path) -> None:
     assert by[("tiny", "default")]["status"] == "ok" and by[("tiny", "default")]["episodes"] == 2
     assert by[("tiny", "mode-hidden")]["status"] == "n/a"  # trained with the mode: 9 inputs, env gives 7
     assert parse_policy_spec(str(tmp_path / "tiny.zip")).kind == "agent"
+
+
+def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("baselines.registry")
+    import benchmarks.policies as policies
+    from benchmarks.compare import DEFAULT_BASELINES, _resolve_policies
+
+    monkeypatch.setattr(policies, "_pretrained_dir", lambda: tmp_path)
+    specs_, ref, notes = _resolve_policies([], "ism")
+    assert [s.label for s in specs_] == list(DEFAULT_BASELINES) and ref == "ism"
+    assert any("ppo-pretrained skipped" in n for n in notes)  # absent: said so, not silently
+    (tmp_path / "ppo-pretrained.zip").write_bytes(b"")
+    specs_, _, notes = _resolve_policies([], "ism")
+    assert specs_[-1].label == "ppo-pretrained" and specs_[-1].kind == "agent"
+    # A reference that is not listed is added in front.
+    specs_, ref, _ = _resolve_policies(["test_compare:make_zero"], "g=test_compare:make_gain")
+    assert [s.label for s in specs_] == ["g", "test_compare:make_zero"] and ref == "g"
