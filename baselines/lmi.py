@@ -178,6 +178,7 @@ def _solve(
     theorem: str,
     hint: str,
     extra: Sequence[Any] = (),
+    fallback: bool = True,
 ) -> tuple[dict[str, Any], str, str, dict[str, float], float]:
     """Solve with ``solver`` then the fallback; return numpy values, solver, status, margins, time."""
     t0 = time.perf_counter()
@@ -191,7 +192,7 @@ def _solve(
         else:
             constraints.append(M >> 2.0 * margin * eye)
     problem = cp.Problem(cp.Minimize(objective), constraints)
-    tries = [solver] + ([_FALLBACK_SOLVER] if solver != _FALLBACK_SOLVER else [])
+    tries = [solver] + ([_FALLBACK_SOLVER] if fallback and solver != _FALLBACK_SOLVER else [])
     report: list[str] = []
     for name in tries:
         try:
@@ -363,6 +364,7 @@ def synthesize_controller(
     zeta: float | None = None,
     solver: str = "CLARABEL",
     margin: float = 1e-6,
+    fallback: bool = True,
 ) -> LMIResult:
     """Nominal controller gains ``K_i`` from Theorem 3, LMI (30) (ERRATA 10), optionally Theorem 4.
 
@@ -402,6 +404,9 @@ def synthesize_controller(
         With ``theorem4``: the fixed ``zeta``; default: the best of a logarithmic grid.
     solver : {"CLARABEL", "SCS"}
     margin : float
+    fallback : bool
+        Try SCS when the first solver fails (default True). The Theorem 4 zeta grid turns it off: SCS
+        takes tens of seconds to declare the infeasible grid points infeasible.
 
     Returns
     -------
@@ -495,7 +500,7 @@ def synthesize_controller(
     if theorem4 or zeta is not None:
         hint = "a larger zeta or beta, a smaller decay rate, or other lambdas"
     values, used, status, margins, elapsed = _solve(
-        lmis, variables, objective, solver, margin, theorem, hint, extra
+        lmis, variables, objective, solver, margin, theorem, hint, extra, fallback
     )
     Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
     T2 = np.stack([values[f"T2_{i + 1}"] for i in range(N)])
@@ -581,7 +586,8 @@ def _theorem4_grid(
     t0 = time.perf_counter()
     for zeta in base * np.logspace(-3, 0, 7):
         try:
-            res = synthesize_controller(plant, form, decay, lambdas, False, beta, float(zeta), solver, margin)
+            res = synthesize_controller(plant, form, decay, lambdas, False, beta, float(zeta), solver, margin,
+                                        fallback=False)
         except SynthesisError as exc:
             errors.append(f"zeta={zeta:.3g}: {str(exc).split('. ')[1] if '. ' in str(exc) else exc}")
             continue

@@ -184,3 +184,19 @@ def test_bad_input_messages(plant: MJSPlant) -> None:
         synthesize_observer(plant, lam1=-1.0)
     with pytest.raises(ValueError, match="Pi: every row must sum to zero"):
         plant.replace(Pi=np.array([[-1.0, 2.0], [1.0, -1.0]]))
+
+
+def test_synthesize_cli(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s.json"
+    assert main(["synthesize", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert {"K", "L", "status", "recheck_ok", "mean_square_stable", "solve_time_s"} <= set(data)
+    assert data["status"] == "ok" and data["mean_square_stable"] and data["recheck_ok"]
+    assert np.array(data["K"]).shape == (2, 1, 5) and np.array(data["L"]).shape == (2, 2, 5)
+    # The paper's decay rate in the printed form is infeasible: a clear error, exit code 2.
+    assert main(["synthesize", "--form", "printed"]) == 2
+    assert "printed uncoupled form" in capsys.readouterr().err

@@ -1,0 +1,70 @@
+"""``mjs-ism synthesize``: solve the observer and controller LMIs for the paper's Section 6 plant."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from mjs_env import paper_plant
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the ``synthesize`` subcommand."""
+    parser.add_argument("--form", choices=("coupled", "printed"), default="coupled",
+                        help="LMI (30) with the mode coupling of ERRATA 12 (default) or as printed")
+    parser.add_argument("--decay", type=float, default=None,
+                        help="certified decay rate of the Lyapunov function (default 0.25 coupled, "
+                             "1.0 printed, the paper's value, infeasible on this plant)")
+    parser.add_argument("--lambdas", type=float, nargs=3, default=(0.8, 0.8, 0.8),
+                        metavar=("LAM1", "LAM2", "LAM3"), help="lambda_1..3 of (30) (default 0.8 0.8 0.8)")
+    parser.add_argument("--lam1-observer", type=float, default=0.8, help="lambda_1 of the observer LMI (8)")
+    parser.add_argument("--observer-decay", type=float, default=1.0,
+                        help="certified decay rate of the observer error (default 1.0; the paper has 0)")
+    parser.add_argument("--theorem4", action="store_true",
+                        help="also impose (37)/(38) as corrected by ERRATA 11 and minimize beta")
+    parser.add_argument("--solver", choices=("CLARABEL", "SCS"), default="CLARABEL",
+                        help="first solver to try; SCS is the fallback")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Solve, print a summary, and return the result (gains, status, checks, timing)."""
+    from baselines.errors import SynthesisError
+    from baselines.lmi import synthesize
+
+    if args.decay is not None and not (np.isfinite(args.decay) and args.decay >= 0):
+        raise ValueError(f"--decay: expected a float >= 0, got {args.decay!r}")
+    plant = paper_plant()
+    try:
+        design = synthesize(
+            plant,
+            lam1=args.lam1_observer,
+            observer_decay=args.observer_decay,
+            form=args.form,
+            decay=args.decay,
+            lambdas=tuple(args.lambdas),
+            theorem4=args.theorem4,
+            solver=args.solver,
+        )
+    except SynthesisError as exc:
+        # An infeasible LMI is a result the user asked about, not a crash: report it as bad input.
+        raise ValueError(str(exc)) from exc
+    c, o = design.controller, design.observer
+    np.set_printoptions(precision=4, suppress=True, linewidth=110)
+    print(f"observer:   {o.theorem}; {o.solver} {o.status}; min margin {-max(o.margins.values()):.3g}")
+    for i, L in enumerate(design.L):
+        print(f"  L_{i + 1} = {L.tolist()}")
+    print(f"controller: {c.theorem}; {c.solver} {c.status}; min margin {-max(c.margins.values()):.3g}")
+    for i, K in enumerate(design.K):
+        print(f"  K_{i + 1} = {np.round(K, 4).tolist()}   (u1 = +K x_bar)")
+    if "beta" in c.params:
+        print(f"  Theorem 4: beta = {c.params['beta']:.4g}, zeta = {c.params['zeta']:.4g}")
+    ms = design.ms_stability
+    print(f"mean-square stable (continuous, A_bar + B_bar K): {design.mean_square_stable} "
+          f"(second-moment abscissa {ms.abscissa_or_radius:.4g})")
+    print(f"re-check ok: {design.recheck_ok}; status: {design.status}; "
+          f"solve time {design.solve_time_s:.3f} s")
+    return design.to_dict()
