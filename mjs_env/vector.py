@@ -85,28 +85,17 @@ def expm_stack(A: FloatArray) -> FloatArray:
     return np.asarray(E, dtype=np.float64)
 
 
-def _taylor_apply(ST_all: FloatArray, mode: IntArray, r: FloatArray, v: FloatArray,
-                  nu: float) -> FloatArray:
-    """``expm(S_mode[k] r[k]) @ v[k]`` for every row k by the Taylor series applied to the vectors.
+def _taylor_terms(nu: float) -> int:
+    """Terms of the Taylor series of ``expm(A) v`` with ``||A||_1 <= nu <= 1`` for unit roundoff.
 
-    ``ST_all`` is ``[S_0^T, S_1^T, ...]`` side by side (ns, modes * ns), so each term is one product
-    for the whole batch followed by a pick of each row's mode block. ``nu >= max_k ||S_k r_k||_1``
-    must be <= 1; the series is cut where the remainder bound ``nu^(m+1) / (m+1)! e^nu`` drops below
-    2^-56, so the result is exact to rounding.
+    The remainder after ``m`` terms is at most ``nu^(m+1) / (m+1)! e^nu ||v||``; ``m`` is the first
+    that brings it below ``2^-56``.
     """
     m, bound = 0, math.e * nu
     while bound > 2.0**-56:
         m += 1
         bound *= nu / (m + 1)
-    K, ns = v.shape
-    rows = np.arange(K)
-    acc = v.copy()
-    term = v
-    for i in range(1, m + 1):
-        full = (term @ ST_all).reshape(K, -1, ns)
-        term = full[rows, mode] * (r / i)[:, None]
-        acc += term
-    return acc
+    return m
 
 
 def _check_num_envs(num_envs: Any) -> int:
@@ -234,13 +223,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                                                                env.c_max)
         self._Sc = sim.S  # continuous-time augmented generators, for the jump splits
         self._Sc_norm = np.abs(sim.S).sum(axis=1).max(axis=1)  # their 1-norms
-        self._ScT_all = np.concatenate([S_m.T for S_m in sim.S], axis=1)
-        # F_mode(j h), j = 0..n, h = dt / n, with n such that ||S_mode h||_1 <= 1/32: a split of the
-        # interval is then one tabulated map and a Taylor series of a few terms.
-        self._grid_n = int(min(4096, max(64, math.ceil(32 * float(self._Sc_norm.max()) * self.dt))))
-        self._grid_h = self.dt / self._grid_n
-        self._F_grid = np.stack([np.stack([expm(S_m * (j * self._grid_h))
-                                           for j in range(self._grid_n + 1)]) for S_m in sim.S])
+        self._build_split_table()
 
         # One disturbance object per copy (each draws from its copy's stream). Their values are read
         # a whole chunk at a time into _dbuf unless a subclass overrides value().
@@ -253,7 +236,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._chains: list[ModeChain | None] = [None] * N
         self._rngs: list[np.random.Generator | None] = [None] * N
         # The chain tables of the nominal generator, shared by the copies that keep it.
-        self._chain_Pi = self.plant.Pi
+        self._chain_template = ModeChain(self.plant.Pi, np.random.default_rng(0), self.plant.mode0)
         self._S = np.zeros((N, self._ns))
         self._k = np.zeros(N, dtype=np.int64)
         self._mode = np.zeros(N, dtype=np.int64)
@@ -334,7 +317,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             reset_ix = np.flatnonzero(self._autoreset[:0])
         with np.errstate(over="ignore", invalid="ignore"):
             S = self._S.copy()  # fresh: the arrays of earlier infos are never written again
-            S[:, sim.u_slice] = np.clip(a, -1.0, 1.0) * self.u_max
+            S[:, sim.u_slice] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max
             k = self._k
             if self._chunked:
                 off = k - self._dstart
@@ -420,18 +403,17 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 if ix.size:
                     R[ix] = np.matmul(self._out_F[m], S[ix][:, :, None])[:, :, 0]
             return R
-        if n_modes == 1:
-            return S @ self._out_FT[0]
-        if n_modes == 2:
-            # Both products for every copy and a select beat gathering rows by mode at this size.
-            R0 = S @ self._out_FT[0]
-            R1 = S @ self._out_FT[1]
-            return np.where((mode == 0)[:, None], R0, R1)
-        R = np.empty((self.num_envs, self._out_F.shape[1]))
-        for m in range(n_modes):
-            ix = np.flatnonzero(mode == m)
-            if ix.size:
-                R[ix] = S[ix] @ self._out_FT[m]
+        # Every copy through the map of the most common mode in one product, then the copies of
+        # the other modes through theirs: this beats both products for all and a select, whose
+        # masked copy costs more than the product itself at this size.
+        counts = np.bincount(mode, minlength=n_modes)
+        major = int(np.argmax(counts))
+        R = S @ self._out_FT[major]
+        if counts[major] < self.num_envs:
+            for m in range(n_modes):
+                if m != major and counts[m]:
+                    ix = np.flatnonzero(mode == m)
+                    R[ix] = S[ix] @ self._out_FT[m]
         return R
 
     def _step_jumps(self, ix: IntArray, S: FloatArray, t: FloatArray, R: FloatArray,
@@ -449,54 +431,81 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 self._mode[i] = chain.mode
                 self._next_time[i] = chain.next_time
             return
-        chains = [self._chains[i] for i in ix.tolist()]
+        ix_list = ix.tolist()
+        chains = [self._chains[i] for i in ix_list]
         s = S[ix]
         t_cur = t[ix]
         t_end = t_cur + self.dt
         mode = self._mode[ix]
-        pending = np.ones(ix.size, dtype=bool)
-        while True:
-            sub = np.flatnonzero(pending)
-            if sub.size == 0:
-                break
+        n_jumps = np.zeros(ix.size, dtype=np.int64)
+        sub = np.arange(ix.size)  # every copy of ix has its next jump inside the interval
+        while sub.size:
             t_jump = self._next_time[ix[sub]]
             s[sub] = self._propagate(s[sub], mode[sub], t_jump - t_cur[sub])
             t_cur[sub] = t_jump
+            new_mode, new_next = [], []
             for j in sub.tolist():
                 chain = chains[j]
                 assert chain is not None
                 chain.jump()
-                mode[j] = chain.mode
-                self._next_time[ix[j]] = chain.next_time
-                jumps[ix[j]] += 1
-            pending = self._next_time[ix] <= t_end
+                new_mode.append(chain.mode)
+                new_next.append(chain.next_time)
+            mode[sub] = new_mode
+            self._next_time[ix[sub]] = new_next
+            n_jumps[sub] += 1
+            sub = sub[self._next_time[ix[sub]] <= t_end[sub]]
         s = self._propagate(s, mode, t_end - t_cur)
         self._mode[ix] = mode
+        jumps[ix] = n_jumps
         R[ix, :ns] = s
         R[ix, ns:] = np.matmul(self._out[mode], s[:, :, None])[:, :, 0]
 
-    def _propagate(self, s: FloatArray, mode: IntArray, tau: FloatArray) -> FloatArray:
-        """Exact ``expm(S_mode tau) @ s`` per row, batched; rows with ``tau <= 0`` are unchanged.
+    def _build_split_table(self) -> None:
+        """Tabulate ``G[mode, j, i] = F_mode(j h) S_mode^i / i!`` for the exact jump splits.
 
-        ``tau = j h + r`` with ``h`` the grid step: ``F_mode(j h)`` is tabulated (SciPy's expm at
-        construction) and ``expm(S_mode r) s`` with ``|r| < h`` is a short Taylor series applied to the
-        vectors, one product per term for the whole batch.
+        ``h = dt / n`` with ``n`` such that ``||S_mode h||_1 <= 1/256`` (within a memory cap), and
+        ``i = 0..m`` with ``m`` the Taylor terms that make ``expm(S r) = sum_i (S r)^i / i!`` exact to
+        unit roundoff for ``|r| <= h`` (:func:`_taylor_terms`). ``F_mode(j h)`` is SciPy's expm.
         """
-        move = tau > 0.0
-        if not move.any():
-            return s
-        out = s.copy()
-        m, tm, v = mode[move], tau[move], s[move]
-        j = np.minimum(np.floor(tm / self._grid_h).astype(np.int64), self._grid_n)
-        r = tm - j * self._grid_h
-        nu = float(np.max(self._Sc_norm[m] * np.abs(r)))
-        if nu <= 1.0:
-            v = _taylor_apply(self._ScT_all, m, r, v, nu)
-            out[move] = np.matmul(self._F_grid[m, j], v[:, :, None])[:, :, 0]
-        else:  # only if tau exceeds the grid (never for tau <= dt)
-            A = self._Sc[m] * tm[:, None, None]
-            out[move] = np.matmul(expm_stack(A), v[:, :, None])[:, :, 0]
-        return out
+        S, dt = self.sim.S, self.dt
+        n_modes, ns = S.shape[0], S.shape[1]
+        norm = float(self._Sc_norm.max())
+        cap = max(16, int(32e6 // (n_modes * 8 * ns * ns * 8)))  # ~32 MB at m = 7
+        self._grid_n = int(min(cap, max(16, math.ceil(256 * norm * dt))))
+        self._grid_h = dt / self._grid_n
+        nu = norm * self._grid_h
+        self._taylor_m = _taylor_terms(nu) if nu <= 1.0 else 0
+        m = self._taylor_m
+        G = np.zeros((n_modes, self._grid_n + 1, (m + 1) * ns, ns))
+        for mode in range(n_modes):
+            powers = [np.eye(ns)]
+            for i in range(1, m + 1):
+                powers.append(powers[-1] @ S[mode] / i)
+            for j in range(self._grid_n + 1):
+                F = expm(S[mode] * (j * self._grid_h))
+                for i in range(m + 1):
+                    G[mode, j, i * ns : (i + 1) * ns] = F @ powers[i]
+        self._G = G
+        self._powers_of_r = np.arange(m + 1)
+
+    def _propagate(self, s: FloatArray, mode: IntArray, tau: FloatArray) -> FloatArray:
+        """Exact ``expm(S_mode tau) @ s`` per row, batched, for ``0 <= tau <= dt``.
+
+        ``tau = j h + r`` with ``h`` the grid step and ``0 <= r < h``; then
+        ``expm(S tau) s = sum_i r^i G[mode, j, i] s`` with the tabulated ``G = F(j h) S^i / i!``: one
+        gathered matrix-vector product per row and a weighted sum, whatever the batch. ``tau = 0``
+        gives ``s`` exactly (``G[mode, 0, 0]`` is the identity and the other weights are 0).
+        """
+        if self._taylor_m == 0:  # a plant too fast for the grid: form the exponentials
+            A = self._Sc[mode] * tau[:, None, None]
+            return np.asarray(np.matmul(expm_stack(A), s[:, :, None])[:, :, 0], dtype=np.float64)
+        j = (tau * (1.0 / self._grid_h)).astype(np.int64)
+        np.minimum(j, self._grid_n, out=j)  # tau >= 0, so j >= 0
+        r = tau - j * self._grid_h
+        K, ns = s.shape
+        Y = np.matmul(self._G[mode, j], s[:, :, None]).reshape(K, -1, ns)
+        w = r[:, None] ** self._powers_of_r
+        return np.asarray(np.einsum("kin,ki->kn", Y, w), dtype=np.float64)
 
     @staticmethod
     def _sum_sq(R: FloatArray, cols: range) -> FloatArray:
@@ -525,8 +534,10 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
         """Start a new episode in copies ``ix``: draws exactly as ``MJSISMEnv.reset``; writes R rows."""
         env, plant, sim = self._env, self.plant, self.sim
-        n, q, ny, N_modes = plant.n_states, plant.n_exo, plant.n_outputs, plant.n_modes
+        n, q, N_modes = plant.n_states, plant.n_exo, plant.n_modes
         S0 = np.zeros((ix.size, self._ns))
+        modes, next_times = [], []
+        x_sl, sig_sl, yh_sl = sim.x_slice, sim.sigma_slice, sim.y_h_slice
         for j, (i, seed) in enumerate(zip(ix.tolist(), seeds, strict=True)):
             rng = self._rngs[i]
             if seed is not None or rng is None:
@@ -535,27 +546,29 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             # The same draws, from the same streams, in the same order as MJSISMEnv.reset.
             child = np.random.SeedSequence(int(rng.integers(0, 2**63))).spawn(3)
             init_rng, chain_rng, dist_rng = (np.random.default_rng(c) for c in child)
-            x0 = plant.x0 + init_rng.uniform(-env.x0_range, env.x0_range, n)
-            sigma0 = plant.sigma0 + init_rng.uniform(-env.sigma0_range, env.sigma0_range, q)
+            S0[j, x_sl] = plant.x0 + init_rng.uniform(-env.x0_range, env.x0_range, n)
+            S0[j, sig_sl] = plant.sigma0 + init_rng.uniform(-env.sigma0_range, env.sigma0_range, q)
             if env.y_h_range is not None:
-                y_h = np.full(ny, init_rng.uniform(*env.y_h_range))
+                S0[j, yh_sl] = init_rng.uniform(*env.y_h_range)
             else:
-                y_h = np.array(plant.y_h, dtype=np.float64)
-            Pi = plant.Pi
+                S0[j, yh_sl] = plant.y_h
             if env.rate_scale_range is not None:
                 Pi = validate_generator(plant.Pi * init_rng.uniform(*env.rate_scale_range))
+            else:
+                Pi = None
             if env.random_mode0:
                 pi = np.clip(plant.stationary_distribution(), 0.0, None)
                 mode0 = int(init_rng.choice(N_modes, p=pi / pi.sum()))
             else:
                 mode0 = plant.mode0
-            chain = ModeChain(Pi, chain_rng, mode0)
+            chain = ModeChain(Pi, chain_rng, mode0) if Pi is not None else self._nominal_chain(
+                chain_rng, mode0)
             self._chains[i] = chain
             self._dists[i].reset(dist_rng, plant.n_d, self.dt)
-            S0[j, : sim.n_z] = sim.initial_state(x0, sigma0)
-            S0[j, sim.y_h_slice] = y_h
-            self._mode[i] = chain.mode
-            self._next_time[i] = chain.next_time
+            modes.append(chain.mode)
+            next_times.append(chain.next_time)
+        self._mode[ix] = modes
+        self._next_time[ix] = next_times
         self._k[ix] = 0
         # Past the buffer: the first step fetches the episode's first chunk.
         self._dstart[ix] = -(self._chunk + 1)
@@ -563,6 +576,19 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         mode = self._mode[ix]
         # One matrix-vector product per copy, as MJSISMEnv.reset computes it.
         R[ix, self._ns :] = np.matmul(self._out[mode], S0[:, :, None])[:, :, 0]
+
+    def _nominal_chain(self, rng: np.random.Generator, mode0: int) -> ModeChain:
+        """``ModeChain(plant.Pi, rng, mode0)`` without re-validating ``Pi`` and rebuilding its tables.
+
+        A copy of a chain built once from the nominal generator, given its own stream and restarted
+        as ``ModeChain.__init__`` starts one (the equivalence tests check that the paths agree).
+        """
+        chain = copy.copy(self._chain_template)
+        chain._rng = rng
+        chain.mode = chain.next_mode = int(mode0)
+        chain.next_time = 0.0
+        chain._draw_next(0.0)
+        return chain
 
     def _build(self, R: FloatArray, u_raw: FloatArray, jumps: IntArray, cost: FloatArray,
                diverged: NDArray[np.bool_]) -> tuple[NDArray[np.float32], dict[str, Any]]:

@@ -1,0 +1,245 @@
+"""Throughput of the batched :class:`~mjs_env.vector.MJSISMVectorEnv` on one core.
+
+Compares env-steps/s of the batched env at N = 1, 64, 1024 copies (its default batched mode and its
+``bitwise`` mode) with the single env (``gym.make``) and with ``SyncVectorEnv`` of 8 single envs.
+Every variant runs the same workload: random actions drawn before the timed loop, the registered
+1000-step horizon, autoresets (or resets) inside the loop. The variants alternate over the repeats
+so that machine noise hits all alike; the figure is the median over repeats (the best is printed
+too). The bare cost of the batched step's matrix products (the same products on the same arrays,
+nothing else) is timed alike and the step's time is reported as a multiple of it.
+
+One core: ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS``/``MKL_NUM_THREADS`` are set to 1 before
+NumPy is imported when this module is run as ``python -m benchmarks.vector_throughput``; if NumPy
+was imported before (e.g. from another program), the result says ``"threads_pinned": false``.
+
+``--ppo STEPS`` additionally trains PPO for STEPS env steps on the batched env (SB3 adapter) and on
+``DummyVecEnv`` of the single env, with the same seeds and hyperparameters, and reports the mean
+episode cost of each trained policy on the same held-out seeds.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+_THREADS_PINNED = "numpy" not in sys.modules
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import functools  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mjs_env  # noqa: E402,F401  (registers MJS-ISM-v0)
+from mjs_env.registration import MAX_EPISODE_STEPS  # noqa: E402
+from mjs_env.vector import MJSISMVectorEnv  # noqa: E402
+
+__all__ = ["add_arguments", "main", "run", "time_batched", "time_bare_products", "time_single",
+           "time_sync", "train_ppo_pair"]
+
+TEST_SEED = 1_000_000  # held-out evaluation seeds, as in agents.train / benchmarks.compare
+
+
+def _actions(steps: int, n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, n, 1)).astype(np.float32)
+
+
+def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
+    """Env-steps/s of ``MJSISMVectorEnv(num_envs=n)`` over ``steps`` batched steps."""
+    env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
+    actions = _actions(steps, n, seed)
+    env.reset(seed=seed)
+    step = env.step
+    t0 = time.perf_counter()
+    for k in range(steps):
+        step(actions[k])
+    return n * steps / (time.perf_counter() - t0)
+
+
+def time_single(steps: int, seed: int = 0) -> float:
+    """Steps/s of ``gym.make("MJS-ISM-v0")``, reset on episode end inside the loop."""
+    env = gym.make("MJS-ISM-v0")
+    actions = _actions(steps, 1, seed)[:, 0]
+    env.reset(seed=seed)
+    step, reset = env.step, env.reset
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, terminated, truncated, _ = step(actions[k])
+        if terminated or truncated:
+            reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def time_sync(n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps/s of ``SyncVectorEnv`` of ``n`` single envs (next-step autoreset)."""
+    env = gym.vector.SyncVectorEnv([lambda: gym.make("MJS-ISM-v0") for _ in range(n)])
+    actions = _actions(steps, n, seed)
+    env.reset(seed=seed)
+    step = env.step
+    t0 = time.perf_counter()
+    for k in range(steps):
+        step(actions[k])
+    return n * steps / (time.perf_counter() - t0)
+
+
+def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
+    """Seconds per call of the batched step's matrix products alone (same operands, same calls)."""
+    env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
+    env.reset(seed=seed)
+    S = env._S.copy()
+    product = env._product
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        product(S)
+    return (time.perf_counter() - t0) / steps
+
+
+def _median_best(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "best": max(values)}
+
+
+def _time_batched_repeat(n: int, steps: int, seed: int, bitwise: bool, r: int) -> float:
+    return time_batched(n, steps, seed + r, bitwise)
+
+
+def throughput(sizes: list[int], steps: int, repeats: int, seed: int, sync_n: int = 8
+               ) -> dict[str, Any]:
+    """Time every variant ``repeats`` times, alternating; medians and bests of env-steps/s."""
+    variants: dict[str, Callable[[int], float]] = {
+        "single": lambda r: time_single(steps, seed + r),
+        f"sync{sync_n}": lambda r: time_sync(sync_n, max(1, steps // sync_n), seed + r),
+    }
+    for n in sizes:
+        # At least 2 episodes' worth of env steps per copy for N = 1, at least 1.5 horizons for
+        # large N, so that autoresets are inside the timed loop.
+        batched_steps = max(int(1.5 * MAX_EPISODE_STEPS), steps // n)
+        for bitwise in (False, True):
+            name = f"batched{n}" + ("_bitwise" if bitwise else "")
+            variants[name] = functools.partial(_time_batched_repeat, n, batched_steps, seed, bitwise)
+    time_single(1000, seed)  # warm-up: imports and caches
+    time_batched(64, 100, seed)
+    samples: dict[str, list[float]] = {name: [] for name in variants}
+    for r in range(repeats):
+        for name, fn in variants.items():
+            samples[name].append(fn(r))
+            print(f"  repeat {r + 1}/{repeats} {name:>20}: {samples[name][-1]:>13,.0f} env-steps/s",
+                  flush=True)
+    return {name: {**_median_best(v), "all": v} for name, v in samples.items()}
+
+
+def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes: int = 10,
+                   bitwise: bool = False) -> dict[str, Any]:
+    """PPO on the batched env (SB3 adapter) and on DummyVecEnv of the single env, same seeds.
+
+    Both use the same hyperparameters and seed; each trained policy is scored on the single env
+    (``DummyVecEnv``) over ``eval_episodes`` held-out episodes from ``TEST_SEED``. The episode
+    cost is minus the return.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+
+    from agents.vec_env import MJSISMSB3VecEnv
+
+    torch.set_num_threads(1)
+    makers: dict[str, Callable[[], VecEnv]] = {
+        "batched": lambda: VecMonitor(MJSISMSB3VecEnv(num_envs=n_envs, bitwise=bitwise)),
+        "dummy_vec_env": lambda: DummyVecEnv([lambda: Monitor(gym.make("MJS-ISM-v0"))
+                                              for _ in range(n_envs)]),
+    }
+    out: dict[str, Any] = {"timesteps": timesteps, "n_envs": n_envs, "seed": seed,
+                           "bitwise": bitwise, "eval_episodes": eval_episodes}
+    for name, make in makers.items():
+        venv = make()
+        model = PPO("MlpPolicy", venv, n_steps=max(8, 2048 // n_envs), batch_size=256, seed=seed,
+                    device="cpu", verbose=0)
+        t0 = time.perf_counter()
+        model.learn(timesteps)
+        elapsed = time.perf_counter() - t0
+        eval_env = DummyVecEnv([lambda: Monitor(gym.make("MJS-ISM-v0"))])
+        eval_env.seed(TEST_SEED)
+        returns, _ = evaluate_policy(model, eval_env, n_eval_episodes=eval_episodes,
+                                     deterministic=True, return_episode_rewards=True)
+        costs = [-float(r) for r in np.atleast_1d(returns)]
+        out[name] = {"mean_cost": statistics.mean(costs), "std_cost": statistics.pstdev(costs),
+                     "costs": costs, "train_s": elapsed}
+        print(f"  PPO {timesteps} steps on {name:>13}: mean episode cost "
+              f"{out[name]['mean_cost']:.2f} +- {out[name]['std_cost']:.2f} "
+              f"(train {elapsed:.0f} s)", flush=True)
+        venv.close()
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024],
+                        help="numbers of copies of the batched env (default 1 64 1024)")
+    parser.add_argument("--steps", type=int, default=20000,
+                        help="single-env steps per repeat; the batched env runs max(1500, "
+                             "steps / N) batched steps (default 20000)")
+    parser.add_argument("--repeats", type=int, default=3, help="alternating repeats (default 3)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the actions and resets")
+    parser.add_argument("--ppo", type=int, default=0, metavar="STEPS",
+                        help="also train PPO for STEPS env steps on both envs (default 0: skip)")
+    parser.add_argument("--ppo-bitwise", action="store_true",
+                        help="train the batched PPO run in bitwise mode (identical data)")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    if args.steps < 1 or args.repeats < 1 or any(n < 1 for n in args.sizes) or args.ppo < 0:
+        raise ValueError(f"--steps, --repeats and --sizes must be >= 1 and --ppo >= 0, got "
+                         f"{args.steps}, {args.repeats}, {args.sizes}, {args.ppo}")
+    result: dict[str, Any] = {"threads_pinned": _THREADS_PINNED,
+                              "omp_threads": os.environ.get("OMP_NUM_THREADS"),
+                              "steps": args.steps, "repeats": args.repeats}
+    print(f"env-steps/s, one core (threads pinned: {_THREADS_PINNED}), {args.repeats} repeats")
+    result["throughput"] = thr = throughput(args.sizes, args.steps, args.repeats, args.seed)
+    bare = {}
+    for n in args.sizes:
+        for bitwise in (False, True):
+            name = f"batched{n}" + ("_bitwise" if bitwise else "")
+            t_bare = min(time_bare_products(n, 2000, args.seed, bitwise) for _ in range(3))
+            t_step = n / thr[name]["median"]
+            bare[name] = {"bare_product_s": t_bare, "step_s": t_step, "ratio": t_step / t_bare}
+    result["bare_products"] = bare
+    single = thr["single"]["median"]
+    print(f"\n{'variant':>20} {'env-steps/s':>13} {'best':>13} {'x single':>9} "
+          f"{'step/products':>14}")
+    for name, v in thr.items():
+        ratio = f"{bare[name]['ratio']:.1f}" if name in bare else "-"
+        print(f"{name:>20} {v['median']:>13,.0f} {v['best']:>13,.0f} {v['median'] / single:>9.1f} "
+              f"{ratio:>14}")
+    if args.ppo:
+        print()
+        result["ppo"] = train_ppo_pair(args.ppo, seed=args.seed, bitwise=args.ppo_bitwise)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.vector_throughput",
+                                     description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    parser.add_argument("--json", metavar="PATH", help="also write the result dict as JSON")
+    args = parser.parse_args(argv)
+    try:
+        result = run(args)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if args.json:
+        if os.path.exists(args.json):
+            parser.error(f"--json: {args.json} exists; not overwriting it")
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
