@@ -50,7 +50,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "max_abs_e_after_transient": ("output", "max of |e(t_k)| over t_k >= T_tr"),
     "recovery_time": ("s", "mean time after a switch (t >= T_tr) until |e| re-enters the band and stays"),
     "recovered_fraction": ("-", "fraction of switches after T_tr from which |e| recovered"),
-    "overshoot": ("output", "largest excursion of y past y_h, away from y(0)"),
+    "overshoot": ("output", "largest excursion of y past y_h, away from y(0), over t <= T_tr"),
     "overshoot_pct": ("%", "overshoot / |y_h - y(0)| * 100"),
     "peak_abs_u": ("input", "max_k ||u_k||_inf"),
     "control_energy": ("input^2*s", "int ||u||^2 dt"),
@@ -230,10 +230,14 @@ def episode_metrics(trace: Trace, options: MetricOptions | None = None) -> dict[
         else:
             cost_steady += tr.penalty
 
-    y0, yh = tr.y[0], tr.y_h
+    # Overshoot of the initial step response, so over the transient window: the excursions that the
+    # switches cause later are measured by max_abs_e_after_transient.
+    y0 = tr.y[0]
+    win = t <= opt.transient + 1e-9 * dt
+    y_w, yh = tr.y[win], tr.y_h[win]
     direction = np.sign(yh[0] - y0)
-    past = np.max(direction * (tr.y - yh), axis=0) if steps else np.zeros_like(y0)
-    past = np.where(direction == 0, np.max(np.abs(tr.y - yh), axis=0), past)
+    past = np.max(direction * (y_w - yh), axis=0)
+    past = np.where(direction == 0, np.max(np.abs(y_w - yh), axis=0), past)
     overshoot = float(max(0.0, np.max(past)))
     gap = float(np.max(np.abs(yh[0] - y0)))
     overshoot_pct = 100.0 * overshoot / gap if gap > 0 else math.nan

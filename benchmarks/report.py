@@ -159,7 +159,7 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
     for sc in comp.scenarios:
         rows = table_rows(comp, sc.name)
         lines += [f"## Scenario `{sc.name}`", "", _caption(comp, sc.name) + ". " + _legend(comp), ""]
-        lines.append("| " + " | ".join(rows[0]) + " |")
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in rows[0]) + " |")
         lines.append("|" + "---|" * len(rows[0]))
         lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows[1:]]
         lines.append("")

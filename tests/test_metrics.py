@@ -90,7 +90,11 @@ def test_overshoot_of_second_order_step_response() -> None:
     expected = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
     assert m["overshoot_pct"] == pytest.approx(100 * expected, rel=1e-5)
     assert m["overshoot"] == pytest.approx(y_h * expected, rel=1e-5)
-    assert len(t) == 4001
+    # A later excursion (a switch, after T_tr = 2 s) is not the step response's overshoot.
+    e = y(t) - y_h
+    e[3000:3100] = 20.0
+    m2 = episode_metrics(make_trace(lambda _: e, 4.0, y_h=y_h))
+    assert m2["overshoot"] == pytest.approx(m["overshoot"]) and m2["max_abs_e_after_transient"] == 20.0
 
 
 def test_input_metrics() -> None:
