@@ -58,6 +58,7 @@ __all__ = [
     "DEFAULT_BASELINES",
     "EVAL_SEED0",
     "Comparison",
+    "PolicyError",
     "add_arguments",
     "aggregate",
     "compare",
@@ -74,6 +75,10 @@ PAIRED_METRICS = ("cost", "cost_transient", "cost_steady", "iae", "ise", "itae",
 
 
 # ------------------------------------------------------------------------------------ rollouts
+class PolicyError(RuntimeError):
+    """A policy's ``predict`` raised: the comparison reports that policy as "error" and goes on."""
+
+
 # Per-process pool of envs: making one costs tens of ms (matrix exponentials), and ``reset(seed=s)``
 # redraws everything an episode depends on, so reusing an env changes no result.
 _ENV_POOL: dict[tuple[str, int | None], list[Any]] = {}
@@ -114,7 +119,10 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
                          f"gives {obs.shape[1:]}")
     state = None
     while active.any():
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        try:
+            action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        except Exception as exc:  # noqa: BLE001 - re-raised with the policy named; compare reports it
+            raise PolicyError(f"policy {label!r}: predict raised {type(exc).__name__}: {exc}") from exc
         a = np.asarray(action, dtype=np.float64)
         if a.size != B * p:
             raise ValueError(f"policy {label!r}: expected actions of shape ({B}, {p}) for a batch of {B} "
@@ -212,8 +220,13 @@ def run_task(task: Task) -> TaskResult:
         return TaskResult(task.policy.label, task.scenario, task.seeds, proto.status, proto.reason)
     try:
         traces = rollout(_fresh(proto), scenario, task.seeds, task.max_steps, task.policy.label)
+    except PolicyError as exc:
+        # A policy that cannot even read the hidden-mode observation does not apply there.
+        cause = exc.__cause__
+        status = "n/a" if task.scenario == "mode-hidden" and isinstance(cause, ValueError) else "error"
+        return TaskResult(task.policy.label, task.scenario, task.seeds, status, str(exc))
     except ValueError as exc:
-        if task.scenario == "mode-hidden" or "expects observations of shape" in str(exc):
+        if "expects observations of shape" in str(exc):
             return TaskResult(task.policy.label, task.scenario, task.seeds, "n/a", str(exc))
         raise
     res = TaskResult(task.policy.label, task.scenario, task.seeds, "ok")

@@ -70,8 +70,24 @@ def make_push(config: Any) -> Linear:
     return Linear(config, const=1.0)  # full input forever: diverges after ~3 s
 
 
+def make_nudge(config: Any) -> Linear:
+    return Linear(config, const=0.05)
+
+
 def make_needs_mode(config: Any) -> Linear:
     return Linear(config, need_mode=True)
+
+
+class Raising(Linear):
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        if state is not None and np.max(state) >= 3:
+            raise ZeroDivisionError("bug in the user's policy")
+        return super().predict(obs, state, episode_start, deterministic)
+
+
+def make_raising(config: Any) -> Linear:
+    return Raising(config)
 
 
 NOT_A_POLICY = 3
@@ -133,6 +149,54 @@ def test_nan_and_divergence_are_reported_and_the_run_goes_on() -> None:
     nan_ep = [e for e in comp.episodes if e["policy"] == "nan"]
     assert all(e["steps"] == 5 and e["cost"] >= 1000.0 for e in nan_ep)  # charged the penalty
     assert by["push"]["cost_ratio_vs_expert"] > 1.0
+
+
+def test_a_raising_policy_is_reported_and_the_run_goes_on() -> None:
+    comp = run(("zero=test_compare:make_zero", "bad=test_compare:make_raising"), seeds=2, steps=20)
+    by = {r["policy"]: r for r in comp.results}
+    assert by["bad"]["status"] == "error" and "ZeroDivisionError: bug in the user's policy" in by["bad"]["reason"]
+    assert by["zero"]["status"] == "ok" and by["zero"]["episodes"] == 2
+
+
+def test_paired_interval_matches_scipy() -> None:
+    from scipy import stats
+
+    comp = run(("zero=test_compare:make_zero", "gain=test_compare:make_nudge"), seeds=5, steps=150,
+               options=MetricOptions(transient=0.5))
+    assert not any(e["diverged"] for e in comp.episodes)
+    gain = next(r for r in comp.results if r["policy"] == "gain")
+    ep = {(e["policy"], e["seed"]): e for e in comp.episodes}
+    for name in ("cost", "iae", "mean_abs_e_after_transient"):
+        d = np.array([ep[("gain", s)][name] - ep[("zero", s)][name] for s in comp.seeds])
+        lo, hi = stats.t.interval(0.95, len(d) - 1, loc=d.mean(), scale=stats.sem(d))
+        assert gain[f"{name}_diff_vs_expert_mean"] == pytest.approx(d.mean(), rel=1e-12)
+        assert gain[f"{name}_diff_vs_expert_ci95"] == pytest.approx([lo, hi], rel=1e-9)
+
+
+def test_scenarios_change_what_they_say() -> None:
+    def first_infos(name: str, seeds: range, steps: int = 1000) -> list[list[dict[str, Any]]]:
+        env = get_scenario(name).make_env(steps)
+        out = []
+        for seed in seeds:
+            _, info = env.reset(seed=seed)
+            infos = [info]
+            for _ in range(steps):
+                *_, info = env.step(np.zeros(1, dtype=np.float32))
+                infos.append(info)
+            out.append(infos)
+        return out
+
+    jumps = {n: np.mean([sum(i["jumps"] for i in ep) for ep in first_infos(n, range(4))])
+             for n in ("default", "fast-switching")}
+    # 10 s at the stationary switching rate (about 1.25 jumps/s, times 5): far apart.
+    assert jumps["fast-switching"] > 3 * jumps["default"]
+    d = np.array([i["d"] for ep in first_infos("large-disturbance", range(2), 300) for i in ep[1:]])
+    assert 1.0 < np.max(np.abs(d)) <= 3.0
+    assert first_infos("y_h-10", range(1), 1)[0][0]["y_h"][0] == 10.0
+    assert first_infos("y_h-50", range(1), 1)[0][0]["y_h"][0] == 50.0
+    x0 = [ep[0]["x_bar"][:4] for ep in first_infos("random-x0", range(2), 1)]
+    assert not np.array_equal(x0[0], x0[1]) and np.all(np.abs(x0[0] - paper_plant().x0) <= 10.0)
+    assert get_scenario("mode-hidden").policy_config().obs_dim == 7
 
 
 def test_results_do_not_depend_on_workers() -> None:
