@@ -187,6 +187,7 @@ def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
     from benchmarks.policies import PolicySpec, parse_policy_spec
 
     tmp: Path | None = None
+    policy: PolicySpec | None = None
     try:
         if spec["policy_kind"] == "agent":
             files = payload.get("files") or {}
@@ -225,6 +226,12 @@ def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+            # compare caches built policies per process; a trained agent (a fresh temporary path per
+            # task) is never asked for again, so its network is dropped rather than kept for the
+            # worker's lifetime.
+            from benchmarks import compare
+
+            getattr(compare, "_BUILT", {}).pop((policy, spec["scenario"]), None)
 
 
 def execute_task(task: dict[str, Any]) -> dict[str, Any]:
@@ -280,7 +287,8 @@ def _store_outcome(
     if value["status"] == "ok":
         for seed, metrics in zip(value["seeds"], value["metrics"], strict=True):
             for name, v in metrics.items():
-                rows.append((spec["label"], spec["train_seed"], spec["scenario"], seed, name, v))
+                scenario = spec.get("results_scenario", spec["scenario"])
+                rows.append((spec["label"], spec["train_seed"], scenario, seed, name, v))
     result = {
         k: value[k] for k in ("status", "reason", "seeds", "reasons", "rollout_s", "host") if k in value
     }
@@ -339,6 +347,7 @@ def run_sweep(
     report: bool = True,
     quiet: bool = False,
     runner: Callable[[dict[str, Any]], dict[str, Any]] = execute_task,
+    config_path: str | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) the sweep of ``config``; write the report; return a summary.
 
@@ -360,6 +369,8 @@ def run_sweep(
         Write the report when every task is done.
     runner : callable
         Task function run by the workers (importable; tests substitute their own).
+    config_path : str, optional
+        The config file, for the report's command line.
 
     Returns
     -------
@@ -426,7 +437,7 @@ def run_sweep(
     if report and status.startswith("complete"):
         from benchmarks.sweep_report import write_report
 
-        files = write_report(db, config, out)
+        files = write_report(db, config, out, config_path)
         _print(f"report: {', '.join(files.values())}", quiet)
     wall = time.time() - t_start
     _print(
@@ -588,7 +599,8 @@ def _resolve_config_path(args: argparse.Namespace) -> Path:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Entry point of ``mjs-ism sweep``."""
-    config = load_config(_resolve_config_path(args))
+    config_path = _resolve_config_path(args)
+    config = load_config(config_path)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers: expected an int >= 1, got {args.workers}")
     if args.max_tasks is not None and args.max_tasks < 1:
@@ -613,7 +625,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         db = out / DB_NAME
         if not db.is_file():
             raise FileNotFoundError(f"--report-only: no database {db}")
-        files = write_report(db, config, out)
+        files = write_report(db, config, out, _display_path(config_path))
         print(f"report: {', '.join(files.values())}")
         return {"out": str(out), "report": files}
     # SIGTERM (kill PID) stops the sweep like Ctrl-C: running tasks are requeued, finished ones kept.
@@ -629,6 +641,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             bool(getattr(args, "force", False)),
             args.max_tasks,
             quiet=args.quiet,
+            config_path=_display_path(config_path),
         )
     except KeyboardInterrupt:
         raise SystemExit(130) from None
@@ -639,6 +652,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
         print(headline_text(out / DB_NAME, config))
     return result
+
+
+def _display_path(path: Path) -> str:
+    """``path`` relative to the working directory when it lies below it (for the report's command)."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _sigterm(signum: int, frame: Any) -> None:

@@ -60,6 +60,8 @@ __all__ = [
 
 STARTS = ("scratch", "bc")
 EVAL_SEED0 = 1_000_000  # agents train below it (the project's convention, see benchmarks.compare)
+VALIDATION_SEED0 = 2_000_000  # first seed of the periodic evaluations in training (agents.train.EVAL_SEED)
+VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
 _LABEL_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.+-")
 
 
@@ -557,6 +559,24 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                     **common,
                 }
                 tasks.append(TaskSpec(f"eval/{label}/-/{sc}/b{b}", "eval", spec))
+    # The references on the validation seeds and episode length of the training runs' periodic
+    # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
+    if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):
+        seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.eval_episodes))
+        for ref in config.references:
+            target = next(b for b in config.baselines if baseline_label(b) == ref)
+            spec = {
+                "label": ref,
+                "policy_kind": "baseline",
+                "target": target,
+                "train_seed": None,
+                "scenario": config.train_scenario,
+                "results_scenario": VALIDATION,
+                "seeds": seeds,
+                "max_steps": config.train_max_episode_steps,
+                "transient": config.transient,
+            }
+            tasks.append(TaskSpec(f"eval/{ref}/-/{VALIDATION}/b0", "eval", spec))
     return tasks
 
 

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
-from benchmarks.sweep_config import SweepConfig, baseline_label, expand
+from benchmarks.sweep_config import VALIDATION, SweepConfig, baseline_label, expand
 from benchmarks.sweep_store import SweepStore
 
 __all__ = ["ALL_EPISODES", "HEADLINE", "collect", "headline_text", "run_values", "write_report"]
@@ -121,7 +121,8 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
                 if seeds_of.get((p, s, sc)) == expected:
                     have.append(s)
                 elif (p, sc) not in na:
-                    incomplete.append(f"{p} (train seed {s}) on {sc}")
+                    who = p if s is None else f"{p} (training seed {s})"
+                    incomplete.append(f"{who} on {sc}")
             runs[(p, sc)] = have
 
     def stat(p: str, sc: str, metric: str) -> dict[str, Any]:
@@ -196,6 +197,13 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
             "per_seed": {str(s): [by_seed[s][t] for t in common] for s in sorted(by_seed)},
         }
 
+    # the references on the validation episodes of the learning curves (same seeds and length)
+    learning_refs = {
+        ref: values[(ref, None, VALIDATION)]["cost"]
+        for ref in config.references
+        if (ref, None, VALIDATION) in values
+    }
+
     training: dict[str, Any] = {}
     for a in config.agents:
         recs = [by_key.get(f"train/{a.label}/seed{s}") for s in config.train_seeds]
@@ -225,6 +233,7 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
         "table": table,
         "aggregate": aggregate,
         "learning_curves": learning,
+        "learning_references": learning_refs,
         "training": training,
         "incomplete": incomplete,
         "tasks": _task_summary(rows),
@@ -407,7 +416,8 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             "## Learning curves",
             "",
             "Mean cost of the periodic evaluations during training (fixed validation seeds from 2,000,000, "
-            "not the test seeds), median and interquartile band over training seeds.",
+            "not the test seeds), median and interquartile band over training seeds; the horizontal "
+            "lines are the references on the same validation episodes.",
             "",
         ]
         if "learning_curves" in files:
@@ -467,10 +477,9 @@ def _plot_learning(data: dict[str, Any], path: Path) -> bool:
             ax.get_xlim()[1] if curves else 1, c["median"][0], f" {p}", va="bottom", ha="right", fontsize=8
         )
     sc = data["train_scenario"]
-    for ref, style in zip(data["references"], ("--", "-."), strict=False):
-        e = data["table"].get(f"{ref}|{sc}")
-        if e and e["cost"]["n"]:
-            ax.axhline(e["cost"]["median"], color="k", ls=style, lw=1, label=f"{ref} (test seeds)")
+    for (ref, cost), style in zip(data["learning_references"].items(), ("--", "-."), strict=False):
+        if math.isfinite(cost):
+            ax.axhline(cost, color="k", ls=style, lw=1, label=f"{ref} (same episodes)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("episode cost")
     ax.set_yscale("log")

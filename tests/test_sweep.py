@@ -120,6 +120,8 @@ def _base_config(**changes: Any) -> dict[str, Any]:
 
 
 def test_default_config_grid() -> None:
+    from agents.train import EVAL_SEED
+
     cfg = load_config(DEFAULT_CONFIG)
     labels = [a.label for a in cfg.agents]
     assert {"ppo", "bc", "bc+ppo", "sac"} <= set(labels)
@@ -127,7 +129,11 @@ def test_default_config_grid() -> None:
     assert len(cfg.train_seeds) >= 3 and "default" in cfg.scenarios and len(cfg.scenarios) >= 4
     tasks = expand(cfg)
     train = [t for t in tasks if t.kind == "train"]
-    ev = [t for t in tasks if t.kind == "eval"]
+    ev = [t for t in tasks if t.kind == "eval" and "results_scenario" not in t.spec]
+    # the references again on the validation episodes of the learning curves (agents.train's seeds)
+    val = [t for t in tasks if t.kind == "eval" and "results_scenario" in t.spec]
+    assert sorted(t.spec["label"] for t in val) == sorted(cfg.references)
+    assert all(t.spec["seeds"][0] == EVAL_SEED and len(t.spec["seeds"]) == cfg.eval_episodes for t in val)
     n_batches = math.ceil(len(cfg.eval_seeds) / cfg.batch_size)
     assert len(train) == len(cfg.agents) * len(cfg.train_seeds)
     assert len(ev) == len(cfg.scenarios) * n_batches * (len(cfg.agents) * len(cfg.train_seeds) + len(cfg.baselines))
@@ -139,6 +145,7 @@ def test_default_config_grid() -> None:
         else:
             assert t.deps == ()
     # every evaluation seed appears exactly once per (policy, train seed, scenario)
+    assert len(tasks) == len(train) + len(ev) + len(val)
     per_run: dict[tuple[Any, ...], list[int]] = {}
     for t in ev:
         per_run.setdefault((t.spec["label"], t.spec["train_seed"], t.spec["scenario"]), []).extend(t.spec["seeds"])
@@ -264,6 +271,10 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
     lc = data["learning_curves"]["ppo"]
     assert lc["timesteps"] == [0, 100, 200]
     assert lc["median"][1] == pytest.approx(np.median([100.0 / (2 + s / 1000) for s in (0, 1000, 2000)]))
+    # the learning-curve reference line: ism on the validation episodes (agents.train.EVAL_SEED..)
+    val = con.execute("SELECT AVG(value), MIN(eval_seed) FROM results WHERE policy = 'ism' AND "
+                      "scenario = 'validation' AND metric = 'cost'").fetchone()
+    assert val[1] == 2_000_000 and data["learning_references"]["ism"] == pytest.approx(val[0])
     md = (tmp_path / "s" / "report.md").read_text()
     assert "| ppo | 3 |" in md and (tmp_path / "s" / "learning_curves.png").stat().st_size > 1000
     # a second run finds everything done and does nothing
@@ -465,15 +476,20 @@ def test_ray_backend_matches_local(tmp_path: Path) -> None:
            "report": {"references": ["zero"], "n_boot": 20}}
     config = parse_config(cfg)
     res = run_sweep(config, backend="ray", workers=2, quiet=True)
-    assert res["status"] == "complete" and res["counts"]["done"] == 8
+    assert res["status"] == "complete" and res["counts"]["done"] == 8, res
     ref = run_sweep(config, out=tmp_path / "serial", backend="serial", quiet=True)
-    assert ref["status"] == "complete"
+    assert ref["status"] == "complete", ref
 
     def rows(db: Path) -> list[tuple[Any, ...]]:
         with sqlite3.connect(db) as c:
             return c.execute("SELECT task_key, eval_seed, metric, value FROM results ORDER BY 1, 2, 3").fetchall()
 
-    assert rows(tmp_path / "ray" / "sweep.db") == rows(tmp_path / "serial" / "sweep.db")
+    a, b = rows(tmp_path / "ray" / "sweep.db"), rows(tmp_path / "serial" / "sweep.db")
+    assert [r[:3] for r in a] == [r[:3] for r in b]
+    # same episodes; BLAS may round the last bits differently in another process
+    va = np.array([np.nan if r[3] is None else r[3] for r in a], dtype=float)
+    vb = np.array([np.nan if r[3] is None else r[3] for r in b], dtype=float)
+    np.testing.assert_allclose(va, vb, rtol=1e-9, atol=1e-12)
     with SweepStore(tmp_path / "ray" / "sweep.db", lock=False) as store:
         assert store.invocations()[0]["backend"] == "ray"
     assert collect(tmp_path / "ray" / "sweep.db", config)["table"]["zero|default"]["n_runs"] == 1
