@@ -191,11 +191,18 @@ class _NotBuilt:
         self.status, self.reason = status, reason
 
 
+# One nominal config per scenario and process: the baselines cache their designs per plant object, so
+# every policy built for a scenario then shares one LMI/Riccati solution.
+_CONFIGS: dict[str, Any] = {}
+
+
 def _prototype(spec: PolicySpec, scenario: Scenario) -> Any:
     key = (spec, scenario.name)
     if key not in _BUILT:
+        if scenario.name not in _CONFIGS:
+            _CONFIGS[scenario.name] = scenario.policy_config()
         try:
-            _BUILT[key] = build_policy(spec, scenario.policy_config())
+            _BUILT[key] = build_policy(spec, _CONFIGS[scenario.name])
         except (ValueError, NotImplementedError) as exc:  # the documented "does not apply" signal
             _BUILT[key] = _NotBuilt("n/a", str(exc))
         except Exception as exc:  # noqa: BLE001 - reported in the table, the other policies go on
