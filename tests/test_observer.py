@@ -5,6 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.linalg import expm
 
 import mjs_env
@@ -58,8 +60,10 @@ def sampled_run(plant, L, mode, xs, u_seq, dt, y_h):
     ob = DisturbanceObserver(plant, L, dt)
     sig = np.zeros((1, plant.n_exo))
     m = np.array([mode])
+    p = plant.n_inputs
     for k, u in enumerate(u_seq):
-        sig = ob.step(sig, xs[k][None], xs[k + 1][None], np.array([[u]]), np.array([[y_h]]), m)
+        u_k = np.broadcast_to(np.asarray(u, dtype=np.float64), (p,))[None]
+        sig = ob.step(sig, xs[k][None], xs[k + 1][None], u_k, np.array([[y_h]]), m)
     return sig[0]
 
 
@@ -93,6 +97,31 @@ def test_sampled_observer_exact_without_disturbance():
     sig = sampled_run(plant, L, mode, xs, u_seq, dt, 30.0)
     assert np.max(np.abs(sig - sig_ref[-1])) < 1e-9
     assert np.max(np.abs(sig)) < 1e-9  # and the estimate of sigma = 0 stays 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 4), p=st.integers(1, 2), q=st.integers(1, 3))
+def test_sampled_observer_exact_without_disturbance_on_any_plant(seed, n, p, q):
+    """Property: for any plant (random matrices, any sizes) with h = 0 and d = 0 the sampled observer
+    equals the continuous-time observer (6) fed the true x_bar(t), up to rounding."""
+    rng = np.random.default_rng(seed)
+    N = 2
+
+    def r(*shape):
+        return rng.normal(size=shape)
+
+    plant = mjs_env.MJSPlant(
+        A=r(N, n, n) - 0.5 * np.eye(n), B=r(N, n, p), C=r(N, n, 1), C_d=r(N, n, 1), D=r(N, 1, n),
+        D_d=r(N, 1, n), E_d=r(N, 1, 1), W=r(N, q, q), V=r(N, 1, q), Pi=np.zeros((N, N)),
+        x0=r(n), sigma0=np.zeros(q), mode0=0, y_h=r(1))
+    L = 0.5 * r(N, q, n + 1)
+    dt, mode = 0.01, int(rng.integers(0, N))
+    u_seq = r(50)
+    z0 = mjs_env.JumpSimulator(plant, dt).initial_state(plant.x0, plant.sigma0)
+    xs, sig_ref, _ = continuous_reference(plant, L, mode, z0, u_seq, dt, float(plant.y_h[0]))
+    sig = sampled_run(plant, L, mode, xs, u_seq, dt, float(plant.y_h[0]))
+    scale = max(1.0, float(np.max(np.abs(xs))))
+    assert np.max(np.abs(sig - sig_ref[-1])) < 1e-9 * scale
 
 
 def test_foh_integrals_against_quadrature():
