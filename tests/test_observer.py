@@ -165,9 +165,15 @@ def _env_run(L, reinit, seed=3, steps=300):
     return ob, np.array(sigs), np.array(truth), np.array(modes)
 
 
-def test_designed_rate_between_jumps_and_continuity_at_jumps():
+@pytest.mark.parametrize("gains", ["placed", "lmi"])
+def test_designed_rate_between_jumps_and_continuity_at_jumps(gains):
     plant = mjs_env.paper_plant()
-    L = placed_gains(plant, (-3.0, -4.0))
+    if gains == "placed":
+        L = placed_gains(plant, (-3.0, -4.0))
+    else:  # the gains the `ism` baseline uses (Theorem 1, lambda_1 = 0.8)
+        from baselines.lmi import synthesize_observer
+
+        L = synthesize_observer(plant).gains
     ob, sigs, truth, modes = _env_run(L, reinit=True)
     err = truth - sigs
     jumps = np.flatnonzero(np.diff(modes) != 0) + 1
