@@ -300,6 +300,8 @@ def compare(
     if reference not in labels:
         raise ValueError(f"reference {reference!r}: expected one of the policies {labels}")
     seeds = [int(s) for s in seeds]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds: expected distinct seeds, got {len(seeds) - len(set(seeds))} repeated")
     keep = tuple(int(s) for s in keep_traces)
     chunks = [tuple(seeds[i : i + batch_size]) for i in range(0, len(seeds), batch_size)]
     tasks = [Task(p, s.name, c, max_steps, options, tuple(x for x in keep if x in c))
@@ -312,13 +314,15 @@ def compare(
             done.append(run_task(task))
             bar.update(1)
     else:
-        # fork is cheap (no re-import); but never fork a process whose torch threads have started.
-        method = "fork" if sys.platform == "linux" and "torch" not in sys.modules else "spawn"
-        ctx = multiprocessing.get_context(method)
-        if method == "fork":  # build the model-based policies once here; the workers inherit them
+        if sys.platform == "linux" and "torch" not in sys.modules:
+            # Build the model-based policies once here: forked workers inherit them (agents load in
+            # the workers, so torch stays out of this process).
             for task in tasks:
                 if task.policy.kind != "agent":
                     _prototype(task.policy, get_scenario(task.scenario))
+        # fork is cheap (no re-import); but never fork a process whose torch threads have started.
+        method = "fork" if sys.platform == "linux" and "torch" not in sys.modules else "spawn"
+        ctx = multiprocessing.get_context(method)
         with cf.ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx,
                                     initializer=_init_worker) as pool:
             futures = [pool.submit(run_task, t) for t in tasks]
