@@ -31,7 +31,7 @@ import numpy as np
 from baselines.policy import ModelPolicy, check_config
 from mjs_env.env import EnvConfig
 
-__all__ = ["BASELINES", "make_baseline", "design_cache_clear"]
+__all__ = ["BASELINES", "design_cache_clear", "ism_design", "make_baseline"]
 
 BASELINES: dict[str, str] = {
     "ism": "corrected ISM: synthesized coupled-LMI gains, observer re-initialized at jumps, s(0)=0, "
@@ -64,9 +64,11 @@ def _cached(kind: str, config: EnvConfig, kwargs: dict[str, Any], make: Callable
     return design
 
 
-def _ism_design(config: EnvConfig, synthesis: dict[str, Any]) -> Any:
+def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
+    """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``."""
     from baselines.lmi import synthesize
 
+    check_config(config, need_state=False, need_mode=False, who="ism_design")
     return _cached("lmi", config, synthesis, lambda: synthesize(config.plant, **synthesis))
 
 
@@ -86,7 +88,7 @@ def _jump_lq(config: EnvConfig, lq: dict[str, Any]) -> Any:
 def _make_ism(config: EnvConfig, synthesis: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
     from baselines.ism import ISMPolicy
 
-    design = _ism_design(config, dict(synthesis or {}))
+    design = ism_design(config, **dict(synthesis or {}))
     return ISMPolicy(config, design.L, design.K, name="ism", **kw)
 
 

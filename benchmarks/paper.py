@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import mjs_env
-from baselines.registry import make_baseline
+from baselines.registry import ism_design, make_baseline
 
 __all__ = ["add_arguments", "run", "run_episode", "TRANSIENT_S"]
 
@@ -120,8 +120,7 @@ def episode_summary(tr: dict[str, Any], dt: float) -> dict[str, Any]:
     }
 
 
-def _design_summary(plant: mjs_env.MJSPlant, dt: float) -> dict[str, Any]:
-    from baselines.lmi import synthesize
+def _design_summary(config: Any) -> dict[str, Any]:
     from baselines.printed import PRINTED_K, PRINTED_L
     from baselines.stability import (
         closed_loop_continuous,
@@ -131,7 +130,8 @@ def _design_summary(plant: mjs_env.MJSPlant, dt: float) -> dict[str, Any]:
         ms_stability_sampled,
     )
 
-    design = synthesize(plant)
+    plant, dt = config.plant, config.dt
+    design = ism_design(config)  # the very gains the `ism` episode uses (cached per plant)
     P = jump_probabilities(plant.Pi, dt)
 
     def verdicts(K: FloatArray) -> dict[str, Any]:
@@ -243,11 +243,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                          f"got {args.disturbance!r}")
     _check_out(out, force)
     t0 = time.perf_counter()
-    env_kwargs: dict[str, Any] = {"disturbance": args.disturbance}
+    # One plant object for every env: the designs are solved once (the registry caches per plant).
+    env_kwargs: dict[str, Any] = {"disturbance": args.disturbance, "plant": mjs_env.paper_plant()}
     probe: Any = gym.make("MJS-ISM-v0", **env_kwargs).unwrapped
     cfg = probe.config
     steps = max(1, round(duration / cfg.dt))
-    designs = _design_summary(cfg.plant, cfg.dt)
+    designs = _design_summary(cfg)
     traces = {name: run_episode(name, seed, steps, env_kwargs) for name in DESIGNS}
     literal = run_episode("ism-printed-literal", seed, steps, env_kwargs)
     if not np.array_equal(traces[DESIGNS[0]]["mode"][:2], traces[DESIGNS[1]]["mode"][:2]):
@@ -259,7 +260,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "paper": "Shen, Zhang, Yi, Electronics 10(9):1075, 2021, Section 6",
         "env": {"id": mjs_env.ENV_ID, "seed": seed, "duration_s": steps * cfg.dt, "dt": cfg.dt,
-                "u_max": cfg.u_max, **env_kwargs},
+                "u_max": cfg.u_max, "disturbance": args.disturbance, "plant": "paper_plant()"},
         "transient_s": TRANSIENT_S,
         "designs": designs,
         "metrics": metrics,
