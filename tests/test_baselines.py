@@ -18,12 +18,6 @@ from baselines.stability import closed_loop_sampled, jump_probabilities, ms_stab
 STEPS = 300  # 3 s episodes keep the file fast
 
 
-def _monitored(seed: int, **kw):
-    env = Monitor(gym.make("MJS-ISM-v0", max_episode_steps=STEPS, **kw))
-    env.reset(seed=seed)
-    return env
-
-
 def _vec(seeds, **kw):
     venv = DummyVecEnv([lambda kw=kw: Monitor(gym.make("MJS-ISM-v0", max_episode_steps=STEPS, **kw))
                         for _ in seeds])

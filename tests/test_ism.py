@@ -102,9 +102,9 @@ def test_surface_matrices_and_singular_FB():
     np.testing.assert_allclose(F @ plant.B_bar, np.ones((2, 1, 1)), atol=1e-12)
     Ft = surface_matrices(plant, "transpose")
     np.testing.assert_allclose(Ft, np.transpose(plant.B_bar, (0, 2, 1)))
-    # F orthogonal to B in mode 1: F B = 0.
+    # F orthogonal to B in mode 1 (it only reads the integral state, where B-bar is zero): F B = 0.
     bad = F.copy()
-    bad[1] = np.array([[1.0, 0.0, 0.0, 0.0, 0.0]]) * 0 + np.array([[0.0, 0.0, 0.0, 0.0, 1.0]])
+    bad[1] = [[0.0, 0.0, 0.0, 0.0, 1.0]]
     with pytest.raises(ValueError, match="nonsingular"):
         surface_matrices(plant, bad)
     cfg = _config()
