@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from benchmarks.compare import Comparison
 
 __all__ = [
+    "TABLE2_COLUMNS",
     "TABLE_COLUMNS",
     "console_table",
     "fmt",
@@ -43,7 +44,8 @@ __all__ = [
     "write_results_json",
 ]
 
-# (header, key in a result entry, kind) for the main table; kind "ci" adds the 95% interval.
+# (header, key in a result entry, kind); kind "ci" adds the 95% interval. Two tables per scenario, so
+# that each fits a terminal: cost and tracking, then recovery, input and observer.
 TABLE_COLUMNS: list[tuple[str, str, str]] = [
     ("policy", "policy", "str"),
     ("status", "status", "str"),
@@ -51,12 +53,17 @@ TABLE_COLUMNS: list[tuple[str, str, str]] = [
     ("cost", "cost_mean", "ci"),
     ("cost/ref", "cost_ratio_vs_expert", "ratio"),
     ("dcost vs ref", "cost_diff_vs_expert_mean", "diff"),
+    ("cost t<Ttr", "cost_transient_mean", "num"),
     ("IAE", "iae_mean", "num"),
     ("dIAE vs ref", "iae_diff_vs_expert_mean", "diff"),
     ("mean|e|>Ttr", "mean_abs_e_after_transient_mean", "num"),
     ("max|e|>Ttr", "max_abs_e_after_transient_mean", "num"),
+]
+TABLE2_COLUMNS: list[tuple[str, str, str]] = [
+    ("policy", "policy", "str"),
     ("recov s", "recovery_time_mean", "num"),
     ("recov'd", "recovered_fraction_mean", "num"),
+    ("overshoot", "overshoot_mean", "num"),
     ("peak|u|", "peak_abs_u", "num"),
     ("energy", "control_energy_mean", "num"),
     ("TV(u)", "tv_u_mean", "num"),
@@ -100,13 +107,24 @@ def _cell(entry: dict[str, Any], key: str, kind: str) -> str:
     raise ValueError(f"column kind: expected str, int, num, ci, ratio or diff, got {kind!r}")
 
 
-def table_rows(comp: Comparison, scenario: str) -> list[list[str]]:
-    """The main table of one scenario as strings (header first)."""
-    rows = [[h for h, _, _ in TABLE_COLUMNS]]
+def table_rows(comp: Comparison, scenario: str,
+               columns: Sequence[tuple[str, str, str]] = TABLE_COLUMNS) -> list[list[str]]:
+    """A table of one scenario as strings (header first); n/a and error rows only in the first."""
+    rows = [[h for h, _, _ in columns]]
     for entry in comp.results:
-        if entry["scenario"] == scenario:
-            rows.append([_cell(entry, k, kind) for _, k, kind in TABLE_COLUMNS])
+        if entry["scenario"] == scenario and (columns is TABLE_COLUMNS or entry["episodes"]):
+            rows.append([_cell(entry, k, kind) for _, k, kind in columns])
     return rows
+
+
+def _text_table(rows: list[list[str]]) -> list[str]:
+    widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
+    out = []
+    for i, r in enumerate(rows):
+        out.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+        if i == 0:
+            out.append("  ".join("-" * w for w in widths))
+    return out
 
 
 def _legend(comp: Comparison) -> str:
@@ -126,13 +144,12 @@ def console_table(comp: Comparison) -> str:
     """Plain-text tables, one per scenario, with notes on policies that do not apply."""
     out = [_legend(comp), ""]
     for sc in comp.scenarios:
-        rows = table_rows(comp, sc.name)
-        widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
         out.append(_caption(comp, sc.name))
-        for i, r in enumerate(rows):
-            out.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-            if i == 0:
-                out.append("  ".join("-" * w for w in widths))
+        out += _text_table(table_rows(comp, sc.name))
+        second = table_rows(comp, sc.name, TABLE2_COLUMNS)
+        if len(second) > 1:
+            out.append("")
+            out += _text_table(second)
         for entry in comp.results:
             if entry["scenario"] == sc.name and entry["status"] == "n/a":
                 out.append(f"  {entry['policy']}: not applicable: {entry['reason']}")
@@ -157,12 +174,13 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
     for note in comp.notes:
         lines += [f"> {note}", ""]
     for sc in comp.scenarios:
-        rows = table_rows(comp, sc.name)
         lines += [f"## Scenario `{sc.name}`", "", _caption(comp, sc.name) + ". " + _legend(comp), ""]
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in rows[0]) + " |")
-        lines.append("|" + "---|" * len(rows[0]))
-        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows[1:]]
-        lines.append("")
+        for columns in (TABLE_COLUMNS, TABLE2_COLUMNS):
+            rows = table_rows(comp, sc.name, columns)
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in rows[0]) + " |")
+            lines.append("|" + "---|" * len(rows[0]))
+            lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows[1:]]
+            lines.append("")
         entries = [e for e in comp.results if e["scenario"] == sc.name and e["episodes"]]
         for e in comp.results:
             if e["scenario"] == sc.name and e["status"] in ("n/a", "error"):
