@@ -155,3 +155,19 @@ def test_lq_nominal_tracks_and_the_ism_layer_keeps_it():
     assert np.nanmean(e_lq[199:]) < 1.0 and np.nanmean(e_ism_lq[199:]) < 1.0
     assert np.all(c_ism_lq < 1.2 * c_lq + 0.05)
     assert np.all(c_ism_lq < c_ism)
+
+
+def test_printed_gains_refuse_another_plant():
+    rng = np.random.default_rng(1)
+    n, N = 2, 2
+    small = mjs_env.MJSPlant(
+        A=rng.normal(size=(N, n, n)), B=rng.normal(size=(N, n, 1)), C=rng.normal(size=(N, n, 1)),
+        C_d=rng.normal(size=(N, n, 1)), D=rng.normal(size=(N, 1, n)), D_d=rng.normal(size=(N, 1, n)),
+        E_d=np.zeros((N, 1, 1)), W=np.array([[[0.0, 1.0], [-1.0, 0.0]]] * N), V=np.ones((N, 1, 2)),
+        Pi=np.array([[-1.0, 1.0], [1.0, -1.0]]), x0=np.zeros(n), sigma0=np.zeros(2), y_h=np.ones(1))
+    cfg = _config(plant=small)
+    for name in ("printed-gains", "ism-printed", "ism-printed-literal"):
+        with pytest.raises(ValueError, match=r"only fit the paper's plant.*\(2, 1, 3\)"):
+            make_baseline(name, cfg)
+    # The model-based designs adapt: jump-lq is built for any plant.
+    assert make_baseline("jump-lq", cfg).K.shape == (2, 1, 3)
