@@ -51,68 +51,86 @@ def _actions(steps: int, n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, n, 1)).astype(np.float32)
 
 
-def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
-    """Env-steps/s of ``MJSISMVectorEnv(num_envs=n)`` over ``steps`` batched steps."""
+class _Timer:
+    """Wall-clock and process CPU time of a block (the CPU time excludes waiting for a busy core)."""
+
+    def __enter__(self) -> _Timer:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self.wall
+        self.cpu = time.process_time() - self.cpu
+
+    def rates(self, n: int) -> tuple[float, float]:
+        return n / self.wall, n / max(self.cpu, 1e-9)
+
+
+def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> tuple[float, float]:
+    """Env-steps/s (wall, CPU) of ``MJSISMVectorEnv(num_envs=n)`` over ``steps`` batched steps."""
     env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
     actions = _actions(steps, n, seed)
     env.reset(seed=seed)
     step = env.step
-    t0 = time.perf_counter()
-    for k in range(steps):
-        step(actions[k])
-    return n * steps / (time.perf_counter() - t0)
+    with _Timer() as timer:
+        for k in range(steps):
+            step(actions[k])
+    return timer.rates(n * steps)
 
 
-def time_single(steps: int, seed: int = 0) -> float:
-    """Steps/s of ``gym.make("MJS-ISM-v0")``, reset on episode end inside the loop."""
+def time_single(steps: int, seed: int = 0) -> tuple[float, float]:
+    """Steps/s (wall, CPU) of ``gym.make("MJS-ISM-v0")``, reset on episode end inside the loop."""
     env = gym.make("MJS-ISM-v0")
     actions = _actions(steps, 1, seed)[:, 0]
     env.reset(seed=seed)
     step, reset = env.step, env.reset
-    t0 = time.perf_counter()
-    for k in range(steps):
-        _, _, terminated, truncated, _ = step(actions[k])
-        if terminated or truncated:
-            reset()
-    return steps / (time.perf_counter() - t0)
+    with _Timer() as timer:
+        for k in range(steps):
+            _, _, terminated, truncated, _ = step(actions[k])
+            if terminated or truncated:
+                reset()
+    return timer.rates(steps)
 
 
-def time_sync(n: int, steps: int, seed: int = 0) -> float:
-    """Env-steps/s of ``SyncVectorEnv`` of ``n`` single envs (next-step autoreset)."""
+def time_sync(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
+    """Env-steps/s (wall, CPU) of ``SyncVectorEnv`` of ``n`` single envs (next-step autoreset)."""
     env = gym.vector.SyncVectorEnv([lambda: gym.make("MJS-ISM-v0") for _ in range(n)])
     actions = _actions(steps, n, seed)
     env.reset(seed=seed)
     step = env.step
-    t0 = time.perf_counter()
-    for k in range(steps):
-        step(actions[k])
-    return n * steps / (time.perf_counter() - t0)
+    with _Timer() as timer:
+        for k in range(steps):
+            step(actions[k])
+    return timer.rates(n * steps)
 
 
 def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
-    """Seconds per call of the batched step's matrix products alone (same operands, same calls)."""
+    """CPU seconds per call of the batched step's matrix products alone (same operands and calls)."""
     env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
     env.reset(seed=seed)
     S = env._S.copy()
     product = env._product
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        product(S)
-    return (time.perf_counter() - t0) / steps
+    with _Timer() as timer:
+        for _ in range(steps):
+            product(S)
+    return timer.cpu / steps
 
 
-def _median_best(values: list[float]) -> dict[str, float]:
-    return {"median": statistics.median(values), "best": max(values)}
+def _summary(values: list[tuple[float, float]]) -> dict[str, Any]:
+    wall, cpu = [v[0] for v in values], [v[1] for v in values]
+    return {"median": statistics.median(wall), "best": max(wall), "cpu_median": statistics.median(cpu),
+            "cpu_best": max(cpu), "all": wall, "cpu_all": cpu}
 
 
-def _time_batched_repeat(n: int, steps: int, seed: int, bitwise: bool, r: int) -> float:
+def _time_batched_repeat(n: int, steps: int, seed: int, bitwise: bool, r: int
+                         ) -> tuple[float, float]:
     return time_batched(n, steps, seed + r, bitwise)
 
 
 def throughput(sizes: list[int], steps: int, repeats: int, seed: int, sync_n: int = 8
                ) -> dict[str, Any]:
     """Time every variant ``repeats`` times, alternating; medians and bests of env-steps/s."""
-    variants: dict[str, Callable[[int], float]] = {
+    variants: dict[str, Callable[[int], tuple[float, float]]] = {
         "single": lambda r: time_single(steps, seed + r),
         f"sync{sync_n}": lambda r: time_sync(sync_n, max(1, steps // sync_n), seed + r),
     }
@@ -125,13 +143,14 @@ def throughput(sizes: list[int], steps: int, repeats: int, seed: int, sync_n: in
             variants[name] = functools.partial(_time_batched_repeat, n, batched_steps, seed, bitwise)
     time_single(1000, seed)  # warm-up: imports and caches
     time_batched(64, 100, seed)
-    samples: dict[str, list[float]] = {name: [] for name in variants}
+    samples: dict[str, list[tuple[float, float]]] = {name: [] for name in variants}
     for r in range(repeats):
         for name, fn in variants.items():
             samples[name].append(fn(r))
-            print(f"  repeat {r + 1}/{repeats} {name:>20}: {samples[name][-1]:>13,.0f} env-steps/s",
-                  flush=True)
-    return {name: {**_median_best(v), "all": v} for name, v in samples.items()}
+            wall, cpu = samples[name][-1]
+            print(f"  repeat {r + 1}/{repeats} {name:>20}: {wall:>13,.0f} env-steps/s wall, "
+                  f"{cpu:>13,.0f} per CPU s", flush=True)
+    return {name: _summary(v) for name, v in samples.items()}
 
 
 def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes: int = 10,
@@ -191,6 +210,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also train PPO for STEPS env steps on both envs (default 0: skip)")
     parser.add_argument("--ppo-bitwise", action="store_true",
                         help="train the batched PPO run in bitwise mode (identical data)")
+    parser.add_argument("--no-throughput", action="store_true",
+                        help="skip the throughput timings (e.g. with --ppo alone)")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -200,6 +221,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result: dict[str, Any] = {"threads_pinned": _THREADS_PINNED,
                               "omp_threads": os.environ.get("OMP_NUM_THREADS"),
                               "steps": args.steps, "repeats": args.repeats}
+    if not getattr(args, "no_throughput", False):
+        _run_throughput(args, result)
+    if args.ppo:
+        print()
+        result["ppo"] = train_ppo_pair(args.ppo, seed=args.seed, bitwise=args.ppo_bitwise)
+    return result
+
+
+def _run_throughput(args: argparse.Namespace, result: dict[str, Any]) -> None:
     print(f"env-steps/s, one core (threads pinned: {_THREADS_PINNED}), {args.repeats} repeats")
     result["throughput"] = thr = throughput(args.sizes, args.steps, args.repeats, args.seed)
     bare = {}
@@ -207,20 +237,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for bitwise in (False, True):
             name = f"batched{n}" + ("_bitwise" if bitwise else "")
             t_bare = min(time_bare_products(n, 2000, args.seed, bitwise) for _ in range(3))
-            t_step = n / thr[name]["median"]
+            t_step = n / thr[name]["cpu_median"]
             bare[name] = {"bare_product_s": t_bare, "step_s": t_step, "ratio": t_step / t_bare}
     result["bare_products"] = bare
-    single = thr["single"]["median"]
-    print(f"\n{'variant':>20} {'env-steps/s':>13} {'best':>13} {'x single':>9} "
-          f"{'step/products':>14}")
+    single = thr["single"]["cpu_median"]
+    print("\nmedians over repeats; 'per CPU s' divides by the process CPU time (what one idle core "
+          "would take)")
+    print(f"{'variant':>20} {'wall /s':>13} {'per CPU s':>13} {'x single':>9} {'step/products':>14}")
     for name, v in thr.items():
         ratio = f"{bare[name]['ratio']:.1f}" if name in bare else "-"
-        print(f"{name:>20} {v['median']:>13,.0f} {v['best']:>13,.0f} {v['median'] / single:>9.1f} "
-              f"{ratio:>14}")
-    if args.ppo:
-        print()
-        result["ppo"] = train_ppo_pair(args.ppo, seed=args.seed, bitwise=args.ppo_bitwise)
-    return result
+        print(f"{name:>20} {v['median']:>13,.0f} {v['cpu_median']:>13,.0f} "
+              f"{v['cpu_median'] / single:>9.1f} {ratio:>14}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -345,7 +345,12 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             if jump_ix.size:
                 self._step_jumps(jump_ix, S, t, R, jumps)
             self._k = k + 1
-            diverged = ~(self._sum_sq(R, self._xbar_cols) <= self._bound2)
+            if self.bitwise:
+                norm2 = self._sum_sq(R, self._xbar_cols)
+            else:  # one call; its sum order may differ from the single env's in the last bit
+                X = R[:, : self._xbar_cols.stop]
+                norm2 = np.einsum("ij,ij->i", X, X)
+            diverged = ~(norm2 <= self._bound2)
             cost = (self._sum_sq(R, self._e_cols) * self._inv_e2
                     + self._r_u * self._sum_sq(R, self._u_cols) * self._inv_u2)
             cost = np.where(cost <= self._c_max, cost, self._c_max)
@@ -431,31 +436,45 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 self._mode[i] = chain.mode
                 self._next_time[i] = chain.next_time
             return
-        ix_list = ix.tolist()
-        chains = [self._chains[i] for i in ix_list]
+        chains = [self._chains[i] for i in ix.tolist()]
         s = S[ix]
         t_cur = t[ix]
         t_end = t_cur + self.dt
         mode = self._mode[ix]
+        next_time = self._next_time[ix]
         n_jumps = np.zeros(ix.size, dtype=np.int64)
-        sub = np.arange(ix.size)  # every copy of ix has its next jump inside the interval
-        while sub.size:
-            t_jump = self._next_time[ix[sub]]
-            s[sub] = self._propagate(s[sub], mode[sub], t_jump - t_cur[sub])
-            t_cur[sub] = t_jump
+        sub: IntArray | None = None  # None: all of ix (every copy of ix jumps at least once)
+        while True:
+            if sub is None:
+                s = self._propagate(s, mode, next_time - t_cur)
+                t_cur = next_time.copy()
+                todo = chains
+            else:
+                s[sub] = self._propagate(s[sub], mode[sub], next_time[sub] - t_cur[sub])
+                t_cur[sub] = next_time[sub]
+                todo = [chains[j] for j in sub.tolist()]
             new_mode, new_next = [], []
-            for j in sub.tolist():
-                chain = chains[j]
+            for chain in todo:
                 assert chain is not None
                 chain.jump()
                 new_mode.append(chain.mode)
                 new_next.append(chain.next_time)
-            mode[sub] = new_mode
-            self._next_time[ix[sub]] = new_next
-            n_jumps[sub] += 1
-            sub = sub[self._next_time[ix[sub]] <= t_end[sub]]
+            if sub is None:
+                mode[:] = new_mode
+                next_time[:] = new_next
+                n_jumps += 1
+                pending = np.flatnonzero(next_time <= t_end)
+            else:
+                mode[sub] = new_mode
+                next_time[sub] = new_next
+                n_jumps[sub] += 1
+                pending = sub[next_time[sub] <= t_end[sub]]
+            if pending.size == 0:  # the common case: one jump in the interval
+                break
+            sub = pending
         s = self._propagate(s, mode, t_end - t_cur)
         self._mode[ix] = mode
+        self._next_time[ix] = next_time
         jumps[ix] = n_jumps
         R[ix, :ns] = s
         R[ix, ns:] = np.matmul(self._out[mode], s[:, :, None])[:, :, 0]
