@@ -209,12 +209,12 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
 def _flat(entry: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {}
     for k, v in entry.items():
-        if k in ("paired_vs_expert", "diverged_seeds"):
+        if k == "paired_vs_expert":  # its means and intervals are also flat keys (X_diff_vs_expert_*)
             continue
-        if isinstance(v, (list, tuple)) and len(v) == 2:
-            row[f"{k}_lo"], row[f"{k}_hi"] = v
-        elif isinstance(v, (list, tuple)) and v is not None:
-            row[k] = None
+        if k == "diverged_seeds":
+            row[k] = " ".join(str(x) for x in v)
+        elif k.endswith("_ci95"):
+            row[f"{k}_lo"], row[f"{k}_hi"] = (None, None) if v is None else v
         else:
             row[k] = v
     return row
