@@ -39,7 +39,7 @@ import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines._checks import check_plant
+from baselines._checks import as_gain_stack, check_plant
 from baselines.errors import SynthesisError
 from baselines.stability import (
     StabilityResult,
@@ -55,6 +55,7 @@ __all__ = [
     "ISMDesign",
     "LMIResult",
     "PRINTED_DECAY",
+    "certify_gains",
     "synthesize",
     "synthesize_controller",
     "synthesize_observer",
@@ -249,6 +250,7 @@ def synthesize_observer(
     decay: float = 0.0,
     solver: str = "CLARABEL",
     margin: float = 1e-6,
+    fallback: bool = True,
 ) -> LMIResult:
     """Disturbance-observer gains from Theorem 1, LMI (8) with ERRATA 3 and 4.
 
@@ -274,6 +276,8 @@ def synthesize_observer(
         First solver to try; SCS is the fallback.
     margin : float
         Strictness margin of the LMIs, re-checked in numpy.
+    fallback : bool
+        Try SCS when the first solver fails.
 
     Returns
     -------
@@ -323,7 +327,9 @@ def synthesize_observer(
     theorem = f"Theorem 1, LMI (8) with ERRATA 3, 4 (lam1={lam1:g}, decay={decay:g})"
     hint = "a smaller decay rate, a larger lam1, or solver='SCS'"
     objective = sum(cp.trace(P[f"P1_{i + 1}"]) for i in range(N))  # keeps P bounded, well conditioned
-    values, used, status, margins, elapsed = _solve(lmis, variables, objective, solver, margin, theorem, hint)
+    values, used, status, margins, elapsed = _solve(
+        lmis, variables, objective, solver, margin, theorem, hint, (), fallback
+    )
     P1 = np.stack([values[f"P1_{i + 1}"] for i in range(N)])
     # L_i enters (7) and (8) only through L_i C_bar_i and L_i C_bar_di. Replace the solver's L by the
     # minimum-norm gain with the same two products: the certificate is unchanged (re-checked below) and
@@ -442,42 +448,11 @@ def synthesize_controller(
         beta = _positive("beta", beta)
 
     N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
-    Ab, Bb, Cb, Cdb, Hb, Pi = plant.A_bar, plant.B_bar, plant.C_bar, plant.C_d_bar, plant.H_bar, plant.Pi
     coupled = form == "coupled"
     Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
     T = {f"T2_{i + 1}": cp.Variable((p, na), name=f"T2_{i + 1}") for i in range(N)}
     variables: dict[str, Any] = {**Q, **T}
-    proj = [np.eye(na) - Bb[i] @ np.linalg.pinv(Bb[i]) for i in range(N)]
-    Gh = [proj[i] @ Cb[i] for i in range(N)]
-    Gd = [proj[i] @ Cdb[i] for i in range(N)]
-
-    def lmi30(i: int) -> Builder:
-        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
-            Qi = v[f"Q_{i + 1}"]
-            M = Ab[i] @ Qi + Bb[i] @ v[f"T2_{i + 1}"]
-            X = M + M.T + decay * Qi
-            if coupled:
-                X = X + Pi[i, i] * Qi
-            row: list[Any] = [X]
-            diag: list[Any] = []
-            for G, lam_k in ((Gh[i], lam1), (Gd[i], lam2), (Hb[i], lam3)):
-                if G.shape[1] > 0:
-                    row.append(G)
-                    diag.append(-(lam_k**2) * np.eye(G.shape[1]))
-            if coupled:
-                for j in range(N):
-                    if j != i and Pi[i, j] > 0:
-                        row.append(np.sqrt(Pi[i, j]) * Qi)
-                        diag.append(-v[f"Q_{j + 1}"])
-            return _sym_bmat(row, diag, bmat)
-
-        return build
-
-    def pos(i: int) -> Builder:
-        return lambda v, bmat: v[f"Q_{i + 1}"] - _NORMALIZATION * np.eye(na)
-
-    lmis = [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)]
-    lmis += [_LMI(f"Q_{i + 1} > I", +1, pos(i)) for i in range(N)]
+    lmis = _controller_lmis(plant, coupled, decay, (lam1, lam2, lam3))
     label = "coupled form (ERRATA 10, 12)" if coupled else "printed uncoupled form (ERRATA 10)"
     theorem = f"Theorem 3, LMI (30), {label}, decay={decay:g}, lambdas=({lam1:g}, {lam2:g}, {lam3:g})"
     objective: Any = 0
@@ -526,6 +501,99 @@ def synthesize_controller(
         theorem=theorem,
         params=params,
     )
+
+
+def certify_gains(
+    plant: MJSPlant,
+    K: Any,
+    form: str = "coupled",
+    decay: float = 0.0,
+    lambdas: Sequence[float] = (0.8, 0.8, 0.8),
+    solver: str = "CLARABEL",
+    margin: float = 1e-6,
+    fallback: bool = True,
+) -> LMIResult:
+    """Search a certificate ``Q_i`` of LMI (30) for given gains ``K`` (``T_2i = K_i Q_i``, linear in Q).
+
+    Used to ask which conditions the paper's printed gains satisfy (ERRATA 13).
+
+    Returns
+    -------
+    LMIResult
+        With ``gains = K`` and the certificate ``Q``.
+
+    Raises
+    ------
+    SynthesisError
+        If no ``Q`` satisfies the LMIs with these gains.
+    """
+    check_plant(plant)
+    solver = _check_common(solver, margin)
+    if form not in ("coupled", "printed"):
+        raise ValueError(f"form: expected 'coupled' or 'printed', got {form!r}")
+    decay = _nonneg("decay", decay)
+    lam = tuple(lambdas)
+    if len(lam) != 3:
+        raise ValueError(f"lambdas: expected 3 values (lam1, lam2, lam3), got {len(lam)}")
+    lams = tuple(_positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
+    N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
+    Kg = as_gain_stack("K", K, (N, p, na))
+    Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
+    variables: dict[str, Any] = dict(Q)
+    variables.update({f"T2_{i + 1}": Kg[i] @ Q[f"Q_{i + 1}"] for i in range(N)})
+    lmis = _controller_lmis(plant, form == "coupled", decay, (lams[0], lams[1], lams[2]))
+    theorem = f"Theorem 3, LMI (30), {form} form, decay={decay:g}, for the given gains K"
+    values, used, status, margins, elapsed = _solve(
+        lmis, variables, 0, solver, margin, theorem, "a smaller decay rate or the other form", (), fallback
+    )
+    Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
+    return LMIResult(gains=Kg, certificates={"Q": Qs, "P2": np.linalg.inv(Qs)}, solver=used, status=status,
+                     solve_time_s=elapsed, margins=margins, recheck_ok=True, theorem=theorem,
+                     params={"form": form, "decay": decay, "lambdas": list(lams), "margin": margin})
+
+
+def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tuple[float, float, float]
+                     ) -> list[_LMI]:
+    """LMI (30) per mode (printed or coupled form) and the normalization ``Q_i >= I``.
+
+    The builders read ``Q_i`` and ``T2_i`` from the value map: variables when solving for the gains,
+    ``T2_i = K_i Q_i`` when certifying given gains (:func:`certify_gains`).
+    """
+    N, na = plant.n_modes, plant.n_aug
+    Ab, Bb, Cb, Cdb, Hb, Pi = plant.A_bar, plant.B_bar, plant.C_bar, plant.C_d_bar, plant.H_bar, plant.Pi
+    lam1, lam2, lam3 = lambdas
+    proj = [np.eye(na) - Bb[i] @ np.linalg.pinv(Bb[i]) for i in range(N)]
+    Gh = [proj[i] @ Cb[i] for i in range(N)]
+    Gd = [proj[i] @ Cdb[i] for i in range(N)]
+
+    def lmi30(i: int) -> Builder:
+        def build(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+            Qi = v[f"Q_{i + 1}"]
+            M = Ab[i] @ Qi + Bb[i] @ v[f"T2_{i + 1}"]
+            X = M + M.T + decay * Qi
+            if coupled:
+                X = X + Pi[i, i] * Qi
+            row: list[Any] = [X]
+            diag: list[Any] = []
+            for G, lam_k in ((Gh[i], lam1), (Gd[i], lam2), (Hb[i], lam3)):
+                if G.shape[1] > 0:
+                    row.append(G)
+                    diag.append(-(lam_k**2) * np.eye(G.shape[1]))
+            if coupled:
+                for j in range(N):
+                    if j != i and Pi[i, j] > 0:
+                        row.append(np.sqrt(Pi[i, j]) * Qi)
+                        diag.append(-v[f"Q_{j + 1}"])
+            return _sym_bmat(row, diag, bmat)
+
+        return build
+
+    def pos(i: int) -> Builder:
+        return lambda v, bmat: v[f"Q_{i + 1}"] - _NORMALIZATION * np.eye(na)
+
+    lmis = [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)]
+    lmis += [_LMI(f"Q_{i + 1} > I", +1, pos(i)) for i in range(N)]
+    return lmis
 
 
 def _theorem4_lmis(plant: MJSPlant, zeta: float, beta: float | None) -> list[_LMI]:

@@ -33,8 +33,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import block_diag, expm
+from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
 
 from baselines._checks import as_gain_stack, as_generator, as_square_stack, check_dt, check_plant
 from mjs_env.plant import MJSPlant
@@ -52,6 +54,12 @@ __all__ = [
     "second_moment_operator",
     "zoh_augmented",
 ]
+
+# Above this many second moments (N n^2) the dense eigenvalue problem (cubic cost) gives way to ARPACK on
+# the sparse operator. The second-moment maps preserve the cone of PSD matrices, so their dominant
+# eigenvalue (largest real part for G, largest modulus for T) is real (Krein-Rutman), which is the
+# eigenvalue ARPACK's "LR"/"LM" modes converge to first.
+DENSE_LIMIT = 1500
 
 
 @dataclass(frozen=True)
@@ -97,7 +105,28 @@ def second_moment_operator(Phi_cl: ArrayLike, P: ArrayLike) -> FloatArray:
     return np.asarray(np.kron(Pm.T, np.eye(n * n)) @ block_diag(*blocks), dtype=np.float64)
 
 
-def ms_stability_continuous(A_cl: ArrayLike, Pi: ArrayLike) -> StabilityResult:
+def _sparse_generator(A: FloatArray, P: FloatArray) -> sp.csr_matrix:
+    N, n, _ = A.shape
+    eye = sp.identity(n, format="csr")
+    blocks = [sp.kron(eye, sp.csr_matrix(Ai)) + sp.kron(sp.csr_matrix(Ai), eye) for Ai in A]
+    return sp.csr_matrix(sp.block_diag(blocks) + sp.kron(sp.csr_matrix(P.T), sp.identity(n * n)))
+
+
+def _sparse_operator(Phi: FloatArray, P: FloatArray) -> sp.csr_matrix:
+    N, n, _ = Phi.shape
+    blocks = [sp.kron(sp.csr_matrix(Fi), sp.csr_matrix(Fi)) for Fi in Phi]
+    return sp.csr_matrix(sp.kron(sp.csr_matrix(P.T), sp.identity(n * n)) @ sp.block_diag(blocks))
+
+
+def _dominant(M: sp.csr_matrix, which: str) -> complex | None:
+    try:
+        vals = eigs(M, k=1, which=which, tol=1e-12, maxiter=20000, return_eigenvectors=False)
+    except (ArpackNoConvergence, ArpackError):
+        return None
+    return complex(vals[0])
+
+
+def ms_stability_continuous(A_cl: ArrayLike, Pi: ArrayLike, method: str = "auto") -> StabilityResult:
     """Mean-square stability of the continuous-time MJLS ``x' = A_cl[r] x``.
 
     Parameters
@@ -109,16 +138,30 @@ def ms_stability_continuous(A_cl: ArrayLike, Pi: ArrayLike) -> StabilityResult:
 
     Returns
     -------
+    method : {"auto", "dense", "sparse"}
+        Dense eigenvalues, or ARPACK on the sparse generator; "auto" picks sparse above
+        ``DENSE_LIMIT`` second moments.
+
+    Returns
+    -------
     StabilityResult
         ``abscissa_or_radius`` is the largest real part of the eigenvalues of the second-moment
         generator (:func:`second_moment_generator`); the second moment decays like ``exp(abscissa t)``.
     """
-    G = second_moment_generator(A_cl, Pi)
+    A = as_square_stack("A_cl", A_cl)
+    P = as_generator("Pi", Pi, A.shape[0])
+    method = _check_method(method)
+    size = A.shape[0] * A.shape[1] ** 2
+    if method == "sparse" or (method == "auto" and size > DENSE_LIMIT):
+        lam = _dominant(_sparse_generator(A, P), "LR")
+        if lam is not None:
+            return StabilityResult(stable=lam.real < 0.0, abscissa_or_radius=lam.real, kind="continuous")
+    G = second_moment_generator(A, P)
     abscissa = float(np.max(np.linalg.eigvals(G).real))
     return StabilityResult(stable=abscissa < 0.0, abscissa_or_radius=abscissa, kind="continuous")
 
 
-def ms_stability_sampled(Phi_cl: ArrayLike, P: ArrayLike) -> StabilityResult:
+def ms_stability_sampled(Phi_cl: ArrayLike, P: ArrayLike, method: str = "auto") -> StabilityResult:
     """Mean-square stability of the discrete-time MJLS ``x_{k+1} = Phi_cl[r_k] x_k``.
 
     Parameters
@@ -128,6 +171,8 @@ def ms_stability_sampled(Phi_cl: ArrayLike, P: ArrayLike) -> StabilityResult:
     P : array_like, shape (N, N)
         Transition probabilities of the sampled mode chain, ``expm(Pi dt)`` (:func:`jump_probabilities`).
         See the module docstring for what treating the env's mid-interval jumps this way approximates.
+    method : {"auto", "dense", "sparse"}
+        As in :func:`ms_stability_continuous`.
 
     Returns
     -------
@@ -135,7 +180,14 @@ def ms_stability_sampled(Phi_cl: ArrayLike, P: ArrayLike) -> StabilityResult:
         ``abscissa_or_radius`` is the spectral radius of the second-moment operator; the second moment
         shrinks by about that factor per step.
     """
-    T = second_moment_operator(Phi_cl, P)
+    Phi = as_square_stack("Phi_cl", Phi_cl)
+    Pm = _as_stochastic("P", P, Phi.shape[0])
+    method = _check_method(method)
+    if method == "sparse" or (method == "auto" and Phi.shape[0] * Phi.shape[1] ** 2 > DENSE_LIMIT):
+        lam = _dominant(_sparse_operator(Phi, Pm), "LM")
+        if lam is not None:
+            return StabilityResult(stable=abs(lam) < 1.0, abscissa_or_radius=abs(lam), kind="sampled")
+    T = second_moment_operator(Phi, Pm)
     radius = float(np.max(np.abs(np.linalg.eigvals(T))))
     return StabilityResult(stable=radius < 1.0, abscissa_or_radius=radius, kind="sampled")
 
@@ -211,3 +263,9 @@ def _as_stochastic(name: str, value: ArrayLike, n_modes: int) -> FloatArray:
     if np.any(np.abs(sums - 1.0) > 1e-9):
         raise ValueError(f"{name}: every row must sum to one, got row sums {sums.tolist()}")
     return P
+
+
+def _check_method(method: str) -> str:
+    if method not in ("auto", "dense", "sparse"):
+        raise ValueError(f"method: expected 'auto', 'dense' or 'sparse', got {method!r}")
+    return method

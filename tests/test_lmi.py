@@ -110,7 +110,7 @@ def test_observer_scalar_closed_form() -> None:
     P = res.certificates["P1"][0, 0, 0]
     assert 2 * P * (w + ell * c * v) + (threshold - 0.2) * P + (P * ell * c_d) ** 2 / lam**2 < 0
     with pytest.raises(SynthesisError, match=r"Theorem 1, LMI \(8\).*decay=3.2"):
-        synthesize_observer(pl, lam1=lam, decay=threshold + 0.2)
+        synthesize_observer(pl, lam1=lam, decay=threshold + 0.2, fallback=False)
 
 
 def test_controller_scalar_closed_form() -> None:
@@ -120,7 +120,7 @@ def test_controller_scalar_closed_form() -> None:
     res = synthesize_controller(pl, decay=4.0)
     assert np.all(np.linalg.eigvals(closed_loop_continuous(pl, res.gains)).real < -2.0)
     with pytest.raises(SynthesisError, match="no certified solution"):
-        synthesize_controller(_scalar_plant(-1.0, 0.0, -1.0, 1.0, 1.0, 1.0), decay=0.0)
+        synthesize_controller(_scalar_plant(-1.0, 0.0, -1.0, 1.0, 1.0, 1.0), decay=0.0, fallback=False)
 
 
 def _random_plant(N: int, n: int, seed: int) -> MJSPlant:
@@ -164,7 +164,7 @@ def test_theorem4_reports_beta_or_infeasibility(plant: MJSPlant) -> None:
     res = synthesize_controller(plant, decay=0.0, zeta=100.0)
     assert res.params["beta"] > 100.0 and "Theorems 3 and 4" in res.theorem
     with pytest.raises(SynthesisError, match="Theorems 3 and 4"):
-        synthesize_controller(plant, decay=0.25, zeta=100.0)
+        synthesize_controller(plant, decay=0.25, zeta=100.0, fallback=False)
 
 
 def test_bad_input_messages(plant: MJSPlant) -> None:
@@ -200,3 +200,19 @@ def test_synthesize_cli(tmp_path, capsys) -> None:  # type: ignore[no-untyped-de
     # The paper's decay rate in the printed form is infeasible: a clear error, exit code 2.
     assert main(["synthesize", "--form", "printed"]) == 2
     assert "printed uncoupled form" in capsys.readouterr().err
+
+
+def test_printed_gains_satisfy_coupled_not_printed_lmi(plant: MJSPlant) -> None:
+    # ERRATA 13 and the new note in docs/synthesis.md: with u1 = -K x_bar the printed gains admit a
+    # certificate of the coupled LMI (30) (decay 0 and 0.05), but none of the printed uncoupled LMI, not
+    # even without decay (mode 2 alone is unstable under them); with u1 = +K x_bar nothing certifies them.
+    from baselines.lmi import certify_gains
+    from baselines.printed import PRINTED_K, PRINTED_SIGN
+
+    for decay in (0.0, 0.05):
+        res = certify_gains(plant, PRINTED_SIGN * PRINTED_K, form="coupled", decay=decay)
+        assert res.recheck_ok and all(m < -1e-6 for m in res.margins.values())
+    with pytest.raises(SynthesisError, match="printed form, decay=0"):
+        certify_gains(plant, PRINTED_SIGN * PRINTED_K, form="printed", decay=0.0, fallback=False)
+    with pytest.raises(SynthesisError, match="coupled form, decay=0"):
+        certify_gains(plant, PRINTED_K, form="coupled", decay=0.0, fallback=False)

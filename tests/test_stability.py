@@ -182,3 +182,24 @@ def test_bad_input_messages(plant: MJSPlant) -> None:
         closed_loop_sampled(plant, -0.01, PRINTED_K)
     with pytest.raises(TypeError, match="plant: expected an mjs_env.MJSPlant"):
         closed_loop_sampled("paper", 0.01, PRINTED_K)  # type: ignore[arg-type]
+
+
+def test_sparse_path_matches_dense(plant: MJSPlant) -> None:
+    # ARPACK on the sparse operators finds the same dominant eigenvalue as the dense computation.
+    for K in (PRINTED_K, PRINTED_SIGN * PRINTED_K):
+        A_cl = closed_loop_continuous(plant, K)
+        d = ms_stability_continuous(A_cl, plant.Pi, method="dense")
+        s = ms_stability_continuous(A_cl, plant.Pi, method="sparse")
+        assert s.abscissa_or_radius == pytest.approx(d.abscissa_or_radius, abs=1e-8) and s.stable is d.stable
+        Phi, P = closed_loop_sampled(plant, 0.01, K), jump_probabilities(plant.Pi, 0.01)
+        d = ms_stability_sampled(Phi, P, method="dense")
+        s = ms_stability_sampled(Phi, P, method="sparse")
+        assert s.abscissa_or_radius == pytest.approx(d.abscissa_or_radius, abs=1e-8) and s.stable is d.stable
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 6, 6)) - 1.5 * np.eye(6)
+    Pi = np.array([[-1.0, 0.5, 0.5], [2.0, -3.0, 1.0], [0.1, 0.1, -0.2]])
+    d = ms_stability_continuous(A, Pi, method="dense")
+    assert ms_stability_continuous(A, Pi, method="sparse").abscissa_or_radius == pytest.approx(
+        d.abscissa_or_radius, abs=1e-8)
+    with pytest.raises(ValueError, match="method: expected 'auto', 'dense' or 'sparse', got 'qr'"):
+        ms_stability_continuous(A, Pi, method="qr")
