@@ -217,9 +217,20 @@ def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
 
 
 def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs: int = 30, seed: int = 0,
-                   env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
-    """:func:`clone_into_ppo` for ``agents.train --bc-warmstart`` (log_std chosen by measurement)."""
-    return clone_into_ppo(model, expert, n_episodes, epochs, seed, env_kwargs, set_log_std=True)
+                   env_kwargs: dict[str, Any] | None = None, log_std: float | None = None) -> dict[str, Any]:
+    """:func:`clone_into_ppo` for ``agents.train --bc-warmstart``.
+
+    ``log_std`` None: chosen by :func:`choose_log_std`; a float: set to that value; NaN: kept as the
+    hyperparameters' ``log_std_init``.
+    """
+    import torch as th
+
+    info = clone_into_ppo(model, expert, n_episodes, epochs, seed, env_kwargs, set_log_std=log_std is None)
+    if log_std is not None and np.isfinite(log_std):
+        with th.no_grad():
+            model.policy.log_std.fill_(float(log_std))
+        info["log_std"] = float(log_std)
+    return info
 
 
 # ------------------------------------------------------------------------------------------- script

@@ -70,6 +70,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--expert", default="ism", help="expert for --bc-warmstart (default ism)")
     parser.add_argument("--bc-episodes", type=int, default=16, help="expert episodes for cloning")
     parser.add_argument("--bc-epochs", type=int, default=30, help="cloning epochs")
+    parser.add_argument("--bc-value-warmup", type=int, default=0, metavar="STEPS",
+                        help="after cloning, env steps of PPO with the actor frozen so the critic "
+                        "fits the clone first (counted in --timesteps; default 0)")
+    parser.add_argument("--bc-log-std", default="auto",
+                        help="PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays "
+                        "within 25%% of the clone's), 'keep' (the YAML's log_std_init) or a float")
     parser.add_argument("--eval-freq", type=int, default=20_000,
                         help="env steps between validation evaluations (0: none; default 20000)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="validation episodes (default 5)")
@@ -79,10 +85,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"test episodes on seeds {TEST_SEED}.. after training (default 20; 0: none)")
     parser.add_argument("--checkpoint-freq", type=int, default=50_000,
                         help="env steps between checkpoints (default 50000)")
-    parser.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy",
-                        help="training VecEnv class (default dummy)")
+    parser.add_argument("--vec-env", choices=("dummy", "subproc", "batched"), default="dummy",
+                        help="training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched "
+                        "agents.vec_env.MJSISMSB3VecEnv (default dummy)")
     parser.add_argument("--no-progress-bar", action="store_true", help="no console progress bar")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
+
+
+def _log_std_arg(text: str) -> float | None:
+    if text == "auto":
+        return None
+    if text == "keep":
+        return float("nan")
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise ValueError(f"--bc-log-std: expected 'auto', 'keep' or a float, got {text!r}") from exc
 
 
 def _check_int(name: str, value: Any, low: int) -> int:
@@ -137,8 +155,18 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-    cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
-    venv = make_vec_env(make_env_fn(env_kwargs), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+    if vec_env == "batched":  # one batched step for all copies (agents.vec_env)
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from agents.vec_env import MJSISMSB3VecEnv
+
+        venv: Any = VecMonitor(MJSISMSB3VecEnv(num_envs=n_envs, **env_kwargs))
+        venv.seed(seed)
+    elif vec_env in ("dummy", "subproc"):
+        cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
+        venv = make_vec_env(make_env_fn(env_kwargs), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+    else:
+        raise ValueError(f"--vec-env: expected 'dummy', 'subproc' or 'batched', got {vec_env!r}")
     if stats_path is not None:
         return VecNormalize.load(str(stats_path), venv)
     if normalize is not None:
@@ -221,8 +249,9 @@ def _save(model: Any, path: Path) -> None:
 def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None,
           env_kwargs: dict[str, Any] | None = None, hyperparams: str | Path | None = None,
           params: dict[str, Any] | None = None, out: str | Path | None = None, force: bool = False,
-          resume: bool = False, bc_warmstart: bool = False, expert: str = "ism", bc_episodes: int = 16,
-          bc_epochs: int = 30, eval_freq: int = 20_000, eval_episodes: int = 5,
+          resume: bool = False, bc_warmstart: bool = False, expert: Any = "ism", bc_episodes: int = 16,
+          bc_epochs: int = 30, bc_value_warmup: int = 0, bc_log_std: float | None = None,
+          eval_freq: int = 20_000, eval_episodes: int = 5,
           eval_seed: int = EVAL_SEED, final_eval_episodes: int = 20, checkpoint_freq: int = 50_000,
           vec_env: str = "dummy", progress_bar: bool = True, verbose: int = 0,
           command: str | None = None, callbacks: list[Any] | None = None) -> dict[str, Any]:
@@ -253,7 +282,8 @@ def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs
     for name, value, low in (("--eval-freq", eval_freq, 0), ("--eval-episodes", eval_episodes, 1),
                              ("--final-eval-episodes", final_eval_episodes, 0),
                              ("--checkpoint-freq", checkpoint_freq, 1), ("--bc-episodes", bc_episodes, 1),
-                             ("--bc-epochs", bc_epochs, 1), ("--eval-seed", eval_seed, 0)):
+                             ("--bc-epochs", bc_epochs, 1), ("--eval-seed", eval_seed, 0),
+                             ("--bc-value-warmup", bc_value_warmup, 0)):
         _check_int(name, value, low)
     if bc_warmstart and algo != "ppo":
         raise ValueError(f"--bc-warmstart: only implemented for ppo, got --algo {algo}")
@@ -317,14 +347,29 @@ def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs
                          f"than that (the total), got {total}")
     _write_run(out, record)
 
+    warmed = False
     if bc_warmstart and checkpoint is None:
         from agents.bc import warm_start_ppo
 
         bc_info = warm_start_ppo(model, expert=expert, n_episodes=bc_episodes, epochs=bc_epochs,
-                                 seed=seed, env_kwargs=env_kwargs)
+                                 seed=seed, env_kwargs=env_kwargs, log_std=bc_log_std)
         record["bc"] = bc_info
         print(f"behaviour cloning from {expert!r}: loss {bc_info['loss_first']:.3g} -> "
               f"{bc_info['loss_last']:.3g}, log_std {bc_info['log_std']:.2f}")
+        if bc_value_warmup > 0:
+            # Fit the critic to the cloned actor before PPO may move the actor: with an untrained
+            # critic the first advantages are noise, and the first updates would undo the clone.
+            from agents.bc import _actor_parameters
+
+            frozen = [*_actor_parameters(model.policy), model.policy.log_std]
+            for param in frozen:
+                param.requires_grad_(False)
+            model.learn(min(bc_value_warmup, total - 1), reset_num_timesteps=True, progress_bar=False,
+                        tb_log_name=algo)
+            for param in frozen:
+                param.requires_grad_(True)
+            warmed = True
+            remaining = total - int(model.num_timesteps)
 
     extra_callbacks = list(callbacks or [])
     callbacks = [CheckpointCallback(max(checkpoint_freq // n_envs, 1), str(out / "checkpoints"),
@@ -340,10 +385,11 @@ def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs
     callbacks += extra_callbacks
 
     interrupted = False
+    reset = checkpoint is None and not warmed
     t0, steps0 = time.perf_counter(), int(model.num_timesteps)
     try:
         with sigterm_as_keyboard_interrupt():
-            model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=checkpoint is None,
+            model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
                         progress_bar=progress_bar, tb_log_name=algo)
     except KeyboardInterrupt:
         interrupted = True
@@ -389,6 +435,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         params=parse_env_kwargs(args.params) if args.params else None, out=args.out,
         force=getattr(args, "force", False), resume=args.resume, bc_warmstart=args.bc_warmstart,
         expert=args.expert, bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
+        bc_value_warmup=args.bc_value_warmup, bc_log_std=_log_std_arg(args.bc_log_std),
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
         vec_env=args.vec_env, progress_bar=not args.no_progress_bar, verbose=args.verbose,

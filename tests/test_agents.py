@@ -278,3 +278,13 @@ def test_shipped_models_reproduce_their_cards():
         # The first test seed's cost, recomputed now, equals the recorded one.
         cost = evaluate_cost(load_policy(name), 1, TEST_SEED)[0]
         assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
+
+
+def test_bc_warm_start_then_ppo_counts_every_env_step(tmp_path):
+    out = tmp_path / "warm"
+    result = train(timesteps=384, out=out, bc_warmstart=True, expert=LinearExpert(), bc_episodes=2,
+                   bc_epochs=3, bc_value_warmup=128, bc_log_std=-2.5, **FAST)
+    assert result["timesteps"] == 384  # warm-up steps (128) + PPO steps, one continued count
+    record = json.loads((out / "run.json").read_text())
+    assert record["bc"]["loss_last"] < record["bc"]["loss_first"] and record["bc"]["log_std"] == -2.5
+    assert load_policy(out).model.num_timesteps == 384

@@ -1,0 +1,93 @@
+"""``python -m agents.ship RUN_DIR NAME``: copy a trained run's model into ``agents/pretrained`` with a card.
+
+The card ``NAME.json`` records how the model was made (the training command, seed, versions and commit,
+all read from the run's ``run.json``) and what it scores: the episode costs on the held-out test seeds
+``1_000_000 .. 1_000_000 + episodes - 1``, recomputed here from the copied files, next to the
+expert's costs on the same seeds (paired), so the card can be checked by rerunning
+:func:`agents.rollout.evaluate_cost` on ``load_policy(NAME)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_path_for
+from agents.rollout import evaluate_cost
+
+__all__ = ["main", "ship"]
+
+TEST_SEED = 1_000_000
+
+
+def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "ism",
+         force: bool = False, dest: Path = PRETRAINED_DIR) -> dict[str, Any]:
+    """Copy the chosen model of ``run_dir`` to ``dest/NAME.zip`` (+ statistics) and write its card."""
+    run_dir = Path(run_dir)
+    record = json.loads((run_dir / "run.json").read_text())
+    model_path, stats = resolve_model_files(run_dir)
+    target = dest / f"{name}.zip"
+    if target.exists() and not force:
+        raise FileExistsError(f"{target} exists; pass --force to replace it")
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(model_path, target)
+    if stats is not None:
+        shutil.copyfile(stats, stats_path_for(target))
+    env_kwargs = record.get("env_kwargs") or {}
+    costs = evaluate_cost(load_policy(target), episodes, TEST_SEED, env_kwargs)
+    card: dict[str, Any] = {
+        "name": name, "algo": record.get("algo"), "env_id": "MJS-ISM-v0", "env_kwargs": env_kwargs,
+        "command": record.get("command"), "seed": record.get("seed"),
+        "timesteps": (record.get("result") or {}).get("timesteps"), "source_model": model_path.name,
+        "hyperparams": record.get("hyperparams"), "bc": _short_bc(record.get("bc")),
+        "versions": record.get("versions"), "commit": record.get("commit"),
+        "eval": {"seeds": [TEST_SEED, TEST_SEED + episodes - 1], "costs": costs,
+                 "cost_mean": float(np.mean(costs)), "cost_median": float(np.median(costs))},
+    }
+    if reference:
+        try:
+            from agents.bc import make_expert
+
+            ref = evaluate_cost(make_expert(reference, env_kwargs), episodes, TEST_SEED, env_kwargs)
+            card["eval"]["reference"] = {"name": reference, "costs": ref, "cost_mean": float(np.mean(ref)),
+                                         "ratio_of_means": float(np.mean(costs) / np.mean(ref)),
+                                         "wins": int(np.sum(np.array(costs) < np.array(ref)))}
+        except (ValueError, ImportError) as exc:
+            card["eval"]["reference"] = {"name": reference, "error": str(exc)}
+    (dest / f"{name}.json").write_text(json.dumps(card, indent=2, default=str) + "\n")
+    return card
+
+
+def _short_bc(bc: Any) -> Any:
+    if not isinstance(bc, dict):
+        return bc
+    return {k: v for k, v in bc.items() if k != "losses"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.ship", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir")
+    parser.add_argument("name")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--reference", default="ism", help="baseline scored on the same seeds ('' for none)")
+    parser.add_argument("--force", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        card = ship(args.run_dir, args.name, args.episodes, args.reference, args.force)
+    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    ev = card["eval"]
+    print(f"shipped {args.name}: test cost mean {ev['cost_mean']:.4g} on seeds {ev['seeds']}; "
+          f"reference {json.dumps(ev.get('reference', {}).get('cost_mean'))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

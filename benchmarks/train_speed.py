@@ -1,0 +1,91 @@
+"""PPO training speed (env steps/s) on MJS-ISM-v0 next to Pendulum-v1, same hyperparameters, one run.
+
+``python -m benchmarks.train_speed --steps 20000`` trains PPO with ``agents/hyperparams/ppo.yml``
+(network, n_steps, batch size, epochs, VecNormalize, n_envs) for ``--steps`` env steps on each env in
+turn, in this process, and reports wall-clock env steps per second of ``model.learn`` (rollouts and
+gradient updates together, no evaluation, no progress bar). Pendulum-v1 is the reference: a
+Gymnasium classic-control env of the same size (1 action), so the ratio says how much our exact
+jump simulator costs inside a real training loop. MJS-ISM-v0 is timed with ``DummyVecEnv`` (what
+``agents.train`` uses by default) and with the batched ``agents.vec_env.MJSISMSB3VecEnv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "measure"]
+
+
+def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_envs: int | None = None
+            ) -> dict[str, Any]:
+    """Time ``PPO.learn(steps)`` with our PPO hyperparameters on ``env_id``."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import mjs_env  # noqa: F401
+    from agents.config import load_hyperparams
+    from agents.train import make_train_env
+
+    torch.set_num_threads(1)
+    hp = load_hyperparams("ppo")
+    n = hp.n_envs if n_envs is None else n_envs
+    if env_id == "MJS-ISM-v0":
+        venv = make_train_env(n, seed, {}, hp.normalize, vec_env)
+    else:
+        venv = make_vec_env(env_id, n_envs=n, seed=seed)
+        if hp.normalize is not None:
+            venv = VecNormalize(venv, **hp.normalize)
+    model = PPO(hp.policy, venv, seed=seed, device="cpu", verbose=0, **hp.algo_kwargs)
+    t0 = time.perf_counter()
+    model.learn(steps)
+    wall = time.perf_counter() - t0
+    venv.close()
+    return {"env": env_id, "vec_env": vec_env, "n_envs": n, "steps": int(model.num_timesteps),
+            "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.train_speed",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20_000,
+                        help="env steps per measurement (default 20000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, metavar="PATH", help="also write the results to PATH")
+    parser.add_argument("--force", action="store_true", help="overwrite the --json file")
+    args = parser.parse_args(argv)
+    if args.steps < 1:
+        print(f"{parser.prog}: error: --steps: expected an int >= 1, got {args.steps}", file=sys.stderr)
+        return 2
+    if args.json and Path(args.json).exists() and not args.force:
+        print(f"{parser.prog}: error: --json: {args.json} exists; pass --force", file=sys.stderr)
+        return 2
+    from agents.train import git_commit, versions
+
+    rows = [measure("Pendulum-v1", args.steps, args.seed),
+            measure("MJS-ISM-v0", args.steps, args.seed, "dummy"),
+            measure("MJS-ISM-v0", args.steps, args.seed, "batched")]
+    ref = rows[0]["env_steps_per_s"]
+    print(f"PPO training speed, {args.steps} env steps each, hyperparameters agents/hyperparams/ppo.yml")
+    for r in rows:
+        r["relative_to_pendulum"] = r["env_steps_per_s"] / ref
+        print(f"  {r['env']:12s} {r['vec_env']:8s} n_envs={r['n_envs']}: {r['env_steps_per_s']:8.0f} "
+              f"env steps/s ({r['relative_to_pendulum']:.2f}x Pendulum-v1)")
+    result = {"steps": args.steps, "results": rows, "versions": versions(), "commit": git_commit()}
+    if args.json:
+        from mjs_ism.cli import write_json
+
+        print(f"wrote {write_json(args.json, result, force=args.force)}")
+    else:
+        print(json.dumps({"results": rows})[:2000])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
