@@ -24,6 +24,7 @@ See ``docs/sweep.md``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shutil
 import signal
 import socket
@@ -131,39 +132,53 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     return result
 
 
+def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
+    """One training run into ``out`` (behaviour cloning alone when ``timesteps`` is 0)."""
+    if spec["timesteps"] == 0:
+        return _bc_only(spec, out)
+    from agents.train import train
+
+    summary = train(
+        algo=spec["algo"],
+        timesteps=spec["timesteps"],
+        seed=spec["seed"],
+        n_envs=spec["n_envs"],
+        env_kwargs=dict(spec["env_kwargs"]),
+        params=spec["params"] or None,
+        out=out,
+        bc_warmstart=spec["start"] == "bc",
+        expert=spec["expert"],
+        bc_episodes=spec["bc_episodes"],
+        bc_epochs=spec["bc_epochs"],
+        eval_freq=spec["eval_freq"],
+        eval_episodes=spec["eval_episodes"],
+        final_eval_episodes=0,
+        checkpoint_freq=NO_CHECKPOINTS,
+        progress_bar=False,
+        verbose=0,
+        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+    )
+    if summary.get("interrupted"):
+        raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
+    return dict(summary)
+
+
 def _train_task(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one training task in a private temporary folder; return its kept files as bytes."""
     tmp = Path(tempfile.mkdtemp(prefix="mjs-sweep-train-"))
     out = tmp / "run"
+    log = tmp / "train.log"  # outside the run folder: agents.train wants that one empty or absent
     try:
-        if spec["timesteps"] == 0:
-            summary = _bc_only(spec, out)
-        else:
-            from agents.train import train
-
-            summary = train(
-                algo=spec["algo"],
-                timesteps=spec["timesteps"],
-                seed=spec["seed"],
-                n_envs=spec["n_envs"],
-                env_kwargs=dict(spec["env_kwargs"]),
-                params=spec["params"] or None,
-                out=out,
-                bc_warmstart=spec["start"] == "bc",
-                expert=spec["expert"],
-                bc_episodes=spec["bc_episodes"],
-                bc_epochs=spec["bc_epochs"],
-                eval_freq=spec["eval_freq"],
-                eval_episodes=spec["eval_episodes"],
-                final_eval_episodes=0,
-                checkpoint_freq=NO_CHECKPOINTS,
-                progress_bar=False,
-                verbose=0,
-                command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
-            )
-            if summary.get("interrupted"):
-                raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
+        # The run's own prints and warnings go to its train.log, not into the sweep's progress lines.
+        with open(log, "w") as fh, contextlib.redirect_stdout(fh), contextlib.redirect_stderr(fh):
+            try:
+                summary = _train(spec, out)
+            except Exception as exc:
+                fh.flush()
+                tail = "".join(log.read_text().splitlines(keepends=True)[-20:])
+                raise RuntimeError(f"training failed: {exc!r}; end of its log:\n{tail}") from exc
         files = {rel: (out / rel).read_bytes() for rel in KEPT_FILES if (out / rel).is_file()}
+        files["train.log"] = log.read_bytes()
         if "model.zip" not in files:
             raise RuntimeError(
                 f"training wrote no model.zip (files: {sorted(p.name for p in out.rglob('*'))})"

@@ -418,7 +418,9 @@ def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
     data = json.loads((out / "report.json").read_text())
     for label in ("ppo", "bc"):
         for seed in config.train_seeds:
-            assert (out / "runs" / f"{label}-seed{seed}" / "model.zip").is_file()
+            run_dir = out / "runs" / f"{label}-seed{seed}"
+            assert (run_dir / "model.zip").is_file() and (run_dir / "train.log").is_file()
+            assert not (run_dir / "best_model.zip").exists()  # only the final model is kept
     assert data["table"]["ppo|default"]["n_runs"] == 2
     assert len(data["learning_curves"]["ppo"]["timesteps"]) >= 2  # eval_freq 256 over 512 steps
 
