@@ -266,6 +266,7 @@ class Comparison:
     traces: dict[tuple[str, str], dict[int, Trace]]
     elapsed_s: float
     notes: list[str]
+    secondary: list[str] = field(default_factory=list)  # policies of the extra cost_ratio_vs columns
 
 
 def compare(
@@ -452,6 +453,31 @@ def aggregate(
     return results, episodes, traces
 
 
+def add_cost_ratios(results: list[dict[str, Any]], episodes: list[dict[str, Any]], other: str) -> None:
+    """Add ``cost_ratio_vs[other]`` (and its bootstrap interval) to every entry, paired on seeds.
+
+    A second yardstick next to the expert: the paper's ISM is weak on its own plant (docs/controller.md),
+    so a user also wants to know how far a policy is from the jump-aware LQ optimum on the same seeds.
+    Entries of scenarios where ``other`` did not run get None.
+    """
+    cost: dict[tuple[str, str], dict[int, float]] = {}
+    for ep in episodes:
+        cost.setdefault((ep["policy"], ep["scenario"]), {})[ep["seed"]] = float(ep["cost"])
+    for entry in results:
+        ratios = entry.setdefault("cost_ratio_vs", {})
+        cis = entry.setdefault("cost_ratio_vs_ci95", {})
+        mine, ref = cost.get((entry["policy"], entry["scenario"])), cost.get((other, entry["scenario"]))
+        if not mine or not ref or set(mine) != set(ref):
+            ratios[other], cis[other] = None, None
+            continue
+        seeds = sorted(mine)
+        a = _finite_or_nan([mine[s] for s in seeds])
+        b = _finite_or_nan([ref[s] for s in seeds])
+        ref_mean = float(np.mean(b))
+        ratios[other] = float(np.mean(a)) / ref_mean if ref_mean > 0 else math.nan
+        cis[other] = bootstrap_ratio_ci(a, b)
+
+
 # ------------------------------------------------------------------------------------ CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -462,6 +488,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--reference", default="ism",
                         help="policy the others are compared with (cost ratios, paired differences); "
                              "added if not listed (default: ism, the corrected expert)")
+    parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
+                        help="a listed policy to report cost ratios against as well, repeatable "
+                             "(JSON key cost_ratio_vs; default: jump-lq where it is listed)")
     parser.add_argument("--scenario", action="append", default=None, metavar="NAME",
                         help=f"scenario, repeatable, or 'all': {', '.join(SCENARIOS)} (default: default)")
     parser.add_argument("--seeds", type=int, default=20, help="number of evaluation seeds (default 20)")
@@ -542,6 +571,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     options = MetricOptions(transient=args.transient, band=args.band, hold=args.hold)
     scenarios = resolve_scenarios(args.scenario)
     specs, ref_label, notes = _resolve_policies(args.policies, args.reference)
+    labels = [p.label for p in specs]
+    others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq",) if n in labels]
+    for other in others:
+        if other not in labels:
+            raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
     out = _out_dir(args.out, getattr(args, "force", False))
     seeds = list(range(args.seed0, args.seed0 + args.seeds))
     plot_seed = seeds[0] if args.plot_seed is None else args.plot_seed
@@ -556,6 +590,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
                    progress=not args.no_progress)
     comp.notes.extend(notes)
+    for other in others:
+        add_cost_ratios(comp.results, comp.episodes, other)
+    comp.secondary = list(others)
     meta = report.metadata(comp, argv=getattr(args, "argv", None))
     print(report.console_table(comp))
     files = report.write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)

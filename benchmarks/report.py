@@ -104,15 +104,24 @@ def _cell(entry: dict[str, Any], key: str, kind: str) -> str:
         return fmt(value) + _ci(entry.get("cost_ratio_vs_expert_ci95"))
     if kind == "diff":
         return fmt(value) + _ci(entry.get(key.replace("_mean", "_ci95")))
-    raise ValueError(f"column kind: expected str, int, num, ci, ratio or diff, got {kind!r}")
+    if kind == "ratio_vs":  # key "cost_ratio_vs:<policy>"
+        other = key.split(":", 1)[1]
+        return fmt((entry.get("cost_ratio_vs") or {}).get(other)) + _ci(
+            (entry.get("cost_ratio_vs_ci95") or {}).get(other))
+    raise ValueError(f"column kind: expected str, int, num, ci, ratio, ratio_vs or diff, got {kind!r}")
 
 
 def table_rows(comp: Comparison, scenario: str,
                columns: Sequence[tuple[str, str, str]] = TABLE_COLUMNS) -> list[list[str]]:
     """A table of one scenario as strings (header first); n/a and error rows only in the first."""
+    first = columns is TABLE_COLUMNS
+    if first and comp.secondary:  # cost ratios against the --also-vs policies, after cost/ref
+        at = [k for _, k, _ in columns].index("cost_ratio_vs_expert") + 1
+        extra = [(f"cost/{o}", f"cost_ratio_vs:{o}", "ratio_vs") for o in comp.secondary]
+        columns = [*columns[:at], *extra, *columns[at:]]
     rows = [[h for h, _, _ in columns]]
     for entry in comp.results:
-        if entry["scenario"] == scenario and (columns is TABLE_COLUMNS or entry["episodes"]):
+        if entry["scenario"] == scenario and (first or entry["episodes"]):
             rows.append([_cell(entry, k, kind) for _, k, kind in columns])
     return rows
 
@@ -213,6 +222,11 @@ def _flat(entry: dict[str, Any]) -> dict[str, Any]:
             continue
         if k == "diverged_seeds":
             row[k] = " ".join(str(x) for x in v)
+        elif k == "cost_ratio_vs":  # one column per secondary reference
+            row.update({f"cost_ratio_vs_{o}": r for o, r in v.items()})
+        elif k == "cost_ratio_vs_ci95":
+            for o, ci in v.items():
+                row[f"cost_ratio_vs_{o}_ci95_lo"], row[f"cost_ratio_vs_{o}_ci95_hi"] = ci or (None, None)
         elif k.endswith("_ci95"):
             row[f"{k}_lo"], row[f"{k}_hi"] = (None, None) if v is None else v
         else:

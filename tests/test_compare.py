@@ -346,3 +346,30 @@ def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.Mo
     # A reference that is not listed is added in front.
     specs_, ref, _ = _resolve_policies(["test_compare:make_zero"], "g=test_compare:make_gain")
     assert [s.label for s in specs_] == ["g", "test_compare:make_zero"] and ref == "g"
+
+
+def test_also_vs_ratio_agrees_with_episode_costs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, js = tmp_path / "cmp", tmp_path / "r.json"
+    argv = ["compare", "zero=test_compare:make_zero", "gain=test_compare:make_gain", "--reference", "zero",
+            "--also-vs", "gain", "--seeds", "3", "--max-steps", "150", "--workers", "1", "--no-progress",
+            "--no-plots", "--out", str(out), "--json", str(js)]
+    assert cli_main(argv) == 0
+    console = capsys.readouterr().out
+    data = json.loads(js.read_text())
+    with (out / "episodes.csv").open() as f:
+        eps = list(csv.DictReader(f))
+    cost = {p: np.mean([float(e["cost"]) for e in eps if e["policy"] == p]) for p in ("zero", "gain")}
+    by = {r["policy"]: r for r in data["results"]}
+    assert by["zero"]["cost_ratio_vs"]["gain"] == pytest.approx(cost["zero"] / cost["gain"], rel=1e-12)
+    assert by["gain"]["cost_ratio_vs"]["gain"] == pytest.approx(1.0, rel=1e-12)
+    lo, hi = by["zero"]["cost_ratio_vs_ci95"]["gain"]
+    assert lo <= by["zero"]["cost_ratio_vs"]["gain"] <= hi
+    assert "cost/gain" in console
+    with (out / "summary.csv").open() as f:
+        rows = {r["policy"]: r for r in csv.DictReader(f)}
+    assert float(rows["zero"]["cost_ratio_vs_gain"]) == pytest.approx(by["zero"]["cost_ratio_vs"]["gain"])
+    bad = [*argv[:-4], "--out", str(tmp_path / "bad")]
+    bad[bad.index("gain", 6)] = "jump-lq"
+    assert cli_main(bad) == 2
+    assert "--also-vs 'jump-lq': expected one of the compared policies" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
