@@ -43,10 +43,10 @@ def time_env(env_id: str, steps: int, seed: int = 0, **kwargs: Any) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--steps", type=int, default=20000,
-                        help="env steps per timed repeat (default 20000)")
-    parser.add_argument("--repeats", type=int, default=5,
-                        help="alternating repeats of both envs; medians are reported (default 5)")
+    parser.add_argument("--steps", type=int, default=100_000,
+                        help="env steps per timed repeat (default 100000, about 1 s)")
+    parser.add_argument("--repeats", type=int, default=7,
+                        help="alternating repeats of both envs; medians are reported (default 7)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the actions and resets")
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from math import hypot
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -392,9 +393,16 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         mode = chain.mode
         rl = R.tolist() if jumps == 0 else s.tolist() + Y.tolist()
         # NaN fails the comparison, so a non-finite state also counts as divergence.
-        diverged = not sum(v * v for v in rl[: self._n_xbar]) <= self._bound2
-        cost = (sum(v * v for v in rl[self._e_r]) * self._inv_e2
-                + self.r_u * sum(v * v for v in rl[sim.u_slice]) * self._inv_u2)
+        # math.hypot: the Euclidean norm in one C call (NaN in, NaN out; inf in, inf out). It can
+        # differ from sqrt(sum of squares) only within an ulp or two of the bound.
+        diverged = not hypot(*rl[: self._n_xbar]) <= self.divergence_bound
+        # Sums of squares left to right, the order of the vector env's column sums (bitwise equal).
+        e2 = u2 = 0.0
+        for v in rl[self._e_r]:
+            e2 += v * v
+        for v in rl[sim.u_slice]:
+            u2 += v * v
+        cost = e2 * self._inv_e2 + self.r_u * u2 * self._inv_u2
         if not cost <= self.c_max:
             cost = self.c_max
         reward = -cost * self.dt
