@@ -51,6 +51,7 @@ from benchmarks.policies import (
     known_baselines,
     parse_policy_spec,
     pretrained_available,
+    shipped_agents,
 )
 from benchmarks.scenarios import SCENARIOS, Scenario, get_scenario, resolve_scenarios
 
@@ -532,6 +533,10 @@ def _resolve_policies(names: Sequence[str], reference: str) -> tuple[list[Policy
             specs.append(parse_policy_spec(PRETRAINED_DEFAULT))
         else:
             notes.append(f"note: {PRETRAINED_DEFAULT} skipped: {why}")
+        # The other shipped agents (bc-pretrained, ...) too: the default run shows all we ship.
+        for name in shipped_agents():
+            if name != PRETRAINED_DEFAULT and pretrained_available(name)[0]:
+                specs.append(parse_policy_spec(name))
     labels = [s.label for s in specs]
     ref_label = reference
     if reference not in labels:

@@ -31,6 +31,7 @@ __all__ = [
     "PolicySpec",
     "build_policy",
     "known_baselines",
+    "shipped_agents",
     "parse_policy_spec",
     "pretrained_available",
 ]
@@ -79,7 +80,7 @@ def _pretrained_dir() -> Path | None:
     return Path(next(iter(spec.submodule_search_locations))) / "pretrained"
 
 
-def _shipped_agents() -> list[str]:
+def shipped_agents() -> list[str]:
     """Names of the agents shipped under ``agents/pretrained/``."""
     folder = _pretrained_dir()
     if folder is None or not folder.is_dir():
@@ -90,7 +91,7 @@ def _shipped_agents() -> list[str]:
 
 def pretrained_available(name: str = PRETRAINED_DEFAULT) -> tuple[bool, str]:
     """Whether the shipped agent ``name`` can be loaded, and why not if it cannot."""
-    if name not in _shipped_agents():
+    if name not in shipped_agents():
         return False, f"no shipped agent {name!r} under agents/pretrained/"
     try:  # find, do not import: importing the loader pulls in torch, which the workers load themselves
         found = importlib.util.find_spec("agents.load") is not None
@@ -137,7 +138,7 @@ def parse_policy_spec(text: str) -> PolicySpec:
         baselines = {}
     if target in baselines:
         return PolicySpec(label, "baseline", target)
-    shipped = _shipped_agents()
+    shipped = shipped_agents()
     if target in shipped:
         return PolicySpec(label, "agent", target)
     hint = ("" if baselines else " (the built-in baselines are unavailable: baselines.registry "

@@ -343,6 +343,9 @@ def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.Mo
     (tmp_path / "ppo-pretrained.zip").write_bytes(b"")
     specs_, _, notes = _resolve_policies([], "ism")
     assert specs_[-1].label == "ppo-pretrained" and specs_[-1].kind == "agent"
+    (tmp_path / "bc-pretrained.zip").write_bytes(b"")  # every other shipped agent follows it
+    specs_, _, notes = _resolve_policies([], "ism")
+    assert [s.label for s in specs_[-2:]] == ["ppo-pretrained", "bc-pretrained"]
     # A reference that is not listed is added in front.
     specs_, ref, _ = _resolve_policies(["test_compare:make_zero"], "g=test_compare:make_gain")
     assert [s.label for s in specs_] == ["g", "test_compare:make_zero"] and ref == "g"
