@@ -17,6 +17,7 @@ A sweep config is a YAML file (see ``configs/sweep-default.yaml`` and ``docs/swe
         - {label: ppo, algo: ppo, start: scratch, timesteps: 100000}
         - {label: bc, algo: ppo, start: bc, timesteps: 0}      # behaviour cloning only
         - {label: bc+ppo, algo: ppo, start: bc, timesteps: 100000}
+        - {label: bc-lq, algo: ppo, start: bc, timesteps: 0, expert: jump-lq}   # another expert
         - {label: sac, algo: sac, start: scratch, timesteps: 20000, params: {learning_starts: 1000}}
     evaluate:
       baselines: [ism, ism-printed, jump-lq, lqr-per-mode, zero]
@@ -87,6 +88,8 @@ class AgentRun:
         Parallel training envs (None: the hyperparameter file's).
     eval_freq : int or None
         Periodic-evaluation interval of this run, env steps (None: ``train.eval_freq``).
+    expert : str or None
+        Baseline this run's ``bc`` start imitates (None: ``train.expert``).
     """
 
     label: str
@@ -96,6 +99,7 @@ class AgentRun:
     params: dict[str, Any] = field(default_factory=dict)
     n_envs: int | None = None
     eval_freq: int | None = None
+    expert: str | None = None
 
 
 @dataclass(frozen=True)
@@ -298,7 +302,7 @@ def _known_algos() -> tuple[str, ...]:
 
 def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
     d = _mapping(data, path)
-    _check_keys(d, {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq"}, path)
+    _check_keys(d, {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert"}, path)
     algo = _str(d.get("algo"), f"{path}.algo").lower()
     if algo not in algos:
         raise ValueError(f"{path}.algo: unknown algorithm {algo!r}; expected one of {list(algos)}")
@@ -322,7 +326,10 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
     params = _mapping(d.get("params"), f"{path}.params")
     n_envs = _int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True)
     eval_freq = _int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True)
-    return AgentRun(label, algo, start, timesteps, params, n_envs, eval_freq)
+    expert = None if d.get("expert") is None else _str(d["expert"], f"{path}.expert")
+    if expert is not None and start != "bc":
+        raise ValueError(f"{path}.expert: only meaningful with start: bc, got start {start!r}")
+    return AgentRun(label, algo, start, timesteps, params, n_envs, eval_freq, expert)
 
 
 def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
@@ -393,9 +400,11 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         ev, {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient"}, "evaluate"
     )
     baselines = _str_list(ev.get("baselines", []), "evaluate.baselines")
-    needs_expert = any(a.start == "bc" for a in agents)
-    for i, spec in enumerate(baselines + ([expert] if needs_expert else [])):
-        where = f"evaluate.baselines[{i}]" if i < len(baselines) else "train.expert"
+    needs_expert = any(a.start == "bc" and a.expert is None for a in agents)
+    checks = [(f"evaluate.baselines[{i}]", b) for i, b in enumerate(baselines)]
+    checks += [("train.expert", expert)] if needs_expert else []
+    checks += [(f"train.agents[{i}].expert", a.expert) for i, a in enumerate(agents) if a.expert is not None]
+    for where, spec in checks:
         try:
             parse_policy_spec(spec)
         except (ValueError, TypeError, FileNotFoundError) as exc:
@@ -519,7 +528,7 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                 "params": a.params,
                 "n_envs": a.n_envs,
                 "env_kwargs": train_env_kwargs,
-                "expert": config.expert,
+                "expert": config.expert if a.expert is None else a.expert,
                 "bc_episodes": config.bc_episodes,
                 "bc_epochs": config.bc_epochs,
                 "eval_freq": config.eval_freq if a.eval_freq is None else a.eval_freq,

@@ -18,6 +18,10 @@ train:
     - {label: bc, algo: ppo, start: bc, timesteps: 0}
     - {label: bc+ppo, algo: ppo, start: bc, timesteps: 150000}
     - {label: sac, algo: sac, start: scratch, timesteps: 30000, eval_freq: 5000}
+    # The paper's ISM expert is weak on its own plant (docs/controller.md); cloning the jump-aware LQ
+    # instead shows what imitation of a strong model-based policy gives, and what PPO does to it.
+    - {label: bc-lq, algo: ppo, start: bc, timesteps: 0, expert: jump-lq}
+    - {label: bc-lq+ppo, algo: ppo, start: bc, timesteps: 150000, expert: jump-lq}
 evaluate:
   baselines: [ism, ism-printed, jump-lq, lqr-per-mode, zero]
   scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant]

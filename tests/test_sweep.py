@@ -154,6 +154,12 @@ def test_default_config_grid() -> None:
     assert bc.spec["start"] == "bc" and bc.spec["timesteps"] > 0
 
 
+def test_per_agent_expert_overrides_train_expert() -> None:
+    cfg = parse_config(_base_config(**{"train.agents.1.expert": "jump-lq"}))
+    experts = {t.spec["label"]: t.spec["expert"] for t in expand(cfg) if t.kind == "train"}
+    assert experts["bc"] == "jump-lq" and experts["bc+ppo"] == cfg.expert == "ism"
+
+
 def test_quick_config_grid_is_tiny() -> None:
     cfg = load_config(QUICK_CONFIG)
     assert all(a.timesteps <= 1024 for a in cfg.agents)
@@ -175,6 +181,8 @@ def test_quick_config_grid_is_tiny() -> None:
         ({"report.references": ["ppo"]}, r"report\.references\[0\]: 'ppo' is not an evaluated baseline"),
         ({"evaluate.colour": 3}, r"evaluate: unknown key\(s\) \['colour'\]"),
         ({"train.scenario": "mars"}, r"train\.scenario: unknown scenario 'mars'"),
+        ({"train.agents.1.expert": "oracle"}, r"train\.agents\[1\]\.expert: unknown policy 'oracle'"),
+        ({"train.agents.0.expert": "jump-lq"}, r"train\.agents\[0\]\.expert: only meaningful with start: bc"),
     ],
 )
 def test_bad_config_refused(changes: dict[str, Any], message: str) -> None:
