@@ -216,6 +216,8 @@ def _solve(
             report.append(f"{name}: status {status!r} but the numpy re-check failed ({worst} >= -{margin:g})")
             continue
         return values, name, status, margins, time.perf_counter() - t0
+    if _FALLBACK_SOLVER in tries:  # SCS was tried already: do not suggest it again
+        hint = hint.replace(", or solver='SCS'", "").replace(" or solver='SCS'", "")
     raise SynthesisError(f"{theorem}: no certified solution. " + "; ".join(report) + f". Try {hint}.")
 
 
@@ -473,7 +475,10 @@ def synthesize_controller(
         "the printed form only up to about 0.1, not at the paper's 1), other lambdas, or solver='SCS'"
     )
     if theorem4 or zeta is not None:
-        hint = "a larger zeta or beta, a smaller decay rate, or other lambdas"
+        # A larger zeta loosens the initial-state bound but tightens (37) and (38) (y_h^2 / zeta and
+        # beta - zeta shrink): either direction can fail, so the hint names the search.
+        hint = ("another zeta (zeta=None searches a grid), a larger beta, a smaller decay rate, "
+                "or other lambdas")
     values, used, status, margins, elapsed = _solve(
         lmis, variables, objective, solver, margin, theorem, hint, extra, fallback
     )

@@ -136,8 +136,6 @@ def ms_stability_continuous(A_cl: ArrayLike, Pi: ArrayLike, method: str = "auto"
     Pi : array_like, shape (N, N)
         Generator of the mode chain.
 
-    Returns
-    -------
     method : {"auto", "dense", "sparse"}
         Dense eigenvalues, or ARPACK on the sparse generator; "auto" picks sparse above
         ``DENSE_LIMIT`` second moments.

@@ -22,8 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lambdas", type=float, nargs=3, default=(0.8, 0.8, 0.8),
                         metavar=("LAM1", "LAM2", "LAM3"), help="lambda_1..3 of (30) (default 0.8 0.8 0.8)")
     parser.add_argument("--lam1-observer", type=float, default=0.8, help="lambda_1 of the observer LMI (8)")
-    parser.add_argument("--observer-decay", type=float, default=1.0,
-                        help="certified decay rate of the observer error (default 1.0; the paper has 0)")
+    parser.add_argument("--observer-decay", type=float, default=0.0,
+                        help="certified decay rate of the observer error (default 0, the paper's (8) and "
+                             "the gains the ism baseline uses)")
     parser.add_argument("--theorem4", action="store_true",
                         help="also impose (37)/(38) as corrected by ERRATA 11 and minimize beta")
     parser.add_argument("--solver", choices=("CLARABEL", "SCS"), default="CLARABEL",

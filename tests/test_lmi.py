@@ -197,6 +197,15 @@ def test_synthesize_cli(tmp_path, capsys) -> None:  # type: ignore[no-untyped-de
     assert {"K", "L", "status", "recheck_ok", "mean_square_stable", "solve_time_s"} <= set(data)
     assert data["status"] == "ok" and data["mean_square_stable"] and data["recheck_ok"]
     assert np.array(data["K"]).shape == (2, 1, 5) and np.array(data["L"]).shape == (2, 2, 5)
+    # The command prints the gains the ism baseline runs with (same defaults as synthesize()).
+    import gymnasium as gym
+
+    from baselines.registry import ism_design
+
+    env = gym.make("MJS-ISM-v0")
+    design = ism_design(env.unwrapped.config)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(np.array(data["K"]), design.K, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.array(data["L"]), design.L, rtol=1e-9, atol=1e-12)
     # The paper's decay rate in the printed form is infeasible: a clear error, exit code 2.
     assert main(["synthesize", "--form", "printed"]) == 2
     assert "printed uncoupled form" in capsys.readouterr().err
