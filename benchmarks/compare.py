@@ -33,6 +33,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from benchmarks.metrics import (
@@ -54,16 +55,20 @@ from benchmarks.policies import (
     shipped_agents,
 )
 from benchmarks.scenarios import SCENARIOS, Scenario, get_scenario, resolve_scenarios
+from mjs_env import ENV_ID
 
 __all__ = [
     "DEFAULT_BASELINES",
+    "ENV_BACKENDS",
     "EVAL_SEED0",
     "Comparison",
     "PolicyError",
     "add_arguments",
     "aggregate",
     "compare",
+    "add_cost_ratios",
     "rollout",
+    "rollout_vector",
     "run",
 ]
 
@@ -92,6 +97,32 @@ def _envs(scenario: Scenario, max_steps: int | None, n: int) -> list[Any]:
     return pool[:n]
 
 
+def _check_obs_shape(policy: Any, obs: np.ndarray, label: str) -> None:
+    pol_space = getattr(policy, "observation_space", None)
+    if pol_space is not None and getattr(pol_space, "shape", None) not in (None, obs.shape[1:]):
+        raise ValueError(f"policy {label!r} expects observations of shape {pol_space.shape}, the env "
+                         f"gives {obs.shape[1:]}")
+
+
+def _act(policy: Any, obs: np.ndarray, state: Any, start: np.ndarray, p: int, label: str
+         ) -> tuple[np.ndarray, Any, np.ndarray | None]:
+    """One batched ``predict``: actions ``(B, p)`` float32, the new state, ``last_h_hat`` ``(B, .)``."""
+    B = obs.shape[0]
+    try:
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+    except Exception as exc:  # noqa: BLE001 - re-raised with the policy named; compare reports it
+        raise PolicyError(f"policy {label!r}: predict raised {type(exc).__name__}: {exc}") from exc
+    a = np.asarray(action, dtype=np.float64)
+    if a.size != B * p:
+        raise ValueError(f"policy {label!r}: expected actions of shape ({B}, {p}) for a batch of {B} "
+                         f"observations, got shape {np.shape(action)}")
+    hh = getattr(policy, "last_h_hat", None)
+    if hh is not None:
+        hh = np.asarray(hh, dtype=np.float64)
+        hh = hh.reshape(B, -1) if hh.size and hh.size % B == 0 else None  # ignore a malformed one
+    return a.reshape(B, p).astype(np.float32), state, hh
+
+
 def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
             label: str = "policy") -> list[Trace]:
     """Run one episode per seed, all in lockstep, with one ``predict`` call per step for the batch.
@@ -114,25 +145,10 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
     start = np.ones(B, dtype=bool)
     p = int(np.prod(envs[0].action_space.shape or (1,)))
     unwrapped: Any = envs[0].unwrapped
-    pol_space = getattr(policy, "observation_space", None)
-    if pol_space is not None and getattr(pol_space, "shape", None) not in (None, obs.shape[1:]):
-        raise ValueError(f"policy {label!r} expects observations of shape {pol_space.shape}, the env "
-                         f"gives {obs.shape[1:]}")
+    _check_obs_shape(policy, obs, label)
     state = None
     while active.any():
-        try:
-            action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-        except Exception as exc:  # noqa: BLE001 - re-raised with the policy named; compare reports it
-            raise PolicyError(f"policy {label!r}: predict raised {type(exc).__name__}: {exc}") from exc
-        a = np.asarray(action, dtype=np.float64)
-        if a.size != B * p:
-            raise ValueError(f"policy {label!r}: expected actions of shape ({B}, {p}) for a batch of {B} "
-                             f"observations, got shape {np.shape(action)}")
-        a = a.reshape(B, p).astype(np.float32)
-        hh = getattr(policy, "last_h_hat", None)
-        if hh is not None:
-            hh = np.asarray(hh, dtype=np.float64)
-            hh = hh.reshape(B, -1) if hh.size and hh.size % B == 0 else None  # ignore a malformed one
+        a, state, hh = _act(policy, obs, state, start, p, label)
         start = np.zeros(B, dtype=bool)
         for i in np.flatnonzero(active):
             if hh is not None:
@@ -155,6 +171,82 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
             for i in range(B)]
 
 
+_TRACE_KEYS = ("t", "e", "y", "y_h", "u", "mode", "jumps", "h")
+
+
+def rollout_vector(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
+                   label: str = "policy", bitwise: bool = False) -> list[Trace]:
+    """:func:`rollout` on the batched :class:`mjs_env.vector.MJSISMVectorEnv`: one env step per step.
+
+    The same episodes as :func:`rollout` (copy ``k`` is the single env seeded ``seeds[k]``): identical
+    traces with ``bitwise=True``, equal to rounding otherwise (docs/vector.md). Finished copies are
+    autoreset by the vector env and their data ignored, as :func:`rollout` ignores finished episodes.
+    """
+    from mjs_env.vector import MJSISMVectorEnv
+
+    B = len(seeds)
+    kwargs = dict(scenario.env_kwargs)
+    plant = scenario.env_plant()
+    if plant is not None:
+        kwargs["plant"] = plant
+    horizon = int(max_steps) if max_steps is not None else gym.spec(ENV_ID).max_episode_steps
+    env = MJSISMVectorEnv(num_envs=B, max_episode_steps=horizon, bitwise=bitwise, **kwargs)
+    obs, info = env.reset(seed=[int(s) for s in seeds])
+    hist = {k: [np.array(info[k])] for k in _TRACE_KEYS if k in info}
+    rewards: list[np.ndarray] = []
+    h_hats: list[np.ndarray | None] = []
+    n_steps = np.zeros(B, dtype=np.int64)  # env steps of each episode
+    n_hat = np.zeros(B, dtype=np.int64)  # predict calls while active (as rollout records last_h_hat)
+    diverged = np.zeros(B, dtype=bool)
+    reason = ["time limit"] * B
+    penalty = np.zeros(B)
+    active = np.ones(B, dtype=bool)
+    start = np.ones(B, dtype=bool)
+    p = int(np.prod(env.single_action_space.shape or (1,)))
+    _check_obs_shape(policy, obs, label)
+    state = None
+    while active.any():
+        a, state, hh = _act(policy, obs, state, start, p, label)
+        start = np.zeros(B, dtype=bool)
+        h_hats.append(hh)
+        n_hat[active] += 1
+        bad = active & ~np.all(np.isfinite(a), axis=1)
+        for i in np.flatnonzero(bad):
+            reason[i] = "non-finite action"
+        diverged |= bad
+        penalty[bad] = env.divergence_penalty
+        active &= ~bad
+        a[~active] = 0.0  # finished or failed copies: any finite action, the results are ignored
+        obs, r, terminated, truncated, info = env.step(a)
+        rewards.append(np.array(r, dtype=np.float64))
+        for k in hist:
+            hist[k].append(np.array(info[k]))
+        n_steps[active] += 1
+        for i in np.flatnonzero(active & terminated):
+            reason[i] = "diverged"
+        diverged |= active & terminated
+        active &= ~(terminated | truncated)
+    env.close()
+    H = {k: np.stack(v) for k, v in hist.items()}
+    R = np.stack(rewards)
+    def col(key: str, j: int, n: int) -> np.ndarray:
+        return H[key][: n + 1, j].reshape(n + 1, -1).astype(np.float64)
+
+    traces = []
+    for j in range(B):
+        n, m = int(n_steps[j]), int(n_hat[j])
+        rows = [hh[j] for hh in h_hats[:m] if hh is not None]
+        h_hat = np.array(rows, dtype=np.float64) if len(rows) == m and m else None
+        traces.append(Trace(t=H["t"][: n + 1, j].astype(np.float64), e=col("e", j, n), y=col("y", j, n),
+                            y_h=col("y_h", j, n), u=col("u", j, n),
+                            mode=H["mode"][: n + 1, j].astype(np.int64),
+                            jumps=H["jumps"][: n + 1, j].astype(np.int64), reward=R[:n, j],
+                            dt=float(env.dt), u_max=float(env.u_max),
+                            h=col("h", j, n) if "h" in H else None, h_hat=h_hat,
+                            diverged=bool(diverged[j]), penalty=float(penalty[j]), reason=reason[j]))
+    return traces
+
+
 # ------------------------------------------------------------------------------ worker tasks
 @dataclass(frozen=True)
 class Task:
@@ -166,6 +258,10 @@ class Task:
     max_steps: int | None
     options: MetricOptions
     keep_traces: tuple[int, ...] = ()
+    env: str = "single"  # "single" (gym.make per episode), "vector" or "vector-bitwise" (MJSISMVectorEnv)
+
+
+ENV_BACKENDS = ("single", "vector", "vector-bitwise")
 
 
 @dataclass
@@ -227,7 +323,11 @@ def run_task(task: Task) -> TaskResult:
     if isinstance(proto, _NotBuilt):
         return TaskResult(task.policy.label, task.scenario, task.seeds, proto.status, proto.reason)
     try:
-        traces = rollout(_fresh(proto), scenario, task.seeds, task.max_steps, task.policy.label)
+        if task.env == "single":
+            traces = rollout(_fresh(proto), scenario, task.seeds, task.max_steps, task.policy.label)
+        else:
+            traces = rollout_vector(_fresh(proto), scenario, task.seeds, task.max_steps, task.policy.label,
+                                    bitwise=task.env == "vector-bitwise")
     except PolicyError as exc:
         # A policy that cannot even read the hidden-mode observation does not apply there.
         cause = exc.__cause__
@@ -281,8 +381,13 @@ def compare(
     batch_size: int = 10,
     keep_traces: Iterable[int] = (),
     progress: bool = True,
+    env: str = "single",
 ) -> Comparison:
     """Run every policy on every scenario and seed, and aggregate against ``reference`` (a label).
+
+    ``env`` selects how episodes run: ``"single"`` (one ``gym.make`` env per episode), ``"vector"`` or
+    ``"vector-bitwise"`` (one :class:`mjs_env.vector.MJSISMVectorEnv` per batch; the bitwise mode gives
+    results identical to ``"single"``, the default batched mode equal to rounding).
 
     Raises
     ------
@@ -294,6 +399,8 @@ def compare(
         raise ValueError(f"workers: expected an int >= 1, got {workers}")
     if batch_size < 1:
         raise ValueError(f"batch_size: expected an int >= 1, got {batch_size}")
+    if env not in ENV_BACKENDS:
+        raise ValueError(f"env: expected one of {ENV_BACKENDS}, got {env!r}")
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
     labels = [p.label for p in policies]
@@ -306,7 +413,7 @@ def compare(
         raise ValueError(f"seeds: expected distinct seeds, got {len(seeds) - len(set(seeds))} repeated")
     keep = tuple(int(s) for s in keep_traces)
     chunks = [tuple(seeds[i : i + batch_size]) for i in range(0, len(seeds), batch_size)]
-    tasks = [Task(p, s.name, c, max_steps, options, tuple(x for x in keep if x in c))
+    tasks = [Task(p, s.name, c, max_steps, options, tuple(x for x in keep if x in c), env)
              for s in scenarios for p in policies for c in chunks]
     t0 = time.perf_counter()
     done: list[TaskResult] = []
@@ -507,6 +614,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hold", type=float, default=0.2,
                         help="time |e| must stay in the band to count as recovered, s (default 0.2)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--env", choices=ENV_BACKENDS, default="single",
+                        help="episodes on single gym.make envs (default), or one batched MJSISMVectorEnv "
+                             "per batch: 'vector' (equal to rounding; faster with a large --batch-size) "
+                             "or 'vector-bitwise' (identical results)")
     parser.add_argument("--batch-size", type=int, default=10,
                         help="seeds run in lockstep per predict call (default 10)")
     parser.add_argument("--out", default=None,
@@ -593,7 +704,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers")
     comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, env=args.env)
     comp.notes.extend(notes)
     for other in others:
         add_cost_ratios(comp.results, comp.episodes, other)

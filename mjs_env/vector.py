@@ -373,6 +373,11 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._obs = obs
         return obs.copy(), reward, terminated, truncated, info
 
+    @property
+    def divergence_penalty(self) -> float:
+        """Extra cost charged on the step that diverges (the single env's ``divergence_penalty``)."""
+        return float(self._divergence_penalty)
+
     def close_extras(self, **kwargs: Any) -> None:
         self._dists.clear()
         self._chains = []

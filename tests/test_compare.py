@@ -376,3 +376,45 @@ def test_also_vs_ratio_agrees_with_episode_costs(tmp_path: Path, capsys: pytest.
     assert cli_main(bad) == 2
     assert "--also-vs 'jump-lq': expected one of the compared policies" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def _assert_traces(a: Any, b: Any, exact: bool) -> None:
+    for name in ("t", "e", "y", "y_h", "u", "mode", "jumps", "reward", "h", "h_hat"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None or y is None:
+            assert x is None and y is None, name
+        elif exact:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9 * max(1.0, float(np.max(np.abs(y)))),
+                                       err_msg=name)
+    assert (a.diverged, a.penalty, a.reason) == (b.diverged, b.penalty, b.reason)
+
+
+@pytest.mark.parametrize("scenario", ["default", "perturbed-plant", "random-x0"])
+def test_vector_env_rollout_equals_single_env_rollout(scenario: str) -> None:
+    # The batched env gives the comparison the same episodes: bitwise in its bitwise mode, to rounding
+    # in its default mode, with early ends (non-finite action at step 5, divergence under full input)
+    # in the same batch as episodes that run to the time limit.
+    from benchmarks.compare import rollout_vector
+
+    sc = get_scenario(scenario)
+    seeds = [1_000_000, 1_000_001, 1_000_002]
+    for spec in ("test_compare:make_gain", "test_compare:make_nan", "test_compare:make_push", "jump-lq", "ism"):
+        policy = build_policy(parse_policy_spec(spec), sc.policy_config())
+        single = rollout(policy, sc, seeds, 400)
+        for bitwise in (True, False):
+            batched = rollout_vector(policy, sc, seeds, 400, bitwise=bitwise)
+            for a, b in zip(batched, single, strict=True):
+                _assert_traces(a, b, exact=bitwise)
+    assert any(t.reason == "diverged" for t in rollout(build_policy(parse_policy_spec("test_compare:make_push"),
+                                                                    sc.policy_config()), sc, seeds, 400))
+
+
+def test_compare_env_option_gives_the_same_table() -> None:
+    names = ("zero=test_compare:make_zero", "gain=test_compare:make_gain", "nan=test_compare:make_nan")
+    single = run(names, seeds=4, batch_size=2)
+    bitwise = run(names, seeds=4, batch_size=2, env="vector-bitwise")
+    assert single.results == bitwise.results and single.episodes == bitwise.episodes
+    with pytest.raises(ValueError, match="env: expected one of"):
+        run(names, env="gpu")
