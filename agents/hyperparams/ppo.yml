@@ -1,4 +1,4 @@
-# PPO on MJS-ISM-v0 (rl-zoo3 format: rl_zoo3 train --algo ppo --env MJS-ISM-v0 --gym-packages mjs_env -f agents/hyperparams).
+# PPO on MJS-ISM-v0 (rl-zoo3 format: rl_zoo3 train --algo ppo --env MJS-ISM-v0 --gym-packages mjs_env -conf agents/hyperparams/ppo.yml).
 # Why these values: see docs/agents.md ("Hyperparameters").
 MJS-ISM-v0:
   n_timesteps: !!float 3e5
