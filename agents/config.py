@@ -11,9 +11,10 @@ One file per algorithm (``ppo.yml``, ``sac.yml``, ``td3.yml``), its top-level ke
       policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0)"
       ...
 
-so that ``rl_zoo3 train --algo ppo --env MJS-ISM-v0 --gym-packages mjs_env -conf agents/hyperparams/ppo.yml``
-reads the same file (checked with rl-zoo3 2.9.2; its ``-f`` is the log folder, not the hyperparameters). The keys rl-zoo3 itself consumes (``n_timesteps``, ``policy``, ``n_envs``,
-``normalize``, ``noise_type``, ``noise_std``) are split off here; everything else is passed to the
+so that ``rl_zoo3 train --algo ppo --env MJS-ISM-v0 --gym-packages mjs_env -conf
+agents/hyperparams/ppo.yml`` reads the same file (checked with rl-zoo3 2.9.2; its ``-f`` is the log
+folder, not the hyperparameters). The keys rl-zoo3 itself consumes (``n_timesteps``, ``policy``,
+``n_envs``, ``normalize``, ``noise_type``, ``noise_std``) are split off here; everything else is passed to the
 SB3 algorithm's constructor. ``policy_kwargs`` is a Python expression string, as in rl-zoo3,
 evaluated with only ``dict``, ``nn`` (``torch.nn``) and ``th`` (``torch``) in scope.
 """
