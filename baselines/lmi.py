@@ -321,11 +321,8 @@ def synthesize_observer(
 
         return build
 
-    def pos(i: int) -> Builder:
-        return lambda v, bmat: v[f"P1_{i + 1}"] - _NORMALIZATION * np.eye(q)
-
     lmis = [_LMI(f"(8) mode {i + 1}", -1, lmi8(i)) for i in range(N)]
-    lmis += [_LMI(f"P1_{i + 1} > I", +1, pos(i)) for i in range(N)]
+    lmis += _at_least_identity("P1", N, q)
     theorem = f"Theorem 1, LMI (8) with ERRATA 3, 4 (lam1={lam1:g}, decay={decay:g})"
     hint = "a smaller decay rate, a larger lam1, or solver='SCS'"
     objective = sum(cp.trace(P[f"P1_{i + 1}"]) for i in range(N))  # keeps P bounded, well conditioned
@@ -593,12 +590,16 @@ def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tupl
 
         return build
 
-    def pos(i: int) -> Builder:
-        return lambda v, bmat: v[f"Q_{i + 1}"] - _NORMALIZATION * np.eye(na)
+    return [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)] + _at_least_identity("Q", N, na)
 
-    lmis = [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)]
-    lmis += [_LMI(f"Q_{i + 1} > I", +1, pos(i)) for i in range(N)]
-    return lmis
+
+def _at_least_identity(name: str, N: int, size: int) -> list[_LMI]:
+    """The normalization ``<name>_i >= I`` (scaled by ``_NORMALIZATION``) of every mode's certificate."""
+
+    def pos(i: int) -> Builder:
+        return lambda v, bmat: v[f"{name}_{i + 1}"] - _NORMALIZATION * np.eye(size)
+
+    return [_LMI(f"{name}_{i + 1} > I", +1, pos(i)) for i in range(N)]
 
 
 def _theorem4_lmis(plant: MJSPlant, zeta: float, beta: float | None) -> list[_LMI]:
