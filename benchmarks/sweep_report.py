@@ -466,16 +466,15 @@ def _plot_learning(data: dict[str, Any], path: Path) -> bool:
     points = {p: c for p, c in data["learning_curves"].items() if len(c["timesteps"]) == 1}
     if not curves and not points:
         return False
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(9, 4.2))
     for p, c in curves.items():
         t = np.asarray(c["timesteps"])
         (line,) = ax.plot(t, c["median"], label=f"{p} (median of {c['n_seeds']})")
         ax.fill_between(t, c["q25"], c["q75"], color=line.get_color(), alpha=0.2)
-    for p, c in points.items():
-        ax.axhline(c["median"][0], ls=":", color="gray", lw=1)
-        ax.text(
-            ax.get_xlim()[1] if curves else 1, c["median"][0], f" {p}", va="bottom", ha="right", fontsize=8
-        )
+    for p, c in points.items():  # no RL steps (behaviour cloning alone): a marker at 0 and a level
+        (mark,) = ax.plot([0], c["median"][:1], marker="s", ls="none",
+                          label=f"{p} (no RL steps, median of {c['n_seeds']})")
+        ax.axhline(c["median"][0], ls=":", color=mark.get_color(), lw=1)
     sc = data["train_scenario"]
     for (ref, cost), style in zip(data["learning_references"].items(), ("--", "-."), strict=False):
         if math.isfinite(cost):
@@ -484,7 +483,7 @@ def _plot_learning(data: dict[str, Any], path: Path) -> bool:
     ax.set_ylabel("episode cost")
     ax.set_yscale("log")
     ax.set_title(f"learning curves on '{sc}' (band: interquartile range over seeds)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
