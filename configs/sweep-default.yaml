@@ -1,12 +1,13 @@
 # The headline study: RL agents against the model-based experts, over training seeds and scenarios.
 #   mjs-ism sweep configs/sweep-default.yaml            (2 local workers; --backend ray for a cluster)
-# Sized for about an hour on 2 cores (docs/sweep.md, "Budget"). Training seeds are spaced by 1000
-# because PPO's n_envs training envs use seeds seed..seed+n_envs-1: seeds 0, 1, 2 would share episodes.
+# Sized for well under an hour on 2 cores (docs/sweep.md, "Budget"). Training seeds are spaced by
+# 1000 because PPO's n_envs training envs use seeds seed..seed+n_envs-1: seeds 0, 1, 2 would share
+# episodes.
 name: default
 output: runs/sweep-default
 train:
   scenario: default
-  seeds: [0, 1000, 2000]
+  seeds: [0, 1000, 2000, 3000, 4000]
   max_episode_steps: null        # the env's 1000 steps = 10 s
   eval_freq: 10000               # learning curves: every 10k env steps ...
   eval_episodes: 5               # ... on 5 fixed validation seeds (2,000,000..)
@@ -14,18 +15,18 @@ train:
   bc_episodes: 16
   bc_epochs: 30
   agents:
-    - {label: ppo, algo: ppo, start: scratch, timesteps: 150000}
+    - {label: ppo, algo: ppo, start: scratch, timesteps: 300000}   # = mjs-ism train's default
     - {label: bc, algo: ppo, start: bc, timesteps: 0}
-    - {label: bc+ppo, algo: ppo, start: bc, timesteps: 150000}
-    - {label: sac, algo: sac, start: scratch, timesteps: 30000, eval_freq: 5000}
+    - {label: bc+ppo, algo: ppo, start: bc, timesteps: 300000}
+    - {label: sac, algo: sac, start: scratch, timesteps: 50000, eval_freq: 5000}
     # The paper's ISM expert is weak on its own plant (docs/controller.md); cloning the jump-aware LQ
     # instead shows what imitation of a strong model-based policy gives, and what PPO does to it.
     - {label: bc-lq, algo: ppo, start: bc, timesteps: 0, expert: jump-lq}
-    - {label: bc-lq+ppo, algo: ppo, start: bc, timesteps: 150000, expert: jump-lq}
+    - {label: bc-lq+ppo, algo: ppo, start: bc, timesteps: 300000, expert: jump-lq}
 evaluate:
   baselines: [ism, ism-printed, jump-lq, lqr-per-mode, zero]
   scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant]
-  seeds: {first: 1000000, count: 10}
+  seeds: {first: 1000000, count: 20}
   max_episode_steps: null
   batch_size: 10
   transient: 2.0
