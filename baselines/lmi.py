@@ -6,7 +6,7 @@ re-checked in numpy after the solve: each block's largest eigenvalue must be ``<
 that fails its re-check is never returned: :class:`~baselines.errors.SynthesisError` is raised instead.
 Clarabel is the default solver and SCS the named fallback.
 
-Corrections to the paper applied here (see ``/work/shared/paper/ERRATA.md`` and ``docs/synthesis.md``):
+Corrections to the paper applied here (see ``docs/paper-errata.md`` and ``docs/synthesis.md``):
 
 * (8), ERRATA 3, 4: the term is ``T_1i C_bar_i V_i``; only the first ``n`` columns of ``L_i`` act in the
   error dynamics (7) (``C_bar_i`` has zero rows for the integral), so we fix the free columns to zero by
