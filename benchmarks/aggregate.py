@@ -1,9 +1,11 @@
 """Aggregate scores over training runs and tasks: IQM, median/IQR and stratified bootstrap CIs.
 
-A small numpy re-implementation of the interval estimates of rliable (Agarwal et al., 2021), which
-cannot be installed with our dependency versions. Scores come as one array per *task* (here: per
-evaluation scenario), each holding one score per *run* (here: per training seed); NaN entries are
-runs for which the task does not apply and are dropped.
+A small numpy re-implementation of the interval estimates of rliable (Agarwal et al., 2021). rliable
+1.2.0 installs beside our versions but does not import: its dependency arch 7.2.0 fails on pandas 3.1
+(``TypeError: deprecate_kwarg() missing 1 required positional argument``, checked 2026-12-14), and it
+would pull pandas, statsmodels, arch and seaborn for two estimators. Scores come as one array per
+*task* (here: per evaluation scenario), each holding one score per *run* (here: per training seed);
+NaN entries are runs for which the task does not apply and are dropped.
 
 * :func:`iqm` is the interquartile mean: the mean of the middle 50% of the pooled scores, with
   ``floor(0.25 n)`` values cut from each end, as ``scipy.stats.trim_mean(x, 0.25)`` and rliable do.
