@@ -501,7 +501,7 @@ def _plot_generalization(data: dict[str, Any], path: Path) -> bool:
         return False
     ref = data["references"][0]
     scen = data["scenarios"]
-    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(scen) + 2), 4.2))
+    fig, ax = plt.subplots(figsize=(max(7, 1.1 * len(scen) + 3.5), 4.2))
     n = len(data["policies"])
     for i, p in enumerate(data["policies"]):
         x, y, lo, hi = [], [], [], []
@@ -512,14 +512,15 @@ def _plot_generalization(data: dict[str, Any], path: Path) -> bool:
                 y.append(s["median"])
                 lo.append(s["median"] - s["q25"])
                 hi.append(s["q75"] - s["median"])
-        if x:
-            ax.errorbar(x, y, yerr=[lo, hi], fmt="o", ms=4, capsize=2, label=p)
+        if x:  # tab20 beyond 10 policies: the default cycle would repeat colours
+            color = plt.get_cmap("tab10" if n <= 10 else "tab20")(i % 20)
+            ax.errorbar(x, y, yerr=[lo, hi], fmt="o", ms=4, capsize=2, label=p, color=color)
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xticks(range(len(scen)), scen, rotation=25, ha="right")
     ax.set_yscale("log")
     ax.set_ylabel(f"cost / {ref} (median, IQR over seeds)")
     ax.set_title(f"generalization: trained on '{data['train_scenario']}'")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a point
     ax.grid(alpha=0.3, which="both", axis="y")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
