@@ -1,7 +1,7 @@
 """LMI synthesis of the disturbance observer (Theorem 1) and the nominal controller (Theorems 3, 4).
 
 Every LMI is a ``cp.bmat`` of named variables with the lower blocks written as transposes of the upper
-ones; strict inequalities are imposed with a margin (``<= -2 margin I``) beyond the solver tolerance and
+ones; strict inequalities are imposed with a margin (``<= -10 margin I``) beyond the solver tolerance and
 re-checked in numpy after the solve: each block's largest eigenvalue must be ``< -margin``. A solution
 that fails its re-check is never returned: :class:`~baselines.errors.SynthesisError` is raised instead.
 Clarabel is the default solver and SCS the named fallback.
@@ -70,6 +70,12 @@ PRINTED_DECAY = 1.0
 # Lower bound on the Lyapunov matrices: (8) and (30) are not homogeneous, so some normalization is
 # needed to keep the solution away from singular matrices; P_1i >= I and Q_i >= I fix the scale.
 _NORMALIZATION = 1.0
+
+# The solver sees every strict LMI as ``<= -10 margin I`` and the numpy re-check asks ``< -margin``:
+# objectives such as beta in Theorem 4 push the solution onto the constraints, and on this badly
+# conditioned plant (ERRATA 18) Clarabel then lands within about 1e-6 of the bound. With a factor of
+# 2 the re-check failed on numpy 2.5 / scipy 1.18 (largest eigenvalue -7e-7 against -1e-6).
+_SOLVE_MARGIN_FACTOR = 10.0
 
 _OK_STATUSES = ("optimal", "optimal_inaccurate")
 _FALLBACK_SOLVER = "SCS"
@@ -189,9 +195,9 @@ def _solve(
         M = 0.5 * (M + M.T)  # explicit symmetry for cvxpy's PSD cone
         eye = np.eye(M.shape[0])
         if lmi.sense < 0:
-            constraints.append(M << -2.0 * margin * eye)
+            constraints.append(M << -_SOLVE_MARGIN_FACTOR * margin * eye)
         else:
-            constraints.append(M >> 2.0 * margin * eye)
+            constraints.append(M >> _SOLVE_MARGIN_FACTOR * margin * eye)
     problem = cp.Problem(cp.Minimize(objective), constraints)
     tries = [solver] + ([_FALLBACK_SOLVER] if fallback and solver != _FALLBACK_SOLVER else [])
     report: list[str] = []
