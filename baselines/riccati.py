@@ -55,8 +55,9 @@ __all__ = ["LQDesign", "affine_terms", "default_weights", "jump_lq", "per_mode_l
 # Default weights, per second of the env's reward -dt*((e/10)^2 + 0.01 (u/u_max)^2) (docs/synthesis.md):
 # the error weight is the reward's 1/10^2 on e = D_i (x - x_ss,i); the integral, which the reward does not
 # see, gets XI_WEIGHT (it must be > 0 for detectability, and sets the offset-rejection speed); the input
-# weight is R_WEIGHT / u_max^2, a hundred times the reward's 0.01 / u_max^2, which keeps the feedback gain
-# from saturating the actuator (u_max = 100) on the paper's initial deviation.
+# weight is R_WEIGHT / u_max^2, a hundred times the reward's 0.01 / u_max^2. With the reward's own weight
+# the design costs 2 % less on the test seeds and peaks higher in |u| (docs/synthesis.md, section 5);
+# the larger weight is kept because every published figure of this project is measured with it.
 E_WEIGHT = 1.0 / 10.0**2
 XI_WEIGHT = 1e-2
 R_WEIGHT = 1.0
