@@ -218,7 +218,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._xbar_cols = range(0, env._n_xbar)
         self._obs_low, self._obs_high = env._obs_low, env._obs_high
         self._divergence_penalty = env.divergence_penalty
-        self._bound2 = env._bound2
+        self._bound, self._bound2 = env.divergence_bound, env._bound2
         self._inv_e2, self._inv_u2, self._r_u, self._c_max = (env._inv_e2, env._inv_u2, env.r_u,
                                                                env.c_max)
         self._Sc = sim.S  # continuous-time augmented generators, for the jump splits
@@ -345,12 +345,12 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             if jump_ix.size:
                 self._step_jumps(jump_ix, S, t, R, jumps)
             self._k = k + 1
-            if self.bitwise:
-                norm2 = self._sum_sq(R, self._xbar_cols)
-            else:  # one call; its sum order may differ from the single env's in the last bit
-                X = R[:, : self._xbar_cols.stop]
-                norm2 = np.einsum("ij,ij->i", X, X)
-            diverged = ~(norm2 <= self._bound2)
+            X = R[:, : self._xbar_cols.stop]
+            if self.bitwise:  # the single env's test, copy by copy: math.hypot against the bound
+                norm = np.array([math.hypot(*row) for row in X.tolist()])
+                diverged = ~(norm <= self._bound)
+            else:  # one call; at the bound it may decide otherwise than hypot, within an ulp or two
+                diverged = ~(np.einsum("ij,ij->i", X, X) <= self._bound2)
             cost = (self._sum_sq(R, self._e_cols) * self._inv_e2
                     + self._r_u * self._sum_sq(R, self._u_cols) * self._inv_u2)
             cost = np.where(cost <= self._c_max, cost, self._c_max)

@@ -202,15 +202,20 @@ def test_bad_input_is_refused_with_clear_errors() -> None:
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 6), st.floats(0.01, 40.0), st.integers(0, 2**32 - 1))
-def test_expm_stack_agrees_with_scipy(k: int, norm: float, seed: int) -> None:
+def test_expm_stack_is_accurate_against_a_40_digit_reference(k: int, norm: float, seed: int) -> None:
+    # The reference is mpmath's expm at 40 digits, not SciPy's: SciPy's own error reached 1.05x this
+    # tolerance on k=3, norm=17, seed=1013 (8.4e-13 relative) while expm_stack's was 1.9e-16. Over 300
+    # random cases expm_stack stayed below 0.006x the tolerance, SciPy below 0.35x.
+    import mpmath
+
     A = np.random.default_rng(seed).normal(size=(k, 6, 6))
     A *= norm / np.abs(A).sum(axis=1).max(axis=1)[:, None, None]
     E = expm_stack(A)
-    # Both are backward stable; their normwise difference grows like ||A|| u (squarings amplify).
-    tol = 200 * np.finfo(float).eps * (1.0 + norm)
-    for Ai, Ei in zip(A, E, strict=True):
-        ref = expm(Ai)
-        assert np.abs(Ei - ref).max() <= tol * np.abs(ref).max()
+    tol = 200 * np.finfo(float).eps * (1.0 + norm)  # backward stable; squarings amplify like ||A|| u
+    with mpmath.workdps(40):
+        for Ai, Ei in zip(A, E, strict=True):
+            ref = np.array(mpmath.expm(mpmath.matrix(Ai.tolist())).tolist(), dtype=np.float64)
+            assert np.abs(Ei - ref).max() <= tol * np.abs(ref).max()
 
 
 def test_jump_split_propagation_agrees_with_scipy() -> None:
