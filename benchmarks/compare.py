@@ -64,9 +64,9 @@ __all__ = [
     "Comparison",
     "PolicyError",
     "add_arguments",
+    "add_cost_ratios",
     "aggregate",
     "compare",
-    "add_cost_ratios",
     "rollout",
     "rollout_vector",
     "run",
@@ -229,6 +229,7 @@ def rollout_vector(policy: Any, scenario: Scenario, seeds: Sequence[int], max_st
     env.close()
     H = {k: np.stack(v) for k, v in hist.items()}
     R = np.stack(rewards)
+
     def col(key: str, j: int, n: int) -> np.ndarray:
         return H[key][: n + 1, j].reshape(n + 1, -1).astype(np.float64)
 
@@ -382,12 +383,14 @@ def compare(
     keep_traces: Iterable[int] = (),
     progress: bool = True,
     env: str = "single",
+    also_vs: Sequence[str] = (),
 ) -> Comparison:
     """Run every policy on every scenario and seed, and aggregate against ``reference`` (a label).
 
     ``env`` selects how episodes run: ``"single"`` (one ``gym.make`` env per episode), ``"vector"`` or
     ``"vector-bitwise"`` (one :class:`mjs_env.vector.MJSISMVectorEnv` per batch; the bitwise mode gives
-    results identical to ``"single"``, the default batched mode equal to rounding).
+    results identical to ``"single"``, the default batched mode equal to rounding). ``also_vs``: labels
+    of policies to report paired cost ratios against as well (:func:`add_cost_ratios`).
 
     Raises
     ------
@@ -408,6 +411,9 @@ def compare(
         raise ValueError(f"policies: expected distinct labels, got {labels} (name them with LABEL=SPEC)")
     if reference not in labels:
         raise ValueError(f"reference {reference!r}: expected one of the policies {labels}")
+    for other in also_vs:
+        if other not in labels:
+            raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
     seeds = [int(s) for s in seeds]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds: expected distinct seeds, got {len(seeds) - len(set(seeds))} repeated")
@@ -441,8 +447,10 @@ def compare(
     bar.close()
     elapsed = time.perf_counter() - t0
     results, episodes, traces = aggregate(done, policies, scenarios, seeds, reference)
+    for other in also_vs:
+        add_cost_ratios(results, episodes, other)
     return Comparison(list(policies), reference, list(scenarios), seeds, options, results, episodes,
-                      traces, elapsed, [])
+                      traces, elapsed, [], list(also_vs))
 
 
 class _NoBar:
@@ -689,7 +697,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     specs, ref_label, notes = _resolve_policies(args.policies, args.reference)
     labels = [p.label for p in specs]
     others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq",) if n in labels]
-    for other in others:
+    for other in others:  # checked before the output folder is made (compare checks it again)
         if other not in labels:
             raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
     out = _out_dir(args.out, getattr(args, "force", False))
@@ -704,11 +712,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers")
     comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
-                   progress=not args.no_progress, env=args.env)
+                   progress=not args.no_progress, env=args.env, also_vs=others)
     comp.notes.extend(notes)
-    for other in others:
-        add_cost_ratios(comp.results, comp.episodes, other)
-    comp.secondary = list(others)
     meta = report.metadata(comp, argv=getattr(args, "argv", None))
     print(report.console_table(comp))
     files = report.write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
