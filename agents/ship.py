@@ -20,10 +20,9 @@ import numpy as np
 
 from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_path_for
 from agents.rollout import evaluate_cost
+from agents.train import TEST_SEED
 
 __all__ = ["main", "ship"]
-
-TEST_SEED = 1_000_000
 
 
 def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "ism",

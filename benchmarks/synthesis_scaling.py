@@ -19,11 +19,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -115,12 +115,17 @@ def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float =
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.synthesis_scaling",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grid (modes 2, 4; states 4, 8)")
     parser.add_argument("--budget", type=float, default=60.0,
                         help="skip larger cells once one controller synthesis took longer (s)")
     parser.add_argument("--json", default=None, help="also write the results to this path")
+    parser.add_argument("--force", action="store_true", help="overwrite the --json file")
     args = parser.parse_args(argv)
+    if args.json and Path(args.json).exists() and not args.force:  # say so before minutes of work
+        print(f"{parser.prog}: error: --json: {args.json} exists; pass --force", file=sys.stderr)
+        return 2
     paper = time_paper()
     print(f"Section 6 synthesis (observer + coupled controller, construction included): "
           f"median {paper['median_s']:.3f} s over {paper['repeats']} (min {paper['min_s']:.3f}, "
@@ -140,10 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from mjs_ism.cli import write_json
 
-        write_json(args.json, result)
+        write_json(args.json, result, force=args.force)
         print(f"wrote {args.json}")
-    else:
-        json.dumps(result)  # validates that the result is serializable
     return 0
 
 
