@@ -346,11 +346,12 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 self._step_jumps(jump_ix, S, t, R, jumps)
             self._k = k + 1
             X = R[:, : self._xbar_cols.stop]
-            if self.bitwise:  # the single env's test, copy by copy: math.hypot against the bound
-                norm = np.array([math.hypot(*row) for row in X.tolist()])
-                diverged = ~(norm <= self._bound)
-            else:  # one call; at the bound it may decide otherwise than hypot, within an ulp or two
-                diverged = ~(np.einsum("ij,ij->i", X, X) <= self._bound2)
+            norm2 = np.einsum("ij,ij->i", X, X)
+            diverged = ~(norm2 <= self._bound2)
+            # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a few ulps
+            # at most, so only copies this close to the bound can decide otherwise: redo those exactly.
+            for i in np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2).tolist():
+                diverged[i] = not math.hypot(*X[i].tolist()) <= self._bound
             cost = (self._sum_sq(R, self._e_cols) * self._inv_e2
                     + self._r_u * self._sum_sq(R, self._u_cols) * self._inv_u2)
             cost = np.where(cost <= self._c_max, cost, self._c_max)

@@ -274,3 +274,26 @@ def test_sb3_adapter_follows_dummy_vec_env_and_ppo_learns_on_it() -> None:
     model.learn(128)
     assert model.num_timesteps >= 128
     assert tuple(gym.make("MJS-ISM-v0").reset(seed=0)[1]) == INFO_KEYS
+
+
+@pytest.mark.parametrize("seed", [12, 15])
+def test_bitwise_divergence_at_the_bound_is_decided_as_the_single_env_does(seed: int) -> None:
+    # A bound equal to ||x_bar|| after the first step (as math.hypot gives it), or one ulp below it:
+    # the single env's test is hypot(x_bar) <= bound. The seeds are ones where the sum of squares
+    # rounds to the other side of bound^2 (seed 15 at the bound, seed 12 one ulp below), so a batched
+    # env that compared sums of squares alone would decide otherwise. (The default batched mode's
+    # states differ from the single env's in the last bits, so at the bound it may differ anyway.)
+    import math
+
+    probe = gym.make("MJS-ISM-v0")
+    probe.reset(seed=seed)
+    action = np.array([0.3], dtype=np.float32)
+    x_bar = probe.step(action)[4]["x_bar"]
+    at = math.hypot(*x_bar.tolist())
+    for bound, expected in ((at, False), (math.nextafter(at, 0.0), True)):
+        single = gym.make("MJS-ISM-v0", divergence_bound=bound)
+        single.reset(seed=seed)
+        assert single.step(action)[2] is expected
+        vec = MJSISMVectorEnv(num_envs=2, divergence_bound=bound, bitwise=True)
+        vec.reset(seed=[seed, seed])
+        assert vec.step(np.array([[0.3], [0.3]], dtype=np.float32))[2].tolist() == [expected, expected]
