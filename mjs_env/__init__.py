@@ -7,7 +7,8 @@ from mjs_env.disturbances import DISTURBANCES, Disturbance, make_disturbance
 from mjs_env.env import EnvConfig, MJSISMEnv
 from mjs_env.markov import ModeChain, sample_path
 from mjs_env.plant import MJSPlant, paper_plant, stationary_distribution, validate_generator
-from mjs_env.registration import ENV_ID, MAX_EPISODE_STEPS, register_envs
+from mjs_env.protocol import ENV_ID, MAX_EPISODE_STEPS
+from mjs_env.registration import register_envs
 from mjs_env.simulator import JumpSimulator
 
 __version__ = "0.1.0"

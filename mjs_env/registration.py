@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-ENV_ID = "MJS-ISM-v0"
-# 10 s at the default 10 ms control interval.
-MAX_EPISODE_STEPS = 1000
+from mjs_env.protocol import ENV_ID, MAX_EPISODE_STEPS
+
+__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "register_envs"]
 
 
 def register_envs() -> None:
