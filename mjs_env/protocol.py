@@ -97,7 +97,7 @@ def check_seed_block(first: int, count: int, expected: SeedRange, name: str = "s
         raise ValueError(f"{name} count: expected an int >= 1, got {count}")
     r, block = SEED_RANGES[expected], range(first, first + count)
     if block.start < r.start or block.stop > r.stop:
-        where = {seed_range_of(block.start), seed_range_of(block.stop - 1)} - {None}
+        where = {w for w in (seed_range_of(block.start), seed_range_of(block.stop - 1)) if w is not None}
         found = f"the {'/'.join(sorted(where))} range" if where else "no range"
         raise ValueError(f"{name}: seeds {block.start}..{block.stop - 1} must lie in the {expected} range "
                          f"[{r.start}, {r.stop}), they reach into {found}")
