@@ -1,0 +1,1 @@
+"""Speed benchmarks: each prints its figure and the comparison it ran in the same process."""
