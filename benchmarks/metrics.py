@@ -9,6 +9,10 @@ An episode is recorded as a :class:`Trace`: the samples the env reports in ``inf
 * Input integrals are exact: ``u_k`` (``info["u"]`` after step ``k``) is held over ``(t_{k-1}, t_k]``,
   so ``int u^2 dt = sum_k ||u_k||^2 dt``.
 * "After the transient" means the samples with ``t_k >= T_tr`` (``transient``, 2 s by default).
+* The cost splits by the step that incurs it (step ``k`` ends at ``t_k``): the transient (``t_k <=
+  T_tr``), the window after a mode jump (``t_k > T_tr`` and ``0 <= t_k - t_j < jump_window`` for a
+  step ``j`` that contains a jump, ``jump_window`` 0.5 s by default) and the rest. The three parts add
+  up to ``cost`` (to rounding); a divergence penalty goes to the part of the step that ended the episode.
 
 See ``docs/compare.md`` for every formula.
 """
@@ -23,6 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import stdtrit
+
+from mjs_env._checks import nonneg
 
 __all__ = [
     "METRICS",
@@ -43,6 +49,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "cost": ("-", "episode cost = -return"),
     "cost_transient": ("-", "cost of the steps with t_k <= T_tr"),
     "cost_steady": ("-", "cost of the steps with t_k > T_tr"),
+    "cost_after_jumps": ("-", "cost of the steps with t_k > T_tr that end within jump_window after a jump"),
+    "cost_rest": ("-", "cost - cost_transient - cost_after_jumps (steps after T_tr away from jumps)"),
     "iae": ("output*s", "int |e| dt"),
     "ise": ("output^2*s", "int |e|^2 dt"),
     "itae": ("output*s^2", "int t |e| dt"),
@@ -57,8 +65,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "tv_u": ("input", "total variation sum_k ||u_k - u_{k-1}||_1 (chattering)"),
     "time_at_limit": ("s", "time with some |u| at the actuator limit u_max"),
     "frac_y_within_y_h": ("-", "fraction of samples k >= 1 with |y| <= |y_h| (every output)"),
-    "h_rms": ("disturbance", "RMS of ||h - h_hat|| (observer-based policies)"),
-    "h_rms_after_transient": ("disturbance", "RMS of ||h - h_hat|| over t_k >= T_tr"),
+    "h_rms": ("disturbance", "RMS of ||h - h_hat|| over the whole episode, t_k >= 0 (observer policies)"),
+    "h_rms_after_transient": ("disturbance", "RMS of ||h - h_hat|| over the observations with t_k >= T_tr"),
 }
 
 
@@ -75,19 +83,20 @@ class MetricOptions:
     hold : float
         Time ``|e|`` must stay in the band to count as recovered, s (or until the next switch or the
         end of the episode, whichever comes first).
+    jump_window : float
+        Length of the window after a mode jump whose steps make ``cost_after_jumps``, s: the step
+        that contains the jump and the following steps that end less than ``jump_window`` after it
+        (50 steps for 0.5 s at dt = 0.01). 0 makes ``cost_after_jumps`` zero.
     """
 
     transient: float = 2.0
     band: float = 0.05
     hold: float = 0.2
+    jump_window: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("transient", "band", "hold"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"{name}: expected a float >= 0, got {value!r}")
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: expected a finite float >= 0, got {value!r}")
+        for name in ("transient", "band", "hold", "jump_window"):
+            nonneg(name, getattr(self, name), unit="s" if name != "band" else "")
         if self.band <= 0:
             raise ValueError(f"band: expected a fraction > 0 of |y_h|, got {self.band!r}")
 
@@ -208,6 +217,28 @@ def _recovery(abs_e: FloatArray, band: FloatArray, jumps: NDArray[np.int64], t: 
     return float(np.mean(times)), recovered / len(jump_idx)
 
 
+def _after_jumps(t: FloatArray, jumps: NDArray[np.int64], window: float, dt: float) -> NDArray[np.bool_]:
+    """Mask over the steps ``k = 1..K``: step ``k`` ends within ``window`` after a step with a jump.
+
+    Step ``k`` is in the window when ``0 <= t_k - t_j < window`` for some ``j`` with ``jumps[j] > 0``
+    (``t_j`` is the end of the step that contains the jump; the jump itself lies in ``(t_{j-1}, t_j]``,
+    so the window covers ``window`` seconds from the jump to within one step).
+    """
+    K = len(t) - 1
+    mask = np.zeros(K, dtype=bool)
+    if K == 0 or window <= 0:
+        return mask
+    jump_t = t[np.flatnonzero(jumps > 0)]
+    if len(jump_t) == 0:
+        return mask
+    tk = t[1:]
+    # The latest jump at or before t_k decides: it is the nearest one behind the step's end.
+    idx = np.searchsorted(jump_t, tk + 1e-9 * dt, side="right") - 1
+    has = idx >= 0
+    mask[has] = tk[has] - jump_t[idx[has]] < window - 1e-9 * dt
+    return mask
+
+
 def episode_metrics(trace: Trace, options: MetricOptions | None = None) -> dict[str, float]:
     """Every metric of :data:`METRICS` for one episode, plus ``steps``, ``duration`` and ``diverged``.
 
@@ -222,13 +253,21 @@ def episode_metrics(trace: Trace, options: MetricOptions | None = None) -> dict[
     steps = len(tr.reward)
     ret = float(np.sum(tr.reward)) - tr.penalty
     in_tr = t[1:] <= opt.transient + 1e-9 * dt
+    near = _after_jumps(t, tr.jumps, opt.jump_window, dt) & ~in_tr
+    rest = ~in_tr & ~near
     cost_transient = 0.0 - float(np.sum(tr.reward[in_tr]))  # 0.0 - x: no -0.0
     cost_steady = 0.0 - float(np.sum(tr.reward[~in_tr]))
-    if tr.penalty:  # charged where the episode ended
-        if steps == 0 or t[-1] <= opt.transient + 1e-9 * dt:
+    cost_after_jumps = 0.0 - float(np.sum(tr.reward[near]))
+    cost_rest = 0.0 - float(np.sum(tr.reward[rest]))
+    if tr.penalty:  # charged where the episode ended: the part of its last step
+        if steps == 0 or in_tr[-1]:
             cost_transient += tr.penalty
         else:
             cost_steady += tr.penalty
+            if near[-1]:
+                cost_after_jumps += tr.penalty
+            else:
+                cost_rest += tr.penalty
 
     # Overshoot of the initial step response, so over the transient window: the excursions that the
     # switches cause later are measured by max_abs_e_after_transient.
@@ -261,6 +300,8 @@ def episode_metrics(trace: Trace, options: MetricOptions | None = None) -> dict[
         "cost": -ret,
         "cost_transient": cost_transient,
         "cost_steady": cost_steady,
+        "cost_after_jumps": cost_after_jumps,
+        "cost_rest": cost_rest,
         "iae": _trapz(abs_e, t),
         "ise": _trapz(abs_e**2, t),
         "itae": _trapz(t * abs_e, t),

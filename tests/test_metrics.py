@@ -242,3 +242,94 @@ def test_summarize_excludes_diverged_except_cost() -> None:
     s = summarize(rows)
     assert s["iae"]["mean"] == 1.0 and s["iae"]["n"] == 1
     assert s["cost"]["mean"] == 3.0 and s["cost"]["n"] == 2
+
+
+# ------------------------------------------------------------------ cost split around mode jumps
+def _split_trace(**kw) -> Trace:
+    """dt = 1/8 s over 4 s (32 steps), reward_k = -k/1024 (dyadic: every partial sum is exact), jumps in
+    the steps ending at t = 0.75 (j = 6), 1.5 (j = 12) and 3.75 (j = 30)."""
+    dt = 0.125
+    jumps = np.zeros(33, dtype=int)
+    jumps[[6, 12, 30]] = [1, 2, 1]
+    return make_trace(lambda t: np.zeros_like(t), 4.0, dt=dt, jumps=jumps,
+                      reward=-np.arange(1, 33) / 1024.0, **kw)
+
+
+def test_cost_split_by_hand() -> None:
+    m = episode_metrics(_split_trace(), MetricOptions(transient=1.0, jump_window=0.5))
+    # Transient: steps k = 1..8 (t_k <= 1). Windows [t_j, t_j + 0.5): j = 6 -> k = 6..9 (only k = 9 is
+    # after the transient), j = 12 -> k = 12..15, j = 30 -> k = 30..32. The rest: k = 10, 11, 16..29.
+    assert m["cost"] == 528 / 1024
+    assert m["cost_transient"] == 36 / 1024
+    assert m["cost_after_jumps"] == (9 + 12 + 13 + 14 + 15 + 30 + 31 + 32) / 1024
+    assert m["cost_rest"] == 336 / 1024
+    assert m["cost_steady"] == m["cost_after_jumps"] + m["cost_rest"]
+    # Exact identity on dyadic rewards (every sum is exact in binary floating point).
+    assert m["cost_transient"] + m["cost_after_jumps"] + m["cost_rest"] == m["cost"]
+    # A window of 0 leaves nothing after jumps; a window over the whole episode leaves no rest.
+    m0 = episode_metrics(_split_trace(), MetricOptions(transient=1.0, jump_window=0.0))
+    assert m0["cost_after_jumps"] == 0.0 and m0["cost_rest"] == m0["cost_steady"] == 492 / 1024
+    m_all = episode_metrics(_split_trace(), MetricOptions(transient=0.0, jump_window=10.0))
+    assert m_all["cost_rest"] == (1 + 2 + 3 + 4 + 5) / 1024  # only the steps before the first jump
+
+
+def test_cost_split_penalty_goes_to_the_last_step() -> None:
+    opt = MetricOptions(transient=1.0, jump_window=0.5)
+    # Ended at k = 32, inside the window of the jump at t = 3.75.
+    m = episode_metrics(_split_trace(penalty=1000.0, diverged=True), opt)
+    assert m["cost"] == 1000.0 + 528 / 1024
+    assert m["cost_after_jumps"] == 1000.0 + 156 / 1024
+    assert m["cost_rest"] == 336 / 1024
+    # Ended at k = 20 (t = 2.5), away from jumps: the rest is charged.
+    full = _split_trace()
+    cut = Trace(t=full.t[:21], e=full.e[:21], y=full.y[:21], y_h=full.y_h[:21], u=full.u[:21],
+                mode=full.mode[:21], jumps=full.jumps[:21], reward=full.reward[:20], dt=full.dt,
+                u_max=full.u_max, penalty=1000.0, diverged=True)
+    mc = episode_metrics(cut, opt)
+    assert mc["cost_rest"] == 1000.0 + (10 + 11 + sum(range(16, 21))) / 1024
+    assert mc["cost_after_jumps"] == (9 + 12 + 13 + 14 + 15) / 1024
+    # Ended inside the transient: the transient is charged.
+    early = Trace(t=full.t[:5], e=full.e[:5], y=full.y[:5], y_h=full.y_h[:5], u=full.u[:5],
+                  mode=full.mode[:5], jumps=full.jumps[:5], reward=full.reward[:4], dt=full.dt,
+                  u_max=full.u_max, penalty=1000.0, diverged=True)
+    me = episode_metrics(early, opt)
+    assert me["cost_transient"] == 1000.0 + 10 / 1024 and me["cost_after_jumps"] == me["cost_rest"] == 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), window=st.floats(0.0, 3.0), transient=st.floats(0.0, 4.0),
+       penalty=st.sampled_from([0.0, 1000.0]))
+def test_cost_split_identity(seed: int, window: float, transient: float, penalty: float) -> None:
+    rng = np.random.default_rng(seed)
+    jumps = (rng.random(401) < 0.02).astype(int)
+    jumps[0] = 0
+    tr = make_trace(lambda t: np.zeros_like(t), 4.0, dt=0.01, jumps=jumps,
+                    reward=-rng.uniform(0, 1, 400) * 0.01, penalty=penalty, diverged=penalty > 0)
+    m = episode_metrics(tr, MetricOptions(transient=transient, jump_window=window))
+    parts = m["cost_transient"] + m["cost_after_jumps"] + m["cost_rest"]
+    assert parts == pytest.approx(m["cost"], rel=1e-12, abs=1e-12)
+    assert m["cost_after_jumps"] + m["cost_rest"] == pytest.approx(m["cost_steady"], rel=1e-12, abs=1e-12)
+    assert min(m["cost_after_jumps"], m["cost_rest"], m["cost_transient"]) >= 0.0
+
+
+def test_h_rms_after_transient_window() -> None:
+    # h_hat at the observations k = 0..K-1 (the last sample has none): 0 before T_tr, h - 0.5 after.
+    dt, T, T_tr = 0.01, 4.0, 1.0
+    t = np.arange(401) * dt
+    h = np.sin(2 * np.pi * t)
+    h_hat = np.where(t[:400] >= T_tr - 1e-12, h[:400] - 0.5, 0.0)
+    m = episode_metrics(make_trace(lambda t: np.zeros_like(t), T, dt=dt, h=h, h_hat=h_hat),
+                        MetricOptions(transient=T_tr))
+    assert m["h_rms_after_transient"] == pytest.approx(0.5, rel=1e-12)
+    before = h[:100] ** 2  # t_0..t_99 < T_tr
+    expected = math.sqrt((before.sum() + 300 * 0.25) / 400)
+    assert m["h_rms"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_jump_window_option_is_validated() -> None:
+    with pytest.raises(ValueError, match="jump_window"):
+        MetricOptions(jump_window=-0.1)
+    with pytest.raises(ValueError, match="jump_window"):
+        MetricOptions(jump_window=math.inf)
+    with pytest.raises(TypeError, match="jump_window"):
+        MetricOptions(jump_window="0.5")  # type: ignore[arg-type]
