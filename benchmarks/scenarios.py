@@ -368,7 +368,7 @@ def _env_from_file(path: Path, spec: Any, plant: MJSPlant) -> dict[str, Any]:
             hint = " (the episode length is set by the caller, e.g. compare's max_steps)"
         raise ScenarioFileError(path, f"env.{unknown[0]}", f"env: unknown key(s) {unknown}{hint}; "
                                                            f"expected some of {list(ENV_FILE_KEYS)}")
-    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
+    kwargs: dict[str, Any] = {str(k): tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
     mjs_env.register_envs()
     # One keyword at a time first, so the error names the key; then all together.
     for k, v in kwargs.items():
