@@ -30,18 +30,19 @@ def _unclipped_cost(policy, scenario: Scenario, seed: int) -> tuple[float, float
     return cost, unclipped
 
 
-@pytest.mark.parametrize("name", ["default", "fast-switching"])
-def test_replayed_cost_equals_the_qp_objective(name: str) -> None:
+@pytest.mark.parametrize(("name", "n_seeds"), [("default", 2), ("fast-switching", 2), ("perturbed-plant", 1),
+                                             ("mode-hidden", 1), ("y_h-range", 1)])
+def test_replayed_cost_equals_the_qp_objective(name: str, n_seeds: int) -> None:
     sc = get_scenario(name)
     pol = HindsightPolicy(sc.policy_config())
     assert pol.needs_episode_seed is True
-    for seed in (VALIDATION_SEED0, VALIDATION_SEED0 + 1):
+    for seed in range(VALIDATION_SEED0, VALIDATION_SEED0 + n_seeds):
         pol.begin_episode(sc.make_env, seed)
         assert pol.problem is not None and pol.problem.horizon == 1000
         # No step reaches c_max, so the env's clipped cost is the unclipped one.
         assert np.max(pol.problem.step_costs(pol._a)) < pol.problem.c_max
         cost = episode_cost(pol, sc, seed)
-        # Tolerance: the float32 action rounds u by ~6e-8 relative; measured deviations are <= 5e-8.
+        # Tolerance: the float32 action rounds u by ~6e-8 relative; measured deviations are <= 2.2e-7.
         assert cost == pytest.approx(pol.objective, rel=1e-6)
         assert pol.solve_info["solver_objective"] == pytest.approx(pol.objective, rel=1e-6)
 
@@ -89,6 +90,30 @@ def test_tiny_case_against_an_independent_model_and_solver() -> None:
     # The extracted affine model agrees with the probed one.
     _, e_model = problem.simulate(np.zeros((K, 1)))
     assert e_model[:, 0] == pytest.approx(e0, rel=1e-10, abs=1e-10)
+
+
+def test_two_steps_against_brute_force() -> None:
+    """K = 2 with u_max = 20 (optimum measured at a = (-1, -0.431): one input at the bound, one inside):
+    the best point of a 2001 x 2001 grid of [-1, 1]^2, the cost evaluated from the affine error."""
+    K, seed = 2, VALIDATION_SEED0 + 11
+    sc = Scenario("tiny2", "", {"u_max": 20.0})
+    problem = episode_problem(sc.make_env(K), seed)
+    a, info = solve_episode(problem)
+    grid = np.linspace(-1.0, 1.0, 2001)
+    A0, A1 = np.meshgrid(grid, grid, indexing="ij")
+    # e is affine in a: e(a) = e(0) + a_0 g_0 + a_1 g_1, evaluated on the whole grid at once.
+    _, e_zero = problem.simulate(np.zeros((K, 1)))
+    g = [problem.simulate(np.eye(K)[j][:, None])[1] - e_zero for j in range(K)]
+    J = np.zeros_like(A0)
+    for k in range(K):
+        e_k = e_zero[k, 0] + A0 * g[0][k, 0] + A1 * g[1][k, 0]
+        J += problem.dt * ((e_k / problem.e_scale) ** 2 + problem.r_u * (A0 if k == 0 else A1) ** 2)
+    best = np.unravel_index(np.argmin(J), J.shape)
+    assert np.sum(np.abs(a) >= 1 - 1e-9) == 1  # the box binds for one input only
+    assert info["objective"] <= J[best] * (1 + 1e-9)  # 1e-9: the interior-point solver's tolerance
+    # The grid's spacing is 1e-3: its optimum is within the curvature times (5e-4)^2 of the true one.
+    assert a[:, 0] == pytest.approx([grid[best[0]], grid[best[1]]], abs=1.5e-3)
+    assert J[best] == pytest.approx(info["objective"], rel=1e-5)
 
 
 def test_predict_guards() -> None:
