@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import clarabel
@@ -60,6 +61,7 @@ class HindsightError(RuntimeError):
         self.status = status
 
 
+@dataclass(eq=False)
 class EpisodeProblem:
     """The affine episode model: per step, ``z_{k+1} = Phi[k] z_k + G_u[k] a_k + c[k]`` with ``a_k =
     u_k / u_max`` and the error ``e_{k+1} = E[k] z_{k+1} - y_h``.
@@ -70,12 +72,11 @@ class EpisodeProblem:
     Phi : (K, n_z, n_z), G_u : (K, n_z, p) (input in normalized units), c : (K, n_z).
     E : (K, n_y, n_z) error map at the end of each step (mode after the step).
     y_h : (n_y,) reference.
-    modes : (K + 1,) mode at t_k; jumps : (K,) jumps in step k; d : (K, p_d) held bounded disturbance.
+    modes : (K + 1,) mode at t_k; jumps : (K,) jumps in step k (``t_k < t <= t_{k+1}``).
+    jump_times, jump_modes : (J,) every jump instant in (0, K dt] and the mode entered there.
+    d : (K, p_d) bounded disturbance held over step k; ``sigma(0)`` is ``z0[n + n_y:]``.
     dt, e_scale, r_u, u_max, c_max : the env's cost parameters.
     """
-
-    def __init__(self, **fields: Any) -> None:
-        self.__dict__.update(fields)
 
     z0: FloatArray
     Phi: FloatArray
@@ -85,6 +86,8 @@ class EpisodeProblem:
     y_h: FloatArray
     modes: NDArray[np.int64]
     jumps: NDArray[np.int64]
+    jump_times: FloatArray
+    jump_modes: NDArray[np.int64]
     d: FloatArray
     dt: float
     e_scale: float
@@ -154,20 +157,36 @@ def episode_problem(env: gym.Env[Any, Any], seed: int, horizon: int | None = Non
     modes = np.empty(K + 1, dtype=np.int64)
     jumps = np.empty(K, dtype=np.int64)
     d = np.empty((K, plant.n_d))
+    jump_times: list[float] = []
+    jump_modes: list[int] = []
     modes[0] = chain.mode
     for k in range(K):
-        # The step map of the augmented s = [z, u, d, y_h]: the env's own propagation (the same test
-        # for a jump in the interval, the same split at the jump instants), applied to the identity.
-        M, jumps[k] = sim.step_augmented(eye, k * dt, chain)
+        # The step map of the augmented s = [z, u, d, y_h]: the env's propagation (JumpSimulator.
+        # step_augmented: the same test for a jump in the interval, the same split at the jump
+        # instants), applied to the identity, with the jump instants recorded on the way.
+        t, t_end = k * dt, (k + 1) * dt
+        M = sim.F[chain.mode]
+        jumps[k] = 0
+        if chain.next_time <= t_end:
+            M = eye
+            while chain.next_time <= t_end:
+                t_jump = chain.next_time
+                M = sim.propagate_augmented(M, chain.mode, t_jump - t)
+                t, new_mode = chain.jump()
+                jump_times.append(t)
+                jump_modes.append(new_mode)
+                jumps[k] += 1
+            M = sim.propagate_augmented(M, chain.mode, t_end - t)
         d[k] = dist.value(k)
         Phi[k] = M[:n_z, :n_z]
         G_u[k] = M[:n_z, sim.u_slice] * base.u_max
         c[k] = M[:n_z, sim.d_slice] @ d[k] + M[:n_z, sim.y_h_slice] @ y_h
         modes[k + 1] = chain.mode
         E[k][:, sim.x_slice] = plant.D[chain.mode]
-    return EpisodeProblem(z0=z0, Phi=Phi, G_u=G_u, c=c, E=E, y_h=y_h, modes=modes, jumps=jumps, d=d,
-                          dt=dt, e_scale=float(base.e_scale), r_u=float(base.r_u), u_max=float(base.u_max),
-                          c_max=float(base.c_max))
+    return EpisodeProblem(z0=z0, Phi=Phi, G_u=G_u, c=c, E=E, y_h=y_h, modes=modes, jumps=jumps,
+                          jump_times=np.array(jump_times), jump_modes=np.array(jump_modes, dtype=np.int64),
+                          d=d, dt=dt, e_scale=float(base.e_scale), r_u=float(base.r_u),
+                          u_max=float(base.u_max), c_max=float(base.c_max))
 
 
 def solve_episode(problem: EpisodeProblem, tol: float = 1e-10) -> tuple[FloatArray, dict[str, Any]]:

@@ -92,6 +92,34 @@ def test_tiny_case_against_an_independent_model_and_solver() -> None:
     assert e_model[:, 0] == pytest.approx(e0, rel=1e-10, abs=1e-10)
 
 
+@pytest.mark.parametrize("name", ["fast-switching", "disturbance-switching", "random-x0"])
+def test_the_recovered_future_is_the_episode(name: str) -> None:
+    """Modes, jump instants, d and sigma as the env reports them when stepped (any actions: they do
+    not depend on them), and the model's state path equal to the env's for the same inputs."""
+    sc, seed = get_scenario(name), VALIDATION_SEED0 + 4
+    problem = episode_problem(sc.make_env(), seed)
+    env = sc.make_env()
+    _, info = env.reset(seed=seed)
+    assert info["mode"] == problem.modes[0]
+    a = np.random.default_rng(0).uniform(-1, 1, (problem.horizon, 1))
+    Z, e = problem.simulate(a)
+    n = sc.policy_config().plant.n_aug
+    for k in range(problem.horizon):
+        info = env.step(a[k])[4]
+        assert info["mode"] == problem.modes[k + 1] and info["jumps"] == problem.jumps[k]
+        assert np.array_equal(info["d"], problem.d[k])
+        in_step = (problem.jump_times > k * env.unwrapped.dt) & (problem.jump_times <= (k + 1) * env.unwrapped.dt)
+        assert np.sum(in_step) == problem.jumps[k]
+        assert info["x_bar"] == pytest.approx(Z[k, :n], rel=1e-9, abs=1e-9)
+        assert info["sigma"] == pytest.approx(Z[k, n:], rel=1e-9, abs=1e-12)
+        assert info["e"] == pytest.approx(e[k], rel=1e-9, abs=1e-9)
+    assert len(problem.jump_times) == problem.jumps.sum()
+    assert problem.jumps.sum() > (10 if name == "fast-switching" else 0)
+    assert np.all(np.diff(problem.jump_times) > 0)
+    if len(problem.jump_modes):
+        assert problem.jump_modes[-1] == problem.modes[-1]
+
+
 def test_two_steps_against_brute_force() -> None:
     """K = 2 with u_max = 20 (optimum measured at a = (-1, -0.431): one input at the bound, one inside):
     the best point of a 2001 x 2001 grid of [-1, 1]^2, the cost evaluated from the affine error."""
