@@ -23,9 +23,10 @@ from scipy import stats
 
 from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
-from benchmarks.sweep_config import expand, load_config, parse_config
-from benchmarks.sweep_report import collect
-from benchmarks.sweep_store import SweepLockedError, SweepStore
+from benchmarks.sweep.config import load_config, parse_config
+from benchmarks.sweep.grid import expand
+from benchmarks.sweep.report import collect
+from benchmarks.sweep.store import SweepLockedError, SweepStore
 
 ROOT = Path(__file__).resolve().parent.parent
 

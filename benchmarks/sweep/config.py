@@ -1,4 +1,4 @@
-"""The configuration of a sweep: schema, validation and expansion into a grid of tasks.
+"""The configuration of a sweep: schema and validation (the grid of tasks: :mod:`benchmarks.sweep.grid`).
 
 A sweep config is a YAML file (see ``configs/sweep-default.yaml`` and ``docs/sweep.md``)::
 
@@ -25,7 +25,9 @@ A sweep config is a YAML file (see ``configs/sweep-default.yaml`` and ``docs/swe
       seeds: {first: 1000000, count: 10}   # or an explicit list
       max_episode_steps: null
       batch_size: 10                  # evaluation seeds per task
-      transient: 2.0
+      transient: 2.0                  # s; must be shorter than an evaluation episode
+      scenario_files: []              # scenario YAML files (paths relative to this file), evaluated
+                                      # like the named scenarios
     report:
       references: [ism, jump-lq]
       n_boot: 2000
@@ -33,35 +35,40 @@ A sweep config is a YAML file (see ``configs/sweep-default.yaml`` and ``docs/swe
       seed: 0
 
 Everything is checked by :func:`load_config` / :func:`parse_config` before any work starts: unknown
-keys, algorithms, scenarios and policies, and negative or non-integer budgets are refused with a
-ValueError/TypeError that names the bad value and what was expected.
+keys, algorithms, hyperparameters, scenarios and policies, negative or non-integer budgets (``3.0``
+is not an int, as in ``agents.train``), seeds outside their protocol range and a transient that
+does not fit in an evaluation episode are refused with a ValueError/TypeError that names the key
+(``train.agents[1].timesteps``), what was expected and what was found.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
-import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from mjs_env._checks import as_float, as_int, check_keys
+from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TRAIN_SEEDS
+
 __all__ = [
     "STARTS",
+    "VALIDATION",
     "AgentRun",
     "SweepConfig",
-    "TaskSpec",
-    "expand",
+    "baseline_label",
     "load_config",
     "parse_config",
 ]
 
 STARTS = ("scratch", "bc")
-EVAL_SEED0 = 1_000_000  # agents train below it (the project's convention, see benchmarks.compare)
-VALIDATION_SEED0 = 2_000_000  # first seed of the periodic evaluations in training (agents.train.EVAL_SEED)
+# Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
+RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
 _LABEL_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.+-")
 
@@ -130,7 +137,8 @@ class SweepConfig:
     baselines : tuple of str
         Model-based policies evaluated (policy specs: baseline names or ``module:callable``).
     scenarios : tuple of str
-        Evaluation scenarios (:data:`benchmarks.scenarios.SCENARIOS`).
+        Evaluation scenarios: the named ones (:data:`benchmarks.scenarios.SCENARIOS`), then those of
+        ``scenario_files``.
     eval_seeds : tuple of int
         Held-out evaluation seeds, shared by every policy and scenario (paired comparison).
     eval_max_episode_steps : int or None
@@ -143,6 +151,8 @@ class SweepConfig:
         Policies the ratios are taken against (baseline labels).
     n_boot, level, report_seed : int, float, int
         Bootstrap resamples, confidence level and the bootstrap's seed.
+    scenario_files : tuple of (str, str)
+        ``(scenario name, absolute path)`` of every ``evaluate.scenario_files`` entry.
     raw : dict
         The parsed YAML, for the record.
     """
@@ -168,43 +178,19 @@ class SweepConfig:
     n_boot: int
     level: float
     report_seed: int
+    scenario_files: tuple[tuple[str, str], ...] = ()
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def policy_labels(self) -> list[str]:
         """Agent labels then baseline labels, the order of every table."""
         return [a.label for a in self.agents] + [baseline_label(b) for b in self.baselines]
 
-
-@dataclass(frozen=True)
-class TaskSpec:
-    """One unit of work: a training run or an evaluation batch (JSON-serializable).
-
-    Attributes
-    ----------
-    key : str
-        Unique, stable name: ``train/<label>/seed<s>`` or ``eval/<label>/<seed or ->/<scenario>/<batch>``.
-    kind : str
-        ``"train"`` or ``"eval"``.
-    spec : dict
-        What the worker needs (see :mod:`benchmarks.sweep`).
-    deps : tuple of str
-        Keys of tasks that must be done first (the training run of an evaluated agent).
-    """
-
-    key: str
-    kind: str
-    spec: dict[str, Any]
-    deps: tuple[str, ...] = ()
-
-    def spec_json(self) -> str:
-        return json.dumps(self.spec, sort_keys=True)
+    def scenario_file(self, name: str) -> str | None:
+        """The file of scenario ``name`` (None for a named scenario)."""
+        return dict(self.scenario_files).get(name)
 
 
 # ------------------------------------------------------------------------------------ validation
-def _where(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
 def _mapping(value: Any, path: str) -> dict[str, Any]:
     if value is None:
         return {}
@@ -214,36 +200,25 @@ def _mapping(value: Any, path: str) -> dict[str, Any]:
 
 
 def _check_keys(data: Mapping[str, Any], allowed: set[str], path: str) -> None:
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ValueError(
-            f"{path or 'config'}: unknown key(s) {unknown}; expected keys among {sorted(allowed)}"
-        )
+    check_keys(path or "config", data, allowed)
 
 
 def _int(value: Any, path: str, low: int | None = 0, allow_none: bool = False) -> Any:
+    """``value`` as an int >= ``low`` (``3.0``, bools and strings refused, as ``agents.train`` does)."""
     if value is None and allow_none:
         return None
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int):
-        kind = "an int or null" if allow_none else "an int"
-        raise TypeError(f"{path}: expected {kind}, got {value!r}")
-    if low is not None and value < low:
-        raise ValueError(f"{path}: expected an int >= {low}, got {value}")
-    return value
+    as_int(path, value)  # the type first: "expected an int, got 'a'"
+    return as_int(path, value, low)
 
 
 def _float(
     value: Any, path: str, low: float = 0.0, high: float | None = None, open_low: bool = False
 ) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{path}: expected a number, got {value!r}")
-    v = float(value)
-    bad = not math.isfinite(v) or v < low or (open_low and v == low) or (high is not None and v >= high)
-    if bad:
-        rng = f"{'>' if open_low else '>='} {low}" + (f" and < {high}" if high is not None else "")
-        raise ValueError(f"{path}: expected a finite number {rng}, got {value!r}")
+    """``value`` as a finite float >= ``low`` (> with ``open_low``) and < ``high``."""
+    v = as_float(path, value, low=low, strict_low=open_low)
+    if high is not None and v >= high:
+        sign = ">" if open_low else ">="
+        raise ValueError(f"{path}: expected a finite float {sign} {low:g} and < {high:g}, got {value!r}")
     return v
 
 
@@ -274,7 +249,7 @@ def _seeds(value: Any, path: str) -> list[int]:
     if isinstance(value, Mapping):
         data = dict(value)
         _check_keys(data, {"first", "count"}, path)
-        first = _int(data.get("first", EVAL_SEED0), f"{path}.first", 0)
+        first = _int(data.get("first", TEST_SEED0), f"{path}.first", 0)
         count = _int(data.get("count"), f"{path}.count", 1)
         return list(range(first, first + count))
     if isinstance(value, (list, tuple)):
@@ -300,6 +275,41 @@ def _known_algos() -> tuple[str, ...]:
     return tuple(ALGOS)
 
 
+def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
+    """Refuse hyperparameters that ``algo`` does not take, before any training starts.
+
+    The overrides go through ``agents.config.load_hyperparams`` (as in training), which splits off
+    rl-zoo3's own keys and checks their values; what remains is passed to the SB3 constructor, so
+    each remaining key must be one of its parameters. Needs torch and SB3 (imported here, lazily);
+    without them no agent can train, and the check is left to the run.
+    """
+    if not params:
+        return
+    for key in RESERVED_PARAMS:
+        if key in params:
+            raise ValueError(f"{path}.{key}: set by the sweep (training seeds, envs, device), "
+                             "not a hyperparameter; remove it")
+    try:
+        import stable_baselines3
+
+        from agents.config import load_hyperparams
+    except ImportError:  # the RL extra is missing: no training can run, the check is moot
+        return
+    try:
+        hp = load_hyperparams(algo, None, overrides=params)
+    except (ValueError, TypeError) as exc:
+        raise (TypeError if isinstance(exc, TypeError) else ValueError)(f"{path}: {exc}") from exc
+    cls = getattr(stable_baselines3, algo.upper())
+    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", *RESERVED_PARAMS}
+    unknown = sorted(k for k in hp.algo_kwargs if k not in accepted and k in params)
+    if unknown:
+        raise ValueError(
+            f"{path}: unknown hyperparameter(s) {unknown} for {algo} ({cls.__name__} takes "
+            f"{sorted(accepted)}, plus rl-zoo3's n_timesteps, policy, n_envs, normalize, noise_type, "
+            "noise_std)"
+        )
+
+
 def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
     d = _mapping(data, path)
     _check_keys(d, {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert"}, path)
@@ -313,10 +323,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
         raise ValueError(f"{path}.start: the bc warm start is implemented for ppo only, got algo {algo!r}")
     if "timesteps" not in d:
         raise ValueError(f"{path}.timesteps: missing (env steps of RL training, an int >= 0)")
-    steps = d["timesteps"]
-    if isinstance(steps, float) and steps.is_integer():
-        steps = int(steps)
-    timesteps = _int(steps, f"{path}.timesteps", 0)
+    timesteps = _int(d["timesteps"], f"{path}.timesteps", 0)
     if timesteps == 0 and start != "bc":
         raise ValueError(
             f"{path}.timesteps: 0 is only meaningful with start: bc (behaviour cloning only); "
@@ -329,7 +336,55 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
     expert = None if d.get("expert") is None else _str(d["expert"], f"{path}.expert")
     if expert is not None and start != "bc":
         raise ValueError(f"{path}.expert: only meaningful with start: bc, got start {start!r}")
+    _check_params(algo, params, f"{path}.params")
     return AgentRun(label, algo, start, timesteps, params, n_envs, eval_freq, expert)
+
+
+def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> list[tuple[str, str, Any]]:
+    """``(name, absolute path, Scenario)`` of every ``evaluate.scenario_files`` entry."""
+    where = "evaluate.scenario_files"
+    paths = _str_list(value, where)
+    if not paths:
+        return []
+    from benchmarks import scenarios
+
+    loader = getattr(scenarios, "load_scenario_file", None)
+    if loader is None:
+        raise ValueError(f"{where}: this version of benchmarks.scenarios cannot read scenario files "
+                         "(no load_scenario_file)")
+    out: list[tuple[str, str, Any]] = []
+    for i, text in enumerate(paths):
+        p = Path(text).expanduser()
+        if not p.is_absolute():
+            p = (base if base is not None else Path.cwd()) / p
+        p = p.resolve()
+        if not p.is_file():
+            raise FileNotFoundError(
+                f"{where}[{i}]: no file {str(p)!r} (paths are relative to the config file)"
+            )
+        try:
+            scenario = loader(p)
+        except (ValueError, TypeError) as exc:
+            kind = TypeError if isinstance(exc, TypeError) else ValueError
+            raise kind(f"{where}[{i}] ({p}): {exc}") from exc
+        name = _label(scenario.name, f"{where}[{i}]: scenario name")
+        if name == VALIDATION or name in taken:
+            raise ValueError(
+                f"{where}[{i}]: scenario name {name!r} ({p}) is already taken (by a named scenario, "
+                f"an earlier file, or the reserved {VALIDATION!r}); rename it in the file"
+            )
+        taken.append(name)
+        out.append((name, str(p), scenario))
+    return out
+
+
+def _episode_seconds(env_kwargs: Mapping[str, Any], max_steps: int | None) -> tuple[int, float]:
+    """``(steps, dt)`` of an evaluation episode: the time limit and the control interval."""
+    from mjs_env import MJSISMEnv
+
+    dt_default = inspect.signature(MJSISMEnv.__init__).parameters["dt"].default
+    steps = max_steps if max_steps is not None else env_kwargs.get("max_episode_steps", MAX_EPISODE_STEPS)
+    return int(steps), float(env_kwargs.get("dt", dt_default))
 
 
 def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
@@ -340,12 +395,13 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     data : mapping
         The YAML content.
     base : Path, optional
-        Unused for now: relative ``output`` paths are relative to the working directory, as every
-        other output folder of ``mjs-ism``.
+        The folder of the config file: relative ``evaluate.scenario_files`` are relative to it (None:
+        the working directory). Relative ``output`` paths are relative to the working directory, as
+        every other output folder of ``mjs-ism``.
 
     Raises
     ------
-    ValueError, TypeError
+    ValueError, TypeError, FileNotFoundError
         Anything invalid, with the path of the key (``train.agents[1].algo``) and what was expected.
     """
     from benchmarks.policies import parse_policy_spec
@@ -383,9 +439,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     algos = _known_algos()
     agents = [_parse_agent(a, f"train.agents[{i}]", algos) for i, a in enumerate(agents_raw)]
     train_seeds = _seeds(tr.get("seeds", [0]), "train.seeds")
-    if max(train_seeds) >= EVAL_SEED0:
+    if max(train_seeds) >= TRAIN_SEEDS.stop:
         raise ValueError(
-            f"train.seeds: expected seeds below {EVAL_SEED0} (the evaluation seeds start there), "
+            f"train.seeds: expected seeds below {TRAIN_SEEDS.stop} (the evaluation seeds start there), "
             f"got {max(train_seeds)}"
         )
     train_max = _int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
@@ -397,7 +453,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
 
     ev = _mapping(top.get("evaluate"), "evaluate")
     _check_keys(
-        ev, {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient"}, "evaluate"
+        ev,
+        {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient", "scenario_files"},
+        "evaluate",
     )
     baselines = _str_list(ev.get("baselines", []), "evaluate.baselines")
     needs_expert = any(a.start == "bc" and a.expert is None for a in agents)
@@ -409,23 +467,38 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             parse_policy_spec(spec)
         except (ValueError, TypeError, FileNotFoundError) as exc:
             raise ValueError(f"{where}: unknown policy {spec!r}: {exc}") from exc
-    scenarios = _str_list(ev.get("scenarios", ["default"]), "evaluate.scenarios")
+    files_given = bool(ev.get("scenario_files"))
+    scenarios = _str_list(ev.get("scenarios", [] if files_given else ["default"]), "evaluate.scenarios")
     for i, sc in enumerate(scenarios):
         if sc not in SCENARIOS:
             raise ValueError(
                 f"evaluate.scenarios[{i}]: unknown scenario {sc!r}; expected one of {sorted(SCENARIOS)}"
             )
-    if not scenarios:
+    files = _load_scenario_files(ev.get("scenario_files", []), base, [*SCENARIOS])
+    if not scenarios and not files:
         raise ValueError("evaluate.scenarios: expected at least one scenario")
-    eval_seeds = _seeds(ev.get("seeds", {"first": EVAL_SEED0, "count": 10}), "evaluate.seeds")
-    if min(eval_seeds) < EVAL_SEED0:
+    eval_seeds = _seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
+    if min(eval_seeds) < TEST_SEED0:
         raise ValueError(
-            f"evaluate.seeds: expected held-out seeds >= {EVAL_SEED0} (agents train below it), "
+            f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
             f"got {min(eval_seeds)}"
         )
     eval_max = _int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
     batch_size = _int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
     transient = _float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
+    # The metrics after the transient need steps after it: an episode no longer than the transient
+    # would give nan for every one of them, in every scenario where it happens.
+    env_of = [(sc, SCENARIOS[sc].env_kwargs) for sc in scenarios]
+    env_of += [(n, dict(getattr(s, "env_kwargs", {}) or {})) for n, _, s in files]
+    for sc, env_kwargs in env_of:
+        steps, dt = _episode_seconds(env_kwargs, eval_max)
+        if transient >= steps * dt:
+            src = "evaluate.max_episode_steps" if eval_max is not None else "the env's time limit"
+            raise ValueError(
+                f"evaluate.transient: expected less than an evaluation episode, {steps} steps ({src}) x "
+                f"dt {dt:g} s = {steps * dt:g} s in scenario {sc!r}, got {transient:g} s; shorten the "
+                "transient or lengthen evaluate.max_episode_steps"
+            )
 
     labels = [a.label for a in agents] + [baseline_label(b) for b in baselines]
     dup = sorted({x for x in labels if labels.count(x) > 1})
@@ -465,7 +538,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         bc_epochs,
         tuple(agents),
         tuple(baselines),
-        tuple(scenarios),
+        tuple(scenarios) + tuple(n for n, _, _ in files),
         tuple(eval_seeds),
         eval_max,
         batch_size,
@@ -474,6 +547,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         n_boot,
         level,
         report_seed,
+        scenario_files=tuple((n, p) for n, p, _ in files),
         raw=json.loads(json.dumps(top, default=str)),
     )
 
@@ -487,109 +561,9 @@ def load_config(path: str | Path) -> SweepConfig:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:
         raise ValueError(f"sweep config {p}: not valid YAML: {exc}") from exc
-    return parse_config(data, p.parent)
+    return parse_config(data, p.resolve().parent)
 
 
-# ------------------------------------------------------------------------------------ expansion
-def train_key(label: str, seed: int) -> str:
-    return f"train/{label}/seed{seed}"
-
-
-def run_dir_name(label: str, seed: int) -> str:
-    """Folder (under ``<output>/runs``) of one training run."""
-    return f"{label}-seed{seed}"
-
-
-def expand(config: SweepConfig) -> list[TaskSpec]:
-    """The grid: one training task per (agent run, training seed), then one evaluation task per
-    (policy, training seed for agents, scenario, batch of evaluation seeds).
-
-    Evaluation tasks of an agent depend on its training task. Keys are stable, so a rerun of the
-    same config finds the tasks it has already done.
-    """
-    from benchmarks.scenarios import SCENARIOS
-
-    tasks: list[TaskSpec] = []
-    train_env_kwargs = dict(SCENARIOS[config.train_scenario].env_kwargs)
-    if config.train_max_episode_steps is not None:
-        train_env_kwargs["max_episode_steps"] = config.train_max_episode_steps
-    batches = [
-        list(config.eval_seeds[i : i + config.batch_size])
-        for i in range(0, len(config.eval_seeds), config.batch_size)
-    ]
-    for a in config.agents:
-        for seed in config.train_seeds:
-            spec = {
-                "label": a.label,
-                "algo": a.algo,
-                "start": a.start,
-                "timesteps": a.timesteps,
-                "seed": seed,
-                "params": a.params,
-                "n_envs": a.n_envs,
-                "env_kwargs": train_env_kwargs,
-                "expert": config.expert if a.expert is None else a.expert,
-                "bc_episodes": config.bc_episodes,
-                "bc_epochs": config.bc_epochs,
-                "eval_freq": config.eval_freq if a.eval_freq is None else a.eval_freq,
-                "eval_episodes": config.eval_episodes,
-                "run_dir": run_dir_name(a.label, seed),
-            }
-            tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))
-    common = {"max_steps": config.eval_max_episode_steps, "transient": config.transient}
-    for sc in config.scenarios:
-        for a in config.agents:
-            for seed in config.train_seeds:
-                for b, seeds in enumerate(batches):
-                    spec = {
-                        "label": a.label,
-                        "policy_kind": "agent",
-                        "target": run_dir_name(a.label, seed),
-                        "train_seed": seed,
-                        "scenario": sc,
-                        "seeds": seeds,
-                        **common,
-                    }
-                    tasks.append(
-                        TaskSpec(
-                            f"eval/{a.label}/seed{seed}/{sc}/b{b}", "eval", spec, (train_key(a.label, seed),)
-                        )
-                    )
-        for spec_text in config.baselines:
-            label = baseline_label(spec_text)
-            for b, seeds in enumerate(batches):
-                spec = {
-                    "label": label,
-                    "policy_kind": "baseline",
-                    "target": spec_text,
-                    "train_seed": None,
-                    "scenario": sc,
-                    "seeds": seeds,
-                    **common,
-                }
-                tasks.append(TaskSpec(f"eval/{label}/-/{sc}/b{b}", "eval", spec))
-    # The references on the validation seeds and episode length of the training runs' periodic
-    # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
-    if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):
-        seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.eval_episodes))
-        for ref in config.references:
-            target = next(b for b in config.baselines if baseline_label(b) == ref)
-            spec = {
-                "label": ref,
-                "policy_kind": "baseline",
-                "target": target,
-                "train_seed": None,
-                "scenario": config.train_scenario,
-                "results_scenario": VALIDATION,
-                "seeds": seeds,
-                "max_steps": config.train_max_episode_steps,
-                "transient": config.transient,
-            }
-            tasks.append(TaskSpec(f"eval/{ref}/-/{VALIDATION}/b0", "eval", spec))
-    return tasks
-
-
-def config_digest(config: SweepConfig) -> str:
-    """Short hash of the expanded grid (what the database records to recognise its config)."""
-    text = json.dumps([asdict(t) for t in expand(config)], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def file_digest(path: str | Path) -> str:
+    """Short SHA-256 of a file's bytes (a scenario file's identity in the task specs)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]

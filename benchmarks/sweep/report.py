@@ -18,7 +18,6 @@ Statistics (also in ``docs/sweep.md``):
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections import defaultdict
@@ -28,8 +27,10 @@ from typing import Any
 import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
-from benchmarks.sweep_config import VALIDATION, SweepConfig, baseline_label, expand
-from benchmarks.sweep_store import SweepStore
+from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
+from benchmarks.sweep.grid import expand
+from benchmarks.sweep.store import SweepStore
+from mjs_env.jsonio import write_json
 
 __all__ = ["ALL_EPISODES", "HEADLINE", "collect", "headline_text", "run_values", "write_report"]
 
@@ -528,18 +529,6 @@ def _plot_generalization(data: dict[str, Any], path: Path) -> bool:
     return True
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, (np.floating, np.integer)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_report(
     db: str | Path, config: SweepConfig, out: str | Path, config_path: str | None = None
 ) -> dict[str, str]:
@@ -556,7 +545,6 @@ def write_report(
     md = out / "report.md"
     md.write_text(_markdown(data, files))
     files["markdown"] = str(md)
-    js = out / "report.json"
-    js.write_text(json.dumps(_json_safe(data), indent=1, allow_nan=False) + "\n")
+    js = write_json(out / "report.json", data, force=True)  # the sweep's own file, rewritten each time
     files["json"] = str(js)
     return files

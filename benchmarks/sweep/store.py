@@ -31,9 +31,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from benchmarks.sweep_config import TaskSpec
+from benchmarks.sweep.grid import TaskSpec
+from mjs_env.jsonio import from_jsonable, to_jsonable
 
-__all__ = ["STATUSES", "SweepLockedError", "SweepStore"]
+__all__ = ["STATUSES", "DriverLock", "SweepLockedError", "SweepStore"]
 
 STATUSES = ("pending", "running", "done", "failed")
 
@@ -91,7 +92,60 @@ CREATE TABLE IF NOT EXISTS invocations (
 
 
 class SweepLockedError(RuntimeError):
-    """Another live driver holds the sweep's database."""
+    """Another live driver holds the sweep's database.
+
+    Attributes
+    ----------
+    path : Path
+        The database.
+    holder : str
+        What the lock file says of the holder (``pid N on HOST``), or ``"unknown"``.
+    """
+
+    def __init__(self, path: str | Path, holder: str) -> None:
+        self.path = Path(path)
+        self.holder = holder
+        super().__init__(
+            f"{self.path}: another sweep driver is running on this database ({holder}); "
+            "wait for it or stop it first"
+        )
+
+
+class DriverLock:
+    """The exclusive driver lock of a sweep database: ``<db>.lock``, held with ``fcntl.flock``.
+
+    The kernel drops the lock when its holder dies, so a killed driver never leaves a stale lock.
+    Taken before anything in the output folder is touched (``--force`` deletes only under it).
+
+    Raises
+    ------
+    SweepLockedError
+        Another process (or another open of the file in this one) holds it.
+    """
+
+    def __init__(self, db: str | Path) -> None:
+        self.db = Path(db)
+        self.db.parent.mkdir(parents=True, exist_ok=True)
+        self.path = self.db.with_name(self.db.name + ".lock")
+        fh = open(self.path, "a+")  # noqa: SIM115 (held open while the lock is held)
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise SweepLockedError(self.db, holder) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        fh.flush()
+        self._fh: Any = fh
+
+    def release(self) -> None:
+        if self._fh is not None:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_UN)
+            self._fh.close()
+            self._fh = None
 
 
 def _real(value: Any) -> float | None:
@@ -109,8 +163,9 @@ class SweepStore:
     ----------
     path : str or Path
         The SQLite file (created with its folder if missing).
-    lock : bool
-        Take the exclusive driver lock (``<path>.lock``, ``fcntl.flock``). A reader (the report, a
+    lock : bool or DriverLock
+        True: take the exclusive driver lock (``<path>.lock``, :class:`DriverLock`); a lock already
+        taken is passed as is (the store releases it on :meth:`close`). A reader (the report, a
         test) passes False.
 
     Raises
@@ -119,27 +174,10 @@ class SweepStore:
         ``lock=True`` and another process holds the lock.
     """
 
-    def __init__(self, path: str | Path, lock: bool = True) -> None:
+    def __init__(self, path: str | Path, lock: bool | DriverLock = True) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock_fh = None
-        if lock:
-            fh = open(self.path.with_name(self.path.name + ".lock"), "a+")  # noqa: SIM115 (held open)
-            try:
-                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                fh.seek(0)
-                holder = fh.read().strip() or "unknown"
-                fh.close()
-                raise SweepLockedError(
-                    f"{self.path}: another sweep driver is running on this database "
-                    f"({holder}); wait for it or stop it first"
-                ) from None
-            fh.seek(0)
-            fh.truncate()
-            fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
-            fh.flush()
-            self._lock_fh = fh
+        self._lock: DriverLock | None = DriverLock(self.path) if lock is True else (lock or None)
         self.conn = sqlite3.connect(str(self.path), timeout=30.0, isolation_level=None)
         self.conn.row_factory = sqlite3.Row
         self.conn.execute("PRAGMA journal_mode=WAL")
@@ -150,10 +188,9 @@ class SweepStore:
     # -------------------------------------------------------------------------------- basics
     def close(self) -> None:
         self.conn.close()
-        if self._lock_fh is not None:
-            fcntl.flock(self._lock_fh.fileno(), fcntl.LOCK_UN)
-            self._lock_fh.close()
-            self._lock_fh = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __enter__(self) -> SweepStore:
         return self
@@ -174,11 +211,12 @@ class SweepStore:
 
     def get_meta(self, key: str) -> Any:
         row = self.conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
-        return None if row is None else json.loads(row["value"])
+        return None if row is None else from_jsonable(json.loads(row["value"]))
 
     def set_meta(self, key: str, value: Any) -> None:
         with self.transaction() as c:
-            c.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (key, json.dumps(value)))
+            text = json.dumps(to_jsonable(value))
+            c.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (key, text))
 
     # -------------------------------------------------------------------------------- tasks
     def add_tasks(self, tasks: Sequence[TaskSpec]) -> int:
@@ -209,7 +247,7 @@ class SweepStore:
                     raise ValueError(
                         f"{self.path}: task {t.key!r} exists with a different spec (the config changed: "
                         f"stored {row['spec']}, now {t.spec_json()}); use a new output folder or pass "
-                        "--force to start this sweep over"
+                        "force=True (--force) to start this sweep over"
                     )
         return new
 
@@ -218,7 +256,7 @@ class SweepStore:
 
         Only valid while holding the lock (no live driver can have them running).
         """
-        if self._lock_fh is None:
+        if self._lock is None:
             raise RuntimeError("recover_interrupted needs the driver lock (SweepStore(path, lock=True))")
         with self.transaction() as c:
             keys = [r["key"] for r in c.execute("SELECT key FROM tasks WHERE status = 'running'")]
@@ -250,8 +288,15 @@ class SweepStore:
         d = dict(row)
         d["spec"] = json.loads(d["spec"])
         d["deps"] = json.loads(d["deps"])
-        d["result"] = None if d["result"] is None else json.loads(d["result"])
+        d["result"] = None if d["result"] is None else from_jsonable(json.loads(d["result"]))
         return d
+
+    def run_dirs(self) -> list[str]:
+        """The folders under ``runs/`` that belong to this sweep: one per training task it holds (done
+        or not, of this config or an earlier one), the only ones ``--force`` deletes."""
+        names = {json.loads(r["spec"]).get("run_dir") for r in
+                 self.conn.execute("SELECT spec FROM tasks WHERE kind = 'train'")}
+        return sorted(n for n in names if isinstance(n, str) and n)
 
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATUSES, 0)
@@ -301,7 +346,7 @@ class SweepStore:
             c.execute(
                 "UPDATE tasks SET status = 'done', finished_at = ?, wall_s = ?, result = ?, error = NULL "
                 "WHERE key = ?",
-                (time.time(), float(wall_s), json.dumps(result, default=str), key),
+                (time.time(), float(wall_s), json.dumps(to_jsonable(result), default=str), key),
             )
 
     # -------------------------------------------------------------------------------- reads

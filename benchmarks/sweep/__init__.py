@@ -1,0 +1,38 @@
+"""``mjs-ism sweep``: training runs over seeds, paired evaluations, one report (``docs/sweep.md``).
+
+Modules, in the order data flows through them:
+
+* :mod:`~benchmarks.sweep.config`: the YAML schema and its validation (:func:`load_config`);
+* :mod:`~benchmarks.sweep.grid`: the config expanded into tasks with stable keys (:func:`expand`);
+* :mod:`~benchmarks.sweep.run`: the driver (:func:`run_sweep`): schedules tasks on a backend and
+  stores each outcome;
+* :mod:`~benchmarks.sweep.backends`: local worker processes, Ray, or in-process;
+* :mod:`~benchmarks.sweep.tasks` and :mod:`~benchmarks.sweep.training`: what a worker runs
+  (evaluation through ``benchmarks.compare``, training through ``agents``);
+* :mod:`~benchmarks.sweep.store`: the SQLite database (one writer, resumable);
+* :mod:`~benchmarks.sweep.report`: tables, aggregate scores (:mod:`benchmarks.aggregate`), figures;
+* :mod:`~benchmarks.sweep.cli`: ``add_arguments`` and ``run`` for ``mjs_ism.cli``.
+"""
+
+from __future__ import annotations
+
+from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG, add_arguments, run
+from benchmarks.sweep.config import SweepConfig, load_config, parse_config
+from benchmarks.sweep.grid import TaskSpec, expand
+from benchmarks.sweep.run import DB_NAME, run_sweep
+from benchmarks.sweep.tasks import execute_task
+
+__all__ = [
+    "DB_NAME",
+    "DEFAULT_CONFIG",
+    "QUICK_CONFIG",
+    "SweepConfig",
+    "TaskSpec",
+    "add_arguments",
+    "execute_task",
+    "expand",
+    "load_config",
+    "parse_config",
+    "run",
+    "run_sweep",
+]

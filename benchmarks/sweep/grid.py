@@ -1,0 +1,154 @@
+"""The grid of a sweep: a validated config expanded into tasks with stable keys.
+
+One training task per (agent run, training seed); one evaluation task per (policy, training seed for
+agents, scenario, batch of evaluation seeds); the references once more on the validation episodes of
+the learning curves. Keys are stable, so a rerun of the same config finds the tasks it has done.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label, file_digest
+from mjs_env.protocol import VALIDATION_SEED0
+
+__all__ = ["TaskSpec", "config_digest", "expand", "run_dir_name", "train_key"]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One unit of work: a training run or an evaluation batch (JSON-serializable).
+
+    Attributes
+    ----------
+    key : str
+        Unique, stable name: ``train/<label>/seed<s>`` or ``eval/<label>/<seed or ->/<scenario>/<batch>``.
+    kind : str
+        ``"train"`` or ``"eval"``.
+    spec : dict
+        What the worker needs (see :mod:`benchmarks.sweep.tasks`). An evaluation on a scenario file
+        also carries ``scenario_file`` (its absolute path) and ``scenario_digest`` (a hash of its
+        bytes, so that an edited file counts as a changed config).
+    deps : tuple of str
+        Keys of tasks that must be done first (the training run of an evaluated agent).
+    """
+
+    key: str
+    kind: str
+    spec: dict[str, Any]
+    deps: tuple[str, ...] = ()
+
+    def spec_json(self) -> str:
+        return json.dumps(self.spec, sort_keys=True)
+
+
+# ------------------------------------------------------------------------------------ expansion
+def train_key(label: str, seed: int) -> str:
+    return f"train/{label}/seed{seed}"
+
+
+def run_dir_name(label: str, seed: int) -> str:
+    """Folder (under ``<output>/runs``) of one training run."""
+    return f"{label}-seed{seed}"
+
+
+def expand(config: SweepConfig) -> list[TaskSpec]:
+    """The grid: one training task per (agent run, training seed), then one evaluation task per
+    (policy, training seed for agents, scenario, batch of evaluation seeds), then the references on
+    the validation episodes of the learning curves (if any agent has them).
+
+    Evaluation tasks of an agent depend on its training task. Keys are stable, so a rerun of the
+    same config finds the tasks it has already done.
+    """
+    from benchmarks.scenarios import SCENARIOS
+
+    tasks: list[TaskSpec] = []
+    train_env_kwargs = dict(SCENARIOS[config.train_scenario].env_kwargs)
+    if config.train_max_episode_steps is not None:
+        train_env_kwargs["max_episode_steps"] = config.train_max_episode_steps
+    batches = [
+        list(config.eval_seeds[i : i + config.batch_size])
+        for i in range(0, len(config.eval_seeds), config.batch_size)
+    ]
+    for a in config.agents:
+        for seed in config.train_seeds:
+            spec = {
+                "label": a.label,
+                "algo": a.algo,
+                "start": a.start,
+                "timesteps": a.timesteps,
+                "seed": seed,
+                "params": a.params,
+                "n_envs": a.n_envs,
+                "env_kwargs": train_env_kwargs,
+                "expert": config.expert if a.expert is None else a.expert,
+                "bc_episodes": config.bc_episodes,
+                "bc_epochs": config.bc_epochs,
+                "eval_freq": config.eval_freq if a.eval_freq is None else a.eval_freq,
+                "eval_episodes": config.eval_episodes,
+                "run_dir": run_dir_name(a.label, seed),
+            }
+            tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))
+    for sc in config.scenarios:
+        common: dict[str, Any] = {"max_steps": config.eval_max_episode_steps, "transient": config.transient}
+        path = config.scenario_file(sc)
+        if path is not None:
+            common.update(scenario_file=path, scenario_digest=file_digest(path))
+        for a in config.agents:
+            for seed in config.train_seeds:
+                for b, seeds in enumerate(batches):
+                    spec = {
+                        "label": a.label,
+                        "policy_kind": "agent",
+                        "target": run_dir_name(a.label, seed),
+                        "train_seed": seed,
+                        "scenario": sc,
+                        "seeds": seeds,
+                        **common,
+                    }
+                    tasks.append(
+                        TaskSpec(
+                            f"eval/{a.label}/seed{seed}/{sc}/b{b}", "eval", spec, (train_key(a.label, seed),)
+                        )
+                    )
+        for spec_text in config.baselines:
+            label = baseline_label(spec_text)
+            for b, seeds in enumerate(batches):
+                spec = {
+                    "label": label,
+                    "policy_kind": "baseline",
+                    "target": spec_text,
+                    "train_seed": None,
+                    "scenario": sc,
+                    "seeds": seeds,
+                    **common,
+                }
+                tasks.append(TaskSpec(f"eval/{label}/-/{sc}/b{b}", "eval", spec))
+    # The references on the validation seeds and episode length of the training runs' periodic
+    # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
+    if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):
+        seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.eval_episodes))
+        for ref in config.references:
+            target = next(b for b in config.baselines if baseline_label(b) == ref)
+            spec = {
+                "label": ref,
+                "policy_kind": "baseline",
+                "target": target,
+                "train_seed": None,
+                "scenario": config.train_scenario,
+                "results_scenario": VALIDATION,
+                "seeds": seeds,
+                "max_steps": config.train_max_episode_steps,
+                "transient": config.transient,
+            }
+            tasks.append(TaskSpec(f"eval/{ref}/-/{VALIDATION}/b0", "eval", spec))
+    return tasks
+
+
+def config_digest(config: SweepConfig) -> str:
+    """Short hash of the expanded grid (what the database records to recognise its config)."""
+    text = json.dumps([asdict(t) for t in expand(config)], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

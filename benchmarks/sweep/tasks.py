@@ -1,0 +1,98 @@
+"""The worker entry point of a sweep: run one ``train`` or ``eval`` task and return its outcome.
+
+A task is a dict (``key``, ``kind``, ``spec``, ``payload``) built by :func:`benchmarks.sweep.grid.expand`
+and the driver; the return value goes back to the driver, which alone writes the database. Workers
+import this module by name (spawned processes, Ray), so :func:`execute_task` stays importable.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from benchmarks.sweep.config import file_digest
+from benchmarks.sweep.training import _train_task
+
+__all__ = ["execute_task"]
+
+
+def _scenario(spec: dict[str, Any]) -> Any:
+    """The scenario of an evaluation: its name, or the :class:`~benchmarks.scenarios.Scenario` read
+    from its file (the worker reads it: a Ray worker gets the path, the file must be on its machine)."""
+    if spec.get("scenario_file") is None:
+        return spec["scenario"]
+    from benchmarks.scenarios import load_scenario_file  # type: ignore[attr-defined]
+
+    if file_digest(spec["scenario_file"]) != spec["scenario_digest"]:
+        raise RuntimeError(
+            f"scenario file {spec['scenario_file']} changed after the sweep was configured; rerun "
+            "the sweep (it refuses the changed config) or restore the file"
+        )
+    return load_scenario_file(spec["scenario_file"])
+
+
+def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
+    """Evaluate one policy on one scenario and a batch of seeds with :func:`benchmarks.compare.run_task`."""
+    from benchmarks.compare import Task, run_task
+    from benchmarks.metrics import MetricOptions
+    from benchmarks.policies import PolicySpec, parse_policy_spec
+
+    tmp: Path | None = None
+    policy: PolicySpec | None = None
+    try:
+        if spec["policy_kind"] == "agent":
+            files = payload.get("files") or {}
+            if "model.zip" not in files:
+                raise RuntimeError(f"evaluation of {spec['target']}: the driver sent no model.zip")
+            tmp = Path(tempfile.mkdtemp(prefix="mjs-sweep-eval-"))
+            for rel, data in files.items():
+                (tmp / rel).write_bytes(data)
+            # The final model (model.zip) explicitly: never the best on evaluation seeds.
+            policy = PolicySpec(spec["label"], "agent", str(tmp / "model.zip"))
+        else:
+            parsed = parse_policy_spec(spec["target"])
+            policy = PolicySpec(spec["label"], parsed.kind, parsed.target)
+        task = Task(
+            policy,
+            _scenario(spec),
+            tuple(int(s) for s in spec["seeds"]),
+            spec["max_steps"],
+            MetricOptions(transient=float(spec["transient"])),
+        )
+        t0 = time.perf_counter()
+        res = run_task(task)
+        if res.status not in ("ok", "n/a"):  # the policy could not be built: a failure, retried on request
+            raise RuntimeError(
+                f"policy {spec['label']!r} on {spec['scenario']!r}: {res.status}: {res.reason}"
+            )
+        return {
+            "status": res.status,
+            "reason": res.reason,
+            "seeds": list(res.seeds),
+            "metrics": res.metrics,
+            "reasons": res.reasons,
+            "rollout_s": time.perf_counter() - t0,
+            "host": socket.gethostname(),
+        }
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+            # compare caches built policies per process; a trained agent (a fresh temporary path per
+            # task) is never asked for again, so its network is dropped rather than kept for the
+            # worker's lifetime.
+            from benchmarks import compare
+
+            getattr(compare, "_BUILT", {}).pop((policy, spec["scenario"]), None)
+
+
+def execute_task(task: dict[str, Any]) -> dict[str, Any]:
+    """The worker entry point: run the ``train`` or ``eval`` task described by ``task``."""
+    if task["kind"] == "train":
+        return _train_task(task["spec"])
+    if task["kind"] == "eval":
+        return _eval_task(task["spec"], task.get("payload") or {})
+    raise ValueError(f"task kind: expected 'train' or 'eval', got {task['kind']!r}")

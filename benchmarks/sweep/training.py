@@ -1,0 +1,170 @@
+"""The training tasks of a sweep: one run of ``agents`` per (agent, training seed), on a worker.
+
+These functions call the agents package (``agents.train.train``, ``agents.bc.clone_into_ppo``);
+they are kept together here so that a change of the agents API touches one module of the sweep.
+:func:`_train_task` runs in a private temporary folder and returns the files to keep as bytes (the
+driver writes them, :mod:`benchmarks.sweep.run`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import socket
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["KEPT_FILES", "MODEL_FILES", "NO_CHECKPOINTS"]
+
+# Files of a training run that the sweep keeps (checkpoints and TensorBoard logs stay in the worker).
+KEPT_FILES = ("model.zip", "model_vecnormalize.pkl", "eval/evaluations.npz", "run.json")
+MODEL_FILES = ("model.zip", "model_vecnormalize.pkl")
+NO_CHECKPOINTS = 10**12  # checkpoint frequency that never triggers (train() saves the final one anyway)
+
+
+def _learning_curve(npz_path: Path) -> list[tuple[int, float, float, int]]:
+    """``(timesteps, mean cost, std cost, episodes)`` from SB3's ``evaluations.npz`` (returns -> costs)."""
+    import numpy as np
+
+    if not npz_path.is_file():
+        return []
+    with np.load(npz_path) as data:
+        steps, returns = data["timesteps"], data["results"]
+    costs = -np.asarray(returns, dtype=np.float64).reshape(len(steps), -1)
+    return [(int(t), float(c.mean()), float(c.std()), int(c.size)) for t, c in zip(steps, costs, strict=True)]
+
+
+def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
+    """Behaviour cloning alone (``start: bc, timesteps: 0``), saved like a PPO run's final model.
+
+    Mirrors ``python -m agents.bc``: a PPO model of the configured network, its actor cloned from the
+    expert, the VecNormalize statistics of the expert data. The step-0 point of its learning curve is
+    the cost on the training run's validation seeds (those of the periodic evaluation).
+    """
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.bc import clone_into_ppo
+    from agents.config import load_hyperparams
+    from agents.load import load_policy
+    from agents.rollout import evaluate_cost
+    from agents.train import _save, _write_run, git_commit, make_train_env, versions
+    from mjs_env.protocol import VALIDATION_SEED0 as EVAL_SEED
+
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    hp = load_hyperparams("ppo", None, overrides=spec["params"] or None)
+    env_kwargs = dict(spec["env_kwargs"])
+    t0 = time.perf_counter()
+    venv = make_train_env(1, spec["seed"], env_kwargs, hp.normalize or {"norm_obs": True})
+    model = PPO(hp.policy, venv, seed=spec["seed"], device="cpu", **hp.algo_kwargs)
+    info = clone_into_ppo(
+        model,
+        spec["expert"],
+        spec["bc_episodes"],
+        spec["bc_epochs"],
+        spec["seed"],
+        env_kwargs,
+        set_log_std=False,
+    )
+    _save(model, out / "model.zip")
+    venv.close()
+    wall = time.perf_counter() - t0
+    costs = evaluate_cost(load_policy(out / "model.zip"), spec["eval_episodes"], EVAL_SEED, env_kwargs)
+    import numpy as np
+
+    (out / "eval").mkdir(exist_ok=True)
+    np.savez(
+        out / "eval" / "evaluations.npz",
+        timesteps=np.array([0]),
+        results=-np.array([costs]),
+        ep_lengths=np.zeros((1, len(costs)), dtype=np.int64),
+    )
+    result = {
+        "algo": "bc",
+        "timesteps": 0,
+        "seed": spec["seed"],
+        "wall_s": wall,
+        "env_steps_per_s": None,
+        "bc": {k: v for k, v in info.items() if k != "losses"},
+    }
+    _write_run(
+        out,
+        {
+            "algo": "bc",
+            "seed": spec["seed"],
+            "env_kwargs": env_kwargs,
+            "versions": versions(),
+            "commit": git_commit(),
+            "expert": spec["expert"],
+            "result": result,
+        },
+    )
+    return result
+
+
+def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
+    """One training run into ``out`` (behaviour cloning alone when ``timesteps`` is 0)."""
+    if spec["timesteps"] == 0:
+        return _bc_only(spec, out)
+    from agents.train import train
+
+    summary = train(
+        algo=spec["algo"],
+        timesteps=spec["timesteps"],
+        seed=spec["seed"],
+        n_envs=spec["n_envs"],
+        env_kwargs=dict(spec["env_kwargs"]),
+        params=spec["params"] or None,
+        out=out,
+        bc_warmstart=spec["start"] == "bc",
+        expert=spec["expert"],
+        bc_episodes=spec["bc_episodes"],
+        bc_epochs=spec["bc_epochs"],
+        eval_freq=spec["eval_freq"],
+        eval_episodes=spec["eval_episodes"],
+        final_eval_episodes=0,
+        checkpoint_freq=NO_CHECKPOINTS,
+        progress_bar=False,
+        verbose=0,
+        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+    )
+    if summary.get("interrupted"):
+        raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
+    return dict(summary)
+
+
+def _train_task(spec: dict[str, Any]) -> dict[str, Any]:
+    """Run one training task in a private temporary folder; return its kept files as bytes."""
+    tmp = Path(tempfile.mkdtemp(prefix="mjs-sweep-train-"))
+    out = tmp / "run"
+    log = tmp / "train.log"  # outside the run folder: agents.train wants that one empty or absent
+    try:
+        # The run's own prints and warnings go to its train.log, not into the sweep's progress lines.
+        with open(log, "w") as fh, contextlib.redirect_stdout(fh), contextlib.redirect_stderr(fh):
+            try:
+                summary = _train(spec, out)
+            except Exception as exc:
+                fh.flush()
+                tail = "".join(log.read_text().splitlines(keepends=True)[-20:])
+                raise RuntimeError(f"training failed: {exc!r}; end of its log:\n{tail}") from exc
+        files = {rel: (out / rel).read_bytes() for rel in KEPT_FILES if (out / rel).is_file()}
+        files["train.log"] = log.read_bytes()
+        if "model.zip" not in files:
+            raise RuntimeError(
+                f"training wrote no model.zip (files: {sorted(p.name for p in out.rglob('*'))})"
+            )
+        curve = _learning_curve(out / "eval" / "evaluations.npz")
+        keep = ("algo", "timesteps", "seed", "wall_s", "env_steps_per_s", "bc")
+        return {
+            "summary": {k: summary.get(k) for k in keep if k in summary},
+            "curve": curve,
+            "files": files,
+            "host": socket.gethostname(),
+        }
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
