@@ -231,14 +231,18 @@ def fake_runner(task: dict[str, Any]) -> dict[str, Any]:
             "reasons": ["time limit"] * len(spec["seeds"])}
 
 
-def _fake_config(out: Path) -> Any:
+def _fake_raw(out: Path) -> dict[str, Any]:
     cfg = _base_config(output=str(out))
     cfg["train"]["seeds"] = [0, 1000, 2000]
     cfg["train"]["agents"] = [cfg["train"]["agents"][0], cfg["train"]["agents"][1]]  # ppo, bc
     cfg["evaluate"]["baselines"] = ["ism", "zero"]
     cfg["evaluate"]["batch_size"] = 1
     cfg["report"]["references"] = ["ism"]
-    return parse_config(cfg)
+    return cfg
+
+
+def _fake_config(out: Path) -> Any:
+    return parse_config(_fake_raw(out))
 
 
 def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
@@ -324,6 +328,238 @@ def failing_runner(task: dict[str, Any]) -> dict[str, Any]:
     if task["key"] == "train/bc/seed1000":
         raise RuntimeError("boom")
     return fake_runner(task)
+
+
+# ------------------------------------------------------------------------------------ through the CLI
+def _cli_config(tmp_path: Path, raw: dict[str, Any], name: str = "sweep.yaml") -> str:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+def _cli_runner(monkeypatch: pytest.MonkeyPatch, runner: Any) -> None:
+    """``mjs-ism sweep`` with a substitute task function (the CLI's driver call, not its arguments)."""
+    import functools
+
+    import benchmarks.sweep.cli as sweep_cli
+
+    monkeypatch.setattr(sweep_cli, "run_sweep", functools.partial(run_sweep, runner=runner))
+
+
+def test_force_deletes_only_what_the_sweep_created(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    path = _cli_config(tmp_path, _fake_raw(out))
+    _cli_runner(monkeypatch, fake_runner)
+    assert main(["sweep", path, "--backend", "serial", "--quiet"]) == 0
+    runs = out / "runs"
+    made = sorted(p.name for p in runs.iterdir())
+    assert made == sorted(f"{a}-seed{s}" for a in ("ppo", "bc") for s in (0, 1000, 2000))
+    # the user's own things beside the sweep's, and a stale file inside a folder of the sweep
+    (runs / "my-run").mkdir()
+    (runs / "my-run" / "model.zip").write_bytes(b"precious")
+    (runs / "notes.txt").write_text("precious")
+    (out / "notes.md").write_text("precious")
+    (runs / "ppo-seed0" / "stale.txt").write_text("left by the earlier sweep")
+    capsys.readouterr()
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--force"]) == 0
+    printed = capsys.readouterr().out
+    assert (runs / "my-run" / "model.zip").read_bytes() == b"precious"
+    assert (runs / "notes.txt").read_text() == "precious" and (out / "notes.md").read_text() == "precious"
+    assert not (runs / "ppo-seed0" / "stale.txt").exists()  # the sweep's folder was deleted, then remade
+    assert (runs / "ppo-seed0" / "model.zip").read_bytes() == b"fake ppo"
+    assert "kept 2 entries" in printed and "my-run" in printed and "notes.txt" in printed
+    with SweepStore(out / "sweep.db", lock=False) as store:
+        assert store.counts()["done"] == len(expand(_fake_config(out)))
+        assert len(store.invocations()) == 1  # a new database: the first one was deleted
+
+
+def test_second_driver_gets_the_message_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    path = _cli_config(tmp_path, _fake_raw(out))
+    _cli_runner(monkeypatch, fake_runner)
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--max-tasks", "2"]) == 0
+    capsys.readouterr()
+    with SweepStore(out / "sweep.db"):  # another driver holds the lock
+        for extra in ([], ["--force"]):
+            assert main(["sweep", path, "--backend", "serial", "--quiet", *extra]) == 2
+            err = capsys.readouterr().err
+            assert err.startswith("mjs-ism sweep: error: ") and "another sweep driver is running" in err
+            assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # --force did not delete the database from under the running driver
+    with SweepStore(out / "sweep.db", lock=False) as store:
+        assert store.counts()["done"] == 2
+    try:
+        with SweepStore(out / "sweep.db"):
+            with SweepStore(out / "sweep.db"):
+                pass
+    except SweepLockedError as exc:
+        assert exc.path == out / "sweep.db" and exc.holder.startswith(f"pid {os.getpid()} on ")
+    else:
+        pytest.fail("the second lock was granted")
+
+
+def test_sweep_exits_1_when_tasks_failed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    path = _cli_config(tmp_path, _fake_raw(out))
+    _cli_runner(monkeypatch, failing_runner)
+    js = tmp_path / "result.json"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", path, "--backend", "serial", "--quiet", "--json", str(js)])
+    assert exit_info.value.code == 1
+    # train/bc/seed1000 and its evaluations: 2 scenarios x 2 evaluation seeds in batches of 1
+    n_failed = 1 + 2 * 2
+    total = len(expand(_fake_config(out)))
+    assert f"{n_failed} of {total} tasks failed" in capsys.readouterr().err
+    data = json.loads(js.read_text())
+    assert len(data["failed"]) == n_failed and "train/bc/seed1000" in data["failed"]
+    # a rerun that does not redo them still fails; --retry-failed with a working runner succeeds
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", path, "--backend", "serial", "--quiet"])
+    assert exit_info.value.code == 1
+    _cli_runner(monkeypatch, fake_runner)
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--retry-failed"]) == 0
+
+
+def test_unknown_hyperparameter_fails_dry_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("stable_baselines3")
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    raw = _base_config(output=str(out))
+    raw["train"]["agents"][0]["params"]["n_stepz"] = 64
+    assert main(["sweep", _cli_config(tmp_path, raw), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "train.agents[0].params: unknown hyperparameter(s) ['n_stepz'] for ppo" in err
+    assert not out.exists()
+    # SAC's own keys pass for SAC and fail for PPO
+    assert parse_config(_base_config(**{"train.agents.3.params": {"tau": 0.01, "learning_starts": 10}}))
+    with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params: unknown hyperparameter\(s\) \['tau'\]"):
+        parse_config(_base_config(**{"train.agents.0.params": {"tau": 0.01}}))
+    # keys the sweep sets itself, and values the loader refuses, name the key too
+    with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params\.seed: set by the sweep"):
+        parse_config(_base_config(**{"train.agents.0.params": {"seed": 3}}))
+    with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params: learning_rate: expected a float"):
+        parse_config(_base_config(**{"train.agents.0.params": {"learning_rate": "fast"}}))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        # the quick config's evaluation episodes: 100 steps x 10 ms = 1 s
+        ({"evaluate.transient": 1.0}, r"evaluate\.transient: expected less than an evaluation episode, 100 steps "
+         r"\(evaluate\.max_episode_steps\) x dt 0\.01 s = 1 s in scenario 'default', got 1 s"),
+        ({"evaluate.transient": 12.0, "evaluate.max_episode_steps": None},
+         r"evaluate\.transient: .* 1000 steps \(the env's time limit\) x dt 0\.01 s = 10 s"),
+    ],
+)
+def test_transient_longer_than_the_episode_refused(
+    changes: dict[str, Any], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjs_ism.cli import main
+
+    with pytest.raises(ValueError, match=message):
+        parse_config(_base_config(**changes))
+    path = _cli_config(tmp_path, _base_config(**changes))
+    assert main(["sweep", path, "--dry-run"]) == 2
+    assert "evaluate.transient: expected less than an evaluation episode" in capsys.readouterr().err
+    assert parse_config(_base_config(**{"evaluate.transient": 0.99})).transient == 0.99
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"train.agents.0.timesteps": 512.0}, r"train\.agents\[0\]\.timesteps: expected an int, got 512\.0"),
+        ({"evaluate.seeds": {"first": 1_000_000, "count": 2.0}}, r"evaluate\.seeds\.count: expected an int, got 2\.0"),
+        ({"report.n_boot": True}, r"report\.n_boot: expected an int, got True"),
+        ({"train.seeds": [0, 1000.0]}, r"train\.seeds\[1\]: expected an int, got 1000\.0"),
+        ({"train.agents.0.n_envs": "2"}, r"train\.agents\[0\]\.n_envs: expected an int, got '2'"),
+    ],
+)
+def test_integer_fields_refuse_floats_as_train_does(changes: dict[str, Any], message: str) -> None:
+    with pytest.raises(TypeError, match=message):
+        parse_config(_base_config(**changes))
+
+
+def test_seed_ranges_come_from_the_protocol() -> None:
+    from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0
+
+    cfg = parse_config(_base_config(**{"evaluate.seeds": {"count": 3}}))
+    assert cfg.eval_seeds == (TEST_SEED0, TEST_SEED0 + 1, TEST_SEED0 + 2)
+    val = [t for t in expand(cfg) if t.spec.get("results_scenario") == "validation"]
+    assert val and all(t.spec["seeds"][0] == VALIDATION_SEED0 for t in val)
+    with pytest.raises(ValueError, match=rf"train\.seeds: expected seeds below {TEST_SEED0}"):
+        parse_config(_base_config(**{"train.seeds": [TEST_SEED0]}))
+
+
+# ------------------------------------------------------------------------------------ scenario files
+SCENARIO_FILE = """
+name: y_h-10-file
+description: the named scenario y_h-10, from a file
+env: {y_h: 10.0}
+"""
+
+
+def _scenario_file_config(tmp_path: Path, out: Path, files: list[str]) -> dict[str, Any]:
+    return {"name": "files", "output": str(out), "train": {"agents": []},
+            "evaluate": {"baselines": ["zero", "printed-gains"], "scenarios": ["y_h-10"], "scenario_files": files,
+                         "seeds": {"first": 1_000_000, "count": 2}, "batch_size": 2, "max_episode_steps": 30,
+                         "transient": 0.1},
+            "report": {"references": ["zero"], "n_boot": 20}}
+
+
+def test_scenario_file_missing_is_refused_naming_the_key(tmp_path: Path) -> None:
+    raw = _scenario_file_config(tmp_path, tmp_path / "s", ["nope.yaml"])
+    path = tmp_path / "cfg" / "sweep.yaml"
+    path.parent.mkdir()
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(FileNotFoundError, match=r"evaluate\.scenario_files\[0\]: no file .*cfg/nope\.yaml"):
+        load_config(path)
+
+
+def test_scenario_files_are_evaluated_like_named_scenarios(tmp_path: Path) -> None:
+    import benchmarks.scenarios
+
+    if not hasattr(benchmarks.scenarios, "load_scenario_file"):
+        pytest.skip("benchmarks.scenarios.load_scenario_file is not there yet")
+    cfg_dir = tmp_path / "cfg"
+    (cfg_dir / "scen").mkdir(parents=True)
+    (cfg_dir / "scen" / "y10.yaml").write_text(SCENARIO_FILE)
+    path = cfg_dir / "sweep.yaml"
+    out = tmp_path / "s"
+    path.write_text(yaml.safe_dump(_scenario_file_config(tmp_path, out, ["scen/y10.yaml"])))
+    config = load_config(path)  # the file's path is relative to the config file, not the working folder
+    assert config.scenarios == ("y_h-10", "y_h-10-file")
+    assert config.scenario_file("y_h-10-file") == str((cfg_dir / "scen" / "y10.yaml").resolve())
+    res = run_sweep(config, backend="serial", quiet=True)
+    assert res["status"] == "complete", res
+    with sqlite3.connect(out / "sweep.db") as c:
+        def costs(scenario: str) -> list[tuple[Any, ...]]:
+            return c.execute("SELECT policy, eval_seed, value FROM results WHERE scenario = ? AND metric = 'cost' "
+                             "ORDER BY policy, eval_seed", (scenario,)).fetchall()
+        named, from_file = costs("y_h-10"), costs("y_h-10-file")
+    assert len(named) == 4 and from_file == named  # the same env, the same seeds: the same episodes
+    data = json.loads((out / "report.json").read_text())
+    assert data["table"]["printed-gains|y_h-10-file"]["n_runs"] == 1
+    # a name already taken is refused, naming the key
+    (cfg_dir / "scen" / "dup.yaml").write_text(SCENARIO_FILE.replace("y_h-10-file", "default"))
+    with pytest.raises(ValueError, match=r"evaluate\.scenario_files\[1\]: scenario name 'default'"):
+        parse_config(_scenario_file_config(tmp_path, out, ["scen/y10.yaml", "scen/dup.yaml"]), cfg_dir)
+    # an edited file is a changed config: refused on the existing database
+    (cfg_dir / "scen" / "y10.yaml").write_text(SCENARIO_FILE.replace("10.0", "11.0"))
+    with pytest.raises(ValueError, match="exists with a different spec"):
+        run_sweep(load_config(path), backend="serial", quiet=True)
 
 
 # ------------------------------------------------------------------------------------ kill and resume

@@ -134,9 +134,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         )
     except KeyboardInterrupt:
         raise SystemExit(130) from None
-    except SweepLockedError as exc:  # expected, not a bug: the message alone
-        print(f"mjs-ism sweep: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
+    except SweepLockedError as exc:
+        # Expected, not a bug: mjs_ism.cli prints a ValueError's message alone and exits 2.
+        raise ValueError(str(exc)) from exc
     finally:
         signal.signal(signal.SIGTERM, previous)
     if result["status"].startswith("complete") and not args.quiet:

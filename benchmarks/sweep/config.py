@@ -346,13 +346,7 @@ def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> lis
     paths = _str_list(value, where)
     if not paths:
         return []
-    from benchmarks import scenarios
-
-    loader = getattr(scenarios, "load_scenario_file", None)
-    if loader is None:
-        raise ValueError(f"{where}: this version of benchmarks.scenarios cannot read scenario files "
-                         "(no load_scenario_file)")
-    out: list[tuple[str, str, Any]] = []
+    resolved: list[Path] = []
     for i, text in enumerate(paths):
         p = Path(text).expanduser()
         if not p.is_absolute():
@@ -362,8 +356,17 @@ def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> lis
             raise FileNotFoundError(
                 f"{where}[{i}]: no file {str(p)!r} (paths are relative to the config file)"
             )
+        resolved.append(p)
+    from benchmarks import scenarios
+
+    loader = getattr(scenarios, "load_scenario_file", None)
+    if loader is None:
+        raise ValueError(f"{where}: this version of benchmarks.scenarios cannot read scenario files "
+                         "(no load_scenario_file)")
+    out: list[tuple[str, str, Any]] = []
+    for i, p in enumerate(resolved):
         try:
-            scenario = loader(p)
+            scenario = loader(str(p))
         except (ValueError, TypeError) as exc:
             kind = TypeError if isinstance(exc, TypeError) else ValueError
             raise kind(f"{where}[{i}] ({p}): {exc}") from exc
