@@ -1,18 +1,27 @@
-"""Aggregate scores over training runs and tasks: IQM, median/IQR and stratified bootstrap CIs.
+"""Aggregate scores over training runs and tasks, as rliable defines them: IQM, median, bootstrap CIs.
 
-A small numpy re-implementation of the interval estimates of rliable (Agarwal et al., 2021). rliable
-1.2.0 installs beside our versions but does not import: its dependency arch 7.2.0 fails on pandas 3.1
+A small numpy re-implementation of the aggregate estimators and interval estimates of rliable
+(Agarwal et al., 2021; ``rliable/metrics.py`` and ``rliable/library.py``). rliable 1.2.0 installs
+beside our versions but does not import: its dependency arch 7.2.0 fails on pandas 3.1
 (``TypeError: deprecate_kwarg() missing 1 required positional argument``, checked 2026-12-14), and it
 would pull pandas, statsmodels, arch and seaborn for two estimators. Scores come as one array per
 *task* (here: per evaluation scenario), each holding one score per *run* (here: per training seed);
-NaN entries are runs for which the task does not apply and are dropped.
+NaN entries are runs for which the task does not apply and are dropped. rliable takes a
+``(num_runs, num_tasks)`` matrix; the definitions below are rliable's on such data and extend them to
+tasks with different numbers of runs (tests/test_aggregate.py checks them against rliable's formulas).
 
-* :func:`iqm` is the interquartile mean: the mean of the middle 50% of the pooled scores, with
-  ``floor(0.25 n)`` values cut from each end, as ``scipy.stats.trim_mean(x, 0.25)`` and rliable do.
+* :func:`aggregate_iqm` (``"iqm"``) is the interquartile mean of the scores of every run of every
+  task *pooled*: ``floor(0.25 n)`` values cut from each end of the ``n`` pooled scores, the rest
+  averaged, as ``scipy.stats.trim_mean(scores, 0.25, axis=None)`` in rliable's ``aggregate_iqm``.
+* :func:`aggregate_median` (``"median"``) is the median over tasks of each task's mean over its runs,
+  as rliable's ``aggregate_median``: *not* the median of the pooled runs (on the quick sweep the two
+  differ, 0.758 against 0.692).
+* ``"mean"`` is the mean of the pooled scores; with the same number of runs in every task (rliable's
+  case) it equals rliable's ``aggregate_mean``, the mean of the per-task means.
 * :func:`stratified_bootstrap_ci` resamples the runs *within each task* independently, with
-  replacement, recomputes the statistic on the pooled resample, and reports the percentile interval.
-  Tasks are the strata: every resample keeps the number of runs of every task, so a statistic never
-  sees a task more or less often than the data has it.
+  replacement (rliable's ``StratifiedBootstrap`` without ``task_bootstrap``), recomputes the statistic
+  on the resampled tasks, and reports the percentile interval. Tasks are the strata: every resample
+  keeps the number of runs of every task.
 
 References
 ----------
@@ -29,14 +38,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mjs_env._checks import as_float, as_int
+
 __all__ = [
     "STATISTICS",
+    "aggregate_iqm",
+    "aggregate_mean",
+    "aggregate_median",
     "iqm",
     "median_iqr",
     "stratified_bootstrap_ci",
 ]
 
 FloatArray = NDArray[np.float64]
+PerTask = Sequence[ArrayLike]
 
 
 def _finite(values: ArrayLike) -> FloatArray:
@@ -58,17 +73,36 @@ def iqm(values: ArrayLike) -> float:
     return float(np.mean(v[k : n - k]))
 
 
-def _median(values: ArrayLike) -> float:
-    v = _finite(values)
-    return float(np.median(v)) if len(v) else math.nan
+def _tasks(per_task: PerTask) -> list[FloatArray]:
+    """The finite scores of each task, tasks without any left out."""
+    tasks = [_finite(t) for t in per_task]
+    return [t for t in tasks if len(t)]
 
 
-def _mean(values: ArrayLike) -> float:
-    v = _finite(values)
-    return float(np.mean(v)) if len(v) else math.nan
+def aggregate_iqm(per_task: PerTask) -> float:
+    """Interquartile mean of the runs of every task, pooled (rliable's ``aggregate_iqm``)."""
+    tasks = _tasks(per_task)
+    return iqm(np.concatenate(tasks)) if tasks else math.nan
 
 
-STATISTICS: dict[str, Callable[[ArrayLike], float]] = {"iqm": iqm, "median": _median, "mean": _mean}
+def aggregate_median(per_task: PerTask) -> float:
+    """Median over tasks of each task's mean over its runs (rliable's ``aggregate_median``)."""
+    tasks = _tasks(per_task)
+    return float(np.median([np.mean(t) for t in tasks])) if tasks else math.nan
+
+
+def aggregate_mean(per_task: PerTask) -> float:
+    """Mean of the pooled runs (rliable's ``aggregate_mean`` when every task has as many runs)."""
+    tasks = _tasks(per_task)
+    return float(np.mean(np.concatenate(tasks))) if tasks else math.nan
+
+
+# name -> statistic of the per-task scores
+STATISTICS: dict[str, Callable[[PerTask], float]] = {
+    "iqm": aggregate_iqm,
+    "median": aggregate_median,
+    "mean": aggregate_mean,
+}
 
 
 def median_iqr(values: ArrayLike) -> dict[str, Any]:
@@ -81,20 +115,21 @@ def median_iqr(values: ArrayLike) -> dict[str, Any]:
 
 
 def stratified_bootstrap_ci(
-    per_task: Sequence[ArrayLike],
-    statistic: str | Callable[[ArrayLike], float] = "iqm",
+    per_task: PerTask,
+    statistic: str | Callable[[PerTask], float] = "iqm",
     n_boot: int = 2000,
     level: float = 0.95,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Point estimate and stratified-bootstrap percentile interval of ``statistic`` over pooled scores.
+    """Point estimate and stratified-bootstrap percentile interval of an aggregate ``statistic``.
 
     Parameters
     ----------
     per_task : sequence of array_like
         One 1-d array of run scores per task (lengths may differ; NaNs are dropped).
     statistic : str or callable
-        ``"iqm"``, ``"median"``, ``"mean"``, or a function of the pooled 1-d scores.
+        ``"iqm"``, ``"median"``, ``"mean"`` (:data:`STATISTICS`), or a function of the list of per-task
+        1-d score arrays (as rliable's ``func`` takes the score matrix).
     n_boot : int
         Number of bootstrap resamples (>= 1).
     level : float
@@ -119,12 +154,10 @@ def stratified_bootstrap_ci(
         fn = statistic
     else:
         raise TypeError(f"statistic: expected a name or a callable, got {type(statistic).__name__}")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot: expected an int >= 1, got {n_boot!r}")
-    if not (0 < level < 1):
+    n_boot = as_int("n_boot", n_boot, low=1)
+    if as_float("level", level, low=0.0, strict_low=True) >= 1:
         raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
-    tasks = [_finite(t) for t in per_task]
-    tasks = [t for t in tasks if len(t)]
+    tasks = _tasks(per_task)
     n_runs = [int(len(t)) for t in tasks]
     if not tasks:
         return {
@@ -134,7 +167,7 @@ def stratified_bootstrap_ci(
             "n_boot": int(n_boot),
             "level": level,
         }
-    estimate = float(fn(np.concatenate(tasks)))
+    estimate = float(fn(tasks))
     if max(n_runs) < 2:
         return {
             "estimate": estimate,
@@ -148,7 +181,7 @@ def stratified_bootstrap_ci(
     idx = [rng.integers(0, len(t), size=(n_boot, len(t))) for t in tasks]
     boot = np.empty(n_boot)
     for b in range(n_boot):
-        boot[b] = fn(np.concatenate([t[i[b]] for t, i in zip(tasks, idx, strict=True)]))
+        boot[b] = fn([t[i[b]] for t, i in zip(tasks, idx, strict=True)])
     lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
     return {
         "estimate": estimate,

@@ -295,6 +295,41 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
     assert again["done_now"] == [] and again["status"] == "complete"
 
 
+def test_report_aggregates_as_rliable_does(tmp_path: Path) -> None:
+    raw = _fake_raw(tmp_path / "s")
+    scen = ("default", "fast-switching", "y_h-10")
+    raw["evaluate"]["scenarios"] = list(scen)
+    run_sweep(parse_config(raw), backend="serial", runner=aggregate_runner, quiet=True)
+    data = json.loads((tmp_path / "s" / "report.json").read_text())
+    for p in ("ppo", "bc", "zero"):
+        per_run = {sc: data["table"][f"{p}|{sc}"]["ratio_to_ism_per_run"] for sc in scen}
+        # rliable's aggregate_median: the median over scenarios of each scenario's mean over runs
+        assert data["aggregate"][p]["median"]["estimate"] == pytest.approx(
+            np.median([np.mean(per_run[sc]) for sc in scen]), rel=1e-12)
+        pooled = [r for sc in scen for r in per_run[sc]]
+        assert data["aggregate"][p]["iqm"]["estimate"] == pytest.approx(stats.trim_mean(pooled, 0.25), rel=1e-12)
+    # the median of the 9 pooled runs is another number: the report uses rliable's
+    ppo = {sc: data["table"][f"ppo|{sc}"]["ratio_to_ism_per_run"] for sc in scen}
+    assert data["aggregate"]["ppo"]["median"]["estimate"] == pytest.approx(np.median([0.8, 1.2, 2.5]))
+    assert np.median([r for sc in scen for r in ppo[sc]]) == pytest.approx(1.0)
+
+
+def aggregate_runner(task: dict[str, Any]) -> dict[str, Any]:
+    """fake_runner with ppo's cost ratios to ism per scenario fixed: (0.2, 0.4, 1.8) in default,
+    (1.0, 1.2, 1.4) in fast-switching, (0.9, 1.0, 5.6) in y_h-10 (means 0.8, 1.2, 2.5; pooled median 1.0)."""
+    out = fake_runner(task)
+    spec = task["spec"]
+    if task["kind"] == "eval":
+        if spec["label"] == "ism":
+            for m in out["metrics"]:
+                m["cost"] = 10.0
+        elif spec["label"] == "ppo":
+            table = {"default": (0.2, 0.4, 1.8), "fast-switching": (1.0, 1.2, 1.4), "y_h-10": (0.9, 1.0, 5.6)}
+            for m in out["metrics"]:
+                m["cost"] = 10.0 * table[spec["scenario"]][spec["train_seed"] // 1000]
+    return out
+
+
 def test_changed_config_and_second_driver_refused(tmp_path: Path) -> None:
     config = _fake_config(tmp_path / "s")
     run_sweep(config, backend="serial", runner=fake_runner, quiet=True, max_tasks=2, report=False)

@@ -11,9 +11,10 @@ Statistics (also in ``docs/sweep.md``):
   the run values over training seeds.
 * Ratios to a reference (``ism``, ``jump-lq``) are per run: the run's mean cost over the evaluation
   seeds divided by the reference's mean cost over the same seeds; median and IQR over training seeds.
-* Aggregate scores pool the per-run ratios to the first reference over every evaluated scenario: the
-  interquartile mean (IQM) and the median, with percentile intervals from the stratified bootstrap
-  (training seeds resampled within each scenario), :mod:`benchmarks.aggregate`.
+* Aggregate scores over every evaluated scenario, as rliable defines them (:mod:`benchmarks.aggregate`):
+  the interquartile mean (IQM) of the per-run ratios to the first reference pooled over the
+  scenarios, and the median over scenarios of each scenario's mean ratio, with percentile intervals
+  from the stratified bootstrap (training seeds resampled within each scenario).
 """
 
 from __future__ import annotations
@@ -359,9 +360,10 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             "",
             f"## Aggregate over scenarios: cost / {ref}",
             "",
-            f"Per-run cost ratios to `{ref}` pooled over the scenarios; IQM and median with {level}% "
-            "stratified-bootstrap intervals (training seeds resampled within each scenario). Lower is "
-            "better; 1 = as good as the reference.",
+            f"Cost ratios to `{ref}`, as rliable aggregates them: IQM of the per-run ratios pooled over "
+            "the scenarios, and median over the scenarios of each scenario's mean ratio; "
+            f"{level}% stratified-bootstrap intervals (training seeds resampled within each scenario). "
+            "Lower is better; 1 = as good as the reference.",
             "",
         ]
         head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI"]
