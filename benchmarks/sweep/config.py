@@ -54,6 +54,7 @@ from typing import Any
 import yaml
 
 from mjs_env._checks import as_float, as_int, check_keys
+from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TRAIN_SEEDS
 
 __all__ = [
@@ -551,7 +552,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         level,
         report_seed,
         scenario_files=tuple((n, p) for n, p, _ in files),
-        raw=json.loads(json.dumps(top, default=str)),
+        raw=json.loads(json.dumps(to_jsonable(top), default=str)),
     )
 
 
