@@ -29,7 +29,8 @@ evaluate:
   seeds: {first: 1000000, count: 20}
   max_episode_steps: null
   batch_size: 10
-  transient: 2.0
+  transient: 2.0                 # s; must be shorter than an evaluation episode (10 s here)
+  # scenario_files: [my-scenario.yaml]   # your own scenarios (paths relative to this file)
 report:
   references: [ism, jump-lq]
   n_boot: 2000

@@ -485,6 +485,8 @@ def test_unknown_hyperparameter_fails_dry_run(tmp_path: Path, capsys: pytest.Cap
     # keys the sweep sets itself, and values the loader refuses, name the key too
     with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params\.seed: set by the sweep"):
         parse_config(_base_config(**{"train.agents.0.params": {"seed": 3}}))
+    with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params\.n_timesteps: the budget"):
+        parse_config(_base_config(**{"train.agents.0.params": {"n_timesteps": 3000}}))
     with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params: learning_rate: expected a float"):
         parse_config(_base_config(**{"train.agents.0.params": {"learning_rate": "fast"}}))
 

@@ -290,6 +290,9 @@ def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
         if key in params:
             raise ValueError(f"{path}.{key}: set by the sweep (training seeds, envs, device), "
                              "not a hyperparameter; remove it")
+    if "n_timesteps" in params:  # rl-zoo3's budget key would be silently overridden by timesteps
+        raise ValueError(f"{path}.n_timesteps: the budget of a sweep's agent is its timesteps key, "
+                         "not a hyperparameter; remove it")
     try:
         import stable_baselines3
 
