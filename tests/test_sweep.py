@@ -121,7 +121,7 @@ def _base_config(**changes: Any) -> dict[str, Any]:
 
 
 def test_default_config_grid() -> None:
-    from agents.train import EVAL_SEED
+    from mjs_env.protocol import VALIDATION_SEED0 as EVAL_SEED
 
     cfg = load_config(DEFAULT_CONFIG)
     labels = [a.label for a in cfg.agents]
