@@ -24,6 +24,8 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
+from mjs_env._checks import as_int, one_of
+
 __all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "SerialBackend", "make_backend"]
 
 BACKENDS = ("local", "ray", "serial")
@@ -112,10 +114,8 @@ class LocalBackend(Backend):
     name = "local"
 
     def __init__(self, runner: Runner, workers: int = 2) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"--workers: expected an int >= 1, got {workers!r}")
         self.runner = runner
-        self.capacity = workers
+        self.capacity = as_int("workers", workers, low=1)
         self._futures: dict[cf.Future[tuple[bool, Any]], str] = {}
         self._pool = self._new_pool()
 
@@ -195,9 +195,9 @@ class RayBackend(Backend):
         try:
             import ray
         except ImportError as exc:
-            raise ValueError("--backend ray: Ray is not installed; pip install -e '.[ray]'") from exc
-        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-            raise ValueError(f"--workers: expected an int >= 1, got {workers!r}")
+            raise ValueError("backend: 'ray' needs Ray, not installed; pip install -e '.[ray]'") from exc
+        if workers is not None:
+            as_int("workers", workers, low=1)
         self.ray = ray
         self.runner = runner
         self._started = False
@@ -258,10 +258,9 @@ def make_backend(
     name: str, runner: Runner, workers: int | None = None, address: str | None = None
 ) -> Backend:
     """The backend called ``name`` (``local``, ``ray``, ``serial``)."""
+    one_of("backend", name, BACKENDS)
     if name == "local":
         return LocalBackend(runner, 2 if workers is None else workers)
     if name == "ray":
         return RayBackend(runner, workers, address)
-    if name == "serial":
-        return SerialBackend(runner)
-    raise ValueError(f"--backend: expected one of {list(BACKENDS)}, got {name!r}")
+    return SerialBackend(runner)
