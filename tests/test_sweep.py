@@ -540,6 +540,17 @@ def test_seed_ranges_come_from_the_protocol() -> None:
         parse_config(_base_config(**{"train.seeds": [TEST_SEED0]}))
 
 
+def test_backend_errors_name_the_parameter() -> None:
+    from benchmarks.sweep.backends import make_backend
+
+    with pytest.raises(ValueError, match=r"^backend: expected one of \('local', 'ray', 'serial'\), got 'x'"):
+        make_backend("x", fake_runner)
+    with pytest.raises(ValueError, match=r"^workers: expected an int >= 1, got 0"):
+        make_backend("local", fake_runner, 0)
+    with pytest.raises(TypeError, match=r"^workers: expected an int >= 1, got 2\.0"):
+        make_backend("local", fake_runner, 2.0)  # type: ignore[arg-type]
+
+
 # ------------------------------------------------------------------------------------ scenario files
 SCENARIO_FILE = """
 name: y_h-10-file
