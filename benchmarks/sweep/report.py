@@ -11,14 +11,14 @@ Statistics (also in ``docs/sweep.md``):
   the run values over training seeds.
 * Ratios to a reference (``ism``, ``jump-lq``) are per run: the run's mean cost over the evaluation
   seeds divided by the reference's mean cost over the same seeds; median and IQR over training seeds.
-* Aggregate scores pool the per-run ratios to the first reference over every evaluated scenario: the
-  interquartile mean (IQM) and the median, with percentile intervals from the stratified bootstrap
-  (training seeds resampled within each scenario), :mod:`benchmarks.aggregate`.
+* Aggregate scores over every evaluated scenario, as rliable defines them (:mod:`benchmarks.aggregate`):
+  the interquartile mean (IQM) of the per-run ratios to the first reference pooled over the
+  scenarios, and the median over scenarios of each scenario's mean ratio, with percentile intervals
+  from the stratified bootstrap (training seeds resampled within each scenario).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections import defaultdict
@@ -28,8 +28,10 @@ from typing import Any
 import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
-from benchmarks.sweep_config import VALIDATION, SweepConfig, baseline_label, expand
-from benchmarks.sweep_store import SweepStore
+from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
+from benchmarks.sweep.grid import expand
+from benchmarks.sweep.store import SweepStore
+from mjs_env.jsonio import write_json
 
 __all__ = ["ALL_EPISODES", "HEADLINE", "collect", "headline_text", "run_values", "write_report"]
 
@@ -358,9 +360,10 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             "",
             f"## Aggregate over scenarios: cost / {ref}",
             "",
-            f"Per-run cost ratios to `{ref}` pooled over the scenarios; IQM and median with {level}% "
-            "stratified-bootstrap intervals (training seeds resampled within each scenario). Lower is "
-            "better; 1 = as good as the reference.",
+            f"Cost ratios to `{ref}`, as rliable aggregates them: IQM of the per-run ratios pooled over "
+            "the scenarios, and median over the scenarios of each scenario's mean ratio; "
+            f"{level}% stratified-bootstrap intervals (training seeds resampled within each scenario). "
+            "Lower is better; 1 = as good as the reference.",
             "",
         ]
         head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI"]
@@ -528,18 +531,6 @@ def _plot_generalization(data: dict[str, Any], path: Path) -> bool:
     return True
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, (np.floating, np.integer)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_report(
     db: str | Path, config: SweepConfig, out: str | Path, config_path: str | None = None
 ) -> dict[str, str]:
@@ -556,7 +547,6 @@ def write_report(
     md = out / "report.md"
     md.write_text(_markdown(data, files))
     files["markdown"] = str(md)
-    js = out / "report.json"
-    js.write_text(json.dumps(_json_safe(data), indent=1, allow_nan=False) + "\n")
+    js = write_json(out / "report.json", data, force=True)  # the sweep's own file, rewritten each time
     files["json"] = str(js)
     return files
