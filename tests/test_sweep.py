@@ -182,6 +182,7 @@ def test_quick_config_grid_is_tiny() -> None:
         ({"report.references": ["ppo"]}, r"report\.references\[0\]: 'ppo' is not an evaluated baseline"),
         ({"evaluate.colour": 3}, r"evaluate: unknown key\(s\) \['colour'\]"),
         ({"train.scenario": "mars"}, r"train\.scenario: unknown scenario 'mars'"),
+        ({"train.scenario": "disturbance-dominant"}, r"train\.scenario: 'disturbance-dominant' runs its own plant"),
         ({"train.agents.1.expert": "oracle"}, r"train\.agents\[1\]\.expert: unknown policy 'oracle'"),
         ({"train.agents.0.expert": "jump-lq"}, r"train\.agents\[0\]\.expert: only meaningful with start: bc"),
     ],

@@ -440,6 +440,10 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         raise ValueError(
             f"train.scenario: unknown scenario {train_scenario!r}; expected one of {sorted(SCENARIOS)}"
         )
+    if SCENARIOS[train_scenario].plant is not None or SCENARIOS[train_scenario].perturbation:
+        # Training runs store their env as JSON keywords: a scenario's own plant would be dropped.
+        raise ValueError(f"train.scenario: {train_scenario!r} runs its own plant, which training runs "
+                         "cannot carry; train on a scenario of the paper plant (e.g. 'default')")
     agents_raw = tr.get("agents", [])
     if not isinstance(agents_raw, (list, tuple)):
         raise TypeError(f"train.agents: expected a list of mappings, got {agents_raw!r}")
