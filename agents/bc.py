@@ -11,8 +11,11 @@ squared error on observations normalized by the expert data's own mean and varia
 become the ``VecNormalize`` statistics of the saved model, so the student sees exactly what PPO's
 network will see after the warm start.
 
-``python -m agents.bc --out DIR`` saves a cloned policy as a PPO model zip (actor cloned, critic
-untrained) loadable with :func:`agents.load.load_policy`.
+One pipeline, :func:`run_bc` with a :class:`BCConfig`, serves ``python -m agents.bc --out DIR`` and
+the sweep's behaviour-cloning-only runs: it saves the cloned policy as a PPO model zip (actor cloned,
+critic untrained) with its ``VecNormalize`` statistics, loadable with :func:`agents.load.load_policy`,
+a run record ``run.json``, optionally a step-0 point ``eval/evaluations.npz`` on the validation
+seeds (the learning-curve format of training runs) and a final evaluation on the test seeds.
 """
 
 from __future__ import annotations
@@ -20,15 +23,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.rollout import ENV_ID, Rollouts, evaluate_cost, rollout
+from agents.rollout import Rollouts, evaluate_cost, rollout
+from mjs_env._checks import as_bool, as_int
+from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["behaviour_clone", "choose_log_std", "clone_into_ppo", "make_expert", "warm_start_ppo"]
+__all__ = ["BCConfig", "actor_parameters", "behaviour_clone", "choose_log_std", "clone_into_ppo", "main",
+           "make_expert", "run_bc", "warm_start_ppo"]
 
 
 def make_expert(expert: Any, env_kwargs: dict[str, Any] | None = None) -> Any:
@@ -51,7 +59,7 @@ def make_expert(expert: Any, env_kwargs: dict[str, Any] | None = None) -> Any:
     return make_baseline(expert, config)
 
 
-def _actor_parameters(policy: Any) -> list[Any]:
+def actor_parameters(policy: Any) -> list[Any]:
     """Parameters of the mean-action path (features extractor shared or not, then policy net, action net)."""
     params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
     params += list(policy.pi_features_extractor.parameters())
@@ -105,7 +113,7 @@ def behaviour_clone(policy: Any, obs: NDArray[Any], actions: NDArray[Any], epoch
     w = w / w.mean()
     device = policy.device
     O, A, W = (th.as_tensor(v, device=device) for v in (obs, actions, w))
-    params = _actor_parameters(policy)
+    params = actor_parameters(policy)
     opt = th.optim.Adam(params, lr=learning_rate)
     sched = th.optim.lr_scheduler.LambdaLR(opt, lambda k: 1.0 - k / epochs)
     gen = th.Generator().manual_seed(int(seed))
@@ -233,15 +241,125 @@ def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
     return info
 
 
-# ------------------------------------------------------------------------------------------- script
-def main(argv: list[str] | None = None) -> int:
-    """``python -m agents.bc --out DIR``: clone the expert and save the student as a loadable model."""
+# ----------------------------------------------------------------------------------------- pipeline
+@dataclass
+class BCConfig:
+    """One behaviour-cloning run (``python -m agents.bc``, the sweep's ``start: bc, timesteps: 0``)."""
+
+    out: str | Path
+    """output folder (an existing run folder is replaced only with ``force``)"""
+    expert: Any = "ism"
+    """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
+    episodes: int = 16
+    """expert episodes, on the training seeds ``seed .. seed + episodes - 1``"""
+    epochs: int = 30
+    """cloning epochs"""
+    seed: int = 0
+    """seed of the expert episodes, the network's initialization and the minibatch order"""
+    env_kwargs: dict[str, Any] | None = None
+    """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords"""
+    hyperparams: str | Path | None = None
+    """PPO rl-zoo3 YAML (file or folder) giving the network and normalization (None: ours)"""
+    params: dict[str, Any] | None = None
+    """entries replacing those of the hyperparameter file"""
+    validation_episodes: int = 0
+    """if > 0: the student's costs on validation seeds 2_000_000.. as step 0 of ``eval/evaluations.npz``"""
+    final_eval_episodes: int = 20
+    """test episodes on seeds 1_000_000.. after cloning (0: none)"""
+    force: bool = False
+    """replace an existing run folder in ``out``"""
+    command: str | None = None
+    """the command line, for the run record"""
+
+    def __post_init__(self) -> None:
+        from agents.envs import check_env_kwargs
+
+        if not isinstance(self.out, (str, Path)):
+            raise TypeError(f"out: expected a path, got {self.out!r}")
+        if not isinstance(self.expert, str) and not hasattr(self.expert, "predict"):
+            raise TypeError(f"expert: expected a baseline name or a policy with predict(), "
+                            f"got {self.expert!r}")
+        as_int("episodes", self.episodes, 1)
+        as_int("epochs", self.epochs, 1)
+        as_int("seed", self.seed, 0)
+        check_seed_block(self.seed, self.episodes, "training", "seed")
+        self.env_kwargs = check_env_kwargs(self.env_kwargs)
+        if self.params is not None and not isinstance(self.params, dict):
+            raise TypeError(f"params: expected a dict or None, got {self.params!r}")
+        as_int("validation_episodes", self.validation_episodes, 0)
+        as_int("final_eval_episodes", self.final_eval_episodes, 0)
+        as_bool("force", self.force)
+
+
+def run_bc(config: BCConfig) -> dict[str, Any]:
+    """Clone the expert into a PPO model and save it as a run folder; return the summary.
+
+    Returns
+    -------
+    dict
+        ``kind ("behaviour-cloning"), algo ("bc"), timesteps (0), seed, wall_s`` (cloning and saving),
+        ``env_steps_per_s`` (None), ``bc`` (:func:`clone_into_ppo`'s info without the per-epoch
+        losses, which are in the run record), ``model_path``, ``validation_costs`` (or None),
+        ``eval_cost_mean`` / ``eval_costs`` on the test seeds (None when ``final_eval_episodes`` is 0).
+    """
     import torch
     from stable_baselines3 import PPO
 
-    from agents.config import load_hyperparams, parse_env_kwargs
+    from agents.config import load_hyperparams
+    from agents.envs import make_train_env
     from agents.load import load_policy
-    from agents.train import TEST_SEED, _prepare_out, _save, _write_run, git_commit, make_train_env, versions
+    from agents.runs import git_commit, prepare_out, save_model, versions, write_run
+
+    if not isinstance(config, BCConfig):
+        raise TypeError(f"config: expected a BCConfig, got {type(config).__name__}")
+    torch.set_num_threads(1)
+    c, out = config, Path(config.out)
+    env_kwargs = dict(c.env_kwargs or {})
+    hp = load_hyperparams("ppo", c.hyperparams, overrides=c.params)
+    prepare_out(out, c.force, resume=False)
+    expert_name = c.expert if isinstance(c.expert, str) else type(c.expert).__name__
+    record: dict[str, Any] = {"algo": "bc", "command": c.command, "seed": c.seed, "env_id": ENV_ID,
+                              "env_kwargs": env_kwargs, "expert": expert_name, "hyperparams": hp.raw,
+                              "params": c.params or {}, "versions": versions(), "commit": git_commit(),
+                              "status": "running"}
+    write_run(out, record)
+    try:
+        t0 = time.perf_counter()
+        venv = make_train_env(1, c.seed, env_kwargs, hp.normalize or {"norm_obs": True})
+        model = PPO(hp.policy, venv, seed=c.seed, device="cpu", **hp.algo_kwargs)
+        info = clone_into_ppo(model, c.expert, c.episodes, c.epochs, c.seed, env_kwargs, set_log_std=False)
+        save_model(model, out / "model.zip")
+        venv.close()
+        wall = time.perf_counter() - t0
+        result: dict[str, Any] = {"kind": "behaviour-cloning", "algo": "bc", "timesteps": 0, "seed": c.seed,
+                                  "wall_s": wall, "env_steps_per_s": None,
+                                  "bc": {k: v for k, v in info.items() if k != "losses"},
+                                  "model_path": str(out / "model.zip"), "validation_costs": None,
+                                  "eval_cost_mean": None, "eval_costs": None}
+        if c.validation_episodes > 0 or c.final_eval_episodes > 0:
+            student = load_policy(out / "model.zip")
+        if c.validation_episodes > 0:
+            costs = evaluate_cost(student, c.validation_episodes, VALIDATION_SEED0, env_kwargs)
+            (out / "eval").mkdir(exist_ok=True)
+            np.savez(out / "eval" / "evaluations.npz", timesteps=np.array([0]), results=-np.array([costs]),
+                     ep_lengths=np.zeros((1, len(costs)), dtype=np.int64))
+            result["validation_costs"] = costs
+        if c.final_eval_episodes > 0:
+            costs = evaluate_cost(student, c.final_eval_episodes, TEST_SEED0, env_kwargs)
+            result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
+    except BaseException as exc:
+        record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")
+        write_run(out, record)
+        raise
+    record.update(status="done", bc=info, result=result)
+    write_run(out, record)
+    return result
+
+
+# ------------------------------------------------------------------------------------------- script
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.bc --out DIR``: clone the expert and save the student as a loadable model."""
+    from agents.config import parse_env_kwargs
 
     parser = argparse.ArgumentParser(prog="python -m agents.bc", description=main.__doc__)
     parser.add_argument("--expert", default="ism", help="baseline name (default ism)")
@@ -254,29 +372,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--final-eval-episodes", type=int, default=20)
     parser.add_argument("--force", action="store_true", help="replace an existing output folder")
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
+    command = " ".join(["python", "-m", "agents.bc", *(sys.argv[1:] if argv is None else argv)])
     try:
-        env_kwargs = parse_env_kwargs(args.env_kwargs)
-        hp = load_hyperparams("ppo", args.hyperparams)
-        out = Path(args.out)
-        _prepare_out(out, args.force, resume=False)
-        venv = make_train_env(1, args.seed, env_kwargs, hp.normalize or {"norm_obs": True})
-        model = PPO(hp.policy, venv, seed=args.seed, device="cpu", **hp.algo_kwargs)
-        info = clone_into_ppo(model, args.expert, args.episodes, args.epochs, args.seed, env_kwargs,
-                              set_log_std=False)
-        _save(model, out / "model.zip")
-        result: dict[str, Any] = {"kind": "behaviour-cloning", "bc": info,
-                                  "model_path": str(out / "model.zip")}
-        if args.final_eval_episodes > 0:
-            costs = evaluate_cost(load_policy(out), args.final_eval_episodes, TEST_SEED, env_kwargs)
-            result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
-        command = " ".join(["python", "-m", "agents.bc", *(sys.argv[1:] if argv is None else argv)])
-        _write_run(out, {"algo": "bc", "command": command,
-                         "seed": args.seed, "env_kwargs": env_kwargs, "versions": versions(),
-                         "commit": git_commit(), "result": result})
+        result = run_bc(BCConfig(out=args.out, expert=args.expert, episodes=args.episodes, epochs=args.epochs,
+                                 seed=args.seed, env_kwargs=parse_env_kwargs(args.env_kwargs),
+                                 hyperparams=args.hyperparams, final_eval_episodes=args.final_eval_episodes,
+                                 force=args.force, command=command))
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
+    info = result["bc"]
     print(f"cloned {args.expert!r}: loss {info['loss_first']:.3g} -> {info['loss_last']:.3g}; "
           f"expert cost {info['expert_cost_mean']:.4g}; student test cost {result.get('eval_cost_mean')}")
     print(json.dumps({k: v for k, v in result.items() if k != "bc"}, default=str)[:400])

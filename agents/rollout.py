@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ENV_ID", "Rollouts", "evaluate_cost", "rollout"]
+from mjs_env.protocol import ENV_ID
 
-ENV_ID = "MJS-ISM-v0"
+__all__ = ["ENV_ID", "Rollouts", "evaluate_cost", "rollout"]
 
 
 @dataclass

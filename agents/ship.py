@@ -20,7 +20,10 @@ import numpy as np
 
 from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_path_for
 from agents.rollout import evaluate_cost
-from agents.train import TEST_SEED
+from agents.runs import read_run
+from mjs_env.jsonio import write_json
+from mjs_env.protocol import ENV_ID
+from mjs_env.protocol import TEST_SEED0 as TEST_SEED
 
 __all__ = ["main", "ship"]
 
@@ -29,7 +32,7 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "i
          force: bool = False, dest: Path = PRETRAINED_DIR) -> dict[str, Any]:
     """Copy the chosen model of ``run_dir`` to ``dest/NAME.zip`` (+ statistics) and write its card."""
     run_dir = Path(run_dir)
-    record = json.loads((run_dir / "run.json").read_text())
+    record = read_run(run_dir)
     model_path, stats = resolve_model_files(run_dir)
     target = dest / f"{name}.zip"
     if target.exists() and not force:
@@ -41,7 +44,7 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "i
     env_kwargs = record.get("env_kwargs") or {}
     costs = evaluate_cost(load_policy(target), episodes, TEST_SEED, env_kwargs)
     card: dict[str, Any] = {
-        "name": name, "algo": record.get("algo"), "env_id": "MJS-ISM-v0", "env_kwargs": env_kwargs,
+        "name": name, "algo": record.get("algo"), "env_id": ENV_ID, "env_kwargs": env_kwargs,
         "command": record.get("command"), "seed": record.get("seed"),
         "timesteps": (record.get("result") or {}).get("timesteps"), "source_model": model_path.name,
         "hyperparams": record.get("hyperparams"),
@@ -60,7 +63,7 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "i
                                          "wins": int(np.sum(np.array(costs) < np.array(ref)))}
         except (ValueError, ImportError) as exc:
             card["eval"]["reference"] = {"name": reference, "error": str(exc)}
-    (dest / f"{name}.json").write_text(json.dumps(card, indent=2, default=str) + "\n")
+    write_json(dest / f"{name}.json", card, force=True, name="name")
     return card
 
 

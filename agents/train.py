@@ -1,48 +1,164 @@
 """``mjs-ism train`` (also ``python -m agents.train``): train PPO, SAC or TD3 on MJS-ISM-v0.
 
-Seeds. The ``n_envs`` training envs are seeded ``seed, seed + 1, ...`` (``make_vec_env``), and
-``seed + n_envs`` must stay below 1_000_000. Seeds from 1_000_000 up are the held-out *test* seeds
-shared with ``mjs-ism compare``: the final evaluation written to ``--json`` runs the chosen model on
-``1_000_000 .. 1_000_000 + final_eval_episodes - 1``. The periodic evaluation that picks the best
-model uses *validation* seeds from 2_000_000 up (``--eval-seed``), so that choosing the best model
-never looks at the test episodes.
+Call it as ``train(TrainConfig(timesteps=..., ...))`` (or ``train(timesteps=..., ...)``): every
+field of :class:`TrainConfig` is one keyword, checked in one place (``TrainConfig.__post_init__``).
 
-Output folder (``--out``; an existing non-empty folder is only replaced with ``--force``)::
+Seeds (:mod:`mjs_env.protocol`). The ``n_envs`` training envs are seeded ``seed, seed + 1, ...``,
+all inside the training range ``[0, 1_000_000)``; a resumed run draws fresh episodes with
+``training_seed`` (wrapped into that range). The final evaluation written to ``--json`` runs the
+chosen model on the *test* seeds ``1_000_000 .. 1_000_000 + final_eval_episodes - 1`` shared with
+``mjs-ism compare``. The periodic evaluation that picks the best model uses *validation* seeds from
+2_000_000 up (``eval_seed``), so that choosing the best model never looks at the test episodes.
 
-    run.json                      arguments, hyperparameters, versions, commit, results
+Output folder (``out``; an existing non-empty folder is only replaced with ``force``, except a run
+that crashed before saving any model, see :mod:`agents.runs`)::
+
+    run.json                      arguments, hyperparameters, versions, commit, status, results
     model.zip, model_vecnormalize.pkl            the last model and its observation statistics
     best_model.zip, best_model_vecnormalize.pkl  best on the validation seeds
     checkpoints/rl_model_<N>_steps.zip (+ rl_model_vecnormalize_<N>_steps.pkl)
     eval/evaluations.npz          the periodic evaluations (SB3 format)
     tb/                           TensorBoard logs
 
-Ctrl-C or SIGTERM stops training and saves a checkpoint; ``--resume`` continues from the latest
-checkpoint with the step count carried on (``--timesteps`` is the total, not the increment).
+Ctrl-C or SIGTERM stops training and saves a checkpoint; ``resume`` continues from the latest
+readable checkpoint (a truncated newer one is skipped with a warning) with the step count carried
+on (``timesteps`` is the total, not the increment).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import platform
-import shutil
-import subprocess
+import dataclasses
+import math
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.config import ALGOS, load_hyperparams, make_action_noise, parse_env_kwargs
+from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
 from agents.rollout import evaluate_cost
+from agents.runs import (
+    git_commit,
+    latest_good_checkpoint,
+    prepare_out,
+    read_run,
+    save_model,
+    versions,
+    write_run,
+)
+from mjs_env._checks import as_bool, as_float, as_int, one_of
+from mjs_env.protocol import (
+    ENV_ID,
+    TEST_SEED0,
+    TRAIN_SEEDS,
+    VALIDATION_SEED0,
+    check_seed_block,
+    training_seed,
+)
 
-__all__ = ["EVAL_SEED", "TEST_SEED", "add_arguments", "evaluate_cost", "main", "run", "train"]
+__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "add_arguments", "evaluate_cost", "main", "run", "train"]
 
-ENV_ID = "MJS-ISM-v0"
-TEST_SEED = 1_000_000  # first held-out test seed (shared with benchmarks.compare)
-EVAL_SEED = 2_000_000  # first validation seed (best-model selection)
-RUN_FILE = "run.json"
+TEST_SEED = TEST_SEED0  # first held-out test seed (alias kept for the callers of agents.train)
+EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; alias as above)
+
+# Kept for benchmarks.sweep until it calls agents.runs / agents.bc.run_bc (no import cycle: agents.runs
+# and agents.envs import nothing of agents.train). New code imports them from agents.runs / agents.envs.
+_save, _write_run, _prepare_out = save_model, write_run, prepare_out
+
+
+# ------------------------------------------------------------------------------------------- config
+@dataclass
+class TrainConfig:
+    """One training run; every field is a keyword of :func:`train` (checked in ``__post_init__``)."""
+
+    algo: str = "ppo"
+    """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
+    timesteps: int | None = None
+    """total env steps, summed over the envs (None: ``n_timesteps`` of the hyperparameter file)"""
+    seed: int = 0
+    """seed of the algorithm and of the first training env (env i gets seed + i; training seeds only)"""
+    n_envs: int | None = None
+    """parallel training envs (None: ``n_envs`` of the hyperparameter file)"""
+    env_kwargs: dict[str, Any] | None = None
+    """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords (bool keywords take bools only)"""
+    hyperparams: str | Path | None = None
+    """rl-zoo3 YAML file, or folder holding ``<algo>.yml`` (None: ``agents/hyperparams``)"""
+    params: dict[str, Any] | None = None
+    """entries replacing those of the hyperparameter file (same format), e.g. ``{"n_steps": 64}``"""
+    out: str | Path | None = None
+    """output folder (None: ``runs/<algo>-seed<seed>``)"""
+    force: bool = False
+    """replace an existing run folder in ``out`` (never a folder without ``run.json``)"""
+    resume: bool = False
+    """continue the run in ``out`` from its latest readable checkpoint"""
+    bc_warmstart: bool = False
+    """PPO only: behaviour-clone ``expert`` into the actor before training"""
+    expert: Any = "ism"
+    """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
+    bc_episodes: int = 16
+    """expert episodes for cloning (training seeds ``seed ..``)"""
+    bc_epochs: int = 30
+    """cloning epochs"""
+    bc_value_warmup: int = 0
+    """after cloning, env steps of PPO with the actor frozen so the critic fits first (part of timesteps)"""
+    bc_log_std: float | None = None
+    """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
+    eval_freq: int = 20_000
+    """env steps between validation evaluations (0: none)"""
+    eval_episodes: int = 5
+    """validation episodes per evaluation"""
+    eval_seed: int = VALIDATION_SEED0
+    """first validation seed (the block must lie in the validation range)"""
+    final_eval_episodes: int = 20
+    """test episodes on seeds 1_000_000.. after training (0: none)"""
+    checkpoint_freq: int = 50_000
+    """env steps between checkpoints"""
+    vec_env: str = "dummy"
+    """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv)"""
+    progress_bar: bool = True
+    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra)"""
+    verbose: int = 0
+    """SB3 verbosity"""
+    command: str | None = None
+    """the command line, for the run record"""
+    callbacks: list[Any] | None = field(default=None, repr=False)
+    """extra SB3 callbacks, run after ours (checkpoints, validation)"""
+
+    def __post_init__(self) -> None:
+        one_of("algo", self.algo, ALGOS)
+        if self.timesteps is not None:
+            as_int("timesteps", self.timesteps, 1)
+        as_int("seed", self.seed, 0)
+        if self.n_envs is not None:
+            as_int("n_envs", self.n_envs, 1)
+        self.env_kwargs = check_env_kwargs(self.env_kwargs)
+        if self.hyperparams is not None and not isinstance(self.hyperparams, (str, Path)):
+            raise TypeError(f"hyperparams: expected a path or None, got {self.hyperparams!r}")
+        if self.params is not None and not isinstance(self.params, dict):
+            raise TypeError(f"params: expected a dict or None, got {self.params!r}")
+        if self.out is not None and not isinstance(self.out, (str, Path)):
+            raise TypeError(f"out: expected a path or None, got {self.out!r}")
+        for name in ("force", "resume", "bc_warmstart", "progress_bar"):
+            as_bool(name, getattr(self, name))
+        for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0), ("eval_freq", 0),
+                          ("eval_episodes", 1), ("eval_seed", 0), ("final_eval_episodes", 0),
+                          ("checkpoint_freq", 1), ("verbose", 0)):
+            as_int(name, getattr(self, name), low)
+        check_seed_block(self.eval_seed, self.eval_episodes, "validation", "eval_seed")
+        keep = isinstance(self.bc_log_std, float) and math.isnan(self.bc_log_std)  # NaN: keep the YAML's
+        if self.bc_log_std is not None and not keep:
+            self.bc_log_std = as_float("bc_log_std", self.bc_log_std)
+        one_of("vec_env", self.vec_env, VEC_ENVS)
+        if self.command is not None and not isinstance(self.command, str):
+            raise TypeError(f"command: expected a str or None, got {self.command!r}")
+        if self.callbacks is not None and not isinstance(self.callbacks, (list, tuple)):
+            raise TypeError(f"callbacks: expected a list of SB3 callbacks or None, got {self.callbacks!r}")
+        if self.bc_warmstart and self.algo != "ppo":
+            raise ValueError(f"bc_warmstart: only implemented for ppo, got algo {self.algo!r}")
 
 
 # ---------------------------------------------------------------------------------------- arguments
@@ -85,7 +201,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"test episodes on seeds {TEST_SEED}.. after training (default 20; 0: none)")
     parser.add_argument("--checkpoint-freq", type=int, default=50_000,
                         help="env steps between checkpoints (default 50000)")
-    parser.add_argument("--vec-env", choices=("dummy", "subproc", "batched"), default="dummy",
+    parser.add_argument("--vec-env", choices=VEC_ENVS, default="dummy",
                         help="training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched "
                         "agents.vec_env.MJSISMSB3VecEnv (default dummy)")
     parser.add_argument("--no-progress-bar", action="store_true", help="no console progress bar")
@@ -100,164 +216,186 @@ def _log_std_arg(text: str) -> float | None:
     try:
         return float(text)
     except ValueError as exc:
-        raise ValueError(f"--bc-log-std: expected 'auto', 'keep' or a float, got {text!r}") from exc
+        raise ValueError(f"bc_log_std: expected 'auto', 'keep' or a float, got {text!r}") from exc
 
 
-def _check_int(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name}: expected an int >= {low}, got {value!r}")
-    if value < low:
-        raise ValueError(f"{name}: expected an int >= {low}, got {value}")
-    return int(value)
+# -------------------------------------------------------------------------------------------- steps
+@dataclass
+class _Plan:
+    """What a run needs once the config is resolved against the hyperparameters and a resumed record."""
+
+    config: TrainConfig
+    out: Path
+    hp: Any
+    n_envs: int
+    total: int
+    env_kwargs: dict[str, Any]
+    seed: int
+    record: dict[str, Any] | None  # the record of the run being resumed
 
 
-# ------------------------------------------------------------------------------------------ helpers
-def versions() -> dict[str, str]:
-    """Versions of the packages a result depends on, for run records and model cards."""
-    import gymnasium
-    import stable_baselines3
-    import torch
-
-    import mjs_env
-
-    return {"python": platform.python_version(), "numpy": np.__version__,
-            "gymnasium": gymnasium.__version__, "stable_baselines3": stable_baselines3.__version__,
-            "torch": torch.__version__, "mjs_env": mjs_env.__version__}
-
-
-def git_commit() -> str | None:
-    """The commit of the source tree (with ``-dirty`` if it has local changes), None outside git."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                             check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return sha + ("-dirty" if dirty else "")
+def _resolve(config: TrainConfig) -> _Plan:
+    """Read the hyperparameters (and, on resume, the run's record); check everything before any work."""
+    out = Path(config.out) if config.out is not None else Path("runs") / f"{config.algo}-seed{config.seed}"
+    env_kwargs, seed = dict(config.env_kwargs or {}), config.seed
+    params, hyperparams, n_envs = config.params, config.hyperparams, config.n_envs
+    record = None
+    if config.resume:
+        record = read_run(out)
+        if record.get("algo") != config.algo:
+            raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
+        env_kwargs, seed = record["env_kwargs"], record["seed"]
+        params, hyperparams, n_envs = record["params"], record["hyperparams_file"], record["n_envs"]
+    hp = load_hyperparams(config.algo, hyperparams, ENV_ID, overrides=params)
+    n_envs = hp.n_envs if n_envs is None else as_int("n_envs", n_envs, 1)
+    total = hp.n_timesteps if config.timesteps is None else config.timesteps
+    check_seed_block(seed, n_envs, "training", "seed")
+    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record)
 
 
-def make_env_fn(env_kwargs: dict[str, Any]) -> Any:
-    import gymnasium as gym
-
-    import mjs_env  # noqa: F401  (registers the env)
-
-    def make() -> Any:
-        return gym.make(ENV_ID, **env_kwargs)
-
-    return make
-
-
-def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
-                   vec_env: str = "dummy", stats_path: Path | None = None) -> Any:
-    """The training VecEnv (Monitor-wrapped, seeded ``seed..``), with ``VecNormalize`` if asked."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-
-    if vec_env == "batched":  # one batched step for all copies (agents.vec_env)
-        from stable_baselines3.common.vec_env import VecMonitor
-
-        from agents.vec_env import MJSISMSB3VecEnv
-
-        venv: Any = VecMonitor(MJSISMSB3VecEnv(num_envs=n_envs, **env_kwargs))
-        venv.seed(seed)
-    elif vec_env in ("dummy", "subproc"):
-        cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
-        venv = make_vec_env(make_env_fn(env_kwargs), n_envs=n_envs, seed=seed, vec_env_cls=cls)
-    else:
-        raise ValueError(f"--vec-env: expected 'dummy', 'subproc' or 'batched', got {vec_env!r}")
-    if stats_path is not None:
-        return VecNormalize.load(str(stats_path), venv)
-    if normalize is not None:
-        return VecNormalize(venv, **normalize)
-    return venv
+def _new_record(plan: _Plan) -> dict[str, Any]:
+    c = plan.config
+    return {"algo": c.algo, "seed": plan.seed, "n_envs": plan.n_envs, "env_id": ENV_ID,
+            "env_kwargs": plan.env_kwargs,
+            "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
+            "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
+            "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
+            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env}
 
 
-def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normalize: bool) -> Any:
-    """One sub-env per episode, seeded ``seed, seed + 1, ...``; normalization frozen, rewards raw."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
+    """``(model, training env, checkpoint resumed from or None, run record)``."""
+    from stable_baselines3 import PPO, SAC, TD3
 
-    venv = make_vec_env(make_env_fn(env_kwargs), n_envs=n_episodes, seed=seed)
-    if normalize:
-        venv = VecNormalize(venv, training=False, norm_reward=False)
-    return venv
+    from agents.load import stats_path_for
+
+    c, out = plan.config, plan.out
+    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
+    if plan.record is None:
+        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env)
+        kwargs = dict(plan.hp.algo_kwargs)
+        if "action_noise" in kwargs:
+            kwargs["action_noise"] = make_action_noise(kwargs["action_noise"], venv.action_space.shape[0])
+        model = cls(plan.hp.policy, venv, seed=plan.seed, device="cpu", verbose=c.verbose,
+                    tensorboard_log=str(out / "tb"), **kwargs)
+        return model, venv, None, _new_record(plan)
+    checkpoint = latest_good_checkpoint(out)
+    if checkpoint is None:
+        raise FileNotFoundError(f"resume: no readable checkpoint in {out / 'checkpoints'}")
+    stats = stats_path_for(checkpoint)
+    done = int(cls.load(str(checkpoint), device="cpu").num_timesteps)
+    # Fresh episodes after a resume: offset the seeds by the steps already taken, inside the
+    # training range (a block of n_envs seeds that cannot reach the test seeds).
+    first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
+    venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, c.vec_env,
+                          stats if stats.is_file() else None)
+    model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+    record = dict(plan.record)
+    record["resumed_from"] = record.get("resumed_from", []) + [str(checkpoint)]
+    return model, venv, checkpoint, record
 
 
-def _latest_checkpoint(out: Path) -> Path | None:
-    from agents.load import _CKPT
+def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
+    """Behaviour cloning into PPO's actor (and the critic's warm-up); True if PPO steps were taken."""
+    from agents.bc import actor_parameters, warm_start_ppo
 
-    found = []
-    for p in (out / "checkpoints").glob("*.zip"):
-        m = _CKPT.match(p.stem)
-        if m:
-            found.append((int(m["steps"]), p))
-    return max(found)[1] if found else None
+    c = plan.config
+    bc_info = warm_start_ppo(model, expert=c.expert, n_episodes=c.bc_episodes, epochs=c.bc_epochs,
+                             seed=plan.seed, env_kwargs=plan.env_kwargs, log_std=c.bc_log_std)
+    record["bc"] = bc_info
+    print(f"behaviour cloning from {c.expert!r}: loss {bc_info['loss_first']:.3g} -> "
+          f"{bc_info['loss_last']:.3g}, log_std {bc_info['log_std']:.2f}")
+    if c.bc_value_warmup <= 0:
+        return False
+    # Fit the critic to the cloned actor before PPO may move the actor: with an untrained
+    # critic the first advantages are noise, and the first updates would undo the clone.
+    frozen = [*actor_parameters(model.policy), model.policy.log_std]
+    for param in frozen:
+        param.requires_grad_(False)
+    model.learn(min(c.bc_value_warmup, plan.total - 1), reset_num_timesteps=True, progress_bar=False,
+                tb_log_name=c.algo)
+    for param in frozen:
+        param.requires_grad_(True)
+    return True
 
 
-def _continue_eval_log(callback: Any, path: Path) -> None:
-    """On resume, carry the earlier evaluations and the best score over (SB3 starts both afresh)."""
+def _continue_eval_log(callback: Any, path: Path, upto: int) -> None:
+    """On resume, carry the earlier evaluations (up to step ``upto``) and the best score over."""
     if not path.is_file():
         return
     with np.load(path) as data:
-        callback.evaluations_timesteps = data["timesteps"].tolist()
-        callback.evaluations_results = data["results"].tolist()
-        callback.evaluations_length = data["ep_lengths"].tolist()
+        keep = data["timesteps"] <= upto  # evaluations past a skipped (unreadable) checkpoint are dropped
+        callback.evaluations_timesteps = data["timesteps"][keep].tolist()
+        callback.evaluations_results = data["results"][keep].tolist()
+        callback.evaluations_length = data["ep_lengths"][keep].tolist()
     if callback.evaluations_results:
         callback.best_mean_reward = float(np.max(np.mean(callback.evaluations_results, axis=1)))
 
 
-def _prepare_out(out: Path, force: bool, resume: bool) -> None:
-    if resume:
-        if not (out / RUN_FILE).is_file():
-            raise FileNotFoundError(f"--resume: {out} holds no training run ({RUN_FILE} missing)")
-        return
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out: {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        if not force:
-            raise FileExistsError(f"--out: {out} exists and is not empty; pass --force to replace it "
-                                  "or --resume to continue it")
-        if not (out / RUN_FILE).is_file():  # never wipe a folder that is not one of our runs
-            raise FileExistsError(f"--out: {out} is not a training run folder ({RUN_FILE} missing); "
-                                  "refusing to delete it even with --force")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from agents.callbacks import SaveVecNormalizeCallback, SeededEvalCallback
+
+    c, out, n = plan.config, plan.out, plan.n_envs
+    callbacks: list[Any] = [CheckpointCallback(max(c.checkpoint_freq // n, 1), str(out / "checkpoints"),
+                                               name_prefix="rl_model", save_vecnormalize=True)]
+    if c.eval_freq > 0:
+        eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.env_kwargs, plan.hp.normalize is not None,
+                                 c.vec_env)
+        callbacks.append(SeededEvalCallback(
+            eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
+            best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
+            callback_on_new_best=SaveVecNormalizeCallback(out / "best_model_vecnormalize.pkl")))
+        if resumed:
+            _continue_eval_log(callbacks[-1], out / "eval" / "evaluations.npz", int(model.num_timesteps))
+    return callbacks + list(c.callbacks or [])
 
 
-def _write_run(out: Path, record: dict[str, Any]) -> None:
-    from mjs_ism.cli import _jsonable
+def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[bool, float, float]:
+    """``(interrupted, wall seconds, env steps/s)``; Ctrl-C and SIGTERM stop it cleanly."""
+    from stable_baselines3.common.callbacks import CallbackList
 
-    tmp = out / (RUN_FILE + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(record), indent=2, default=str) + "\n")
-    tmp.replace(out / RUN_FILE)
+    from agents.callbacks import sigterm_as_keyboard_interrupt
+
+    c = plan.config
+    remaining = plan.total - int(model.num_timesteps)
+    interrupted = False
+    t0, steps0 = time.perf_counter(), int(model.num_timesteps)
+    try:
+        with sigterm_as_keyboard_interrupt():
+            model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
+                        progress_bar=c.progress_bar, tb_log_name=c.algo)
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - t0
+    return interrupted, wall, (int(model.num_timesteps) - steps0) / max(wall, 1e-9)
 
 
-def _save(model: Any, path: Path) -> None:
-    """Save ``model`` to ``path`` and its VecNormalize statistics beside it."""
-    from agents.load import stats_path_for
+def _final_eval(plan: _Plan, result: dict[str, Any]) -> None:
+    """Test-seed costs of the chosen model (and of the last one) into ``result``."""
+    from agents.load import load_policy
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(str(path))
-    vn = model.get_vec_normalize_env()
-    if vn is not None:
-        vn.save(str(stats_path_for(path)))
+    n, out = plan.config.final_eval_episodes, plan.out
+    chosen = Path(result["model_path"])
+    costs = evaluate_cost(load_policy(chosen), n, TEST_SEED0, plan.env_kwargs)
+    result["eval_costs"], result["eval_cost_mean"] = costs, float(np.mean(costs))
+    if chosen.name != "model.zip":
+        last = evaluate_cost(load_policy(out / "model.zip"), n, TEST_SEED0, plan.env_kwargs)
+        result["final_model_cost_mean"] = float(np.mean(last))
+    else:
+        result["final_model_cost_mean"] = result["eval_cost_mean"]
 
 
 # -------------------------------------------------------------------------------------------- train
-def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None,
-          env_kwargs: dict[str, Any] | None = None, hyperparams: str | Path | None = None,
-          params: dict[str, Any] | None = None, out: str | Path | None = None, force: bool = False,
-          resume: bool = False, bc_warmstart: bool = False, expert: Any = "ism", bc_episodes: int = 16,
-          bc_epochs: int = 30, bc_value_warmup: int = 0, bc_log_std: float | None = None,
-          eval_freq: int = 20_000, eval_episodes: int = 5,
-          eval_seed: int = EVAL_SEED, final_eval_episodes: int = 20, checkpoint_freq: int = 50_000,
-          vec_env: str = "dummy", progress_bar: bool = True, verbose: int = 0,
-          command: str | None = None, callbacks: list[Any] | None = None) -> dict[str, Any]:
-    """Train an agent and return the run summary (see :func:`add_arguments` for the parameters).
+def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
+    """Train an agent and return the run summary.
 
-    ``callbacks`` are extra SB3 callbacks run after ours (checkpoints, validation).
+    Parameters
+    ----------
+    config : TrainConfig, optional
+        The run. Keywords (the field names of :class:`TrainConfig`) build one, or replace fields of
+        ``config``.
 
     Returns
     -------
@@ -267,169 +405,66 @@ def train(algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs
         ``final_model_cost_mean``, ``out``, ``interrupted``, ``wall_s``.
     """
     import torch
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
-    from agents.callbacks import SaveVecNormalizeCallback, SeededEvalCallback, sigterm_as_keyboard_interrupt
-    from agents.load import load_policy
-
+    if config is None:
+        config = TrainConfig(**kwargs)
+    elif not isinstance(config, TrainConfig):
+        raise TypeError(f"config: expected a TrainConfig or None, got {type(config).__name__}")
+    elif kwargs:
+        config = dataclasses.replace(config, **kwargs)
     torch.set_num_threads(1)
-    if algo not in ALGOS:
-        raise ValueError(f"--algo: expected one of {ALGOS}, got {algo!r}")
-    if timesteps is not None:
-        _check_int("--timesteps", timesteps, 1)
-    _check_int("--seed", seed, 0)
-    for name, value, low in (("--eval-freq", eval_freq, 0), ("--eval-episodes", eval_episodes, 1),
-                             ("--final-eval-episodes", final_eval_episodes, 0),
-                             ("--checkpoint-freq", checkpoint_freq, 1), ("--bc-episodes", bc_episodes, 1),
-                             ("--bc-epochs", bc_epochs, 1), ("--eval-seed", eval_seed, 0),
-                             ("--bc-value-warmup", bc_value_warmup, 0)):
-        _check_int(name, value, low)
-    if bc_warmstart and algo != "ppo":
-        raise ValueError(f"--bc-warmstart: only implemented for ppo, got --algo {algo}")
-    out = Path(out) if out is not None else Path("runs") / f"{algo}-seed{seed}"
-
-    if resume:
-        if not (out / RUN_FILE).is_file():
-            raise FileNotFoundError(f"--resume: {out} holds no training run ({RUN_FILE} missing)")
-        record = json.loads((out / RUN_FILE).read_text())
-        if record["algo"] != algo:
-            raise ValueError(f"--resume: {out} is a {record['algo']} run, got --algo {algo}")
-        env_kwargs, seed = record["env_kwargs"], record["seed"]
-        params, hyperparams = record["params"], record["hyperparams_file"]
-        n_envs = record["n_envs"]
-    hp = load_hyperparams(algo, hyperparams, ENV_ID, overrides=params)
-    env_kwargs = dict(env_kwargs or {})
-    n_envs = hp.n_envs if n_envs is None else _check_int("--n-envs", n_envs, 1)
-    total = hp.n_timesteps if timesteps is None else timesteps
-    if seed + n_envs > TEST_SEED:
-        raise ValueError(f"--seed: training seeds {seed}..{seed + n_envs - 1} would reach the test seeds "
-                         f"from {TEST_SEED}")
-    # Validate env kwargs now, with a clear message, rather than deep inside make_vec_env.
+    plan = _resolve(config)
+    prepare_out(plan.out, config.force, config.resume)
+    record: dict[str, Any] = plan.record or {}
+    started = False
     try:
-        make_env_fn(env_kwargs)().close()
-    except TypeError as exc:
-        raise TypeError(f"--env-kwargs: {exc}") from exc
-
-    _prepare_out(out, force, resume)
-    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
-    checkpoint = _latest_checkpoint(out) if resume else None
-    if resume and checkpoint is None:
-        raise FileNotFoundError(f"--resume: no checkpoint in {out / 'checkpoints'}")
-
-    if checkpoint is not None:
-        from agents.load import stats_path_for
-
-        stats = stats_path_for(checkpoint)
-        model0 = cls.load(str(checkpoint), device="cpu")
-        done = int(model0.num_timesteps)
-        # Fresh episodes after a resume: offset the seeds by the steps already taken.
-        venv = make_train_env(n_envs, (seed + done) % (TEST_SEED - n_envs), env_kwargs, hp.normalize,
-                              vec_env, stats if stats.is_file() else None)
-        model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
-        record["resumed_from"] = record.get("resumed_from", []) + [str(checkpoint)]
-    else:
-        venv = make_train_env(n_envs, seed, env_kwargs, hp.normalize, vec_env)
-        kwargs = dict(hp.algo_kwargs)
-        if "action_noise" in kwargs:
-            kwargs["action_noise"] = make_action_noise(kwargs["action_noise"], venv.action_space.shape[0])
-        model = cls(hp.policy, venv, seed=seed, device="cpu", verbose=verbose,
-                    tensorboard_log=str(out / "tb"), **kwargs)
-        record = {"algo": algo, "seed": seed, "n_envs": n_envs, "env_id": ENV_ID, "env_kwargs": env_kwargs,
-                  "hyperparams_file": str(hyperparams) if hyperparams is not None else None,
-                  "params": params or {}, "hyperparams": hp.raw, "command": command,
-                  "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED,
-                  "eval_seed": eval_seed, "bc_warmstart": bc_warmstart}
-    record["timesteps"] = total
-    remaining = total - int(model.num_timesteps)
-    if remaining <= 0:
-        raise ValueError(f"--timesteps: the run is already at {model.num_timesteps} steps; ask for more "
-                         f"than that (the total), got {total}")
-    _write_run(out, record)
-
-    warmed = False
-    if bc_warmstart and checkpoint is None:
-        from agents.bc import warm_start_ppo
-
-        bc_info = warm_start_ppo(model, expert=expert, n_episodes=bc_episodes, epochs=bc_epochs,
-                                 seed=seed, env_kwargs=env_kwargs, log_std=bc_log_std)
-        record["bc"] = bc_info
-        print(f"behaviour cloning from {expert!r}: loss {bc_info['loss_first']:.3g} -> "
-              f"{bc_info['loss_last']:.3g}, log_std {bc_info['log_std']:.2f}")
-        if bc_value_warmup > 0:
-            # Fit the critic to the cloned actor before PPO may move the actor: with an untrained
-            # critic the first advantages are noise, and the first updates would undo the clone.
-            from agents.bc import _actor_parameters
-
-            frozen = [*_actor_parameters(model.policy), model.policy.log_std]
-            for param in frozen:
-                param.requires_grad_(False)
-            model.learn(min(bc_value_warmup, total - 1), reset_num_timesteps=True, progress_bar=False,
-                        tb_log_name=algo)
-            for param in frozen:
-                param.requires_grad_(True)
-            warmed = True
-            remaining = total - int(model.num_timesteps)
-
-    extra_callbacks = list(callbacks or [])
-    callbacks = [CheckpointCallback(max(checkpoint_freq // n_envs, 1), str(out / "checkpoints"),
-                                               name_prefix="rl_model", save_vecnormalize=True)]
-    if eval_freq > 0:
-        eval_env = make_eval_env(eval_episodes, eval_seed, env_kwargs, hp.normalize is not None)
-        callbacks.append(SeededEvalCallback(
-            eval_env, seed=eval_seed, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n_envs, 1),
-            best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
-            callback_on_new_best=SaveVecNormalizeCallback(out / "best_model_vecnormalize.pkl")))
-        if checkpoint is not None:
-            _continue_eval_log(callbacks[-1], out / "eval" / "evaluations.npz")
-    callbacks += extra_callbacks
-
-    interrupted = False
-    reset = checkpoint is None and not warmed
-    t0, steps0 = time.perf_counter(), int(model.num_timesteps)
-    try:
-        with sigterm_as_keyboard_interrupt():
-            model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
-                        progress_bar=progress_bar, tb_log_name=algo)
-    except KeyboardInterrupt:
-        interrupted = True
-    wall = time.perf_counter() - t0
-    sps = (int(model.num_timesteps) - steps0) / max(wall, 1e-9)
-    # A checkpoint at the current step, so --resume picks up exactly here (also after Ctrl-C/kill).
-    (out / "checkpoints").mkdir(exist_ok=True)
-    _save(model, out / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip")
-    _save(model, out / "model.zip")
-    venv.close()
-
-    result: dict[str, Any] = {"algo": algo, "timesteps": int(model.num_timesteps), "seed": seed,
-                              "model_path": None, "env_steps_per_s": sps, "eval_cost_mean": None,
-                              "eval_costs": None, "final_model_cost_mean": None, "out": str(out),
-                              "interrupted": interrupted, "wall_s": wall}
-    chosen = out / ("best_model.zip" if (out / "best_model.zip").is_file() else "model.zip")
-    result["model_path"] = str(chosen)
-    if final_eval_episodes > 0 and not interrupted:
-        costs = evaluate_cost(load_policy(chosen), final_eval_episodes, TEST_SEED, env_kwargs)
-        result["eval_costs"], result["eval_cost_mean"] = costs, float(np.mean(costs))
-        if chosen.name != "model.zip":
-            last = evaluate_cost(load_policy(out / "model.zip"), final_eval_episodes, TEST_SEED, env_kwargs)
-            result["final_model_cost_mean"] = float(np.mean(last))
-        else:
-            result["final_model_cost_mean"] = result["eval_cost_mean"]
+        model, venv, checkpoint, record = _build_model(plan)
+        record["timesteps"] = plan.total
+        if plan.total - int(model.num_timesteps) <= 0:
+            raise ValueError(f"timesteps: the run is already at {model.num_timesteps} steps; ask for more "
+                             f"than that (the total), got {plan.total}")
+        record["status"] = "running"
+        write_run(plan.out, record)
+        started = True
+        warmed = config.bc_warmstart and checkpoint is None and _warm_start(plan, model, record)
+        callbacks = _callbacks(plan, model, resumed=checkpoint is not None)
+        interrupted, wall, sps = _learn(plan, model, callbacks, reset=checkpoint is None and not warmed)
+        # A checkpoint at the current step, so resume picks up exactly here (also after Ctrl-C/kill).
+        save_model(model, plan.out / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip")
+        save_model(model, plan.out / "model.zip")
+        venv.close()
+        chosen = plan.out / ("best_model.zip" if (plan.out / "best_model.zip").is_file() else "model.zip")
+        result: dict[str, Any] = {"algo": config.algo, "timesteps": int(model.num_timesteps),
+                                  "seed": plan.seed, "model_path": str(chosen), "env_steps_per_s": sps,
+                                  "eval_cost_mean": None, "eval_costs": None, "final_model_cost_mean": None,
+                                  "out": str(plan.out), "interrupted": interrupted, "wall_s": wall}
+        if config.final_eval_episodes > 0 and not interrupted:
+            _final_eval(plan, result)
+    except BaseException as exc:
+        if started or not config.resume:
+            # The record says the run crashed; a rerun into a folder that holds no model yet is allowed
+            # (agents.runs.prepare_out). A resume refused before it started leaves its record alone.
+            record.setdefault("algo", config.algo)
+            record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")
+            write_run(plan.out, record)
+        raise
     record["result"] = result
-    _write_run(out, record)
+    record["status"] = "interrupted" if interrupted else "done"
+    record.pop("error", None)
+    write_run(plan.out, record)
 
     state = "interrupted, checkpoint saved" if interrupted else "done"
-    print(f"{algo} {state}: {model.num_timesteps} steps in {wall:.0f} s ({sps:.0f} env steps/s); "
+    print(f"{config.algo} {state}: {model.num_timesteps} steps in {wall:.0f} s ({sps:.0f} env steps/s); "
           f"model {chosen}")
     if result["eval_cost_mean"] is not None:
-        print(f"test cost on seeds {TEST_SEED}..{TEST_SEED + final_eval_episodes - 1}: "
+        print(f"test cost on seeds {TEST_SEED0}..{TEST_SEED0 + config.final_eval_episodes - 1}: "
               f"mean {result['eval_cost_mean']:.4g} (last model {result['final_model_cost_mean']:.4g})")
     return result
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Entry point of ``mjs-ism train``."""
-    return train(
+    return train(TrainConfig(
         algo=args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
         env_kwargs=parse_env_kwargs(args.env_kwargs), hyperparams=args.hyperparams,
         params=parse_env_kwargs(args.params) if args.params else None, out=args.out,
@@ -440,12 +475,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
         vec_env=args.vec_env, progress_bar=not args.no_progress_bar, verbose=args.verbose,
         command=" ".join(getattr(args, "argv", None) or sys.argv),
-    )
+    ))
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same arguments as ``mjs-ism train``."""
-    from mjs_ism.cli import write_json
+    from mjs_env.jsonio import write_json
 
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
     add_arguments(parser)
@@ -458,7 +493,7 @@ def main(argv: list[str] | None = None) -> int:
             raise FileExistsError(f"--json: {args.json} exists; pass --force to overwrite it")
         result = run(args)
         if args.json:
-            print(f"wrote {write_json(args.json, result, force=args.force)}")
+            print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -173,7 +173,8 @@ def test_behaviour_cloning_lowers_the_loss_and_tracks_better_than_zero(tmp_path)
     import torch
     from stable_baselines3 import PPO
 
-    from agents.train import _save, make_train_env
+    from agents.envs import make_train_env
+    from agents.runs import save_model as _save
 
     torch.manual_seed(0)
     venv = make_train_env(1, 0, {}, {"norm_obs": True, "norm_reward": True})
@@ -239,11 +240,11 @@ def test_bad_arguments_give_clear_errors(trained_run, tmp_path, capsys):
     out = trained_run[0]
     with pytest.raises(ValueError, match="expected one of"):
         train(algo="dqn", out=tmp_path / "a", **FAST)
-    with pytest.raises(ValueError, match="--timesteps: expected an int >= 1, got -5"):
+    with pytest.raises(ValueError, match="timesteps: expected an int >= 1, got -5"):
         train(timesteps=-5, out=tmp_path / "b", **FAST)
     with pytest.raises(FileExistsError, match="--force"):
         train(timesteps=64, out=out, **FAST)
-    with pytest.raises(TypeError, match="--env-kwargs"):
+    with pytest.raises(TypeError, match="env_kwargs"):
         train(timesteps=64, out=tmp_path / "c", env_kwargs={"no_such_kwarg": 1}, **FAST)
     with pytest.raises(FileNotFoundError, match="no model"):
         load_policy(tmp_path / "missing.zip")

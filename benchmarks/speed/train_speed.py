@@ -1,6 +1,6 @@
 """PPO training speed (env steps/s) on MJS-ISM-v0 next to Pendulum-v1, same hyperparameters, one run.
 
-``python -m benchmarks.train_speed --steps 20000`` trains PPO with ``agents/hyperparams/ppo.yml``
+``python -m benchmarks.speed.train_speed --steps 20000`` trains PPO with ``agents/hyperparams/ppo.yml``
 (network, n_steps, batch size, epochs, VecNormalize, n_envs) for ``--steps`` env steps on each env in
 turn, in this process, and reports wall-clock env steps per second of ``model.learn`` (rollouts and
 gradient updates together, no evaluation, no progress bar). Pendulum-v1 is the reference: a
@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mjs_env.protocol import ENV_ID
+
 __all__ = ["main", "measure"]
 
 
@@ -31,12 +33,12 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_en
 
     import mjs_env  # noqa: F401
     from agents.config import load_hyperparams
-    from agents.train import make_train_env
+    from agents.envs import make_train_env
 
     torch.set_num_threads(1)
     hp = load_hyperparams("ppo")
     n = hp.n_envs if n_envs is None else n_envs
-    if env_id == "MJS-ISM-v0":
+    if env_id == ENV_ID:
         venv = make_train_env(n, seed, {}, hp.normalize, vec_env)
     else:
         venv = make_vec_env(env_id, n_envs=n, seed=seed)
@@ -52,7 +54,7 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_en
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.train_speed",
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.train_speed",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000,
                         help="env steps per measurement (default 20000)")
@@ -66,11 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.json and Path(args.json).exists() and not args.force:
         print(f"{parser.prog}: error: --json: {args.json} exists; pass --force", file=sys.stderr)
         return 2
-    from agents.train import git_commit, versions
+    from agents.runs import git_commit, versions
 
     rows = [measure("Pendulum-v1", args.steps, args.seed),
-            measure("MJS-ISM-v0", args.steps, args.seed, "dummy"),
-            measure("MJS-ISM-v0", args.steps, args.seed, "batched")]
+            measure(ENV_ID, args.steps, args.seed, "dummy"),
+            measure(ENV_ID, args.steps, args.seed, "batched")]
     ref = rows[0]["env_steps_per_s"]
     print(f"PPO training speed, {args.steps} env steps each, hyperparameters agents/hyperparams/ppo.yml")
     for r in rows:
@@ -79,9 +81,9 @@ def main(argv: list[str] | None = None) -> int:
               f"env steps/s ({r['relative_to_pendulum']:.2f}x Pendulum-v1)")
     result = {"steps": args.steps, "results": rows, "versions": versions(), "commit": git_commit()}
     if args.json:
-        from mjs_ism.cli import write_json
+        from mjs_env.jsonio import write_json
 
-        print(f"wrote {write_json(args.json, result, force=args.force)}")
+        print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
     else:
         print(json.dumps({"results": rows})[:2000])
     return 0

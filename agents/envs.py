@@ -1,0 +1,136 @@
+"""The SB3 env stacks of training and evaluation, and the check of ``env_kwargs`` before any work.
+
+Training stack (:func:`make_train_env`), by ``vec_env``:
+
+=========== ===========================================================================
+``dummy``   ``VecNormalize(DummyVecEnv([Monitor(gym.make(...)) x n]))`` (SB3's ``make_vec_env``)
+``subproc`` the same over ``SubprocVecEnv`` (one worker process per env)
+``batched`` ``VecNormalize(VecMonitor(MJSISMSB3VecEnv(n)))``: one batched step for all copies
+=========== ===========================================================================
+
+(``VecNormalize`` only when the hyperparameters ask for it.) The evaluation stack
+(:func:`make_eval_env`) has the same layers of ``VecEnvWrapper`` as the training stack, because SB3's
+``sync_envs_normalization`` walks both stacks in step and fails if they differ; it steps the single
+env (``DummyVecEnv``) in every mode, so validation episodes are those of ``gym.make`` whatever the
+training ``vec_env``.
+
+Env construction goes through :class:`EnvFactory`, a module-level picklable callable that imports
+``mjs_env`` itself: ``SubprocVecEnv`` workers (forkserver or spawn) start without the parent's
+imports, and ``gym.make("MJS-ISM-v0")`` needs the registration that importing ``mjs_env`` does.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mjs_env._checks import as_bool, one_of
+from mjs_env.protocol import ENV_ID, check_seed_block
+
+__all__ = ["VEC_ENVS", "EnvFactory", "check_env_kwargs", "make_eval_env", "make_train_env"]
+
+VEC_ENVS = ("dummy", "subproc", "batched")
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """``EnvFactory(env_kwargs)()`` is ``gym.make("MJS-ISM-v0", **env_kwargs)``, in any process."""
+
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __call__(self) -> Any:
+        import gymnasium as gym
+
+        import mjs_env  # noqa: F401  (registers the env: needed in worker processes)
+
+        return gym.make(ENV_ID, **self.env_kwargs)
+
+
+def check_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """``env_kwargs`` checked against ``MJSISMEnv``'s keywords, then by building the env once.
+
+    Unknown keywords raise TypeError; a keyword whose default is a bool takes only a bool
+    (``observe_mode="no"`` would otherwise be truthy and observe the mode); every other check is
+    the env's own. Errors name ``env_kwargs`` and the keyword.
+    """
+    from mjs_env.env import MJSISMEnv
+
+    if env_kwargs is None:
+        return {}
+    if not isinstance(env_kwargs, dict):
+        raise TypeError(f"env_kwargs: expected a dict of gym.make keywords, got {env_kwargs!r}")
+    params = inspect.signature(MJSISMEnv.__init__).parameters
+    allowed = [n for n in params if n != "self"]
+    for key, value in env_kwargs.items():
+        if key not in params or key == "self":
+            raise TypeError(f"env_kwargs: unknown keyword {key!r}; expected some of {allowed}")
+        if isinstance(params[key].default, bool):
+            as_bool(f"env_kwargs[{key!r}]", value)
+    try:
+        EnvFactory(dict(env_kwargs))().close()
+    except TypeError as exc:
+        raise TypeError(f"env_kwargs: {exc}") from exc
+    except ValueError as exc:
+        raise ValueError(f"env_kwargs: {exc}") from exc
+    return dict(env_kwargs)
+
+
+def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
+                   vec_env: str = "dummy", stats_path: Path | None = None) -> Any:
+    """The training VecEnv, its env ``i`` seeded ``seed + i`` (training seeds only).
+
+    Parameters
+    ----------
+    n_envs, seed : int
+        Copies and the seed of the first; ``seed .. seed + n_envs - 1`` must be training seeds.
+    env_kwargs : dict
+        ``gym.make`` keywords.
+    normalize : dict or None
+        ``VecNormalize`` keywords (None: no normalization).
+    vec_env : {"dummy", "subproc", "batched"}
+        See the module notes.
+    stats_path : Path, optional
+        Saved ``VecNormalize`` statistics to continue from (a resumed run).
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
+
+    one_of("vec_env", vec_env, VEC_ENVS)
+    check_seed_block(seed, n_envs, "training", "seed")
+    if vec_env == "batched":  # one batched step for all copies (agents.vec_env)
+        from agents.vec_env import MJSISMSB3VecEnv
+
+        venv: Any = VecMonitor(MJSISMSB3VecEnv(num_envs=n_envs, **env_kwargs))
+        venv.seed(seed)
+    else:
+        cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
+        venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+    if stats_path is not None:
+        return VecNormalize.load(str(stats_path), venv)
+    if normalize is not None:
+        return VecNormalize(venv, **normalize)
+    return venv
+
+
+def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normalize: bool,
+                  vec_env: str = "dummy") -> Any:
+    """One sub-env per episode, seeded ``seed, seed + 1, ...``; normalization frozen, rewards raw.
+
+    ``vec_env`` is the training stack's: with ``"batched"`` a ``VecMonitor`` layer is added so that
+    the wrapper layers match the training stack's (see the module notes).
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+    one_of("vec_env", vec_env, VEC_ENVS)
+    if vec_env == "batched":
+        venv: Any = VecMonitor(DummyVecEnv([EnvFactory(dict(env_kwargs))] * n_episodes))
+    else:
+        from stable_baselines3.common.env_util import make_vec_env
+
+        venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_episodes, seed=seed)
+    venv.seed(seed)
+    if normalize:
+        venv = VecNormalize(venv, training=False, norm_reward=False)
+    return venv
