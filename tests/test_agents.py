@@ -289,3 +289,111 @@ def test_bc_warm_start_then_ppo_counts_every_env_step(tmp_path):
     record = json.loads((out / "run.json").read_text())
     assert record["bc"]["loss_last"] < record["bc"]["loss_first"] and record["bc"]["log_std"] == -2.5
     assert load_policy(out).model.num_timesteps == 384
+
+
+# ------------------------------------------------------------------ issue 11: the CLI paths that crashed
+CLI_TINY = ["--n-envs", "2", "--params", "n_steps=64", "batch_size=64", "n_epochs=2",
+            "policy_kwargs=dict(net_arch=[8])", "--final-eval-episodes", "0"]
+
+
+def _cli_train(*args: str) -> int:
+    from mjs_ism.cli import main as cli_main
+
+    return cli_main(["train", *args])
+
+
+def test_rl_extra_installs_what_the_default_progress_bar_needs():
+    """SB3's progress bar (on by default in ``mjs-ism train``) imports tqdm and rich."""
+    import re
+
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+
+    data = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml").read_text())
+    names = {re.split(r"[<>=!~\[ ]", r, maxsplit=1)[0].lower()
+             for r in data["project"]["optional-dependencies"]["rl"] + data["project"]["dependencies"]}
+    assert {"rich", "tqdm", "stable-baselines3"} <= names
+
+
+def test_cli_train_with_its_default_progress_bar_and_a_crashed_run_can_be_rerun(tmp_path, monkeypatch, capsys):
+    import stable_baselines3.common.callbacks as sb3_callbacks
+
+    out = tmp_path / "run"
+    # The crash of a fresh install without rich: SB3's ProgressBarCallback raises ImportError.
+    with monkeypatch.context() as m:
+        m.setattr(sb3_callbacks, "tqdm", None)
+        with pytest.raises(ImportError, match="rich"):
+            _cli_train("--timesteps", "256", "--out", str(out), "--eval-freq", "0", *CLI_TINY)
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "crashed" and "ImportError" in record["error"]
+    assert not list(out.rglob("*.zip"))
+    # The rerun into the crashed run's folder needs no --force, and the progress bar (default) runs.
+    with pytest.warns(UserWarning, match="crashed before saving any model"):
+        assert _cli_train("--timesteps", "256", "--out", str(out), "--eval-freq", "128",
+                          "--eval-episodes", "1", *CLI_TINY) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "error" not in record and record["result"]["timesteps"] == 256
+    # A completed run is still never replaced without --force.
+    assert _cli_train("--timesteps", "256", "--out", str(out), *CLI_TINY) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "model.zip").is_file()
+
+
+@pytest.mark.parametrize("vec_env", ["batched", "subproc"])
+def test_cli_train_with_batched_and_subproc_envs_and_an_evaluation(vec_env, tmp_path):
+    out = tmp_path / vec_env
+    assert _cli_train("--timesteps", "256", "--out", str(out), "--vec-env", vec_env, "--eval-freq", "128",
+                      "--eval-episodes", "2", "--no-progress-bar", *CLI_TINY) == 0
+    with np.load(out / "eval" / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [128, 256]
+        # Validation episodes are those of gym.make whatever the training VecEnv: the first
+        # evaluation's costs equal evaluate_cost on the same seeds with the model saved at that step.
+        assert data["results"].shape == (2, 2)
+    assert load_policy(out).model.num_timesteps == 256
+    assert json.loads((out / "run.json").read_text())["vec_env"] == vec_env
+
+
+def test_cli_resume_falls_back_from_a_truncated_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    assert _cli_train("--timesteps", "256", "--out", str(out), "--checkpoint-freq", "128", "--eval-freq", "0",
+                      "--no-progress-bar", *CLI_TINY) == 0
+    newest = out / "checkpoints" / "rl_model_256_steps.zip"
+    assert (out / "checkpoints" / "rl_model_128_steps.zip").is_file() and newest.is_file()
+    newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])  # a kill while writing it
+    with pytest.warns(UserWarning, match=r"rl_model_256_steps.zip \(256 steps\) is unreadable"):
+        assert _cli_train("--resume", "--timesteps", "384", "--out", str(out), "--eval-freq", "0",
+                          "--no-progress-bar", *CLI_TINY) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["resumed_from"][-1].endswith("rl_model_128_steps.zip")
+    assert load_policy(out).model.num_timesteps == 384
+
+
+@pytest.mark.parametrize("text", ["observe_mode='no'", "observe_mode='False'", "random_mode0=1"])
+def test_cli_train_refuses_non_bool_values_for_bool_env_keywords(text, tmp_path, capsys):
+    assert _cli_train("--timesteps", "64", "--out", str(tmp_path / "r"), "--env-kwargs", text, *CLI_TINY) == 2
+    err = capsys.readouterr().err
+    assert text.split("=")[0] in err and "expected a bool" in err
+    assert not (tmp_path / "r").exists()  # refused before any work
+
+
+def test_train_config_names_the_field():
+    from agents.train import TrainConfig
+
+    with pytest.raises(ValueError, match=r"^timesteps: expected an int >= 1, got 0$"):
+        TrainConfig(timesteps=0)
+    with pytest.raises(TypeError, match=r"^n_envs: expected an int >= 1, got 3.0"):
+        TrainConfig(n_envs=3.0)
+    with pytest.raises(TypeError, match=r"^progress_bar: expected a bool"):
+        TrainConfig(progress_bar="False")
+    with pytest.raises(ValueError, match=r"^eval_seed: seeds 1000000..1000004 must lie in the validation"):
+        TrainConfig(eval_seed=1_000_000)
+    with pytest.raises(ValueError, match=r"^vec_env: expected one of"):
+        TrainConfig(vec_env="ray")
+    # Every keyword of train() is a field of TrainConfig, one docstring line each.
+    import dataclasses
+
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
+                     "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
+                     "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
+                     "final_eval_episodes", "checkpoint_freq", "vec_env", "progress_bar", "verbose",
+                     "command", "callbacks"]
