@@ -36,6 +36,7 @@ __all__ = [
     "linear_schedule",
     "load_hyperparams",
     "parse_env_kwargs",
+    "parse_normalize",
 ]
 
 ALGOS = ("ppo", "sac", "td3")
@@ -102,7 +103,9 @@ def _eval_policy_kwargs(text: str) -> dict[str, Any]:
     return value
 
 
-def _parse_normalize(value: Any, extra: Any) -> dict[str, Any] | None:
+def parse_normalize(value: Any, extra: Any = None) -> dict[str, Any] | None:
+    """``VecNormalize`` keywords from rl-zoo3's ``normalize`` (bool, dict or dict literal) and
+    ``normalize_kwargs`` entries; None for no normalization."""
     if value is False or value is None:
         return None
     if value is True:
@@ -171,7 +174,7 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
     n_envs = int(raw.get("n_envs", 1))
     if n_envs < 1:
         raise ValueError(f"n_envs: expected an int >= 1, got {n_envs}")
-    normalize = _parse_normalize(raw.get("normalize", False), raw.get("normalize_kwargs"))
+    normalize = parse_normalize(raw.get("normalize", False), raw.get("normalize_kwargs"))
     kwargs = {k: v for k, v in raw.items() if k not in _ZOO_KEYS}
     if isinstance(kwargs.get("policy_kwargs"), str):
         kwargs["policy_kwargs"] = _eval_policy_kwargs(kwargs["policy_kwargs"])

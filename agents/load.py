@@ -10,6 +10,23 @@ File conventions (written by :mod:`agents.train` and :mod:`agents.bc`): next to 
 observation statistics are ``X_vecnormalize.pkl``; SB3 checkpoints ``rl_model_<N>_steps.zip`` use
 ``rl_model_vecnormalize_<N>_steps.pkl``. A run folder holds ``best_model.zip`` (best on the
 validation seeds) and ``model.zip`` (the last one); the folder loads ``best_model.zip`` if present.
+
+rl-zoo3 runs (``logs/<algo>/<env>_<k>/``: ``<env>.zip``, ``best_model.zip``, checkpoints, and the
+statistics in ``<env>/vecnormalize.pkl`` beside ``<env>/config.yml``) load as they are: a folder
+loads ``best_model.zip``, else ``model.zip``, else the one ``X.zip`` that has an ``X/`` folder, and the
+statistics are looked for, in order, at ``X_vecnormalize.pkl`` (also the checkpoint name),
+``vecnormalize.pkl`` beside the zip, ``X/vecnormalize.pkl`` and ``*/vecnormalize.pkl`` (one only).
+
+Never scored on the wrong inputs. When no statistics are found, the run's record decides: our
+``run.json`` (its hyperparameters' ``normalize``; behaviour-cloning runs always normalize) or
+rl-zoo3's ``config.yml``. A model trained with normalization whose statistics are missing is refused
+(:class:`MissingNormalizationError`); one trained without loads on raw observations; one with no
+record at all is refused too, since a model zip does not say whether its network saw normalized
+observations: pass ``stats=None`` to assert it saw raw ones (or ``stats=PATH``). Models saved by
+sb3-contrib load with the matching class when ``sb3_contrib`` is importable (``RecurrentPPO``'s
+hidden state is threaded through ``predict``'s ``state`` / ``episode_start``, as
+:func:`agents.rollout.rollout` and ``benchmarks.compare`` pass them); without it, or for an
+algorithm whose actions are not continuous, they are refused with the reason.
 """
 
 from __future__ import annotations
@@ -22,9 +39,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 
-__all__ = ["PRETRAINED_DIR", "SB3Policy", "load_policy", "pretrained_names", "resolve_model_files"]
+__all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "load_policy",
+           "pretrained_names", "resolve_model_files", "trained_with_normalization"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
@@ -61,7 +80,11 @@ def resolve_model_files(path_or_name: str | Path) -> tuple[Path, Path | None]:
                 p = p / f"{stem}.zip"
                 break
         else:
-            raise FileNotFoundError(f"load_policy: no best_model.zip or model.zip in folder {p}")
+            zoo = sorted(z for z in p.glob("*.zip") if (p / z.stem).is_dir())  # rl-zoo3: <env>.zip + <env>/
+            if len(zoo) != 1:
+                raise FileNotFoundError(f"load_policy: no best_model.zip or model.zip in folder {p} (nor "
+                                        "one rl-zoo3 <env>.zip beside its <env>/ folder)")
+            p = zoo[0]
     elif not p.is_file() and p.with_suffix(".zip").is_file():
         p = p.with_suffix(".zip")
     if not p.is_file():
@@ -69,12 +92,111 @@ def resolve_model_files(path_or_name: str | Path) -> tuple[Path, Path | None]:
             f"load_policy: no model at {str(path_or_name)!r}: expected a run folder, a .zip file or "
             f"one of the shipped names {pretrained_names()}"
         )
-    stats = stats_path_for(p)
-    return p, (stats if stats.is_file() else None)
+    return p, find_stats(p)
+
+
+def _stats_candidates(model_path: Path) -> list[Path]:
+    d = model_path.parent
+    return [stats_path_for(model_path), d / "vecnormalize.pkl", d / model_path.stem / "vecnormalize.pkl"]
+
+
+def find_stats(model_path: Path) -> Path | None:
+    """The ``VecNormalize`` statistics of ``model_path`` (our layout, then rl-zoo3's), None if none.
+
+    Raises ValueError if several subfolders hold a ``vecnormalize.pkl`` and none is the model's own.
+    """
+    for c in _stats_candidates(model_path):
+        if c.is_file():
+            return c
+    found = sorted(model_path.parent.glob("*/vecnormalize.pkl"))
+    if len(found) > 1:
+        raise ValueError(f"load_policy: several statistics beside {model_path} ({[str(f) for f in found]}); "
+                         "pass stats=PATH to choose")
+    return found[0] if found else None
+
+
+class _ZooLoader(yaml.SafeLoader):
+    """Safe YAML loader that also reads rl-zoo3's ``config.yml`` (an OrderedDict of (key, value) pairs)."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
+    # The tag's argument list holds one list of [key, value] pairs.
+    if not isinstance(node, yaml.SequenceNode) or not node.value:
+        return {}
+    pairs = loader.construct_sequence(node.value[0], deep=True)
+    return {str(k): v for k, v in pairs}
+
+
+_ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def _normalizes(value: Any, extra: Any = None) -> bool:
+    from agents.config import parse_normalize
+
+    kwargs = parse_normalize(value, extra)
+    return kwargs is not None and bool(kwargs.get("norm_obs", True))
+
+
+def trained_with_normalization(model_path: Path) -> tuple[bool | None, str]:
+    """Whether the run of ``model_path`` normalized observations, and the record that says so.
+
+    ``(None, "")`` when no record is found (a bare model zip): SB3's zip does not say.
+    """
+    model_path = Path(model_path)
+    for d in (model_path.parent, model_path.parent.parent):  # the run folder, or checkpoints/ within it
+        run = d / "run.json"
+        if run.is_file():
+            try:
+                record = json.loads(run.read_text())
+                if record.get("algo") == "bc":
+                    return True, str(run)
+                hp = record.get("hyperparams") or {}
+                return _normalizes(hp.get("normalize", False), hp.get("normalize_kwargs")), str(run)
+            except (ValueError, TypeError, AttributeError):
+                continue
+    for config_yml in [model_path.parent / model_path.stem / "config.yml",
+                       *sorted(model_path.parent.glob("*/config.yml"))]:
+        if config_yml.is_file():
+            try:
+                hp = yaml.load(config_yml.read_text(), Loader=_ZooLoader)  # noqa: S506 - safe subclass
+                return _normalizes(hp.get("normalize", False), hp.get("normalize_kwargs")), str(config_yml)
+            except (yaml.YAMLError, ValueError, TypeError, AttributeError):
+                continue
+    return None, ""
+
+
+class MissingNormalizationError(FileNotFoundError):
+    """A model whose ``VecNormalize`` statistics are missing and may not be scored without them.
+
+    Attributes
+    ----------
+    model_path : Path
+    looked_for : list of Path
+        The places searched for the statistics.
+    record : str
+        The run record that says the model was trained with normalization ("" if none was found).
+    """
+
+    def __init__(self, model_path: Path, looked_for: list[Path], record: str) -> None:
+        self.model_path, self.looked_for, self.record = model_path, looked_for, record
+        where = ", ".join(str(p) for p in looked_for)
+        if record:
+            why = (f"it was trained with VecNormalize (per {record}) but its statistics are missing "
+                   f"(looked for {where}); on raw observations its scores would be wrong")
+        else:
+            why = (f"no VecNormalize statistics found (looked for {where}) and no run record (run.json, "
+                   "rl-zoo3 config.yml) says whether it was trained with normalization; pass stats=None "
+                   "if it saw raw observations, or stats=PATH")
+        super().__init__(f"load_policy: {model_path}: {why}")
+
+
+# sb3-contrib policy modules -> (class name, memoryless?). Discrete-action algorithms are refused.
+_CONTRIB = (("sb3_contrib.common.recurrent", "RecurrentPPO"), ("sb3_contrib.tqc", "TQC"),
+            ("sb3_contrib.ars", "ARS"), ("sb3_contrib.crossq", "CrossQ"), ("sb3_contrib.trpo", "TRPO"))
 
 
 def _algo_of(model_path: Path) -> Any:
-    """The SB3 class that saved ``model_path``, read from the zip's metadata (no trial loading)."""
+    """The SB3 (or sb3-contrib) class that saved ``model_path``, read from the zip's metadata."""
     from stable_baselines3 import PPO, SAC, TD3
 
     try:
@@ -83,6 +205,17 @@ def _algo_of(model_path: Path) -> Any:
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as exc:
         raise ValueError(f"load_policy: {model_path} is not a stable-baselines3 model zip") from exc
     module = str(data.get("policy_class", {}).get("__module__", ""))
+    if module.startswith("sb3_contrib"):
+        for prefix, name in _CONTRIB:
+            if module.startswith(prefix):
+                try:
+                    import sb3_contrib
+                except ImportError as exc:
+                    raise ValueError(f"load_policy: {model_path} was saved by sb3-contrib's {name} "
+                                     f"({module!r}); install sb3-contrib to load it") from exc
+                return getattr(sb3_contrib, name)
+        raise ValueError(f"load_policy: {model_path} was saved by an sb3-contrib algorithm this env cannot "
+                         f"run ({module!r}: discrete actions or unknown); MJS-ISM-v0 has continuous actions")
     for name, cls in (("ppo", PPO), ("sac", SAC), ("td3", TD3), ("common.policies", PPO)):
         if f"stable_baselines3.{name}" in module:
             return cls
@@ -90,7 +223,11 @@ def _algo_of(model_path: Path) -> Any:
 
 
 class SB3Policy:
-    """A trained SB3 model behind the project's policy interface (memoryless: ``state`` is None).
+    """A trained SB3 model behind the project's policy interface.
+
+    Memoryless models return ``state`` None. A recurrent one (sb3-contrib's ``RecurrentPPO``:
+    ``stateful`` True) receives and returns its hidden state; callers pass ``state`` back and
+    ``episode_start`` True on each episode's first step, as SB3's ``evaluate_policy`` does.
 
     Parameters
     ----------
@@ -119,6 +256,7 @@ class SB3Policy:
         self.source = source
         self.obs_dim = int(np.prod(model.observation_space.shape))
         self.action_dim = int(np.prod(model.action_space.shape))
+        self.stateful = type(model).__name__ == "RecurrentPPO"
 
     def normalize(self, observation: NDArray[Any]) -> NDArray[np.float32]:
         """The observation as the network saw it in training (``VecNormalize.normalize_obs``)."""
@@ -132,8 +270,12 @@ class SB3Policy:
         return obs.astype(np.float32)
 
     def predict(self, observation: NDArray[Any], state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
+                deterministic: bool = True) -> tuple[NDArray[np.float32], Any]:
         """Action(s) for raw observation(s): shape (p,) for one observation, (n_envs, p) for a batch."""
+        if self.stateful:
+            action, state = self.model.predict(self.normalize(observation), state=state,
+                                               episode_start=episode_start, deterministic=deterministic)
+            return np.asarray(action, dtype=np.float32), state
         action, _ = self.model.predict(self.normalize(observation), deterministic=deterministic)
         return np.asarray(action, dtype=np.float32), None
 
@@ -151,7 +293,8 @@ def load_obs_stats(stats_path: Path) -> tuple[NDArray[Any], NDArray[Any], float,
             float(vn.epsilon))
 
 
-def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu") -> SB3Policy:
+def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu",
+                stats: str | Path | None = "auto") -> SB3Policy:
     """Load a saved agent as a policy with the SB3 predict interface, normalization applied.
 
     Parameters
@@ -164,6 +307,10 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
         If given, the model's observation and action sizes are checked against it.
     device : str
         Torch device (``"cpu"``).
+    stats : "auto", path or None
+        ``"auto"``: the saved ``VecNormalize`` statistics found next to the model (see the module
+        notes; a model trained with normalization, or of unknown training, without them raises
+        :class:`MissingNormalizationError`). A path: those statistics. None: raw observations.
 
     Returns
     -------
@@ -174,10 +321,21 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
 
     torch.set_num_threads(1)
     model_path, stats_path = resolve_model_files(path_or_name)
+    if stats is None:
+        stats_path = None
+    elif not (isinstance(stats, str) and stats == "auto"):
+        stats_path = Path(stats)
+        if not stats_path.is_file():
+            raise FileNotFoundError(f"stats: no file {stats_path}")
+    elif stats_path is None:
+        normalized, record = trained_with_normalization(model_path)
+        if normalized is not False:
+            looked = [*_stats_candidates(model_path), model_path.parent / "*" / "vecnormalize.pkl"]
+            raise MissingNormalizationError(model_path, looked, record if normalized else "")
     cls = _algo_of(model_path)
     model = cls.load(model_path, device=device)
-    stats = load_obs_stats(stats_path) if stats_path is not None else None
-    mean, var, clip_obs, eps = stats if stats is not None else (None, None, 10.0, 1e-8)
+    obs_stats = load_obs_stats(stats_path) if stats_path is not None else None
+    mean, var, clip_obs, eps = obs_stats if obs_stats is not None else (None, None, 10.0, 1e-8)
     policy = SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path))
     if config is not None:
         obs_dim, p = int(config.obs_dim), int(config.plant.n_inputs)

@@ -345,9 +345,13 @@ def test_cli_train_with_batched_and_subproc_envs_and_an_evaluation(vec_env, tmp_
                       "--eval-episodes", "2", "--no-progress-bar", *CLI_TINY) == 0
     with np.load(out / "eval" / "evaluations.npz") as data:
         assert data["timesteps"].tolist() == [128, 256]
-        # Validation episodes are those of gym.make whatever the training VecEnv: the first
-        # evaluation's costs equal evaluate_cost on the same seeds with the model saved at that step.
-        assert data["results"].shape == (2, 2)
+        # Validation episodes are those of gym.make whatever the training VecEnv: the best
+        # evaluation's costs equal evaluate_cost on the same seeds with the best model saved then.
+        best = -data["results"][int(np.argmax(data["results"].mean(axis=1)))]
+    from agents.train import EVAL_SEED
+
+    again = evaluate_cost(load_policy(out / "best_model.zip"), 2, EVAL_SEED)
+    np.testing.assert_allclose(best, again, rtol=1e-5)
     assert load_policy(out).model.num_timesteps == 256
     assert json.loads((out / "run.json").read_text())["vec_env"] == vec_env
 
@@ -397,3 +401,112 @@ def test_train_config_names_the_field():
                      "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
                      "final_eval_episodes", "checkpoint_freq", "vec_env", "progress_bar", "verbose",
                      "command", "callbacks"]
+
+
+# ------------------------------------------------------------------ issue 11: loading never scores wrong
+def test_a_model_trained_with_normalization_is_refused_without_its_statistics(trained_run, tmp_path):
+    import shutil
+
+    from agents.load import MissingNormalizationError
+
+    out = tmp_path / "run"
+    shutil.copytree(trained_run[0], out)
+    (out / "model_vecnormalize.pkl").unlink()
+    with pytest.raises(MissingNormalizationError, match=r"trained with VecNormalize \(per .*run.json\)") as info:
+        load_policy(out)
+    assert info.value.model_path == out / "model.zip" and out / "model_vecnormalize.pkl" in info.value.looked_for
+    # A bare zip says nothing of its training: refused too, unless the caller asserts raw observations.
+    bare = tmp_path / "bare" / "agent.zip"
+    bare.parent.mkdir()
+    shutil.copyfile(out / "model.zip", bare)
+    with pytest.raises(MissingNormalizationError, match="pass stats=None"):
+        load_policy(bare)
+    raw = load_policy(bare, stats=None)
+    assert raw.obs_mean is None
+    # stats=PATH applies those statistics: the same actions as the intact run.
+    with_stats = load_policy(bare, stats=trained_run[0] / "model_vecnormalize.pkl")
+    obs = _test_obs(4)
+    np.testing.assert_array_equal(with_stats.predict(obs)[0], load_policy(trained_run[0]).predict(obs)[0])
+
+
+def test_a_run_trained_without_normalization_loads_on_raw_observations(tmp_path):
+    out = tmp_path / "raw"
+    train(timesteps=128, out=out, **{**FAST, "params": {**TINY, "normalize": False}})
+    assert not list(out.glob("*.pkl"))
+    policy = load_policy(out)
+    assert policy.obs_mean is None
+    obs = _test_obs(3)
+    np.testing.assert_array_equal(policy.predict(obs)[0], policy.model.predict(obs, deterministic=True)[0])
+
+
+def test_rl_zoo3_layout_loads_with_its_vecnormalize(trained_run, tmp_path):
+    """rl-zoo3 writes logs/ppo/<env>_1/{<env>.zip, best_model.zip, <env>/vecnormalize.pkl, <env>/config.yml}."""
+    import collections
+    import shutil
+
+    import yaml
+
+    from agents.load import MissingNormalizationError
+
+    src = trained_run[0]
+    run = tmp_path / "logs" / "ppo" / "MJS-ISM-v0_1"
+    (run / "MJS-ISM-v0").mkdir(parents=True)
+    shutil.copyfile(src / "model.zip", run / "MJS-ISM-v0.zip")
+    shutil.copyfile(src / "model_vecnormalize.pkl", run / "MJS-ISM-v0" / "vecnormalize.pkl")
+    hp = collections.OrderedDict([("n_envs", 2), ("normalize", "{'norm_obs': True, 'norm_reward': True}"),
+                                  ("policy", "MlpPolicy")])
+    (run / "MJS-ISM-v0" / "config.yml").write_text(yaml.dump(hp))  # rl-zoo3's own format (an OrderedDict)
+    obs = _test_obs(5)
+    expected = load_policy(src).predict(obs)[0]
+    for target in (run, run / "MJS-ISM-v0.zip"):
+        policy = load_policy(target)
+        assert policy.obs_mean is not None
+        np.testing.assert_array_equal(policy.predict(obs)[0], expected)
+    shutil.copyfile(src / "model.zip", run / "best_model.zip")  # the folder then loads best_model.zip
+    assert load_policy(run).source == str(run / "best_model.zip")
+    np.testing.assert_array_equal(load_policy(run).predict(obs)[0], expected)
+    # Its statistics gone: config.yml says it normalized, so it is refused.
+    (run / "MJS-ISM-v0" / "vecnormalize.pkl").unlink()
+    with pytest.raises(MissingNormalizationError, match="config.yml"):
+        load_policy(run)
+
+
+def _fake_zip(path: Path, module: str) -> Path:
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("data", json.dumps({"policy_class": {"__module__": module}}))
+    return path
+
+
+def test_sb3_contrib_models_load_or_are_refused_with_the_reason(tmp_path):
+    import importlib.util
+
+    from agents.load import _algo_of
+
+    with pytest.raises(ValueError, match="discrete actions"):
+        _algo_of(_fake_zip(tmp_path / "q.zip", "sb3_contrib.qrdqn.policies"))
+    recurrent = _fake_zip(tmp_path / "r.zip", "sb3_contrib.common.recurrent.policies")
+    if importlib.util.find_spec("sb3_contrib") is None:
+        with pytest.raises(ValueError, match="install sb3-contrib"):
+            _algo_of(recurrent)
+    else:
+        assert _algo_of(recurrent).__name__ == "RecurrentPPO"
+
+
+def test_recurrent_ppo_threads_its_state_through_the_rollout(tmp_path):
+    """With sb3-contrib installed: the rollout's costs equal SB3's evaluate_policy (which passes the state)."""
+    sb3_contrib = pytest.importorskip("sb3_contrib")
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    venv = make_vec_env("MJS-ISM-v0", n_envs=1, seed=0)
+    model = sb3_contrib.RecurrentPPO("MlpLstmPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0,
+                                     policy_kwargs={"net_arch": [8], "lstm_hidden_size": 8}, device="cpu")
+    model.learn(32)
+    model.save(tmp_path / "rppo.zip")
+    policy = load_policy(tmp_path / "rppo.zip", stats=None)
+    assert policy.stateful
+    returns, _ = evaluate_policy(model, make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED),
+                                 n_eval_episodes=1, return_episode_rewards=True)
+    assert evaluate_cost(policy, 1, TEST_SEED)[0] == pytest.approx(-returns[0], rel=1e-5)
