@@ -17,6 +17,13 @@ of its next episode, its last observation is ``infos[i]["terminal_observation"]`
 divergence; ``reset_infos[i]`` holds the reset info. ``seed(s)`` makes the next ``reset()`` seed copy
 ``i`` with ``s + i``, as ``DummyVecEnv`` does, so both see the same episodes for the same seed. Wrap
 in ``VecMonitor`` for episode statistics (``evaluate_policy`` and the SB3 logger read them).
+
+SB3 does not take a Gymnasium ``VectorEnv`` (its algorithms check for its own ``VecEnv`` class and
+need the reset observation in the step that ends an episode). :func:`as_sb3_vec_env` adapts the
+batched env as Gymnasium makes it::
+
+    venv = as_sb3_vec_env(gym.make_vec("MJS-ISM-v0", num_envs=64, vectorization_mode="vector_entry_point"))
+    PPO("MlpPolicy", VecMonitor(venv)).learn(100_000)
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from mjs_env.vector import INFO_KEYS, MJSISMVectorEnv
 
-__all__ = ["MJSISMSB3VecEnv"]
+__all__ = ["MJSISMSB3VecEnv", "as_sb3_vec_env"]
 
 # Methods of the single env that would act on an episode: the copies' episodes live in the batched
 # arrays, not in env objects, so these are refused rather than run on a detached template.
@@ -172,3 +179,58 @@ class MJSISMSB3VecEnv(VecEnv):
                 d[key] = v.item() if arr.ndim == 1 else v.copy()
             out.append(d)
         return out
+
+
+def as_sb3_vec_env(vector_env: Any, full_info: bool = False) -> VecEnv:
+    """An SB3 ``VecEnv`` stepping the same copies as the Gymnasium vector env ``vector_env``.
+
+    Parameters
+    ----------
+    vector_env : MJSISMVectorEnv or VecEnv
+        The batched env, e.g. ``gym.make_vec("MJS-ISM-v0", num_envs=N,
+        vectorization_mode="vector_entry_point", **env_kwargs)``. An SB3 ``VecEnv`` is returned as is.
+    full_info : bool
+        As in :class:`MJSISMSB3VecEnv`.
+
+    Returns
+    -------
+    VecEnv
+        ``MJSISMSB3VecEnv`` over ``vector_env`` itself if it resets in the same step
+        (``autoreset_mode=SAME_STEP``, SB3's convention). ``gym.make_vec``'s default mode is
+        ``NEXT_STEP``, which SB3 cannot use (the step after an episode would become a reward-0
+        transition of the next one): then a new batched env of the same configuration (number of
+        copies, episode length and keywords, read from ``vector_env.spec``) is built in SAME_STEP
+        mode, and ``vector_env`` is not used further.
+
+    Raises
+    ------
+    TypeError
+        For another vector env, or a wrapped one (its wrappers would be dropped): build those with
+        SB3's ``make_vec_env`` over ``gym.make`` instead.
+    ValueError
+        A NEXT_STEP / DISABLED env without a spec to rebuild it from (one built directly): build it
+        with ``autoreset_mode=AutoresetMode.SAME_STEP``.
+    """
+    if isinstance(vector_env, VecEnv):
+        return vector_env
+    if not isinstance(vector_env, MJSISMVectorEnv):
+        inner = getattr(vector_env, "unwrapped", None)
+        wrapped = isinstance(inner, MJSISMVectorEnv)
+        what = type(vector_env).__name__
+        if wrapped:
+            what = "a wrapped MJSISMVectorEnv (its wrappers would be dropped)"
+        raise TypeError(f"vector_env: expected an MJSISMVectorEnv (gym.make_vec(..., vectorization_mode="
+                        f"'vector_entry_point')) or an SB3 VecEnv, got {what}; for other envs use SB3's "
+                        "make_vec_env")
+    if vector_env.autoreset_mode is AutoresetMode.SAME_STEP:
+        return MJSISMSB3VecEnv(venv=vector_env, full_info=full_info)
+    spec = getattr(vector_env, "spec", None)
+    if spec is None or not isinstance(spec.kwargs, dict):
+        mode = vector_env.autoreset_mode.value
+        raise ValueError(f"vector_env: autoreset_mode {mode} cannot be used by SB3 "
+                         "(it resets a copy in the step that ends its episode) and the env has no spec to "
+                         "rebuild it from; build it with autoreset_mode=AutoresetMode.SAME_STEP")
+    kwargs = {k: v for k, v in spec.kwargs.items() if k not in ("vectorization_mode", "autoreset_mode")}
+    kwargs["num_envs"] = vector_env.num_envs
+    kwargs["max_episode_steps"] = vector_env.max_episode_steps
+    return MJSISMSB3VecEnv(full_info=full_info, **kwargs)

@@ -510,3 +510,34 @@ def test_recurrent_ppo_threads_its_state_through_the_rollout(tmp_path):
     returns, _ = evaluate_policy(model, make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED),
                                  n_eval_episodes=1, return_episode_rewards=True)
     assert evaluate_cost(policy, 1, TEST_SEED)[0] == pytest.approx(-returns[0], rel=1e-5)
+
+
+# ------------------------------------------------------------ issue 11: SB3 on Gymnasium's make_vec env
+def test_sb3_learns_on_gym_make_vec_through_the_adapter():
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.vec_env import MJSISMSB3VecEnv, as_sb3_vec_env
+
+    made = gym.make_vec("MJS-ISM-v0", num_envs=4, vectorization_mode="vector_entry_point", x0_range=5.0)
+    with pytest.raises(ValueError, match="not a Gymnasium environment"):
+        PPO("MlpPolicy", made)  # what users hit without the adapter
+    venv = as_sb3_vec_env(made)
+    assert isinstance(venv, MJSISMSB3VecEnv) and venv.num_envs == 4
+    # Same configuration and the same episodes as SB3's DummyVecEnv over gym.make with those keywords.
+    reference = make_vec_env("MJS-ISM-v0", n_envs=4, seed=7, env_kwargs={"x0_range": 5.0})
+    venv.seed(7)
+    np.testing.assert_allclose(venv.reset(), reference.reset(), rtol=1e-6, atol=1e-7)
+    torch.manual_seed(0)
+    model = PPO("MlpPolicy", VecMonitor(venv), n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [8]})
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(256)
+    assert model.num_timesteps == 256
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True))
+    # Refused with the reason: another kind of vector env.
+    sync = gym.make_vec("MJS-ISM-v0", num_envs=2, vectorization_mode="sync")
+    with pytest.raises(TypeError, match="make_vec_env"):
+        as_sb3_vec_env(sync)
