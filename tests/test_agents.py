@@ -541,3 +541,49 @@ def test_sb3_learns_on_gym_make_vec_through_the_adapter():
     sync = gym.make_vec("MJS-ISM-v0", num_envs=2, vectorization_mode="sync")
     with pytest.raises(TypeError, match="make_vec_env"):
         as_sb3_vec_env(sync)
+
+
+# ------------------------------------------------------------------------- issue 10: one BC pipeline
+def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
+    from agents.bc import BCConfig, run_bc
+    from agents.bc import main as bc_main
+    from agents.train import EVAL_SEED
+
+    out = tmp_path / "bc-cli"
+    assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2", "--final-eval-episodes", "2"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["algo"] == "bc" and record["status"] == "done" and record["command"].startswith("python -m agents.bc")
+    assert len(record["bc"]["losses"]) == 3  # the loss before any update, then one per epoch
+    np.testing.assert_allclose(record["result"]["eval_costs"], evaluate_cost(load_policy(out), 2, TEST_SEED),
+                               rtol=1e-9)
+    assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2"]) == 2  # a done run needs --force
+    assert "--force" in capsys.readouterr().err
+    # The sweep's BC-only run: the same pipeline, plus a step-0 learning-curve point on validation seeds.
+    out2 = tmp_path / "bc-sweep"
+    result = run_bc(BCConfig(out=out2, episodes=2, epochs=2, params={"policy_kwargs": "dict(net_arch=[8])"},
+                             validation_episodes=2, final_eval_episodes=0))
+    assert result["algo"] == "bc" and result["timesteps"] == 0 and "losses" not in result["bc"]
+    assert result["eval_cost_mean"] is None
+    with np.load(out2 / "eval" / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [0]
+        np.testing.assert_allclose(-data["results"][0], evaluate_cost(load_policy(out2), 2, EVAL_SEED), rtol=1e-9)
+    for name in ("model.zip", "model_vecnormalize.pkl", "run.json"):
+        assert (out2 / name).is_file()
+    with pytest.raises(ValueError, match=r"^seed: seeds 999999..1000000 must lie in the training range"):
+        BCConfig(out=tmp_path / "x", seed=999_999, episodes=2)
+
+
+def test_training_seeds_never_reach_the_test_seeds(tmp_path):
+    with pytest.raises(ValueError, match=r"^seed: seeds 999999..1000000 must lie in the training range"):
+        train(timesteps=64, seed=999_999, out=tmp_path / "s", **FAST)
+    assert not (tmp_path / "s").exists()  # refused before any work
+
+
+def test_agents_modules_import_no_cycle_and_not_the_cli():
+    import subprocess
+    import sys
+
+    code = ("import sys, agents.bc, agents.envs, agents.runs, agents.load; "
+            "bad = [m for m in ('agents.train', 'mjs_ism', 'mjs_ism.cli') if m in sys.modules]; "
+            "assert not bad, bad; import agents.train; assert 'mjs_ism' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
