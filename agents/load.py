@@ -19,10 +19,12 @@ statistics are looked for, in order, at ``X_vecnormalize.pkl`` (also the checkpo
 
 Never scored on the wrong inputs. When no statistics are found, the run's record decides: our
 ``run.json`` (its hyperparameters' ``normalize``; behaviour-cloning runs always normalize) or
-rl-zoo3's ``config.yml``. A model trained with normalization whose statistics are missing is refused
-(:class:`MissingNormalizationError`); one trained without loads on raw observations; one with no
-record at all is refused too, since a model zip does not say whether its network saw normalized
-observations: pass ``stats=None`` to assert it saw raw ones (or ``stats=PATH``). Models saved by
+rl-zoo3's ``config.yml``; without a record, the model's own saved state (SB3 keeps the last
+observation the network saw and the raw one: they differ under normalization). A model trained
+with normalization whose statistics are missing is refused (:class:`MissingNormalizationError`);
+one trained without loads on raw observations; one about which nothing tells (``learn`` never ran
+and no record) loads on raw observations with a warning. ``stats=PATH`` / ``stats=None`` choose
+explicitly. Models saved by
 sb3-contrib load with the matching class when ``sb3_contrib`` is importable (``RecurrentPPO``'s
 hidden state is threaded through ``predict``'s ``state`` / ``episode_start``, as
 :func:`agents.rollout.rollout` and ``benchmarks.compare`` pass them); without it, or for an
@@ -34,6 +36,7 @@ from __future__ import annotations
 import json
 import pickle
 import re
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -137,10 +140,34 @@ def _normalizes(value: Any, extra: Any = None) -> bool:
     return kwargs is not None and bool(kwargs.get("norm_obs", True))
 
 
-def trained_with_normalization(model_path: Path) -> tuple[bool | None, str]:
-    """Whether the run of ``model_path`` normalized observations, and the record that says so.
+def _normalization_from_sb3_data(model_path: Path) -> bool | None:
+    """What the model's own saved state says: SB3 keeps the last observation the network saw
+    (``_last_obs``) and, when it has it, the raw one (``_last_original_obs``). Equal: raw
+    observations; different: normalized ones; ``_last_obs`` unset (``learn`` never ran): unknown."""
+    from stable_baselines3.common.save_util import json_to_data
 
-    ``(None, "")`` when no record is found (a bare model zip): SB3's zip does not say.
+    try:
+        with zipfile.ZipFile(model_path) as zf:
+            raw = json.loads(zf.read("data"))
+        data = json_to_data(json.dumps({k: raw.get(k) for k in ("_last_obs", "_last_original_obs")}))
+    except Exception:  # noqa: BLE001 - unreadable state says nothing either way
+        return None
+    seen, original = data.get("_last_obs"), data.get("_last_original_obs")
+    if not isinstance(seen, np.ndarray):
+        return None
+    if original is None:  # on-policy algorithms keep the raw observation only under VecNormalize
+        return False
+    if not isinstance(original, np.ndarray) or seen.shape != original.shape:
+        return None
+    return not np.array_equal(seen.astype(np.float64), original.astype(np.float64))
+
+
+def trained_with_normalization(model_path: Path) -> tuple[bool | None, str]:
+    """Whether the run of ``model_path`` normalized observations, and what says so.
+
+    The run record first (our ``run.json``, rl-zoo3's ``config.yml``), then the model's own saved
+    last observations; ``(None, "")`` when nothing tells (a model whose ``learn`` never ran, without
+    a record).
     """
     model_path = Path(model_path)
     for d in (model_path.parent, model_path.parent.parent):  # the run folder, or checkpoints/ within it
@@ -162,6 +189,9 @@ def trained_with_normalization(model_path: Path) -> tuple[bool | None, str]:
                 return _normalizes(hp.get("normalize", False), hp.get("normalize_kwargs")), str(config_yml)
             except (yaml.YAMLError, ValueError, TypeError, AttributeError):
                 continue
+    normalized = _normalization_from_sb3_data(model_path)
+    if normalized is not None:
+        return normalized, f"the model's saved last observations ({model_path.name})"
     return None, ""
 
 
@@ -174,20 +204,15 @@ class MissingNormalizationError(FileNotFoundError):
     looked_for : list of Path
         The places searched for the statistics.
     record : str
-        The run record that says the model was trained with normalization ("" if none was found).
+        What says the model was trained with normalization (a run record, or the model's own data).
     """
 
     def __init__(self, model_path: Path, looked_for: list[Path], record: str) -> None:
         self.model_path, self.looked_for, self.record = model_path, looked_for, record
         where = ", ".join(str(p) for p in looked_for)
-        if record:
-            why = (f"it was trained with VecNormalize (per {record}) but its statistics are missing "
-                   f"(looked for {where}); on raw observations its scores would be wrong")
-        else:
-            why = (f"no VecNormalize statistics found (looked for {where}) and no run record (run.json, "
-                   "rl-zoo3 config.yml) says whether it was trained with normalization; pass stats=None "
-                   "if it saw raw observations, or stats=PATH")
-        super().__init__(f"load_policy: {model_path}: {why}")
+        super().__init__(f"load_policy: {model_path}: it was trained with VecNormalize (per {record}) but "
+                         f"its statistics are missing (looked for {where}); on raw observations its scores "
+                         "would be wrong. Pass stats=PATH (or stats=None to override)")
 
 
 # sb3-contrib policy modules -> (class name, memoryless?). Discrete-action algorithms are refused.
@@ -329,9 +354,14 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
             raise FileNotFoundError(f"stats: no file {stats_path}")
     elif stats_path is None:
         normalized, record = trained_with_normalization(model_path)
-        if normalized is not False:
+        if normalized:
             looked = [*_stats_candidates(model_path), model_path.parent / "*" / "vecnormalize.pkl"]
-            raise MissingNormalizationError(model_path, looked, record if normalized else "")
+            raise MissingNormalizationError(model_path, looked, record)
+        if normalized is None:
+            warnings.warn(f"load_policy: {model_path} has no VecNormalize statistics and nothing says how it "
+                          "was trained (no run.json or rl-zoo3 config.yml; its learn() never ran, e.g. a "
+                          "behaviour-cloned model, which needs its statistics): using raw observations. "
+                          "Pass stats=PATH or stats=None to choose", UserWarning, stacklevel=2)
     cls = _algo_of(model_path)
     model = cls.load(model_path, device=device)
     obs_stats = load_obs_stats(stats_path) if stats_path is not None else None

@@ -415,11 +415,11 @@ def test_a_model_trained_with_normalization_is_refused_without_its_statistics(tr
     with pytest.raises(MissingNormalizationError, match=r"trained with VecNormalize \(per .*run.json\)") as info:
         load_policy(out)
     assert info.value.model_path == out / "model.zip" and out / "model_vecnormalize.pkl" in info.value.looked_for
-    # A bare zip says nothing of its training: refused too, unless the caller asserts raw observations.
+    # A bare zip: its own saved state (last observation seen != raw one) says it was normalized.
     bare = tmp_path / "bare" / "agent.zip"
     bare.parent.mkdir()
     shutil.copyfile(out / "model.zip", bare)
-    with pytest.raises(MissingNormalizationError, match="pass stats=None"):
+    with pytest.raises(MissingNormalizationError, match="saved last observations"):
         load_policy(bare)
     raw = load_policy(bare, stats=None)
     assert raw.obs_mean is None
@@ -430,13 +430,28 @@ def test_a_model_trained_with_normalization_is_refused_without_its_statistics(tr
 
 
 def test_a_run_trained_without_normalization_loads_on_raw_observations(tmp_path):
+    import shutil
+    import warnings
+
     out = tmp_path / "raw"
     train(timesteps=128, out=out, **{**FAST, "params": {**TINY, "normalize": False}})
     assert not list(out.glob("*.pkl"))
-    policy = load_policy(out)
-    assert policy.obs_mean is None
     obs = _test_obs(3)
-    np.testing.assert_array_equal(policy.predict(obs)[0], policy.model.predict(obs, deterministic=True)[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # known to be raw: no warning
+        policy = load_policy(out)
+        assert policy.obs_mean is None
+        np.testing.assert_array_equal(policy.predict(obs)[0], policy.model.predict(obs, deterministic=True)[0])
+        # Without its run.json, the model's own state says the same (last observation == raw one).
+        bare = tmp_path / "bare.zip"
+        shutil.copyfile(out / "model.zip", bare)
+        assert load_policy(bare).obs_mean is None
+    # A model whose learn() never ran and that has no record: raw observations, with a warning.
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make("MJS-ISM-v0"), policy_kwargs={"net_arch": [8]}, device="cpu").save(tmp_path / "u.zip")
+    with pytest.warns(UserWarning, match="nothing says how it was trained"):
+        assert load_policy(tmp_path / "u.zip").obs_mean is None
 
 
 def test_rl_zoo3_layout_loads_with_its_vecnormalize(trained_run, tmp_path):
