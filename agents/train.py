@@ -242,6 +242,12 @@ def _resolve(config: TrainConfig) -> _Plan:
     record = None
     if config.resume:
         record = read_run(out)
+        needed = ("env_kwargs", "seed", "params", "hyperparams_file", "n_envs")
+        missing = [k for k in needed if k not in record]
+        if missing:
+            raise ValueError(f"resume: the run in {out} has no {missing} in its record (status "
+                             f"{record.get('status')!r}: {record.get('error', 'no error recorded')}); "
+                             "start it again without resume")
         if record.get("algo") != config.algo:
             raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
         env_kwargs, seed = record["env_kwargs"], record["seed"]

@@ -602,3 +602,12 @@ def test_agents_modules_import_no_cycle_and_not_the_cli():
             "bad = [m for m in ('agents.train', 'mjs_ism', 'mjs_ism.cli') if m in sys.modules]; "
             "assert not bad, bad; import agents.train; assert 'mjs_ism' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_resume_of_a_run_that_crashed_before_it_started_says_so(tmp_path, capsys):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"algo": "ppo", "status": "crashed", "error": "ImportError: x"}))
+    assert _cli_train("--resume", "--timesteps", "64", "--out", str(out), *CLI_TINY) == 2
+    err = capsys.readouterr().err
+    assert "crashed" in err and "ImportError: x" in err and "without resume" in err
