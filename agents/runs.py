@@ -14,6 +14,7 @@ run folder are never deleted without ``force`` (and a folder that is not a run f
 
 from __future__ import annotations
 
+import json
 import pickle
 import platform
 import shutil
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from mjs_env.jsonio import read_json, write_json
+from mjs_env.jsonio import read_json, to_jsonable, write_json
 
 __all__ = ["RUN_FILE", "checkpoints", "git_commit", "latest_good_checkpoint", "prepare_out", "read_run",
            "readable_checkpoint", "save_model", "versions", "write_run"]
@@ -73,8 +74,13 @@ def read_run(out: Path) -> dict[str, Any]:
 
 
 def write_run(out: Path, record: dict[str, Any]) -> None:
-    """Write the run record atomically (``mjs_env.jsonio``: nan -> null, inf -> "inf")."""
-    write_json(Path(out) / RUN_FILE, record, force=True, name="out")
+    """Write the run record atomically (``mjs_env.jsonio``: nan -> null, inf -> "inf").
+
+    Values JSON cannot hold otherwise (a policy class in ``policy_kwargs``, a plant object in
+    ``env_kwargs``) are recorded as their ``str``: the record documents the run, it is not a pickle.
+    """
+    plain = json.loads(json.dumps(to_jsonable(record), default=str))
+    write_json(Path(out) / RUN_FILE, plain, force=True, name="out")
 
 
 def _has_models(out: Path) -> bool:

@@ -604,6 +604,14 @@ def test_agents_modules_import_no_cycle_and_not_the_cli():
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
+def test_the_run_record_takes_python_objects_in_params(tmp_path):
+    out = tmp_path / "obj"
+    params = {**TINY, "policy_kwargs": {"net_arch": [8], "activation_fn": __import__("torch").nn.Tanh}}
+    train(timesteps=128, out=out, **{**FAST, "params": params})
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "Tanh" in record["params"]["policy_kwargs"]["activation_fn"]
+
+
 def test_resume_of_a_run_that_crashed_before_it_started_says_so(tmp_path, capsys):
     out = tmp_path / "r"
     out.mkdir()
