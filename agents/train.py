@@ -393,6 +393,33 @@ def _final_eval(plan: _Plan, result: dict[str, Any]) -> None:
         result["final_model_cost_mean"] = result["eval_cost_mean"]
 
 
+def _save_and_score(plan: _Plan, model: Any, venv: Any, interrupted: bool, wall: float, sps: float
+                    ) -> dict[str, Any]:
+    """Save the last model (and a checkpoint at its step), pick the chosen one, score it; the result."""
+    out = plan.out
+    # A checkpoint at the current step, so resume picks up exactly here (also after Ctrl-C/kill).
+    save_model(model, out / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip")
+    save_model(model, out / "model.zip")
+    venv.close()
+    chosen = out / ("best_model.zip" if (out / "best_model.zip").is_file() else "model.zip")
+    result: dict[str, Any] = {"algo": plan.config.algo, "timesteps": int(model.num_timesteps),
+                              "seed": plan.seed, "model_path": str(chosen), "env_steps_per_s": sps,
+                              "eval_cost_mean": None, "eval_costs": None, "final_model_cost_mean": None,
+                              "out": str(out), "interrupted": interrupted, "wall_s": wall}
+    if plan.config.final_eval_episodes > 0 and not interrupted:
+        _final_eval(plan, result)
+    return result
+
+
+def _print_summary(config: TrainConfig, result: dict[str, Any]) -> None:
+    state = "interrupted, checkpoint saved" if result["interrupted"] else "done"
+    print(f"{config.algo} {state}: {result['timesteps']} steps in {result['wall_s']:.0f} s "
+          f"({result['env_steps_per_s']:.0f} env steps/s); model {result['model_path']}")
+    if result["eval_cost_mean"] is not None:
+        print(f"test cost on seeds {TEST_SEED0}..{TEST_SEED0 + config.final_eval_episodes - 1}: "
+              f"mean {result['eval_cost_mean']:.4g} (last model {result['final_model_cost_mean']:.4g})")
+
+
 # -------------------------------------------------------------------------------------------- train
 def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     """Train an agent and return the run summary.
@@ -435,17 +462,7 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         warmed = config.bc_warmstart and checkpoint is None and _warm_start(plan, model, record)
         callbacks = _callbacks(plan, model, resumed=checkpoint is not None)
         interrupted, wall, sps = _learn(plan, model, callbacks, reset=checkpoint is None and not warmed)
-        # A checkpoint at the current step, so resume picks up exactly here (also after Ctrl-C/kill).
-        save_model(model, plan.out / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip")
-        save_model(model, plan.out / "model.zip")
-        venv.close()
-        chosen = plan.out / ("best_model.zip" if (plan.out / "best_model.zip").is_file() else "model.zip")
-        result: dict[str, Any] = {"algo": config.algo, "timesteps": int(model.num_timesteps),
-                                  "seed": plan.seed, "model_path": str(chosen), "env_steps_per_s": sps,
-                                  "eval_cost_mean": None, "eval_costs": None, "final_model_cost_mean": None,
-                                  "out": str(plan.out), "interrupted": interrupted, "wall_s": wall}
-        if config.final_eval_episodes > 0 and not interrupted:
-            _final_eval(plan, result)
+        result = _save_and_score(plan, model, venv, interrupted, wall, sps)
     except BaseException as exc:
         if started or not config.resume:
             # The record says the run crashed; a rerun into a folder that holds no model yet is allowed
@@ -458,13 +475,7 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     record["status"] = "interrupted" if interrupted else "done"
     record.pop("error", None)
     write_run(plan.out, record)
-
-    state = "interrupted, checkpoint saved" if interrupted else "done"
-    print(f"{config.algo} {state}: {model.num_timesteps} steps in {wall:.0f} s ({sps:.0f} env steps/s); "
-          f"model {chosen}")
-    if result["eval_cost_mean"] is not None:
-        print(f"test cost on seeds {TEST_SEED0}..{TEST_SEED0 + config.final_eval_episodes - 1}: "
-              f"mean {result['eval_cost_mean']:.4g} (last model {result['final_model_cost_mean']:.4g})")
+    _print_summary(config, result)
     return result
 
 
