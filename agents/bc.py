@@ -279,15 +279,19 @@ class BCConfig:
         if not isinstance(self.expert, str) and not hasattr(self.expert, "predict"):
             raise TypeError(f"expert: expected a baseline name or a policy with predict(), "
                             f"got {self.expert!r}")
-        as_int("episodes", self.episodes, 1)
-        as_int("epochs", self.epochs, 1)
-        as_int("seed", self.seed, 0)
+        self.episodes = as_int("episodes", self.episodes, 1)
+        self.epochs = as_int("epochs", self.epochs, 1)
+        self.seed = as_int("seed", self.seed, 0)
         check_seed_block(self.seed, self.episodes, "training", "seed")
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
         if self.params is not None and not isinstance(self.params, dict):
             raise TypeError(f"params: expected a dict or None, got {self.params!r}")
-        as_int("validation_episodes", self.validation_episodes, 0)
-        as_int("final_eval_episodes", self.final_eval_episodes, 0)
+        self.validation_episodes = as_int("validation_episodes", self.validation_episodes, 0)
+        self.final_eval_episodes = as_int("final_eval_episodes", self.final_eval_episodes, 0)
+        if self.validation_episodes:
+            check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
+        if self.final_eval_episodes:
+            check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
         as_bool("force", self.force)
 
 

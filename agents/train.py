@@ -130,11 +130,12 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)
+        # Ints are stored as Python ints (a numpy int is accepted, then converted).
         if self.timesteps is not None:
-            as_int("timesteps", self.timesteps, 1)
-        as_int("seed", self.seed, 0)
+            self.timesteps = as_int("timesteps", self.timesteps, 1)
+        self.seed = as_int("seed", self.seed, 0)
         if self.n_envs is not None:
-            as_int("n_envs", self.n_envs, 1)
+            self.n_envs = as_int("n_envs", self.n_envs, 1)
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
         if self.hyperparams is not None and not isinstance(self.hyperparams, (str, Path)):
             raise TypeError(f"hyperparams: expected a path or None, got {self.hyperparams!r}")
@@ -147,8 +148,10 @@ class TrainConfig:
         for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0), ("eval_freq", 0),
                           ("eval_episodes", 1), ("eval_seed", 0), ("final_eval_episodes", 0),
                           ("checkpoint_freq", 1), ("verbose", 0)):
-            as_int(name, getattr(self, name), low)
+            setattr(self, name, as_int(name, getattr(self, name), low))
         check_seed_block(self.eval_seed, self.eval_episodes, "validation", "eval_seed")
+        if self.final_eval_episodes:
+            check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
         keep = isinstance(self.bc_log_std, float) and math.isnan(self.bc_log_std)  # NaN: keep the YAML's
         if self.bc_log_std is not None and not keep:
             self.bc_log_std = as_float("bc_log_std", self.bc_log_std)
