@@ -173,7 +173,8 @@ def test_behaviour_cloning_lowers_the_loss_and_tracks_better_than_zero(tmp_path)
     import torch
     from stable_baselines3 import PPO
 
-    from agents.train import _save, make_train_env
+    from agents.envs import make_train_env
+    from agents.runs import save_model as _save
 
     torch.manual_seed(0)
     venv = make_train_env(1, 0, {}, {"norm_obs": True, "norm_reward": True})
@@ -239,11 +240,11 @@ def test_bad_arguments_give_clear_errors(trained_run, tmp_path, capsys):
     out = trained_run[0]
     with pytest.raises(ValueError, match="expected one of"):
         train(algo="dqn", out=tmp_path / "a", **FAST)
-    with pytest.raises(ValueError, match="--timesteps: expected an int >= 1, got -5"):
+    with pytest.raises(ValueError, match="timesteps: expected an int >= 1, got -5"):
         train(timesteps=-5, out=tmp_path / "b", **FAST)
     with pytest.raises(FileExistsError, match="--force"):
         train(timesteps=64, out=out, **FAST)
-    with pytest.raises(TypeError, match="--env-kwargs"):
+    with pytest.raises(TypeError, match="env_kwargs"):
         train(timesteps=64, out=tmp_path / "c", env_kwargs={"no_such_kwarg": 1}, **FAST)
     with pytest.raises(FileNotFoundError, match="no model"):
         load_policy(tmp_path / "missing.zip")
@@ -288,3 +289,333 @@ def test_bc_warm_start_then_ppo_counts_every_env_step(tmp_path):
     record = json.loads((out / "run.json").read_text())
     assert record["bc"]["loss_last"] < record["bc"]["loss_first"] and record["bc"]["log_std"] == -2.5
     assert load_policy(out).model.num_timesteps == 384
+
+
+# ------------------------------------------------------------------ issue 11: the CLI paths that crashed
+CLI_TINY = ["--n-envs", "2", "--params", "n_steps=64", "batch_size=64", "n_epochs=2",
+            "policy_kwargs=dict(net_arch=[8])", "--final-eval-episodes", "0"]
+
+
+def _cli_train(*args: str) -> int:
+    from mjs_ism.cli import main as cli_main
+
+    return cli_main(["train", *args])
+
+
+def test_rl_extra_installs_what_the_default_progress_bar_needs():
+    """SB3's progress bar (on by default in ``mjs-ism train``) imports tqdm and rich."""
+    import re
+
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+
+    data = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml").read_text())
+    names = {re.split(r"[<>=!~\[ ]", r, maxsplit=1)[0].lower()
+             for r in data["project"]["optional-dependencies"]["rl"] + data["project"]["dependencies"]}
+    assert {"rich", "tqdm", "stable-baselines3"} <= names
+
+
+def test_cli_train_with_its_default_progress_bar_and_a_crashed_run_can_be_rerun(tmp_path, monkeypatch, capsys):
+    import stable_baselines3.common.callbacks as sb3_callbacks
+
+    out = tmp_path / "run"
+    # The crash of a fresh install without rich: SB3's ProgressBarCallback raises ImportError.
+    with monkeypatch.context() as m:
+        m.setattr(sb3_callbacks, "tqdm", None)
+        with pytest.raises(ImportError, match="rich"):
+            _cli_train("--timesteps", "256", "--out", str(out), "--eval-freq", "0", *CLI_TINY)
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "crashed" and "ImportError" in record["error"]
+    assert not list(out.rglob("*.zip"))
+    # The rerun into the crashed run's folder needs no --force, and the progress bar (default) runs.
+    with pytest.warns(UserWarning, match="crashed before saving any model"):
+        assert _cli_train("--timesteps", "256", "--out", str(out), "--eval-freq", "128",
+                          "--eval-episodes", "1", *CLI_TINY) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "error" not in record and record["result"]["timesteps"] == 256
+    # A completed run is still never replaced without --force.
+    assert _cli_train("--timesteps", "256", "--out", str(out), *CLI_TINY) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "model.zip").is_file()
+
+
+@pytest.mark.parametrize("vec_env", ["batched", "subproc"])
+def test_cli_train_with_batched_and_subproc_envs_and_an_evaluation(vec_env, tmp_path):
+    out = tmp_path / vec_env
+    assert _cli_train("--timesteps", "256", "--out", str(out), "--vec-env", vec_env, "--eval-freq", "128",
+                      "--eval-episodes", "2", "--no-progress-bar", *CLI_TINY) == 0
+    with np.load(out / "eval" / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [128, 256]
+        # Validation episodes are those of gym.make whatever the training VecEnv: the best
+        # evaluation's costs equal evaluate_cost on the same seeds with the best model saved then.
+        best = -data["results"][int(np.argmax(data["results"].mean(axis=1)))]
+    from agents.train import EVAL_SEED
+
+    again = evaluate_cost(load_policy(out / "best_model.zip"), 2, EVAL_SEED)
+    np.testing.assert_allclose(best, again, rtol=1e-5)
+    assert load_policy(out).model.num_timesteps == 256
+    assert json.loads((out / "run.json").read_text())["vec_env"] == vec_env
+
+
+def test_cli_resume_falls_back_from_a_truncated_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    assert _cli_train("--timesteps", "256", "--out", str(out), "--checkpoint-freq", "128", "--eval-freq", "0",
+                      "--no-progress-bar", *CLI_TINY) == 0
+    newest = out / "checkpoints" / "rl_model_256_steps.zip"
+    assert (out / "checkpoints" / "rl_model_128_steps.zip").is_file() and newest.is_file()
+    newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])  # a kill while writing it
+    with pytest.warns(UserWarning, match=r"rl_model_256_steps.zip \(256 steps\) is unreadable"):
+        assert _cli_train("--resume", "--timesteps", "384", "--out", str(out), "--eval-freq", "0",
+                          "--no-progress-bar", *CLI_TINY) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["resumed_from"][-1].endswith("rl_model_128_steps.zip")
+    assert load_policy(out).model.num_timesteps == 384
+
+
+@pytest.mark.parametrize("text", ["observe_mode='no'", "observe_mode='False'", "random_mode0=1"])
+def test_cli_train_refuses_non_bool_values_for_bool_env_keywords(text, tmp_path, capsys):
+    assert _cli_train("--timesteps", "64", "--out", str(tmp_path / "r"), "--env-kwargs", text, *CLI_TINY) == 2
+    err = capsys.readouterr().err
+    assert text.split("=")[0] in err and "expected a bool" in err
+    assert not (tmp_path / "r").exists()  # refused before any work
+
+
+def test_train_config_names_the_field():
+    from agents.train import TrainConfig
+
+    with pytest.raises(ValueError, match=r"^timesteps: expected an int >= 1, got 0$"):
+        TrainConfig(timesteps=0)
+    with pytest.raises(TypeError, match=r"^n_envs: expected an int >= 1, got 3.0"):
+        TrainConfig(n_envs=3.0)
+    with pytest.raises(TypeError, match=r"^progress_bar: expected a bool"):
+        TrainConfig(progress_bar="False")
+    with pytest.raises(ValueError, match=r"^eval_seed: seeds 1000000..1000004 must lie in the validation"):
+        TrainConfig(eval_seed=1_000_000)
+    with pytest.raises(ValueError, match=r"^vec_env: expected one of"):
+        TrainConfig(vec_env="ray")
+    # Every keyword of train() is a field of TrainConfig, one docstring line each.
+    import dataclasses
+
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
+                     "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
+                     "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
+                     "final_eval_episodes", "checkpoint_freq", "vec_env", "progress_bar", "verbose",
+                     "command", "callbacks"]
+
+
+# ------------------------------------------------------------------ issue 11: loading never scores wrong
+def test_a_model_trained_with_normalization_is_refused_without_its_statistics(trained_run, tmp_path):
+    import shutil
+
+    from agents.load import MissingNormalizationError
+
+    out = tmp_path / "run"
+    shutil.copytree(trained_run[0], out)
+    (out / "model_vecnormalize.pkl").unlink()
+    with pytest.raises(MissingNormalizationError, match=r"trained with VecNormalize \(per .*run.json\)") as info:
+        load_policy(out)
+    assert info.value.model_path == out / "model.zip" and out / "model_vecnormalize.pkl" in info.value.looked_for
+    # A bare zip: its own saved state (last observation seen != raw one) says it was normalized.
+    bare = tmp_path / "bare" / "agent.zip"
+    bare.parent.mkdir()
+    shutil.copyfile(out / "model.zip", bare)
+    with pytest.raises(MissingNormalizationError, match="saved last observations"):
+        load_policy(bare)
+    raw = load_policy(bare, stats=None)
+    assert raw.obs_mean is None
+    # stats=PATH applies those statistics: the same actions as the intact run.
+    with_stats = load_policy(bare, stats=trained_run[0] / "model_vecnormalize.pkl")
+    obs = _test_obs(4)
+    np.testing.assert_array_equal(with_stats.predict(obs)[0], load_policy(trained_run[0]).predict(obs)[0])
+
+
+def test_a_run_trained_without_normalization_loads_on_raw_observations(tmp_path):
+    import shutil
+    import warnings
+
+    out = tmp_path / "raw"
+    train(timesteps=128, out=out, **{**FAST, "params": {**TINY, "normalize": False}})
+    assert not list(out.glob("*.pkl"))
+    obs = _test_obs(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # known to be raw: no warning
+        policy = load_policy(out)
+        assert policy.obs_mean is None
+        np.testing.assert_array_equal(policy.predict(obs)[0], policy.model.predict(obs, deterministic=True)[0])
+        # Without its run.json, the model's own state says the same (last observation == raw one).
+        bare = tmp_path / "bare.zip"
+        shutil.copyfile(out / "model.zip", bare)
+        assert load_policy(bare).obs_mean is None
+    # A model whose learn() never ran and that has no record: raw observations, with a warning.
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make("MJS-ISM-v0"), policy_kwargs={"net_arch": [8]}, device="cpu").save(tmp_path / "u.zip")
+    with pytest.warns(UserWarning, match="nothing says how it was trained"):
+        assert load_policy(tmp_path / "u.zip").obs_mean is None
+
+
+def test_rl_zoo3_layout_loads_with_its_vecnormalize(trained_run, tmp_path):
+    """rl-zoo3 writes logs/ppo/<env>_1/{<env>.zip, best_model.zip, <env>/vecnormalize.pkl, <env>/config.yml}."""
+    import collections
+    import shutil
+
+    import yaml
+
+    from agents.load import MissingNormalizationError
+
+    src = trained_run[0]
+    run = tmp_path / "logs" / "ppo" / "MJS-ISM-v0_1"
+    (run / "MJS-ISM-v0").mkdir(parents=True)
+    shutil.copyfile(src / "model.zip", run / "MJS-ISM-v0.zip")
+    shutil.copyfile(src / "model_vecnormalize.pkl", run / "MJS-ISM-v0" / "vecnormalize.pkl")
+    hp = collections.OrderedDict([("n_envs", 2), ("normalize", "{'norm_obs': True, 'norm_reward': True}"),
+                                  ("policy", "MlpPolicy")])
+    (run / "MJS-ISM-v0" / "config.yml").write_text(yaml.dump(hp))  # rl-zoo3's own format (an OrderedDict)
+    obs = _test_obs(5)
+    expected = load_policy(src).predict(obs)[0]
+    for target in (run, run / "MJS-ISM-v0.zip"):
+        policy = load_policy(target)
+        assert policy.obs_mean is not None
+        np.testing.assert_array_equal(policy.predict(obs)[0], expected)
+    shutil.copyfile(src / "model.zip", run / "best_model.zip")  # the folder then loads best_model.zip
+    assert load_policy(run).source == str(run / "best_model.zip")
+    np.testing.assert_array_equal(load_policy(run).predict(obs)[0], expected)
+    # Its statistics gone: config.yml says it normalized, so it is refused.
+    (run / "MJS-ISM-v0" / "vecnormalize.pkl").unlink()
+    with pytest.raises(MissingNormalizationError, match="config.yml"):
+        load_policy(run)
+
+
+def _fake_zip(path: Path, module: str) -> Path:
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("data", json.dumps({"policy_class": {"__module__": module}}))
+    return path
+
+
+def test_sb3_contrib_models_load_or_are_refused_with_the_reason(tmp_path):
+    import importlib.util
+
+    from agents.load import _algo_of
+
+    with pytest.raises(ValueError, match="discrete actions"):
+        _algo_of(_fake_zip(tmp_path / "q.zip", "sb3_contrib.qrdqn.policies"))
+    recurrent = _fake_zip(tmp_path / "r.zip", "sb3_contrib.common.recurrent.policies")
+    if importlib.util.find_spec("sb3_contrib") is None:
+        with pytest.raises(ValueError, match="install sb3-contrib"):
+            _algo_of(recurrent)
+    else:
+        assert _algo_of(recurrent).__name__ == "RecurrentPPO"
+
+
+def test_recurrent_ppo_threads_its_state_through_the_rollout(tmp_path):
+    """With sb3-contrib installed: the rollout's costs equal SB3's evaluate_policy (which passes the state)."""
+    sb3_contrib = pytest.importorskip("sb3_contrib")
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    venv = make_vec_env("MJS-ISM-v0", n_envs=1, seed=0)
+    model = sb3_contrib.RecurrentPPO("MlpLstmPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0,
+                                     policy_kwargs={"net_arch": [8], "lstm_hidden_size": 8}, device="cpu")
+    model.learn(32)
+    model.save(tmp_path / "rppo.zip")
+    policy = load_policy(tmp_path / "rppo.zip", stats=None)
+    assert policy.stateful
+    returns, _ = evaluate_policy(model, make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED),
+                                 n_eval_episodes=1, return_episode_rewards=True)
+    assert evaluate_cost(policy, 1, TEST_SEED)[0] == pytest.approx(-returns[0], rel=1e-5)
+
+
+# ------------------------------------------------------------ issue 11: SB3 on Gymnasium's make_vec env
+def test_sb3_learns_on_gym_make_vec_through_the_adapter():
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.vec_env import MJSISMSB3VecEnv, as_sb3_vec_env
+
+    made = gym.make_vec("MJS-ISM-v0", num_envs=4, vectorization_mode="vector_entry_point", x0_range=5.0)
+    with pytest.raises(ValueError, match="not a Gymnasium environment"):
+        PPO("MlpPolicy", made)  # what users hit without the adapter
+    venv = as_sb3_vec_env(made)
+    assert isinstance(venv, MJSISMSB3VecEnv) and venv.num_envs == 4
+    # Same configuration and the same episodes as SB3's DummyVecEnv over gym.make with those keywords.
+    reference = make_vec_env("MJS-ISM-v0", n_envs=4, seed=7, env_kwargs={"x0_range": 5.0})
+    venv.seed(7)
+    np.testing.assert_allclose(venv.reset(), reference.reset(), rtol=1e-6, atol=1e-7)
+    torch.manual_seed(0)
+    model = PPO("MlpPolicy", VecMonitor(venv), n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [8]})
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(256)
+    assert model.num_timesteps == 256
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True))
+    # Refused with the reason: another kind of vector env.
+    sync = gym.make_vec("MJS-ISM-v0", num_envs=2, vectorization_mode="sync")
+    with pytest.raises(TypeError, match="make_vec_env"):
+        as_sb3_vec_env(sync)
+
+
+# ------------------------------------------------------------------------- issue 10: one BC pipeline
+def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
+    from agents.bc import BCConfig, run_bc
+    from agents.bc import main as bc_main
+    from agents.train import EVAL_SEED
+
+    out = tmp_path / "bc-cli"
+    assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2", "--final-eval-episodes", "2"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["algo"] == "bc" and record["status"] == "done" and record["command"].startswith("python -m agents.bc")
+    assert len(record["bc"]["losses"]) == 3  # the loss before any update, then one per epoch
+    np.testing.assert_allclose(record["result"]["eval_costs"], evaluate_cost(load_policy(out), 2, TEST_SEED),
+                               rtol=1e-9)
+    assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2"]) == 2  # a done run needs --force
+    assert "--force" in capsys.readouterr().err
+    # The sweep's BC-only run: the same pipeline, plus a step-0 learning-curve point on validation seeds.
+    out2 = tmp_path / "bc-sweep"
+    result = run_bc(BCConfig(out=out2, episodes=2, epochs=2, params={"policy_kwargs": "dict(net_arch=[8])"},
+                             validation_episodes=2, final_eval_episodes=0))
+    assert result["algo"] == "bc" and result["timesteps"] == 0 and "losses" not in result["bc"]
+    assert result["eval_cost_mean"] is None
+    with np.load(out2 / "eval" / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [0]
+        np.testing.assert_allclose(-data["results"][0], evaluate_cost(load_policy(out2), 2, EVAL_SEED), rtol=1e-9)
+    for name in ("model.zip", "model_vecnormalize.pkl", "run.json"):
+        assert (out2 / name).is_file()
+    with pytest.raises(ValueError, match=r"^seed: seeds 999999..1000000 must lie in the training range"):
+        BCConfig(out=tmp_path / "x", seed=999_999, episodes=2)
+
+
+def test_training_seeds_never_reach_the_test_seeds(tmp_path):
+    with pytest.raises(ValueError, match=r"^seed: seeds 999999..1000000 must lie in the training range"):
+        train(timesteps=64, seed=999_999, out=tmp_path / "s", **FAST)
+    assert not (tmp_path / "s").exists()  # refused before any work
+
+
+def test_agents_modules_import_no_cycle_and_not_the_cli():
+    import subprocess
+    import sys
+
+    code = ("import sys, agents.bc, agents.envs, agents.runs, agents.load; "
+            "bad = [m for m in ('agents.train', 'mjs_ism', 'mjs_ism.cli') if m in sys.modules]; "
+            "assert not bad, bad; import agents.train; assert 'mjs_ism' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_the_run_record_takes_python_objects_in_params(tmp_path):
+    out = tmp_path / "obj"
+    params = {**TINY, "policy_kwargs": {"net_arch": [8], "activation_fn": __import__("torch").nn.Tanh}}
+    train(timesteps=128, out=out, **{**FAST, "params": params})
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "Tanh" in record["params"]["policy_kwargs"]["activation_fn"]
+
+
+def test_resume_of_a_run_that_crashed_before_it_started_says_so(tmp_path, capsys):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"algo": "ppo", "status": "crashed", "error": "ImportError: x"}))
+    assert _cli_train("--resume", "--timesteps", "64", "--out", str(out), *CLI_TINY) == 2
+    err = capsys.readouterr().err
+    assert "crashed" in err and "ImportError: x" in err and "without resume" in err
