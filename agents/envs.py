@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mjs_env._checks import as_bool, one_of
+from mjs_env._checks import as_bool, as_int, one_of
 from mjs_env.protocol import ENV_ID, check_seed_block
 
 __all__ = ["VEC_ENVS", "EnvFactory", "check_env_kwargs", "make_eval_env", "make_train_env"]
@@ -48,6 +48,10 @@ class EnvFactory:
         return gym.make(ENV_ID, **self.env_kwargs)
 
 
+# Keywords that gym.make itself takes (the time limit), beside the env's own.
+GYM_MAKE_KEYWORDS = ("max_episode_steps",)
+
+
 def check_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     """``env_kwargs`` checked against ``MJSISMEnv``'s keywords, then by building the env once.
 
@@ -62,8 +66,12 @@ def check_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     if not isinstance(env_kwargs, dict):
         raise TypeError(f"env_kwargs: expected a dict of gym.make keywords, got {env_kwargs!r}")
     params = inspect.signature(MJSISMEnv.__init__).parameters
-    allowed = [n for n in params if n != "self"]
+    allowed = [n for n in params if n != "self"] + list(GYM_MAKE_KEYWORDS)
     for key, value in env_kwargs.items():
+        if key in GYM_MAKE_KEYWORDS:
+            if key == "max_episode_steps":
+                as_int(f"env_kwargs[{key!r}]", value, low=1)
+            continue
         if key not in params or key == "self":
             raise TypeError(f"env_kwargs: unknown keyword {key!r}; expected some of {allowed}")
         if isinstance(params[key].default, bool):

@@ -65,9 +65,6 @@ __all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "add_arguments", "evaluate_c
 TEST_SEED = TEST_SEED0  # first held-out test seed (alias kept for the callers of agents.train)
 EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; alias as above)
 
-# Kept for benchmarks.sweep until it calls agents.runs / agents.bc.run_bc (no import cycle: agents.runs
-# and agents.envs import nothing of agents.train). New code imports them from agents.runs / agents.envs.
-_save, _write_run, _prepare_out = save_model, write_run, prepare_out
 
 
 # ------------------------------------------------------------------------------------------- config

@@ -97,7 +97,7 @@ def _store_outcome(
 
 def _git_commit() -> str | None:
     try:
-        from agents.train import git_commit
+        from agents.runs import git_commit
 
         return git_commit()
     except Exception:  # noqa: BLE001 - the RL extra missing; the commit is only a record

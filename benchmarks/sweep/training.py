@@ -12,7 +12,6 @@ import contextlib
 import shutil
 import socket
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -39,79 +38,35 @@ def _learning_curve(npz_path: Path) -> list[tuple[int, float, float, int]]:
 def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     """Behaviour cloning alone (``start: bc, timesteps: 0``), saved like a PPO run's final model.
 
-    Mirrors ``python -m agents.bc``: a PPO model of the configured network, its actor cloned from the
-    expert, the VecNormalize statistics of the expert data. The step-0 point of its learning curve is
-    the cost on the training run's validation seeds (those of the periodic evaluation).
+    The one BC pipeline, :func:`agents.bc.run_bc` (also ``python -m agents.bc``): a PPO model of the
+    configured network, its actor cloned from the expert, the VecNormalize statistics of the expert
+    data. The step-0 point of its learning curve is the cost on the training run's validation seeds
+    (those of the periodic evaluation).
     """
-    import torch
-    from stable_baselines3 import PPO
+    from agents.bc import BCConfig, run_bc
 
-    from agents.bc import clone_into_ppo
-    from agents.config import load_hyperparams
-    from agents.load import load_policy
-    from agents.rollout import evaluate_cost
-    from agents.train import _save, _write_run, git_commit, make_train_env, versions
-    from mjs_env.protocol import VALIDATION_SEED0 as EVAL_SEED
-
-    torch.set_num_threads(1)
-    out.mkdir(parents=True, exist_ok=True)
-    hp = load_hyperparams("ppo", None, overrides=spec["params"] or None)
-    env_kwargs = dict(spec["env_kwargs"])
-    t0 = time.perf_counter()
-    venv = make_train_env(1, spec["seed"], env_kwargs, hp.normalize or {"norm_obs": True})
-    model = PPO(hp.policy, venv, seed=spec["seed"], device="cpu", **hp.algo_kwargs)
-    info = clone_into_ppo(
-        model,
-        spec["expert"],
-        spec["bc_episodes"],
-        spec["bc_epochs"],
-        spec["seed"],
-        env_kwargs,
-        set_log_std=False,
-    )
-    _save(model, out / "model.zip")
-    venv.close()
-    wall = time.perf_counter() - t0
-    costs = evaluate_cost(load_policy(out / "model.zip"), spec["eval_episodes"], EVAL_SEED, env_kwargs)
-    import numpy as np
-
-    (out / "eval").mkdir(exist_ok=True)
-    np.savez(
-        out / "eval" / "evaluations.npz",
-        timesteps=np.array([0]),
-        results=-np.array([costs]),
-        ep_lengths=np.zeros((1, len(costs)), dtype=np.int64),
-    )
-    result = {
-        "algo": "bc",
-        "timesteps": 0,
-        "seed": spec["seed"],
-        "wall_s": wall,
-        "env_steps_per_s": None,
-        "bc": {k: v for k, v in info.items() if k != "losses"},
-    }
-    _write_run(
-        out,
-        {
-            "algo": "bc",
-            "seed": spec["seed"],
-            "env_kwargs": env_kwargs,
-            "versions": versions(),
-            "commit": git_commit(),
-            "expert": spec["expert"],
-            "result": result,
-        },
-    )
-    return result
+    result = run_bc(BCConfig(
+        out=out,
+        expert=spec["expert"],
+        episodes=spec["bc_episodes"],
+        epochs=spec["bc_epochs"],
+        seed=spec["seed"],
+        env_kwargs=dict(spec["env_kwargs"]),
+        params=spec["params"] or None,
+        validation_episodes=spec["eval_episodes"],
+        final_eval_episodes=0,
+        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+    ))
+    return {k: result[k] for k in ("algo", "timesteps", "seed", "wall_s", "env_steps_per_s", "bc")}
 
 
 def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     """One training run into ``out`` (behaviour cloning alone when ``timesteps`` is 0)."""
     if spec["timesteps"] == 0:
         return _bc_only(spec, out)
-    from agents.train import train
+    from agents.train import TrainConfig, train
 
-    summary = train(
+    summary = train(TrainConfig(
         algo=spec["algo"],
         timesteps=spec["timesteps"],
         seed=spec["seed"],
@@ -130,7 +85,7 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         progress_bar=False,
         verbose=0,
         command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
-    )
+    ))
     if summary.get("interrupted"):
         raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
     return dict(summary)
