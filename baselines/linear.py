@@ -4,6 +4,7 @@ Every linear policy applies, in mode ``i`` (the observed mode)::
 
     u = K_i x_bar + N_i y_h,        N_i = U_i - K_i [X_i; 0]    (reference feedforward, optional)
 
+(``jump-lq`` replaces this ``N_i`` by the exact reference term of the jump system, docs/jump-lq.md),
 with ``x_ss = X_i y_h``, ``u_ss = U_i y_h`` the equilibrium of mode i with ``D_i x_ss = y_h``
 (:func:`steady_state_maps`), so that ``u = u_ss + K_i (x_bar - [x_ss; 0])``: the loop regulates about the
 per-mode steady state instead of making the integral wind up to supply it (DESIGN-NOTES 3). The
@@ -20,11 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from baselines.policy import Decoded, ModelPolicy
+from mjs_env._checks import one_of
 from mjs_env.env import EnvConfig
 from mjs_env.plant import MJSPlant
 
-__all__ = ["LinearPolicy", "ZeroPolicy", "jump_lq_policy", "per_mode_lqr_policy", "printed_gains_policy",
-           "steady_state_maps"]
+__all__ = ["REFERENCES", "LinearPolicy", "ZeroPolicy", "jump_lq_policy", "per_mode_lqr_policy",
+           "printed_gains_policy", "steady_state_maps"]
 
 FloatArray = NDArray[np.float64]
 
@@ -125,14 +127,32 @@ def _lq_policy(config: EnvConfig, design: Any, name: str) -> LinearPolicy:
     return LinearPolicy(config, design.K, feedforward="steady_state", name=name)
 
 
-def jump_lq_policy(config: EnvConfig, **kwargs: Any) -> LinearPolicy:
-    """Jump-aware LQ (coupled Riccati on the sampled plant) with the steady-state feedforward.
+REFERENCES = ("value", "feedforward")
 
-    ``kwargs`` go to :func:`baselines.riccati.jump_lq` (``Q``, ``R``).
+
+def jump_lq_policy(config: EnvConfig, reference: str = "value", **kwargs: Any) -> LinearPolicy:
+    """Jump-aware LQ (coupled Riccati on the sampled plant), ``u = K_i x_bar + N_i y_h``.
+
+    Parameters
+    ----------
+    config : EnvConfig
+    reference : {"value", "feedforward"}
+        ``"value"`` (the ``jump-lq`` baseline): the exact reference terms of the jump system, from the
+        affine part of the coupled Riccati value function, with the reward's input weight
+        (:func:`baselines.riccati.jump_lq_tracking`, docs/jump-lq.md). ``"feedforward"`` (the
+        ``jump-lq-ff`` baseline, this project's design before the exact terms): the per-mode
+        steady-state feedforward (:func:`reference_feedforward`) with
+        :func:`baselines.riccati.default_weights`.
+    **kwargs
+        Go to :func:`baselines.riccati.jump_lq_tracking` or :func:`baselines.riccati.jump_lq`
+        (``Q``, ``R``, ``tol``, ``max_iter``).
     """
-    from baselines.riccati import jump_lq
+    from baselines.riccati import jump_lq, jump_lq_tracking
 
-    return _lq_policy(config, jump_lq(config.plant, config.dt, **kwargs), "jump-lq")
+    if one_of("reference", reference, REFERENCES) == "value":
+        design, terms = jump_lq_tracking(config.plant, config.dt, config.u_max, **kwargs)
+        return LinearPolicy(config, design.K, feedforward=terms.N_ff, name="jump-lq")
+    return _lq_policy(config, jump_lq(config.plant, config.dt, **kwargs), "jump-lq-ff")
 
 
 def per_mode_lqr_policy(config: EnvConfig, **kwargs: Any) -> LinearPolicy:

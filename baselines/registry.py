@@ -11,7 +11,10 @@ name                   policy
                        continuous at jumps, ``omega(0) = 0``) but with the stable ``u1 = -K x_bar``
 ``ism-printed-literal`` the same with ``u1 = +K x_bar`` exactly as printed (diverges, ERRATA 13)
 ``ism-lq``             ISM layer (corrected observer and surface) over the jump-aware LQ nominal control
-``jump-lq``            jump-aware LQ state feedback (coupled Riccati, sampled) + steady-state feedforward
+``jump-lq``            jump-aware LQ state feedback (coupled Riccati, sampled) + the exact reference
+                       terms of the jump system (affine part of the value function), docs/jump-lq.md
+``jump-lq-ff``         the previous ``jump-lq``: same Riccati design with the project's first weights +
+                       per-mode steady-state feedforward (``jump-lq`` with ``reference="feedforward"``)
 ``lqr-per-mode``       per-mode LQR ignoring the jumps + steady-state feedforward
 ``printed-gains``      ``u = -K_printed x_bar`` (no observer, no ISM)
 ``zero``               ``u = 0``
@@ -40,7 +43,9 @@ BASELINES: dict[str, str] = {
                    "re-init) with the stable sign u1 = -K x_bar",
     "ism-printed-literal": "the paper's ISM exactly as printed, u1 = +K x_bar (diverges, ERRATA 13)",
     "ism-lq": "ISM layer (corrected observer and surface) over the jump-aware LQ nominal control",
-    "jump-lq": "jump-aware LQ state feedback (sampled coupled Riccati) with steady-state feedforward",
+    "jump-lq": "jump-aware LQ state feedback (sampled coupled Riccati) with the exact reference terms "
+               "of the jump system (affine part of the value function)",
+    "jump-lq-ff": "the previous jump-lq: sampled coupled Riccati with per-mode steady-state feedforward",
     "lqr-per-mode": "per-mode LQR ignoring the jumps, with steady-state feedforward",
     "printed-gains": "plain linear feedback u = -K_printed x_bar (no observer, no ISM)",
     "zero": "u = 0",
@@ -115,11 +120,24 @@ def _make_ism_lq(config: EnvConfig, synthesis: dict[str, Any] | None = None,
     return ISMPolicy(config, L, K, feedforward=reference_feedforward(config.plant, K), name="ism-lq", **kw)
 
 
-def _make_jump_lq(config: EnvConfig, **lq: Any) -> ModelPolicy:
+def _make_jump_lq(config: EnvConfig, reference: str = "value", **lq: Any) -> ModelPolicy:
+    from baselines.linear import REFERENCES, LinearPolicy
+    from baselines.riccati import jump_lq_tracking
+    from mjs_env._checks import one_of
+
+    if one_of("reference", reference, REFERENCES) == "feedforward":
+        return _make_jump_lq_ff(config, **lq)
+    # u_max sets the input weight: it belongs to the cache key (the key already has plant and dt).
+    design, terms = _cached("jump_lq_tracking", config, {**lq, "u_max": config.u_max},
+                            lambda: jump_lq_tracking(config.plant, config.dt, config.u_max, **lq))
+    return LinearPolicy(config, design.K, feedforward=terms.N_ff, name="jump-lq")
+
+
+def _make_jump_lq_ff(config: EnvConfig, **lq: Any) -> ModelPolicy:
     from baselines.linear import LinearPolicy
 
     design = _jump_lq(config, lq)
-    return LinearPolicy(config, design.K, feedforward="steady_state", name="jump-lq")
+    return LinearPolicy(config, design.K, feedforward="steady_state", name="jump-lq-ff")
 
 
 def _make_per_mode(config: EnvConfig, **lq: Any) -> ModelPolicy:
@@ -158,6 +176,7 @@ _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism-printed-literal": lambda config, **kw: _make_ism_printed(config, literal=True, **kw),
     "ism-lq": _make_ism_lq,
     "jump-lq": _make_jump_lq,
+    "jump-lq-ff": _make_jump_lq_ff,
     "lqr-per-mode": _make_per_mode,
     "printed-gains": _make_printed_gains,
     "zero": _make_zero,
@@ -178,8 +197,10 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
         :class:`baselines.ism.ISMPolicy` (``alpha``, ``epsilon``, ``switching``, ``boundary_width``, ...).
         ``ism-printed(-literal)``: :class:`~baselines.ism.ISMPolicy` keywords (override the printed
         choices). ``ism-lq``: ``synthesis=`` (observer LMI), ``lq=`` (for
-        :func:`baselines.riccati.jump_lq`) and ISMPolicy keywords. ``jump-lq``, ``lqr-per-mode``: keywords
-        of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.
+        :func:`baselines.riccati.jump_lq`) and ISMPolicy keywords. ``jump-lq``: ``reference="value"``
+        (default) or ``"feedforward"`` (= ``jump-lq-ff``) and the keywords of
+        :func:`baselines.riccati.jump_lq_tracking` (``Q``, ``R``). ``jump-lq-ff``, ``lqr-per-mode``:
+        keywords of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.
 
     Raises
     ------

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_discrete_are
+from scipy.linalg import expm, solve_discrete_are
 
 from baselines._checks import as_gain_stack, check_dt, check_plant
 from baselines.stability import (
@@ -46,11 +46,13 @@ from baselines.stability import (
     ms_stability_sampled,
     zoh_augmented,
 )
+from mjs_env._checks import positive
 from mjs_env.plant import MJSPlant
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["LQDesign", "affine_terms", "default_weights", "jump_lq", "per_mode_lqr"]
+__all__ = ["LQDesign", "TrackingTerms", "affine_terms", "default_weights", "jump_lq", "jump_lq_tracking",
+           "per_mode_lqr", "tracking_terms", "zoh_reference"]
 
 # Default weights, per second of the env's reward -dt*((e/10)^2 + 0.01 (u/u_max)^2) (docs/synthesis.md):
 # the error weight is the reward's 1/10^2 on e = D_i (x - x_ss,i); the integral, which the reward does not
@@ -62,6 +64,11 @@ E_WEIGHT = 1.0 / 10.0**2
 XI_WEIGHT = 1e-2
 R_WEIGHT = 1.0
 U_MAX = 100.0
+# Weights of the ``jump-lq`` baseline (exact reference terms, docs/jump-lq.md): the input weight is the
+# reward's own 0.01 / u_max^2, and the integral, which the reward does not see, gets the smallest weight
+# of the validation-seed search that keeps a certified margin (docs/jump-lq.md, section 4).
+TRACKING_R_WEIGHT = 0.01
+TRACKING_XI_WEIGHT = 1e-4
 
 
 @dataclass(frozen=True)
@@ -124,18 +131,27 @@ class LQDesign:
         }
 
 
-def default_weights(plant: MJSPlant, dt: float, u_max: float = U_MAX) -> tuple[FloatArray, FloatArray]:
-    """Per-step weights ``Q_i = dt (E_WEIGHT D_bar_i^T D_bar_i + XI_WEIGHT e_xi e_xi^T)``,
-    ``R = dt R_WEIGHT / u_max^2 I``."""
+def default_weights(plant: MJSPlant, dt: float, u_max: float = U_MAX, r_weight: float = R_WEIGHT,
+                    xi_weight: float = XI_WEIGHT) -> tuple[FloatArray, FloatArray]:
+    """Per-step weights ``Q_i = dt (E_WEIGHT D_bar_i^T D_bar_i + xi_weight e_xi e_xi^T)``,
+    ``R = dt r_weight / u_max^2 I``.
+
+    The defaults are those of ``jump_lq``'s published design (and of ``ism-lq``'s nominal);
+    ``r_weight=TRACKING_R_WEIGHT, xi_weight=TRACKING_XI_WEIGHT`` with the env's ``u_max`` are the
+    ``jump-lq`` baseline's (the reward's own input weight).
+    """
     check_plant(plant)
     h = check_dt(dt)
+    um = positive("u_max", u_max)
+    rw = positive("r_weight", r_weight)
+    xw = positive("xi_weight", xi_weight)
     N, n, na, p = plant.n_modes, plant.n_states, plant.n_aug, plant.n_inputs
     Db = plant.D_bar
     Q = np.empty((N, na, na))
     for i in range(N):
         Q[i] = E_WEIGHT * Db[i].T @ Db[i]
-        Q[i, n:, n:] += XI_WEIGHT * np.eye(na - n)
-    return h * Q, h * (R_WEIGHT / u_max**2) * np.eye(p)
+        Q[i, n:, n:] += xw * np.eye(na - n)
+    return h * Q, h * (rw / um**2) * np.eye(p)
 
 
 def affine_terms(plant: MJSPlant, K: ArrayLike, y_h: ArrayLike | None = None
@@ -299,3 +315,153 @@ def per_mode_lqr(plant: MJSPlant, dt: float, Q: ArrayLike | None = None, R: Arra
     x_ss, u_ss, u_ff = affine_terms(plant, K)
     return LQDesign(K=K, x_ss=x_ss, u_ss=u_ss, u_ff=u_ff, P=P, residual=res, iterations=0, ms_stable=ms,
                     dt=h, method="per_mode_lqr (solve_discrete_are per mode, jumps ignored)", Q=Qw, R=Rw)
+
+
+# --------------------------------------------------------------------------- exact reference terms
+@dataclass(frozen=True)
+class TrackingTerms:
+    """Affine part of the coupled Riccati value function for tracking a constant reference.
+
+    With the stage cost ``(x_bar - X_bar_i y_h)^T Q_i (x_bar - X_bar_i y_h) + u^T R u`` in the mode of
+    the sample and the affine sampled model ``x_bar' = A_i x_bar + B_i u + H_i y_h``, the relative value
+    function is ``V_i(x_bar) = x_bar^T P_i x_bar + 2 y_h^T S_i^T x_bar + const`` and the optimal law is
+    ``u = K_i x_bar + N_i y_h`` (module docstring of :mod:`baselines.riccati`, docs/jump-lq.md).
+
+    Attributes
+    ----------
+    S : ndarray (N, n_aug, n_y)
+        Linear value term per unit reference, ``s_i = S_i y_h``.
+    N_ff : ndarray (N, p, n_y)
+        Reference feedforward, ``k_i = N_ff,i y_h``.
+    H : ndarray (N, n_aug, n_y)
+        Exact ZOH of the reference input, ``c_i = H_i y_h`` (:func:`zoh_reference`).
+    X_bar : ndarray (N, n_aug, n_y)
+        The per-mode targets, ``x_bar_ss,i = X_bar_i y_h`` (``[X_i; 0]``).
+    residual : float
+        Largest relative residual of the coupled linear equations for ``S``.
+    """
+
+    S: FloatArray
+    N_ff: FloatArray
+    H: FloatArray
+    X_bar: FloatArray
+    residual: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"S": self.S.tolist(), "N_ff": self.N_ff.tolist(), "residual": self.residual}
+
+
+def zoh_reference(plant: MJSPlant, dt: float) -> FloatArray:
+    """Exact ZOH of the reference input ``H_bar_i y_h`` of (5) over ``dt``: ``H_i``, shape (N, n_aug, n_y).
+
+    ``H_i = int_0^dt expm(A_bar_i s) ds H_bar_i`` by Van Loan's block exponential. For the augmented
+    system it is ``[0; -dt I]`` (the plant rows of ``expm(A_bar s)`` do not see the integral), which the
+    tests check.
+    """
+    check_plant(plant)
+    h = check_dt(dt)
+    Ab, Hb = plant.A_bar, plant.H_bar
+    N, na, ny = Hb.shape
+    out = np.empty((N, na, ny))
+    for i in range(N):
+        big = np.zeros((na + ny, na + ny))
+        big[:na, :na] = Ab[i]
+        big[:na, na:] = Hb[i]
+        out[i] = expm(big * h)[:na, na:]
+    return out
+
+
+def _steady_targets(plant: MJSPlant) -> FloatArray:
+    """``X_bar_i`` with ``x_bar_ss,i = X_bar_i y_h = [x_ss,i; 0]``, shape (N, n_aug, n_y)."""
+    N, n, na, ny = plant.n_modes, plant.n_states, plant.n_aug, plant.n_outputs
+    X = np.zeros((N, na, ny))
+    for i in range(N):
+        for k in range(ny):
+            X[i, :n, k] = plant.steady_state(i, np.eye(ny)[k])[0]
+    return X
+
+
+def tracking_terms(plant: MJSPlant, design: LQDesign) -> TrackingTerms:
+    """The exact reference terms ``(S_i, N_i)`` of the jump system for the gains of ``design``.
+
+    Solves the coupled linear equations of the affine value term (docs/jump-lq.md, eq. (4))::
+
+        s_i = -Q_i X_bar_i y_h + (A_i + B_i K_i)^T (E_i(P) H_i y_h + sum_j p_ij s_j)
+        k_i = -(R + B_i^T E_i(P) B_i)^-1 B_i^T (E_i(P) H_i y_h + sum_j p_ij s_j)
+
+    as one linear system per unit reference. They have a unique solution when the closed loop is mean-
+    square stable (then the first-moment operator ``s -> Phi_i^T sum_j p_ij s_j`` has spectral radius
+    below one). No discount is needed: the average-cost relative value function has this linear term.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+        The plant ``design`` was computed for.
+    design : LQDesign
+        From :func:`jump_lq` (its ``K``, ``P``, ``Q``, ``R`` and ``dt`` are used).
+
+    Raises
+    ------
+    ValueError
+        If ``design`` is not mean-square stable (the equations then need not have a solution).
+    """
+    check_plant(plant)
+    if not isinstance(design, LQDesign):
+        raise TypeError(f"design: expected an LQDesign, got {type(design).__name__}")
+    if not design.ms_stable.stable:
+        raise ValueError(f"design: expected a mean-square stable design, got spectral radius "
+                         f"{design.ms_stable.abscissa_or_radius:.6g} >= 1")
+    A, B = zoh_augmented(plant, design.dt)
+    Hd = zoh_reference(plant, design.dt)
+    Pm = jump_probabilities(plant.Pi, design.dt)
+    X = _steady_targets(plant)
+    N, na, ny = X.shape
+    K, P, Q, R = design.K, design.P, design.Q, design.R
+    E = np.einsum("ij,jab->iab", Pm, P)
+    Phi = A + B @ K
+    # Unknown: S stacked (N na, ny). Equation: S_i - Phi_i^T sum_j p_ij S_j = -Q_i X_i + Phi_i^T E_i H_i.
+    big = np.eye(N * na)
+    rhs = np.empty((N * na, ny))
+    for i in range(N):
+        for j in range(N):
+            big[i * na:(i + 1) * na, j * na:(j + 1) * na] -= Pm[i, j] * Phi[i].T
+        rhs[i * na:(i + 1) * na] = -Q[i] @ X[i] + Phi[i].T @ E[i] @ Hd[i]
+    S = np.asarray(np.linalg.solve(big, rhs), dtype=np.float64).reshape(N, na, ny)
+    G = np.einsum("ij,jab->iab", Pm, S)
+    w = E @ Hd + G
+    Bt = np.transpose(B, (0, 2, 1))
+    N_ff = -np.linalg.solve(R[None] + Bt @ E @ B, Bt @ w)
+    res = big @ S.reshape(N * na, ny) - rhs
+    residual = float(np.linalg.norm(res) / max(float(np.linalg.norm(rhs)), 1e-300))
+    return TrackingTerms(S=S, N_ff=np.asarray(N_ff, dtype=np.float64), H=Hd, X_bar=X, residual=residual)
+
+
+def jump_lq_tracking(plant: MJSPlant, dt: float, u_max: float = U_MAX, Q: ArrayLike | None = None,
+                     R: ArrayLike | None = None, tol: float = 1e-10, max_iter: int = 10000
+                     ) -> tuple[LQDesign, TrackingTerms]:
+    """The ``jump-lq`` design: coupled Riccati gains and the exact reference terms of the jump system.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    dt : float
+        Control (hold) interval, seconds.
+    u_max : float
+        Actuator limit of the env (the input weight is the reward's ``0.01 / u_max^2``).
+    Q, R : array_like, optional
+        Per-step weights; default :func:`default_weights` with ``r_weight=TRACKING_R_WEIGHT``,
+        ``xi_weight=TRACKING_XI_WEIGHT`` and this ``u_max``.
+    tol, max_iter
+        As in :func:`jump_lq`.
+
+    Returns
+    -------
+    (LQDesign, TrackingTerms)
+        The law is ``u = K_i x_bar + N_ff,i y_h``.
+    """
+    check_plant(plant)
+    h = check_dt(dt)
+    Qd, Rd = default_weights(plant, h, u_max, r_weight=TRACKING_R_WEIGHT, xi_weight=TRACKING_XI_WEIGHT)
+    design = jump_lq(plant, h, Q=Qd if Q is None else Q, R=Rd if R is None else R, tol=tol, max_iter=max_iter)
+    return design, tracking_terms(plant, design)
