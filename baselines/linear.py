@@ -138,7 +138,7 @@ def jump_lq_policy(config: EnvConfig, reference: str = "value", **kwargs: Any) -
     config : EnvConfig
     reference : {"value", "feedforward"}
         ``"value"`` (the ``jump-lq`` baseline): the exact reference terms of the jump system, from the
-        affine part of the coupled Riccati value function, with the reward's input weight
+        affine part of the coupled Riccati value function, with the weights chosen on validation seeds
         (:func:`baselines.riccati.jump_lq_tracking`, docs/jump-lq.md). ``"feedforward"`` (the
         ``jump-lq-ff`` baseline, this project's design before the exact terms): the per-mode
         steady-state feedforward (:func:`reference_feedforward`) with

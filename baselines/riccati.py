@@ -23,7 +23,22 @@ The integral's equilibrium value is free in every mode; we fix it to 0 in all mo
 consistent across switches (the only offset that changes at a jump is ``x_ss``, which the plant itself
 imposes) and the integrator's job is to reject what the model does not know (disturbances, model
 error), not to supply the nominal input. ZOH preserves equilibria, so the same ``x_ss, u_ss`` hold for
-the sampled plant. :func:`affine_terms` computes them for any gains (LMI ones too).
+the sampled plant. :func:`affine_terms` computes them for any gains (LMI ones too). This is the
+``jump-lq-ff`` baseline (and the nominal of ``ism-lq``).
+
+Exact reference terms (the ``jump-lq`` baseline, docs/jump-lq.md). The sampled model with the reference
+is affine, ``x_bar_{k+1} = A_i x_bar_k + B_i u_k + H_i y_h`` (:func:`zoh_reference`), and the stage cost
+``(x_bar - x_bar_ss,i)^T Q_i (x_bar - x_bar_ss,i) + u^T R u`` is the reward's ``(e/10)^2`` on the output of
+the mode the sample is in (plus the integral weight) and penalizes ``u`` itself, as the reward does. The
+relative value function is ``V_i(x_bar) = x_bar^T P_i x_bar + 2 s_i^T x_bar + const`` with the same
+``P_i``, and ``s_i`` solves the coupled linear equations::
+
+    s_i = -Q_i x_bar_ss,i + (A_i + B_i K_i)^T (E_i(P) H_i y_h + sum_j p_ij s_j),
+
+so the law is ``u = K_i x_bar + k_i``, ``k_i = -(R + B_i^T E_i(P) B_i)^-1 B_i^T (E_i(P) H_i y_h +
+sum_j p_ij s_j)`` (:func:`tracking_terms`): the reference term weighs the next sample's possible modes
+by ``p_ij``, so it hedges between the modes' outputs instead of aiming at the current mode's
+equilibrium alone.
 
 References
 ----------
@@ -64,10 +79,12 @@ E_WEIGHT = 1.0 / 10.0**2
 XI_WEIGHT = 1e-2
 R_WEIGHT = 1.0
 U_MAX = 100.0
-# Weights of the ``jump-lq`` baseline (exact reference terms, docs/jump-lq.md): the input weight is the
-# reward's own 0.01 / u_max^2, and the integral, which the reward does not see, gets the smallest weight
-# of the validation-seed search that keeps a certified margin (docs/jump-lq.md, section 4).
-TRACKING_R_WEIGHT = 0.01
+# Weights of the ``jump-lq`` baseline (exact reference terms), chosen on the validation seeds
+# (docs/jump-lq.md, section 4): the input weight 0.1 / u_max^2, ten times the reward's own, ties with the
+# reward's weight on the default task and costs less where the switching is faster than the model's; the
+# integral, which the reward does not see, gets 1e-4, a hundred times less than before (smaller weights
+# gain nothing more and bring the mean-square spectral radius closer to 1).
+TRACKING_R_WEIGHT = 0.1
 TRACKING_XI_WEIGHT = 1e-4
 
 
@@ -138,7 +155,7 @@ def default_weights(plant: MJSPlant, dt: float, u_max: float = U_MAX, r_weight: 
 
     The defaults are those of ``jump_lq``'s published design (and of ``ism-lq``'s nominal);
     ``r_weight=TRACKING_R_WEIGHT, xi_weight=TRACKING_XI_WEIGHT`` with the env's ``u_max`` are the
-    ``jump-lq`` baseline's (the reward's own input weight).
+    ``jump-lq`` baseline's.
     """
     check_plant(plant)
     h = check_dt(dt)
@@ -448,7 +465,7 @@ def jump_lq_tracking(plant: MJSPlant, dt: float, u_max: float = U_MAX, Q: ArrayL
     dt : float
         Control (hold) interval, seconds.
     u_max : float
-        Actuator limit of the env (the input weight is the reward's ``0.01 / u_max^2``).
+        Actuator limit of the env (the input weight is ``TRACKING_R_WEIGHT / u_max^2`` per second).
     Q, R : array_like, optional
         Per-step weights; default :func:`default_weights` with ``r_weight=TRACKING_R_WEIGHT``,
         ``xi_weight=TRACKING_XI_WEIGHT`` and this ``u_max``.

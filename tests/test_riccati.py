@@ -6,8 +6,19 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from baselines.riccati import affine_terms, default_weights, jump_lq, per_mode_lqr
-from baselines.stability import jump_probabilities, zoh_augmented
+import mjs_env
+from baselines.riccati import (
+    TRACKING_R_WEIGHT,
+    TRACKING_XI_WEIGHT,
+    affine_terms,
+    default_weights,
+    jump_lq,
+    jump_lq_tracking,
+    per_mode_lqr,
+    tracking_terms,
+    zoh_reference,
+)
+from baselines.stability import closed_loop_sampled, jump_probabilities, ms_stability_sampled, zoh_augmented
 from mjs_env import JumpSimulator, MJSPlant, ModeChain
 
 DT = 0.01
@@ -123,3 +134,234 @@ def test_bad_input_messages(plant: MJSPlant) -> None:
         default_weights(None, DT)  # type: ignore[arg-type]
     with pytest.raises(RuntimeError, match="residual .* > tol"):
         jump_lq(plant, DT, max_iter=3)
+
+
+# ----------------------------------------------------------------- exact reference terms (jump-lq)
+def _scalar_plant(rate: float = 20.0) -> MJSPlant:
+    """Two-mode plant with a scalar state whose modes want different states for y = y_h (x_ss = 1, 1/2)."""
+    return MJSPlant(A=np.array([[[-1.0]], [[0.5]]]), B=np.array([[[1.0]], [[2.0]]]), C=np.zeros((2, 1, 1)),
+                    C_d=np.zeros((2, 1, 1)), D=np.array([[[1.0]], [[2.0]]]), D_d=np.zeros((2, 1, 1)),
+                    E_d=np.zeros((2, 1, 1)), W=np.zeros((2, 2, 2)), V=np.zeros((2, 1, 2)),
+                    Pi=np.array([[-rate, rate], [rate, -rate]]), x0=np.zeros(1), sigma0=np.zeros(2),
+                    y_h=np.array([1.0]))
+
+
+def _stationary_cost(A, B, H, Pm, Q, R, X_ss, K, k, y_h) -> float:  # type: ignore[no-untyped-def]
+    """Long-run average of (x - x_ss,r)^T Q_r (x - x_ss,r) + u^T R u under u = K_r x + k_r (forward moments).
+
+    Independent of the value function: the stationary mode-weighted first and second moments of the
+    closed-loop affine MJLS x' = Phi_i x + b_i, written out entry by entry and solved as one linear system.
+    """
+    N, n, _ = A.shape
+    Phi = [A[i] + B[i] @ K[i] for i in range(N)]
+    b = [B[i] @ k[i] + H[i] @ y_h for i in range(N)]
+    evals, evecs = np.linalg.eig(Pm.T)
+    pi = np.real(evecs[:, np.argmin(np.abs(evals - 1.0))])
+    pi = pi / pi.sum()
+    # First moments m_j = sum_i p_ij (Phi_i m_i + pi_i b_i).
+    M = np.eye(N * n)
+    rhs = np.zeros(N * n)
+    for j in range(N):
+        for i in range(N):
+            M[j * n:(j + 1) * n, i * n:(i + 1) * n] -= Pm[i, j] * Phi[i]
+            rhs[j * n:(j + 1) * n] += Pm[i, j] * pi[i] * b[i]
+    m = np.linalg.solve(M, rhs).reshape(N, n)
+    # Second moments X_j = sum_i p_ij (Phi_i X_i Phi_i^T + Phi_i m_i b_i^T + b_i m_i^T Phi_i^T + pi_i b_i b_i^T).
+    nn = n * n
+    S = np.eye(N * nn)
+    rhs2 = np.zeros(N * nn)
+    for j in range(N):
+        for i in range(N):
+            S[j * nn:(j + 1) * nn, i * nn:(i + 1) * nn] -= Pm[i, j] * np.kron(Phi[i], Phi[i])
+            F = Phi[i] @ np.outer(m[i], b[i])
+            rhs2[j * nn:(j + 1) * nn] += Pm[i, j] * (F + F.T + pi[i] * np.outer(b[i], b[i])).reshape(nn)
+    X = np.linalg.solve(S, rhs2).reshape(N, n, n)
+    J = 0.0
+    for i in range(N):
+        xs = X_ss[i]
+        Ru = K[i].T @ R @ K[i]
+        J += float(np.trace((Q[i] + Ru) @ X[i]) + 2.0 * (K[i].T @ R @ k[i] - Q[i] @ xs) @ m[i]
+                   + pi[i] * (xs @ Q[i] @ xs + k[i] @ R @ k[i]))
+    return J
+
+
+def _model(plant: MJSPlant, dt: float):  # type: ignore[no-untyped-def]
+    A, B = zoh_augmented(plant, dt)
+    X = np.zeros((plant.n_modes, plant.n_aug))
+    for i in range(plant.n_modes):
+        X[i, :plant.n_states] = plant.steady_state(i)[0]
+    return A, B, zoh_reference(plant, dt), jump_probabilities(plant.Pi, dt), X
+
+
+def test_zoh_reference_is_minus_dt_on_the_integral(plant: MJSPlant) -> None:
+    H = zoh_reference(plant, DT)
+    expected = np.zeros((2, 5, 1))
+    expected[:, 4, 0] = -DT
+    np.testing.assert_allclose(H, expected, atol=1e-15)
+
+
+def test_tracking_terms_solve_the_coupled_affine_equations(plant: MJSPlant) -> None:
+    d, t = jump_lq_tracking(plant, DT, 100.0)
+    A, B, H, Pm, X = _model(plant, DT)
+    y = plant.y_h
+    assert t.residual < 1e-12 and d.residual < 1e-10
+    # Written out mode by mode: s_i = -Q_i X_i y + Phi_i^T (E_i H_i y + sum_j p_ij s_j), and k_i.
+    s = t.S @ y
+    worst = 0.0
+    for i in range(2):
+        E = sum(Pm[i, j] * d.P[j] for j in range(2))
+        g = sum(Pm[i, j] * s[j] for j in range(2))
+        Phi = A[i] + B[i] @ d.K[i]
+        rhs = -d.Q[i] @ X[i] + Phi.T @ (E @ H[i] @ y + g)
+        worst = max(worst, float(np.linalg.norm(rhs - s[i]) / np.linalg.norm(s[i])))
+        k = -np.linalg.inv(d.R + B[i].T @ E @ B[i]) @ B[i].T @ (E @ H[i] @ y + g)
+        np.testing.assert_allclose(t.N_ff[i] @ y, k, rtol=1e-10)
+    assert worst < 1e-10
+    # The gains are jump_lq's with the jump-lq weights.
+    Qw, Rw = default_weights(plant, DT, 100.0, r_weight=TRACKING_R_WEIGHT, xi_weight=TRACKING_XI_WEIGHT)
+    np.testing.assert_allclose(d.Q, Qw)
+    np.testing.assert_array_equal(d.K, jump_lq(plant, DT, Q=Qw, R=Rw).K)
+
+
+def test_affine_term_matches_value_iteration_on_a_scalar_two_mode_plant() -> None:
+    # Brute-force dynamic programming: iterate the Bellman operator of the affine-quadratic problem
+    # V_i(x) = l_i(x) + min_u [u R u + sum_j p_ij V_j(A_i x + B_i u + c_i)] from V = 0, with the minimization
+    # over u done numerically (no gain formula), until P and s stop moving. A larger integral weight
+    # than jump-lq's makes the iteration converge in a few hundred sweeps.
+    pl = _scalar_plant()
+    dt = 0.05
+    Qw, Rw = default_weights(pl, dt, 1.0, r_weight=0.1, xi_weight=1e-2)
+    d, t = jump_lq_tracking(pl, dt, 1.0, Q=Qw, R=Rw)
+    A, B, H, Pm, X = _model(pl, dt)
+    y = pl.y_h
+    N, na = 2, 2
+    P = np.zeros((N, na, na))
+    s = np.zeros((N, na))
+    probes = [np.array(v, dtype=float) for v in ([0, 0], [1, 0], [0, 1], [1, 1], [1, -1], [2, 0.5])]
+    for sweep in range(20000):
+        newP, news = np.empty_like(P), np.empty_like(s)
+        for i in range(N):
+            def q(x: np.ndarray, i: int = i) -> float:
+                dx = x - X[i]
+                # The Q-function is a parabola in u: evaluate it at three inputs and take its vertex.
+                us = np.array([-1.0, 0.0, 1.0])
+                vals = []
+                for u in us:
+                    xn = A[i] @ x + B[i][:, 0] * u + H[i] @ y
+                    vals.append(u * d.R[0, 0] * u + sum(Pm[i, j] * (xn @ P[j] @ xn + 2 * s[j] @ xn)
+                                                       for j in range(N)))
+                a2 = (vals[0] + vals[2] - 2 * vals[1]) / 2
+                a1 = (vals[2] - vals[0]) / 2
+                u_star = -a1 / (2 * a2)
+                best = vals[1] + a1 * u_star + a2 * u_star**2
+                return float(dx @ d.Q[i] @ dx + best)
+            # Recover the quadratic V_i (P, s, constant) from values at probe points (least squares).
+            rows, vals = [], []
+            for x in probes:
+                rows.append([x[0] ** 2, 2 * x[0] * x[1], x[1] ** 2, 2 * x[0], 2 * x[1], 1.0])
+                vals.append(q(x))
+            coef = np.linalg.lstsq(np.array(rows), np.array(vals), rcond=None)[0]
+            newP[i] = [[coef[0], coef[1]], [coef[1], coef[2]]]
+            news[i] = coef[3:5]
+        # Relative value iteration: the constants grow by the average cost each step; s and P converge.
+        done = np.max(np.abs(newP - P)) < 1e-14 * np.max(np.abs(newP)) and np.max(np.abs(news - s)) < 1e-14
+        P, s = newP, news
+        if done:
+            break
+    assert sweep < 19999
+    np.testing.assert_allclose(P, d.P, rtol=1e-8)
+    np.testing.assert_allclose(s, t.S @ y, rtol=1e-8, atol=1e-12)
+
+
+def test_exact_reference_terms_minimize_the_average_cost() -> None:
+    # Independent reference: the stationary average cost from the forward moments. The exact k_i is its
+    # minimizer for the optimal K (the average-cost optimal policy is optimal among u = K x + k), and the
+    # per-mode steady-state feedforward is worse, here by a stated margin (the modes want x = 1 and 1/2
+    # and switch every 50 ms on average: hedging pays).
+    from baselines.linear import reference_feedforward
+
+    pl = _scalar_plant()
+    dt = 0.05
+    d, t = jump_lq_tracking(pl, dt, 1.0)
+    A, B, H, Pm, X = _model(pl, dt)
+    y = pl.y_h
+    k = t.N_ff @ y
+    J = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, k, y)
+    for i in range(2):
+        for delta in (-1e-3, 1e-3):
+            kk = k.copy()
+            kk[i] += delta
+            assert _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, kk, y) > J
+    k_ff = reference_feedforward(pl, d.K) @ y
+    J_ff = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, k_ff, y)
+    assert J_ff > 1.05 * J
+    # On the paper plant the hedge is small but still optimal in the model.
+    plant = mjs_env.paper_plant()
+    d, t = jump_lq_tracking(plant, DT, 100.0)
+    A, B, H, Pm, X = _model(plant, DT)
+    y = plant.y_h
+    J = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, t.N_ff @ y, y)
+    J_ff = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, reference_feedforward(plant, d.K) @ y, y)
+    assert J < J_ff
+
+
+def test_jump_lq_tracking_is_mean_square_stable(plant: MJSPlant) -> None:
+    d, _ = jump_lq_tracking(plant, DT, 100.0)
+    ms = ms_stability_sampled(closed_loop_sampled(plant, DT, d.K), jump_probabilities(plant.Pi, DT))
+    assert ms.stable and ms.abscissa_or_radius < 0.9995
+    assert d.ms_stable == ms
+    # Monte Carlo on the env's exact simulator (mid-interval jumps): the second moment shrinks.
+    good = _env_second_moment(plant, d.K, 400, 40, seed=3)
+    assert good.mean() < 7.25
+    # An MS-unstable design is refused (the affine equations need not have a solution).
+    with pytest.raises(ValueError, match="design: expected a mean-square stable design"):
+        tracking_terms(plant, per_mode_lqr(plant, DT))
+
+
+def test_registry_keeps_the_previous_design_and_ism_lq_nominal() -> None:
+    import gymnasium as gym
+
+    from baselines.linear import reference_feedforward
+    from baselines.registry import make_baseline
+
+    cfg = gym.make("MJS-ISM-v0").unwrapped.config  # type: ignore[attr-defined]
+    old = jump_lq(cfg.plant, cfg.dt)
+    ff = make_baseline("jump-lq-ff", cfg)
+    np.testing.assert_array_equal(ff.K, old.K)
+    np.testing.assert_array_equal(ff.feedforward, reference_feedforward(cfg.plant, old.K))
+    same = make_baseline("jump-lq", cfg, reference="feedforward")
+    np.testing.assert_array_equal(same.K, old.K)
+    assert same.name == "jump-lq-ff"
+    new = make_baseline("jump-lq", cfg)
+    d, t = jump_lq_tracking(cfg.plant, cfg.dt, cfg.u_max)
+    np.testing.assert_array_equal(new.K, d.K)
+    np.testing.assert_array_equal(new.feedforward, t.N_ff)
+    assert new.name == "jump-lq"
+    with pytest.raises(ValueError, match="reference: expected one of \\('value', 'feedforward'\\)"):
+        make_baseline("jump-lq", cfg, reference="steady")
+    # ism-lq's nominal is the jump_lq design with its own default weights, as before.
+    ism_lq = make_baseline("ism-lq", cfg)
+    np.testing.assert_array_equal(np.asarray(ism_lq.K), old.K)
+
+
+def test_new_design_costs_less_than_the_old_on_validation_seeds() -> None:
+    # Paired over 40 validation seeds x 10 s, default scenario. Measured (docs/jump-lq.md): jump-lq
+    # 0.1810 vs jump-lq-ff 0.1878 on these seeds (-3.6 %). Stated margin: the paired mean difference
+    # is below -1 % of the old cost and its 99 % upper confidence bound below 0.
+    from baselines.registry import make_baseline
+    from benchmarks.compare import rollout_vector
+    from benchmarks.scenarios import get_scenario
+    from mjs_env.protocol import VALIDATION_SEED0
+
+    seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + 40))
+    sc = get_scenario("default")
+    cfg = sc.policy_config()
+    cost = {}
+    for name in ("jump-lq", "jump-lq-ff"):
+        tr = rollout_vector(make_baseline(name, cfg), sc, seeds)
+        assert not any(t.diverged for t in tr)
+        cost[name] = np.array([-t.reward.sum() for t in tr])
+    diff = cost["jump-lq"] - cost["jump-lq-ff"]
+    upper = diff.mean() + 2.708 * diff.std(ddof=1) / np.sqrt(len(diff))  # t_{0.99, 39}
+    assert diff.mean() < -0.01 * cost["jump-lq-ff"].mean()
+    assert upper < 0.0
