@@ -238,37 +238,35 @@ def test_affine_term_matches_value_iteration_on_a_scalar_two_mode_plant() -> Non
     P = np.zeros((N, na, na))
     s = np.zeros((N, na))
     probes = [np.array(v, dtype=float) for v in ([0, 0], [1, 0], [0, 1], [1, 1], [1, -1], [2, 0.5])]
-    for sweep in range(20000):
+
+    def bellman(i: int, x: np.ndarray, P: np.ndarray, s: np.ndarray) -> float:
+        # The Q-function is a parabola in u: evaluate it at three inputs and take its vertex.
+        vals = []
+        for u in (-1.0, 0.0, 1.0):
+            xn = A[i] @ x + B[i][:, 0] * u + H[i] @ y
+            vals.append(u * d.R[0, 0] * u + sum(Pm[i, j] * (xn @ P[j] @ xn + 2 * s[j] @ xn) for j in range(N)))
+        a2 = (vals[0] + vals[2] - 2 * vals[1]) / 2
+        a1 = (vals[2] - vals[0]) / 2
+        u_star = -a1 / (2 * a2)
+        dx = x - X[i]
+        return float(dx @ d.Q[i] @ dx + vals[1] + a1 * u_star + a2 * u_star**2)
+
+    rows = np.array([[x[0] ** 2, 2 * x[0] * x[1], x[1] ** 2, 2 * x[0], 2 * x[1], 1.0] for x in probes])
+    converged = False
+    for _ in range(20000):
         newP, news = np.empty_like(P), np.empty_like(s)
         for i in range(N):
-            def q(x: np.ndarray, i: int = i) -> float:
-                dx = x - X[i]
-                # The Q-function is a parabola in u: evaluate it at three inputs and take its vertex.
-                us = np.array([-1.0, 0.0, 1.0])
-                vals = []
-                for u in us:
-                    xn = A[i] @ x + B[i][:, 0] * u + H[i] @ y
-                    vals.append(u * d.R[0, 0] * u + sum(Pm[i, j] * (xn @ P[j] @ xn + 2 * s[j] @ xn)
-                                                       for j in range(N)))
-                a2 = (vals[0] + vals[2] - 2 * vals[1]) / 2
-                a1 = (vals[2] - vals[0]) / 2
-                u_star = -a1 / (2 * a2)
-                best = vals[1] + a1 * u_star + a2 * u_star**2
-                return float(dx @ d.Q[i] @ dx + best)
-            # Recover the quadratic V_i (P, s, constant) from values at probe points (least squares).
-            rows, vals = [], []
-            for x in probes:
-                rows.append([x[0] ** 2, 2 * x[0] * x[1], x[1] ** 2, 2 * x[0], 2 * x[1], 1.0])
-                vals.append(q(x))
-            coef = np.linalg.lstsq(np.array(rows), np.array(vals), rcond=None)[0]
+            # Recover the quadratic V_i (P, s, constant) from its values at the probe points.
+            coef = np.linalg.lstsq(rows, np.array([bellman(i, x, P, s) for x in probes]), rcond=None)[0]
             newP[i] = [[coef[0], coef[1]], [coef[1], coef[2]]]
             news[i] = coef[3:5]
         # Relative value iteration: the constants grow by the average cost each step; s and P converge.
-        done = np.max(np.abs(newP - P)) < 1e-14 * np.max(np.abs(newP)) and np.max(np.abs(news - s)) < 1e-14
+        converged = bool(np.max(np.abs(newP - P)) < 1e-14 * np.max(np.abs(newP))
+                         and np.max(np.abs(news - s)) < 1e-14)
         P, s = newP, news
-        if done:
+        if converged:
             break
-    assert sweep < 19999
+    assert converged
     np.testing.assert_allclose(P, d.P, rtol=1e-8)
     np.testing.assert_allclose(s, t.S @ y, rtol=1e-8, atol=1e-12)
 
