@@ -61,13 +61,14 @@ from baselines.stability import (
     ms_stability_sampled,
     zoh_augmented,
 )
-from mjs_env._checks import positive
+from mjs_env._checks import as_int, one_of, positive
 from mjs_env.plant import MJSPlant
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["LQDesign", "TrackingTerms", "affine_terms", "default_weights", "jump_lq", "jump_lq_tracking",
-           "per_mode_lqr", "tracking_terms", "zoh_reference"]
+__all__ = ["JUMP_MODELS", "LQDesign", "StepModel", "TrackingTerms", "affine_terms", "default_weights",
+           "jump_lq", "jump_lq_tracking", "ms_stability_model", "per_mode_lqr", "step_model",
+           "tracking_terms", "zoh_reference"]
 
 # Default weights, per second of the env's reward -dt*((e/10)^2 + 0.01 (u/u_max)^2) (docs/synthesis.md):
 # the error weight is the reward's 1/10^2 on e = D_i (x - x_ss,i); the integral, which the reward does not
@@ -114,6 +115,12 @@ class LQDesign:
     method : str
     Q, R : ndarray
         The weights used, per step: Q (N, n_aug, n_aug), R (p, p).
+    jumps : str
+        The sampled model the equations were solved for: ``"held"`` (mode held over the step, jumps at
+        the samples) or ``"within-step"`` (the dynamics switch at the jump instant, :func:`step_model`).
+    ms_model : StabilityResult or None
+        For ``jumps="within-step"``: the mean-square test of the closed loop in that model
+        (``ms_stable`` stays the certificate of :func:`baselines.stability.ms_stability_sampled`).
     """
 
     K: FloatArray
@@ -128,6 +135,8 @@ class LQDesign:
     method: str
     Q: FloatArray
     R: FloatArray
+    jumps: str = "held"
+    ms_model: StabilityResult | None = None
 
     def control(self, mode: int, x_bar: ArrayLike) -> FloatArray:
         """``u = K_i x_bar + u_ff,i`` (physical units, unsaturated)."""
@@ -145,6 +154,8 @@ class LQDesign:
             "residual": self.residual,
             "iterations": self.iterations,
             "ms_stable": self.ms_stable.to_dict(),
+            "jumps": self.jumps,
+            "ms_model": None if self.ms_model is None else self.ms_model.to_dict(),
         }
 
 
@@ -399,24 +410,190 @@ def _steady_targets(plant: MJSPlant) -> FloatArray:
     return X
 
 
-def tracking_terms(plant: MJSPlant, design: LQDesign) -> TrackingTerms:
+JUMP_MODELS = ("held", "within-step")
+WITHIN_STEP_NODES = 6
+
+
+@dataclass(frozen=True)
+class StepModel:
+    """The sampled jump system as a finite set of one-step transitions.
+
+    From mode ``i`` (observed at the sample) the next sample sees mode ``j`` and the augmented state
+    ``x_bar' = Phi[i, j, q] x_bar + Gam[i, j, q] u + Href[i, j, q] y_h`` with probability ``w[i, j, q]``
+    (``sum_q w[i, j, q] = p_ij``). Shapes (N, N, n_q, n_aug, n_aug), (N, N, n_q, n_aug, p),
+    (N, N, n_q, n_aug, n_y) and (N, N, n_q).
+    """
+
+    Phi: FloatArray
+    Gam: FloatArray
+    Href: FloatArray
+    w: FloatArray
+    jumps: str
+
+
+def _zoh_full(Ab: FloatArray, Bb: FloatArray, Hb: FloatArray, t: float
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    na, p = Bb.shape
+    big = np.zeros((na + p + Hb.shape[1], na + p + Hb.shape[1]))
+    big[:na, :na] = Ab
+    big[:na, na:na + p] = Bb
+    big[:na, na + p:] = Hb
+    E = expm(big * t)
+    return E[:na, :na], E[:na, na:na + p], E[:na, na + p:]
+
+
+def step_model(plant: MJSPlant, dt: float, jumps: str = "held", nodes: int = WITHIN_STEP_NODES) -> StepModel:
+    """The one-step transitions of the sampled jump system (docs/jump-lq.md, section 5).
+
+    ``jumps="held"``: one transition per mode pair, the exact ZOH of mode ``i`` (the model of
+    :func:`jump_lq`, :func:`baselines.stability.ms_stability_sampled`). ``jumps="within-step"``: what the
+    env does when the mode changes inside the step: given one jump ``i -> j`` in the interval, its time
+    ``tau`` has density proportional to ``exp(pi_ii tau + pi_jj (dt - tau))``; ``nodes`` Gauss-Legendre
+    nodes in ``tau`` give the transitions ``expm(A_j (dt - tau)) expm(A_i tau)`` (with the matching held
+    input and reference terms), weighted so that their probabilities add to ``p_ij = expm(Pi dt)_ij``.
+    Paths with several jumps in one step (probability ``O(dt^2)``) are lumped with the single-jump
+    ones that end in the same mode.
+    """
+    check_plant(plant)
+    h = check_dt(dt)
+    one_of("jumps", jumps, JUMP_MODELS)
+    n_q = 1 if jumps == "held" else as_int("nodes", nodes, low=1)
+    Ab, Bb, Hb, Pi = plant.A_bar, plant.B_bar, plant.H_bar, plant.Pi
+    Pm = jump_probabilities(Pi, h)
+    N, na, p = Bb.shape
+    ny = Hb.shape[2]
+    Phi = np.empty((N, N, n_q, na, na))
+    Gam = np.empty((N, N, n_q, na, p))
+    Href = np.empty((N, N, n_q, na, ny))
+    w = np.empty((N, N, n_q))
+    xg, wg = np.polynomial.legendre.leggauss(n_q)
+    tau = 0.5 * h * (xg + 1.0)
+    held = [_zoh_full(Ab[i], Bb[i], Hb[i], h) for i in range(N)]
+    for i in range(N):
+        for j in range(N):
+            if i == j or jumps == "held":
+                Phi[i, j], Gam[i, j], Href[i, j] = held[i]
+                w[i, j] = Pm[i, j] / n_q
+                continue
+            dens = wg * np.exp(Pi[i, i] * tau + Pi[j, j] * (h - tau))
+            w[i, j] = Pm[i, j] * dens / dens.sum()
+            for q, t in enumerate(tau):
+                F1, G1, H1 = _zoh_full(Ab[i], Bb[i], Hb[i], float(t))
+                F2, G2, H2 = _zoh_full(Ab[j], Bb[j], Hb[j], h - float(t))
+                Phi[i, j, q], Gam[i, j, q], Href[i, j, q] = F2 @ F1, F2 @ G1 + G2, F2 @ H1 + H2
+    return StepModel(Phi=Phi, Gam=Gam, Href=Href, w=w, jumps=jumps)
+
+
+def _sm_terms(M: StepModel, R: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``G_i = R + sum w Gam^T P_j Gam``, ``L_i = sum w Gam^T P_j Phi``, ``F_i = sum w Phi^T P_j Phi``."""
+    PG = np.einsum("jab,ijqbp->ijqap", P, M.Gam)
+    PF = np.einsum("jab,ijqbc->ijqac", P, M.Phi)
+    G = R[None] + np.einsum("ijq,ijqbp,ijqbr->ipr", M.w, M.Gam, PG)
+    L = np.einsum("ijq,ijqbp,ijqba->ipa", M.w, PG, M.Phi)
+    F = np.einsum("ijq,ijqba,ijqbc->iac", M.w, M.Phi, PF)
+    return G, L, F
+
+
+def _sm_riccati_map(M: StepModel, Q: FloatArray, R: FloatArray, P: FloatArray
+                    ) -> tuple[FloatArray, FloatArray]:
+    G, L, F = _sm_terms(M, R, P)
+    K = -np.linalg.solve(G, L)
+    new = Q + F + np.transpose(L, (0, 2, 1)) @ K
+    return 0.5 * (new + np.transpose(new, (0, 2, 1))), np.asarray(K, dtype=np.float64)
+
+
+def _sm_closed(M: StepModel, K: FloatArray) -> FloatArray:
+    """Closed-loop transitions ``Phi[i, j, q] + Gam[i, j, q] K_i``."""
+    return np.asarray(M.Phi + M.Gam @ K[:, None, None], dtype=np.float64)
+
+
+def _sm_lyapunov(M: StepModel, K: FloatArray, S: FloatArray) -> FloatArray:
+    """Solve ``P_i = S_i + sum_{j,q} w_ijq Phi_cl,ijq^T P_j Phi_cl,ijq`` as one linear system."""
+    C = _sm_closed(M, K)
+    N, na = S.shape[0], S.shape[1]
+    m = na * na
+    big = np.eye(N * m)
+    for i in range(N):
+        for j in range(N):
+            for q in range(M.w.shape[2]):
+                Ct = C[i, j, q].T
+                big[i * m:(i + 1) * m, j * m:(j + 1) * m] -= M.w[i, j, q] * np.kron(Ct, Ct)
+    P = np.linalg.solve(big, S.reshape(N * m)).reshape(N, na, na)
+    return np.asarray(0.5 * (P + np.transpose(P, (0, 2, 1))))
+
+
+def ms_stability_model(M: StepModel, K: ArrayLike) -> StabilityResult:
+    """Mean-square test of ``u = K_i x_bar`` in the step model: spectral radius of
+    ``X_j <- sum_{i,q} w_ijq Phi_cl,ijq X_i Phi_cl,ijq^T`` (below one iff stable)."""
+    N = M.w.shape[0]
+    na, p = M.Gam.shape[3], M.Gam.shape[4]
+    C = _sm_closed(M, as_gain_stack("K", K, (N, p, na)))
+    m = na * na
+    T = np.zeros((N * m, N * m))
+    for i in range(N):
+        for j in range(N):
+            for q in range(M.w.shape[2]):
+                T[j * m:(j + 1) * m, i * m:(i + 1) * m] += M.w[i, j, q] * np.kron(C[i, j, q], C[i, j, q])
+    radius = float(np.max(np.abs(np.linalg.eigvals(T))))
+    return StabilityResult(stable=radius < 1.0, abscissa_or_radius=radius, kind="sampled")
+
+
+def _within_step(plant: MJSPlant, held: LQDesign, nodes: int, tol: float, max_iter: int) -> LQDesign:
+    """Newton-Kleinman iterations on the step model's coupled Riccati equations from the held design."""
+    M = step_model(plant, held.dt, "within-step", nodes)
+    Q, R = held.Q, held.R
+    K, P = held.K, held.P
+    model_ms = ms_stability_model(M, K)
+    if not model_ms.stable:
+        raise RuntimeError(f"jump_lq: the held-model gains do not stabilize the within-step model "
+                           f"(spectral radius {model_ms.abscissa_or_radius:.6g}); use jumps='held'")
+
+    def residual(P: FloatArray) -> float:
+        new, _ = _sm_riccati_map(M, Q, R, P)
+        return float(np.max(np.linalg.norm(new - P, axis=(1, 2)) / np.linalg.norm(P, axis=(1, 2))))
+
+    res = residual(P)
+    it = held.iterations
+    while res > tol and it < max_iter:
+        P = _sm_lyapunov(M, K, Q + np.transpose(K, (0, 2, 1)) @ R[None] @ K)
+        _, K = _sm_riccati_map(M, Q, R, P)
+        res = residual(P)
+        it += 1
+    if res > tol:
+        raise RuntimeError(f"jump_lq: the within-step Riccati iterations stopped at residual {res:.3g} > "
+                           f"tol {tol:g} after {it} iterations")
+    _, K = _sm_riccati_map(M, Q, R, P)
+    A, B = zoh_augmented(plant, held.dt)
+    ms = ms_stability_sampled(A + B @ K, jump_probabilities(plant.Pi, held.dt))
+    x_ss, u_ss, u_ff = affine_terms(plant, K)
+    return LQDesign(K=K, x_ss=x_ss, u_ss=u_ss, u_ff=u_ff, P=P, residual=res, iterations=it, ms_stable=ms,
+                    dt=held.dt, method=f"jump_lq (coupled Riccati, ZOH, dynamics switched within the step, "
+                    f"{nodes} nodes)", Q=Q, R=R, jumps="within-step", ms_model=ms_stability_model(M, K))
+
+
+def tracking_terms(plant: MJSPlant, design: LQDesign, nodes: int = WITHIN_STEP_NODES) -> TrackingTerms:
     """The exact reference terms ``(S_i, N_i)`` of the jump system for the gains of ``design``.
 
-    Solves the coupled linear equations of the affine value term (docs/jump-lq.md, eq. (4))::
+    Solves the coupled linear equations of the affine value term (docs/jump-lq.md, eq. (3)), in the
+    sampled model ``design`` was solved for (``design.jumps``, :func:`step_model`)::
 
-        s_i = -Q_i X_bar_i y_h + (A_i + B_i K_i)^T (E_i(P) H_i y_h + sum_j p_ij s_j)
-        k_i = -(R + B_i^T E_i(P) B_i)^-1 B_i^T (E_i(P) H_i y_h + sum_j p_ij s_j)
+        s_i = -Q_i X_bar_i y_h + sum_{j,q} w_ijq Phi_cl,ijq^T (P_j Href_ijq y_h + s_j)
+        k_i = -G_i^-1 sum_{j,q} w_ijq Gam_ijq^T (P_j Href_ijq y_h + s_j)
 
-    as one linear system per unit reference. They have a unique solution when the closed loop is mean-
-    square stable (then the first-moment operator ``s -> Phi_i^T sum_j p_ij s_j`` has spectral radius
-    below one). No discount is needed: the average-cost relative value function has this linear term.
+    with ``Phi_cl = Phi + Gam K_i``, ``G_i = R + sum w Gam^T P_j Gam``. For the held model (one transition
+    per mode pair) this is ``s_i = -Q_i X_bar_i y_h + (A_i + B_i K_i)^T (E_i(P) H_i y_h + sum_j p_ij s_j)``.
+    They have a unique solution when the closed loop is mean-square stable (the first-moment operator
+    then has spectral radius below one), so no discount is needed: the average-cost relative value
+    function has this linear term.
 
     Parameters
     ----------
     plant : MJSPlant
         The plant ``design`` was computed for.
     design : LQDesign
-        From :func:`jump_lq` (its ``K``, ``P``, ``Q``, ``R`` and ``dt`` are used).
+        From :func:`jump_lq` (its ``K``, ``P``, ``Q``, ``R``, ``dt`` and ``jumps`` are used).
+    nodes : int
+        Quadrature nodes of the within-step model (ignored for ``jumps="held"``).
 
     Raises
     ------
@@ -426,37 +603,37 @@ def tracking_terms(plant: MJSPlant, design: LQDesign) -> TrackingTerms:
     check_plant(plant)
     if not isinstance(design, LQDesign):
         raise TypeError(f"design: expected an LQDesign, got {type(design).__name__}")
-    if not design.ms_stable.stable:
+    ms = design.ms_stable if design.ms_model is None else design.ms_model
+    if not (design.ms_stable.stable and ms.stable):
         raise ValueError(f"design: expected a mean-square stable design, got spectral radius "
-                         f"{design.ms_stable.abscissa_or_radius:.6g} >= 1")
-    A, B = zoh_augmented(plant, design.dt)
-    Hd = zoh_reference(plant, design.dt)
-    Pm = jump_probabilities(plant.Pi, design.dt)
+                         f"{max(design.ms_stable.abscissa_or_radius, ms.abscissa_or_radius):.6g} >= 1")
+    M = step_model(plant, design.dt, design.jumps, nodes)
     X = _steady_targets(plant)
     N, na, ny = X.shape
     K, P, Q, R = design.K, design.P, design.Q, design.R
-    E = np.einsum("ij,jab->iab", Pm, P)
-    Phi = A + B @ K
-    # Unknown: S stacked (N na, ny). Equation: S_i - Phi_i^T sum_j p_ij S_j = -Q_i X_i + Phi_i^T E_i H_i.
+    C = _sm_closed(M, K)
+    PH = np.einsum("jab,ijqbc->ijqac", P, M.Href)
+    # Unknown: S stacked (N na, ny). S_i - sum w C^T S_j = -Q_i X_i + sum w C^T P_j Href.
     big = np.eye(N * na)
     rhs = np.empty((N * na, ny))
     for i in range(N):
+        rhs[i * na:(i + 1) * na] = -Q[i] @ X[i] + np.einsum("jq,jqba,jqbc->ac", M.w[i], C[i], PH[i])
         for j in range(N):
-            big[i * na:(i + 1) * na, j * na:(j + 1) * na] -= Pm[i, j] * Phi[i].T
-        rhs[i * na:(i + 1) * na] = -Q[i] @ X[i] + Phi[i].T @ E[i] @ Hd[i]
+            big[i * na:(i + 1) * na, j * na:(j + 1) * na] -= np.einsum("q,qba->ab", M.w[i, j], C[i, j])
     S = np.asarray(np.linalg.solve(big, rhs), dtype=np.float64).reshape(N, na, ny)
-    G = np.einsum("ij,jab->iab", Pm, S)
-    w = E @ Hd + G
-    Bt = np.transpose(B, (0, 2, 1))
-    N_ff = -np.linalg.solve(R[None] + Bt @ E @ B, Bt @ w)
+    G, _, _ = _sm_terms(M, R, P)
+    W = PH + S[None, :, None]  # P_j Href_ijq + S_j, shape (N, N, n_q, na, ny)
+    Bw = np.einsum("ijq,ijqbp,ijqbc->ipc", M.w, M.Gam, W)
+    N_ff = -np.linalg.solve(G, Bw)
     res = big @ S.reshape(N * na, ny) - rhs
     residual = float(np.linalg.norm(res) / max(float(np.linalg.norm(rhs)), 1e-300))
+    Hd = zoh_reference(plant, design.dt)
     return TrackingTerms(S=S, N_ff=np.asarray(N_ff, dtype=np.float64), H=Hd, X_bar=X, residual=residual)
 
 
 def jump_lq_tracking(plant: MJSPlant, dt: float, u_max: float = U_MAX, Q: ArrayLike | None = None,
-                     R: ArrayLike | None = None, tol: float = 1e-10, max_iter: int = 10000
-                     ) -> tuple[LQDesign, TrackingTerms]:
+                     R: ArrayLike | None = None, jumps: str = "within-step", nodes: int = WITHIN_STEP_NODES,
+                     tol: float = 1e-10, max_iter: int = 10000) -> tuple[LQDesign, TrackingTerms]:
     """The ``jump-lq`` design: coupled Riccati gains and the exact reference terms of the jump system.
 
     Parameters
@@ -469,16 +646,26 @@ def jump_lq_tracking(plant: MJSPlant, dt: float, u_max: float = U_MAX, Q: ArrayL
     Q, R : array_like, optional
         Per-step weights; default :func:`default_weights` with ``r_weight=TRACKING_R_WEIGHT``,
         ``xi_weight=TRACKING_XI_WEIGHT`` and this ``u_max``.
+    jumps : {"within-step", "held"}
+        The sampled model (:func:`step_model`): ``"within-step"`` switches the dynamics at the jump
+        instant as the env does; ``"held"`` is :func:`jump_lq`'s model.
+    nodes : int
+        Quadrature nodes in the jump time for ``"within-step"``.
     tol, max_iter
         As in :func:`jump_lq`.
 
     Returns
     -------
     (LQDesign, TrackingTerms)
-        The law is ``u = K_i x_bar + N_ff,i y_h``.
+        The law is ``u = K_i x_bar + N_ff,i y_h``. ``design.ms_stable`` is the certificate of
+        :func:`baselines.stability.ms_stability_sampled`; ``design.ms_model`` the test in the
+        within-step model.
     """
     check_plant(plant)
     h = check_dt(dt)
+    one_of("jumps", jumps, JUMP_MODELS)
     Qd, Rd = default_weights(plant, h, u_max, r_weight=TRACKING_R_WEIGHT, xi_weight=TRACKING_XI_WEIGHT)
     design = jump_lq(plant, h, Q=Qd if Q is None else Q, R=Rd if R is None else R, tol=tol, max_iter=max_iter)
-    return design, tracking_terms(plant, design)
+    if jumps == "within-step":
+        design = _within_step(plant, design, as_int("nodes", nodes, low=1), tol, max_iter)
+    return design, tracking_terms(plant, design, nodes)

@@ -15,6 +15,7 @@ from baselines.riccati import (
     jump_lq,
     jump_lq_tracking,
     per_mode_lqr,
+    step_model,
     tracking_terms,
     zoh_reference,
 )
@@ -146,35 +147,37 @@ def _scalar_plant(rate: float = 20.0) -> MJSPlant:
                     y_h=np.array([1.0]))
 
 
-def _stationary_cost(A, B, H, Pm, Q, R, X_ss, K, k, y_h) -> float:  # type: ignore[no-untyped-def]
+def _stationary_cost(T, Q, R, X_ss, K, k, y_h) -> float:  # type: ignore[no-untyped-def]
     """Long-run average of (x - x_ss,r)^T Q_r (x - x_ss,r) + u^T R u under u = K_r x + k_r (forward moments).
 
-    Independent of the value function: the stationary mode-weighted first and second moments of the
-    closed-loop affine MJLS x' = Phi_i x + b_i, written out entry by entry and solved as one linear system.
+    ``T`` lists transitions ``(i, j, w, Phi, Gam, Href)``: from mode i, with probability w, the next mode is
+    j and x' = Phi x + Gam u + Href y_h. Independent of the value function: the stationary mode-weighted
+    first and second moments of the closed loop, written out and solved as one linear system each.
     """
-    N, n, _ = A.shape
-    Phi = [A[i] + B[i] @ K[i] for i in range(N)]
-    b = [B[i] @ k[i] + H[i] @ y_h for i in range(N)]
+    N, n = X_ss.shape
+    Pm = np.zeros((N, N))
+    for i, j, w, *_ in T:
+        Pm[i, j] += w
     evals, evecs = np.linalg.eig(Pm.T)
     pi = np.real(evecs[:, np.argmin(np.abs(evals - 1.0))])
     pi = pi / pi.sum()
-    # First moments m_j = sum_i p_ij (Phi_i m_i + pi_i b_i).
+    # m_j = sum w (Phi_cl m_i + pi_i b), X_j = sum w (Phi_cl X_i Phi_cl^T + Phi_cl m_i b^T + b m_i^T Phi_cl^T
+    # + pi_i b b^T), with Phi_cl = Phi + Gam K_i and b = Gam k_i + Href y_h.
     M = np.eye(N * n)
     rhs = np.zeros(N * n)
-    for j in range(N):
-        for i in range(N):
-            M[j * n:(j + 1) * n, i * n:(i + 1) * n] -= Pm[i, j] * Phi[i]
-            rhs[j * n:(j + 1) * n] += Pm[i, j] * pi[i] * b[i]
+    for i, j, w, Phi, Gam, Href in T:
+        C, b = Phi + Gam @ K[i], Gam @ k[i] + Href @ y_h
+        M[j * n:(j + 1) * n, i * n:(i + 1) * n] -= w * C
+        rhs[j * n:(j + 1) * n] += w * pi[i] * b
     m = np.linalg.solve(M, rhs).reshape(N, n)
-    # Second moments X_j = sum_i p_ij (Phi_i X_i Phi_i^T + Phi_i m_i b_i^T + b_i m_i^T Phi_i^T + pi_i b_i b_i^T).
     nn = n * n
     S = np.eye(N * nn)
     rhs2 = np.zeros(N * nn)
-    for j in range(N):
-        for i in range(N):
-            S[j * nn:(j + 1) * nn, i * nn:(i + 1) * nn] -= Pm[i, j] * np.kron(Phi[i], Phi[i])
-            F = Phi[i] @ np.outer(m[i], b[i])
-            rhs2[j * nn:(j + 1) * nn] += Pm[i, j] * (F + F.T + pi[i] * np.outer(b[i], b[i])).reshape(nn)
+    for i, j, w, Phi, Gam, Href in T:
+        C, b = Phi + Gam @ K[i], Gam @ k[i] + Href @ y_h
+        S[j * nn:(j + 1) * nn, i * nn:(i + 1) * nn] -= w * np.kron(C, C)
+        F = C @ np.outer(m[i], b)
+        rhs2[j * nn:(j + 1) * nn] += w * (F + F.T + pi[i] * np.outer(b, b)).reshape(nn)
     X = np.linalg.solve(S, rhs2).reshape(N, n, n)
     J = 0.0
     for i in range(N):
@@ -183,6 +186,19 @@ def _stationary_cost(A, B, H, Pm, Q, R, X_ss, K, k, y_h) -> float:  # type: igno
         J += float(np.trace((Q[i] + Ru) @ X[i]) + 2.0 * (K[i].T @ R @ k[i] - Q[i] @ xs) @ m[i]
                    + pi[i] * (xs @ Q[i] @ xs + k[i] @ R @ k[i]))
     return J
+
+
+def _held_transitions(plant: MJSPlant, dt: float) -> list:  # type: ignore[type-arg]
+    A, B, H, Pm, _ = _model(plant, dt)
+    N = plant.n_modes
+    return [(i, j, Pm[i, j], A[i], B[i], H[i]) for i in range(N) for j in range(N)]
+
+
+def _step_transitions(plant: MJSPlant, dt: float) -> list:  # type: ignore[type-arg]
+    M = step_model(plant, dt, "within-step")
+    N, _, n_q = M.w.shape
+    return [(i, j, M.w[i, j, q], M.Phi[i, j, q], M.Gam[i, j, q], M.Href[i, j, q])
+            for i in range(N) for j in range(N) for q in range(n_q)]
 
 
 def _model(plant: MJSPlant, dt: float):  # type: ignore[no-untyped-def]
@@ -201,7 +217,7 @@ def test_zoh_reference_is_minus_dt_on_the_integral(plant: MJSPlant) -> None:
 
 
 def test_tracking_terms_solve_the_coupled_affine_equations(plant: MJSPlant) -> None:
-    d, t = jump_lq_tracking(plant, DT, 100.0)
+    d, t = jump_lq_tracking(plant, DT, 100.0, jumps="held")
     A, B, H, Pm, X = _model(plant, DT)
     y = plant.y_h
     assert t.residual < 1e-12 and d.residual < 1e-10
@@ -231,7 +247,7 @@ def test_affine_term_matches_value_iteration_on_a_scalar_two_mode_plant() -> Non
     pl = _scalar_plant()
     dt = 0.05
     Qw, Rw = default_weights(pl, dt, 1.0, r_weight=0.1, xi_weight=1e-2)
-    d, t = jump_lq_tracking(pl, dt, 1.0, Q=Qw, R=Rw)
+    d, t = jump_lq_tracking(pl, dt, 1.0, Q=Qw, R=Rw, jumps="held")
     A, B, H, Pm, X = _model(pl, dt)
     y = pl.y_h
     N, na = 2, 2
@@ -271,36 +287,115 @@ def test_affine_term_matches_value_iteration_on_a_scalar_two_mode_plant() -> Non
     np.testing.assert_allclose(s, t.S @ y, rtol=1e-8, atol=1e-12)
 
 
-def test_exact_reference_terms_minimize_the_average_cost() -> None:
-    # Independent reference: the stationary average cost from the forward moments. The exact k_i is its
-    # minimizer for the optimal K (the average-cost optimal policy is optimal among u = K x + k), and the
-    # per-mode steady-state feedforward is worse, here by a stated margin (the modes want x = 1 and 1/2
-    # and switch every 50 ms on average: hedging pays).
+@pytest.mark.parametrize("jumps", ["held", "within-step"])
+def test_exact_reference_terms_minimize_the_average_cost(jumps: str) -> None:
+    # Independent reference: the stationary average cost from the forward moments, in the model the design
+    # was solved for. The exact k_i is its minimizer for the optimal K (the average-cost optimal policy is
+    # optimal among u = K x + k), and the per-mode steady-state feedforward is worse, here by a stated
+    # margin (the modes want x = 1 and 1/2 and switch every 50 ms on average: hedging pays).
     from baselines.linear import reference_feedforward
 
+    transitions = _held_transitions if jumps == "held" else _step_transitions
     pl = _scalar_plant()
     dt = 0.05
-    d, t = jump_lq_tracking(pl, dt, 1.0)
-    A, B, H, Pm, X = _model(pl, dt)
+    d, t = jump_lq_tracking(pl, dt, 1.0, jumps=jumps)
+    T = transitions(pl, dt)
+    X = _model(pl, dt)[4]
     y = pl.y_h
     k = t.N_ff @ y
-    J = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, k, y)
+    J = _stationary_cost(T, d.Q, d.R, X, d.K, k, y)
     for i in range(2):
         for delta in (-1e-3, 1e-3):
             kk = k.copy()
             kk[i] += delta
-            assert _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, kk, y) > J
-    k_ff = reference_feedforward(pl, d.K) @ y
-    J_ff = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, k_ff, y)
+            assert _stationary_cost(T, d.Q, d.R, X, d.K, kk, y) > J
+    # And K is optimal too: perturbing a gain raises the cost (with k re-optimized or not).
+    KK = d.K.copy()
+    KK[1, 0, 0] += 1e-3
+    assert _stationary_cost(T, d.Q, d.R, X, KK, k, y) > J
+    J_ff = _stationary_cost(T, d.Q, d.R, X, d.K, reference_feedforward(pl, d.K) @ y, y)
     assert J_ff > 1.05 * J
     # On the paper plant the hedge is small but still optimal in the model.
     plant = mjs_env.paper_plant()
-    d, t = jump_lq_tracking(plant, DT, 100.0)
-    A, B, H, Pm, X = _model(plant, DT)
+    d, t = jump_lq_tracking(plant, DT, 100.0, jumps=jumps)
+    T = transitions(plant, DT)
+    X = _model(plant, DT)[4]
     y = plant.y_h
-    J = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, t.N_ff @ y, y)
-    J_ff = _stationary_cost(A, B, H, Pm, d.Q, d.R, X, d.K, reference_feedforward(plant, d.K) @ y, y)
+    J = _stationary_cost(T, d.Q, d.R, X, d.K, t.N_ff @ y, y)
+    J_ff = _stationary_cost(T, d.Q, d.R, X, d.K, reference_feedforward(plant, d.K) @ y, y)
     assert J < J_ff
+
+
+def test_step_model_held_is_the_zoh_and_within_step_matches_the_simulator(plant: MJSPlant) -> None:
+    A, B, H, Pm, _ = _model(plant, DT)
+    held = step_model(plant, DT, "held")
+    np.testing.assert_allclose(held.Phi[:, :, 0], np.stack([A, A], axis=1), atol=1e-13)
+    np.testing.assert_allclose(held.Gam[0, 1, 0], B[0], atol=1e-13)
+    np.testing.assert_allclose(held.Href[1, 0, 0], H[1], atol=1e-15)
+    np.testing.assert_allclose(held.w[:, :, 0], Pm, atol=1e-15)
+    M = step_model(plant, DT, "within-step", nodes=4)
+    np.testing.assert_allclose(M.w.sum(axis=2), Pm, atol=1e-15)
+    # Each node of i -> j is the env's exact simulator with the jump forced at that node's time.
+    xg = np.polynomial.legendre.leggauss(4)[0]
+    tau = 0.5 * DT * (xg + 1.0)
+    sim = JumpSimulator(plant, DT)
+
+    class Forced:  # the duck type JumpSimulator reads: mode, next_time, jump()
+        def __init__(self, i: int, j: int, t_jump: float) -> None:
+            self.mode, self.next_time, self._j = i, t_jump, j
+
+        def jump(self) -> None:
+            self.mode, self.next_time = self._j, np.inf
+
+    rng = np.random.default_rng(4)
+    x_bar, u = rng.normal(size=5), np.array([3.0])
+    for i, j in ((0, 1), (1, 0)):
+        for q in range(4):
+            z = np.zeros(sim.n_z)
+            z[:5] = x_bar  # sigma = 0
+            w_in = np.concatenate([u, np.zeros(plant.n_d), plant.y_h])
+            z1, jumps = sim.step(z, 0.0, Forced(i, j, float(tau[q])), w_in)  # type: ignore[arg-type]
+            assert jumps == 1
+            pred = M.Phi[i, j, q] @ x_bar + M.Gam[i, j, q] @ u + M.Href[i, j, q] @ plant.y_h
+            np.testing.assert_allclose(z1[:5], pred, rtol=1e-10, atol=1e-10)
+    # The jump-time density exp(pi_ii tau + pi_jj (dt - tau)) (times the Gauss weights), normalized.
+    wg = np.polynomial.legendre.leggauss(4)[1]
+    dens = wg * np.exp(plant.Pi[0, 0] * tau + plant.Pi[1, 1] * (DT - tau))
+    np.testing.assert_allclose(M.w[0, 1], Pm[0, 1] * dens / dens.sum(), rtol=1e-12)
+
+
+def test_within_step_riccati_and_affine_equations_written_out(plant: MJSPlant) -> None:
+    d, t = jump_lq_tracking(plant, DT, 100.0)
+    assert d.jumps == "within-step" and d.ms_model is not None and d.ms_model.stable
+    T = _step_transitions(plant, DT)
+    X = _model(plant, DT)[4]
+    y = plant.y_h
+    s = t.S @ y
+    for i in range(2):
+        G = d.R.copy()
+        L = np.zeros((1, 5))
+        F = d.Q[i].copy()
+        v = np.zeros(1)
+        rhs_s = -d.Q[i] @ X[i]
+        for a, j, w, Phi, Gam, Href in T:
+            if a != i:
+                continue
+            G = G + w * Gam.T @ d.P[j] @ Gam
+            L = L + w * Gam.T @ d.P[j] @ Phi
+            F = F + w * Phi.T @ d.P[j] @ Phi
+            v = v + w * Gam.T @ (d.P[j] @ Href @ y + s[j])
+            rhs_s = rhs_s + w * (Phi + Gam @ d.K[i]).T @ (d.P[j] @ Href @ y + s[j])
+        P_rhs = F - L.T @ np.linalg.inv(G) @ L
+        assert np.linalg.norm(P_rhs - d.P[i]) < 1e-9 * np.linalg.norm(d.P[i])
+        np.testing.assert_allclose(d.K[i], -np.linalg.inv(G) @ L, rtol=1e-8)
+        np.testing.assert_allclose(s[i], rhs_s, rtol=1e-9, atol=1e-12 * np.abs(s).max())
+        np.testing.assert_allclose(t.N_ff[i] @ y, -np.linalg.inv(G) @ v, rtol=1e-10)
+    # With (almost) no switching the two models agree.
+    calm = plant.replace(Pi=plant.Pi * 1e-6)
+    np.testing.assert_allclose(jump_lq_tracking(calm, DT, 100.0)[0].K,
+                               jump_lq_tracking(calm, DT, 100.0, jumps="held")[0].K, rtol=1e-5)
+    with pytest.raises(ValueError, match="jumps: expected one of"):
+        jump_lq_tracking(plant, DT, 100.0, jumps="mid")
 
 
 def test_jump_lq_tracking_is_mean_square_stable(plant: MJSPlant) -> None:
@@ -344,7 +439,7 @@ def test_registry_keeps_the_previous_design_and_ism_lq_nominal() -> None:
 
 def test_new_design_costs_less_than_the_old_on_validation_seeds() -> None:
     # Paired over 40 validation seeds x 10 s, default scenario. Measured (docs/jump-lq.md): jump-lq
-    # 0.1810 vs jump-lq-ff 0.1878 on these seeds (-3.6 %). Stated margin: the paired mean difference
+    # 0.1808 vs jump-lq-ff 0.1878 on these seeds (-3.7 %). Stated margin: the paired mean difference
     # is below -1 % of the old cost and its 99 % upper confidence bound below 0.
     from baselines.registry import make_baseline
     from benchmarks.compare import rollout_vector
