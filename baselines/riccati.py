@@ -40,6 +40,15 @@ sum_j p_ij s_j)`` (:func:`tracking_terms`): the reference term weighs the next s
 by ``p_ij``, so it hedges between the modes' outputs instead of aiming at the current mode's
 equilibrium alone.
 
+Jumps inside the step. The env switches the dynamics at the jump instant, not at the next sample.
+:func:`step_model` ``(jumps="within-step")`` models that: given one jump ``i -> j`` in the interval, the
+jump time has density proportional to ``exp(pi_ii tau + pi_jj (dt - tau))`` and a Gauss-Legendre
+quadrature in ``tau`` turns the step into a few transitions per mode pair, with probabilities adding up to
+``p_ij``. The coupled Riccati and affine equations keep their form with ``sum_j p_ij (.)`` replaced by the
+sum over those transitions; :func:`jump_lq_tracking` solves them by Newton iterations from the held
+design. The certificate stays :func:`baselines.stability.ms_stability_sampled` on the held model, and
+:func:`ms_stability_model` checks the loop in the within-step model as well.
+
 References
 ----------
 [1] O.L.V. Costa, M.D. Fragoso, R.P. Marques, *Discrete-Time Markov Jump Linear Systems*, Springer 2005.

@@ -439,7 +439,7 @@ def test_registry_keeps_the_previous_design_and_ism_lq_nominal() -> None:
 
 def test_new_design_costs_less_than_the_old_on_validation_seeds() -> None:
     # Paired over 40 validation seeds x 10 s, default scenario. Measured (docs/jump-lq.md): jump-lq
-    # 0.1808 vs jump-lq-ff 0.1878 on these seeds (-3.7 %). Stated margin: the paired mean difference
+    # 0.1811 vs jump-lq-ff 0.1878 on these seeds (-3.6 %). Stated margin: the paired mean difference
     # is below -1 % of the old cost and its 99 % upper confidence bound below 0.
     from baselines.registry import make_baseline
     from benchmarks.compare import rollout_vector
