@@ -360,7 +360,8 @@ class TrackingTerms:
     """Affine part of the coupled Riccati value function for tracking a constant reference.
 
     With the stage cost ``(x_bar - X_bar_i y_h)^T Q_i (x_bar - X_bar_i y_h) + u^T R u`` in the mode of
-    the sample and the affine sampled model ``x_bar' = A_i x_bar + B_i u + H_i y_h``, the relative value
+    the sample and the affine sampled model ``x_bar' = A_i x_bar + B_i u + H_i y_h`` (or the transitions of
+    the within-step model, :func:`step_model`), the relative value
     function is ``V_i(x_bar) = x_bar^T P_i x_bar + 2 y_h^T S_i^T x_bar + const`` and the optimal law is
     ``u = K_i x_bar + N_i y_h`` (module docstring of :mod:`baselines.riccati`, docs/jump-lq.md).
 
