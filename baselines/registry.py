@@ -192,5 +192,28 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
         raise ValueError(f"baseline: expected one of {sorted(BASELINES)}, got {name!r}")
     # Check what the policy reads before any design is solved (a clear error, no wasted LMI solve).
     needs = name != "zero"
-    check_config(config, need_state=needs, need_mode=needs, who=f"baseline {name!r}")
+    check_config(config, need_state=needs, need_mode=needs and name not in _MODE_ESTIMATED,
+                 who=f"baseline {name!r}")
     return _FACTORIES[name](config, **kwargs)
+
+
+# ---------------------------------------------------------------- hidden-mode track (issue 13)
+# Policies for observe_mode=False: a causal mode estimate (baselines.mode_estimation) drives a
+# mode-observing baseline. They read the state, not the mode, so make_baseline checks only the former.
+def _make_hidden(name: str) -> Callable[..., ModelPolicy]:
+    def make(config: EnvConfig, **kw: Any) -> Any:
+        from baselines.mode_estimation import hidden_mode_policy
+
+        return hidden_mode_policy(name, config, **kw)
+
+    return make
+
+
+_MODE_ESTIMATED = frozenset({"jump-lq-hidden", "ism-hidden", "ism-lq-hidden"})
+BASELINES.update({
+    "jump-lq-hidden": "jump-lq driven by a causal mode estimate (HMM filter: output equation, ZOH "
+                      "one-step residual, Markov prior); for observe_mode=False",
+    "ism-hidden": "ism driven by the same causal mode estimate; for observe_mode=False",
+    "ism-lq-hidden": "ism-lq driven by the same causal mode estimate; for observe_mode=False",
+})
+_FACTORIES.update({name: _make_hidden(name) for name in sorted(_MODE_ESTIMATED)})
