@@ -12,7 +12,7 @@ measured output ``y_k = e_k + y_h = D_{r_k} x_k``.
 
 The filter (N modes, ``alpha_k(j) = P(r_k = j | observations up to k)``, in logarithms)::
 
-    prior          alpha_0(j)  ∝ pi_j L_out,0(j)                      pi: stationary law of Pi
+    prior          alpha_0(j)  ∝ pi0_j L_out,0(j),    pi0 = w e_{mode0} + (1 - w) pi   (pi: stationary law)
     recursion      alpha_k(j)  ∝ L_out,k(j) sum_i alpha_{k-1}(i) P_ij L_dyn,k(i),    P = expm(Pi dt)
     estimate       r_hat_k     = argmax_j alpha_k(j)
 
@@ -112,6 +112,10 @@ class ModeEstimator:
         Relative error of the model's ``A_i``, ``B_i`` (>= 0), default 0.05.
     chi2_max : float
         Cap of each squared normalized residual (> 0), default 50.
+    mode0_weight : float
+        Prior of the first observation: ``mode0_weight`` on the nominal initial mode ``plant.mode0``, the
+        rest spread as the stationary law (in [0, 1], default 0.5: the nominal mode is the likeliest,
+        a random initial mode is not ruled out).
     use_output : bool
         Use the output equation (default True).
     use_dynamics : bool
@@ -124,8 +128,8 @@ class ModeEstimator:
     """
 
     def __init__(self, config: EnvConfig, disturbance_bound: float = 1.0, h_bound: float | None = None,
-                 model_rtol: float = 0.05, chi2_max: float = 50.0, use_output: bool = True,
-                 use_dynamics: bool = True) -> None:
+                 model_rtol: float = 0.05, chi2_max: float = 50.0, mode0_weight: float = 0.5,
+                 use_output: bool = True, use_dynamics: bool = True) -> None:
         self.config = _check_estimator_config(config, "ModeEstimator")
         plant = config.plant
         self.plant = plant
@@ -137,6 +141,7 @@ class ModeEstimator:
         self.h_bound = as_float("h_bound", h_bound, low=0.0)
         self.model_rtol = as_float("model_rtol", model_rtol, low=0.0)
         self.chi2_max = positive("chi2_max", chi2_max)
+        self.mode0_weight = as_float("mode0_weight", mode0_weight, low=0.0, high=1.0)
         self.use_output = as_bool("use_output", use_output)
         self.use_dynamics = as_bool("use_dynamics", use_dynamics)
         if not (self.use_output or self.use_dynamics):
@@ -148,7 +153,9 @@ class ModeEstimator:
         with np.errstate(divide="ignore"):
             self._logP = np.log(self.P)  # -inf for impossible transitions
             pi0 = np.clip(plant.stationary_distribution(), 0.0, None)
-            self._log_prior = np.log(pi0 / pi0.sum())
+            prior = (1.0 - self.mode0_weight) * pi0 / pi0.sum()
+            prior[plant.mode0] += self.mode0_weight
+            self._log_prior = np.log(prior)
         # Exact ZOH of x' = A x + B u + [C, C_d] w with u and w held (Van Loan).
         nw = plant.n_h + plant.n_d
         self.Phi = np.empty((N, n, n))
@@ -219,10 +226,11 @@ class ModeEstimator:
         started = state[:, 0] > 0.5
         y = e + y_h
         log_alpha = np.empty((x.shape[0], self.n_modes))
-        ll_out = self.output_loglik(x, y, y_h, e) if self.use_output else 0.0
+        ll_out = (self.output_loglik(x, y, y_h, e) if self.use_output
+                  else np.zeros((x.shape[0], self.n_modes)))
         fresh = ~started
         if np.any(fresh):
-            log_alpha[fresh] = self._log_prior[None, :] + (ll_out[fresh] if self.use_output else 0.0)
+            log_alpha[fresh] = self._log_prior[None, :] + ll_out[fresh]
         if np.any(started):
             prev = state[started, sl["log_alpha"]]
             if self.use_dynamics:
@@ -232,7 +240,7 @@ class ModeEstimator:
             m = np.max(prev, axis=1, keepdims=True)
             with np.errstate(divide="ignore"):
                 pred = np.log(np.exp(prev - m) @ self.P) + m
-            log_alpha[started] = pred + (ll_out[started] if self.use_output else 0.0)
+            log_alpha[started] = pred + ll_out[started]
         log_alpha -= np.max(log_alpha, axis=1, keepdims=True)
         alpha = np.exp(log_alpha)
         alpha /= alpha.sum(axis=1, keepdims=True)
