@@ -237,3 +237,16 @@ def test_inner_config_is_the_same_env_with_the_mode_observed():
     cfg = _config(observe_mode=False)
     policy = make_baseline("jump-lq-hidden", cfg)
     assert policy.inner_config == dataclasses.replace(cfg, observe_mode=True)
+
+
+def test_runs_through_sb3_evaluate_policy_on_the_hidden_mode_env():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: Monitor(gym.make("MJS-ISM-v0", max_episode_steps=200, observe_mode=False))
+                        for _ in range(2)])
+    venv.seed(SEEDS[0])
+    policy = make_baseline("jump-lq-hidden", venv.envs[0].unwrapped.config)
+    rewards, lengths = evaluate_policy(policy, venv, n_eval_episodes=4, return_episode_rewards=True)
+    assert list(lengths) == [200] * 4 and all(np.isfinite(rewards))
