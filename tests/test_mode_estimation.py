@@ -250,3 +250,20 @@ def test_runs_through_sb3_evaluate_policy_on_the_hidden_mode_env():
     policy = make_baseline("jump-lq-hidden", venv.envs[0].unwrapped.config)
     rewards, lengths = evaluate_policy(policy, venv, n_eval_episodes=4, return_episode_rewards=True)
     assert list(lengths) == [200] * 4 and all(np.isfinite(rewards))
+
+
+def test_exact_estimate_gives_the_mode_observed_actions_bitwise():
+    """The estimate is exact on the paper plant, and the inner policy receives the observation with a
+    one-hot equal to the env's: the hidden-mode run is the mode-observed run, action for action."""
+    envs = {flag: gym.make("MJS-ISM-v0", disable_env_checker=True, observe_mode=flag) for flag in (True, False)}
+    pols = {flag: make_baseline("jump-lq" if flag else "jump-lq-hidden", envs[flag].unwrapped.config)
+            for flag in (True, False)}
+    obs = {flag: envs[flag].reset(seed=SEEDS[1])[0] for flag in (True, False)}
+    state: dict[bool, object] = {True: None, False: None}
+    for _ in range(STEPS):
+        act = {}
+        for flag in (True, False):
+            act[flag], state[flag] = pols[flag].predict(obs[flag], state[flag])
+        np.testing.assert_array_equal(act[True], act[False])
+        for flag in (True, False):
+            obs[flag], *_ = envs[flag].step(act[flag])
