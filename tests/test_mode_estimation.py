@@ -267,3 +267,21 @@ def test_exact_estimate_gives_the_mode_observed_actions_bitwise():
         np.testing.assert_array_equal(act[True], act[False])
         for flag in (True, False):
             obs[flag], *_ = envs[flag].step(act[flag])
+
+
+def test_measure_scores_against_the_mode_observed_run(tmp_path):
+    from baselines.mode_estimation import main, measure
+
+    r = measure("jump-lq-hidden", SEEDS[:2], max_steps=200)
+    cost_obs, _, _ = _run(make_baseline("jump-lq", _config()), SEEDS[:2], steps=200)
+    np.testing.assert_allclose(r["cost_observed"], cost_obs, rtol=1e-12)
+    assert r["steps"] == 400 and r["mode_errors"] == 0 and r["ratio"] <= 1.05
+    out = tmp_path / "m.json"
+    assert main(["jump-lq-hidden", "--seeds", "1", "--max-steps", "50", "--json", str(out)]) == 0
+    from mjs_env.jsonio import read_json
+
+    assert read_json(out)[0]["steps"] == 50
+    with pytest.raises(SystemExit):
+        main(["--seed0", "0"])  # a training seed
+    with pytest.raises(FileExistsError):
+        main(["jump-lq-hidden", "--seeds", "1", "--max-steps", "5", "--json", str(out)])
