@@ -13,7 +13,7 @@ measured output ``y_k = e_k + y_h = D_{r_k} x_k``.
 The filter (N modes, ``alpha_k(j) = P(r_k = j | observations up to k)``, in logarithms)::
 
     prior          alpha_0(j)  ∝ pi0_j L_out,0(j),    pi0 = w e_{mode0} + (1 - w) pi   (pi: stationary law)
-    recursion      alpha_k(j)  ∝ L_out,k(j) sum_i alpha_{k-1}(i) P_ij L_dyn,k(i),    P = expm(Pi dt)
+    recursion      alpha_k(j)  ∝ L_out,k(j) sum_i alpha_{k-1}(i) P_ij L_dyn,k(i, j),    P = expm(Pi dt)
     estimate       r_hat_k     = argmax_j alpha_k(j)
 
 Output equation (the mode's output matrix applied to the observed state against the observed output;
@@ -24,24 +24,31 @@ the observation)::
     L_out,k(j)  = exp(-1/2 min(||rho_k(j) / s_k(j)||^2, chi2_max)),
     s_k(j)      = 2 * 2^-24 (|e_k| + |y_h| + |D_j| |x_k|)  (+ 1e-12)   (two float32 roundings' bound)
 
-One-step prediction under each mode's exact ZOH discretization (start mode i held over the step, the
-disturbances unknown but bounded, ``||h|| <= h_bound``, ``||d||_inf <= disturbance_bound``)::
+One-step prediction under the exact ZOH discretization (the disturbances unknown but bounded,
+``||h|| <= h_bound``, ``||d||_inf <= disturbance_bound``; ``w = [h; d]`` held over the step). For
+``i = j`` mode i holds over the step; for ``i != j`` the jump happens at ``s dt`` for a node s of
+``jump_nodes`` (the jump instant is uniform given one jump, so its likelihood is averaged over the
+nodes, a midpoint quadrature)::
 
-    [[Phi_i, Gamma_i, G_i], [0, I, 0], [0, 0, I]] = expm([[A_i, B_i, [C_i, C_d,i]], [0, 0, 0], [0, 0, 0]] dt)
-    nu_k(i)     = x_k - Phi_i x_{k-1} - Gamma_i u_{k-1}
-    S_k(i)      = G_i diag(h_bound^2, disturbance_bound^2) G_i^T + diag(f_k(i)^2)
-    f_k(i)      = model_rtol dt (|A_i| |x_{k-1}| + |B_i| |u_{k-1}|) + 2^-23 (|x_k| + |Phi_i| |x_{k-1}|)
-    L_dyn,k(i)  = det(S_k(i))^-1/2 exp(-1/2 min(nu_k(i)^T S_k(i)^-1 nu_k(i), chi2_max))
+    [[Phi_i(h), Gamma_i(h), G_i(h)], [0, I, 0], [0, 0, I]] = expm([[A_i, B_i, [C_i, C_d,i]], 0, 0] h)
+    (Phi, Gamma, G)_ii   = (Phi_i, Gamma_i, G_i)(dt)
+    (Phi, Gamma, G)_ijs  = (Phi_j(b) Phi_i(a), Phi_j(b) Gamma_i(a) + Gamma_j(b), Phi_j(b) G_i(a) + G_j(b)),
+                           a = s dt, b = dt - a
+    nu          = x_k - Phi x_{k-1} - Gamma u_{k-1}
+    S           = G diag(h_bound^2, disturbance_bound^2) G^T + diag(f^2)
+    f           = model_rtol dt (|A| |x_{k-1}| + |B| |u_{k-1}|) + 2^-23 (|x_k| + |Phi| |x_{k-1}|)
+                  (|A|, |B|: entrywise, the larger of modes i and j)
+    L_dyn       = det(S)^-1/2 exp(-1/2 min(nu^T S^-1 nu, chi2_max))       per hypothesis
+    L_dyn,k(i, j) = L_dyn of (i, i)     or     mean over s of L_dyn of (i, j, s)
 
-``S_k(i)`` is the covariance of a zero-mean disturbance whose entries have standard deviation equal to
-their bounds, so for the true mode and an exact model ``nu^T S^-1 nu <= p_h + p_d`` (2 on the paper
-plant) whatever the disturbance within its bounds; ``f`` absorbs the model's relative error (default
-5 %, the ``perturbed-plant`` scenario's size) and the float32 rounding of ``x``. The cap ``chi2_max``
-(default 50, about 7 standard deviations) makes one outlying step (a jump inside the interval, a
-disturbance larger than assumed, a model error) cost at most ``chi2_max / 2`` nats instead of
-annihilating a hypothesis for good; it also bounds how fast the output equation overrides the
-prior: one step with the wrong mode's ``chi2`` at the cap outweighs a transition probability down to
-``exp(-25)``.
+``S`` is the covariance of a zero-mean disturbance whose entries have standard deviation equal to their
+bounds, so for the true hypothesis and an exact model ``nu^T S^-1 nu <= 1 + p_d`` (2 on the paper plant)
+whatever the disturbance within its bounds; ``f`` absorbs the model's relative error (default 5 %, the
+``perturbed-plant`` scenario's size) and the float32 rounding of ``x``. The cap ``chi2_max`` (default
+50, about 7 standard deviations) makes one outlying step (a disturbance larger than assumed, a model
+error, a jump between the nodes) cost at most ``chi2_max / 2`` nats instead of annihilating a
+hypothesis for good; it also bounds how fast the output equation overrides the prior: one step with
+the wrong mode's ``chi2`` at the cap outweighs a transition probability down to ``exp(-25)``.
 
 ``observation="output"`` (only ``y, xi, e, y_h``) is refused: ``y`` and ``e`` are the same measurement,
 so the output equation says nothing, a residual filter over the output would need a bank of state
@@ -120,6 +127,11 @@ class ModeEstimator:
         Prior of the first observation: ``mode0_weight`` on the nominal initial mode ``plant.mode0``, the
         rest spread as the stationary law (in [0, 1], default 0.5: the nominal mode is the likeliest,
         a random initial mode is not ruled out).
+    jump_nodes : tuple of float
+        Where in a step a jump ``i -> j`` may happen, as fractions of ``dt`` in (0, 1]: the likelihood of a
+        step with a jump is averaged over them (a quadrature over the jump instant, which is uniform given
+        one jump). Default: the 4-node midpoint rule ``(0.125, 0.375, 0.625, 0.875)``; ``(1.0,)`` explains
+        every step by its start mode alone (the jump at the end of the step).
     use_output : bool
         Use the output equation (default True).
     use_dynamics : bool
@@ -133,7 +145,8 @@ class ModeEstimator:
 
     def __init__(self, config: EnvConfig, disturbance_bound: float = 1.0, h_bound: float | None = None,
                  model_rtol: float = 0.05, chi2_max: float = 50.0, mode0_weight: float = 0.5,
-                 use_output: bool = True, use_dynamics: bool = True) -> None:
+                 jump_nodes: tuple[float, ...] = (0.125, 0.375, 0.625, 0.875), use_output: bool = True,
+                 use_dynamics: bool = True) -> None:
         self.config = _check_estimator_config(config, "ModeEstimator")
         plant = config.plant
         self.plant = plant
@@ -146,6 +159,13 @@ class ModeEstimator:
         self.model_rtol = as_float("model_rtol", model_rtol, low=0.0)
         self.chi2_max = positive("chi2_max", chi2_max)
         self.mode0_weight = as_float("mode0_weight", mode0_weight, low=0.0, high=1.0)
+        if isinstance(jump_nodes, (str, bytes)) or not isinstance(jump_nodes, (tuple, list)):
+            raise TypeError(f"jump_nodes: expected a tuple of fractions in (0, 1], got {jump_nodes!r}")
+        if len(jump_nodes) == 0:
+            raise ValueError("jump_nodes: expected at least one fraction in (0, 1] (1: the jump at the end "
+                             "of the step), got ()")
+        self.jump_nodes = tuple(as_float(f"jump_nodes[{k}]", v, low=0.0, high=1.0, strict_low=True)
+                                for k, v in enumerate(jump_nodes))
         self.use_output = as_bool("use_output", use_output)
         self.use_dynamics = as_bool("use_dynamics", use_dynamics)
         if not (self.use_output or self.use_dynamics):
@@ -160,23 +180,42 @@ class ModeEstimator:
             prior = (1.0 - self.mode0_weight) * pi0 / pi0.sum()
             prior[plant.mode0] += self.mode0_weight
             self._log_prior = np.log(prior)
-        # Exact ZOH of x' = A x + B u + [C, C_d] w with u and w held (Van Loan).
-        nw = plant.n_h + plant.n_d
-        self.Phi = np.empty((N, n, n))
-        self.Gamma = np.empty((N, n, p))
-        self.G = np.empty((N, n, nw))
-        for i in range(N):
-            big = np.zeros((n + p + nw, n + p + nw))
-            big[:n, :n] = plant.A[i]
-            big[:n, n : n + p] = plant.B[i]
-            big[:n, n + p :] = np.concatenate([plant.C[i], plant.C_d[i]], axis=1)
-            E = expm(big * self.dt)
-            self.Phi[i], self.Gamma[i], self.G[i] = E[:n, :n], E[:n, n : n + p], E[:n, n + p :]
+        # Exact ZOH of x' = A x + B u + [C, C_d] w with u and w held (Van Loan), over a whole step and
+        # over the pieces of a step split by a jump at each quadrature node.
+        self.Phi, self.Gamma, self.G = self._zoh(self.dt)
         w_var = np.concatenate([np.full(plant.n_h, self.h_bound**2),
                                 np.full(plant.n_d, self.disturbance_bound**2)])
-        self._S_w = np.einsum("iak,k,ibk->iab", self.G, w_var, self.G)  # (N, n, n)
-        self._absA, self._absB = np.abs(plant.A), np.abs(plant.B)
-        self._absPhi, self._absD = np.abs(self.Phi), np.abs(plant.D)
+        # Hypotheses for one step: (i, i) over the whole step, and (i, j), i != j, with the jump at s dt
+        # for every node s (a = s dt, b = dt - a):
+        #     x_k = Phi_j(b) (Phi_i(a) x + Gamma_i(a) u + G_i(a) w) + Gamma_j(b) u + G_j(b) w.
+        hyp: list[tuple[int, int]] = [(i, i) for i in range(N)]
+        mats = [(self.Phi[i], self.Gamma[i], self.G[i], np.abs(plant.A[i]), np.abs(plant.B[i]))
+                for i in range(N)]
+        pieces = {s: (self._zoh(s * self.dt), self._zoh((1.0 - s) * self.dt)) for s in self.jump_nodes}
+        for i in range(N):
+            for j in range(N):
+                if i == j or self.P[i, j] == 0.0:
+                    continue
+                for s in self.jump_nodes:
+                    (Pa, Ga, Wa), (Pb, Gb, Wb) = pieces[s]
+                    hyp.append((i, j))
+                    mats.append((Pb[j] @ Pa[i], Pb[j] @ Ga[i] + Gb[j], Pb[j] @ Wa[i] + Wb[j],
+                                 np.maximum(np.abs(plant.A[i]), np.abs(plant.A[j])),
+                                 np.maximum(np.abs(plant.B[i]), np.abs(plant.B[j]))))
+        self._hyp = np.array(hyp, dtype=np.int64)  # (H, 2): start mode, end mode
+        self._Phi_h = np.stack([m[0] for m in mats])
+        self._Gamma_h = np.stack([m[1] for m in mats])
+        G_h = np.stack([m[2] for m in mats])
+        self._S_w = np.einsum("hak,k,hbk->hab", G_h, w_var, G_h)  # (H, n, n)
+        self._absA_h = np.stack([m[3] for m in mats])
+        self._absB_h = np.stack([m[4] for m in mats])
+        self._absPhi_h = np.abs(self._Phi_h)
+        # log of the quadrature weight of each hypothesis within its pair (1 for (i, i), 1/nodes else).
+        counts = np.zeros((N, N))
+        for i, j in hyp:
+            counts[i, j] += 1
+        self._log_w = -np.log(counts[self._hyp[:, 0], self._hyp[:, 1]])
+        self._absD = np.abs(plant.D)
         # State layout per env: started | log alpha (N) | x_prev (n) | u_prev (p).
         self._sl = {"started": slice(0, 1), "log_alpha": slice(1, 1 + N), "x_prev": slice(1 + N, 1 + N + n),
                     "u_prev": slice(1 + N + n, 1 + N + n + p)}
@@ -197,20 +236,48 @@ class ModeEstimator:
         chi2 = np.sum((rho / s) ** 2, axis=2)
         return -0.5 * np.minimum(chi2, self.chi2_max)
 
+    def _zoh(self, h: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(Phi, Gamma, G)`` per mode over ``h`` seconds, shapes (N, n, n), (N, n, p), (N, n, p_h + p_d)."""
+        plant = self.plant
+        N, n, p = plant.n_modes, plant.n_states, plant.n_inputs
+        nw = plant.n_h + plant.n_d
+        Phi, Gamma, G = np.empty((N, n, n)), np.empty((N, n, p)), np.empty((N, n, nw))
+        for i in range(N):
+            big = np.zeros((n + p + nw, n + p + nw))
+            big[:n, :n] = plant.A[i]
+            big[:n, n : n + p] = plant.B[i]
+            big[:n, n + p :] = np.concatenate([plant.C[i], plant.C_d[i]], axis=1)
+            E = expm(big * h)
+            Phi[i], Gamma[i], G[i] = E[:n, :n], E[:n, n : n + p], E[:n, n + p :]
+        return Phi, Gamma, G
+
     def dynamics_loglik(self, x_prev: FloatArray, u_prev: FloatArray, x: FloatArray) -> FloatArray:
-        """``log L_dyn(i)`` per env and start mode, shape (B, N): the step ``x_prev -> x`` under mode i."""
-        nu = x[:, None, :] - (np.einsum("iab,nb->nia", self.Phi, x_prev)
-                              + np.einsum("iab,nb->nia", self.Gamma, u_prev))  # (B, N, n)
-        f = (self.model_rtol * self.dt * (np.einsum("iab,nb->nia", self._absA, np.abs(x_prev))
-                                          + np.einsum("iab,nb->nia", self._absB, np.abs(u_prev)))
-             + 2.0 * _EPS32 * (np.abs(x)[:, None, :] + np.einsum("iab,nb->nia", self._absPhi, np.abs(x_prev)))
+        """``log L_dyn(i, j)`` per env, start mode i and end mode j, shape (B, N, N): the step
+        ``x_prev -> x`` with mode i held (i = j) or a jump i -> j inside the step (the likelihood averaged
+        over the jump instants ``jump_nodes``); -inf where ``P_ij = 0``."""
+        nu = x[:, None, :] - (np.einsum("hab,nb->nha", self._Phi_h, x_prev)
+                              + np.einsum("hab,nb->nha", self._Gamma_h, u_prev))  # (B, H, n)
+        f = (self.model_rtol * self.dt * (np.einsum("hab,nb->nha", self._absA_h, np.abs(x_prev))
+                                          + np.einsum("hab,nb->nha", self._absB_h, np.abs(u_prev)))
+             + 2.0 * _EPS32 * (np.abs(x)[:, None, :]
+                               + np.einsum("hab,nb->nha", self._absPhi_h, np.abs(x_prev)))
              + _S_ATOL)
         n = self._n
-        S = self._S_w[None, :, :, :] + f[:, :, :, None] * f[:, :, None, :] * np.eye(n)  # (B, N, n, n)
+        S = self._S_w[None, :, :, :] + f[:, :, :, None] * f[:, :, None, :] * np.eye(n)  # (B, H, n, n)
         sol = np.linalg.solve(S, nu[..., None])[..., 0]
-        chi2 = np.einsum("bia,bia->bi", nu, sol)
+        chi2 = np.einsum("bha,bha->bh", nu, sol)
         _, logdet = np.linalg.slogdet(S)
-        return -0.5 * (np.minimum(chi2, self.chi2_max) + logdet)
+        ll_h = -0.5 * (np.minimum(chi2, self.chi2_max) + logdet) + self._log_w  # (B, H)
+        B, N = x.shape[0], self.n_modes
+        out = np.full((B, N, N), -np.inf)
+        for i in range(N):
+            for j in range(N):
+                sel = (self._hyp[:, 0] == i) & (self._hyp[:, 1] == j)
+                if np.any(sel):
+                    v = ll_h[:, sel]
+                    m = np.max(v, axis=1)
+                    out[:, i, j] = m + np.log(np.sum(np.exp(v - m[:, None]), axis=1))
+        return out
 
     # ------------------------------------------------------------ recursion
     def reset(self, state: FloatArray, rows: NDArray[np.bool_]) -> None:
@@ -236,14 +303,14 @@ class ModeEstimator:
         if np.any(fresh):
             log_alpha[fresh] = self._log_prior[None, :] + ll_out[fresh]
         if np.any(started):
-            prev = state[started, sl["log_alpha"]]
+            # log sum_i exp(log alpha_{k-1}(i) + log P_ij + log L_dyn(i, j)), stabilized by the largest term.
+            terms = state[started, sl["log_alpha"]][:, :, None] + self._logP[None, :, :]
             if self.use_dynamics:
-                prev = prev + self.dynamics_loglik(state[started, sl["x_prev"]], state[started, sl["u_prev"]],
-                                                   x[started])
-            # log sum_i exp(prev_i + log P_ij), stabilized by the largest prev_i (always finite).
-            m = np.max(prev, axis=1, keepdims=True)
+                terms = terms + self.dynamics_loglik(state[started, sl["x_prev"]],
+                                                     state[started, sl["u_prev"]], x[started])
+            m = np.max(terms, axis=(1, 2), keepdims=True)  # finite: the largest alpha with P_ii > 0
             with np.errstate(divide="ignore"):
-                pred = np.log(np.exp(prev - m) @ self.P) + m
+                pred = np.log(np.sum(np.exp(terms - m), axis=1)) + m[:, 0, :]
             log_alpha[started] = pred + ll_out[started]
         log_alpha -= np.max(log_alpha, axis=1, keepdims=True)
         alpha = np.exp(log_alpha)

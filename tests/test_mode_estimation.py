@@ -71,8 +71,9 @@ def test_estimate_matches_the_true_mode_on_seeded_episodes(name):
 
 
 def test_dynamics_alone_lags_each_jump_by_at_most_one_step():
-    """Without the output equation the one-step residual still identifies the mode, one step late at
-    jumps (the step that contains a jump is explained by the start mode): errors sit right after jumps."""
+    """Without the output equation the one-step residual still identifies the mode, at worst one step
+    late where a jump inside a step is not caught (a jump late in the step barely changes x_k): every
+    error sits on the first step of a new mode."""
     policy = make_baseline("jump-lq-hidden", _config(observe_mode=False), estimator={"use_output": False})
     _, est, true = _run(policy, SEEDS, observe_mode=False)
     wrong = est != true
@@ -100,26 +101,40 @@ def test_output_equation_identifies_the_mode_exactly_by_hand():
     assert np.argmax(alpha[0]) == 0 and alpha[0, 1] < 1e-6
 
 
+def _zoh_scalar(a, h, x, u):
+    """Closed-form ZOH of x' = a x + u over h seconds."""
+    return np.exp(a * h) * x + (np.exp(a * h) - 1.0) / a * u
+
+
 def test_dynamics_residual_identifies_the_mode_by_hand():
     # D_1 = D_2: the output says nothing; a_1 = -1, a_2 = -3 tell the modes apart over one step.
     plant = _two_mode_plant(D2=1.0, A2=-3.0)
-    est = ModeEstimator(_hand_config(plant), model_rtol=0.0)
-    state = np.zeros((2, est.state_size))
-    x0 = np.array([[1.0], [1.0]])
-    alpha = est.update(state, x0, np.zeros((2, 1)), e=x0.copy())
-    np.testing.assert_allclose(alpha, np.tile([2.0 / 3.0, 1.0 / 3.0], (2, 1)), rtol=1e-12)  # the prior
-    u = np.array([[0.5], [0.5]])
-    est.applied_input(state, u)
-    dt = 0.01
-    # Closed-form ZOH of x' = a x + u: x1 = e^{a dt} x0 + (e^{a dt} - 1) / a u; row 0 in mode 1, 1 in 2.
-    a = np.array([[-1.0], [-3.0]])
-    x1 = np.exp(a * dt) * x0 + (np.exp(a * dt) - 1.0) / a * u
-    alpha = est.update(state, x1, np.zeros((2, 1)), e=x1.copy())
-    # The step identifies the mode that held over it; the mode now is that one pushed through the chain:
-    # alpha_1 = row i of P = expm(Pi dt) = pi + exp(-3 dt) (I - pi) (closed form for two modes).
+    dt, u0 = 0.01, np.array([[0.5], [0.5], [0.5]])
+    x0 = np.ones((3, 1))
+    # Row 0 in mode 1 all step, row 1 in mode 2 all step, row 2 jumps 1 -> 2 at 0.625 dt (a quadrature node).
+    x1 = np.array([_zoh_scalar(-1.0, dt, x0[0], u0[0]), _zoh_scalar(-3.0, dt, x0[1], u0[1]),
+                   _zoh_scalar(-3.0, 0.375 * dt, _zoh_scalar(-1.0, 0.625 * dt, x0[2], u0[2]), u0[2])])
     pi = np.array([1.0, 2.0]) / 3.0
-    P = np.tile(pi, (2, 1)) + np.exp(-3.0 * dt) * (np.eye(2) - np.tile(pi, (2, 1)))
-    np.testing.assert_allclose(alpha, P, atol=1e-9)
+    P = np.tile(pi, (2, 1)) + np.exp(-3.0 * dt) * (np.eye(2) - np.tile(pi, (2, 1)))  # expm(Pi dt)
+
+    def run(est, start_modes):
+        state = np.zeros((3, est.state_size))
+        est.update(state, x0, np.zeros((3, 1)), e=x0.copy())
+        # Start each row from a known mode (as after an identified step).
+        state[:, 1:3] = np.log(np.maximum(np.eye(2)[start_modes], 1e-300))
+        est.applied_input(state, u0)
+        return est.update(state, x1, np.zeros((3, 1)), e=x1.copy())
+
+    # Every step explained by its start mode (jump at the end of the step): the step identifies the mode
+    # that held over it, and the mode now is that one pushed through the chain, a row of P.
+    alpha = run(ModeEstimator(_hand_config(plant), model_rtol=0.0, jump_nodes=(1.0,)), [0, 1, 0])
+    np.testing.assert_allclose(alpha[:2], P, atol=1e-9)
+    assert np.argmax(alpha[2]) == 0  # the jump inside the step is missed: one step late
+    # With the jump instants of the quadrature (default), the held steps are certain and the jump is
+    # caught in the step that contains it.
+    alpha = run(ModeEstimator(_hand_config(plant), model_rtol=0.0), [0, 1, 0])
+    np.testing.assert_allclose(alpha[:2], np.eye(2), atol=1e-9)
+    assert alpha[2, 1] > 0.99
 
 
 def test_markov_prior_carries_the_estimate_when_nothing_is_informative():
@@ -220,6 +235,12 @@ def test_bad_configs_and_arguments_are_refused():
         ModeEstimator(cfg, chi2_max=-1.0)
     with pytest.raises(ValueError, match="mode0_weight"):
         ModeEstimator(cfg, mode0_weight=1.5)
+    with pytest.raises(ValueError, match="jump_nodes"):
+        ModeEstimator(cfg, jump_nodes=())
+    with pytest.raises(ValueError, match=r"jump_nodes\[1\]"):
+        ModeEstimator(cfg, jump_nodes=(0.5, 0.0))
+    with pytest.raises(TypeError, match="jump_nodes"):
+        ModeEstimator(cfg, jump_nodes=0.5)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="inner"):
         HiddenModePolicy(cfg, "zero")
     with pytest.raises(ValueError, match="name"):
