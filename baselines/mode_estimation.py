@@ -215,6 +215,8 @@ class ModeEstimator:
         for i, j in hyp:
             counts[i, j] += 1
         self._log_w = -np.log(counts[self._hyp[:, 0], self._hyp[:, 1]])
+        self._pairs = [(i, j, np.flatnonzero((self._hyp[:, 0] == i) & (self._hyp[:, 1] == j)))
+                       for i in range(N) for j in range(N) if counts[i, j] > 0]
         self._absD = np.abs(plant.D)
         # State layout per env: started | log alpha (N) | x_prev (n) | u_prev (p).
         self._sl = {"started": slice(0, 1), "log_alpha": slice(1, 1 + N), "x_prev": slice(1 + N, 1 + N + n),
@@ -270,13 +272,10 @@ class ModeEstimator:
         ll_h = -0.5 * (np.minimum(chi2, self.chi2_max) + logdet) + self._log_w  # (B, H)
         B, N = x.shape[0], self.n_modes
         out = np.full((B, N, N), -np.inf)
-        for i in range(N):
-            for j in range(N):
-                sel = (self._hyp[:, 0] == i) & (self._hyp[:, 1] == j)
-                if np.any(sel):
-                    v = ll_h[:, sel]
-                    m = np.max(v, axis=1)
-                    out[:, i, j] = m + np.log(np.sum(np.exp(v - m[:, None]), axis=1))
+        for i, j, idx in self._pairs:
+            v = ll_h[:, idx]
+            m = np.max(v, axis=1)
+            out[:, i, j] = m + np.log(np.sum(np.exp(v - m[:, None]), axis=1))
         return out
 
     # ------------------------------------------------------------ recursion
