@@ -62,6 +62,7 @@ scenario.
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
 from collections.abc import Sequence
 from typing import Any
@@ -490,12 +491,13 @@ def _episodes(policy: Any, seeds: Sequence[int], max_steps: int, env_kwargs: dic
 
 
 def measure(name: str, seeds: Sequence[int], max_steps: int = 1000,
-            env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+            env_kwargs: dict[str, Any] | None = None,
+            estimator: dict[str, Any] | None = None) -> dict[str, Any]:
     """Score the hidden-mode policy ``name`` against its inner baseline with the mode observed.
 
     Both run the same seeds on ``gym.make("MJS-ISM-v0", **env_kwargs)``, the hidden-mode policy with
     ``observe_mode=False`` and the inner one with ``observe_mode=True`` (everything else equal, so the
-    episodes face the same modes and disturbances).
+    episodes face the same modes and disturbances). ``estimator``: :class:`ModeEstimator` keywords.
 
     Returns
     -------
@@ -520,9 +522,11 @@ def measure(name: str, seeds: Sequence[int], max_steps: int = 1000,
     inner = HIDDEN_BASELINES[name]
     c_obs, _, _ = _episodes(make_baseline(inner, config(True)), seeds, max_steps,
                             {**kw, "observe_mode": True}, record_mode=False)
-    c_hid, wrong, steps = _episodes(make_baseline(name, config(False)), seeds, max_steps,
+    c_hid, wrong, steps = _episodes(make_baseline(name, config(False), estimator=dict(estimator or {})),
+                                    seeds, max_steps,
                                     {**kw, "observe_mode": False}, record_mode=True)
     return {"policy": name, "inner": inner, "seeds": [int(s) for s in seeds], "env_kwargs": kw,
+            "estimator": dict(estimator or {}),
             "cost_hidden": c_hid, "cost_observed": c_obs,
             "mean_cost_hidden": float(c_hid.mean()), "mean_cost_observed": float(c_obs.mean()),
             "ratio": float(c_hid.mean() / c_obs.mean()), "max_seed_ratio": float(np.max(c_hid / c_obs)),
@@ -542,6 +546,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="first seed, in the validation or the test range (default: the first "
                              "validation seed)")
     parser.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                        help="a gym.make keyword for both runs, VALUE a Python literal, repeatable "
+                             "(e.g. rate_scale_range=(5,5), disturbance_amplitude=3.0)")
+    parser.add_argument("--no-output-equation", action="store_true",
+                        help="estimator without the output equation (the one-step residual alone)")
+    parser.add_argument("--no-dynamics", action="store_true",
+                        help="estimator without the one-step residual (the output equation alone)")
+    parser.add_argument("--jump-nodes", type=float, nargs="+", default=None, metavar="S",
+                        help="jump instants within a step, fractions of dt in (0, 1] "
+                             "(default 0.125 0.375 0.625 0.875; 1 alone: every step explained by its "
+                             "start mode)")
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     args = parser.parse_args(argv)
@@ -549,9 +564,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if where not in ("validation", "test"):
         parser.error(f"--seed0: expected a seed in the validation or the test range, got {args.seed0}")
     seeds = check_seed_block(args.seed0, args.seeds, where, name="--seed0")
+    env_kwargs: dict[str, Any] = {}
+    for item in args.env:
+        key, sep, text = item.partition("=")
+        try:
+            env_kwargs[key.strip()] = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
+        if not sep or not key.strip():
+            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
+        if key.strip() == "observe_mode":
+            parser.error("--env: observe_mode is set by the measurement (False, then True)")
+    estimator: dict[str, Any] = {"use_output": not args.no_output_equation,
+                                 "use_dynamics": not args.no_dynamics}
+    if args.jump_nodes is not None:
+        estimator["jump_nodes"] = tuple(args.jump_nodes)
     results = []
     for name in args.policies:
-        r = measure(name, seeds, args.max_steps)
+        r = measure(name, seeds, args.max_steps, env_kwargs=env_kwargs, estimator=estimator)
         results.append(r)
         print(f"{name} on {args.seeds} {where} seeds from {args.seed0}: "
               f"mean cost {r['mean_cost_hidden']:.4f} (mode hidden) vs {r['mean_cost_observed']:.4f} "

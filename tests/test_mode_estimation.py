@@ -304,5 +304,12 @@ def test_measure_scores_against_the_mode_observed_run(tmp_path):
     assert read_json(out)[0]["steps"] == 50
     with pytest.raises(SystemExit):
         main(["--seed0", "0"])  # a training seed
+    with pytest.raises(SystemExit):
+        main(["--env", "observe_mode=True"])
+    with pytest.raises(SystemExit):
+        main(["--env", "y_h=thirty"])
+    r2 = measure("jump-lq-hidden", SEEDS, max_steps=STEPS, env_kwargs={"y_h": 10.0},
+                 estimator={"use_output": False, "jump_nodes": (1.0,)})
+    assert r2["estimator"]["jump_nodes"] == (1.0,) and r2["mode_errors"] >= 1  # the start-mode-only lag
     with pytest.raises(FileExistsError):
         main(["jump-lq-hidden", "--seeds", "1", "--max-steps", "5", "--json", str(out)])
