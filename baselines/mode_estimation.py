@@ -73,6 +73,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 import mjs_env
+from baselines.policy import ModelPolicy
 from baselines.stability import jump_probabilities
 from mjs_env._checks import as_bool, as_float, one_of, positive
 from mjs_env.env import EnvConfig
@@ -325,7 +326,7 @@ class ModeEstimator:
         state[:, self._sl["u_prev"]] = u
 
 
-class HiddenModePolicy:
+class HiddenModePolicy(ModelPolicy):
     """A mode-observing policy driven by the :class:`ModeEstimator`'s MAP mode (SB3 predictor protocol).
 
     Parameters
@@ -342,6 +343,9 @@ class HiddenModePolicy:
         Label (default ``inner + "-hidden"``).
     **inner_kwargs
         Keywords of the inner baseline.
+
+    A :class:`~baselines.policy.ModelPolicy` (the config checks, the decoding and ``state_size``) whose
+    :meth:`predict` composes the estimator and the inner policy's own ``predict``.
 
     Attributes
     ----------
@@ -361,24 +365,18 @@ class HiddenModePolicy:
         if estimator is not None and not isinstance(estimator, dict):
             raise TypeError(f"estimator: expected a dict of ModeEstimator keywords or None, "
                             f"got {estimator!r}")
-        self.config = config
+        super().__init__(config, need_state=True, need_mode=False)
         self.name = str(name) if name is not None else who
         self.estimator = ModeEstimator(config, **dict(estimator or {}))
         self.inner_config = dataclasses.replace(config, observe_mode=True)
         self.inner_policy = make_baseline(inner, self.inner_config, **inner_kwargs)
-        sl = config.obs_slices()
-        self._sl = sl
-        self._obs_dim = config.obs_dim
-        self._base_dim = sl["y_h"].stop  # the entries before the (dropped) mode
-        self._scale = float(config.obs_scale)
-        self._u_max = float(config.u_max)
+        self._base_dim = self._sl["y_h"].stop  # the entries before the (dropped) mode
         self._k_est = self.estimator.state_size
         self._k_inner = int(getattr(self.inner_policy, "state_size", 0))
         self.last_mode_hat = np.zeros(1, dtype=np.int64)
         self.last_probabilities = np.zeros((1, self.estimator.n_modes))
 
-    @property
-    def state_size(self) -> int:
+    def _state_size(self) -> int:
         """Floats of state per env: the estimator's, then the inner policy's."""
         return self._k_est + self._k_inner
 
@@ -438,7 +436,7 @@ class HiddenModePolicy:
         action, new_inner = self.inner_policy.predict(inner_obs, state=inner_state, episode_start=starts)
         action = np.asarray(action, dtype=np.float32)
         # The input the env applies: clip(a, -1, 1) * u_max of the float32 action.
-        self.estimator.applied_input(est, np.clip(action.astype(np.float64), -1.0, 1.0) * self._u_max)
+        self.estimator.applied_input(est, np.clip(action.astype(np.float64), -1.0, 1.0) * self.u_max)
         st[:, : self._k_est] = est
         if self._k_inner:
             st[:, self._k_est :] = new_inner
@@ -446,9 +444,6 @@ class HiddenModePolicy:
         if single:
             return action[0], st
         return action, st
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(name={self.name!r})"
 
 
 def hidden_mode_policy(name: str, config: EnvConfig, **kwargs: Any) -> HiddenModePolicy:

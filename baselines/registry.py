@@ -201,7 +201,7 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
 # Policies for observe_mode=False: a causal mode estimate (baselines.mode_estimation) drives a
 # mode-observing baseline. They read the state, not the mode, so make_baseline checks only the former.
 def _make_hidden(name: str) -> Callable[..., ModelPolicy]:
-    def make(config: EnvConfig, **kw: Any) -> Any:
+    def make(config: EnvConfig, **kw: Any) -> ModelPolicy:
         from baselines.mode_estimation import hidden_mode_policy
 
         return hidden_mode_policy(name, config, **kw)

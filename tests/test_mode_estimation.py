@@ -15,6 +15,7 @@ import pytest
 
 import mjs_env
 from baselines.mode_estimation import HIDDEN_BASELINES, HiddenModePolicy, ModeEstimator, hidden_mode_policy
+from baselines.policy import ModelPolicy
 from baselines.registry import BASELINES, make_baseline
 from mjs_env import MJSPlant
 from mjs_env.protocol import VALIDATION_SEED0
@@ -209,7 +210,7 @@ def test_registered_names():
     for name, inner in HIDDEN_BASELINES.items():
         assert name in BASELINES and inner in BASELINES
         policy = make_baseline(name, _config(observe_mode=False))
-        assert isinstance(policy, HiddenModePolicy) and policy.name == name
+        assert isinstance(policy, HiddenModePolicy) and isinstance(policy, ModelPolicy) and policy.name == name
         assert policy.inner_config.observe_mode and policy.inner_policy.name == inner
 
 
