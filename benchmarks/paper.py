@@ -18,7 +18,6 @@ mean |e| for t >= 2 s, peak |u|, RMS of h - h_hat, crossings of s = 0 per second
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ from numpy.typing import NDArray
 
 import mjs_env
 from baselines.registry import ism_design, make_baseline
+from mjs_env.jsonio import write_json
 
 __all__ = ["add_arguments", "run", "run_episode", "TRANSIENT_S"]
 
@@ -268,7 +268,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "figures": {f: FIGURES[f] for f in figures},
         "wall_time_s": time.perf_counter() - t0,
     }
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
+    write_json(out / "summary.json", summary, force=True, name="summary.json")
     _print(summary, out)
     return summary
 
@@ -278,20 +278,6 @@ def _policy_params(p: Any) -> dict[str, Any]:
     d = {k: getattr(p, k) for k in keys if hasattr(p, k)}
     d["reinit_at_jumps"] = bool(p.observer.reinit_at_jumps)
     return d
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _print(summary: dict[str, Any], out: Path) -> None:

@@ -7,7 +7,9 @@ A policy spec is one of (optionally prefixed by ``LABEL=`` to name it in tables)
   loaded by :func:`agents.load.load_policy` (the RL extra must be installed);
 * ``module:callable`` (``pkg.mod:attr``, dotted attributes allowed) naming either a factory
   ``callable(config) -> policy`` that receives the env's nominal :class:`~mjs_env.EnvConfig`, or a
-  ready policy object (anything with ``predict``), used as is.
+  ready policy object (anything with ``predict``), used as is;
+* ``hindsight``: the information-limit reference :class:`benchmarks.hindsight.HindsightPolicy`
+  (it knows each episode's future; never in a default policy list).
 
 A policy has the SB3 predictor interface ``predict(obs, state, episode_start, deterministic) ->
 (action, state)`` and must accept a batch of observations (n_envs, obs_dim). Resolution is lazy: the
@@ -19,7 +21,9 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,9 +31,13 @@ from typing import Any
 from mjs_env import EnvConfig
 
 __all__ = [
+    "HINDSIGHT",
     "PRETRAINED_DEFAULT",
+    "PolicyLoadError",
+    "PolicyNotApplicable",
     "PolicySpec",
     "build_policy",
+    "cwd_on_path",
     "known_baselines",
     "shipped_agents",
     "parse_policy_spec",
@@ -37,6 +45,7 @@ __all__ = [
 ]
 
 PRETRAINED_DEFAULT = "ppo-pretrained"
+HINDSIGHT = "hindsight"
 _CALLABLE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 _LABEL = re.compile(r"^([A-Za-z0-9_.+-]+)=(.+)$")
 
@@ -50,14 +59,59 @@ class PolicySpec:
     label : str
         Name in tables and files.
     kind : str
-        ``"baseline"``, ``"agent"`` or ``"callable"``.
+        ``"baseline"``, ``"agent"``, ``"callable"`` or ``"hindsight"``.
     target : str
-        Baseline name, agent path or shipped name, or ``module:attr``.
+        Baseline name, agent path or shipped name, ``module:attr``, or ``"hindsight"``.
     """
 
     label: str
     kind: str
     target: str
+
+
+class PolicyNotApplicable(ValueError):
+    """The policy does not apply to the env it is asked to act in (reported as "n/a", not a failure).
+
+    Attributes
+    ----------
+    label : str
+        The policy's label.
+    reason : str
+        Why, in words.
+    """
+
+    def __init__(self, label: str, reason: str) -> None:
+        super().__init__(f"policy {label!r}: {reason}")
+        self.label, self.reason = label, reason
+
+
+class PolicyLoadError(RuntimeError):
+    """A saved agent could not be loaded (a failure: the comparison exits non-zero).
+
+    Attributes
+    ----------
+    label : str
+        The policy's label.
+    target : str
+        The path or shipped name that was loaded.
+    cause : BaseException
+        What the loader raised (also ``__cause__``).
+    """
+
+    def __init__(self, label: str, target: str, cause: BaseException) -> None:
+        super().__init__(f"policy {label!r}: cannot load {target!r}: {type(cause).__name__}: {cause}")
+        self.label, self.target, self.cause = label, target, cause
+
+
+def cwd_on_path() -> None:
+    """Put the current folder first on ``sys.path`` if it is not there, as ``python -m`` does.
+
+    The ``mjs-ism`` console script does not, so ``mine=mypkg.policies:make`` would not import a
+    package in the folder the command runs in. Called by the command line, not by the library.
+    """
+    cwd = os.getcwd()
+    if not any(entry in ("", cwd) or os.path.abspath(entry) == cwd for entry in sys.path):
+        sys.path.insert(0, cwd)
 
 
 def known_baselines() -> dict[str, str]:
@@ -138,6 +192,11 @@ def parse_policy_spec(text: str) -> PolicySpec:
         baselines = {}
     if target in baselines:
         return PolicySpec(label, "baseline", target)
+    if target == HINDSIGHT:
+        if importlib.util.find_spec("benchmarks.hindsight") is None:
+            raise ValueError(f"policy {text!r}: the hindsight reference is unavailable: no module "
+                             "benchmarks.hindsight in this install")
+        return PolicySpec(label, "hindsight", target)
     shipped = shipped_agents()
     if target in shipped:
         return PolicySpec(label, "agent", target)
@@ -145,7 +204,7 @@ def parse_policy_spec(text: str) -> PolicySpec:
             "cannot be imported)")
     raise ValueError(
         f"unknown policy {text!r}: expected a baseline name (one of {sorted(baselines)}){hint}, a shipped "
-        f"agent (one of {shipped}), a path to a saved agent, or module:callable"
+        f"agent (one of {shipped}), a path to a saved agent, {HINDSIGHT!r}, or module:callable"
     )
 
 
@@ -172,9 +231,14 @@ def build_policy(spec: PolicySpec, config: EnvConfig) -> Any:
 
     Raises
     ------
-    ValueError
-        The policy does not apply to this config (e.g. it needs the mode and the mode is hidden); the
-        comparison reports it as not applicable with this message.
+    PolicyNotApplicable
+        A saved agent whose observation or action size differs from the env's (e.g. trained with the
+        mode, scored where it is hidden).
+    ValueError, NotImplementedError
+        Raised by a baseline or a factory: the policy does not apply to this config (e.g. it needs
+        the mode and the mode is hidden); the comparison reports it as not applicable.
+    PolicyLoadError
+        A saved agent that cannot be loaded (corrupt zip, empty folder, missing RL extra).
     TypeError
         What was built has no ``predict``.
     """
@@ -182,18 +246,37 @@ def build_policy(spec: PolicySpec, config: EnvConfig) -> Any:
         registry = importlib.import_module("baselines.registry")
         policy = registry.make_baseline(spec.target, config)
     elif spec.kind == "agent":
-        try:
-            load = importlib.import_module("agents.load")
-        except ImportError as exc:
-            raise ValueError(f"policy {spec.label!r}: cannot load agents: cannot import agents.load ({exc}); "
-                             "install the RL extra: pip install -e '.[rl]'") from exc
-        policy = load.load_policy(spec.target, config)
+        policy = _load_agent(spec)
+        # Checked here rather than by the loader, so that "does not apply" (sizes) and "cannot be
+        # loaded" (a failure) are told apart by type.
+        sizes = getattr(policy, "obs_dim", None), getattr(policy, "action_dim", None)
+        expected = int(config.obs_dim), int(config.plant.n_inputs)
+        if None not in sizes and tuple(int(v) for v in sizes) != expected:  # type: ignore[arg-type]
+            raise PolicyNotApplicable(spec.label, f"{spec.target} expects observations of size {sizes[0]} "
+                                      f"and actions of size {sizes[1]}; the env has {expected[0]} and "
+                                      f"{expected[1]}")
     elif spec.kind == "callable":
         obj = _import_target(spec.target)
         policy = obj if hasattr(obj, "predict") else obj(config)
+    elif spec.kind == "hindsight":
+        hindsight = importlib.import_module("benchmarks.hindsight")
+        policy = hindsight.HindsightPolicy(config)
     else:
-        raise ValueError(f"policy kind: expected 'baseline', 'agent' or 'callable', got {spec.kind!r}")
+        raise ValueError(f"policy kind: expected 'baseline', 'agent', 'callable' or 'hindsight', got "
+                         f"{spec.kind!r}")
     if not hasattr(policy, "predict"):
         raise TypeError(f"policy {spec.label!r}: expected an object with predict(observation, state, "
                         f"episode_start, deterministic), got {type(policy).__name__}")
     return policy
+
+
+def _load_agent(spec: PolicySpec) -> Any:
+    try:
+        load = importlib.import_module("agents.load")
+    except ImportError as exc:
+        raise PolicyLoadError(spec.label, spec.target, ImportError(
+            f"cannot import agents.load ({exc}); install the RL extra: pip install -e '.[rl]'")) from exc
+    try:
+        return load.load_policy(spec.target)
+    except Exception as exc:  # noqa: BLE001 - whatever the loader raised, the agent cannot be scored
+        raise PolicyLoadError(spec.label, spec.target, exc) from exc

@@ -15,15 +15,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks.compare import EVAL_SEED0, rollout
+from benchmarks.compare.rollouts import rollout, rollout_each
 from benchmarks.metrics import METRICS, MetricOptions, episode_metrics
-from benchmarks.policies import build_policy, parse_policy_spec
+from benchmarks.policies import build_policy, cwd_on_path, parse_policy_spec
 from benchmarks.scenarios import SCENARIOS, get_scenario
+from mjs_env.jsonio import write_json
+from mjs_env.protocol import TEST_SEED0
 
 __all__ = ["add_arguments", "run", "simulate"]
 
 
-def simulate(policy: str, seed: int = EVAL_SEED0, scenario: str = "default", max_steps: int | None = None,
+def simulate(policy: str, seed: int = TEST_SEED0, scenario: str = "default", max_steps: int | None = None,
              options: MetricOptions | None = None) -> tuple[dict[str, float], Any]:
     """Run one episode; return its metrics and its :class:`~benchmarks.metrics.Trace`.
 
@@ -34,8 +36,11 @@ def simulate(policy: str, seed: int = EVAL_SEED0, scenario: str = "default", max
     """
     spec = parse_policy_spec(policy)
     sc = get_scenario(scenario)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed: expected an int >= 0, got {seed!r}")
     built = build_policy(spec, sc.policy_config())
-    (trace,) = rollout(built, sc, [seed], max_steps, spec.label)
+    play = rollout_each if getattr(built, "needs_episode_seed", False) else rollout
+    (trace,) = play(built, sc, [seed], max_steps, spec.label)
     return episode_metrics(trace, options), trace
 
 
@@ -43,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="ism",
                         help="baseline name, saved agent (path or shipped name) or module:callable "
                              "(default: ism, the corrected expert)")
-    parser.add_argument("--seed", type=int, default=EVAL_SEED0, help=f"episode seed (default {EVAL_SEED0})")
+    parser.add_argument("--seed", type=int, default=TEST_SEED0, help=f"episode seed (default {TEST_SEED0})")
     parser.add_argument("--scenario", default="default", help=f"one of {', '.join(SCENARIOS)}")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="episode length in steps (default: the env's 1000 = 10 s)")
@@ -58,8 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the episode, print the metrics, save the plot; return the metrics and the run's identity."""
-    from benchmarks.report import fmt, plot_episode
+    from benchmarks.compare.report import fmt, plot_episode
 
+    if args.seed < 0:
+        raise ValueError(f"--seed: expected an int >= 0 (episode seeds are >= 0), got {args.seed}")
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"--max-steps: expected an int >= 1, got {args.max_steps}")
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in args.policy)
@@ -69,6 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if out.exists() and not getattr(args, "force", False):
         raise FileExistsError(f"--out: {out} exists; pass --force to overwrite it")
     options = MetricOptions(transient=args.transient, band=args.band, hold=args.hold)
+    cwd_on_path()  # module:callable from the current folder, as python -m would import it
     metrics, trace = simulate(args.policy, args.seed, args.scenario, args.max_steps, options)
     print(f"policy {args.policy!r}, scenario {args.scenario!r}, seed {args.seed}: {int(metrics['steps'])} "
           f"steps, ended by {trace.reason}, {int(trace.jumps.sum())} mode switches")
@@ -83,19 +91,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m benchmarks.simulate``."""
-    from mjs_ism.cli import write_json
-
+    """``python -m benchmarks.simulate`` (no ``mjs_ism`` import: the library never imports the CLI)."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.simulate", description=__doc__.split("\n")[0])
     add_arguments(parser)
     parser.add_argument("--json", metavar="PATH", default=None, help="also write the result to PATH")
     parser.add_argument("--force", action="store_true", help="overwrite existing outputs")
     args = parser.parse_args(argv)
     try:
+        if args.json and Path(args.json).exists() and not args.force:
+            raise FileExistsError(f"--json: {args.json} exists; pass --force to overwrite it")
         result = run(args)
         if args.json:
-            print(f"wrote {write_json(args.json, result, force=args.force)}")
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
+            print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
+    except (ValueError, TypeError, OSError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
     return 0

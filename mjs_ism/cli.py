@@ -5,23 +5,26 @@ Each subcommand lives in the module that owns the job and exposes two functions:
     add_arguments(parser: argparse.ArgumentParser) -> None
     run(args: argparse.Namespace) -> dict   # prints its own summary; the dict goes to --json
 
+A module may also define ``exit_code(result: dict) -> int``: the exit status once the result is
+written (``compare`` returns 1 when a policy could not be loaded). Exit 2: bad arguments or an
+error raised by ``run`` (the message, no traceback). An existing ``--json`` without ``--force`` is
+refused before ``run`` starts, so no work is lost to it.
+
 This module only wires them; it imports a subcommand's module when that subcommand runs, so
 ``mjs-ism --help`` stays fast and a missing optional extra (the RL stack) only affects the commands
-that need it.
+that need it. JSON goes through :mod:`mjs_env.jsonio` (nan -> null, +-inf -> "inf"/"-inf").
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from mjs_env import jsonio
 
 __all__ = ["COMMANDS", "build_parser", "main", "write_json"]
 
@@ -37,32 +40,23 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
+# Kept for callers not yet on mjs_env.jsonio (agents.train); the library should import jsonio itself.
+_jsonable = jsonio.to_jsonable
 
 
 def write_json(path: str | Path, data: dict[str, Any], force: bool = False) -> Path:
-    """Write ``data`` as JSON; an existing file is only replaced with ``force``."""
+    """Write ``data`` with :func:`mjs_env.jsonio.write_json`, the error naming ``--json``."""
+    return jsonio.write_json(path, data, force=force, name="--json")
+
+
+def _check_json_target(path: str | None, force: bool) -> None:
+    if path is None:
+        return
     p = Path(path)
+    if p.is_dir():
+        raise FileExistsError(f"--json: {p} is a folder")
     if p.exists() and not force:
         raise FileExistsError(f"--json: {p} exists; pass --force to overwrite it")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
-    tmp.replace(p)
-    return p
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -91,20 +85,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    try:
+        _check_json_target(args.json, args.force)
+    except FileExistsError as exc:
+        print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     module = importlib.import_module(COMMANDS[args.command][0])
     try:
         result = module.run(args)
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, OSError) as exc:  # FileExistsError, FileNotFoundError, permissions
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
     if args.json:
         try:
             path = write_json(args.json, result, force=args.force)
-        except FileExistsError as exc:
+        except OSError as exc:
             print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
             return 2
         print(f"wrote {path}")
-    return 0
+    exit_code = getattr(module, "exit_code", None)
+    return int(exit_code(result)) if exit_code is not None else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

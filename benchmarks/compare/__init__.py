@@ -1,0 +1,71 @@
+"""``mjs-ism compare``: every policy against the ISM expert, on the same seeds, by control metrics.
+
+Each policy runs the same episodes: one per evaluation seed and scenario, and the env guarantees that
+a seed fixes the switching signal, the disturbances and the initial state whatever the actions. So
+per-seed differences against the reference policy (the corrected ISM expert ``ism`` by default) are
+paired, and their confidence intervals are far tighter than those of the per-policy means.
+
+Evaluation seeds start at :data:`mjs_env.protocol.TEST_SEED0` (``1_000_000``) by default; agents
+train on seeds below that, so they are never scored on an episode they trained on.
+
+The package, one job per module:
+
+* :mod:`~benchmarks.compare.rollouts`: episodes of one policy on a batch of seeds (single envs in
+  lockstep, the batched env, or one at a time for the hindsight reference);
+* :mod:`~benchmarks.compare.tasks`: picklable worker tasks and their per-process caches;
+* :mod:`~benchmarks.compare.aggregation`: summaries over seeds and paired differences;
+* :mod:`~benchmarks.compare.records`: the typed results and their JSON layout;
+* :mod:`~benchmarks.compare.runner`: :func:`compare` (the worker pool);
+* :mod:`~benchmarks.compare.report`: tables, files and figures;
+* :mod:`~benchmarks.compare.cli`: the subcommand (``add_arguments``, ``run``).
+
+Run ``mjs-ism compare [POLICY ...]`` or ``python -m benchmarks.compare [POLICY ...]``; see
+``docs/compare.md``.
+"""
+
+from __future__ import annotations
+
+from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggregate
+from benchmarks.compare.cli import DEFAULT_BASELINES, add_arguments, exit_code, run
+from benchmarks.compare.cli import _resolve_policies as _resolve_policies  # tests resolve the defaults
+from benchmarks.compare.records import Comparison, EpisodeRecord, PolicyResult, Stat
+from benchmarks.compare.rollouts import (
+    ObservationShapeError,
+    PolicyError,
+    rollout,
+    rollout_each,
+    rollout_vector,
+)
+from benchmarks.compare.runner import compare
+from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
+from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
+from mjs_env.protocol import TEST_SEED0
+
+__all__ = [
+    "DEFAULT_BASELINES",
+    "ENV_BACKENDS",
+    "EVAL_SEED0",
+    "PAIRED_METRICS",
+    "Comparison",
+    "EpisodeRecord",
+    "ObservationShapeError",
+    "PolicyError",
+    "PolicyResult",
+    "Stat",
+    "Task",
+    "TaskResult",
+    "add_arguments",
+    "add_cost_ratios",
+    "aggregate",
+    "compare",
+    "exit_code",
+    "forget_policy",
+    "rollout",
+    "rollout_each",
+    "rollout_vector",
+    "run",
+    "run_task",
+]
+
+# The first test seed under its old name (mjs_env.protocol.TEST_SEED0 is the one definition).
+EVAL_SEED0 = TEST_SEED0

@@ -1,0 +1,340 @@
+"""The ``compare`` subcommand: its arguments, the checks made before any work, and the run.
+
+``mjs-ism compare`` (and ``python -m benchmarks.compare``) call :func:`add_arguments` and
+:func:`run`; :func:`exit_code` says whether the run failed (a policy that could not be loaded or
+whose ``predict`` raised: exit 1, after the table of the others and the files are written).
+
+Checked before any episode runs (exit 2 at once): the seeds (none negative; agents and
+``module:callable`` policies are never scored on training seeds without ``--allow-training-seeds``;
+validation seeds get a warning), ``--out`` (exists without ``--force``, or cannot be created) and
+``--json`` (exists without ``--force``), the policies, the scenarios and their env keywords (each
+env is made once). An episode shorter than the transient gets a warning: every after-transient
+metric is then nan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from benchmarks.compare.runner import compare
+from benchmarks.compare.tasks import ENV_BACKENDS, policy_config
+from benchmarks.metrics import MetricOptions
+from benchmarks.policies import (
+    PRETRAINED_DEFAULT,
+    PolicySpec,
+    cwd_on_path,
+    known_baselines,
+    parse_policy_spec,
+    pretrained_available,
+    shipped_agents,
+)
+from benchmarks.scenarios import SCENARIOS, Scenario, resolve_scenarios
+from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
+
+__all__ = ["DEFAULT_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
+
+DEFAULT_BASELINES = ("ism", "ism-printed", "ism-lq", "jump-lq", "lqr-per-mode")
+# Policies that may have been trained (on the training seeds): scored there only on request.
+_TRAINABLE_KINDS = ("agent", "callable")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "policies", nargs="*", metavar="POLICY",
+        help="policies to compare: a baseline name (ism, jump-lq, ...), a saved agent (path or shipped "
+             "name such as ppo-pretrained), 'hindsight' (the information limit), or module:callable; "
+             f"LABEL=SPEC names one. Default: {', '.join(DEFAULT_BASELINES)} and {PRETRAINED_DEFAULT} "
+             "where present")
+    parser.add_argument("--reference", default="ism",
+                        help="policy the others are compared with (cost ratios, paired differences); "
+                             "added if not listed (default: ism, the corrected expert)")
+    parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
+                        help="a listed policy to report cost ratios against as well, repeatable "
+                             "(JSON key cost_ratio_vs; default: jump-lq where it is listed)")
+    parser.add_argument("--scenario", action="append", default=None, metavar="NAME",
+                        help=f"scenario, repeatable, or 'all': {', '.join(SCENARIOS)} (default: default, "
+                             "or only the --scenario-file ones when files are given)")
+    parser.add_argument("--scenario-file", action="append", default=None, metavar="FILE.yaml",
+                        help="a scenario defined in a YAML file (name, description, env, plant, "
+                             "perturbation, perturbation_seed), repeatable; see docs/compare.md")
+    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
+                        help="gym.make keywords for every scenario, as `mjs-ism train --env-kwargs` takes "
+                             "them (values as Python literals), e.g. x0_range=5 observe_mode=False")
+    parser.add_argument("--seeds", type=int, default=20, help="number of evaluation seeds (default 20)")
+    parser.add_argument("--seed0", type=int, default=TEST_SEED0,
+                        help=f"first evaluation seed (default {TEST_SEED0}, the test range; agents train "
+                             "below it)")
+    parser.add_argument("--allow-training-seeds", action="store_true",
+                        help="score agents and module:callable policies on training seeds (< "
+                             f"{TEST_SEED0}) anyway; refused without it")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help=f"episode length in steps (default: the env's {MAX_EPISODE_STEPS} = 10 s); "
+                             "shorter than the transient: a warning, after-transient metrics are nan")
+    parser.add_argument("--transient", type=float, default=2.0,
+                        help="initial transient T_tr in s, excluded from the steady-state metrics "
+                             "(default 2)")
+    parser.add_argument("--jump-window", type=float, default=None, metavar="SECONDS",
+                        help="window after each mode jump whose cost is cost_after_jumps (default 0.5)")
+    parser.add_argument("--band", type=float, default=0.05,
+                        help="recovery band as a fraction of |y_h| (default 0.05)")
+    parser.add_argument("--hold", type=float, default=0.2,
+                        help="time |e| must stay in the band to count as recovered, s (default 0.2)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--env", choices=ENV_BACKENDS, default="single",
+                        help="episodes on single gym.make envs (default), or one batched MJSISMVectorEnv "
+                             "per batch: 'vector' (equal to rounding; faster with a large --batch-size) "
+                             "or 'vector-bitwise' (identical results); hindsight always runs on single envs")
+    parser.add_argument("--batch-size", type=int, default=10,
+                        help="seeds run in lockstep per predict call (default 10)")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default runs/compare-<UTC timestamp>); an existing one is "
+                             "only reused with --force, which first removes the files of the previous "
+                             "comparison there (and no other file)")
+    parser.add_argument("--plot-seed", type=int, default=None,
+                        help="seed whose trajectories are plotted (default: the first)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _resolve_policies(names: Sequence[str], reference: str) -> tuple[list[PolicySpec], str, list[str]]:
+    notes: list[str] = []
+    if names:
+        specs = [parse_policy_spec(n) for n in names]
+    else:
+        baselines = known_baselines()  # the default run needs them; a clear error if they are missing
+        specs = [parse_policy_spec(n) for n in DEFAULT_BASELINES if n in baselines]
+        missing = [n for n in DEFAULT_BASELINES if n not in baselines]
+        if missing:
+            notes.append(f"note: baselines {missing} are not in baselines.registry; skipped")
+        ok, why = pretrained_available(PRETRAINED_DEFAULT)
+        if ok:
+            specs.append(parse_policy_spec(PRETRAINED_DEFAULT))
+        else:
+            notes.append(f"note: {PRETRAINED_DEFAULT} skipped: {why}")
+        # The other shipped agents (bc-pretrained, ...) too: the default run shows all we ship.
+        for name in shipped_agents():
+            if name != PRETRAINED_DEFAULT and pretrained_available(name)[0]:
+                specs.append(parse_policy_spec(name))
+    labels = [s.label for s in specs]
+    ref_label = reference
+    if reference not in labels:
+        try:
+            ref = parse_policy_spec(reference)
+        except (ValueError, TypeError, FileNotFoundError) as exc:
+            raise ValueError(f"--reference {reference!r}: {exc}") from exc
+        if ref.label in labels:
+            ref_label = ref.label
+        else:
+            specs.insert(0, ref)
+            ref_label = ref.label
+    return specs, ref_label, notes
+
+
+def _check_can_create(path: Path, name: str) -> None:
+    """A file can be written at ``path`` (or into the folder ``path``): the folder that holds it, or
+    its nearest existing ancestor, is a folder we may write into."""
+    p = path.resolve()
+    if p.is_file():
+        p = p.parent
+    while not p.exists():
+        p = p.parent
+    if not p.is_dir():
+        raise ValueError(f"{name}: cannot create {path}: {p} is a file, not a folder")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise ValueError(f"{name}: cannot create {path}: no write permission in {p}")
+
+
+def _out_dir(out: str | None, force: bool) -> Path:
+    if out is None:
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+        out = str(Path("runs") / f"compare-{stamp}")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise FileExistsError(f"--out: {path} exists and is not a folder")
+    if path.exists() and not force:
+        raise FileExistsError(f"--out: {path} exists; pass --force to write into it")
+    _check_can_create(path, "--out")
+    return path
+
+
+def _check_json(json_path: str | None, force: bool) -> None:
+    if not json_path:
+        return
+    p = Path(json_path)
+    if p.is_dir():
+        raise FileExistsError(f"--json: {p} is a folder")
+    if p.exists() and not force:
+        raise FileExistsError(f"--json: {p} exists; pass --force to overwrite it")
+    _check_can_create(p, "--json")
+
+
+def check_seeds(first: int, count: int, specs: Sequence[PolicySpec], allow_training: bool = False
+                ) -> list[str]:
+    """Check the evaluation seeds ``first .. first + count - 1``; return warnings to print.
+
+    Raises
+    ------
+    ValueError
+        A negative seed; or seeds in the training range with an agent or a ``module:callable``
+        policy among ``specs`` (it may have trained on them) and ``allow_training`` false.
+    """
+    if first < 0:
+        raise ValueError(f"--seed0: expected an int >= 0 (episode seeds are >= 0), got {first}")
+    if count < 1:
+        raise ValueError(f"--seeds: expected an int >= 1, got {count}")
+    block = range(first, first + count)
+    ranges = {name for name, r in SEED_RANGES.items() if block.start < r.stop and r.start < block.stop}
+    where = f"seeds {block.start}..{block.stop - 1}"
+    warnings = []
+    trainable = [s.label for s in specs if s.kind in _TRAINABLE_KINDS]
+    if "training" in ranges and trainable:
+        train = SEED_RANGES["training"]
+        if not allow_training:
+            raise ValueError(
+                f"--seed0: {where} reach into the training range [{train.start}, {train.stop}), where "
+                f"{trainable} may have been trained: their scores would not be held-out. Use the test "
+                f"seeds (--seed0 {TEST_SEED0}, the default), or pass --allow-training-seeds to score "
+                "them there anyway")
+        warnings.append(f"warning: {where} reach into the training range: {trainable} are scored on "
+                        "seeds they may have trained on (--allow-training-seeds)")
+    if "validation" in ranges:
+        val = SEED_RANGES["validation"]
+        warnings.append(f"warning: {where} reach into the validation range [{val.start}, {val.stop}), "
+                        "where agents and designs are selected (best checkpoints, tuning): scores there "
+                        f"are optimistic; held-out scores use the test range from {TEST_SEED0}")
+    if seed_range_of(block.stop - 1) is None and block.stop - 1 >= SEED_RANGES["validation"].stop:
+        warnings.append(f"note: {where} reach beyond the three protocol ranges (free seeds)")
+    return warnings
+
+
+def _metric_options(args: argparse.Namespace) -> MetricOptions:
+    kwargs: dict[str, Any] = {"transient": args.transient, "band": args.band, "hold": args.hold}
+    if args.jump_window is not None:
+        if "jump_window" not in {f.name for f in dataclasses.fields(MetricOptions)}:
+            raise ValueError("--jump-window: this install's benchmarks.metrics has no jump window")
+        kwargs["jump_window"] = args.jump_window
+    return MetricOptions(**kwargs)
+
+
+def _parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+    if not items:
+        return {}
+    # One parser for train and compare: the same KEY=VALUE syntax (agents.config needs no torch).
+    from agents.config import parse_env_kwargs
+
+    kwargs = parse_env_kwargs(items)
+    if "max_episode_steps" in kwargs:
+        raise ValueError("--env-kwargs max_episode_steps: give the episode length with --max-steps")
+    return kwargs
+
+
+def _with_env_kwargs(scenario: Scenario, extra: dict[str, Any]) -> Scenario:
+    if not extra:
+        return scenario
+    clash = {k: scenario.env_kwargs[k] for k in extra if k in scenario.env_kwargs
+             and scenario.env_kwargs[k] != extra[k]}
+    if clash:
+        raise ValueError(f"--env-kwargs {sorted(clash)}: scenario {scenario.name!r} sets them itself "
+                         f"({clash}); drop them or pick another scenario")
+    return dataclasses.replace(scenario, env_kwargs={**scenario.env_kwargs, **extra})
+
+
+def _scenarios(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> list[Scenario]:
+    files = args.scenario_file or []
+    scenarios = resolve_scenarios(args.scenario) if (args.scenario or not files) else []
+    if files:
+        from benchmarks import scenarios as scenario_module
+
+        load = getattr(scenario_module, "load_scenario_file", None)
+        if load is None:
+            raise ValueError("--scenario-file: this install's benchmarks.scenarios cannot load scenario "
+                             "files (no load_scenario_file)")
+        for f in files:
+            if not Path(f).is_file():
+                raise FileNotFoundError(f"--scenario-file: no such file {f!r}")
+            scenarios.append(load(f))
+    names = [s.name for s in scenarios]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"--scenario/--scenario-file: scenario names {dup} are given twice; the tables "
+                         "and files are keyed by name")
+    return [_with_env_kwargs(s, env_kwargs) for s in scenarios]
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the comparison the arguments describe; print the table; write the output folder."""
+    from benchmarks.compare import report
+
+    t_start = time.perf_counter()
+    force = bool(getattr(args, "force", False))
+    if args.seeds < 1:
+        raise ValueError(f"--seeds: expected an int >= 1, got {args.seeds}")
+    if args.seed0 < 0:
+        raise ValueError(f"--seed0: expected an int >= 0 (episode seeds are >= 0), got {args.seed0}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps: expected an int >= 1, got {args.max_steps}")
+    # The outputs first: an unwritable --out or an existing --json must not cost a whole run.
+    out = _out_dir(args.out, force)
+    _check_json(getattr(args, "json", None), force)
+    options = _metric_options(args)
+    scenarios = _scenarios(args, _parse_env_kwargs(args.env_kwargs))
+    cwd_on_path()  # module:callable from the current folder, as python -m would import it
+    specs, ref_label, notes = _resolve_policies(args.policies, args.reference)
+    labels = [p.label for p in specs]
+    others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq",) if n in labels]
+    for other in others:
+        if other not in labels:
+            raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
+    warnings = check_seeds(args.seed0, args.seeds, specs, args.allow_training_seeds)
+    seeds = list(range(args.seed0, args.seed0 + args.seeds))
+    plot_seed = seeds[0] if args.plot_seed is None else args.plot_seed
+    if plot_seed not in seeds:
+        raise ValueError(f"--plot-seed: expected one of the evaluation seeds {seeds[0]}..{seeds[-1]}, "
+                         f"got {plot_seed}")
+    steps = args.max_steps if args.max_steps is not None else MAX_EPISODE_STEPS
+    for sc in scenarios:  # makes each scenario's env once: bad keywords fail here, not in a worker
+        dt = float(policy_config(sc).dt)
+        if steps * dt < options.transient:
+            warnings.append(
+                f"warning: scenario {sc.name!r}: episodes of {steps} steps ({steps * dt:g} s) end before "
+                f"the transient T_tr = {options.transient:g} s: every after-transient metric (cost_steady, "
+                "mean/max |e| after T_tr, recovery, h RMS after T_tr) is nan; lower --transient or raise "
+                "--max-steps")
+    for w in warnings:
+        print(w, file=sys.stderr)
+    for note in notes:
+        print(note)
+    print(f"comparing {len(specs)} policies x {len(scenarios)} scenarios x {len(seeds)} seeds "
+          f"({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers")
+    comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
+                   args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
+                   progress=not args.no_progress, env=args.env, also_vs=others)
+    comp.notes.extend([*warnings, *notes])
+    meta = report.metadata(comp, argv=getattr(args, "argv", None))
+    print(report.console_table(comp))
+    if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
+        report.remove_previous_outputs(out)
+    files = report.write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
+    total = time.perf_counter() - t_start
+    meta["elapsed_total_s"] = total
+    n_ep = len(comp.episode_records)
+    print(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, files included); "
+          f"results in {out}/")
+    report.write_results_json(out / "results.json", comp, meta)
+    for rec in comp.failed:
+        print(f"error: policy {rec.policy!r} in scenario {rec.scenario!r} failed: {rec.reason}",
+              file=sys.stderr)
+    return {"results": comp.results, "meta": meta, "files": [str(f) for f in files]}
+
+
+def exit_code(result: dict[str, Any]) -> int:
+    """1 if some policy could not be built or loaded, or its ``predict`` raised; else 0."""
+    return 1 if any(r.get("status") == "error" for r in result.get("results", [])) else 0
