@@ -418,3 +418,265 @@ def test_compare_env_option_gives_the_same_table() -> None:
     assert single.results == bitwise.results and single.episodes == bitwise.episodes
     with pytest.raises(ValueError, match="env: expected one of"):
         run(names, env="gpu")
+
+
+# ------------------------------------------------------------------ issue 10: the package's shape
+def test_package_keeps_every_public_name_and_imports_no_cli() -> None:
+    import ast
+
+    import benchmarks.compare as pkg
+    from mjs_env.protocol import TEST_SEED0
+
+    for name in ["DEFAULT_BASELINES", "ENV_BACKENDS", "EVAL_SEED0", "Comparison", "PolicyError",
+                 "add_arguments", "add_cost_ratios", "aggregate", "compare", "rollout", "rollout_vector",
+                 "run", "Task", "run_task"]:
+        assert hasattr(pkg, name), name
+    assert pkg.EVAL_SEED0 == TEST_SEED0 == 1_000_000
+    root = Path(__file__).resolve().parents[1]
+    library = [*sorted((root / "benchmarks" / "compare").glob("*.py")), root / "benchmarks" / "report.py",
+               root / "benchmarks" / "simulate.py", root / "benchmarks" / "policies.py",
+               root / "benchmarks" / "paper.py"]
+    for path in library:
+        if path.name == "__main__.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(n == "mjs_ism" or n.startswith("mjs_ism.") for n in names), path
+    # report renders records; it does not import the package's front (no compare <-> report cycle).
+    report_src = (root / "benchmarks" / "compare" / "report.py").read_text()
+    assert "from benchmarks.compare import" not in report_src and "benchmarks.compare.cli" not in report_src
+
+
+def test_a_scenario_given_in_python_runs_as_given() -> None:
+    from benchmarks.scenarios import Scenario
+
+    mine = Scenario("brand-new", "y_h = 20, a scenario no registry knows", {"y_h": 20.0})
+    comp = compare(specs("zero=test_compare:make_zero"), [mine], [1_000_000], "zero", max_steps=20,
+                   progress=False, workers=1, keep_traces=[1_000_000])
+    assert comp.results[0]["scenario"] == "brand-new" and comp.results[0]["status"] == "ok"
+    assert comp.traces[("zero", "brand-new")][1_000_000].y_h[0, 0] == 20.0
+    # Same name, other content: its own env and config, not the cached ones of the first.
+    other = Scenario("brand-new", "y_h = 40", {"y_h": 40.0})
+    comp2 = compare(specs("zero=test_compare:make_zero"), [other], [1_000_000], "zero", max_steps=20,
+                    progress=False, workers=1, keep_traces=[1_000_000])
+    assert comp2.traces[("zero", "brand-new")][1_000_000].y_h[0, 0] == 40.0
+    with pytest.raises(ValueError, match="distinct names"):
+        compare(specs("zero=test_compare:make_zero"), [mine, other], [1_000_000], "zero", progress=False)
+    with pytest.raises(ValueError, match="seeds: expected ints >= 0"):
+        compare(specs("zero=test_compare:make_zero"), [mine], [-1], "zero", progress=False)
+
+
+def test_designs_are_shared_per_plant_content() -> None:
+    from benchmarks.compare.tasks import policy_config
+
+    default, large = policy_config(get_scenario("default")), policy_config(get_scenario("large-disturbance"))
+    assert default.plant is large.plant  # one plant object: the baselines' per-plant design cache hits
+    assert policy_config(get_scenario("y_h-10")).plant is not default.plant  # another y_h, another plant
+
+
+# ------------------------------------------------------------------ issue 11: through the CLI
+def _cmp(tmp_path: Path, *extra: str, out: str = "cmp") -> list[str]:
+    return ["compare", *extra, "--seeds", "2", "--max-steps", "30", "--workers", "1", "--no-progress",
+            "--no-plots", "--transient", "0.1", "--out", str(tmp_path / out)]
+
+
+def test_module_callable_from_the_current_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    pkg = tmp_path / "work" / "cwdpkg_for_compare"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "policies.py").write_text(
+        "import numpy as np\n"
+        "class Zero:\n"
+        "    def predict(self, obs, state=None, episode_start=None, deterministic=True):\n"
+        "        return np.zeros((np.atleast_2d(obs).shape[0], 1), dtype=np.float32), state\n"
+        "def make(config):\n"
+        "    return Zero()\n")
+    monkeypatch.chdir(tmp_path / "work")
+    # As the mjs-ism console script starts: neither '' nor the current folder on sys.path.
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path / "work"))])
+    monkeypatch.delitem(sys.modules, "cwdpkg_for_compare", raising=False)
+    assert cli_main(_cmp(tmp_path, "mine=cwdpkg_for_compare.policies:make", "--reference", "mine")) == 0
+    assert "mine" in capsys.readouterr().out
+
+
+def test_training_seeds_are_refused_for_agents_unless_asked(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    argv = _cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero", "--seed0", "0")
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "training range" in err and "--allow-training-seeds" in err and "zero" in err
+    assert not (tmp_path / "cmp").exists()
+    if "ppo-pretrained" in __import__("benchmarks.policies").policies.shipped_agents():
+        assert cli_main(_cmp(tmp_path, "ppo-pretrained", "--reference", "ppo-pretrained", "--seed0", "0")) == 2
+        assert "'ppo-pretrained'" in capsys.readouterr().err
+    assert cli_main([*argv, "--allow-training-seeds"]) == 0
+    assert "warning" in capsys.readouterr().err
+    # Model-based baselines were trained on nothing: they may run on any seeds.
+    assert cli_main(_cmp(tmp_path, "jump-lq", "--reference", "jump-lq", "--seed0", "0", out="b")) == 0
+    # Validation seeds: allowed, with a warning.
+    assert cli_main(_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero", "--seed0",
+                         "2000000", out="v")) == 0
+    assert "validation range" in capsys.readouterr().err
+
+
+def test_negative_seed0_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli_main(_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero", "--seed0", "-5")) == 2
+    err = capsys.readouterr().err
+    assert "--seed0: expected an int >= 0" in err and "Traceback" not in err
+
+
+def test_force_removes_the_previous_runs_files_only(tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    argv = ["compare", "zero=test_compare:make_zero", "--reference", "zero", "--seeds", "2", "--max-steps",
+            "30", "--transient", "0.1", "--workers", "1", "--no-progress", "--out", str(out)]
+    assert cli_main(argv) == 0
+    assert (out / "trajectories-default.png").exists() and (out / "boxplots-default.png").exists()
+    (out / "notes.txt").write_text("mine")
+    (out / "trajectories-mine.png").write_bytes(b"mine")  # looks like a figure; no run of ours wrote it
+    assert cli_main([*argv, "--force", "--no-plots"]) == 0
+    assert not (out / "trajectories-default.png").exists() and not (out / "boxplots-default.png").exists()
+    assert (out / "notes.txt").read_text() == "mine" and (out / "trajectories-mine.png").read_bytes() == b"mine"
+    assert (out / "results.json").exists() and (out / "summary.csv").exists()
+
+
+def test_out_and_json_are_checked_before_any_work(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "afile").write_text("x")
+    argv = ["compare", "zero=test_compare:make_zero", "--reference", "zero", "--seeds", "2", "--max-steps",
+            "30", "--workers", "1", "--no-progress"]
+    assert cli_main([*argv, "--out", str(tmp_path / "afile" / "sub")]) == 2
+    cap = capsys.readouterr()
+    assert "--out: cannot create" in cap.err and "comparing" not in cap.out
+    js = tmp_path / "r.json"
+    js.write_text("{}")
+    assert cli_main([*argv, "--out", str(tmp_path / "new"), "--json", str(js)]) == 2
+    cap = capsys.readouterr()
+    assert "--json" in cap.err and "exists" in cap.err and "comparing" not in cap.out
+    assert not (tmp_path / "new").exists() and js.read_text() == "{}"
+
+
+def test_a_policy_that_cannot_be_loaded_fails_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "garbage.zip").write_bytes(b"this is not a zip file")
+    (tmp_path / "empty").mkdir()
+    argv = _cmp(tmp_path, "zero=test_compare:make_zero", f"garbage={tmp_path / 'garbage.zip'}",
+                f"empty={tmp_path / 'empty'}", "--reference", "zero", "--json", str(tmp_path / "r.json"))
+    assert cli_main(argv) == 1
+    cap = capsys.readouterr()
+    assert "error: policy 'garbage'" in cap.err and "error: policy 'empty'" in cap.err
+    assert any(line.startswith("zero ") for line in cap.out.splitlines())  # the others still print
+    data = json.loads((tmp_path / "r.json").read_text())
+    by = {r["policy"]: r for r in data["results"]}
+    assert by["garbage"]["status"] == "error" and by["empty"]["status"] == "error"
+    assert by["zero"]["status"] == "ok"
+
+
+def test_episodes_shorter_than_the_transient_warn(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["compare", "zero=test_compare:make_zero", "--reference", "zero", "--seeds", "1", "--max-steps",
+            "50", "--workers", "1", "--no-progress", "--no-plots", "--out", str(tmp_path / "c")]
+    assert cli_main(argv) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "0.5 s" in err and "T_tr = 2 s" in err and "nan" in err
+
+
+def test_env_kwargs_use_trains_syntax(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    js = tmp_path / "r.json"
+    argv = _cmp(tmp_path, "zero=test_compare:make_zero", "needs=test_compare:make_needs_mode", "--reference",
+                "zero", "--json", str(js), "--env-kwargs", "observe_mode=False", "x0_range=2")
+    assert cli_main(argv) == 0
+    data = json.loads(js.read_text())
+    by = {r["policy"]: r for r in data["results"]}
+    assert by["needs"]["status"] == "n/a" and by["zero"]["status"] == "ok"  # the mode is hidden
+    assert data["meta"]["scenarios"][0]["env_kwargs"] == {"observe_mode": False, "x0_range": 2}
+    # A keyword the scenario sets itself is refused, not silently overridden.
+    assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero", "--scenario",
+                           "y_h-10", out="c2"), "--env-kwargs", "y_h=20"]) == 2
+    assert "scenario 'y_h-10' sets them itself" in capsys.readouterr().err
+    assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero", out="c3"),
+                     "--env-kwargs", "no-equals-sign"]) == 2
+    assert "expected key=value" in capsys.readouterr().err
+
+
+def test_env_kwargs_bools_are_strict(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import gymnasium as gym
+
+    try:
+        gym.make("MJS-ISM-v0", observe_mode="no")
+    except (TypeError, ValueError):
+        pass
+    else:
+        pytest.skip("this env accepts observe_mode='no' (strict bools land with the env's _checks)")
+    assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero"),
+                     "--env-kwargs", "observe_mode=no"]) == 2
+    assert "observe_mode" in capsys.readouterr().err
+    assert not (tmp_path / "cmp").exists()
+
+
+SLOW_S = 0.05
+
+
+class Slow(Linear):
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        import time
+
+        time.sleep(SLOW_S)
+        return super().predict(obs, state, episode_start, deterministic)
+
+
+def make_slow(config: Any) -> Linear:
+    return Slow(config)
+
+
+def _children(pid: int) -> set[int]:
+    kids: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids |= {int(x) for x in (task / "children").read_text().split()}
+        except OSError:
+            pass
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_sigterm_leaves_no_worker_behind(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), str(root / "tests")])}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mjs_ism", "compare", "slow=test_compare:make_slow", "--reference", "slow",
+         "--seeds", "4", "--batch-size", "1", "--workers", "2", "--no-progress", "--no-plots",
+         "--out", str(tmp_path / "c")], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    kids: set[int] = set()
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(kids) < 2:
+            time.sleep(0.2)
+            kids = {k for k in _children(proc.pid) if _alive(k)}
+        assert len(kids) >= 2, "the workers never started"
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=30)
+        assert code != 0
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(k) for k in kids):
+            time.sleep(0.1)
+        assert not any(_alive(k) for k in kids), "worker processes outlived compare"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for k in kids:  # a failing run must not leave them behind either
+            if _alive(k):
+                os.kill(k, signal.SIGKILL)
