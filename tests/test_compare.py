@@ -680,3 +680,123 @@ def test_sigterm_leaves_no_worker_behind(tmp_path: Path) -> None:
         for k in kids:  # a failing run must not leave them behind either
             if _alive(k):
                 os.kill(k, signal.SIGKILL)
+
+
+# ------------------------------------------------------------------ issue 12: what compare shows
+SEEN_EPISODES: list[tuple[int, list[int]]] = []
+
+
+class Seeded(Linear):
+    """A stand-in for the hindsight reference: told each episode's seed and an env factory first."""
+
+    needs_episode_seed = True
+
+    def begin_episode(self, make_env: Any, seed: int) -> None:
+        env = make_env()
+        env.reset(seed=seed)
+        modes, done = [], False
+        while not done:  # the zero action's episode: this policy plays zeros, so it is the future
+            _, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+            modes.append(int(info["mode"]))
+            done = terminated or truncated
+        SEEN_EPISODES.append((seed, modes))
+
+
+def make_seeded(config: Any) -> Linear:
+    return Seeded(config)
+
+
+@pytest.mark.parametrize("env", ["single", "vector"])
+def test_a_policy_that_needs_the_seed_runs_one_episode_at_a_time(env: str) -> None:
+    SEEN_EPISODES.clear()
+    comp = run(("zero=test_compare:make_zero", "seeded=test_compare:make_seeded"), seeds=3, steps=60,
+               batch_size=3, env=env, keep_traces=range(1_000_000, 1_000_003))
+    assert [s for s, _ in SEEN_EPISODES] == comp.seeds  # begin_episode before each episode, in order
+    for seed, modes in SEEN_EPISODES:
+        tr = comp.traces[("seeded", "default")][seed]
+        assert modes == tr.mode[1:].tolist()  # the factory's env is the scenario's, same time limit
+    by = {r["policy"]: r for r in comp.results}
+    # Both play zeros on the same seeds (zero on the batched env with --env vector: equal to rounding).
+    assert by["seeded"]["cost_mean"] == pytest.approx(by["zero"]["cost_mean"], rel=1e-9 if env == "vector" else 0)
+
+
+def test_every_metric_is_aggregated_and_the_cost_split_is_shown(tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from benchmarks.metrics import METRICS
+
+    js = tmp_path / "r.json"
+    argv = ["compare", "zero=test_compare:make_zero", "gain=test_compare:make_nudge", "--reference", "zero",
+            "--seeds", "2", "--max-steps", "300", "--workers", "1", "--no-progress", "--no-plots",
+            "--out", str(tmp_path / "c"), "--json", str(js)]
+    assert cli_main(argv) == 0
+    console = capsys.readouterr().out
+    data = json.loads(js.read_text())
+    for r in data["results"]:
+        for name in METRICS:
+            assert {f"{name}_mean", f"{name}_std", f"{name}_ci95", f"{name}_n"} <= set(r), name
+    assert "h RMS t>=2s" in console  # the observer's error after the transient, its window named
+    with (tmp_path / "c" / "summary.csv").open() as f:
+        header = next(csv.reader(f))
+    assert "h_rms_after_transient_mean" in header and "cost_transient_mean" in header
+    if "cost_after_jumps" not in METRICS or "cost_rest" not in METRICS:
+        pytest.skip("benchmarks.metrics has no cost_after_jumps / cost_rest yet")
+    assert "cost jumps" in console and "cost rest" in console
+    assert {"cost_after_jumps_mean", "cost_rest_mean"} <= set(header)
+    for r in data["results"]:
+        assert {"cost_after_jumps_mean", "cost_rest_mean", "cost_after_jumps_diff_vs_expert_mean"} <= set(r)
+        # The three windows split the cost (the transient, after jumps, the rest).
+        assert r["cost_transient_mean"] + r["cost_after_jumps_mean"] + r["cost_rest_mean"] == pytest.approx(
+            r["cost_mean"], rel=1e-9)
+
+
+def test_jump_window_reaches_the_metrics(tmp_path: Path) -> None:
+    import dataclasses
+
+    if "jump_window" not in {f.name for f in dataclasses.fields(MetricOptions)}:
+        pytest.skip("benchmarks.metrics.MetricOptions has no jump_window yet")
+    results = {}
+    for w in ("0.1", "1.0"):
+        js = tmp_path / f"r{w}.json"
+        argv = ["compare", "zero=test_compare:make_zero", "--reference", "zero", "--seeds", "2",
+                "--max-steps", "600", "--workers", "1", "--no-progress", "--no-plots", "--jump-window", w,
+                "--out", str(tmp_path / f"c{w}"), "--json", str(js)]
+        assert cli_main(argv) == 0
+        data = json.loads(js.read_text())
+        assert data["meta"]["options"]["jump_window"] == float(w)
+        results[w] = data["results"][0]
+    assert results["0.1"]["cost_mean"] == results["1.0"]["cost_mean"]
+    assert results["0.1"]["cost_after_jumps_mean"] <= results["1.0"]["cost_after_jumps_mean"]
+
+
+def test_scenario_file_runs_through_the_cli(tmp_path: Path) -> None:
+    import benchmarks.scenarios as scenarios
+
+    if not hasattr(scenarios, "load_scenario_file"):
+        pytest.skip("benchmarks.scenarios has no load_scenario_file yet")
+    f = tmp_path / "mine.yaml"
+    f.write_text("name: my-y_h-20\ndescription: reference 20\nenv:\n  y_h: 20.0\n")
+    js = tmp_path / "r.json"
+    argv = ["compare", "zero=test_compare:make_zero", "jump-lq", "--reference", "zero", "--seeds", "2",
+            "--max-steps", "60", "--workers", "1", "--no-progress", "--out", str(tmp_path / "c"),
+            "--scenario-file", str(f), "--scenario", "default", "--json", str(js)]
+    assert cli_main(argv) == 0
+    data = json.loads(js.read_text())
+    assert {r["scenario"] for r in data["results"]} == {"default", "my-y_h-20"}
+    assert all(r["status"] == "ok" for r in data["results"])
+    assert (tmp_path / "c" / "boxplots-my-y_h-20.png").exists()
+    assert cli_main([*argv[:-2], "--force", "--scenario-file", str(f)]) == 2  # the same name twice
+
+
+def test_hindsight_row_prints_with_the_ratios(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("benchmarks.hindsight") is None:
+        pytest.skip("benchmarks.hindsight is not there yet")
+    js = tmp_path / "r.json"
+    assert cli_main(["compare", "hindsight", "jump-lq", "--seeds", "2", "--max-steps", "200", "--workers",
+                     "1", "--no-progress", "--no-plots", "--out", str(tmp_path / "c"), "--json", str(js)]) == 0
+    console = capsys.readouterr().out
+    by = {r["policy"]: r for r in json.loads(js.read_text())["results"]}
+    assert by["hindsight"]["kind"] == "hindsight" and by["hindsight"]["status"] == "ok"
+    assert by["hindsight"]["cost_ratio_vs_expert"] is not None and by["hindsight"]["cost_ratio_vs"]["jump-lq"]
+    assert any(line.startswith("hindsight ") for line in console.splitlines()) and "cost/jump-lq" in console
