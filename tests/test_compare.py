@@ -800,3 +800,23 @@ def test_hindsight_row_prints_with_the_ratios(tmp_path: Path, capsys: pytest.Cap
     assert by["hindsight"]["kind"] == "hindsight" and by["hindsight"]["status"] == "ok"
     assert by["hindsight"]["cost_ratio_vs_expert"] is not None and by["hindsight"]["cost_ratio_vs"]["jump-lq"]
     assert any(line.startswith("hindsight ") for line in console.splitlines()) and "cost/jump-lq" in console
+
+
+def test_designs_follow_the_scenarios_own_plant() -> None:
+    import dataclasses
+
+    from benchmarks.compare.tasks import policy_config
+    from benchmarks.scenarios import Scenario
+
+    if "plant" not in {f.name for f in dataclasses.fields(Scenario)}:
+        pytest.skip("benchmarks.scenarios.Scenario has no plant field yet")
+    nominal = paper_plant()
+    faster = nominal.replace(A=nominal.A * 1.01)
+    a = Scenario("plant-a", "A x 1.01", plant=faster)
+    b = Scenario("plant-b", "the same plant, another object", plant=nominal.replace(A=nominal.A * 1.01))
+    assert policy_config(a).plant is policy_config(b).plant  # equal content: one design for both
+    np.testing.assert_array_equal(policy_config(a).plant.A, faster.A)
+    assert policy_config(a).plant is not policy_config(get_scenario("default")).plant
+    comp = compare(specs("jump-lq"), [a, get_scenario("default")], [1_000_000], "jump-lq", max_steps=50,
+                   progress=False, workers=1)
+    assert all(r["status"] == "ok" for r in comp.results)

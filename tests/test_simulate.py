@@ -68,3 +68,27 @@ def test_default_policy_is_the_expert_or_a_clear_error(tmp_path: Path) -> None:
     else:
         metrics, trace = simulate("ism", max_steps=20)
         assert metrics["steps"] == 20 and not trace.diverged
+
+
+def test_negative_seed_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli_main(["simulate", "--policy", POLICY, "--seed", "-1", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "--seed: expected an int >= 0" in err and not (tmp_path / "x.png").exists()
+
+
+def test_module_entry_point_runs_without_the_cli(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), str(root / "tests")])}
+    js = tmp_path / "r.json"
+    js.write_text("{}")
+    args = [sys.executable, "-m", "benchmarks.simulate", "--policy", POLICY, "--max-steps", "20", "--out",
+            str(tmp_path / "ep.png"), "--json", str(js)]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=120, env=env, check=False)
+    assert res.returncode == 2 and "--json" in res.stderr and not (tmp_path / "ep.png").exists()
+    res = subprocess.run([*args, "--force"], capture_output=True, text=True, timeout=120, env=env, check=False)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(js.read_text())["metrics"]["steps"] == 20
