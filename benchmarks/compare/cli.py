@@ -24,6 +24,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from benchmarks.compare.report import (
+    console_table,
+    metadata,
+    remove_previous_outputs,
+    write_outputs,
+    write_results_json,
+)
 from benchmarks.compare.runner import compare
 from benchmarks.compare.tasks import ENV_BACKENDS, policy_config
 from benchmarks.metrics import MetricOptions
@@ -271,8 +278,6 @@ def _scenarios(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> list[Sce
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the comparison the arguments describe; print the table; write the output folder."""
-    from benchmarks.compare import report
-
     t_start = time.perf_counter()
     force = bool(getattr(args, "force", False))
     if args.seeds < 1:
@@ -318,17 +323,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
                    progress=not args.no_progress, env=args.env, also_vs=others)
     comp.notes.extend([*warnings, *notes])
-    meta = report.metadata(comp, argv=getattr(args, "argv", None))
-    print(report.console_table(comp))
+    meta = metadata(comp, argv=getattr(args, "argv", None))
+    print(console_table(comp))
     if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
-        report.remove_previous_outputs(out)
-    files = report.write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
+        remove_previous_outputs(out)
+    files = write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
     total = time.perf_counter() - t_start
     meta["elapsed_total_s"] = total
     n_ep = len(comp.episode_records)
     print(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, files included); "
           f"results in {out}/")
-    report.write_results_json(out / "results.json", comp, meta)
+    write_results_json(out / "results.json", comp, meta)
     for rec in comp.failed:
         print(f"error: policy {rec.policy!r} in scenario {rec.scenario!r} failed: {rec.reason}",
               file=sys.stderr)
