@@ -182,14 +182,17 @@ def parse_policy_spec(text: str) -> PolicySpec:
         _import_target(target)  # fail now, with a clear message, rather than in a worker
         return PolicySpec(label, "callable", target)
     path = Path(target).expanduser()
-    if path.exists():
-        return PolicySpec(label, "agent", str(path.resolve()))
-    if "/" in target or target.endswith(".zip"):
-        raise FileNotFoundError(f"policy {text!r}: no such file or folder {str(path)!r}")
     try:
         baselines = known_baselines()
     except ValueError:
         baselines = {}
+    # A documented name (baseline, hindsight) wins over a folder of the same name in the current
+    # directory (``mjs-ism compare ism`` run where a folder "ism" exists); spell a path ./ism.
+    named = target in baselines or target == HINDSIGHT
+    if path.exists() and not named:
+        return PolicySpec(label, "agent", str(path.resolve()))
+    if not named and ("/" in target or target.endswith(".zip")):
+        raise FileNotFoundError(f"policy {text!r}: no such file or folder {str(path)!r}")
     if target in baselines:
         return PolicySpec(label, "baseline", target)
     if target == HINDSIGHT:

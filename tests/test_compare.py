@@ -820,3 +820,11 @@ def test_designs_follow_the_scenarios_own_plant() -> None:
     comp = compare(specs("jump-lq"), [a, get_scenario("default")], [1_000_000], "jump-lq", max_steps=50,
                    progress=False, workers=1)
     assert all(r["status"] == "ok" for r in comp.results)
+
+
+def test_a_baseline_name_wins_over_a_folder_of_that_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("baselines.registry")
+    (tmp_path / "jump-lq").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert parse_policy_spec("jump-lq").kind == "baseline"
+    assert parse_policy_spec("./jump-lq").kind == "agent"  # a path, spelled as one
