@@ -597,18 +597,12 @@ def test_env_kwargs_use_trains_syntax(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "expected key=value" in capsys.readouterr().err
 
 
-def test_env_kwargs_bools_are_strict(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    import gymnasium as gym
-
-    try:
-        gym.make("MJS-ISM-v0", observe_mode="no")
-    except (TypeError, ValueError):
-        pass
-    else:
-        pytest.skip("this env accepts observe_mode='no' (strict bools land with the env's _checks)")
+@pytest.mark.parametrize("value", ["no", "'False'", "0", "1"])
+def test_env_kwargs_bools_are_strict(value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero"),
-                     "--env-kwargs", "observe_mode=no"]) == 2
-    assert "observe_mode" in capsys.readouterr().err
+                     "--env-kwargs", f"observe_mode={value}"]) == 2
+    err = capsys.readouterr().err
+    assert "--env-kwargs observe_mode: expected a bool" in err and "comparing" not in err
     assert not (tmp_path / "cmp").exists()
 
 

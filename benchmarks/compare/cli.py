@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import os
 import sys
 import time
@@ -44,6 +45,8 @@ from benchmarks.policies import (
     shipped_agents,
 )
 from benchmarks.scenarios import SCENARIOS, Scenario, resolve_scenarios
+from mjs_env._checks import as_bool
+from mjs_env.env import MJSISMEnv
 from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
 
 __all__ = ["DEFAULT_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
@@ -240,6 +243,12 @@ def _parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
     kwargs = parse_env_kwargs(items)
     if "max_episode_steps" in kwargs:
         raise ValueError("--env-kwargs max_episode_steps: give the episode length with --max-steps")
+    # Bool keywords strictly, whatever the env does with a string: observe_mode=no parses to the
+    # string 'no', and bool('no') is True.
+    params = inspect.signature(MJSISMEnv.__init__).parameters
+    for key, value in kwargs.items():
+        if key in params and isinstance(params[key].default, bool):
+            as_bool(f"--env-kwargs {key}", value)
     return kwargs
 
 
