@@ -55,8 +55,13 @@ class Terminated(SystemExit):
 
 @contextmanager
 def _sigterm_raises() -> Iterator[None]:
-    """Turn SIGTERM into :class:`Terminated` in the main thread while the block runs."""
-    if threading.current_thread() is not threading.main_thread():
+    """Turn SIGTERM into :class:`Terminated` in the main thread while the block runs.
+
+    Only where SIGTERM has its default action (it would kill this process and orphan the workers);
+    a handler the caller installed is left alone.
+    """
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
         yield
         return
 
@@ -82,27 +87,38 @@ def _run_pool(tasks: list[Task], workers: int, bar: Any) -> list[TaskResult]:
     ctx = multiprocessing.get_context(method)
     before = set(multiprocessing.active_children())
     done: list[TaskResult] = []
-    pool = cf.ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx, initializer=init_worker)
     clean = False
-    try:
-        futures = [pool.submit(run_task, t) for t in tasks]
-        for fut in cf.as_completed(futures):
-            done.append(fut.result())
-            bar.update(1)
-        clean = True
-    finally:
-        if clean:
-            pool.shutdown(wait=True)
-        else:  # SIGTERM, Ctrl-C or a failed task: no waiting for the running batches
-            pool.shutdown(wait=False, cancel_futures=True)
-            ours = [p for p in multiprocessing.active_children() if p not in before]
-            for p in ours:
-                p.terminate()
-            for p in ours:
-                p.join(timeout=5)
-                if p.is_alive():
-                    p.kill()
+    with _sigterm_raises():
+        pool = cf.ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx, initializer=init_worker)
+        try:
+            futures = [pool.submit(run_task, t) for t in tasks]
+            for fut in cf.as_completed(futures):
+                done.append(fut.result())
+                bar.update(1)
+            clean = True
+        finally:
+            _close(pool, clean, before)
     return done
+
+
+def _close(pool: cf.ProcessPoolExecutor, clean: bool, before: set[Any]) -> None:
+    """Shut the pool down; unless it finished cleanly, terminate its workers (no waiting for them).
+
+    The workers are this process's children that were not there before the pool started
+    (``multiprocessing.active_children``: no private attribute of the executor).
+    """
+    if clean:
+        pool.shutdown(wait=True)
+        return
+    # SIGTERM, Ctrl-C or a failed task: no waiting for the running batches.
+    pool.shutdown(wait=False, cancel_futures=True)
+    ours = [p for p in multiprocessing.active_children() if p not in before]
+    for p in ours:
+        p.terminate()
+    for p in ours:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
 
 
 def compare(
@@ -167,13 +183,12 @@ def compare(
     done: list[TaskResult] = []
     bar = _progress(len(tasks), progress)
     try:
-        with _sigterm_raises():
-            if workers == 1 or len(tasks) == 1:
-                for task in tasks:
-                    done.append(run_task(task))
-                    bar.update(1)
-            else:
-                done = _run_pool(tasks, workers, bar)
+        if workers == 1 or len(tasks) == 1:
+            for task in tasks:
+                done.append(run_task(task))
+                bar.update(1)
+        else:
+            done = _run_pool(tasks, workers, bar)
     finally:
         bar.close()
     elapsed = time.perf_counter() - t0
