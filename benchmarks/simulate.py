@@ -18,16 +18,19 @@ from typing import Any
 from benchmarks.compare.rollouts import rollout, rollout_each
 from benchmarks.metrics import METRICS, MetricOptions, episode_metrics
 from benchmarks.policies import build_policy, cwd_on_path, parse_policy_spec
-from benchmarks.scenarios import SCENARIOS, get_scenario
+from benchmarks.scenarios import SCENARIOS, Scenario, get_scenario
 from mjs_env.jsonio import write_json
 from mjs_env.protocol import TEST_SEED0
 
 __all__ = ["add_arguments", "run", "simulate"]
 
 
-def simulate(policy: str, seed: int = TEST_SEED0, scenario: str = "default", max_steps: int | None = None,
-             options: MetricOptions | None = None) -> tuple[dict[str, float], Any]:
+def simulate(policy: str, seed: int = TEST_SEED0, scenario: str | Scenario = "default",
+             max_steps: int | None = None, options: MetricOptions | None = None
+             ) -> tuple[dict[str, float], Any]:
     """Run one episode; return its metrics and its :class:`~benchmarks.metrics.Trace`.
+
+    ``scenario``: a built-in name or a :class:`~benchmarks.scenarios.Scenario` (used as given).
 
     Raises
     ------
@@ -35,7 +38,7 @@ def simulate(policy: str, seed: int = TEST_SEED0, scenario: str = "default", max
         Unknown policy or scenario, or a policy that does not apply to the scenario.
     """
     spec = parse_policy_spec(policy)
-    sc = get_scenario(scenario)
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed: expected an int >= 0, got {seed!r}")
     built = build_policy(spec, sc.policy_config())
