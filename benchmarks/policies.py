@@ -153,6 +153,11 @@ def pretrained_available(name: str = PRETRAINED_DEFAULT) -> tuple[bool, str]:
         return False, f"cannot find agents.load ({exc})"
     if not found:
         return False, "agents.load does not exist (yet)"
+    # Loading needs the RL extra; without it the default run skips the agents with this note rather
+    # than failing on them.
+    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
+    if missing:
+        return False, f"{' and '.join(missing)} not installed (pip install -e '.[rl]')"
     return True, ""
 
 

@@ -333,8 +333,13 @@ def test_saved_agent_by_path(tmp_path: Path) -> None:
 
 def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("baselines.registry")
+    import importlib.util
+
     import benchmarks.policies as policies
     from benchmarks.compare import DEFAULT_BASELINES, _resolve_policies
+
+    if any(importlib.util.find_spec(m) is None for m in ("torch", "stable_baselines3")):
+        pytest.skip("the default run lists the shipped agents only where the RL extra is installed")
 
     monkeypatch.setattr(policies, "_pretrained_dir", lambda: tmp_path)
     specs_, ref, notes = _resolve_policies([], "ism")
@@ -822,3 +827,16 @@ def test_a_baseline_name_wins_over_a_folder_of_that_name(tmp_path: Path, monkeyp
     monkeypatch.chdir(tmp_path)
     assert parse_policy_spec("jump-lq").kind == "baseline"
     assert parse_policy_spec("./jump-lq").kind == "agent"  # a path, spelled as one
+
+
+def test_default_run_skips_agents_without_the_rl_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    import benchmarks.policies as policies
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "stable_baselines3" else real(name, *a))
+    ok, why = policies.pretrained_available("ppo-pretrained")
+    if "ppo-pretrained" in policies.shipped_agents():
+        assert not ok and "stable_baselines3 not installed" in why
