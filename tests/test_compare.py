@@ -840,3 +840,43 @@ def test_default_run_skips_agents_without_the_rl_extra(monkeypatch: pytest.Monke
     ok, why = policies.pretrained_available("ppo-pretrained")
     if "ppo-pretrained" in policies.shipped_agents():
         assert not ok and "stable_baselines3 not installed" in why
+
+
+def test_json_layout_is_todays(tmp_path: Path) -> None:
+    """The keys of a result entry, in order: the public contract, written by PolicyResult.to_dict alone."""
+    from benchmarks.metrics import METRICS
+
+    comp = run(("zero=test_compare:make_zero", "needs=test_compare:make_needs_mode"),
+               scenarios=("default", "mode-hidden"), seeds=2, steps=30)
+    by = {(r["policy"], r["scenario"]): r for r in comp.results}
+    paired = [m for m in ("cost", "cost_transient", "cost_steady", "cost_after_jumps", "cost_rest", "iae",
+                          "ise", "itae", "mean_abs_e_after_transient", "max_abs_e_after_transient",
+                          "recovery_time", "peak_abs_u", "control_energy", "tv_u", "time_at_limit",
+                          "frac_y_within_y_h") if m in METRICS]
+    head = ["policy", "scenario", "kind", "spec", "status", "reason"]
+    ran = [*head, "episodes", "diverged", "divergence_rate", "diverged_seeds",
+           *[f"{m}_{s}" for m in METRICS for s in ("mean", "std", "ci95", "n")],
+           "mean_abs_e_after_transient", "peak_abs_u", "cost_ratio_vs_expert", "cost_ratio_vs_expert_ci95"]
+    assert list(by[("zero", "default")]) == [
+        *ran, *[f"{m}_diff_vs_expert_{s}" for m in paired for s in ("mean", "ci95")], "paired_vs_expert"]
+    assert list(by[("zero", "default")]["paired_vs_expert"]) == paired
+    assert list(by[("needs", "mode-hidden")]) == [
+        *head, "episodes", "diverged", "return_mean", "iae_mean", "iae_ci95", "mean_abs_e_after_transient",
+        "peak_abs_u", "cost_ratio_vs_expert"]
+    # The reference n/a in a scenario: no paired keys, a note instead.
+    comp = run(("needs=test_compare:make_needs_mode", "zero=test_compare:make_zero"),
+               scenarios=("mode-hidden",), seeds=2, steps=30)
+    zero = next(r for r in comp.results if r["policy"] == "zero")
+    assert list(zero) == [*ran, "reference_note"] and zero["cost_ratio_vs_expert"] is None
+    assert list(comp.episodes[0])[:4] == ["policy", "scenario", "seed", "end"]
+
+
+def test_remove_previous_outputs_needs_a_compare_results_json(tmp_path: Path) -> None:
+    from benchmarks.compare.report import remove_previous_outputs
+
+    (tmp_path / "summary.md").write_text("the user's own notes")
+    (tmp_path / "boxplots-default.png").write_bytes(b"x")
+    assert remove_previous_outputs(tmp_path) == []  # no results.json of ours: nothing is ours to remove
+    (tmp_path / "results.json").write_text('{"something": "else"}')
+    assert remove_previous_outputs(tmp_path) == []
+    assert (tmp_path / "summary.md").exists() and (tmp_path / "boxplots-default.png").exists()
