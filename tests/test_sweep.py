@@ -603,7 +603,7 @@ def test_scenario_files_are_evaluated_like_named_scenarios(tmp_path: Path) -> No
     assert data["table"]["printed-gains|y_h-10-file"]["n_runs"] == 1
     # a name already taken is refused, naming the key
     (cfg_dir / "scen" / "dup.yaml").write_text(SCENARIO_FILE.replace("y_h-10-file", "default"))
-    with pytest.raises(ValueError, match=r"evaluate\.scenario_files\[1\]: scenario name 'default'"):
+    with pytest.raises(ValueError, match=r"evaluate\.scenario_files\[1\] .*name: 'default' is a built-in scenario's name"):
         parse_config(_scenario_file_config(tmp_path, out, ["scen/y10.yaml", "scen/dup.yaml"]), cfg_dir)
     # an edited file is a changed config: refused on the existing database
     (cfg_dir / "scen" / "y10.yaml").write_text(SCENARIO_FILE.replace("10.0", "11.0"))
