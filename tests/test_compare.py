@@ -880,3 +880,19 @@ def test_remove_previous_outputs_needs_a_compare_results_json(tmp_path: Path) ->
     (tmp_path / "results.json").write_text('{"something": "else"}')
     assert remove_previous_outputs(tmp_path) == []
     assert (tmp_path / "summary.md").exists() and (tmp_path / "boxplots-default.png").exists()
+
+
+def test_mode_hidden_default_run_has_a_model_based_yardstick(tmp_path: Path) -> None:
+    """``mjs-ism compare --scenario mode-hidden`` with no policy named runs the experts that estimate the
+    mode; on the paper plant the output equation identifies it, so they cost what the mode-observing
+    experts cost on the same seeds of ``default`` (same episodes: the mode is not part of the episode)."""
+    js = tmp_path / "r.json"
+    argv = ["compare", "--scenario", "mode-hidden", "--scenario", "default", "--seeds", "2", "--max-steps", "300",
+            "--workers", "1", "--no-progress", "--no-plots", "--out", str(tmp_path / "cmp"), "--json", str(js)]
+    assert cli_main(argv) == 0
+    data = json.loads(js.read_text())
+    rows = {(r["policy"], r["scenario"]): r for r in data["results"]}
+    for hidden, observed in (("jump-lq-hidden", "jump-lq"), ("ism-lq-hidden", "ism-lq")):
+        assert rows[(hidden, "mode-hidden")]["cost_mean"] == pytest.approx(
+            rows[(observed, "default")]["cost_mean"], rel=1e-9)
+    assert rows[("jump-lq", "mode-hidden")]["status"] != "ok"  # needs the mode: not applicable there

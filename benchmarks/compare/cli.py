@@ -49,9 +49,12 @@ from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
 from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
 
-__all__ = ["DEFAULT_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
+__all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
 
 DEFAULT_BASELINES = ("ism", "ism-printed", "ism-lq", "jump-lq", "lqr-per-mode")
+# Added to the default run when a scenario hides the mode: the experts above need it, these estimate it
+# causally from the observation (baselines.mode_estimation), so hidden-mode agents have a yardstick.
+HIDDEN_MODE_BASELINES = ("ism-hidden", "ism-lq-hidden", "jump-lq-hidden")
 # Policies that may have been trained (on the training seeds): scored there only on request.
 _TRAINABLE_KINDS = ("agent", "callable")
 
@@ -114,14 +117,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _resolve_policies(names: Sequence[str], reference: str) -> tuple[list[PolicySpec], str, list[str]]:
+def _resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[Scenario] = ()
+                      ) -> tuple[list[PolicySpec], str, list[str]]:
     notes: list[str] = []
     if names:
         specs = [parse_policy_spec(n) for n in names]
     else:
         baselines = known_baselines()  # the default run needs them; a clear error if they are missing
-        specs = [parse_policy_spec(n) for n in DEFAULT_BASELINES if n in baselines]
-        missing = [n for n in DEFAULT_BASELINES if n not in baselines]
+        default = list(DEFAULT_BASELINES)
+        if any(not s.policy_config().observe_mode for s in scenarios):
+            default += HIDDEN_MODE_BASELINES
+        specs = [parse_policy_spec(n) for n in default if n in baselines]
+        missing = [n for n in default if n not in baselines]
         if missing:
             notes.append(f"note: baselines {missing} are not in baselines.registry; skipped")
         ok, why = pretrained_available(PRETRAINED_DEFAULT)
@@ -301,7 +308,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     options = _metric_options(args)
     scenarios = _scenarios(args, _parse_env_kwargs(args.env_kwargs))
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
-    specs, ref_label, notes = _resolve_policies(args.policies, args.reference)
+    specs, ref_label, notes = _resolve_policies(args.policies, args.reference, scenarios)
     labels = [p.label for p in specs]
     others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq",) if n in labels]
     for other in others:
