@@ -43,13 +43,12 @@ docs/controller.md); the tests cover ``p = 1``.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from baselines.observer import DisturbanceObserver
 from baselines.policy import Decoded, ModelPolicy
+from mjs_env._checks import as_bool, nonneg, one_of, positive
 from mjs_env.env import EnvConfig
 from mjs_env.plant import MJSPlant
 
@@ -122,15 +121,6 @@ def switching_gains(plant: MJSPlant, F: FloatArray, alpha: float, epsilon: float
     return G
 
 
-def _nonneg(name: str, value: Any, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name}: expected a float, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or v < 0 or (positive and v == 0):
-        raise ValueError(f"{name}: expected a finite float {'> 0' if positive else '>= 0'}, got {value!r}")
-    return v
-
-
 class ISMPolicy(ModelPolicy):
     """Disturbance observer + integral sliding mode controller as an SB3-style stateful policy.
 
@@ -166,6 +156,16 @@ class ISMPolicy(ModelPolicy):
         ``s(0) = 0`` (default, ERRATA 15) or the printed ``s(0) = F x_bar(0)``.
     reinit_at_jumps : bool
         Keep ``sigma_hat`` continuous at jumps (default, ERRATA 14).
+    unseen_jump_factor : float or None
+        Residual test for jumps the mode samples cannot show (``i -> j -> i`` inside one interval, same
+        mode at both ends). The unexplained residual of an interval
+        (:meth:`~baselines.observer.DisturbanceObserver.unexplained_residual`) is compared with this
+        factor times the most that ``||h - h_hat|| <= epsilon`` (Assumption 3) and ``||d|| <= d_bound``
+        allow (:meth:`~baselines.observer.DisturbanceObserver.residual_bound`). An isolated outlier is
+        treated as a jump interval: its residual is not injected into the observer and the surface
+        takes the nominal increment; a second outlier in a row is injected as usual (the estimate, not
+        the mode path, is then what is off). Default 1 (exactly the bounds); None turns the test off
+        (the paper has no such test).
     sigma_hat0 : "zero" or "omega0"
         Initial estimate: ``sigma_hat(0) = 0`` (default) or the printed ``omega(0) = 0``, i.e.
         ``sigma_hat(0) = -L_i x_bar(0)``.
@@ -197,6 +197,7 @@ class ISMPolicy(ModelPolicy):
         reinit_at_jumps: bool = True,
         sigma_hat0: str = "zero",
         name: str = "ism",
+        unseen_jump_factor: float | None = 1.0,
     ) -> None:
         super().__init__(config, need_state=True, need_mode=True)
         plant = self.plant
@@ -211,29 +212,35 @@ class ISMPolicy(ModelPolicy):
         if ff.shape != (N, p, ny) or not np.all(np.isfinite(ff)):
             raise ValueError(f"feedforward: expected a finite array of shape ({N}, {p}, {ny}), "
                              f"got {ff.shape}")
-        if switching not in SWITCHING:
-            raise ValueError(f"switching: expected one of {SWITCHING}, got {switching!r}")
-        if surface not in SURFACES:
-            raise ValueError(f"surface: expected one of {SURFACES}, got {surface!r}")
+        one_of("switching", switching, SWITCHING)
+        one_of("surface", surface, SURFACES)
         if sigma_hat0 not in ("zero", "omega0"):
             raise ValueError(f"sigma_hat0: expected 'zero' or 'omega0', got {sigma_hat0!r}")
         self.name = str(name)
         self.K, self.feedforward = Km, ff
-        self.alpha = _nonneg("alpha", alpha, positive=True)
-        self.epsilon = _nonneg("epsilon", epsilon)
-        self.d_bound = _nonneg("d_bound", d_bound)
+        self.alpha = positive("alpha", alpha)
+        self.epsilon = nonneg("epsilon", epsilon)
+        self.d_bound = nonneg("d_bound", d_bound)
         self.switching = switching
-        self.boundary_width = _nonneg("boundary_width", boundary_width, positive=True)
+        self.boundary_width = positive("boundary_width", boundary_width)
         self.surface = surface
         self.sigma_hat0 = sigma_hat0
-        self.observer = DisturbanceObserver(plant, L, self.dt, reinit_at_jumps=reinit_at_jumps)
+        self.observer = DisturbanceObserver(plant, L, self.dt, reinit_at_jumps=as_bool("reinit_at_jumps",
+                                                                                    reinit_at_jumps))
+        self.unseen_jump_factor = None if unseen_jump_factor is None else positive("unseen_jump_factor",
+                                                                                   unseen_jump_factor)
+        # Per mode, the residual above which an interval is taken to contain an unseen jump.
+        bound = self.observer.residual_bound(self.epsilon, self.d_bound)
+        self._jump_threshold = (np.full(N, np.inf) if self.unseen_jump_factor is None
+                                else self.unseen_jump_factor * bound)
         self.F = surface_matrices(plant, F)
         self.G = switching_gains(plant, self.F, self.alpha, self.epsilon, self.d_bound)
         self.K_h = np.linalg.pinv(plant.B_bar) @ plant.C_bar  # B-bar^+ C-bar, (N, p, p_h)
         q, ny, ph = plant.n_exo, plant.n_outputs, plant.n_h
-        # State layout per env: started flag | sigma_hat | J | x_prev | u_prev | u1_prev | mode_prev.
+        # State layout per env: started flag | sigma_hat | J | x_prev | u_prev | u1_prev | mode_prev |
+        # outlier_prev (the last interval's residual failed the test).
         sizes = [("started", 1), ("sigma", q), ("J", na), ("x_prev", na), ("u_prev", p), ("u1_prev", p),
-                 ("mode_prev", 1)]
+                 ("mode_prev", 1), ("outlier_prev", 1)]
         self._slots: dict[str, slice] = {}
         k = 0
         for key, size in sizes:
@@ -248,6 +255,7 @@ class ISMPolicy(ModelPolicy):
         self.last_s = np.zeros((1, p))
         self.last_u1 = np.zeros((1, p))
         self.last_u2 = np.zeros((1, p))
+        self.last_unseen_jump = np.zeros(1, dtype=bool)
 
     def _update_matrices(self) -> FloatArray:
         """Per mode i (at the start of the interval), ``[sigma_hat; J]_{k+1} = T_i v`` with
@@ -313,6 +321,21 @@ class ISMPolicy(ModelPolicy):
         m0 = state[:, sl["mode_prev"]][:, 0].astype(np.int64)
         v = np.concatenate([state[:, self._lin], x, y_h], axis=1)
         jumped = m0 != mode
+        unseen = np.zeros_like(jumped)
+        if self.unseen_jump_factor is not None:
+            # Same mode at both ends, but a residual far beyond what |h - h_hat| <= epsilon and
+            # |d| <= d_bound allow: a jump and a jump back inside the interval (or a gross model error).
+            # Its residual must not reach the observer (it would wreck sigma_hat, as a seen jump would).
+            # Only an isolated outlier is skipped: a residual that stays large means the estimate is off
+            # (|h - h_hat| > epsilon, e.g. while it converges, or a model error), and the observer must
+            # then keep correcting, so the second outlier in a row is injected as usual.
+            res = self.observer.unexplained_residual(v[:, :q], state[:, sl["x_prev"]], x,
+                                                     state[:, sl["u_prev"]], y_h, m0)
+            outlier = ~jumped & (res > self._jump_threshold[m0])
+            unseen = outlier & (state[:, sl["outlier_prev"]][:, 0] < 0.5)
+            state[:, sl["outlier_prev"]] = outlier[:, None]
+            jumped = jumped | unseen
+        self.last_unseen_jump = unseen
         new = (self._T[m0] @ v[:, :, None])[:, :, 0]
         if np.any(jumped):
             # A jump inside the interval: its residual is dominated by the unknown jump instant, so it
@@ -320,7 +343,8 @@ class ISMPolicy(ModelPolicy):
             # the surface takes the nominal increment dt B (u - u1), as if h_hat and d were exact.
             mj, vj = m0[jumped], v[jumped]
             new[jumped, :q] = self.observer.update(vj[:, :q], state[jumped, sl["x_prev"]], x[jumped],
-                                                   state[jumped, sl["u_prev"]], y_h[jumped], mj, mode[jumped])
+                                                   state[jumped, sl["u_prev"]], y_h[jumped], mj, mode[jumped],
+                                                   predict_only=unseen[jumped])
             du = state[jumped, sl["u_prev"]] - state[jumped, sl["u1_prev"]]
             new[jumped, q:] = vj[:, q : q + na] + self.dt * (self.plant.B_bar[mj] @ du[:, :, None])[:, :, 0]
         state[:, 1 : 1 + q + na] = new

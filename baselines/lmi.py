@@ -44,14 +44,22 @@ from baselines.errors import SynthesisError
 from baselines.stability import (
     StabilityResult,
     closed_loop_continuous,
+    closed_loop_sampled,
+    jump_probabilities,
     ms_stability_continuous,
+    ms_stability_sampled,
 )
-from mjs_env.plant import MJSPlant
+from mjs_env._checks import as_bool, nonneg, one_of, positive
+from mjs_env.plant import MJSPlant, paper_plant
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
     "COUPLED_DECAY_DEFAULT",
+    "DEFAULT_DESIGN",
+    "DESIGNS",
+    "GuaranteedCost",
+    "cost_directions",
     "ISMDesign",
     "LMIResult",
     "PRINTED_DECAY",
@@ -77,6 +85,7 @@ _NORMALIZATION = 1.0
 # 2 the re-check failed on numpy 2.5 / scipy 1.18 (largest eigenvalue -7e-7 against -1e-6).
 _SOLVE_MARGIN_FACTOR = 10.0
 
+_MISSING = object()
 _OK_STATUSES = ("optimal", "optimal_inaccurate")
 _FALLBACK_SOLVER = "SCS"
 _SUPPORTED_SOLVERS = ("CLARABEL", "SCS")
@@ -136,6 +145,91 @@ class LMIResult:
         }
 
 
+# ----------------------------------------------------------------------------- guaranteed cost
+@dataclass(frozen=True)
+class GuaranteedCost:
+    """Weights of the guaranteed-cost (H2-type) criterion that chooses ``K`` inside LMI (30).
+
+    With ``z = x_bar - x_bar_eq,r`` the deviation from the closed loop's equilibrium of the current mode,
+    the env's stage cost is ``(e/10)^2 + 0.01 (u/u_max)^2`` with ``e = D-bar_r z``. The bound certifies,
+    for the undisturbed coupled loop ``z' = (A-bar_r + B-bar_r K_r) z``::
+
+        E int_0^inf (z^T C_z,r^T C_z,r z + u_weight |K_r z|^2) dt  <=  z(0)^T P_r(0) z(0),
+        C_z,i = [sqrt(e_weight) D-bar_i; sqrt(xi_weight) E_xi]    (E_xi selects the integral states)
+
+    whenever ``sym(P_i A_cl,i) + sum_j pi_ij P_j + C_z,i^T C_z,i + u_weight K_i^T K_i < 0`` (the generator
+    of ``z^T P_r z`` is below minus the stage cost); in ``Q_i = P_i^-1`` these are the extra columns of
+    (30) (Schur complement). The objective is ``sum_i tr(G_i^T P_i G_i)`` with the directions of
+    :func:`cost_directions`: the initial deviation of the plant state from its mode's equilibrium, and,
+    weighted by the expected number of jumps in ``horizon`` seconds, the jump of that equilibrium at each
+    switch.
+
+    Attributes
+    ----------
+    e_weight : float
+        Weight of ``|e|^2`` (the env's ``1/10^2``).
+    xi_weight : float
+        Weight of ``|xi|^2`` (the integral of ``e``). The env does not charge it; it must be > 0 for the
+        bound to be finite and it sets the speed of the integral action (the design parameter searched
+        on validation seeds, docs/synthesis.md).
+    u_weight : float
+        Weight of ``|u|^2`` (the env's is ``0.01 / u_max^2 = 1e-6``; a larger one keeps the gains and
+        the sampled loop moderate).
+    horizon : float
+        Seconds over which jumps are counted in the objective (the episode length).
+    """
+
+    e_weight: float = 0.01
+    xi_weight: float = 3.0
+    u_weight: float = 1e-4
+    horizon: float = 10.0
+
+    def __post_init__(self) -> None:
+        positive("e_weight", self.e_weight)
+        positive("xi_weight", self.xi_weight)
+        positive("u_weight", self.u_weight)
+        nonneg("horizon", self.horizon)
+
+    def output_matrix(self, plant: MJSPlant, mode: int) -> FloatArray:
+        """``C_z,i`` of mode ``mode``, shape (2 n_y, n_aug)."""
+        n, ny = plant.n_states, plant.n_outputs
+        E_xi = np.hstack([np.zeros((ny, n)), np.eye(ny)])
+        return np.asarray(np.vstack([np.sqrt(self.e_weight) * plant.D_bar[mode],
+                                     np.sqrt(self.xi_weight) * E_xi]), dtype=np.float64)
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-ready form."""
+        return {"e_weight": self.e_weight, "xi_weight": self.xi_weight, "u_weight": self.u_weight,
+                "horizon": self.horizon}
+
+
+def cost_directions(plant: MJSPlant, horizon: float) -> list[FloatArray]:
+    """Per mode ``i``, the columns ``G_i`` (n_aug, k_i) whose ``tr(G_i^T P_i G_i)`` the design minimizes.
+
+    * initial mode: ``x_bar(0) - [x_ss,m0; 0]``, the paper's initial state minus the mode's equilibrium
+      for the nominal ``y_h`` (plant part; the integral part of the equilibrium depends on ``K`` and is
+      left out, which keeps the objective convex);
+    * every mode ``i`` and ``j != i`` with ``pi_ji > 0``: ``sqrt(horizon mu_j pi_ji) [x_ss,j - x_ss,i; 0]``,
+      the jump of the equilibrium at a switch ``j -> i``, weighted by the expected number of such
+      switches in ``horizon`` seconds (``mu`` the stationary law).
+
+    Modes without any column get a zero column (no contribution).
+    """
+    N, n, na = plant.n_modes, plant.n_states, plant.n_aug
+    mu = plant.stationary_distribution()
+    x_ss = [np.concatenate([plant.steady_state(i)[0], np.zeros(na - n)]) for i in range(N)]
+    out = []
+    for i in range(N):
+        cols = []
+        if i == plant.mode0:
+            cols.append(np.concatenate([plant.x0, np.zeros(na - n)]) - x_ss[i])
+        for j in range(N):
+            if j != i and plant.Pi[j, i] > 0:
+                cols.append(np.sqrt(horizon * mu[j] * plant.Pi[j, i]) * (x_ss[j] - x_ss[i]))
+        out.append(np.array(cols).T if cols else np.zeros((na, 1)))
+    return out
+
+
 # ----------------------------------------------------------------------------- LMI plumbing
 @dataclass(frozen=True)
 class _LMI:
@@ -176,6 +270,13 @@ def _recheck(lmis: Sequence[_LMI], values: dict[str, Any], margin: float) -> dic
     return out
 
 
+def _solver_hints(hints: Sequence[str], tried: Sequence[str]) -> list[str]:
+    """``hints`` plus the supported solvers that were not tried (built from data, not from text)."""
+    out = list(hints)
+    out += [f"solver={name!r}" for name in _SUPPORTED_SOLVERS if name not in tried]
+    return out
+
+
 def _solve(
     lmis: Sequence[_LMI],
     variables: dict[str, Any],
@@ -183,11 +284,15 @@ def _solve(
     solver: str,
     margin: float,
     theorem: str,
-    hint: str,
+    hints: Sequence[str],
     extra: Sequence[Any] = (),
     fallback: bool = True,
 ) -> tuple[dict[str, Any], str, str, dict[str, float], float]:
-    """Solve with ``solver`` then the fallback; return numpy values, solver, status, margins, time."""
+    """Solve with ``solver`` then the fallback; return numpy values, solver, status, margins, time.
+
+    Raises :class:`SynthesisError` with one ``(solver, status, detail)`` entry per try and ``hints``
+    followed by every supported solver not tried (so an SCS-only run suggests Clarabel and vice versa).
+    """
     t0 = time.perf_counter()
     constraints = list(extra)
     for lmi in lmis:
@@ -200,7 +305,7 @@ def _solve(
             constraints.append(M >> _SOLVE_MARGIN_FACTOR * margin * eye)
     problem = cp.Problem(cp.Minimize(objective), constraints)
     tries = [solver] + ([_FALLBACK_SOLVER] if fallback and solver != _FALLBACK_SOLVER else [])
-    report: list[str] = []
+    report: list[tuple[str, str, str]] = []
     for name in tries:
         try:
             with warnings.catch_warnings():
@@ -208,47 +313,35 @@ def _solve(
                 warnings.simplefilter("ignore", UserWarning)
                 problem.solve(solver=name)
         except cp.error.SolverError as exc:
-            report.append(f"{name}: solver error ({str(exc).splitlines()[0]})")
+            report.append((name, "solver error", str(exc).splitlines()[0]))
             continue
         status = str(problem.status)
         if status not in _OK_STATUSES:
-            report.append(f"{name}: status {status!r}")
+            report.append((name, status, ""))
             continue
         values = {k: np.asarray(v.value, dtype=np.float64) for k, v in variables.items()}
         margins = _recheck(lmis, values, margin)
         bad = {k: m for k, m in margins.items() if not m < -margin}
         if bad:
             worst = ", ".join(f"{k}: {m:.3g}" for k, m in bad.items())
-            report.append(f"{name}: status {status!r} but the numpy re-check failed ({worst} >= -{margin:g})")
+            report.append((name, "recheck failed", f"status {status!r}; {worst} >= -{margin:g}"))
             continue
         return values, name, status, margins, time.perf_counter() - t0
-    if _FALLBACK_SOLVER in tries:  # SCS was tried already: do not suggest it again
-        hint = hint.replace(", or solver='SCS'", "").replace(" or solver='SCS'", "")
-    raise SynthesisError(f"{theorem}: no certified solution. " + "; ".join(report) + f". Try {hint}.")
+    raise SynthesisError(theorem, "no certified solution", report, _solver_hints(hints, tries))
 
 
 def _check_common(solver: str, margin: float) -> str:
     if not isinstance(solver, str) or solver.upper() not in _SUPPORTED_SOLVERS:
         raise ValueError(f"solver: expected one of {_SUPPORTED_SOLVERS}, got {solver!r}")
-    if not (isinstance(margin, (int, float)) and np.isfinite(margin) and margin > 0):
-        raise ValueError(f"margin: expected a float > 0, got {margin!r}")
+    positive("margin", margin)
     return solver.upper()
 
 
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name}: expected a float > 0, got {value!r}")
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: expected a finite float > 0, got {value!r}")
-    return float(value)
-
-
-def _nonneg(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name}: expected a float >= 0, got {value!r}")
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name}: expected a finite float >= 0, got {value!r}")
-    return float(value)
+def _is_paper_plant(plant: MJSPlant) -> bool:
+    """True when ``plant`` has the Section 6 matrices (the measured feasibility limits apply to it)."""
+    ref = paper_plant()
+    pairs = ((plant.A, ref.A), (plant.B, ref.B), (plant.D, ref.D), (plant.Pi, ref.Pi))
+    return all(a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-12) for a, b in pairs)
 
 
 # ----------------------------------------------------------------------------- Theorem 1
@@ -299,8 +392,8 @@ def synthesize_observer(
     """
     check_plant(plant)
     solver = _check_common(solver, margin)
-    lam1 = _positive("lam1", lam1)
-    decay = _nonneg("decay", decay)
+    lam1 = positive("lam1", lam1)
+    decay = nonneg("decay", decay)
     N, n, na, q = plant.n_modes, plant.n_states, plant.n_aug, plant.n_exo
     Pi, W, V, Cb, Cdb = plant.Pi, plant.W, plant.V, plant.C_bar, plant.C_d_bar
     P = {f"P1_{i + 1}": cp.Variable((q, q), symmetric=True, name=f"P1_{i + 1}") for i in range(N)}
@@ -330,10 +423,10 @@ def synthesize_observer(
     lmis = [_LMI(f"(8) mode {i + 1}", -1, lmi8(i)) for i in range(N)]
     lmis += _at_least_identity("P1", N, q)
     theorem = f"Theorem 1, LMI (8) with ERRATA 3, 4 (lam1={lam1:g}, decay={decay:g})"
-    hint = "a smaller decay rate, a larger lam1, or solver='SCS'"
+    hints = ["a smaller decay rate", "a larger lam1"]
     objective = sum(cp.trace(P[f"P1_{i + 1}"]) for i in range(N))  # keeps P bounded, well conditioned
     values, used, status, margins, elapsed = _solve(
-        lmis, variables, objective, solver, margin, theorem, hint, (), fallback
+        lmis, variables, objective, solver, margin, theorem, hints, (), fallback
     )
     P1 = np.stack([values[f"P1_{i + 1}"] for i in range(N)])
     # L_i enters (7) and (8) only through L_i C_bar_i and L_i C_bar_di. Replace the solver's L by the
@@ -350,7 +443,9 @@ def synthesize_observer(
     margins = _recheck(lmis, values, margin)
     bad = {k: m for k, m in margins.items() if not m < -margin}
     if bad:
-        raise SynthesisError(f"{theorem}: the minimum-norm gain failed the re-check ({bad}). Try {hint}.")
+        worst = ", ".join(f"{k}: {m:.3g}" for k, m in bad.items())
+        raise SynthesisError(theorem, "the minimum-norm gain failed the numpy re-check",
+                             [(used, "recheck failed", f"{worst} >= -{margin:g}")], hints)
     return LMIResult(
         gains=L,
         certificates={"P1": P1, "T1": T1s},
@@ -376,6 +471,8 @@ def synthesize_controller(
     solver: str = "CLARABEL",
     margin: float = 1e-6,
     fallback: bool = True,
+    cost: GuaranteedCost | None = None,
+    normalization: float = 1.0,
 ) -> LMIResult:
     """Nominal controller gains ``K_i`` from Theorem 3, LMI (30) (ERRATA 10), optionally Theorem 4.
 
@@ -418,6 +515,12 @@ def synthesize_controller(
     fallback : bool
         Try SCS when the first solver fails (default True). The Theorem 4 zeta grid turns it off: SCS
         takes tens of seconds to declare the infeasible grid points infeasible.
+    cost : GuaranteedCost, optional
+        Choose ``K`` by a guaranteed-cost criterion instead of feasibility (coupled form only, not with
+        Theorem 4): add the cost columns to (30) and minimize the bound, see :class:`GuaranteedCost`.
+        ``params`` then holds ``cost_bound`` and the weights.
+    normalization : float
+        The lower bound ``Q_i >= normalization I`` that fixes the scale of the certificate (> 0).
 
     Returns
     -------
@@ -438,31 +541,52 @@ def synthesize_controller(
         raise ValueError(f"form: expected 'coupled' or 'printed', got {form!r}")
     if decay is None:
         decay = COUPLED_DECAY_DEFAULT if form == "coupled" else PRINTED_DECAY
-    decay = _nonneg("decay", decay)
+    decay = nonneg("decay", decay)
     lam = tuple(lambdas)
     if len(lam) != 3:
         raise ValueError(f"lambdas: expected 3 values (lam1, lam2, lam3), got {len(lam)}")
-    lam1, lam2, lam3 = (_positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
-    if not isinstance(theorem4, bool):
-        raise TypeError(f"theorem4: expected a bool, got {theorem4!r}")
+    lam1, lam2, lam3 = (positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
+    theorem4 = as_bool("theorem4", theorem4)
+    normalization = positive("normalization", normalization)
+    if cost is not None:
+        if not isinstance(cost, GuaranteedCost):
+            raise TypeError(f"cost: expected a GuaranteedCost or None, got {type(cost).__name__}")
+        if form != "coupled":
+            raise ValueError("cost: the guaranteed-cost bound needs form='coupled' (the printed form "
+                             "certifies no jump-system cost), got form='printed'")
+        if theorem4 or zeta is not None:
+            raise ValueError("cost: the guaranteed-cost design and Theorem 4 are separate objectives; "
+                             "expected theorem4=False and zeta=None with a cost")
     if theorem4 and zeta is None:
         return _theorem4_grid(plant, form, decay, (lam1, lam2, lam3), beta, solver, margin)
     if zeta is not None:
-        zeta = _positive("zeta", zeta)
+        zeta = positive("zeta", zeta)
     if beta is not None:
-        beta = _positive("beta", beta)
+        beta = positive("beta", beta)
 
     N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
     coupled = form == "coupled"
     Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
     T = {f"T2_{i + 1}": cp.Variable((p, na), name=f"T2_{i + 1}") for i in range(N)}
     variables: dict[str, Any] = {**Q, **T}
-    lmis = _controller_lmis(plant, coupled, decay, (lam1, lam2, lam3))
+    lmis = _controller_lmis(plant, coupled, decay, (lam1, lam2, lam3), cost, normalization)
     label = "coupled form (ERRATA 10, 12)" if coupled else "printed uncoupled form (ERRATA 10)"
     theorem = f"Theorem 3, LMI (30), {label}, decay={decay:g}, lambdas=({lam1:g}, {lam2:g}, {lam3:g})"
     objective: Any = 0
     extra: list[Any] = []
-    params: dict[str, Any] = {"form": form, "decay": decay, "lambdas": [lam1, lam2, lam3], "margin": margin}
+    params: dict[str, Any] = {"form": form, "decay": decay, "lambdas": [lam1, lam2, lam3], "margin": margin,
+                              "normalization": normalization}
+    directions: list[FloatArray] = []
+    if cost is not None:
+        theorem += (f", guaranteed cost (e_weight={cost.e_weight:g}, xi_weight={cost.xi_weight:g}, "
+                    f"u_weight={cost.u_weight:g}, horizon={cost.horizon:g})")
+        directions = cost_directions(plant, cost.horizon)
+        for i, G in enumerate(directions):
+            Z = cp.Variable((G.shape[1], G.shape[1]), symmetric=True, name=f"Z_{i + 1}")
+            # [[Z, G^T], [G, Q_i]] >= 0  <=>  Z >= G^T Q_i^-1 G (Schur), so tr Z bounds tr(G^T P_i G).
+            extra.append(cp.bmat([[Z, G.T], [G, Q[f"Q_{i + 1}"]]]) >> 0)
+            objective = objective + cp.trace(Z)
+        params["cost"] = cost.to_dict()
     if zeta is not None:
         theorem = theorem.replace("Theorem 3", "Theorems 3 and 4").replace(
             "LMI (30)", "LMIs (30), (37), (38) (ERRATA 11)"
@@ -473,34 +597,44 @@ def synthesize_controller(
             objective = beta_var
         lmis += _theorem4_lmis(plant, zeta, beta)
         params["zeta"] = zeta
-    hint = (
-        "a smaller decay rate (on the paper plant the coupled form is feasible up to about 0.35, "
-        "the printed form only up to about 0.1, not at the paper's 1), other lambdas, or solver='SCS'"
-    )
     if theorem4 or zeta is not None:
         # A larger zeta loosens the initial-state bound but tightens (37) and (38) (y_h^2 / zeta and
         # beta - zeta shrink): either direction can fail, so the hint names the search.
-        hint = ("another zeta (zeta=None searches a grid), a larger beta, a smaller decay rate, "
-                "or other lambdas")
+        hints = ["another zeta (zeta=None searches a grid)", "a larger beta", "a smaller decay rate",
+                 "other lambdas"]
+    else:
+        limits = ""
+        if _is_paper_plant(plant):
+            # Measured on the Section 6 plant only (docs/synthesis.md, section 3).
+            limits = (" (on the paper plant the coupled form is feasible up to about 0.35, the printed "
+                      "form only up to about 0.1, not at the paper's 1)")
+        hints = [f"a smaller decay rate{limits}", "other lambdas"]
+        if cost is not None:
+            hints.append("cost=None (feasibility only)")
     values, used, status, margins, elapsed = _solve(
-        lmis, variables, objective, solver, margin, theorem, hint, extra, fallback
+        lmis, variables, objective, solver, margin, theorem, hints, extra, fallback
     )
     Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
     T2 = np.stack([values[f"T2_{i + 1}"] for i in range(N)])
     K = np.linalg.solve(Qs, np.transpose(T2, (0, 2, 1))).transpose(0, 2, 1)  # T Q^-1, Q symmetric
     ms: StabilityResult = ms_stability_continuous(closed_loop_continuous(plant, K), plant.Pi)
     params["ms_abscissa"] = ms.abscissa_or_radius
+    P2 = np.linalg.inv(Qs)
+    if cost is not None:
+        # The bound in numpy from the certificate itself (the solver's tr Z is only an upper bound).
+        params["cost_bound"] = float(sum(np.trace(G.T @ P2[i] @ G) for i, G in enumerate(directions)))
     if zeta is not None:
         params["beta"] = float(values["beta"]) if beta is None else beta
     if coupled and not ms.stable:
         raise SynthesisError(
-            f"{theorem}: the certificate passed its re-check but the second-moment test finds the loop "
-            f"mean-square unstable (abscissa {ms.abscissa_or_radius:.3g}); a numerical failure of solver "
-            f"{used} (status {status!r}). Try {hint}."
+            theorem,
+            f"the certificate passed its re-check but the second-moment test finds the loop mean-square "
+            f"unstable (abscissa {ms.abscissa_or_radius:.3g}): a numerical failure",
+            [(used, status, "")], _solver_hints(hints, [used]),
         )
     return LMIResult(
         gains=K,
-        certificates={"Q": Qs, "T2": T2, "P2": np.linalg.inv(Qs)},
+        certificates={"Q": Qs, "T2": T2, "P2": P2},
         solver=used,
         status=status,
         solve_time_s=elapsed,
@@ -539,11 +673,11 @@ def certify_gains(
     solver = _check_common(solver, margin)
     if form not in ("coupled", "printed"):
         raise ValueError(f"form: expected 'coupled' or 'printed', got {form!r}")
-    decay = _nonneg("decay", decay)
+    decay = nonneg("decay", decay)
     lam = tuple(lambdas)
     if len(lam) != 3:
         raise ValueError(f"lambdas: expected 3 values (lam1, lam2, lam3), got {len(lam)}")
-    lams = tuple(_positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
+    lams = tuple(positive(f"lambdas[{k}]", x) for k, x in enumerate(lam))
     N, na, p = plant.n_modes, plant.n_aug, plant.n_inputs
     Kg = as_gain_stack("K", K, (N, p, na))
     Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
@@ -552,7 +686,7 @@ def certify_gains(
     lmis = _controller_lmis(plant, form == "coupled", decay, (lams[0], lams[1], lams[2]))
     theorem = f"Theorem 3, LMI (30), {form} form, decay={decay:g}, for the given gains K"
     values, used, status, margins, elapsed = _solve(
-        lmis, variables, 0, solver, margin, theorem, "a smaller decay rate or the other form", (), fallback
+        lmis, variables, 0, solver, margin, theorem, ["a smaller decay rate", "the other form"], (), fallback
     )
     Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
     return LMIResult(gains=Kg, certificates={"Q": Qs, "P2": np.linalg.inv(Qs)}, solver=used, status=status,
@@ -560,9 +694,12 @@ def certify_gains(
                      params={"form": form, "decay": decay, "lambdas": list(lams), "margin": margin})
 
 
-def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tuple[float, float, float]
-                     ) -> list[_LMI]:
-    """LMI (30) per mode (printed or coupled form) and the normalization ``Q_i >= I``.
+def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tuple[float, float, float],
+                     cost: GuaranteedCost | None = None, normalization: float = 1.0) -> list[_LMI]:
+    """LMI (30) per mode (printed or coupled form) and the normalization ``Q_i >= normalization I``.
+
+    With ``cost``, each mode's block gains the columns ``Q_i C_z,i^T`` and ``sqrt(u_weight) T_2i^T``
+    against ``-I`` (:class:`GuaranteedCost`): the same LMI then also certifies the cost bound.
 
     The builders read ``Q_i`` and ``T2_i`` from the value map: variables when solving for the gains,
     ``T2_i = K_i Q_i`` when certifying given gains (:func:`certify_gains`).
@@ -592,18 +729,27 @@ def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tupl
                     if j != i and Pi[i, j] > 0:
                         row.append(np.sqrt(Pi[i, j]) * Qi)
                         diag.append(-v[f"Q_{j + 1}"])
+            if cost is not None:
+                Cz = cost.output_matrix(plant, i)
+                row.append(Qi @ Cz.T)
+                diag.append(-np.eye(Cz.shape[0]))
+                row.append(np.sqrt(cost.u_weight) * v[f"T2_{i + 1}"].T)
+                diag.append(-np.eye(plant.n_inputs))
             return _sym_bmat(row, diag, bmat)
 
         return build
 
-    return [_LMI(f"(30) mode {i + 1}", -1, lmi30(i)) for i in range(N)] + _at_least_identity("Q", N, na)
+    name = "(30) + cost" if cost is not None else "(30)"
+    return ([_LMI(f"{name} mode {i + 1}", -1, lmi30(i)) for i in range(N)]
+            + _at_least_identity("Q", N, na, normalization))
 
 
-def _at_least_identity(name: str, N: int, size: int) -> list[_LMI]:
-    """The normalization ``<name>_i >= I`` (scaled by ``_NORMALIZATION``) of every mode's certificate."""
+def _at_least_identity(name: str, N: int, size: int, scale: float = 1.0) -> list[_LMI]:
+    """The normalization ``<name>_i >= scale I`` (default ``_NORMALIZATION``) of every mode's certificate."""
+    level = _NORMALIZATION * scale
 
     def pos(i: int) -> Builder:
-        return lambda v, bmat: v[f"{name}_{i + 1}"] - _NORMALIZATION * np.eye(size)
+        return lambda v, bmat: v[f"{name}_{i + 1}"] - level * np.eye(size)
 
     return [_LMI(f"{name}_{i + 1} > I", +1, pos(i)) for i in range(N)]
 
@@ -669,15 +815,17 @@ def _theorem4_grid(
             res = synthesize_controller(plant, form, decay, lambdas, False, beta, float(zeta), solver, margin,
                                         fallback=False)
         except SynthesisError as exc:
-            errors.append(f"zeta={zeta:.3g}: {str(exc).split('. ')[1] if '. ' in str(exc) else exc}")
+            outcome = ", ".join(f"{s} {st}" for s, st, _ in exc.tries) or exc.reason
+            errors.append(f"zeta={zeta:.3g}: {outcome}")
             continue
         if best is None or res.params["beta"] < best.params["beta"]:
             best = res
     if best is None:
         raise SynthesisError(
-            "Theorems 3 and 4 (ERRATA 11): infeasible for every zeta on the grid "
-            f"{base:.3g} * logspace(-3, 0, 7): " + "; ".join(errors[:2])
-            + ". Try a smaller decay rate, other lambdas, or a given zeta/beta."
+            "Theorems 3 and 4 (ERRATA 11)",
+            f"infeasible for every zeta on the grid {base:.3g} * logspace(-3, 0, 7): "
+            + "; ".join(errors[:2]),
+            (), ["a smaller decay rate", "other lambdas", "a given zeta/beta"],
         )
     params = dict(best.params, zeta_search="logspace grid of 7 values, best beta kept")
     return LMIResult(best.gains, best.certificates, best.solver, best.status, time.perf_counter() - t0,
@@ -685,9 +833,27 @@ def _theorem4_grid(
 
 
 # ----------------------------------------------------------------------------- both
+# The named designs of the ISM scheme (``synthesize(plant, design=...)``). Each entry gives the observer
+# decay of (8) and the keywords of synthesize_controller; explicit keywords override them.
+#
+# "guaranteed-cost" (default, the ``ism`` baseline): K minimizes the guaranteed-cost bound of
+#   GuaranteedCost inside the coupled LMI (30) at decay 0; the weights xi_weight = 3, u_weight = 1e-4
+#   were chosen on validation seeds (benchmarks/ism_design_search.py, docs/synthesis.md section 3.1),
+#   observer decay 2 (docs/controller.md section 5). The bound presses the solution onto (30); with the
+#   certificate's entries of order 1e3-1e5 Clarabel's answers missed the default margin 1e-6 by solver
+#   precision (re-check failures of 1e-4 absolute), so this design asks for margin 1e-3 (solve 1e-2).
+# "feasibility-0.25": the design shipped before, kept reproducible (the ``ism-feasibility`` baseline):
+#   (30) coupled as a feasibility problem at decay 0.25, observer decay 0.
+DESIGNS: dict[str, dict[str, Any]] = {
+    "guaranteed-cost": {"observer_decay": 2.0, "decay": 0.0, "cost": GuaranteedCost(), "margin": 1e-3},
+    "feasibility-0.25": {"observer_decay": 0.0, "decay": COUPLED_DECAY_DEFAULT, "cost": None},
+}
+DEFAULT_DESIGN = "guaranteed-cost"
+
+
 @dataclass(frozen=True)
 class ISMDesign:
-    """Observer and nominal controller of the ISM scheme, with the stability verdict.
+    """Observer and nominal controller of the ISM scheme, with the stability verdicts.
 
     Attributes
     ----------
@@ -697,14 +863,20 @@ class ISMDesign:
         Nominal controller gains, ``u1 = +K_i x_bar - K_hi h_hat`` (16).
     observer, controller : LMIResult
     mean_square_stable : bool
-        Continuous-time second-moment test of ``A_bar_i + B_bar_i K_i`` (undisturbed ISM sliding motion).
+        Continuous-time second-moment test of ``A_bar_i + B_bar_i K_i`` (undisturbed ISM sliding motion)
+        and, when ``dt`` was given, the sampled test of the same gains under a ``dt`` hold.
     ms_stability : StabilityResult
+        The continuous test.
     status : str
         ``"ok"`` when both syntheses passed their re-checks and the loop is mean-square stable, else a
         short reason.
     recheck_ok : bool
     solve_time_s : float
         Observer plus controller, construction included.
+    design : str
+        The name of the design in :data:`DESIGNS` (``"custom"`` when keywords changed it).
+    ms_sampled : StabilityResult or None
+        Sampled second-moment test (spectral radius) at the ``dt`` given to :func:`synthesize`.
     """
 
     L: FloatArray
@@ -716,16 +888,20 @@ class ISMDesign:
     status: str
     recheck_ok: bool
     solve_time_s: float
+    design: str = DEFAULT_DESIGN
+    ms_sampled: StabilityResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {
+            "design": self.design,
             "K": self.K.tolist(),
             "L": self.L.tolist(),
             "status": self.status,
             "recheck_ok": self.recheck_ok,
             "mean_square_stable": self.mean_square_stable,
             "ms_abscissa": self.ms_stability.abscissa_or_radius,
+            "ms_sampled_radius": None if self.ms_sampled is None else self.ms_sampled.abscissa_or_radius,
             "solve_time_s": self.solve_time_s,
             "observer": self.observer.to_dict(),
             "controller": self.controller.to_dict(),
@@ -735,7 +911,9 @@ class ISMDesign:
 def synthesize(
     plant: MJSPlant,
     lam1: float = 0.8,
-    observer_decay: float = 0.0,
+    observer_decay: float | None = None,
+    design: str = DEFAULT_DESIGN,
+    dt: float | None = None,
     **controller_kwargs: Any,
 ) -> ISMDesign:
     """Observer (Theorem 1) and nominal controller (Theorem 3/4) for ``plant``.
@@ -745,33 +923,69 @@ def synthesize(
     plant : MJSPlant
     lam1 : float
         Observer's ``lambda_1`` in (8).
-    observer_decay : float
-        Observer's certified decay rate.
+    observer_decay : float, optional
+        Observer's certified decay rate; default: the design's (2 for ``"guaranteed-cost"``, 0 for
+        ``"feasibility-0.25"``).
+    design : str
+        A key of :data:`DESIGNS`: ``"guaranteed-cost"`` (default) or ``"feasibility-0.25"`` (the
+        earlier default). Its controller keywords are defaults that ``controller_kwargs`` override.
+    dt : float, optional
+        Control interval: also run the sampled mean-square test of ``K`` under a ``dt`` hold (an
+        unstable verdict makes ``status`` say so).
     **controller_kwargs
         Passed to :func:`synthesize_controller` (``form``, ``decay``, ``lambdas``, ``theorem4``, ``beta``,
-        ``zeta``, ``solver``, ``margin``); ``solver`` and ``margin`` also apply to the observer.
+        ``zeta``, ``cost``, ``normalization``, ``solver``, ``margin``); ``solver`` and ``margin`` also
+        apply to the observer.
 
     Returns
     -------
     ISMDesign
     """
+    one_of("design", design, tuple(DESIGNS))
+    preset = dict(DESIGNS[design])
+    preset_obs_decay = preset.pop("observer_decay")
+    obs_decay = preset_obs_decay if observer_decay is None else observer_decay
+    if controller_kwargs.get("form") == "printed" or controller_kwargs.get("theorem4") \
+            or controller_kwargs.get("zeta") is not None:
+        preset.pop("cost", None)  # the printed form and Theorem 4 have no guaranteed-cost variant
+        if controller_kwargs.get("form") == "printed":
+            preset.pop("decay", None)  # the printed form's own default decay
+    kwargs = {**preset, **controller_kwargs}
+    same = (observer_decay is None or observer_decay == DESIGNS[design]["observer_decay"]) and all(
+        k in ("solver", "margin") or DESIGNS[design].get(k, _MISSING) == v
+        for k, v in controller_kwargs.items())
+    name = design if same else "custom"
     t0 = time.perf_counter()
     obs_kwargs = {k: controller_kwargs[k] for k in ("solver", "margin") if k in controller_kwargs}
-    observer = synthesize_observer(plant, lam1=lam1, decay=observer_decay, **obs_kwargs)
-    controller = synthesize_controller(plant, **controller_kwargs)
+    observer = synthesize_observer(plant, lam1=lam1, decay=obs_decay, **obs_kwargs)
+    controller = synthesize_controller(plant, **kwargs)
     ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)
+    ms_s = None
+    if dt is not None:
+        h = positive("dt", dt)
+        ms_s = ms_stability_sampled(closed_loop_sampled(plant, h, controller.gains),
+                                    jump_probabilities(plant.Pi, h))
     recheck = observer.recheck_ok and controller.recheck_ok
-    status = "ok" if (recheck and ms.stable) else (
-        "mean-square unstable (printed form gives no jump-system guarantee)" if recheck else "re-check failed"
-    )
+    stable = ms.stable and (ms_s is None or ms_s.stable)
+    if not recheck:
+        status = "re-check failed"
+    elif not ms.stable:
+        status = "mean-square unstable (printed form gives no jump-system guarantee)"
+    elif ms_s is not None and not ms_s.stable:
+        status = (f"mean-square unstable under the {dt:g} s hold "
+                  f"(sampled radius {ms_s.abscissa_or_radius:.6g})")
+    else:
+        status = "ok"
     return ISMDesign(
         L=observer.gains,
         K=controller.gains,
         observer=observer,
         controller=controller,
-        mean_square_stable=ms.stable,
+        mean_square_stable=stable,
         ms_stability=ms,
         status=status,
         recheck_ok=recheck,
         solve_time_s=time.perf_counter() - t0,
+        design=name,
+        ms_sampled=ms_s,
     )

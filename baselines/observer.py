@@ -166,6 +166,11 @@ class DisturbanceObserver:
             self.S_x1[i] = G1 @ M[i] - Lm[i]
             self.S_w[i] = Ew + G0 @ Lm[i] @ Bw[i] - G1 @ M[i] @ Gw
         self.W_d = np.stack([expm(Wi * self.dt) for Wi in W])  # exosystem over one interval
+        # Held-input response of the plant over one interval, G0_i = int_0^dt expm(A_i s) ds: a constant h
+        # moves x_bar by G0 C-bar h, a constant d by G0 C-bar_d d (for the residual test).
+        G0s = np.stack([foh_integrals(A[i], self.dt)[1] for i in range(N)])
+        self.Gamma_h = G0s @ C  # (N, n_aug, p_h)
+        self.Gamma_d = G0s @ plant.C_d_bar  # (N, n_aug, p_d)
         self.S_u = self.S_w[:, :, :p]
         self.S_y = self.S_w[:, :, p:]
         self.V = V
@@ -187,18 +192,43 @@ class DisturbanceObserver:
                 + np.einsum("bij,bj->bi", self.S_x1[mode], x1)
                 + np.einsum("bij,bj->bi", self.S_w[mode], w))
 
+    def residual_bound(self, epsilon: float, d_bound: float) -> FloatArray:
+        """Per mode, ``||Gamma_h,i|| epsilon + ||Gamma_d,i|| d_bound`` (N,): the largest one-step residual
+        left once ``h_hat`` is accounted for, when ``||h - h_hat|| <= epsilon`` (Assumption 3) and
+        ``||d|| <= d_bound`` are held over the interval (2-norms)."""
+        nh = np.array([np.linalg.norm(G, 2) for G in self.Gamma_h])
+        nd = np.array([np.linalg.norm(G, 2) if G.size else 0.0 for G in self.Gamma_d])
+        return np.asarray(nh * epsilon + nd * d_bound, dtype=np.float64)
+
+    def unexplained_residual(self, sigma_hat: FloatArray, x0: FloatArray, x1: FloatArray, u: FloatArray,
+                             y_h: FloatArray, mode: NDArray[np.int64]) -> FloatArray:
+        """``||x_bar_1 - Phi_i x_bar_0 - Gamma_w,i [u; y_h] - Gamma_h,i V_i sigma_hat||`` per row (n_envs,).
+
+        What the model, the held inputs and the current estimate do not explain of the last interval in
+        mode ``mode``: the effect of ``h - h_hat`` and ``d``, or of a jump the samples did not show.
+        """
+        w = np.concatenate([u, y_h], axis=1)
+        r = (x1 - np.einsum("bij,bj->bi", self.Phi[mode], x0) - np.einsum("bij,bj->bi", self.Gamma_w[mode], w)
+             - np.einsum("bij,bj->bi", self.Gamma_h[mode] @ self.V[mode], sigma_hat))
+        return np.asarray(np.linalg.norm(r, axis=1), dtype=np.float64)
+
     def update(self, sigma_hat: FloatArray, x0: FloatArray, x1: FloatArray, u: FloatArray,
-               y_h: FloatArray, mode0: NDArray[np.int64], mode1: NDArray[np.int64]) -> FloatArray:
+               y_h: FloatArray, mode0: NDArray[np.int64], mode1: NDArray[np.int64],
+               predict_only: NDArray[np.bool_] | None = None) -> FloatArray:
         """``sigma_hat`` at the next sample, with the mode observed at both ends of the interval.
 
-        Where ``mode0 == mode1``: :meth:`step`. Where they differ, a jump happened at an unknown instant
-        inside the interval; the residual of that interval is dominated by the unknown switching time
-        (``O(||A_i - A_j|| ||x_bar|| dt)``, far above the disturbance), so it is not used: ``sigma_hat``
-        is predicted with the exosystem, ``expm(W_i dt) sigma_hat``, then :meth:`at_jump` applies. One
-        sample of information is lost per jump.
+        Where ``mode0 == mode1`` (and not ``predict_only``): :meth:`step`. Where they differ, a jump
+        happened at an unknown instant inside the interval; the residual of that interval is dominated
+        by the unknown switching time (``O(||A_i - A_j|| ||x_bar|| dt)``, far above the disturbance), so
+        it is not used: ``sigma_hat`` is predicted with the exosystem, ``expm(W_i dt) sigma_hat``, then
+        :meth:`at_jump` applies. One sample of information is lost per jump. ``predict_only`` marks
+        further rows treated the same way: intervals whose residual shows a jump the mode samples did
+        not (``i -> j -> i`` inside one interval, see :class:`baselines.ism.ISMPolicy`).
         """
         out = self.step(sigma_hat, x0, x1, u, y_h, mode0)
         jumped = mode0 != mode1
+        if predict_only is not None:
+            jumped = jumped | predict_only
         if np.any(jumped):
             pred = np.einsum("bij,bj->bi", self.W_d[mode0[jumped]], sigma_hat[jumped])
             out[jumped] = self.at_jump(pred, x1[jumped], mode0[jumped], mode1[jumped])

@@ -5,8 +5,11 @@ The names are a public contract (the comparison command and saved results use th
 =====================  ==================================================================================
 name                   policy
 =====================  ==================================================================================
-``ism``                corrected design: LMI gains (:func:`baselines.lmi.synthesize` defaults), observer
-                       re-initialized at jumps, ``s(0) = 0``, boundary-layer switching, (18) per ERRATA 6
+``ism``                corrected design, ``design="guaranteed-cost"``: K minimizes a guaranteed-cost bound in
+                       the coupled LMI (30), observer LMI (8) at decay 2, observer re-initialized at seen
+                       jumps and residual test for unseen ones, ``s(0) = 0``, boundary-layer switching
+``ism-feasibility``    the ``ism`` shipped before (``design="feasibility-0.25"``): (30) coupled solved as a
+                       feasibility problem at decay 0.25, observer decay 0, no residual test
 ``ism-printed``        the paper as printed (printed L_i, K_i, ``s(0) = F x_bar(0)``, sign law, ``omega``
                        continuous at jumps, ``omega(0) = 0``) but with the stable ``u1 = -K x_bar``
 ``ism-printed-literal`` the same with ``u1 = +K x_bar`` exactly as printed (diverges, ERRATA 13)
@@ -34,8 +37,10 @@ from mjs_env.env import EnvConfig
 __all__ = ["BASELINES", "design_cache_clear", "ism_design", "make_baseline"]
 
 BASELINES: dict[str, str] = {
-    "ism": "corrected ISM: synthesized coupled-LMI gains, observer re-initialized at jumps, s(0)=0, "
-           "boundary-layer switching",
+    "ism": "corrected ISM: guaranteed-cost gains from the coupled LMI (30), observer decay 2 re-initialized "
+           "at jumps (seen and unseen), s(0)=0, boundary-layer switching",
+    "ism-feasibility": "the earlier corrected ISM: coupled LMI (30) as a feasibility problem at decay 0.25, "
+                       "observer decay 0",
     "ism-printed": "the paper's ISM as printed (printed L_i, K_i, s(0)=F x(0), sign law, no observer "
                    "re-init) with the stable sign u1 = -K x_bar",
     "ism-printed-literal": "the paper's ISM exactly as printed, u1 = +K x_bar (diverges, ERRATA 13)",
@@ -65,17 +70,23 @@ def _cached(kind: str, config: EnvConfig, kwargs: dict[str, Any], make: Callable
 
 
 def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
-    """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``."""
+    """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``.
+
+    ``synthesis`` goes to :func:`baselines.lmi.synthesize` (``design="feasibility-0.25"`` gives the
+    ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt``.
+    """
     from baselines.lmi import synthesize
 
     check_config(config, need_state=False, need_mode=False, who="ism_design")
-    return _cached("lmi", config, synthesis, lambda: synthesize(config.plant, **synthesis))
+    kw = {"dt": float(config.dt), **synthesis}
+    return _cached("lmi", config, kw, lambda: synthesize(config.plant, **kw))
 
 
 def _observer_gains(config: EnvConfig, synthesis: dict[str, Any]) -> np.ndarray:
-    from baselines.lmi import synthesize_observer
+    from baselines.lmi import DEFAULT_DESIGN, DESIGNS, synthesize_observer
 
-    res = _cached("observer", config, synthesis, lambda: synthesize_observer(config.plant, **synthesis))
+    kw = {"decay": DESIGNS[DEFAULT_DESIGN]["observer_decay"], **synthesis}  # the ism observer by default
+    res = _cached("observer", config, kw, lambda: synthesize_observer(config.plant, **kw))
     return np.asarray(res.gains)
 
 
@@ -92,13 +103,22 @@ def _make_ism(config: EnvConfig, synthesis: dict[str, Any] | None = None, **kw: 
     return ISMPolicy(config, design.L, design.K, name="ism", **kw)
 
 
+def _make_ism_feasibility(config: EnvConfig, synthesis: dict[str, Any] | None = None,
+                          **kw: Any) -> ModelPolicy:
+    from baselines.ism import ISMPolicy
+
+    design = ism_design(config, **{"design": "feasibility-0.25", **dict(synthesis or {})})
+    opts: dict[str, Any] = {"unseen_jump_factor": None, **kw}  # as shipped: no residual test
+    return ISMPolicy(config, design.L, design.K, name="ism-feasibility", **opts)
+
+
 def _make_ism_printed(config: EnvConfig, literal: bool, **kw: Any) -> ModelPolicy:
     from baselines.ism import ISMPolicy
     from baselines.printed import PRINTED_K, PRINTED_L
 
     _check_paper_sizes(config, PRINTED_K.shape, "ism-printed")
     opts: dict[str, Any] = dict(switching="sign", surface="printed", reinit_at_jumps=False,
-                                sigma_hat0="omega0")
+                                sigma_hat0="omega0", unseen_jump_factor=None)
     opts.update(kw)
     K = PRINTED_K if literal else -PRINTED_K
     return ISMPolicy(config, PRINTED_L, K, name="ism-printed-literal" if literal else "ism-printed", **opts)
@@ -154,6 +174,7 @@ def _check_paper_sizes(config: EnvConfig, K_shape: tuple[int, ...], name: str) -
 
 _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism": _make_ism,
+    "ism-feasibility": _make_ism_feasibility,
     "ism-printed": lambda config, **kw: _make_ism_printed(config, literal=False, **kw),
     "ism-printed-literal": lambda config, **kw: _make_ism_printed(config, literal=True, **kw),
     "ism-lq": _make_ism_lq,
@@ -174,8 +195,10 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
     config : EnvConfig
         ``env.unwrapped.config`` of the env the policy will act on.
     **kwargs
-        ``ism``: ``synthesis=dict(...)`` for :func:`baselines.lmi.synthesize`, other keywords for
-        :class:`baselines.ism.ISMPolicy` (``alpha``, ``epsilon``, ``switching``, ``boundary_width``, ...).
+        ``ism``, ``ism-feasibility``: ``synthesis=dict(...)`` for :func:`baselines.lmi.synthesize`
+        (``design=``, ``observer_decay=``, ``cost=``, ...), other keywords for
+        :class:`baselines.ism.ISMPolicy` (``alpha``, ``epsilon``, ``switching``, ``boundary_width``,
+        ``unseen_jump_factor``, ...).
         ``ism-printed(-literal)``: :class:`~baselines.ism.ISMPolicy` keywords (override the printed
         choices). ``ism-lq``: ``synthesis=`` (observer LMI), ``lq=`` (for
         :func:`baselines.riccati.jump_lq`) and ISMPolicy keywords. ``jump-lq``, ``lqr-per-mode``: keywords

@@ -9,26 +9,35 @@ import numpy as np
 
 from mjs_env import paper_plant
 
+# baselines.lmi.DESIGNS and DEFAULT_DESIGN, spelled here so that the CLI starts without cvxpy
+# (tests/test_lmi.py checks they agree).
+DESIGN_NAMES = ("guaranteed-cost", "feasibility-0.25")
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``synthesize`` subcommand."""
+    parser.add_argument("--design", choices=DESIGN_NAMES, default=DESIGN_NAMES[0],
+                        help="named design (default guaranteed-cost, the ism baseline's; feasibility-0.25 "
+                             "is the earlier default, the ism-feasibility baseline's); the options below "
+                             "override its values")
     parser.add_argument("--form", choices=("coupled", "printed"), default="coupled",
                         help="LMI (30) with the mode coupling of ERRATA 12 (default) or as printed")
     parser.add_argument("--decay", type=float, default=None,
-                        help="certified decay rate of the Lyapunov function (default 0.25 coupled, "
-                             "1.0 printed, the paper's value, infeasible on this plant)")
+                        help="certified decay rate of the Lyapunov function (default: the design's, 0 for "
+                             "guaranteed-cost, 0.25 for feasibility-0.25; 1.0 with --form printed, the "
+                             "paper's value, infeasible on this plant)")
     parser.add_argument("--lambdas", type=float, nargs=3, default=(0.8, 0.8, 0.8),
                         metavar=("LAM1", "LAM2", "LAM3"), help="lambda_1..3 of (30) (default 0.8 0.8 0.8)")
     parser.add_argument("--lam1-observer", type=float, default=0.8, help="lambda_1 of the observer LMI (8)")
-    parser.add_argument("--observer-decay", type=float, default=0.0,
-                        help="certified decay rate of the observer error (default 0, the paper's (8) and "
-                             "the gains the ism baseline uses)")
+    parser.add_argument("--observer-decay", type=float, default=None,
+                        help="certified decay rate of the observer error (default: the design's, 2 for "
+                             "guaranteed-cost, 0 (the paper's (8)) for feasibility-0.25)")
     parser.add_argument("--theorem4", action="store_true",
                         help="also impose (37)/(38) as corrected by ERRATA 11 and minimize beta")
     parser.add_argument("--solver", choices=("CLARABEL", "SCS"), default="CLARABEL",
-                        help="first solver to try; SCS is the fallback")
+                        help="first solver to try; SCS is the fallback (with SCS first, no fallback)")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -39,17 +48,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.decay is not None and not (np.isfinite(args.decay) and args.decay >= 0):
         raise ValueError(f"--decay: expected a float >= 0, got {args.decay!r}")
     plant = paper_plant()
+    # Only what the user set overrides the design (an explicit default would make it "custom").
+    kwargs: dict[str, Any] = {"form": args.form, "solver": args.solver}
+    if args.form == "coupled":
+        kwargs.pop("form")
+    if args.decay is not None:
+        kwargs["decay"] = args.decay
+    if tuple(args.lambdas) != (0.8, 0.8, 0.8):
+        kwargs["lambdas"] = tuple(args.lambdas)
+    if args.theorem4:
+        kwargs["theorem4"] = True
+    if args.solver == "CLARABEL":
+        kwargs.pop("solver")
     try:
-        design = synthesize(
-            plant,
-            lam1=args.lam1_observer,
-            observer_decay=args.observer_decay,
-            form=args.form,
-            decay=args.decay,
-            lambdas=tuple(args.lambdas),
-            theorem4=args.theorem4,
-            solver=args.solver,
-        )
+        design = synthesize(plant, lam1=args.lam1_observer, observer_decay=args.observer_decay,
+                            design=args.design, dt=0.01, **kwargs)
     except SynthesisError as exc:
         # An infeasible LMI is a result the user asked about, not a crash: report it as bad input.
         raise ValueError(str(exc)) from exc
@@ -64,8 +77,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if "beta" in c.params:
         print(f"  Theorem 4: beta = {c.params['beta']:.4g}, zeta = {c.params['zeta']:.4g}")
     ms = design.ms_stability
-    print(f"mean-square stable (continuous, A_bar + B_bar K): {design.mean_square_stable} "
-          f"(second-moment abscissa {ms.abscissa_or_radius:.4g})")
+    print(f"design: {design.design}")
+    if "cost_bound" in c.params:
+        print(f"  guaranteed-cost bound {c.params['cost_bound']:.4g} (weights {c.params['cost']})")
+    radius = "n/a" if design.ms_sampled is None else f"{design.ms_sampled.abscissa_or_radius:.6g}"
+    print(f"mean-square stable (continuous A_bar + B_bar K, and sampled at dt = 0.01 s): "
+          f"{design.mean_square_stable} (second-moment abscissa {ms.abscissa_or_radius:.4g}, "
+          f"sampled radius {radius})")
     print(f"re-check ok: {design.recheck_ok}; status: {design.status}; "
           f"solve time {design.solve_time_s:.3f} s")
     return design.to_dict()

@@ -151,7 +151,8 @@ def _random_plant(N: int, n: int, seed: int) -> MJSPlant:
 @given(st.integers(1, 3), st.integers(1, 3), st.integers(0, 2**31 - 1))
 def test_random_stabilizable_systems(N: int, n: int, seed: int) -> None:
     pl = _random_plant(N, n, seed)
-    design = synthesize(pl, observer_decay=0.1, decay=0.1)
+    # The claim (docs/synthesis.md section 6) is about feasibility of (30): the feasibility design.
+    design = synthesize(pl, observer_decay=0.1, design="feasibility-0.25", decay=0.1)
     assert design.recheck_ok and design.mean_square_stable and design.status == "ok"
     assert design.ms_stability.abscissa_or_radius <= -0.1 + 1e-7
     E = pl.W + design.L @ pl.C_bar @ pl.V
