@@ -253,3 +253,67 @@ def test_switching_gain_equals_unit_vector_form_for_scalar_input():
             expected = (0.7 * abs(FB) + 1.3 * np.linalg.norm(pol.F[i] @ plant.C_bar[i])
                         + 0.9 * np.linalg.norm(pol.F[i] @ plant.C_d_bar[i])) / FB
             np.testing.assert_allclose(pol.G[i, 0, 0], expected, rtol=1e-12)
+
+
+def _run_with_hidden_excursion(unseen_jump_factor, k_event=350, steps=400, frac=(0.2, 0.7), base=1):
+    """Exact plant (d = 0) held in mode ``base`` except inside step ``k_event``, where it visits the other
+    mode on ``[t_k + frac[0] dt, t_k + frac[1] dt]`` and comes back: the policy sees ``base`` at both
+    ends. Returns the error ``|sigma_hat - sigma|`` of the policy's estimate against the exact exosystem
+    state at every observation, and the flags of the residual test. ``base = 1`` (mode 2 of the paper)
+    is the harmful case: its observer gain is large (``h = 0.1 sigma_1`` is weakly observed)."""
+    plant = mjs_env.paper_plant().replace(mode0=base, Pi=np.zeros((2, 2)))
+    cfg = _config(plant=plant)
+    design = make_baseline("ism", _config())  # the ism gains of the paper plant (Pi only enters K, L)
+    pol = ISMPolicy(cfg, design.observer.L, design.K, unseen_jump_factor=unseen_jump_factor)
+    sim = mjs_env.JumpSimulator(plant, cfg.dt)
+    nz, p, na = sim.n_z, plant.n_inputs, plant.n_aug
+    other = 1 - base
+
+    def flow(mode, tau, z, u):
+        big = np.zeros((nz + p + 1, nz + p + 1))
+        big[:nz, :nz] = sim.M[mode]
+        big[:nz, nz : nz + p] = sim.G[mode][:, :p]
+        big[:nz, nz + p :] = sim.G[mode][:, -1:]
+        out = expm(big * tau) @ np.concatenate([z, u, plant.y_h])
+        return out[:nz]
+
+    z = sim.initial_state(plant.x0, plant.sigma0)
+    state, err, flags = None, [], []
+    for k in range(steps):
+        a, state = pol.predict(_obs(cfg, z, base), state)
+        err.append(float(np.linalg.norm(state[0, pol._slots["sigma"]] - z[na:])))
+        flags.append(bool(pol.last_unseen_jump[0]))
+        u = np.clip(a.astype(np.float64), -1, 1) * cfg.u_max
+        if k == k_event:
+            t0, t1 = frac[0] * cfg.dt, frac[1] * cfg.dt
+            z = flow(base, cfg.dt - t1, flow(other, t1 - t0, flow(base, t0, z, u), u), u)
+        else:
+            z = flow(base, cfg.dt, z, u)
+    return np.array(err), np.array(flags)
+
+
+def test_hidden_jump_inside_one_step_is_caught_by_the_residual_test():
+    """ISSUE 12 item 2: i -> j -> i inside one 10 ms step (same mode at both samples). The residual of
+    that interval is far beyond what |h - h_hat| <= epsilon and |d| <= d_bound allow: the test flags it
+    (at the observation that ends the interval, and nowhere else once the observer converged) and the
+    estimate stays on the exact sigma. Without the test the same run wrecks it."""
+    k = 350
+    err, flags = _run_with_hidden_excursion(1.0, k_event=k)
+    err_off, flags_off = _run_with_hidden_excursion(None, k_event=k)
+    assert flags[k + 1]
+    assert not flags[250 : k + 1].any() and not flags[k + 2 :].any()
+    assert err[300 : k + 1].max() < 0.05  # converged before the event (decay-2 observer)
+    assert err[k + 1 :].max() < 0.05  # and unharmed by it
+    assert not flags_off.any()
+    np.testing.assert_allclose(err_off[: k + 1], err[: k + 1], rtol=0, atol=1e-9)  # same run up to k
+    # Measured: 0.549 without the test against 0.0164 with it (sigma_hat error just after the event).
+    assert err_off[k + 1] > 0.3 and err_off[k + 1] > 20 * err[k + 1]
+
+
+def test_residual_test_never_locks_the_observer():
+    """A residual that stays beyond the bound (here: the estimate starts far off, sigma_hat(0) = 0) is
+    not a jump: only the first outlier of a run is skipped, so the observer still converges."""
+    err, flags = _run_with_hidden_excursion(1.0, k_event=10**6, base=0)
+    assert flags[:100].sum() >= 1
+    assert not (flags[1:] & flags[:-1]).any()  # never two skipped intervals in a row
+    assert err[300:].max() < 0.05
