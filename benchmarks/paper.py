@@ -5,7 +5,9 @@ simulated) with each design:
 
 * ``ism-printed``: the paper's printed L_i, K_i and design as printed, with the stable sign
   ``u1 = -K x_bar`` (ERRATA 13);
-* ``ism``: the corrected design (synthesized gains, the errata, see docs/controller.md);
+* ``ism``: the corrected design, ``design="guaranteed-cost"`` (K from the guaranteed-cost criterion in
+  the coupled LMI (30), observer decay 2, the errata; see docs/controller.md and docs/synthesis.md).
+  Panel titles and ``summary.json`` (``designs.corrected.design``) name the design shown;
 * ``ism-printed-literal`` (``u1 = +K x_bar`` exactly as printed) is run too, to record when it diverges.
 
 Writes ``fig1_switching.png`` .. ``fig6_surface.png`` (the paper's Figures 1-6: switching signal,
@@ -142,7 +144,8 @@ def _design_summary(config: Any) -> dict[str, Any]:
         "printed": {"L": PRINTED_L.tolist(), "K": PRINTED_K.tolist(),
                     "ms_stability_u1_minus_K": verdicts(-PRINTED_K),
                     "ms_stability_u1_plus_K_as_printed": verdicts(np.asarray(PRINTED_K))},
-        "corrected": {"L": design.L.tolist(), "K": design.K.tolist(), "convention": "u1 = +K x_bar",
+        "corrected": {"design": design.design, "L": design.L.tolist(), "K": design.K.tolist(),
+                      "convention": "u1 = +K x_bar",
                       "status": design.status, "recheck_ok": design.recheck_ok,
                       "observer_lmi": _lmi_summary(design.observer),
                       "controller_lmi": _lmi_summary(design.controller),
@@ -157,7 +160,7 @@ def _lmi_summary(res: Any) -> dict[str, Any]:
     return d
 
 
-def _plot(traces: dict[str, dict[str, Any]], out: Path) -> list[str]:
+def _plot(traces: dict[str, dict[str, Any]], out: Path, labels: dict[str, str] | None = None) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,7 +189,8 @@ def _plot(traces: dict[str, dict[str, Any]], out: Path) -> list[str]:
         for ax, name in zip(axes[:, 0], names, strict=True):
             tr = traces[name]
             draw(ax, tr)
-            title = name + (f" (diverged at {tr['diverged_at']:.2f} s)" if tr["diverged_at"] else "")
+            title = (labels or {}).get(name, name)
+            title += f" (diverged at {tr['diverged_at']:.2f} s)" if tr["diverged_at"] else ""
             ax.set_title(title, fontsize=9)
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
@@ -254,7 +258,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not np.array_equal(traces[DESIGNS[0]]["mode"][:2], traces[DESIGNS[1]]["mode"][:2]):
         raise RuntimeError("the two designs saw different mode paths for one seed (pairing broken)")
     out.mkdir(parents=True, exist_ok=True)
-    figures = _plot(traces, out)
+    labels = {"ism-printed": "ism-printed (printed gains, u1 = -K x_bar)",
+              "ism": f"ism (design {designs['corrected']['design']!r})"}
+    figures = _plot(traces, out, labels)
     metrics = {name: episode_summary(tr, cfg.dt) for name, tr in traces.items()}
     metrics["ism-printed-literal"] = episode_summary(literal, cfg.dt)
     summary: dict[str, Any] = {
@@ -274,7 +280,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _policy_params(p: Any) -> dict[str, Any]:
-    keys = ("alpha", "epsilon", "d_bound", "switching", "boundary_width", "surface", "sigma_hat0")
+    keys = ("alpha", "epsilon", "d_bound", "switching", "boundary_width", "surface", "sigma_hat0",
+            "unseen_jump_factor")
     d = {k: getattr(p, k) for k in keys if hasattr(p, k)}
     d["reinit_at_jumps"] = bool(p.observer.reinit_at_jumps)
     return d
@@ -298,13 +305,14 @@ def _print(summary: dict[str, Any], out: Path) -> None:
     print(f"Section 6 reproduction, seed {summary['env']['seed']}, {summary['env']['duration_s']:g} s, "
           f"disturbance={summary['env']['disturbance']}: figures and summary.json in {out}")
     cor = summary["designs"]["corrected"]
-    print(f"  corrected gains: {cor['status']} (LMI re-check {'ok' if cor['recheck_ok'] else 'FAILED'})")
+    print(f"  corrected gains (ism, design {cor['design']!r}): {cor['status']} "
+          f"(LMI re-check {'ok' if cor['recheck_ok'] else 'FAILED'})")
     head = f"  {'design':22s} {'cost':>8s} {'IAE':>8s} {'mean|e| t>=2s':>14s} {'peak|u|':>8s} " \
-           f"{'rms(h-h^)':>10s} {'s=0 /s':>7s}"
+           f"{'rms(h-h^) t>=2s':>16s} {'s=0 /s':>7s}"
     print(head)
     for name, m in summary["metrics"].items():
         if m["diverged"]:
             print(f"  {name:22s} diverged at t = {m['diverged_at_s']:.2f} s")
             continue
         print(f"  {name:22s} {m['cost']:8.2f} {m['iae']:8.2f} {m['mean_abs_e_after_transient']:14.3f} "
-              f"{m['peak_abs_u']:8.2f} {m['h_rms']:10.3f} {m['s_crossings_per_s']:7.1f}")
+              f"{m['peak_abs_u']:8.2f} {m['h_rms_after_transient']:16.3f} {m['s_crossings_per_s']:7.1f}")

@@ -6,7 +6,7 @@ included, on random jump systems that are mean-square stabilizable by constructi
 (:func:`random_stabilizable_plant`). The Section 6 figure is the full :func:`baselines.lmi.synthesize`
 (observer + controller), median of several repeats, after one warm-up (imports).
 
-Run ``python -m benchmarks.synthesis_scaling`` (a few minutes) or with ``--quick`` (seconds).
+Run ``python -m benchmarks.speed.synthesis_scaling`` (a few minutes) or with ``--quick`` (seconds).
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float =
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.synthesis_scaling",
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.synthesis_scaling",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grid (modes 2, 4; states 4, 8)")
     parser.add_argument("--budget", type=float, default=60.0,
