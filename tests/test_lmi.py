@@ -226,3 +226,68 @@ def test_printed_gains_satisfy_coupled_not_printed_lmi(plant: MJSPlant) -> None:
         certify_gains(plant, PRINTED_SIGN * PRINTED_K, form="printed", decay=0.0, fallback=False)
     with pytest.raises(SynthesisError, match="coupled form, decay=0"):
         certify_gains(plant, PRINTED_K, form="coupled", decay=0.0, fallback=False)
+
+
+def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant) -> None:
+    """docs/synthesis.md 3.1: the ism design passes the numpy re-check, both mean-square tests, and its
+    bound tr(G^T P G) is recomputed from the certificate (independent of the solver's tr Z)."""
+    from baselines.lmi import DESIGNS, cost_directions
+
+    d = synthesize(plant, dt=0.01)
+    assert d.design == "guaranteed-cost" and d.status == "ok" and d.recheck_ok
+    assert d.ms_stability.abscissa_or_radius < 0 and d.ms_sampled is not None and d.ms_sampled.stable
+    assert all(m < -1e-3 for m in d.controller.margins.values())
+    cost = DESIGNS["guaranteed-cost"]["cost"]
+    P = d.controller.certificates["P2"]
+    # The cost inequality in P (Schur complement of the added columns), checked in numpy per mode.
+    Acl = plant.A_bar + plant.B_bar @ d.K
+    for i in range(plant.n_modes):
+        Cz = cost.output_matrix(plant, i)
+        X = P[i] @ Acl[i] + Acl[i].T @ P[i] + sum(plant.Pi[i, j] * P[j] for j in range(plant.n_modes))
+        X = X + Cz.T @ Cz + cost.u_weight * d.K[i].T @ d.K[i]
+        assert np.linalg.eigvalsh(0.5 * (X + X.T)).max() < 0
+    G = cost_directions(plant, cost.horizon)
+    bound = sum(np.trace(G[i].T @ P[i] @ G[i]) for i in range(plant.n_modes))
+    assert bound == pytest.approx(d.controller.params["cost_bound"], rel=1e-12)
+    old = synthesize(plant, design="feasibility-0.25")
+    assert old.design == "feasibility-0.25"
+    np.testing.assert_allclose(old.K[0, 0], [0.983, 5.073, 0.138, -0.747, 0.251], atol=2e-3)
+
+
+def test_lambda_columns_bound_the_certified_cost(plant: MJSPlant) -> None:
+    """Note 25 (docs/controller.md): the cost-augmented (30) is feasible at the design's weights and
+    infeasible at 10x the same weights (the lambda terms grow like |P|^2, the cost terms like |P|)."""
+    from baselines.lmi import GuaranteedCost
+
+    ok = synthesize_controller(plant, decay=0.0, cost=GuaranteedCost(), margin=1e-3, fallback=False)
+    assert ok.recheck_ok
+    big = GuaranteedCost(e_weight=0.1, xi_weight=30.0, u_weight=1e-3)
+    with pytest.raises(SynthesisError) as info:
+        synthesize_controller(plant, decay=0.0, cost=big, margin=1e-3, fallback=False)
+    assert info.value.solvers_tried == ("CLARABEL",)
+    assert all(st != "optimal" for st in info.value.statuses)
+
+
+def test_synthesis_error_carries_data_and_hints_from_it(plant: MJSPlant) -> None:
+    """ISSUE 11: an SCS-only failure suggests Clarabel; the paper plant's limits are quoted only for
+    the paper plant; the exception's attributes, not its text, say what was tried."""
+    with pytest.raises(SynthesisError) as info:
+        synthesize_controller(plant, decay=1.0, solver="SCS")
+    e = info.value
+    assert e.solvers_tried == ("SCS",) and "solver='CLARABEL'" in e.hints
+    assert any("paper plant" in h for h in e.hints)
+    with pytest.raises(SynthesisError) as info2:
+        synthesize_controller(plant, decay=1.0, fallback=False)
+    assert info2.value.solvers_tried == ("CLARABEL",) and "solver='SCS'" in info2.value.hints
+    other = plant.replace(Pi=2.0 * plant.Pi)  # not the paper plant (its limits do not apply)
+    with pytest.raises(SynthesisError) as info3:
+        synthesize_controller(other, decay=1.0, fallback=False)
+    assert not any("paper plant" in h for h in info3.value.hints)
+    assert str(info3.value).startswith(info3.value.theorem + ": no certified solution.")
+
+
+def test_design_names_agree_with_the_cli() -> None:
+    from baselines.lmi import DEFAULT_DESIGN, DESIGNS
+    from baselines.synthesize_cmd import DESIGN_NAMES
+
+    assert DESIGN_NAMES == tuple(DESIGNS) and DESIGN_NAMES[0] == DEFAULT_DESIGN
