@@ -1,10 +1,14 @@
-"""Input checks shared by the synthesis modules (messages say what was expected and what was found)."""
+"""Plant-specific input checks of the synthesis modules, built on :mod:`mjs_env._checks`.
+
+The generic checks (floats, ints, bools, choices, matrices) live in :mod:`mjs_env._checks`; this module
+only adds what needs the plant model (gain stacks, generators, square stacks)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mjs_env._checks import as_matrix, positive
 from mjs_env.plant import MJSPlant, validate_generator
 
 FloatArray = NDArray[np.float64]
@@ -21,21 +25,11 @@ def check_plant(plant: object) -> MJSPlant:
 
 def check_dt(dt: object) -> float:
     """Return ``dt`` as a positive finite float, else raise."""
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-        raise TypeError(f"dt: expected a float > 0 seconds, got {dt!r}")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: expected a finite float > 0 seconds, got {dt!r}")
-    return float(dt)
+    return positive("dt", dt, unit="seconds")
 
 
 def _as_float(name: str, value: ArrayLike) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: every entry must be finite, found non-finite values")
-    return arr
+    return as_matrix(name, value)
 
 
 def as_square_stack(name: str, value: ArrayLike, n_modes: int | None = None) -> FloatArray:

@@ -45,6 +45,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
+from baselines._checks import check_dt
+from mjs_env._checks import as_bool
 from mjs_env.plant import MJSPlant
 
 __all__ = ["DisturbanceObserver", "foh_integrals", "place_gains"]
@@ -138,10 +140,8 @@ class DisturbanceObserver:
                              f"got {np.shape(L)}")
         if not np.all(np.isfinite(Lm)):
             raise ValueError("L: every entry must be finite")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt: expected a finite float > 0, got {dt!r}")
-        self.plant, self.L, self.dt = plant, Lm, float(dt)
-        self.reinit_at_jumps = bool(reinit_at_jumps)
+        self.plant, self.L, self.dt = plant, Lm, check_dt(dt)
+        self.reinit_at_jumps = as_bool("reinit_at_jumps", reinit_at_jumps)
         A, B, C, H = plant.A_bar, plant.B_bar, plant.C_bar, plant.H_bar
         V, W = plant.V, plant.W
         self.W_L = W + Lm @ C @ V

@@ -40,7 +40,10 @@ def _closed_loop_vs_continuous(dt, sigma0, T=1.0, mode=0):
     plant = mjs_env.paper_plant().replace(Pi=np.zeros((2, 2)), mode0=mode, sigma0=sigma0)
     cfg = _config(plant=plant, dt=dt)
     L = place_gains(plant, np.array([-3.0, -4.0]))
-    pol = ISMPolicy(cfg, L, -PRINTED_K)
+    # The residual test for unseen jumps is off: this compares the discretization of (6) and (15) with
+    # the continuous observer and surface, which have no such test (it would skip early intervals
+    # while |h - h_hat| > epsilon).
+    pol = ISMPolicy(cfg, L, -PRINTED_K, unseen_jump_factor=None)
     sim = mjs_env.JumpSimulator(plant, dt)
     na, q, p = plant.n_aug, plant.n_exo, plant.n_inputs
     nz = sim.n_z
