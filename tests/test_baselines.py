@@ -146,7 +146,8 @@ def test_linear_policy_checks():
 
 def test_lq_nominal_tracks_and_the_ism_layer_keeps_it():
     """Measured on seeds 0-19 x 10 s: jump-lq cost 0.173, ism-lq 0.174, mean |e| (t >= 2 s) 0.24 for
-    both; ism (LMI nominal) 88.4 and 14.6. Here 6 seeds x 5 s, with margins."""
+    both; ism (guaranteed-cost LMI nominal) 0.409 and 0.27 (ism-feasibility 88.4 and 14.6). Here 6
+    seeds x 5 s, with margins."""
     seeds = range(6)
     c_lq, ok_lq, e_lq = _costs("jump-lq", seeds, steps=500)
     c_ism_lq, ok_ism_lq, e_ism_lq = _costs("ism-lq", seeds, steps=500)

@@ -234,7 +234,7 @@ def _lockstep(name, seeds, steps=1000, **env_kw):
 
 def test_corrected_ism_bounded_and_tracks_statistically_on_20_seeds():
     """ERRATA 16: tracking as a statistic. Measured on seeds 0-19 (10 s, default task): every episode
-    bounded (max ||x_bar|| 115-223), mean |e| over t >= 2 s 14.6 for y_h = 30 (the zero input:
+    bounded, mean |e| over t >= 2 s 0.27 for y_h = 30 (14.6 with ism-feasibility; the zero input:
     about 176). The bounds below leave room for solver-level changes of the synthesized gains."""
     alive, abs_e, peak_x = _lockstep("ism", range(20))
     assert alive.all()
@@ -320,3 +320,25 @@ def test_residual_test_never_locks_the_observer():
     assert flags[:100].sum() >= 1
     assert not (flags[1:] & flags[:-1]).any()  # never two skipped intervals in a row
     assert err[300:].max() < 0.05
+
+
+def test_observer_floors_on_validation_seeds():
+    """ISSUE 12 item 2 floors, on 20 validation seeds (never the test seeds): h RMS over t >= 2 s at
+    most 0.1 on the default task, and at fast-switching (Pi x 5) at most 0.5 and below the RMS of h
+    itself (the estimate h_hat = 0) on every seed. Measured: default mean 0.022 (max 0.050);
+    fast-switching mean 0.050, max 0.221 against h RMS 0.60-0.83."""
+    from benchmarks.compare import rollout_vector
+    from benchmarks.metrics import episode_metrics
+    from benchmarks.scenarios import SCENARIOS
+    from mjs_env.protocol import VALIDATION_SEED0
+
+    seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + 20))
+    for name, floor in (("default", 0.1), ("fast-switching", 0.5)):
+        sc = SCENARIOS[name]
+        traces = rollout_vector(make_baseline("ism", sc.policy_config()), sc, seeds)
+        rms = np.array([episode_metrics(t)["h_rms_after_transient"] for t in traces])
+        h_itself = np.array([np.sqrt(np.mean(np.sum(t.h[t.t >= 2.0] ** 2, axis=1))) for t in traces])
+        if name == "default":
+            assert rms.mean() <= floor
+        else:
+            assert np.all(rms <= floor) and np.all(rms < h_itself)
