@@ -89,9 +89,11 @@ def search(episodes: int = 20) -> list[dict[str, Any]]:
         print(f"{label:62s} {d['cost']:8.4g} {d['iae']:7.4g} {d['h_rms_after_transient']:6.3f} "
               f"{f['cost']:8.4g} {f['h_rms_after_transient']:6.3f} ({f['h_rms_after_transient_max']:5.3f}) "
               f"{row['ms_abscissa']:11.4f}", flush=True)
-    best = min((r for r in out if "default" in r and math.isfinite(r["default"]["cost"])),
-               key=lambda r: r["default"]["cost"])
-    print(f"lowest default validation cost: {best['design']}")
+    done = [r for r in out if "default" in r and math.isfinite(r["default"]["cost"])]
+    best = min(r["default"]["cost"] for r in done)
+    # The observer decay and the residual test move the cost only in the fourth digit: list the ties.
+    ties = [r["design"] for r in done if r["default"]["cost"] <= best * 1.005]
+    print(f"lowest default validation cost {best:.4g} (within 0.5 %): " + "; ".join(ties))
     return out
 
 

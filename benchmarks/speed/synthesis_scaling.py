@@ -65,7 +65,8 @@ def random_stabilizable_plant(N: int, n: int, seed: int) -> MJSPlant:
 
 
 def time_paper(repeats: int = 5) -> dict[str, Any]:
-    """Median wall time of the default Section 6 synthesis (observer + coupled controller)."""
+    """Median wall time of the default Section 6 synthesis (observer + coupled controller, the
+    ``guaranteed-cost`` design of the ``ism`` baseline)."""
     synthesize(paper_plant())  # warm-up: imports, cvxpy's caches
     times = []
     for _ in range(repeats):
@@ -73,7 +74,7 @@ def time_paper(repeats: int = 5) -> dict[str, Any]:
         design = synthesize(paper_plant())
         times.append(time.perf_counter() - t0)
     return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
-            "repeats": repeats, "status": design.status, "K": design.K.tolist()}
+            "repeats": repeats, "status": design.status, "design": design.design, "K": design.K.tolist()}
 
 
 def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float = 60.0,
