@@ -202,6 +202,13 @@ class GuaranteedCost:
         return {"e_weight": self.e_weight, "xi_weight": self.xi_weight, "u_weight": self.u_weight,
                 "horizon": self.horizon}
 
+    def scaled(self, factor: float) -> GuaranteedCost:
+        """The same criterion with every weight multiplied by ``factor`` (> 0): the same ranking of
+        gains, but a bound ``factor`` times smaller, which the lambda columns of (30) may admit where
+        the unscaled one is infeasible (docs/controller.md note 25)."""
+        c = positive("factor", factor)
+        return GuaranteedCost(self.e_weight * c, self.xi_weight * c, self.u_weight * c, self.horizon)
+
 
 def cost_directions(plant: MJSPlant, horizon: float) -> list[FloatArray]:
     """Per mode ``i``, the columns ``G_i`` (n_aug, k_i) whose ``tr(G_i^T P_i G_i)`` the design minimizes.
@@ -849,6 +856,8 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "feasibility-0.25": {"observer_decay": 0.0, "decay": COUPLED_DECAY_DEFAULT, "cost": None},
 }
 DEFAULT_DESIGN = "guaranteed-cost"
+# Scales of the design's cost weights tried in turn by synthesize() (1 on the Section 6 plant).
+_COST_SCALES = (1.0, 0.1, 0.01, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -958,7 +967,23 @@ def synthesize(
     t0 = time.perf_counter()
     obs_kwargs = {k: controller_kwargs[k] for k in ("solver", "margin") if k in controller_kwargs}
     observer = synthesize_observer(plant, lam1=lam1, decay=obs_decay, **obs_kwargs)
-    controller = synthesize_controller(plant, **kwargs)
+    cost = kwargs.get("cost")
+    if cost is not None and "cost" not in controller_kwargs:
+        # The design's weights may be more than the lambda columns of (30) admit on another plant
+        # (note 25): retry with the weights scaled down (same criterion up to a factor) before failing.
+        controller = None
+        for factor in _COST_SCALES:
+            try:
+                controller = synthesize_controller(plant, **{**kwargs, "cost": cost.scaled(factor)})
+            except SynthesisError:
+                if factor == _COST_SCALES[-1]:
+                    raise
+                continue
+            controller.params["cost_scale"] = factor
+            break
+        assert controller is not None
+    else:
+        controller = synthesize_controller(plant, **kwargs)
     ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)
     ms_s = None
     if dt is not None:

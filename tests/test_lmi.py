@@ -291,3 +291,20 @@ def test_design_names_agree_with_the_cli() -> None:
     from baselines.synthesize_cmd import DESIGN_NAMES
 
     assert DESIGN_NAMES == tuple(DESIGNS) and DESIGN_NAMES[0] == DEFAULT_DESIGN
+
+
+@pytest.mark.parametrize(("N", "n", "seed"), [(2, 1, 0), (3, 1, 1), (2, 3, 0)])
+def test_guaranteed_cost_design_on_other_plants(N: int, n: int, seed: int) -> None:
+    """The ism design on plants other than the paper's: where the design's weights are more than the
+    lambda columns of (30) admit (note 25; the first two plants), synthesize() scales them down and
+    says so in ``cost_scale``; the result is certified and mean-square stable either way."""
+    from baselines.lmi import GuaranteedCost
+
+    pl = _random_plant(N, n, seed)
+    d = synthesize(pl, dt=0.01)
+    assert d.status == "ok" and d.recheck_ok and d.mean_square_stable
+    scale = d.controller.params["cost_scale"]
+    assert scale == (1.0 if (N, n, seed) == (2, 3, 0) else 0.1)
+    if scale < 1.0:
+        with pytest.raises(SynthesisError):
+            synthesize(pl, cost=GuaranteedCost())  # the weights given explicitly: no scaling
