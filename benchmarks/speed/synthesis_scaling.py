@@ -6,7 +6,7 @@ included, on random jump systems that are mean-square stabilizable by constructi
 (:func:`random_stabilizable_plant`). The Section 6 figure is the full :func:`baselines.lmi.synthesize`
 (observer + controller), median of several repeats, after one warm-up (imports).
 
-Run ``python -m benchmarks.synthesis_scaling`` (a few minutes) or with ``--quick`` (seconds).
+Run ``python -m benchmarks.speed.synthesis_scaling`` (a few minutes) or with ``--quick`` (seconds).
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def random_stabilizable_plant(N: int, n: int, seed: int) -> MJSPlant:
 
 
 def time_paper(repeats: int = 5) -> dict[str, Any]:
-    """Median wall time of the default Section 6 synthesis (observer + coupled controller)."""
+    """Median wall time of the default Section 6 synthesis (observer + coupled controller, the
+    ``guaranteed-cost`` design of the ``ism`` baseline)."""
     synthesize(paper_plant())  # warm-up: imports, cvxpy's caches
     times = []
     for _ in range(repeats):
@@ -73,7 +74,7 @@ def time_paper(repeats: int = 5) -> dict[str, Any]:
         design = synthesize(paper_plant())
         times.append(time.perf_counter() - t0)
     return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
-            "repeats": repeats, "status": design.status, "K": design.K.tolist()}
+            "repeats": repeats, "status": design.status, "design": design.design, "K": design.K.tolist()}
 
 
 def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float = 60.0,
@@ -115,7 +116,7 @@ def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float =
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.synthesis_scaling",
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.synthesis_scaling",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small grid (modes 2, 4; states 4, 8)")
     parser.add_argument("--budget", type=float, default=60.0,
