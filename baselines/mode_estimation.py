@@ -61,24 +61,20 @@ scenario.
 
 from __future__ import annotations
 
-import argparse
-import ast
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-import mjs_env
 from baselines.policy import ModelPolicy
 from baselines.stability import jump_probabilities
 from mjs_env._checks import as_bool, as_float, one_of, positive
 from mjs_env.env import EnvConfig
 
-__all__ = ["HIDDEN_BASELINES", "HiddenModePolicy", "ModeEstimator", "hidden_mode_policy", "measure"]
+__all__ = ["HIDDEN_BASELINES", "HiddenModePolicy", "ModeEstimator", "hidden_mode_policy"]
 
 FloatArray = NDArray[np.float64]
 
@@ -355,10 +351,9 @@ class HiddenModePolicy(ModelPolicy):
     last_probabilities : (n_envs, N) the posterior of the last call.
     """
 
-    def __init__(self, config: EnvConfig, inner: str, estimator: dict[str, Any] | None = None,
-                 name: str | None = None, **inner_kwargs: Any) -> None:
-        from baselines.registry import make_baseline
-
+    def __init__(self, config: EnvConfig, inner: str, make_inner: Callable[..., Any],
+                 estimator: dict[str, Any] | None = None, name: str | None = None,
+                 **inner_kwargs: Any) -> None:
         who = f"{inner}-hidden" if isinstance(inner, str) else "HiddenModePolicy"
         _check_estimator_config(config, who)
         one_of("inner", inner, tuple(HIDDEN_BASELINES.values()))
@@ -369,7 +364,7 @@ class HiddenModePolicy(ModelPolicy):
         self.name = str(name) if name is not None else who
         self.estimator = ModeEstimator(config, **dict(estimator or {}))
         self.inner_config = dataclasses.replace(config, observe_mode=True)
-        self.inner_policy = make_baseline(inner, self.inner_config, **inner_kwargs)
+        self.inner_policy = make_inner(inner, self.inner_config, **inner_kwargs)
         self._base_dim = self._sl["y_h"].stop  # the entries before the (dropped) mode
         self._k_est = self.estimator.state_size
         self._k_inner = int(getattr(self.inner_policy, "state_size", 0))
@@ -446,147 +441,14 @@ class HiddenModePolicy(ModelPolicy):
         return action, st
 
 
-def hidden_mode_policy(name: str, config: EnvConfig, **kwargs: Any) -> HiddenModePolicy:
+def hidden_mode_policy(name: str, config: EnvConfig, make_inner: Callable[..., Any],
+                       **kwargs: Any) -> HiddenModePolicy:
     """Build the hidden-mode policy ``name`` (a key of :data:`HIDDEN_BASELINES`) for ``config``.
 
-    ``kwargs``: ``estimator=dict(...)`` for :class:`ModeEstimator`, the rest for the inner baseline.
+    ``make_inner(inner_name, config, **kw)`` builds the mode-observing baseline (the registry passes
+    :func:`baselines.registry.make_baseline`; injected, so this module does not import the registry
+    that registers it). ``kwargs``: ``estimator=dict(...)`` for :class:`ModeEstimator`, the rest for
+    the inner baseline.
     """
     one_of("name", name, tuple(HIDDEN_BASELINES))
-    return HiddenModePolicy(config, HIDDEN_BASELINES[name], name=name, **kwargs)
-
-
-# ---------------------------------------------------------------------------------- measurement
-def _episodes(policy: Any, seeds: Sequence[int], max_steps: int, env_kwargs: dict[str, Any],
-              record_mode: bool) -> tuple[FloatArray, int, int]:
-    """Lockstep episodes of ``policy``: per-seed costs (-return), and mode errors / steps scored against
-    ``info["mode"]`` (the scoring only: the policy never sees ``info``)."""
-    mjs_env.register_envs()
-    envs = [gym.make(mjs_env.ENV_ID, disable_env_checker=True, max_episode_steps=max_steps, **env_kwargs)
-            for _ in seeds]
-    first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds, strict=True)]
-    obs = np.stack([o for o, _ in first])
-    true_mode = np.array([info["mode"] for _, info in first])
-    B = len(seeds)
-    cost, active, start = np.zeros(B), np.ones(B, dtype=bool), np.ones(B, dtype=bool)
-    state, wrong, steps = None, 0, 0
-    while active.any():
-        action, state = policy.predict(obs, state, episode_start=start)
-        start[:] = False
-        if record_mode:
-            wrong += int(np.sum((policy.last_mode_hat != true_mode)[active]))
-            steps += int(active.sum())
-        for b in np.flatnonzero(active):
-            obs[b], reward, terminated, truncated, info = envs[b].step(action[b])
-            cost[b] -= float(reward)
-            true_mode[b] = info["mode"]
-            active[b] = not (terminated or truncated)
-    for env in envs:
-        env.close()
-    return cost, wrong, steps
-
-
-def measure(name: str, seeds: Sequence[int], max_steps: int = 1000,
-            env_kwargs: dict[str, Any] | None = None,
-            estimator: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Score the hidden-mode policy ``name`` against its inner baseline with the mode observed.
-
-    Both run the same seeds on ``gym.make("MJS-ISM-v0", **env_kwargs)``, the hidden-mode policy with
-    ``observe_mode=False`` and the inner one with ``observe_mode=True`` (everything else equal, so the
-    episodes face the same modes and disturbances). ``estimator``: :class:`ModeEstimator` keywords.
-
-    Returns
-    -------
-    dict
-        ``policy``, ``inner``, ``seeds``, ``cost_hidden`` and ``cost_observed`` (per seed, -return),
-        ``mean_cost_hidden``, ``mean_cost_observed``, ``ratio`` (of the means), ``max_seed_ratio``,
-        ``mode_errors``, ``steps`` and ``mode_error_rate`` (estimated mode != ``info["mode"]``, over the
-        steps the policy acted on).
-    """
-    from baselines.registry import make_baseline
-
-    one_of("name", name, tuple(HIDDEN_BASELINES))
-    kw = dict(env_kwargs or {})
-    mjs_env.register_envs()
-
-    def config(observe: bool) -> EnvConfig:
-        env = gym.make(mjs_env.ENV_ID, disable_env_checker=True, **{**kw, "observe_mode": observe})
-        cfg: EnvConfig = env.unwrapped.config  # type: ignore[attr-defined]
-        env.close()
-        return cfg
-
-    inner = HIDDEN_BASELINES[name]
-    c_obs, _, _ = _episodes(make_baseline(inner, config(True)), seeds, max_steps,
-                            {**kw, "observe_mode": True}, record_mode=False)
-    c_hid, wrong, steps = _episodes(make_baseline(name, config(False), estimator=dict(estimator or {})),
-                                    seeds, max_steps,
-                                    {**kw, "observe_mode": False}, record_mode=True)
-    return {"policy": name, "inner": inner, "seeds": [int(s) for s in seeds], "env_kwargs": kw,
-            "estimator": dict(estimator or {}),
-            "cost_hidden": c_hid, "cost_observed": c_obs,
-            "mean_cost_hidden": float(c_hid.mean()), "mean_cost_observed": float(c_obs.mean()),
-            "ratio": float(c_hid.mean() / c_obs.mean()), "max_seed_ratio": float(np.max(c_hid / c_obs)),
-            "mode_errors": wrong, "steps": steps, "mode_error_rate": wrong / steps if steps else float("nan")}
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m baselines.mode_estimation``: the hidden-mode policies against the mode-observed ones."""
-    from mjs_env.jsonio import write_json
-    from mjs_env.protocol import SEED_RANGES, check_seed_block, seed_range_of
-
-    parser = argparse.ArgumentParser(prog="python -m baselines.mode_estimation", description=main.__doc__)
-    parser.add_argument("policies", nargs="*", default=list(HIDDEN_BASELINES), metavar="POLICY",
-                        help=f"hidden-mode policies (default: {', '.join(HIDDEN_BASELINES)})")
-    parser.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
-    parser.add_argument("--seed0", type=int, default=SEED_RANGES["validation"].start,
-                        help="first seed, in the validation or the test range (default: the first "
-                             "validation seed)")
-    parser.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
-    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
-                        help="a gym.make keyword for both runs, VALUE a Python literal, repeatable "
-                             "(e.g. rate_scale_range=(5,5), disturbance_amplitude=3.0)")
-    parser.add_argument("--no-output-equation", action="store_true",
-                        help="estimator without the output equation (the one-step residual alone)")
-    parser.add_argument("--no-dynamics", action="store_true",
-                        help="estimator without the one-step residual (the output equation alone)")
-    parser.add_argument("--jump-nodes", type=float, nargs="+", default=None, metavar="S",
-                        help="jump instants within a step, fractions of dt in (0, 1] "
-                             "(default 0.125 0.375 0.625 0.875; 1 alone: every step explained by its "
-                             "start mode)")
-    parser.add_argument("--json", default=None, help="write the results to this JSON file")
-    parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
-    args = parser.parse_args(argv)
-    where = seed_range_of(args.seed0)
-    if where not in ("validation", "test"):
-        parser.error(f"--seed0: expected a seed in the validation or the test range, got {args.seed0}")
-    seeds = check_seed_block(args.seed0, args.seeds, where, name="--seed0")
-    env_kwargs: dict[str, Any] = {}
-    for item in args.env:
-        key, sep, text = item.partition("=")
-        try:
-            env_kwargs[key.strip()] = ast.literal_eval(text.strip())
-        except (ValueError, SyntaxError):
-            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
-        if not sep or not key.strip():
-            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
-        if key.strip() == "observe_mode":
-            parser.error("--env: observe_mode is set by the measurement (False, then True)")
-    estimator: dict[str, Any] = {"use_output": not args.no_output_equation,
-                                 "use_dynamics": not args.no_dynamics}
-    if args.jump_nodes is not None:
-        estimator["jump_nodes"] = tuple(args.jump_nodes)
-    results = []
-    for name in args.policies:
-        r = measure(name, seeds, args.max_steps, env_kwargs=env_kwargs, estimator=estimator)
-        results.append(r)
-        print(f"{name} on {args.seeds} {where} seeds from {args.seed0}: "
-              f"mean cost {r['mean_cost_hidden']:.4f} (mode hidden) vs {r['mean_cost_observed']:.4f} "
-              f"({r['inner']}, mode observed): "
-              f"ratio {r['ratio']:.4f}, worst seed {r['max_seed_ratio']:.4f}; "
-              f"mode errors {r['mode_errors']}/{r['steps']} = {r['mode_error_rate']:.2e}")
-    if args.json:
-        write_json(args.json, results, force=args.force, name="--json")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    return HiddenModePolicy(config, HIDDEN_BASELINES[name], make_inner, name=name, **kwargs)

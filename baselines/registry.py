@@ -248,7 +248,7 @@ def _make_hidden(name: str) -> Callable[..., ModelPolicy]:
     def make(config: EnvConfig, **kw: Any) -> ModelPolicy:
         from baselines.mode_estimation import hidden_mode_policy
 
-        return hidden_mode_policy(name, config, **kw)
+        return hidden_mode_policy(name, config, make_baseline, **kw)
 
     return make
 

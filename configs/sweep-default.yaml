@@ -19,13 +19,14 @@ train:
     - {label: bc, algo: ppo, start: bc, timesteps: 0}
     - {label: bc+ppo, algo: ppo, start: bc, timesteps: 300000}
     - {label: sac, algo: sac, start: scratch, timesteps: 50000, eval_freq: 5000}
-    # The paper's ISM expert is weak on its own plant (docs/controller.md); cloning the jump-aware LQ
-    # instead shows what imitation of a strong model-based policy gives, and what PPO does to it.
+    # Cloning the jump-aware LQ, the strongest causal model-based policy (docs/jump-lq.md), as well as
+    # the ISM expert shows what imitation of each gives, and what PPO does to it.
     - {label: bc-lq, algo: ppo, start: bc, timesteps: 0, expert: jump-lq}
     - {label: bc-lq+ppo, algo: ppo, start: bc, timesteps: 300000, expert: jump-lq}
 evaluate:
-  baselines: [ism, ism-printed, jump-lq, lqr-per-mode, zero]
-  scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant]
+  baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero]
+  scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant,
+              disturbance-dominant, disturbance-switching]
   seeds: {first: 1000000, count: 20}
   max_episode_steps: null
   batch_size: 10

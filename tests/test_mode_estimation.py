@@ -220,7 +220,7 @@ def test_bad_configs_and_arguments_are_refused():
     with pytest.raises(ValueError, match="observation='state'"):
         make_baseline("jump-lq-hidden", out_cfg)
     with pytest.raises(ValueError, match="observation: expected 'state'"):
-        HiddenModePolicy(out_cfg, "jump-lq")
+        HiddenModePolicy(out_cfg, "jump-lq", make_baseline)
     with pytest.raises(ValueError, match="observation: expected 'state'"):
         ModeEstimator(_config(observation="output"))
     with pytest.raises(TypeError, match="config: expected an mjs_env.EnvConfig"):
@@ -243,9 +243,9 @@ def test_bad_configs_and_arguments_are_refused():
     with pytest.raises(TypeError, match="jump_nodes"):
         ModeEstimator(cfg, jump_nodes=0.5)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="inner"):
-        HiddenModePolicy(cfg, "zero")
+        HiddenModePolicy(cfg, "zero", make_baseline)
     with pytest.raises(ValueError, match="name"):
-        hidden_mode_policy("lqr-per-mode-hidden", cfg)
+        hidden_mode_policy("lqr-per-mode-hidden", cfg, make_baseline)
     with pytest.raises(TypeError, match="estimator"):
         make_baseline("jump-lq-hidden", cfg, estimator=[("use_output", False)])
     policy = make_baseline("jump-lq-hidden", cfg)
@@ -292,7 +292,7 @@ def test_exact_estimate_gives_the_mode_observed_actions_bitwise():
 
 
 def test_measure_scores_against_the_mode_observed_run(tmp_path):
-    from baselines.mode_estimation import main, measure
+    from benchmarks.hidden_mode import main, measure
 
     r = measure("jump-lq-hidden", SEEDS[:2], max_steps=200)
     cost_obs, _, _ = _run(make_baseline("jump-lq", _config()), SEEDS[:2], steps=200)

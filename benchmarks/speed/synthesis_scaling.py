@@ -144,9 +144,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {N} | " + " | ".join(cells) + " |")
     result = {"paper": paper, "grid": rows, "python": sys.version.split()[0], "machine": platform.machine()}
     if args.json:
-        from mjs_ism.cli import write_json
+        from mjs_env.jsonio import write_json
 
-        write_json(args.json, result, force=args.force)
+        write_json(args.json, result, force=args.force, name="--json")
         print(f"wrote {args.json}")
     return 0
 
