@@ -10,19 +10,29 @@ policy: the disturbance of an episode depends only on its seed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DISTURBANCES", "Disturbance", "make_disturbance"]
+from mjs_env import _checks
+
+__all__ = ["CHUNK", "DISTURBANCES", "Disturbance", "make_disturbance"]
 
 FloatArray = NDArray[np.float64]
-_CHUNK = 1024
+CHUNK = 1024
+"""Intervals per chunk: values are drawn ``CHUNK`` at a time (:meth:`Disturbance.chunk_at`)."""
 
 
 class Disturbance:
     """Base class: ``reset(rng, dim, dt)`` then ``value(k)`` for k = 0, 1, 2, ... in order.
+
+    Subclasses implement ``_chunk(k0, size)`` (the values of intervals ``k0 .. k0 + size - 1``, drawn
+    from ``self._rng``) and, if they keep a state, ``_init_state()``. The values of an episode are then
+    drawn :data:`CHUNK` intervals at a time, so they do not depend on who reads them or how: the
+    single env reads them one by one with :meth:`value`, the batched env a chunk at a time with
+    :meth:`chunk_at`, and both get the same numbers.
 
     Parameters
     ----------
@@ -33,24 +43,48 @@ class Disturbance:
     name = "base"
 
     def __init__(self, amplitude: float = 1.0) -> None:
-        if not (np.isfinite(amplitude) and amplitude >= 0.0):
-            raise ValueError(f"amplitude: expected a finite float >= 0, got {amplitude!r}")
-        self.amplitude = float(amplitude)
+        self.amplitude = _checks.nonneg("amplitude", amplitude)
         self._buf = np.zeros((0, 1))
         self._start = 0
 
     def reset(self, rng: np.random.Generator, dim: int, dt: float) -> None:
+        """Start a new episode: values of ``dim`` channels on intervals of ``dt`` s, drawn from ``rng``."""
         self._rng, self._dim, self._dt = rng, int(dim), float(dt)
         self._buf = np.zeros((0, dim))
         self._start = 0
         self._init_state()
 
+    @property
+    def chunked(self) -> bool:
+        """Whether :meth:`chunk_at` gives the values (True unless a subclass overrides :meth:`value`)."""
+        return type(self).value is Disturbance.value
+
     def value(self, k: int) -> FloatArray:
         """``d`` held over interval ``k`` (``k`` must not go back before the current chunk)."""
         while k >= self._start + len(self._buf):
-            self._start += len(self._buf)
-            self._buf = np.clip(self._chunk(self._start, _CHUNK), -self.amplitude, self.amplitude)
+            self._next_chunk()
         return self._buf[k - self._start]
+
+    def chunk_at(self, k: int) -> tuple[int, FloatArray]:
+        """The chunk that holds interval ``k``: ``(k0, values)`` with ``values[k - k0]`` held over ``k``.
+
+        ``values`` has shape ``(CHUNK, dim)`` and is read-only; ``k`` must not go back before the
+        current chunk. The same draws as :meth:`value` (which reads from the same chunks).
+        """
+        if not self.chunked:
+            raise TypeError(f"{type(self).__name__} overrides value(); read it with value(k)")
+        while k >= self._start + len(self._buf):
+            self._next_chunk()
+        return self._start, self._buf
+
+    def _next_chunk(self) -> None:
+        self._start += len(self._buf)
+        buf = np.clip(self._chunk(self._start, CHUNK), -self.amplitude, self.amplitude)
+        if buf.shape != (CHUNK, self._dim):
+            raise RuntimeError(f"{type(self).__name__}._chunk: expected shape {(CHUNK, self._dim)}, "
+                               f"got {buf.shape}")
+        buf.setflags(write=False)
+        self._buf = buf
 
     def _init_state(self) -> None:
         pass
@@ -75,9 +109,7 @@ class Sinusoid(Disturbance):
 
     def __init__(self, amplitude: float = 1.0, frequency: float = 0.5) -> None:
         super().__init__(amplitude)
-        if not (np.isfinite(frequency) and frequency > 0):
-            raise ValueError(f"frequency: expected a float > 0 Hz, got {frequency!r}")
-        self.frequency = float(frequency)
+        self.frequency = _checks.positive("frequency", frequency, unit="Hz")
 
     def _init_state(self) -> None:
         self._phase = self._rng.uniform(0.0, 2.0 * np.pi, size=self._dim)
@@ -94,29 +126,40 @@ class PiecewiseConstant(Disturbance):
 
     def __init__(self, amplitude: float = 1.0, hold: float = 1.0) -> None:
         super().__init__(amplitude)
-        if not (np.isfinite(hold) and hold > 0):
-            raise ValueError(f"hold: expected a mean hold time > 0 s, got {hold!r}")
-        self.hold = float(hold)
+        self.hold = _checks.positive("hold", hold, unit="s (mean hold time)")
 
     def _init_state(self) -> None:
-        self._current = self._rng.uniform(-self.amplitude, self.amplitude, size=self._dim)
+        self._current = self._draw_value()
         self._left = self._draw_hold()
 
+    def _draw_value(self) -> float | FloatArray:
+        # One channel: the scalar draw is the same number, without an array per segment.
+        a = self.amplitude
+        return self._rng.uniform(-a, a) if self._dim == 1 else self._rng.uniform(-a, a, size=self._dim)
+
     def _draw_hold(self) -> int:
-        return max(1, int(np.ceil(self._rng.exponential(self.hold) / self._dt)))
+        return max(1, math.ceil(self._rng.exponential(self.hold) / self._dt))
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
-        out = np.empty((size, self._dim))
+        # The segments as (value, length) and one np.repeat: a chunk holds ~size * dt / hold
+        # segments, and a NumPy call per segment would cost more than its two draws.
+        rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
+        values: list[float | FloatArray] = []
+        lengths: list[int] = []
+        left, current = self._left, self._current
         k = 0
         while k < size:
-            take = min(self._left, size - k)
-            out[k : k + take] = self._current
+            take = left if left < size - k else size - k
+            values.append(current)
+            lengths.append(take)
             k += take
-            self._left -= take
-            if self._left == 0:
-                self._current = self._rng.uniform(-self.amplitude, self.amplitude, size=self._dim)
-                self._left = self._draw_hold()
-        return out
+            left -= take
+            if left == 0:
+                current = rng.uniform(-a, a) if dim == 1 else rng.uniform(-a, a, size=dim)
+                # math.ceil of the same float64 as np.ceil, without a NumPy call.
+                left = max(1, math.ceil(rng.exponential(hold) / dt))
+        self._left, self._current = left, current
+        return np.repeat(np.array(values, dtype=np.float64).reshape(-1, dim), lengths, axis=0)
 
 
 class BandLimitedNoise(Disturbance):
@@ -129,9 +172,7 @@ class BandLimitedNoise(Disturbance):
 
     def __init__(self, amplitude: float = 1.0, bandwidth: float = 1.0) -> None:
         super().__init__(amplitude)
-        if not (np.isfinite(bandwidth) and bandwidth > 0):
-            raise ValueError(f"bandwidth: expected a float > 0 Hz, got {bandwidth!r}")
-        self.bandwidth = float(bandwidth)
+        self.bandwidth = _checks.positive("bandwidth", bandwidth, unit="Hz")
 
     def _init_state(self) -> None:
         self._std = self.amplitude / 3.0

@@ -7,6 +7,9 @@ depend on the control interval.
 
 from __future__ import annotations
 
+import bisect
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -36,31 +39,55 @@ class ModeChain:
     def __init__(self, Pi: ArrayLike, rng: np.random.Generator, mode0: int) -> None:
         P = validate_generator(Pi)
         n = P.shape[0]
-        if not 0 <= int(mode0) < n:
-            raise ValueError(f"mode0: expected an int in [0, {n}), got {mode0!r}")
-        self._rates = -np.diag(P).copy()
+        rates = -np.diag(P).copy()
         # Cumulative jump probabilities per row (unused for absorbing modes).
-        jump = np.where(self._rates[:, None] > 0, P / np.maximum(self._rates[:, None], 1e-300), 0.0)
+        jump = np.where(rates[:, None] > 0, P / np.maximum(rates[:, None], 1e-300), 0.0)
         np.fill_diagonal(jump, 0.0)
-        self._jump_cdf = np.cumsum(jump, axis=1)
-        self._rng = rng
-        self.mode = int(mode0)
+        # Python floats (the same float64 values): a draw then costs no NumPy call but the two
+        # draws from rng, which matters at one draw per jump in the batched env.
+        self._rates: list[float] = rates.tolist()
+        self._jump_cdf: list[list[float]] = np.cumsum(jump, axis=1).tolist()
+        self.mode = self.next_mode = 0
         self.next_time = 0.0
-        self.next_mode = self.mode
+        if not (isinstance(mode0, (int, np.integer)) and not isinstance(mode0, bool) and 0 <= mode0 < n):
+            raise ValueError(f"mode0: expected an int in [0, {n}), got {mode0!r}")
+        self.restart(rng, int(mode0))
+
+    @property
+    def n_modes(self) -> int:
+        """Number of modes of the chain."""
+        return len(self._rates)
+
+    def restart(self, rng: np.random.Generator, mode0: int) -> None:
+        """Start a new path at time 0 in ``mode0``, drawn from ``rng``; the generator's tables stay.
+
+        ``chain.restart(rng, mode0)`` leaves the chain exactly as ``ModeChain(Pi, rng, mode0)`` would
+        build it (the same first draws from ``rng``), without validating ``Pi`` again: the batched env
+        restarts one chain per copy at every reset.
+        """
+        if not 0 <= mode0 < len(self._rates):
+            raise ValueError(f"mode0: expected an int in [0, {len(self._rates)}), got {mode0!r}")
+        self._rng = rng
+        self.mode = self.next_mode = int(mode0)
+        self.next_time = 0.0
         self._draw_next(0.0)
 
     def _draw_next(self, t: float) -> None:
-        rate = self._rates[self.mode]
+        mode = self.mode
+        rate = self._rates[mode]
         if rate <= 0.0:  # absorbing mode: never leaves
-            self.next_time = np.inf
-            self.next_mode = self.mode
+            self.next_time = math.inf
+            self.next_mode = mode
             return
-        self.next_time = t + self._rng.exponential(1.0 / rate)
-        cdf = self._jump_cdf[self.mode]
-        u = self._rng.random() * cdf[-1]
-        self.next_mode = int(np.searchsorted(cdf, u, side="right"))
-        if self.next_mode == self.mode:  # u landed on a zero-width diagonal slot
-            self.next_mode = int(np.searchsorted(cdf, u, side="left"))
+        rng = self._rng
+        self.next_time = t + rng.exponential(1.0 / rate)
+        cdf = self._jump_cdf[mode]
+        u = rng.random() * cdf[-1]
+        # bisect on the float64 values gives np.searchsorted's index, side for side.
+        nxt = bisect.bisect_right(cdf, u)
+        if nxt == mode:  # u landed on a zero-width diagonal slot
+            nxt = bisect.bisect_left(cdf, u)
+        self.next_mode = nxt
 
     def jump(self) -> tuple[float, int]:
         """Take the pending jump: return ``(time, new_mode)`` and draw the one after it."""

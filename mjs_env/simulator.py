@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from mjs_env import _checks
 from mjs_env.markov import ModeChain
 from mjs_env.plant import MJSPlant
 
@@ -102,12 +103,8 @@ class JumpSimulator:
     def __init__(self, plant: MJSPlant, dt: float) -> None:
         if not isinstance(plant, MJSPlant):
             raise TypeError(f"plant: expected an MJSPlant, got {type(plant).__name__}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-            raise TypeError(f"dt: expected a float > 0 seconds, got {dt!r}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt: expected a finite float > 0 seconds, got {dt!r}")
         self.plant = plant
-        self.dt = float(dt)
+        self.dt = _checks.positive("dt", dt, unit="seconds")
         n, ny, q = plant.n_states, plant.n_outputs, plant.n_exo
         p, pd = plant.n_inputs, plant.n_d
         self.n_z = n + ny + q

@@ -7,6 +7,12 @@ split at their jump instants, and those too are propagated together (one batched
 per jump round). Disturbances are fetched from each copy's own generator in whole chunks, so the
 per-step cost of ``d`` is one fancy index.
 
+The arrays hold one column per copy (the state is ``(n_s, num_envs)``): the per-copy reductions of a
+step (divergence, cost) then run over contiguous rows. The batched env is built on the single env's
+public API only (:func:`~mjs_env.env.step_tables`, :func:`~mjs_env.env.draw_episode_starts`,
+:meth:`~mjs_env.markov.ModeChain.restart`, :meth:`~mjs_env.disturbances.Disturbance.chunk_at`), so a
+change of a draw or a table there changes both envs alike.
+
 Every copy ``k`` reproduces the single env ``gym.make("MJS-ISM-v0").reset(seed=s + k)`` (Gymnasium's
 ``SyncVectorEnv`` convention for an int seed) and its later unseeded resets, draw for draw: the
 modes, jump times, disturbances, initial states and references are the same numbers. The arithmetic
@@ -21,7 +27,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -30,11 +36,11 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from mjs_env.disturbances import _CHUNK, Disturbance
-from mjs_env.env import MJSISMEnv
+from mjs_env import _checks
+from mjs_env.disturbances import CHUNK, Disturbance
+from mjs_env.env import MJSISMEnv, draw_episode_starts
 from mjs_env.markov import ModeChain
-from mjs_env.plant import validate_generator
-from mjs_env.registration import MAX_EPISODE_STEPS
+from mjs_env.protocol import MAX_EPISODE_STEPS
 
 __all__ = ["MJSISMVectorEnv", "expm_stack", "INFO_KEYS"]
 
@@ -98,22 +104,8 @@ def _taylor_terms(nu: float) -> int:
     return m
 
 
-def _check_num_envs(num_envs: Any) -> int:
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-        raise TypeError(f"num_envs: expected an int >= 1, got {num_envs!r}")
-    if num_envs < 1:
-        raise ValueError(f"num_envs: expected an int >= 1, got {num_envs!r}")
-    return int(num_envs)
-
-
-def _check_max_steps(value: Any) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"max_episode_steps: expected an int >= 1 or None, got {value!r}")
-    if value < 1:
-        raise ValueError(f"max_episode_steps: expected an int >= 1 or None, got {value!r}")
-    return int(value)
+def _pcg64_generator() -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(0))
 
 
 class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
@@ -136,8 +128,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         False (default): batched products and batched matrix exponentials; every copy agrees with the
         single env to floating-point rounding (relative differences ~1e-13, see docs/vector.md).
         True: every product is done as the single env does it (one matrix-vector product per copy,
-        :func:`scipy.linalg.expm` at jumps), which makes the trajectories bit-for-bit identical to
-        the single env's on the same machine, at a few times the cost.
+        the simulator's own jump split), which makes the trajectories bit-for-bit identical to the
+        single env's on the same machine, at a few times the cost.
     **kwargs
         Every keyword of :class:`~mjs_env.env.MJSISMEnv` (``plant``, ``dt``, ``u_max``, ``y_h``,
         ``disturbance``, ``disturbance_amplitude``, ``observation``, ``observe_mode``, ``obs_scale``,
@@ -145,6 +137,13 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         ``sigma0_range``, ``random_mode0``, ``y_h_range``, ``rate_scale_range``), validated by it.
         ``render_mode`` must be None (use ``SyncVectorEnv`` to render). A ``Disturbance`` instance is
         deep-copied once per copy.
+
+    Attributes
+    ----------
+    single_env : MJSISMEnv
+        The single env built from the keywords: it validated them, and its ``settings``, ``tables``,
+        spaces and ``disturbance`` are what the copies share. It is never stepped (the copies'
+        episodes live in the batched arrays); read its configuration, don't reset it.
 
     Notes
     -----
@@ -155,7 +154,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
     ``infos`` follow Gymnasium's vector convention: a dict with the single env's keys (``t``,
     ``mode``, ``h``, ``d``, ``y``, ``y_d``, ``e``, ``y_h``, ``u``, ``u_raw``, ``x_bar``, ``sigma``,
     ``jumps``, ``cost``), each an array with a leading ``num_envs`` axis, plus a boolean mask
-    ``"_" + key`` telling which copies carry it.
+    ``"_" + key`` telling which copies carry it. The state-derived arrays are views of one array
+    that is never written again (so they are not C-contiguous); copy them to modify them.
 
     Seeding: ``reset(seed=s)`` seeds copy ``k`` with ``s + k`` (or takes a list of seeds); a copy's
     later resets, automatic or not, continue its own stream, exactly as a single env would.
@@ -171,8 +171,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         bitwise: bool = False,
         **kwargs: Any,
     ) -> None:
-        self.num_envs = _check_num_envs(num_envs)
-        self.max_episode_steps = _check_max_steps(max_episode_steps)
+        self.num_envs = _checks.as_int("num_envs", num_envs, low=1)
+        self.max_episode_steps = (None if max_episode_steps is None
+                                  else _checks.as_int("max_episode_steps", max_episode_steps, low=1))
         try:
             self.autoreset_mode = (autoreset_mode if isinstance(autoreset_mode, AutoresetMode)
                                    else AutoresetMode(autoreset_mode))
@@ -180,21 +181,22 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             raise ValueError(
                 f"autoreset_mode: expected one of {[m.value for m in AutoresetMode]}, "
                 f"got {autoreset_mode!r}") from exc
-        if not isinstance(bitwise, (bool, np.bool_)):
-            raise TypeError(f"bitwise: expected a bool, got {bitwise!r}")
-        self.bitwise = bool(bitwise)
+        self.bitwise = _checks.as_bool("bitwise", bitwise)
         if kwargs.get("render_mode") is not None:
             raise ValueError(f"render_mode: the vector env does not render, expected None, got "
                              f"{kwargs['render_mode']!r} (render single envs or a SyncVectorEnv)")
-        # The single env validates every keyword and builds the spaces, the simulator and the output
-        # maps; the vector env reuses them, so both read the configuration the same way.
+        # The single env validates every keyword and builds the settings, the step tables and the
+        # spaces; the copies are stepped from those, the public API both envs are built on.
         env = MJSISMEnv(**kwargs)
-        self._env = env
+        self.single_env = env
+        self._env = env  # the former name (agents.vec_env reads it); prefer single_env
+        settings, tables = env.settings, env.tables
+        self.settings, self.tables = settings, tables
         self.config = env.config
-        self.plant = env.plant
-        self.sim = env.sim
-        self.dt = env.dt
-        self.u_max = env.u_max
+        self.plant = settings.plant
+        self.sim = tables.sim
+        self.dt = settings.dt
+        self.u_max = settings.u_max
         self.metadata = dict(self.metadata)
         self.metadata["autoreset_mode"] = self.autoreset_mode
         self.render_mode = None
@@ -203,24 +205,34 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self.observation_space = batch_space(env.observation_space, self.num_envs)
         self.action_space = batch_space(env.action_space, self.num_envs)
 
-        N, sim = self.num_envs, self.sim
-        self._ns = sim.n_s
-        self._p = env._p
-        self._k_obs = env._k_obs
-        self._mode0 = env._mode0
-        self._out = env._out  # (modes, rows, ns): outputs Y of a state
-        self._out_F = env._out_F  # (modes, ns + rows, ns): [next state; its outputs], no jump
-        self._out_FT = np.ascontiguousarray(np.transpose(env._out_F, (0, 2, 1)))
-        self._rows = {key: slice(sl.start + self._ns, sl.stop + self._ns)
-                      for key, sl in env._rows.items()}
-        self._e_cols = range(self._rows["e"].start, self._rows["e"].stop)
-        self._u_cols = range(sim.u_slice.start, sim.u_slice.stop)
-        self._xbar_cols = range(0, env._n_xbar)
-        self._obs_low, self._obs_high = env._obs_low, env._obs_high
-        self._divergence_penalty = env.divergence_penalty
-        self._bound, self._bound2 = env.divergence_bound, env._bound2
-        self._inv_e2, self._inv_u2, self._r_u, self._c_max = (env._inv_e2, env._inv_u2, env.r_u,
-                                                               env.c_max)
+        N, sim, ns = self.num_envs, self.sim, tables.n_s
+        plant = self.plant
+        self._ns = ns
+        self._p = plant.n_inputs
+        self._n_modes = plant.n_modes
+        self._out = tables.out  # (modes, n_Y, ns): outputs Y of a state
+        self._out_F = tables.out_F  # (modes, ns + n_Y, ns): [next state; its outputs], no jump
+        self._n_R = self._out_F.shape[1]
+        # Rows of R = [s; Y] (one column per copy).
+        self._rows = {key: slice(sl.start + ns, sl.stop + ns) for key, sl in tables.rows.items()}
+        k_obs, m0 = tables.obs_dim, tables.mode_start
+        self._k_obs = k_obs
+        self._k_cont = m0 if m0 >= 0 else k_obs  # the continuous entries come first, then the mode
+        self._obs_all = slice(ns, ns + k_obs)
+        self._mode_rows = slice(ns + self._k_cont, ns + k_obs)  # the one-hot mode in R
+        self._mode_ids = np.arange(self._n_modes)[:, None]
+        self._oh = np.zeros((self._n_modes, N), dtype=bool)
+        # The block product of _product (up to 4 modes; beyond, a product per mode).
+        self._W: FloatArray | None = None
+        if 1 < self._n_modes <= 4:
+            self._W = np.zeros((self._n_modes, ns, N))
+            self._F_blocks = np.ascontiguousarray(np.concatenate(list(self._out_F), axis=1))
+        self._e_rows = range(self._rows["e"].start, self._rows["e"].stop)
+        self._u_rows = range(sim.u_slice.start, sim.u_slice.stop)
+        self._n_xbar = tables.n_x_bar
+        self._bound, self._bound2 = tables.divergence_bound, tables.divergence_bound2
+        # No copy with norm^2 below this is within 1e-9 of the bound^2 (the hypot re-check zone).
+        self._near_lo = self._bound2 * (1.0 - 2e-9)
         self._Sc = sim.S  # continuous-time augmented generators, for the jump splits
         self._Sc_norm = np.abs(sim.S).sum(axis=1).max(axis=1)  # their 1-norms
         self._build_split_table()
@@ -228,21 +240,30 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         # One disturbance object per copy (each draws from its copy's stream). Their values are read
         # a whole chunk at a time into _dbuf unless a subclass overrides value().
         self._dists: list[Disturbance] = [copy.deepcopy(env.disturbance) for _ in range(N)]
-        self._chunked = type(env.disturbance).value is Disturbance.value
-        self._n_d = self.plant.n_d
-        self._chunk = _CHUNK
-        self._dbuf = np.zeros((N, _CHUNK if self._chunked else 1, self._n_d))
+        self._chunked = env.disturbance.chunked
+        self._n_d = plant.n_d
+        # Copy i's chunk is _dbuf[:, i * CHUNK : (i + 1) * CHUNK]; _didx[i] indexes the value of its
+        # next step, and no copy reaches the end of its chunk before _d_left more steps.
+        self._dbuf = np.zeros((self._n_d, N * CHUNK if self._chunked else 1))
+        self._dbase = np.arange(N, dtype=np.int64) * CHUNK
         self._dstart = np.zeros(N, dtype=np.int64)
-        self._chains: list[ModeChain | None] = [None] * N
+        self._didx = self._dbase.copy()
+        self._d_left = 0
+        # Per copy: the episode stream, and the chain's and disturbance's generators (re-seeded in
+        # place at each reset by draw_episode_starts) and the chain (restarted at each reset).
         self._rngs: list[np.random.Generator | None] = [None] * N
-        # The chain tables of the nominal generator, shared by the copies that keep it.
-        self._chain_template = ModeChain(self.plant.Pi, np.random.default_rng(0), self.plant.mode0)
-        self._S = np.zeros((N, self._ns))
+        self._chain_rngs = [_pcg64_generator() for _ in range(N)]
+        self._dist_rngs = [_pcg64_generator() for _ in range(N)]
+        template = ModeChain(plant.Pi, np.random.default_rng(0), plant.mode0)
+        self._chains: list[ModeChain] = [copy.copy(template) for _ in range(N)]
+        self._S = np.zeros((ns, N))  # the state after the last step (a view of its R)
+        self._S_in = np.zeros((ns, N))  # scratch: the state with this step's u and d
         self._k = np.zeros(N, dtype=np.int64)
         self._mode = np.zeros(N, dtype=np.int64)
         self._next_time = np.zeros(N)
         self._autoreset = np.zeros(N, dtype=bool)
-        self._obs = np.zeros((N, self._k_obs), dtype=np.float32)
+        self._any_autoreset = False
+        self._obs = np.zeros((N, k_obs), dtype=np.float32)
         self._all = np.ones(N, dtype=bool)
         self._all.setflags(write=False)
         self._arange = np.arange(N)
@@ -256,6 +277,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
 
         ``seed``: None (fresh entropy for never-seeded copies, else each copy continues its stream),
         an int ``s`` (copy ``k`` gets ``s + k``) or a list of ``num_envs`` ints or Nones.
+        ``options``: None or a dict whose only key may be ``"reset_mask"``.
         """
         N = self.num_envs
         if seed is None:
@@ -269,8 +291,10 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 raise ValueError(f"seed: expected a list of num_envs={N} seeds, got length {len(seeds)}")
         else:
             raise TypeError(f"seed: expected None, an int or a list of {N} ints, got {seed!r}")
-        if options is not None and not isinstance(options, dict):
-            raise TypeError(f"options: expected a dict or None, got {type(options).__name__}")
+        if options is not None:
+            if not isinstance(options, dict):
+                raise TypeError(f"options: expected a dict or None, got {type(options).__name__}")
+            _checks.check_keys("options", options, ("reset_mask",))
         mask = None if options is None else options.get("reset_mask")
         if mask is None:
             ix = self._arange
@@ -283,12 +307,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             ix = np.flatnonzero(mask)
             if ix.size == 0:
                 raise ValueError("options['reset_mask']: expected at least one True entry")
-        S = self._S.copy()
-        R = np.zeros((N, self._ns + self._out.shape[1]))
-        R[:, : self._ns] = S
-        self._reset_rows(ix, [seeds[i] for i in ix], R)
-        self._S = R[:, : self._ns]
+        R = np.zeros((self._n_R, N))
+        R[: self._ns] = self._S
+        self._reset_rows(ix, [seeds[i] for i in ix.tolist()], R)
+        if mask is None:
+            self._d_left = CHUNK
+        self._S = R[: self._ns]
         self._autoreset[ix] = False
+        self._any_autoreset = bool(self._autoreset.any())
         self._started = True
         zeros_p = np.zeros((N, self._p))
         obs, info = self._build(R, zeros_p, np.zeros(N, dtype=np.int64), np.zeros(N),
@@ -307,77 +333,100 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             raise RuntimeError("MJSISMVectorEnv: call reset() before step()")
         a = self._check_actions(actions)
         N, ns, sim = self.num_envs, self._ns, self.sim
-        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
-            reset_ix = np.flatnonzero(self._autoreset)
-        else:
-            if self.autoreset_mode is AutoresetMode.DISABLED and self._autoreset.any():
+        reset_ix: IntArray | None = None
+        if self._any_autoreset:
+            if self.autoreset_mode is AutoresetMode.DISABLED:
                 raise RuntimeError(
                     f"MJSISMVectorEnv: copies {np.flatnonzero(self._autoreset).tolist()} ended their "
                     "episode; reset them with reset(options={'reset_mask': mask}) (autoreset DISABLED)")
-            reset_ix = np.flatnonzero(self._autoreset[:0])
+            if self.autoreset_mode is AutoresetMode.NEXT_STEP:
+                reset_ix = np.flatnonzero(self._autoreset)
         with np.errstate(over="ignore", invalid="ignore"):
-            S = self._S.copy()  # fresh: the arrays of earlier infos are never written again
-            S[:, sim.u_slice] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max
+            S = self._S_in  # scratch: R of earlier steps (and their infos' views) stay untouched
+            np.copyto(S, self._S)
+            # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max, u_max)
+            # (both round the same product, and the clipped values are exact).
+            u_raw = np.multiply(a, self.u_max, dtype=np.float64)
+            np.clip(u_raw.T, -self.u_max, self.u_max, out=S[sim.u_slice])
             k = self._k
             if self._chunked:
-                off = k - self._dstart
-                if reset_ix.size:
-                    off[reset_ix] = 0
-                refill = np.flatnonzero(off >= self._chunk)
-                if refill.size:
-                    self._refill(refill)
-                    off = k - self._dstart
-                    if reset_ix.size:
-                        off[reset_ix] = 0
-                S[:, sim.d_slice] = self._dbuf[self._arange, off]
+                didx = self._didx
+                if reset_ix is not None:  # their action is ignored: any index of their chunk will do
+                    didx[reset_ix] = self._dbase[reset_ix]
+                if self._d_left <= 0:
+                    self._refill(np.flatnonzero(didx - self._dbase >= CHUNK))
+                    self._d_left = CHUNK - int((didx - self._dbase).max())
+                np.take(self._dbuf, didx, axis=1, out=S[sim.d_slice])
+                didx += 1
+                self._d_left -= 1
             else:
+                skip = set() if reset_ix is None else set(reset_ix.tolist())
                 for i in range(N):
-                    if self._autoreset[i] and reset_ix.size:
-                        continue
-                    S[i, sim.d_slice] = self._dists[i].value(int(k[i]))
-            t: FloatArray = k * np.float64(self.dt)
-            jump = ~(self._next_time > t + self.dt)
-            if reset_ix.size:
+                    if i not in skip:
+                        S[sim.d_slice, i] = self._dists[i].value(int(k[i]))
+            t = cast(FloatArray, k * self.dt)
+            jump = self._next_time <= t + self.dt
+            if reset_ix is not None:
                 jump[reset_ix] = False
-            R = self._product(S)
             jumps = np.zeros(N, dtype=np.int64)
             jump_ix = np.flatnonzero(jump)
-            if jump_ix.size:
-                self._step_jumps(jump_ix, S, t, R, jumps)
-            self._k = k + 1
-            X = R[:, : self._xbar_cols.stop]
-            norm2 = np.einsum("ij,ij->i", X, X)
-            diverged = ~(norm2 <= self._bound2)
-            # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a few ulps
-            # at most, so only copies this close to the bound can decide otherwise: redo those exactly.
-            for i in np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2).tolist():
-                diverged[i] = not math.hypot(*X[i].tolist()) <= self._bound
-            cost = (self._sum_sq(R, self._e_cols) * self._inv_e2
-                    + self._r_u * self._sum_sq(R, self._u_cols) * self._inv_u2)
-            cost = np.where(cost <= self._c_max, cost, self._c_max)
-            reward = -cost * self.dt
-            reward[diverged] -= self._divergence_penalty
-            u_raw = self.u_max * a
-            if reset_ix.size:
+            multi = None
+            if jump_ix.size and not self.bitwise:
+                multi = self._first_jumps(jump_ix, S, t, jumps)
+            R = self._product(S)
+            if multi is not None:
+                self._finish_jumps(*multi, R, jumps)
+            elif jump_ix.size and self.bitwise:
+                self._step_jumps_bitwise(jump_ix, S, t, R, jumps)
+            self._k = k = k + 1
+            X = R[: self._n_xbar]
+            norm2 = np.einsum("ij,ij->j", X, X)
+            any_div = not norm2.max() < self._near_lo  # (a NaN max lands here too)
+            if not any_div:  # the common case: every copy well inside the bound
+                diverged = np.zeros(N, dtype=bool)
+            else:
+                diverged = ~(norm2 <= self._bound2)
+                # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a
+                # few ulps at most, so only copies this close to the bound can decide otherwise.
+                near = np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2)
+                for i in near.tolist():
+                    diverged[i] = not math.hypot(*X[:, i].tolist()) <= self._bound
+                any_div = bool(diverged.any())
+            tb = self.tables
+            cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
+                    + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
+            np.fmin(cost, tb.c_max, out=cost)  # c_max where cost > c_max or NaN, as the single env
+            reward = cost * -self.dt  # = -cost * dt exactly (negation is exact)
+            if any_div:
+                reward[diverged] -= tb.divergence_penalty
+            if reset_ix is not None:
                 self._reset_rows(reset_ix, [None] * reset_ix.size, R)
                 for arr in (diverged, cost, reward, u_raw, jumps):
                     arr[reset_ix] = 0
-            self._S = R[:, :ns]
+            self._S = R[:ns]
             obs, info = self._build(R, u_raw, jumps, cost, diverged)
             terminated = diverged
-            truncated = (self._k >= self.max_episode_steps if self.max_episode_steps is not None
-                         else np.zeros(N, dtype=bool))
-            done = terminated | truncated
-            if self.autoreset_mode is AutoresetMode.SAME_STEP and done.any():
-                obs, info = self._same_step_reset(done, R, obs, info, u_raw, jumps, cost, diverged)
-        self._autoreset = done if self.autoreset_mode is not AutoresetMode.SAME_STEP else done & False
+            if self.max_episode_steps is not None:
+                truncated = k >= self.max_episode_steps
+                done = terminated | truncated if any_div else truncated.copy()
+                any_done = bool(done.any())
+            else:
+                truncated = np.zeros(N, dtype=bool)
+                done, any_done = terminated.copy(), any_div
+            if self.autoreset_mode is AutoresetMode.SAME_STEP:
+                if any_done:
+                    obs, info = self._same_step_reset(done, R, obs, info, u_raw, jumps, cost, diverged)
+                self._any_autoreset = False
+            else:
+                self._autoreset = done
+                self._any_autoreset = any_done
         self._obs = obs
         return obs.copy(), reward, terminated, truncated, info
 
     @property
     def divergence_penalty(self) -> float:
         """Extra cost charged on the step that diverges (the single env's ``divergence_penalty``)."""
-        return float(self._divergence_penalty)
+        return float(self.tables.divergence_penalty)
 
     def close_extras(self, **kwargs: Any) -> None:
         self._dists.clear()
@@ -387,108 +436,150 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         return f"MJSISMVectorEnv(num_envs={self.num_envs}, bitwise={self.bitwise})"
 
     # -------------------------------------------------------------- helpers
-    def _check_actions(self, actions: Any) -> FloatArray:
+    def _check_actions(self, actions: Any) -> NDArray[np.floating[Any]]:
+        """``actions`` as a float array of shape (N, p) (float32 kept: the step casts it exactly)."""
         N, p = self.num_envs, self._p
-        a = np.asarray(actions, dtype=np.float64)
+        if type(actions) is np.ndarray and actions.dtype.kind == "f":
+            a = actions
+        else:
+            try:
+                a = np.asarray(actions)
+            except (TypeError, ValueError) as exc:  # ragged sequences
+                raise TypeError(f"actions: expected a numeric array of shape ({N}, {p}), got "
+                                f"{type(actions).__name__}") from exc
+            if a.dtype.kind not in "iuf":
+                raise TypeError(f"actions: expected a numeric array of shape ({N}, {p}), got "
+                                f"{type(actions).__name__} of dtype {a.dtype}")
+            if a.dtype.kind != "f":
+                a = a.astype(np.float64)
         if a.shape != (N, p):
             if p == 1 and a.shape == (N,):
                 a = a.reshape(N, 1)
             else:
                 raise ValueError(f"actions: expected shape ({N}, {p}), got {np.shape(actions)}")
-        finite = np.isfinite(a)
-        if not finite.all():
-            bad = np.flatnonzero(~finite.all(axis=1)).tolist()
-            raise ValueError(f"actions: expected finite values, got non-finite rows {bad}")
+        # One reduction: a NaN or inf makes the sum non-finite (so may an overflowing sum of finite
+        # values, which the exact check below then clears).
+        if not math.isfinite(float(a.sum(dtype=np.float64))):
+            finite = np.isfinite(a)
+            if not finite.all():
+                bad = np.flatnonzero(~finite.all(axis=1)).tolist()
+                raise ValueError(f"actions: expected finite values, got non-finite rows {bad}")
         return a
 
     def _product(self, S: FloatArray) -> FloatArray:
-        """``R[i] = out_F[mode_i] @ S[i]`` for every copy: the next state and its outputs."""
-        n_modes = self._out_F.shape[0]
+        """``R[:, i] = out_F[mode_i] @ S[:, i]`` for every copy: the next state and its outputs."""
+        n_modes, N = self._n_modes, self.num_envs
         mode = self._mode
+        out_F = self._out_F
         if self.bitwise:
             # One matrix-vector product per copy, as the single env computes it (numpy hands each
-            # slice to BLAS gemv with the same operands, hence the same rounding).
-            R = np.empty((self.num_envs, self._out_F.shape[1]))
+            # slice of a stacked product to BLAS gemv with the same operands, hence the same rounding).
+            R = np.empty((self._n_R, N))
+            Sr = np.ascontiguousarray(S.T)
             for m in range(n_modes):
                 ix = np.flatnonzero(mode == m)
                 if ix.size:
-                    R[ix] = np.matmul(self._out_F[m], S[ix][:, :, None])[:, :, 0]
+                    R[:, ix] = np.matmul(out_F[m], Sr[ix][:, :, None])[:, :, 0].T
             return R
-        # Every copy through the map of the most common mode in one product, then the copies of
-        # the other modes through theirs: this beats both products for all and a select, whose
-        # masked copy costs more than the product itself at this size.
+        if n_modes == 1:
+            return np.asarray(out_F[0] @ S, dtype=np.float64)
+        if self._W is not None:
+            # One product for all copies and modes: block m of W holds the states of the copies in
+            # mode m (zeros elsewhere), and [out_F[0], out_F[1], ...] @ W applies each copy its map.
+            # Cheaper than a product per mode with the column gathers and scatters it needs.
+            oh = self._oh
+            np.equal(self._mode_ids, mode, out=oh)
+            np.multiply(S, oh[:, None, :], out=self._W)
+            return np.asarray(self._F_blocks @ self._W.reshape(-1, N), dtype=np.float64)
         counts = np.bincount(mode, minlength=n_modes)
         major = int(np.argmax(counts))
-        R = S @ self._out_FT[major]
-        if counts[major] < self.num_envs:
-            for m in range(n_modes):
-                if m != major and counts[m]:
-                    ix = np.flatnonzero(mode == m)
-                    R[ix] = S[ix] @ self._out_FT[m]
+        R = np.asarray(out_F[major] @ S, dtype=np.float64)
+        for m in range(n_modes):
+            if m != major and counts[m]:
+                ix = np.flatnonzero(mode == m)
+                R[:, ix] = out_F[m] @ S[:, ix]
         return R
 
-    def _step_jumps(self, ix: IntArray, S: FloatArray, t: FloatArray, R: FloatArray,
-                    jumps: IntArray) -> None:
-        """Copies ``ix`` have a jump inside their interval: split it exactly at the jump instants."""
+    def _step_jumps_bitwise(self, ix: IntArray, S: FloatArray, t: FloatArray, R: FloatArray,
+                            jumps: IntArray) -> None:
+        """Copies ``ix`` jump inside their interval: the simulator's own split, copy by copy."""
         ns, sim = self._ns, self.sim
-        if self.bitwise:
-            for i in ix.tolist():
-                chain = self._chains[i]
-                assert chain is not None
-                s, n_j = sim.step_augmented(S[i].copy(), float(t[i]), chain)
-                R[i, :ns] = s
-                R[i, ns:] = self._out[chain.mode] @ s
-                jumps[i] = n_j
-                self._mode[i] = chain.mode
-                self._next_time[i] = chain.next_time
-            return
+        for i in ix.tolist():
+            chain = self._chains[i]
+            s, n_j = sim.step_augmented(S[:, i].copy(), float(t[i]), chain)
+            R[:ns, i] = s
+            R[ns:, i] = self._out[chain.mode] @ s
+            jumps[i] = n_j
+            self._mode[i] = chain.mode
+            self._next_time[i] = chain.next_time
+
+    def _first_jumps(self, ix: IntArray, S: FloatArray, t: FloatArray, jumps: IntArray
+                     ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
+        """Copies ``ix`` jump inside their interval: take their first jump, before the product.
+
+        A copy with one jump, at ``t + tau`` from mode ``a`` to ``b``, ends the interval at
+        ``F_b(dt - tau) F_a(tau) s = F_b(dt) [F_b(-tau) F_a(tau) s]``: its column of ``S`` becomes the
+        bracket (one tabulated product, :meth:`_build_jump_table`) and its mode ``b``, and the step's
+        product does the rest, outputs included. Copies with more jumps (or every copy, for plants too
+        fast for the table) are returned for :meth:`_finish_jumps`, their columns untouched.
+        """
+        ixl = ix.tolist()
+        chains = [self._chains[i] for i in ixl]
+        mode_a = self._mode[ix]
+        t_jump = self._next_time[ix]
+        mode_b = np.array([chain.jump()[1] for chain in chains], dtype=np.int64)
+        nxt = np.array([chain.next_time for chain in chains])
+        t0 = t[ix]
+        t_end = t0 + self.dt
+        more = nxt <= t_end
+        self._mode[ix] = mode_b
+        self._next_time[ix] = nxt
+        jumps[ix] = 1
+        if self._H is None:
+            return ix, mode_a, t0, t_jump, t_end
+        one: IntArray | slice = slice(None)
+        rest = None
+        if more.any():
+            one = np.flatnonzero(~more)
+            m = np.flatnonzero(more)
+            rest = ix[m], mode_a[m], t0[m], t_jump[m], t_end[m]
+        cols = ix[one]
+        if cols.size:
+            S[:, cols] = self._jump_bracket(S[:, cols].T, mode_a[one], mode_b[one],
+                                            t_jump[one] - t0[one]).T
+        return rest
+
+    def _finish_jumps(self, ix: IntArray, mode_a: IntArray, t0: FloatArray, t_jump: FloatArray,
+                      t_end: FloatArray, R: FloatArray, jumps: IntArray) -> None:
+        """Copies ``ix`` took their first jump (at ``t_jump``, from ``mode_a``): split the rest of the
+        interval at each further jump, batched, and write their columns of ``R``."""
+        ns = self._ns
         chains = [self._chains[i] for i in ix.tolist()]
-        s = S[ix]
-        t_cur = t[ix]
-        t_end = t_cur + self.dt
+        s = self._propagate(self._S_in[:, ix].T, mode_a, t_jump - t0)
+        t_cur = t_jump
         mode = self._mode[ix]
         next_time = self._next_time[ix]
-        n_jumps = np.zeros(ix.size, dtype=np.int64)
-        sub: IntArray | None = None  # None: all of ix (every copy of ix jumps at least once)
-        while True:
-            if sub is None:
-                s = self._propagate(s, mode, next_time - t_cur)
-                t_cur = next_time.copy()
-                todo = chains
-            else:
-                s[sub] = self._propagate(s[sub], mode[sub], next_time[sub] - t_cur[sub])
-                t_cur[sub] = next_time[sub]
-                todo = [chains[j] for j in sub.tolist()]
-            new_mode, new_next = [], []
-            for chain in todo:
-                assert chain is not None
-                chain.jump()
-                new_mode.append(chain.mode)
-                new_next.append(chain.next_time)
-            if sub is None:
-                mode[:] = new_mode
-                next_time[:] = new_next
-                n_jumps += 1
-                pending = np.flatnonzero(next_time <= t_end)
-            else:
-                mode[sub] = new_mode
-                next_time[sub] = new_next
-                n_jumps[sub] += 1
-                pending = sub[next_time[sub] <= t_end[sub]]
-            if pending.size == 0:  # the common case: one jump in the interval
-                break
-            sub = pending
+        n_jumps = np.ones(ix.size, dtype=np.int64)
+        sub = np.flatnonzero(next_time <= t_end)
+        while sub.size:
+            s[sub] = self._propagate(s[sub], mode[sub], next_time[sub] - t_cur[sub])
+            t_cur[sub] = next_time[sub]
+            todo = [chains[j] for j in sub.tolist()]
+            mode[sub] = [chain.jump()[1] for chain in todo]
+            next_time[sub] = [chain.next_time for chain in todo]
+            n_jumps[sub] += 1
+            sub = sub[next_time[sub] <= t_end[sub]]
         s = self._propagate(s, mode, t_end - t_cur)
         self._mode[ix] = mode
         self._next_time[ix] = next_time
         jumps[ix] = n_jumps
-        R[ix, :ns] = s
-        R[ix, ns:] = np.matmul(self._out[mode], s[:, :, None])[:, :, 0]
+        R[:ns, ix] = s.T
+        R[ns:, ix] = np.matmul(self._out[mode], s[:, :, None])[:, :, 0].T
 
     def _build_split_table(self) -> None:
         """Tabulate ``G[mode, j, i] = F_mode(j h) S_mode^i / i!`` for the exact jump splits.
 
-        ``h = dt / n`` with ``n`` such that ``||S_mode h||_1 <= 1/256`` (within a memory cap), and
+        ``h = dt / n`` with ``n`` such that ``||S_mode h||_1 <= 1/32`` (within a memory cap), and
         ``i = 0..m`` with ``m`` the Taylor terms that make ``expm(S r) = sum_i (S r)^i / i!`` exact to
         unit roundoff for ``|r| <= h`` (:func:`_taylor_terms`). ``F_mode(j h)`` is SciPy's expm.
         """
@@ -496,7 +587,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         n_modes, ns = S.shape[0], S.shape[1]
         norm = float(self._Sc_norm.max())
         cap = max(16, int(32e6 // (n_modes * 8 * ns * ns * 8)))  # ~32 MB at m = 7
-        self._grid_n = int(min(cap, max(16, math.ceil(256 * norm * dt))))
+        self._grid_n = int(min(cap, max(16, math.ceil(32 * norm * dt))))
         self._grid_h = dt / self._grid_n
         nu = norm * self._grid_h
         self._taylor_m = _taylor_terms(nu) if nu <= 1.0 else 0
@@ -512,9 +603,56 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     G[mode, j, i * ns : (i + 1) * ns] = F @ powers[i]
         self._G = G
         self._powers_of_r = np.arange(m + 1)
+        self._build_jump_table()
+
+    def _build_jump_table(self) -> None:
+        """Tabulate ``H[a, b, j, i]``, the Taylor terms of ``F_b(-tau) F_a(tau)`` about ``tau = j h``.
+
+        ``F_b(-(jh + r)) F_a(jh + r) = e^(-S_b r) E_j e^(S_a r)`` with ``E_j = F_b(-jh) F_a(jh)``, so
+        the coefficient of ``r^i`` is ``sum_(k + l = i) (-S_b)^k / k! E_j S_a^l / l!``; ``i = 0..m``
+        with ``m`` the terms that reach unit roundoff for ``(||S_a|| + ||S_b||) h``. Only for plants
+        with ``||S_mode dt||_1 <= 1`` (then ``F_b(-tau)`` grows nothing by more than e, and the bracket
+        is as well conditioned as the split) and up to 4 modes; else ``H`` is None and every jump takes
+        the split of :meth:`_finish_jumps`.
+        """
+        S, dt, n = self.sim.S, self.dt, self._grid_n
+        n_modes, ns = S.shape[0], S.shape[1]
+        norm = float(self._Sc_norm.max())
+        self._H: FloatArray | None = None
+        if n_modes > 4 or norm * dt > 1.0:
+            return
+        h = self._grid_h
+        m = _taylor_terms(2.0 * norm * h)
+        self._H_powers = np.arange(m + 1)
+        H = np.zeros((n_modes, n_modes, n + 1, (m + 1) * ns, ns))
+        fact = [float(math.factorial(i)) for i in range(m + 1)]
+        pw = [[np.linalg.matrix_power(S[q], i) / fact[i] for i in range(m + 1)] for q in range(n_modes)]
+        for a in range(n_modes):
+            for b in range(n_modes):
+                if a == b:
+                    continue
+                neg = [(-1.0) ** k * pw[b][k] for k in range(m + 1)]
+                for j in range(n + 1):
+                    E = expm(-S[b] * (j * h)) @ expm(S[a] * (j * h))
+                    for i in range(m + 1):
+                        H[a, b, j, i * ns : (i + 1) * ns] = sum(
+                            neg[k] @ E @ pw[a][i - k] for k in range(i + 1))
+        self._H = H
+
+    def _jump_bracket(self, s: FloatArray, mode_a: IntArray, mode_b: IntArray, tau: FloatArray
+                      ) -> FloatArray:
+        """``F_b(-tau) F_a(tau) s`` per row of ``s`` (K, n_s), ``0 <= tau <= dt``, from the table."""
+        assert self._H is not None
+        j = (tau * (1.0 / self._grid_h)).astype(np.int64)
+        np.minimum(j, self._grid_n, out=j)
+        r = tau - j * self._grid_h
+        K, ns = s.shape
+        Y = np.matmul(self._H[mode_a, mode_b, j], s[:, :, None]).reshape(K, -1, ns)
+        w = r[:, None] ** self._H_powers
+        return np.asarray(np.matmul(w[:, None, :], Y)[:, 0], dtype=np.float64)
 
     def _propagate(self, s: FloatArray, mode: IntArray, tau: FloatArray) -> FloatArray:
-        """Exact ``expm(S_mode tau) @ s`` per row, batched, for ``0 <= tau <= dt``.
+        """Exact ``expm(S_mode tau) @ s`` per row of ``s`` (shape (K, n_s)), batched, ``0 <= tau <= dt``.
 
         ``tau = j h + r`` with ``h`` the grid step and ``0 <= r < h``; then
         ``expm(S tau) s = sum_i r^i G[mode, j, i] s`` with the tabulated ``G = F(j h) S^i / i!``: one
@@ -530,115 +668,82 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         K, ns = s.shape
         Y = np.matmul(self._G[mode, j], s[:, :, None]).reshape(K, -1, ns)
         w = r[:, None] ** self._powers_of_r
-        return np.asarray(np.einsum("kin,ki->kn", Y, w), dtype=np.float64)
-
-    @staticmethod
-    def _sum_sq(R: FloatArray, cols: range) -> FloatArray:
-        # Column by column, left to right, like the single env's Python sum over the same entries.
-        acc: FloatArray | None = None
-        for c in cols:
-            v = R[:, c]
-            acc = v * v if acc is None else acc + v * v
-        assert acc is not None
-        return acc
+        return np.asarray(np.matmul(w[:, None, :], Y)[:, 0], dtype=np.float64)
 
     def _refill(self, ix: IntArray) -> None:
         """Fetch the next chunk of disturbance values of copies ``ix`` from their own streams."""
         k = self._k
         for i in ix.tolist():
-            dist = self._dists[i]
-            dist.value(int(k[i]))  # makes the Disturbance draw the chunk holding step k
-            # Its buffer is the chunk just drawn (private to mjs_env.disturbances, read-only here).
-            buf = dist._buf
-            if buf.shape != (self._chunk, self._n_d):
-                raise RuntimeError(f"disturbance chunk: expected shape {(self._chunk, self._n_d)}, "
-                                   f"got {buf.shape}")
-            self._dbuf[i] = buf
-            self._dstart[i] = dist._start
+            k0, buf = self._dists[i].chunk_at(int(k[i]))
+            self._dbuf[:, i * CHUNK : (i + 1) * CHUNK] = buf.T
+            self._dstart[i] = k0
+            self._didx[i] = i * CHUNK + int(k[i]) - k0
 
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
-        """Start a new episode in copies ``ix``: draws exactly as ``MJSISMEnv.reset``; writes R rows."""
-        env, plant, sim = self._env, self.plant, self.sim
-        n, q, N_modes = plant.n_states, plant.n_exo, plant.n_modes
-        S0 = np.zeros((ix.size, self._ns))
-        modes, next_times = [], []
-        x_sl, sig_sl, yh_sl = sim.x_slice, sim.sigma_slice, sim.y_h_slice
-        for j, (i, seed) in enumerate(zip(ix.tolist(), seeds, strict=True)):
+        """Start a new episode in copies ``ix``: the single env's draws; writes their columns of R."""
+        plant, ns = self.plant, self._ns
+        ixl = ix.tolist()
+        rngs = []
+        for i, seed in zip(ixl, seeds, strict=True):
             rng = self._rngs[i]
             if seed is not None or rng is None:
-                rng, _ = seeding.np_random(seed)
-                self._rngs[i] = rng
-            # The same draws, from the same streams, in the same order as MJSISMEnv.reset.
-            child = np.random.SeedSequence(int(rng.integers(0, 2**63))).spawn(3)
-            init_rng, chain_rng, dist_rng = (np.random.default_rng(c) for c in child)
-            S0[j, x_sl] = plant.x0 + init_rng.uniform(-env.x0_range, env.x0_range, n)
-            S0[j, sig_sl] = plant.sigma0 + init_rng.uniform(-env.sigma0_range, env.sigma0_range, q)
-            if env.y_h_range is not None:
-                S0[j, yh_sl] = init_rng.uniform(*env.y_h_range)
+                rng = self._rngs[i] = seeding.np_random(seed)[0]
+            rngs.append(rng)
+        starts = draw_episode_starts(
+            rngs, self.settings,
+            generators=([self._chain_rngs[i] for i in ixl], [self._dist_rngs[i] for i in ixl]))
+        nominal = starts.rate_scale is None
+        mode0 = starts.mode0.tolist()
+        next_times = []
+        chunked, n_d, dt = self._chunked, self._n_d, self.dt
+        for j, i in enumerate(ixl):
+            if nominal:
+                chain = self._chains[i]
+                chain.restart(starts.chain_rngs[j], mode0[j])
             else:
-                S0[j, yh_sl] = plant.y_h
-            if env.rate_scale_range is not None:
-                Pi = validate_generator(plant.Pi * init_rng.uniform(*env.rate_scale_range))
-            else:
-                Pi = None
-            if env.random_mode0:
-                pi = np.clip(plant.stationary_distribution(), 0.0, None)
-                mode0 = int(init_rng.choice(N_modes, p=pi / pi.sum()))
-            else:
-                mode0 = plant.mode0
-            chain = ModeChain(Pi, chain_rng, mode0) if Pi is not None else self._nominal_chain(
-                chain_rng, mode0)
-            self._chains[i] = chain
-            self._dists[i].reset(dist_rng, plant.n_d, self.dt)
-            modes.append(chain.mode)
+                chain = ModeChain(starts.generator_matrix(j, plant), starts.chain_rngs[j], mode0[j])
+                self._chains[i] = chain
             next_times.append(chain.next_time)
-        self._mode[ix] = modes
+            dist = self._dists[i]
+            dist.reset(starts.dist_rngs[j], n_d, dt)
+            if chunked:  # the episode's first chunk now (its stream is the disturbance's own)
+                _, buf = dist.chunk_at(0)
+                self._dbuf[:, i * CHUNK : (i + 1) * CHUNK] = buf.T
+        self._mode[ix] = mode0
         self._next_time[ix] = next_times
         self._k[ix] = 0
-        # Past the buffer: the first step fetches the episode's first chunk.
-        self._dstart[ix] = -(self._chunk + 1)
-        R[ix, : self._ns] = S0
-        mode = self._mode[ix]
+        self._dstart[ix] = 0
+        self._didx[ix] = self._dbase[ix]
+        S0 = starts.states(self.sim)
+        R[:ns, ix] = S0.T
         # One matrix-vector product per copy, as MJSISMEnv.reset computes it.
-        R[ix, self._ns :] = np.matmul(self._out[mode], S0[:, :, None])[:, :, 0]
-
-    def _nominal_chain(self, rng: np.random.Generator, mode0: int) -> ModeChain:
-        """``ModeChain(plant.Pi, rng, mode0)`` without re-validating ``Pi`` and rebuilding its tables.
-
-        A copy of a chain built once from the nominal generator, given its own stream and restarted
-        as ``ModeChain.__init__`` starts one (the equivalence tests check that the paths agree).
-        """
-        chain = copy.copy(self._chain_template)
-        chain._rng = rng
-        chain.mode = chain.next_mode = int(mode0)
-        chain.next_time = 0.0
-        chain._draw_next(0.0)
-        return chain
+        R[ns:, ix] = np.matmul(self._out[starts.mode0], S0[:, :, None])[:, :, 0].T
 
     def _build(self, R: FloatArray, u_raw: FloatArray, jumps: IntArray, cost: FloatArray,
                diverged: NDArray[np.bool_]) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Observations and the batched info dict from the stacked ``R = [state, outputs]``."""
-        ns, sim, rows = self._ns, self.sim, self._rows
-        obs = R[:, ns : ns + self._k_obs].astype(np.float32)
-        if self._mode0 >= 0:
-            obs[self._arange, self._mode0 + self._mode] = 1.0
+        """Observations and the batched info dict from the stacked ``R = [state; outputs]``."""
+        sim, rows = self.sim, self._rows
+        if self._k_cont < self._k_obs:  # the one-hot mode rows of R (zero in out and out_F)
+            np.equal(self._mode_ids, self._mode, out=R[self._mode_rows])
+        obs = np.ascontiguousarray(R[self._obs_all].T, dtype=np.float32)
         if diverged.any():  # the bounds hold by construction while ||x_bar|| <= divergence_bound
             d_ix = np.flatnonzero(diverged)
-            obs[d_ix] = np.clip(np.nan_to_num(obs[d_ix], nan=0.0), self._obs_low, self._obs_high)
+            obs[d_ix] = np.clip(np.nan_to_num(obs[d_ix], nan=0.0), self.tables.obs_low,
+                                self.tables.obs_high)
         m = self._all
         info: dict[str, Any] = {
             "t": self._k * self.dt, "_t": m,
             "mode": self._mode.copy(), "_mode": m,
-            "h": R[:, rows["h"]], "_h": m,
-            "d": R[:, sim.d_slice], "_d": m,
-            "y": R[:, rows["y"]], "_y": m,
-            "y_d": R[:, rows["y_d"]], "_y_d": m,
-            "e": R[:, rows["e"]], "_e": m,
-            "y_h": R[:, sim.y_h_slice], "_y_h": m,
-            "u": R[:, sim.u_slice], "_u": m,
+            "h": R[rows["h"]].T, "_h": m,
+            "d": R[sim.d_slice].T, "_d": m,
+            "y": R[rows["y"]].T, "_y": m,
+            "y_d": R[rows["y_d"]].T, "_y_d": m,
+            "e": R[rows["e"]].T, "_e": m,
+            "y_h": R[sim.y_h_slice].T, "_y_h": m,
+            "u": R[sim.u_slice].T, "_u": m,
             "u_raw": u_raw, "_u_raw": m,
-            "x_bar": R[:, sim.x_bar_slice], "_x_bar": m,
-            "sigma": R[:, sim.sigma_slice], "_sigma": m,
+            "x_bar": R[sim.x_bar_slice].T, "_x_bar": m,
+            "sigma": R[sim.sigma_slice].T, "_sigma": m,
             "jumps": jumps, "_jumps": m,
             "cost": cost, "_cost": m,
         }
@@ -648,7 +753,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         """Only the copies of ``mask`` carry the keys: other rows zeroed, masks set to ``mask``."""
         out: dict[str, Any] = {}
         for key in INFO_KEYS:
-            v = np.zeros_like(info[key])
+            v = np.zeros_like(info[key], order="C")
             v[mask] = info[key][mask]
             out[key] = v
             out["_" + key] = mask.copy()
@@ -667,10 +772,21 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         u_raw, jumps, cost, diverged = u_raw.copy(), jumps.copy(), cost.copy(), diverged.copy()
         for arr in (u_raw, jumps, cost, diverged):
             arr[ix] = 0
-        self._S = R[:, : self._ns]
+        self._S = R[: self._ns]
         obs, info = self._build(R, u_raw, jumps, cost, diverged)
         info["final_obs"] = final_obs
         info["_final_obs"] = done.copy()
         info["final_info"] = final_info
         info["_final_info"] = done.copy()
         return obs, info
+
+
+def _sum_sq(R: FloatArray, rows: range) -> FloatArray:
+    # Row by row, in index order, like the single env's Python sum over the same entries.
+    acc: FloatArray | None = None
+    for c in rows:
+        v = R[c]
+        acc = v * v if acc is None else acc + v * v
+    if acc is None:
+        return np.zeros(R.shape[1])
+    return acc

@@ -194,11 +194,11 @@ def test_step_before_reset() -> None:
         ({"observation": "pixels"}, ValueError, r"observation: expected one of \('state', 'output'\), got 'pixels'"),
         ({"disturbance": "storm"}, ValueError, r"disturbance: expected one of \['noise', 'none', 'piecewise', 'sinusoid'\], got 'storm'"),
         ({"disturbance_amplitude": -1.0}, ValueError, r"amplitude: expected a finite float >= 0, got -1.0"),
-        ({"y_h_range": (5.0, 1.0)}, ValueError, r"y_h_range: expected finite low <= high, got \(5.0, 1.0\)"),
-        ({"rate_scale_range": (0.0, 2.0)}, ValueError, r"rate_scale_range: expected finite 0 < low <= high"),
+        ({"y_h_range": (5.0, 1.0)}, ValueError, r"y_h_range: expected low <= high, got \(5.0, 1.0\)"),
+        ({"rate_scale_range": (0.0, 2.0)}, ValueError, r"rate_scale_range: expected 0 < low <= high"),
         ({"render_mode": "human"}, ValueError, r"render_mode: expected None or one of \['rgb_array'\], got 'human'"),
         ({"plant": "paper"}, TypeError, r"plant: expected an MJSPlant or None, got str"),
-        ({"r_u": "a lot"}, TypeError, r"r_u: expected a float >= 0, got 'a lot'"),
+        ({"r_u": "a lot"}, TypeError, r"r_u: expected a finite float >= 0, got 'a lot'"),
     ],
 )
 def test_bad_constructor_arguments(kwargs: dict, exc: type, match: str) -> None:
