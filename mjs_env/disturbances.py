@@ -138,26 +138,29 @@ class PiecewiseConstant(Disturbance):
         return self._rng.uniform(-a, a) if self._dim == 1 else self._rng.uniform(-a, a, size=self._dim)
 
     def _draw_hold(self) -> int:
-        return max(1, math.ceil(self._rng.exponential(self.hold) / self._dt))
+        return math.ceil(self._rng.exponential(self.hold) / self._dt) or 1
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
         # The segments as (value, length) and one np.repeat: a chunk holds ~size * dt / hold
         # segments, and a NumPy call per segment would cost more than its two draws.
         rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
+        uniform, exponential, ceil = rng.uniform, rng.exponential, math.ceil
         values: list[float | FloatArray] = []
         lengths: list[int] = []
         left, current = self._left, self._current
-        k = 0
-        while k < size:
-            take = left if left < size - k else size - k
+        k = size
+        while left < k:  # the segments that end inside this chunk
             values.append(current)
-            lengths.append(take)
-            k += take
-            left -= take
-            if left == 0:
-                current = rng.uniform(-a, a) if dim == 1 else rng.uniform(-a, a, size=dim)
-                # math.ceil of the same float64 as np.ceil, without a NumPy call.
-                left = max(1, math.ceil(rng.exponential(hold) / dt))
+            lengths.append(left)
+            k -= left
+            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
+            left = ceil(exponential(hold) / dt) or 1  # math.ceil, as np.ceil: at least 1 interval
+        values.append(current)  # the segment that the chunk's end cuts (or ends exactly at it)
+        lengths.append(k)
+        left -= k
+        if left == 0:
+            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
+            left = ceil(exponential(hold) / dt) or 1
         self._left, self._current = left, current
         return np.repeat(np.array(values, dtype=np.float64).reshape(-1, dim), lengths, axis=0)
 

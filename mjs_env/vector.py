@@ -47,6 +47,11 @@ __all__ = ["MJSISMVectorEnv", "expm_stack", "INFO_KEYS"]
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+# Reductions as bare ufunc calls: ndarray.max()/.any() go through two Python wrappers each, which on
+# arrays of a thousand copies costs as much as the reduction.
+_max = np.maximum.reduce
+_any = np.logical_or.reduce
+
 # The info keys of the single env, in its order.
 INFO_KEYS = ("t", "mode", "h", "d", "y", "y_d", "e", "y_h", "u", "u_raw", "x_bar", "sigma", "jumps",
              "cost")
@@ -230,6 +235,10 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._e_rows = range(self._rows["e"].start, self._rows["e"].stop)
         self._u_rows = range(sim.u_slice.start, sim.u_slice.stop)
         self._n_xbar = tables.n_x_bar
+        # The info arrays that are rows of R (the others are t, mode, u_raw, jumps and cost).
+        self._info_rows = (self._rows["h"], sim.d_slice, self._rows["y"], self._rows["y_d"],
+                           self._rows["e"], sim.y_h_slice, sim.u_slice, sim.x_bar_slice,
+                           sim.sigma_slice)
         self._bound, self._bound2 = tables.divergence_bound, tables.divergence_bound2
         # No copy with norm^2 below this is within 1e-9 of the bound^2 (the hypot re-check zone).
         self._near_lo = self._bound2 * (1.0 - 2e-9)
@@ -347,7 +356,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max, u_max)
             # (both round the same product, and the clipped values are exact).
             u_raw = np.multiply(a, self.u_max, dtype=np.float64)
-            np.clip(u_raw.T, -self.u_max, self.u_max, out=S[sim.u_slice])
+            u = S[sim.u_slice]
+            np.minimum(u_raw.T, self.u_max, out=u)
+            np.maximum(u, -self.u_max, out=u)
             k = self._k
             if self._chunked:
                 didx = self._didx
@@ -355,7 +366,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     didx[reset_ix] = self._dbase[reset_ix]
                 if self._d_left <= 0:
                     self._refill(np.flatnonzero(didx - self._dbase >= CHUNK))
-                    self._d_left = CHUNK - int((didx - self._dbase).max())
+                    self._d_left = CHUNK - int(_max(didx - self._dbase))
                 np.take(self._dbuf, didx, axis=1, out=S[sim.d_slice])
                 didx += 1
                 self._d_left -= 1
@@ -369,7 +380,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             if reset_ix is not None:
                 jump[reset_ix] = False
             jumps = np.zeros(N, dtype=np.int64)
-            jump_ix = np.flatnonzero(jump)
+            jump_ix = jump.nonzero()[0]
             multi = None
             if jump_ix.size and not self.bitwise:
                 multi = self._first_jumps(jump_ix, S, t, jumps)
@@ -381,7 +392,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             self._k = k = k + 1
             X = R[: self._n_xbar]
             norm2 = np.einsum("ij,ij->j", X, X)
-            any_div = not norm2.max() < self._near_lo  # (a NaN max lands here too)
+            any_div = not _max(norm2) < self._near_lo  # (a NaN max lands here too)
             if not any_div:  # the common case: every copy well inside the bound
                 diverged = np.zeros(N, dtype=bool)
             else:
@@ -391,7 +402,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 near = np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2)
                 for i in near.tolist():
                     diverged[i] = not math.hypot(*X[:, i].tolist()) <= self._bound
-                any_div = bool(diverged.any())
+                any_div = bool(_any(diverged))
             tb = self.tables
             cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
                     + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
@@ -404,13 +415,13 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 for arr in (diverged, cost, reward, u_raw, jumps):
                     arr[reset_ix] = 0
             self._S = R[:ns]
-            obs, info = self._build(R, u_raw, jumps, cost, diverged)
+            obs, info = self._build(R, u_raw, jumps, cost, diverged, any_div)
             terminated = diverged
-            if self.max_episode_steps is not None:
+            if self.max_episode_steps is not None and _max(k) >= self.max_episode_steps:
                 truncated = k >= self.max_episode_steps
-                done = terminated | truncated if any_div else truncated.copy()
-                any_done = bool(done.any())
-            else:
+                done = terminated | truncated
+                any_done = True
+            else:  # nobody at the time limit (one reduction instead of a comparison and an any)
                 truncated = np.zeros(N, dtype=bool)
                 done, any_done = terminated.copy(), any_div
             if self.autoreset_mode is AutoresetMode.SAME_STEP:
@@ -539,7 +550,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             return ix, mode_a, t0, t_jump, t_end
         one: IntArray | slice = slice(None)
         rest = None
-        if more.any():
+        if _any(more):
             one = np.flatnonzero(~more)
             m = np.flatnonzero(more)
             rest = ix[m], mode_a[m], t0[m], t_jump[m], t_end[m]
@@ -643,9 +654,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                       ) -> FloatArray:
         """``F_b(-tau) F_a(tau) s`` per row of ``s`` (K, n_s), ``0 <= tau <= dt``, from the table."""
         assert self._H is not None
-        j = (tau * (1.0 / self._grid_h)).astype(np.int64)
-        np.minimum(j, self._grid_n, out=j)
-        r = tau - j * self._grid_h
+        # tau = j h + r exactly (divmod's remainder is exact); j <= grid_n since tau <= dt.
+        q, r = np.divmod(tau, self._grid_h)
+        j = q.astype(np.int64)
         K, ns = s.shape
         Y = np.matmul(self._H[mode_a, mode_b, j], s[:, :, None]).reshape(K, -1, ns)
         w = r[:, None] ** self._H_powers
@@ -720,30 +731,32 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         R[ns:, ix] = np.matmul(self._out[starts.mode0], S0[:, :, None])[:, :, 0].T
 
     def _build(self, R: FloatArray, u_raw: FloatArray, jumps: IntArray, cost: FloatArray,
-               diverged: NDArray[np.bool_]) -> tuple[NDArray[np.float32], dict[str, Any]]:
+               diverged: NDArray[np.bool_], any_div: bool | None = None
+               ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Observations and the batched info dict from the stacked ``R = [state; outputs]``."""
-        sim, rows = self.sim, self._rows
         if self._k_cont < self._k_obs:  # the one-hot mode rows of R (zero in out and out_F)
             np.equal(self._mode_ids, self._mode, out=R[self._mode_rows])
         obs = np.ascontiguousarray(R[self._obs_all].T, dtype=np.float32)
-        if diverged.any():  # the bounds hold by construction while ||x_bar|| <= divergence_bound
+        if any_div or (any_div is None and _any(diverged)):
+            # The bounds hold by construction while ||x_bar|| <= divergence_bound.
             d_ix = np.flatnonzero(diverged)
             obs[d_ix] = np.clip(np.nan_to_num(obs[d_ix], nan=0.0), self.tables.obs_low,
                                 self.tables.obs_high)
         m = self._all
+        h, d, y, y_d, e, y_h, u, x_bar, sigma = self._info_rows
         info: dict[str, Any] = {
             "t": self._k * self.dt, "_t": m,
             "mode": self._mode.copy(), "_mode": m,
-            "h": R[rows["h"]].T, "_h": m,
-            "d": R[sim.d_slice].T, "_d": m,
-            "y": R[rows["y"]].T, "_y": m,
-            "y_d": R[rows["y_d"]].T, "_y_d": m,
-            "e": R[rows["e"]].T, "_e": m,
-            "y_h": R[sim.y_h_slice].T, "_y_h": m,
-            "u": R[sim.u_slice].T, "_u": m,
+            "h": R[h].T, "_h": m,
+            "d": R[d].T, "_d": m,
+            "y": R[y].T, "_y": m,
+            "y_d": R[y_d].T, "_y_d": m,
+            "e": R[e].T, "_e": m,
+            "y_h": R[y_h].T, "_y_h": m,
+            "u": R[u].T, "_u": m,
             "u_raw": u_raw, "_u_raw": m,
-            "x_bar": R[sim.x_bar_slice].T, "_x_bar": m,
-            "sigma": R[sim.sigma_slice].T, "_sigma": m,
+            "x_bar": R[x_bar].T, "_x_bar": m,
+            "sigma": R[sigma].T, "_sigma": m,
             "jumps": jumps, "_jumps": m,
             "cost": cost, "_cost": m,
         }
