@@ -29,7 +29,7 @@ __all__ = ["COMMANDS", "build_parser", "main", "write_json"]
 COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("benchmarks.compare", "compare policies against the ISM expert on paired seeds"),
     "simulate": ("benchmarks.simulate", "run one seeded episode with a chosen policy, plot it"),
-    "throughput": ("benchmarks.throughput", "time env steps/s against Gymnasium's Pendulum-v1"),
+    "throughput": ("benchmarks.speed.throughput", "time env steps/s against Gymnasium's Pendulum-v1"),
     "synthesize": ("baselines.synthesize_cmd", "solve the observer/controller LMIs for the paper plant"),
     "paper": ("benchmarks.paper", "reproduce Section 6 of the paper: figures and summary.json"),
     "train": ("agents.train", "train an RL agent (PPO, SAC, TD3) on MJS-ISM-v0"),

@@ -5,7 +5,7 @@ actions drawn before the timed loop, reset on episode end inside the loop, and t
 several repeats so that machine noise hits both alike. The figure reported is the median over repeats
 of steps/s, and the median of the per-repeat ratios.
 
-Run ``mjs-ism throughput`` or ``python -m benchmarks.throughput``.
+Run ``mjs-ism throughput`` or ``python -m benchmarks.speed.throughput``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 
 import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
 
-__all__ = ["add_arguments", "run", "time_env"]
+__all__ = ["add_arguments", "main", "run", "time_env"]
 
 
 def time_env(env_id: str, steps: int, seed: int = 0, **kwargs: Any) -> float:
@@ -78,7 +78,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
-if __name__ == "__main__":
-    from mjs_ism.cli import main
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.speed.throughput``: the same as ``mjs-ism throughput`` (no ``--json``)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.throughput",
+                                     description=(__doc__ or "").split("\n\n")[0])
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        run(args)
+    except ValueError as exc:
+        parser.error(str(exc))
+    return 0
 
-    raise SystemExit(main(["throughput", *__import__("sys").argv[1:]]))
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,15 +1,18 @@
 """Throughput of the batched :class:`~mjs_env.vector.MJSISMVectorEnv` on one core.
 
 Compares env-steps/s of the batched env at N = 1, 64, 1024 copies (its default batched mode and its
-``bitwise`` mode) with the single env (``gym.make``) and with ``SyncVectorEnv`` of 8 single envs.
+``bitwise`` mode) with the single env (``gym.make``), with ``SyncVectorEnv`` of 8 single envs and with
+Gymnasium's ``Pendulum-v1`` (``gym.make``, single env), all in one process, and prints the ratio of
+the default batched env at N = 1024 to ``Pendulum-v1`` (the figure of issue 10: floor 50, goal 100).
 Every variant runs the same workload: random actions drawn before the timed loop, the registered
-1000-step horizon, autoresets (or resets) inside the loop. The variants alternate over the repeats
+1000-step horizon, autoresets (or resets) inside the loop; the batched env runs at least 1200 batched
+steps, so every copy's episode ends and autoresets at least once. The variants alternate over the repeats
 so that machine noise hits all alike; the figure is the median over repeats (the best is printed
 too). The bare cost of the batched step's matrix products (the same products on the same arrays,
 nothing else) is timed alike and the step's time is reported as a multiple of it.
 
 One core: ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS``/``MKL_NUM_THREADS`` are set to 1 before
-NumPy is imported when this module is run as ``python -m benchmarks.vector_throughput``; if NumPy
+NumPy is imported when this module is run as ``python -m benchmarks.speed.vector_throughput``; if NumPy
 was imported before (e.g. from another program), the result says ``"threads_pinned": false``.
 
 ``--ppo STEPS`` additionally trains PPO for STEPS env steps on the batched env (SB3 adapter) and on
@@ -28,7 +31,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import functools  # noqa: E402
-import json  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -38,13 +40,14 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mjs_env  # noqa: E402,F401  (registers MJS-ISM-v0)
-from mjs_env.registration import MAX_EPISODE_STEPS  # noqa: E402
+from mjs_env.jsonio import write_json  # noqa: E402
+from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0  # noqa: E402
 from mjs_env.vector import MJSISMVectorEnv  # noqa: E402
 
-__all__ = ["add_arguments", "main", "run", "time_batched", "time_bare_products", "time_single",
-           "time_sync", "train_ppo_pair"]
+__all__ = ["add_arguments", "main", "run", "time_bare_products", "time_batched", "time_pendulum",
+           "time_single", "time_sync", "train_ppo_pair"]
 
-TEST_SEED = 1_000_000  # held-out evaluation seeds, as in agents.train / benchmarks.compare
+RATIO_N = 1024  # the batched env's size in the headline ratio to Pendulum-v1
 
 
 def _actions(steps: int, n: int, seed: int) -> np.ndarray:
@@ -78,10 +81,13 @@ def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> tu
     return timer.rates(n * steps)
 
 
-def time_single(steps: int, seed: int = 0) -> tuple[float, float]:
-    """Steps/s (wall, CPU) of ``gym.make("MJS-ISM-v0")``, reset on episode end inside the loop."""
-    env = gym.make("MJS-ISM-v0")
-    actions = _actions(steps, 1, seed)[:, 0]
+def time_single(steps: int, seed: int = 0, env_id: str = "MJS-ISM-v0") -> tuple[float, float]:
+    """Steps/s (wall, CPU) of ``gym.make(env_id)``, reset on episode end inside the loop."""
+    env = gym.make(env_id)
+    space = env.action_space
+    assert isinstance(space, gym.spaces.Box)
+    actions = np.random.default_rng(seed).uniform(space.low, space.high,
+                                                  (steps, *space.shape)).astype(space.dtype)
     env.reset(seed=seed)
     step, reset = env.step, env.reset
     with _Timer() as timer:
@@ -90,6 +96,11 @@ def time_single(steps: int, seed: int = 0) -> tuple[float, float]:
             if terminated or truncated:
                 reset()
     return timer.rates(steps)
+
+
+def time_pendulum(steps: int, seed: int = 0) -> tuple[float, float]:
+    """Steps/s (wall, CPU) of Gymnasium's ``gym.make("Pendulum-v1")``, the same loop as the single env."""
+    return time_single(steps, seed, env_id="Pendulum-v1")
 
 
 def time_sync(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
@@ -105,14 +116,31 @@ def time_sync(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
 
 
 def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
-    """CPU seconds per call of the batched step's matrix products alone (same operands and calls)."""
+    """CPU seconds per call of the batched step's matrix products alone, on random states.
+
+    The default mode's product: one ``[out_F[0], out_F[1], ...] @ W`` over the modes' blocks (the
+    tables of :func:`mjs_env.env.step_tables`); bitwise: one ``out_F[mode] @ s`` per copy.
+    """
     env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
-    env.reset(seed=seed)
-    S = env._S.copy()
-    product = env._product
+    out_F = env.tables.out_F
+    n_modes, _, ns = out_F.shape
+    rng = np.random.default_rng(seed)
+    if bitwise:
+        S = rng.normal(size=(n, ns, 1))
+        mode = rng.integers(0, n_modes, n)
+        F = out_F[mode]
+
+        def product() -> None:
+            np.matmul(F, S)
+    else:
+        F_blocks = np.ascontiguousarray(np.concatenate(list(out_F), axis=1))
+        W = rng.normal(size=(n_modes * ns, n))
+
+        def product() -> None:
+            F_blocks @ W
     with _Timer() as timer:
         for _ in range(steps):
-            product(S)
+            product()
     return timer.cpu / steps
 
 
@@ -131,13 +159,14 @@ def throughput(sizes: list[int], steps: int, repeats: int, seed: int, sync_n: in
                ) -> dict[str, Any]:
     """Time every variant ``repeats`` times, alternating; medians and bests of env-steps/s."""
     variants: dict[str, Callable[[int], tuple[float, float]]] = {
+        "pendulum": lambda r: time_pendulum(steps, seed + r),
         "single": lambda r: time_single(steps, seed + r),
         f"sync{sync_n}": lambda r: time_sync(sync_n, max(1, steps // sync_n), seed + r),
     }
     for n in sizes:
-        # At least 2 episodes' worth of env steps per copy for N = 1, at least 1.5 horizons for
-        # large N, so that autoresets are inside the timed loop.
-        batched_steps = max(int(1.5 * MAX_EPISODE_STEPS), steps // n)
+        # At least 1.2 horizons (1200 steps), so that every copy's episode ends and autoresets
+        # inside the timed loop; small N run as many env steps as the single env.
+        batched_steps = max(int(1.2 * MAX_EPISODE_STEPS), steps // n)
         for bitwise in (False, True):
             name = f"batched{n}" + ("_bitwise" if bitwise else "")
             variants[name] = functools.partial(_time_batched_repeat, n, batched_steps, seed, bitwise)
@@ -150,7 +179,16 @@ def throughput(sizes: list[int], steps: int, repeats: int, seed: int, sync_n: in
             wall, cpu = samples[name][-1]
             print(f"  repeat {r + 1}/{repeats} {name:>20}: {wall:>13,.0f} env-steps/s wall, "
                   f"{cpu:>13,.0f} per CPU s", flush=True)
-    return {name: _summary(v) for name, v in samples.items()}
+    out = {name: _summary(v) for name, v in samples.items()}
+    # The headline: per repeat, the default batched env at N = 1024 over Pendulum-v1 (CPU rates, so
+    # that waiting for a busy core does not count), and the median of those ratios.
+    key = f"batched{RATIO_N}"
+    if key in samples:
+        ratios = [b[1] / p[1] for b, p in zip(samples[key], samples["pendulum"], strict=True)]
+        walls = [b[0] / p[0] for b, p in zip(samples[key], samples["pendulum"], strict=True)]
+        out["ratio_vs_pendulum"] = {"variant": key, "median": statistics.median(ratios),
+                                    "all": ratios, "wall_median": statistics.median(walls)}
+    return out
 
 
 def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes: int = 10,
@@ -158,7 +196,7 @@ def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes
     """PPO on the batched env (SB3 adapter) and on DummyVecEnv of the single env, same seeds.
 
     Both use the same hyperparameters and seed; each trained policy is scored on the single env
-    (``DummyVecEnv``) over ``eval_episodes`` held-out episodes from ``TEST_SEED``. The episode
+    (``DummyVecEnv``) over ``eval_episodes`` held-out episodes from ``TEST_SEED0``. The episode
     cost is minus the return.
     """
     import torch
@@ -185,7 +223,7 @@ def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes
         model.learn(timesteps)
         elapsed = time.perf_counter() - t0
         eval_env = DummyVecEnv([lambda: Monitor(gym.make("MJS-ISM-v0"))])
-        eval_env.seed(TEST_SEED)
+        eval_env.seed(TEST_SEED0)
         returns, _ = evaluate_policy(model, eval_env, n_eval_episodes=eval_episodes,
                                      deterministic=True, return_episode_rewards=True)
         costs = [-float(r) for r in np.atleast_1d(returns)]
@@ -202,7 +240,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024],
                         help="numbers of copies of the batched env (default 1 64 1024)")
     parser.add_argument("--steps", type=int, default=20000,
-                        help="single-env steps per repeat; the batched env runs max(1500, "
+                        help="single-env steps per repeat; the batched env runs max(1200, "
                              "steps / N) batched steps (default 20000)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the actions and resets")
@@ -240,31 +278,39 @@ def _run_throughput(args: argparse.Namespace, result: dict[str, Any]) -> None:
             t_step = n / thr[name]["cpu_median"]
             bare[name] = {"bare_product_s": t_bare, "step_s": t_step, "ratio": t_step / t_bare}
     result["bare_products"] = bare
-    single = thr["single"]["cpu_median"]
+    single, pend = thr["single"]["cpu_median"], thr["pendulum"]["cpu_median"]
     print("\nmedians over repeats; 'per CPU s' divides by the process CPU time (what one idle core "
           "would take)")
-    print(f"{'variant':>20} {'wall /s':>13} {'per CPU s':>13} {'x single':>9} {'step/products':>14}")
+    print(f"{'variant':>20} {'wall /s':>13} {'per CPU s':>13} {'x single':>9} {'x Pendulum':>11} "
+          f"{'step/products':>14}")
     for name, v in thr.items():
+        if name == "ratio_vs_pendulum":
+            continue
         ratio = f"{bare[name]['ratio']:.1f}" if name in bare else "-"
         print(f"{name:>20} {v['median']:>13,.0f} {v['cpu_median']:>13,.0f} "
-              f"{v['cpu_median'] / single:>9.1f} {ratio:>14}")
+              f"{v['cpu_median'] / single:>9.1f} {v['cpu_median'] / pend:>11.1f} {ratio:>14}")
+    if "ratio_vs_pendulum" in thr:
+        r = thr["ratio_vs_pendulum"]
+        print(f"\nbatched env, N = {RATIO_N}, over Pendulum-v1 (same process, per CPU s, median of "
+              f"{len(r['all'])} repeats): {r['median']:.1f}x (wall clock {r['wall_median']:.1f}x); "
+              "issue 10: floor 50x, goal 100x")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.vector_throughput",
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.vector_throughput",
                                      description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     parser.add_argument("--json", metavar="PATH", help="also write the result dict as JSON")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     args = parser.parse_args(argv)
+    if args.json and os.path.exists(args.json) and not args.force:
+        parser.error(f"--json: {args.json} exists; pass --force to overwrite it")
     try:
         result = run(args)
     except ValueError as exc:
         parser.error(str(exc))
     if args.json:
-        if os.path.exists(args.json):
-            parser.error(f"--json: {args.json} exists; not overwriting it")
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=2)
+        write_json(args.json, result, force=args.force, name="--json")
     return 0
 
 
