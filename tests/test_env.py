@@ -264,3 +264,210 @@ def test_python_m_mjs_env_help() -> None:
     out = subprocess.run([sys.executable, "-m", "mjs_env", "--help"], capture_output=True, text=True,
                          timeout=60, check=True)
     assert "throughput" in out.stdout and "compare" in out.stdout
+
+
+# ---------------------------------------------------------------- issue 11: refused, never guessed
+@pytest.mark.parametrize("name", ["observe_mode", "random_mode0"])
+@pytest.mark.parametrize("value", ["False", "no", 0, 1, None])
+def test_bool_keywords_refuse_strings_and_ints(name: str, value: object) -> None:
+    # bool("False") is True: accepting it would observe the mode the user switched off.
+    with pytest.raises(TypeError, match=name):
+        MJSISMEnv(**{name: value})
+
+
+@pytest.mark.parametrize("value", [True, "30", [30, 40], np.array([30.0])])
+def test_y_h_refuses_bools_strings_and_sequences(value: object) -> None:
+    with pytest.raises(TypeError, match=r"y_h: expected a finite float"):
+        MJSISMEnv(y_h=value)  # type: ignore[arg-type]
+    assert float(MJSISMEnv(y_h=np.float32(12.5)).plant.y_h[0]) == 12.5
+
+
+def test_reset_options_refuse_unknown_keys() -> None:
+    env = MJSISMEnv()
+    with pytest.raises(ValueError, match=r"options: unknown key\(s\) \['bogus', 'y_h'\]"):
+        env.reset(seed=0, options={"y_h": 10, "bogus": 1})
+    with pytest.raises(TypeError, match="options: expected a dict or None"):
+        env.reset(seed=0, options=[("y_h", 10)])  # type: ignore[arg-type]
+    a, _ = env.reset(seed=0, options={})
+    b, _ = env.reset(seed=0, options=None)
+    assert np.array_equal(a, b)
+
+
+def test_stepping_after_termination_raises_until_reset() -> None:
+    env = gym.make("MJS-ISM-v0", divergence_bound=200.0)
+    env.reset(seed=0)
+    for _ in range(1000):
+        _, reward, terminated, _, info = env.step(np.ones(1, dtype=np.float32))
+        if terminated:
+            break
+    assert terminated and reward <= -1000.0
+    t_end = info["t"]
+    for _ in range(2):  # no second penalty, no advancing clock: an error each time
+        with pytest.raises(RuntimeError, match=r"terminated.*call reset\(\)"):
+            env.step(np.ones(1, dtype=np.float32))
+    assert env.unwrapped._k * env.unwrapped.dt == pytest.approx(t_end)  # type: ignore[attr-defined]
+    env.reset(seed=1)
+    assert env.step(np.zeros(1, dtype=np.float32))[4]["t"] == pytest.approx(0.01)
+
+
+def test_reset_observation_lies_in_the_space_for_any_x0_range() -> None:
+    env = MJSISMEnv(x0_range=1e6)
+    far = 0
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        assert env.observation_space.contains(obs), seed
+        far += np.max(np.abs(info["x_bar"][:4])) > 1e4  # starts beyond divergence_bound
+    assert far >= 15
+    # The widened bound covers the largest start; the default bounds are unchanged.
+    assert float(env.observation_space.high[0]) >= 2.0 * 2.0 * 1e6 / 100.0
+    d_norm = max(np.linalg.norm(D, 2) for D in mjs_env.paper_plant().D)
+    default = MJSISMEnv().observation_space.high[0]
+    assert default == np.float32(2.0 * (d_norm * 1e4 + 30.0) / 100.0)
+
+
+@pytest.mark.parametrize(("kwargs", "rate"), [({"dt": 1e6}, "2"), ({"dt": 1e4}, "2"),
+                                              ({"dt": 0.4, "rate_scale_range": (1.0, 2000.0)}, "4000")])
+def test_a_step_with_too_many_expected_jumps_is_refused(kwargs: dict, rate: str) -> None:
+    import time
+
+    from mjs_env.vector import MJSISMVectorEnv
+
+    t0 = time.perf_counter()
+    for make in (MJSISMEnv, lambda **kw: MJSISMVectorEnv(num_envs=2, **kw)):
+        with pytest.raises(ValueError, match=rf"dt: .* exit rate {rate} 1/s .*at most 1000"):
+            make(**kwargs)
+    assert time.perf_counter() - t0 < 5.0
+    MJSISMEnv(dt=0.4, rate_scale_range=(1.0, 1000.0))  # 800 expected jumps: accepted
+
+
+def test_divergence_bound_has_a_documented_maximum() -> None:
+    with pytest.raises(ValueError, match=r"divergence_bound: expected a finite float > 0 and <= 1e\+30"):
+        MJSISMEnv(divergence_bound=1e300)
+    env = MJSISMEnv(divergence_bound=1e30)
+    assert np.all(np.isfinite(env.observation_space.high))
+    with pytest.raises(ValueError, match="float32 range"):
+        MJSISMEnv(divergence_bound=1e30, obs_scale=1e-10)
+
+
+@pytest.mark.parametrize("action", ["abc", None, ["a"], np.array(["0.5"]), [[0.1], [0.2, 0.3]],
+                                    np.array([True])])
+def test_non_numeric_actions_name_the_action(action: object) -> None:
+    env = MJSISMEnv()
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match=r"action: expected a numeric array of shape \(1,\)"):
+        env.step(action)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------- issue 10: the public API both envs are built on
+def _old_reset_draws(rng: np.random.Generator, s: mjs_env.env.EnvSettings) -> dict:
+    """The reset draws as MJSISMEnv.reset spelled them before draw_episode_starts (the reference)."""
+    plant = s.plant
+    child = np.random.SeedSequence(int(rng.integers(0, 2**63))).spawn(3)
+    init, chain, dist = (np.random.default_rng(c) for c in child)
+    out = {"x0": plant.x0 + init.uniform(-s.x0_range, s.x0_range, plant.n_states),
+           "sigma0": plant.sigma0 + init.uniform(-s.sigma0_range, s.sigma0_range, plant.n_exo),
+           "y_h": (np.full(plant.n_outputs, init.uniform(*s.y_h_range)) if s.y_h_range is not None
+                   else np.array(plant.y_h, dtype=np.float64)),
+           "scale": init.uniform(*s.rate_scale_range) if s.rate_scale_range is not None else None}
+    if s.random_mode0:
+        p = np.clip(plant.stationary_distribution(), 0.0, None)
+        out["mode0"] = int(init.choice(plant.n_modes, p=p / p.sum()))
+    else:
+        out["mode0"] = plant.mode0
+    out["chain"] = chain.random(5)
+    out["dist"] = dist.random(5)
+    return out
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"x0_range": 3.0, "sigma0_range": 0.2, "random_mode0": True,
+                                         "y_h_range": (10.0, 50.0), "rate_scale_range": (0.5, 2.0)},
+                                    {"y_h_range": (20.0, 21.0)}])
+@pytest.mark.parametrize("K", [1, 3, 40])
+def test_draw_episode_starts_reproduces_the_reference_draws_for_any_batch(kwargs: dict, K: int) -> None:
+    from mjs_env.env import draw_episode_starts, validate_settings
+
+    s = validate_settings(**kwargs)
+    seeds = [0, 1, 2**31 - 1, 123456789][: max(1, min(K, 4))] + list(range(100, 100 + K))[: max(0, K - 4)]
+    ref = [_old_reset_draws(np.random.default_rng(seed), s) for seed in seeds]
+    for generators in (None, ([np.random.default_rng(9) for _ in seeds],
+                              [np.random.default_rng(9) for _ in seeds])):
+        starts = draw_episode_starts([np.random.default_rng(seed) for seed in seeds], s,
+                                     generators=generators)
+        assert len(starts) == len(seeds)
+        for k, r in enumerate(ref):
+            assert np.array_equal(starts.x0[k], r["x0"]) and np.array_equal(starts.sigma0[k], r["sigma0"])
+            assert np.array_equal(starts.y_h[k], r["y_h"]) and int(starts.mode0[k]) == r["mode0"]
+            if r["scale"] is None:
+                assert starts.rate_scale is None
+                assert starts.generator_matrix(k, s.plant) is s.plant.Pi
+            else:
+                assert starts.rate_scale is not None and starts.rate_scale[k] == r["scale"]
+            assert np.array_equal(starts.chain_rngs[k].random(5), r["chain"])
+            assert np.array_equal(starts.dist_rngs[k].random(5), r["dist"])
+
+
+def test_batched_seed_hash_is_numpys_seed_sequence() -> None:
+    from mjs_env.env import _seed_pcg64, _spawned_seed_words
+
+    entropy = [0, 1, 2**32 - 1, 2**32, 2**63 - 1, 2**64 - 1, *np.random.default_rng(3).integers(0, 2**63, 30)]
+    words = _spawned_seed_words([int(e) for e in entropy], (0, 1, 2))
+    g = np.random.default_rng(0)
+    for k, e in enumerate(entropy):
+        for c, child in enumerate(np.random.SeedSequence(int(e)).spawn(3)):
+            assert np.array_equal(words[k, c], child.generate_state(4, np.uint64)), (e, c)
+            _seed_pcg64(g, words[k, c].tolist())
+            assert g.bit_generator.state == np.random.PCG64(child).state
+    # The anti-test: a different spawn key gives other words.
+    assert not np.array_equal(_spawned_seed_words([5], (3,))[0, 0],
+                              np.random.SeedSequence(5).spawn(3)[2].generate_state(4, np.uint64))
+
+
+def test_step_tables_are_read_only_and_shared_by_both_envs() -> None:
+    from mjs_env.vector import MJSISMVectorEnv
+
+    env = MJSISMEnv()
+    t = env.tables
+    for arr in (t.out, t.out_F, t.obs_low, t.obs_high):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[(0,) * arr.ndim] = 1.0
+    assert t.out_F.shape == (2, t.n_s + t.out.shape[1], t.n_s) and t.mode_start == 7
+    np.testing.assert_allclose(t.out_F[:, t.n_s:], t.out @ t.sim.F, rtol=0, atol=0)
+    vec = MJSISMVectorEnv(num_envs=2)
+    assert vec.tables.out_F.tobytes() == t.out_F.tobytes()
+    assert vec.settings is vec.single_env.settings and vec.tables is vec.single_env.tables
+
+
+def test_vector_env_reads_no_private_attribute_of_another_object() -> None:
+    import ast
+    import inspect
+
+    import mjs_env.vector
+
+    tree = ast.parse(inspect.getsource(mjs_env.vector))
+    bad = [f"line {node.lineno}: {ast.unparse(node)}" for node in ast.walk(tree)
+           if isinstance(node, ast.Attribute) and node.attr.startswith("_")
+           and not node.attr.startswith("__")
+           and not (isinstance(node.value, ast.Name) and node.value.id == "self")]
+    assert bad == []
+
+
+def test_mode_chain_restart_and_disturbance_chunks_are_the_constructor_and_value() -> None:
+    from mjs_env.disturbances import CHUNK, make_disturbance
+    from mjs_env.markov import ModeChain
+
+    Pi = mjs_env.paper_plant().Pi
+    fresh = ModeChain(Pi, np.random.default_rng(4), 1)
+    again = ModeChain(Pi, np.random.default_rng(0), 0)
+    again.jump()
+    again.restart(np.random.default_rng(4), 1)
+    for _ in range(20):
+        assert (fresh.next_time, fresh.next_mode) == (again.next_time, again.next_mode)
+        assert fresh.jump() == again.jump()
+    for kind in ("none", "sinusoid", "piecewise", "noise"):
+        a, b = make_disturbance(kind), make_disturbance(kind)
+        a.reset(np.random.default_rng(2), 1, 0.01)
+        b.reset(np.random.default_rng(2), 1, 0.01)
+        for k in (0, 5, CHUNK - 1, CHUNK, 3 * CHUNK + 7):
+            k0, values = b.chunk_at(k)
+            assert values.shape == (CHUNK, 1) and not values.flags.writeable
+            assert np.array_equal(values[k - k0], a.value(k)), (kind, k)
