@@ -598,14 +598,15 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``Box(-1, 1, (p,), float32)`` with ``p = 1`` for the paper plant. The applied input is
     ``u = clip(a, -1, 1) * u_max`` (``u_max = 100`` by default). Actions outside [-1, 1] are clipped,
     and ``info["u_raw"] = a * u_max`` reports the unclipped value. An action of the wrong shape or
-    with a NaN/inf raises ``ValueError``.
+    with a NaN/inf raises ``ValueError``; a non-numeric one (a string, None, bools) ``TypeError``.
 
     ## Observation Space
 
-    ``Box(-b, b, (k,), float32)`` with ``b = 2 (max(1, ||D_i||) divergence_bound + max|y_h|) /
-    obs_scale`` (518 by default; the mode entries lie in [0, 1]). Every continuous entry is its
-    physical value divided by ``obs_scale`` (100 by default); values are clipped to the bounds,
-    which only happens on the step that diverges. With ``observation="state"`` (default) and the paper plant:
+    ``Box(-b, b, (k,), float32)`` with ``b = 2 (max(1, ||D_i||) R + max|y_h|) / obs_scale`` and
+    ``R = max(divergence_bound, max ||x(0)||)``, the largest start ``x0_range`` allows (518 by
+    default; the mode entries lie in [0, 1]). Every continuous entry is its physical value divided by
+    ``obs_scale`` (100 by default). Reset observations always lie inside; step observations are
+    clipped to the bounds, which only happens on the step that diverges. With ``observation="state"`` (default) and the paper plant:
 
     | Index | Observation                               | Unit      |
     |-------|-------------------------------------------|-----------|
@@ -641,6 +642,9 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``terminated`` is True only on divergence: a non-finite state or ``||x_bar||_2`` above
     ``divergence_bound`` (1e4). The time limit (1000 steps = 10 s by default, ``max_episode_steps``)
     is reported as ``truncated`` by Gymnasium's ``TimeLimit``; the env itself never truncates.
+    After ``terminated``, ``step`` raises ``RuntimeError`` until ``reset()`` (Gymnasium's convention:
+    a diverged episode is over; stepping on would charge the penalty again). ``reset`` takes no
+    ``options``: None or ``{}``, and any key raises ``ValueError``.
 
     ## Info
 
@@ -662,6 +666,11 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``plant`` is an :class:`~mjs_env.plant.MJSPlant` (default :func:`~mjs_env.plant.paper_plant`);
     ``disturbance`` is ``"none"``, ``"sinusoid"``, ``"piecewise"`` (random piecewise-constant, mean
     hold 1 s) or ``"noise"`` (band-limited), or a :class:`~mjs_env.disturbances.Disturbance`.
+    Numbers must be ints or floats (``"0.01"``, ``True`` and lists are refused with ``TypeError``),
+    ``observe_mode`` and ``random_mode0`` bools (``"False"`` is refused, not read as True). Limits:
+    ``divergence_bound <= 1e30`` (:data:`MAX_DIVERGENCE_BOUND`), and ``dt`` times the largest exit
+    rate ``max_i(-Pi_ii)`` (times ``rate_scale_range``'s high end) at most 1000 expected jumps per
+    step (:data:`MAX_JUMPS_PER_STEP`), which bounds the work of one step (ValueError otherwise).
 
     ## Version History
 
