@@ -419,7 +419,7 @@ _INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38
 _MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
 _M32, _M128 = 0xFFFFFFFF, (1 << 128) - 1
 _PCG64_MULT = 0x2360ED051FC65DA44385DF649FCCF645
-_BATCH_SEEDING = 8  # from this many episodes on, hashing them together is cheaper
+_BATCH_SEEDING = 16  # from this many episodes on, hashing them together is cheaper (~0.3 ms a call)
 
 
 def _spawned_seed_words(entropy: Sequence[int], children: Sequence[int]) -> NDArray[np.uint64]:
@@ -501,9 +501,11 @@ def draw_episode_starts(
     settings : EnvSettings
         The env's settings.
     generators : (list, list) of PCG64 Generators, optional
-        Existing chain and disturbance generators, one each per episode, re-seeded in place and
-        returned (the batched env keeps one pair per copy instead of building 2 objects per reset).
-        Their ``bit_generator.seed_seq`` is then stale; the draws are those of fresh generators.
+        Existing chain and disturbance generators, one each per episode, that may be re-seeded in
+        place (the batched env keeps one pair per copy instead of building 2 objects per reset):
+        they are when at least 16 episodes are drawn together, else new generators are built. Use
+        the returned ones. A re-seeded generator's ``bit_generator.seed_seq`` is stale; its draws
+        are those of a fresh generator.
 
     Returns
     -------
@@ -521,7 +523,7 @@ def draw_episode_starts(
                              f"{len(chain_rngs)} and {len(dist_rngs)}")
     init_rngs: list[np.random.Generator] = []
     words: list[list[list[int]]] = []
-    hashed = K >= _BATCH_SEEDING or generators is not None
+    hashed = K >= _BATCH_SEEDING
     if hashed:
         if generators is None:
             chain_rngs = [_pcg64_generator() for _ in range(K)]
@@ -606,7 +608,8 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``R = max(divergence_bound, max ||x(0)||)``, the largest start ``x0_range`` allows (518 by
     default; the mode entries lie in [0, 1]). Every continuous entry is its physical value divided by
     ``obs_scale`` (100 by default). Reset observations always lie inside; step observations are
-    clipped to the bounds, which only happens on the step that diverges. With ``observation="state"`` (default) and the paper plant:
+    clipped to the bounds, which only happens on the step that diverges. With
+    ``observation="state"`` (default) and the paper plant:
 
     | Index | Observation                               | Unit      |
     |-------|-------------------------------------------|-----------|

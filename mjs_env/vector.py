@@ -251,12 +251,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._dists: list[Disturbance] = [copy.deepcopy(env.disturbance) for _ in range(N)]
         self._chunked = env.disturbance.chunked
         self._n_d = plant.n_d
-        # Copy i's chunk is _dbuf[:, i * CHUNK : (i + 1) * CHUNK]; _didx[i] indexes the value of its
-        # next step, and no copy reaches the end of its chunk before _d_left more steps.
-        self._dbuf = np.zeros((self._n_d, N * CHUNK if self._chunked else 1))
-        self._dbase = np.arange(N, dtype=np.int64) * CHUNK
+        # Copy i's chunk is _dbuf[:, :, i]; _didx[i] = (k - k0) * N + i indexes the value of its next
+        # step in the flattened (CHUNK, N) buffer: the copies' values of one step lie side by side
+        # (one gather of nearby entries per step), and no copy reaches the end of its chunk before
+        # _d_left more steps.
+        self._dbuf = np.zeros((self._n_d, CHUNK if self._chunked else 1, N))
+        self._dflat = self._dbuf.reshape(self._n_d, -1)
         self._dstart = np.zeros(N, dtype=np.int64)
-        self._didx = self._dbase.copy()
+        self._didx = np.arange(N, dtype=np.int64)
         self._d_left = 0
         # Per copy: the episode stream, and the chain's and disturbance's generators (re-seeded in
         # place at each reset by draw_episode_starts) and the chain (restarted at each reset).
@@ -363,12 +365,12 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             if self._chunked:
                 didx = self._didx
                 if reset_ix is not None:  # their action is ignored: any index of their chunk will do
-                    didx[reset_ix] = self._dbase[reset_ix]
+                    didx[reset_ix] = reset_ix
                 if self._d_left <= 0:
-                    self._refill(np.flatnonzero(didx - self._dbase >= CHUNK))
-                    self._d_left = CHUNK - int(_max(didx - self._dbase))
-                np.take(self._dbuf, didx, axis=1, out=S[sim.d_slice])
-                didx += 1
+                    self._refill(np.flatnonzero(didx >= CHUNK * N))
+                    self._d_left = CHUNK - int(_max(didx)) // N
+                np.take(self._dflat, didx, axis=1, out=S[sim.d_slice])
+                didx += N
                 self._d_left -= 1
             else:
                 skip = set() if reset_ix is None else set(reset_ix.tolist())
@@ -414,6 +416,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 self._reset_rows(reset_ix, [None] * reset_ix.size, R)
                 for arr in (diverged, cost, reward, u_raw, jumps):
                     arr[reset_ix] = 0
+                if any_div:  # the copies just reset may have been the diverged ones
+                    any_div = bool(_any(diverged))
             self._S = R[:ns]
             obs, info = self._build(R, u_raw, jumps, cost, diverged, any_div)
             terminated = diverged
@@ -686,9 +690,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         k = self._k
         for i in ix.tolist():
             k0, buf = self._dists[i].chunk_at(int(k[i]))
-            self._dbuf[:, i * CHUNK : (i + 1) * CHUNK] = buf.T
+            self._dbuf[:, :, i] = buf.T
             self._dstart[i] = k0
-            self._didx[i] = i * CHUNK + int(k[i]) - k0
+            self._didx[i] = (int(k[i]) - k0) * self.num_envs + i
 
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
         """Start a new episode in copies ``ix``: the single env's draws; writes their columns of R."""
@@ -706,8 +710,10 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         nominal = starts.rate_scale is None
         mode0 = starts.mode0.tolist()
         next_times = []
+        chunks = []
         chunked, n_d, dt = self._chunked, self._n_d, self.dt
         for j, i in enumerate(ixl):
+            self._chain_rngs[i], self._dist_rngs[i] = starts.chain_rngs[j], starts.dist_rngs[j]
             if nominal:
                 chain = self._chains[i]
                 chain.restart(starts.chain_rngs[j], mode0[j])
@@ -718,13 +724,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             dist = self._dists[i]
             dist.reset(starts.dist_rngs[j], n_d, dt)
             if chunked:  # the episode's first chunk now (its stream is the disturbance's own)
-                _, buf = dist.chunk_at(0)
-                self._dbuf[:, i * CHUNK : (i + 1) * CHUNK] = buf.T
+                chunks.append(dist.chunk_at(0)[1])
+        if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer, in one copy
+            self._dbuf[:, :, ix] = np.stack(chunks).transpose(2, 1, 0)
         self._mode[ix] = mode0
         self._next_time[ix] = next_times
         self._k[ix] = 0
         self._dstart[ix] = 0
-        self._didx[ix] = self._dbase[ix]
+        self._didx[ix] = ix
         S0 = starts.states(self.sim)
         R[:ns, ix] = S0.T
         # One matrix-vector product per copy, as MJSISMEnv.reset computes it.
