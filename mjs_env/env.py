@@ -795,11 +795,11 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: NDArray[np.float32]
     ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
-        if self._s is None:
+        if self._s is None:  # before the first reset, or after a termination (then _terminated)
+            if self._terminated:
+                raise RuntimeError("MJSISMEnv: the episode terminated (diverged); call reset() "
+                                   "before stepping again")
             raise RuntimeError("MJSISMEnv: call reset() before step()")
-        if self._terminated:
-            raise RuntimeError("MJSISMEnv: the episode terminated (diverged); call reset() before "
-                               "stepping again")
         # Scalar work in plain Python: for a handful of numbers it is several times cheaper than
         # numpy's per-call overhead, and env.step is the hot path of every RL run.
         if type(action) is np.ndarray and action.shape == self._a_shape and action.dtype.kind == "f":
@@ -841,7 +841,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         reward = -cost * self.dt
         if diverged:
             reward -= self.divergence_penalty
-            self._terminated = True
+            self._terminated, self._s = True, None
         obs = self._obs_from(Y, mode, diverged)
         # The unclipped input is the applied one (a view) unless the action left [-1, 1].
         u_raw = s[self._u_sl] if clipped == a_list else np.array([u_max * v for v in a_list])
