@@ -4,7 +4,16 @@ Importing this package registers ``MJS-ISM-v0`` with Gymnasium.
 """
 
 from mjs_env.disturbances import DISTURBANCES, Disturbance, make_disturbance
-from mjs_env.env import EnvConfig, MJSISMEnv
+from mjs_env.env import (
+    EnvConfig,
+    EnvSettings,
+    EpisodeStarts,
+    MJSISMEnv,
+    StepTables,
+    draw_episode_starts,
+    step_tables,
+    validate_settings,
+)
 from mjs_env.markov import ModeChain, sample_path
 from mjs_env.plant import MJSPlant, paper_plant, stationary_distribution, validate_generator
 from mjs_env.protocol import ENV_ID, MAX_EPISODE_STEPS
@@ -19,16 +28,22 @@ __all__ = [
     "MAX_EPISODE_STEPS",
     "Disturbance",
     "EnvConfig",
+    "EnvSettings",
+    "EpisodeStarts",
     "JumpSimulator",
     "MJSISMEnv",
     "MJSPlant",
     "ModeChain",
+    "StepTables",
+    "draw_episode_starts",
     "make_disturbance",
     "paper_plant",
     "register_envs",
     "sample_path",
     "stationary_distribution",
+    "step_tables",
     "validate_generator",
+    "validate_settings",
 ]
 
 register_envs()
