@@ -297,3 +297,43 @@ def test_bitwise_divergence_at_the_bound_is_decided_as_the_single_env_does(seed:
         vec = MJSISMVectorEnv(num_envs=2, divergence_bound=bound, bitwise=True)
         vec.reset(seed=[seed, seed])
         assert vec.step(np.array([[0.3], [0.3]], dtype=np.float32))[2].tolist() == [expected, expected]
+
+
+def test_jump_bracket_then_the_step_map_is_the_exact_split() -> None:
+    # F_b(dt) [F_b(-tau) F_a(tau) s] must be F_b(dt - tau) F_a(tau) s, the split the single env takes.
+    env = MJSISMVectorEnv(num_envs=1)
+    assert env._H is not None  # the paper plant: ||S dt||_1 = 0.7 <= 1
+    rng = np.random.default_rng(1)
+    K, dt, S = 60, env.dt, env.sim.S
+    s = rng.normal(size=(K, env.sim.n_s)) * 30
+    a = rng.integers(0, 2, K)
+    b = 1 - a
+    tau = rng.uniform(0.0, dt, K)
+    tau[:3] = [0.0, dt, env._grid_h * 5]  # the ends and a grid point
+    w = env._jump_bracket(s, a, b, tau)
+    for i in range(K):
+        got = env.sim.F[b[i]] @ w[i]
+        ref = expm(S[b[i]] * (dt - tau[i])) @ (expm(S[a[i]] * tau[i]) @ s[i])
+        np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-12 * np.abs(s[i]).max())
+
+
+@pytest.mark.parametrize("bitwise", [True, False])
+def test_a_plant_too_fast_for_the_bracket_table_still_matches_sync_vector_env(bitwise: bool) -> None:
+    kw: dict[str, Any] = dict(dt=0.05, rate_scale_range=(5.0, 20.0), disturbance="sinusoid")
+    assert MJSISMVectorEnv(num_envs=1, **kw)._H is None  # ||S dt||_1 = 3.5 > 1: the general split
+    jumps, multi, ended = _run_pair(kw, bitwise=bitwise, mode=AutoresetMode.NEXT_STEP)
+    assert jumps > 50 and multi > 0 and ended >= N
+
+
+def test_vector_keywords_and_options_are_strict() -> None:
+    with pytest.raises(TypeError, match="bitwise: expected a bool"):
+        MJSISMVectorEnv(num_envs=2, bitwise="False")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="observe_mode"):
+        MJSISMVectorEnv(num_envs=2, observe_mode="no")
+    env = MJSISMVectorEnv(num_envs=2)
+    with pytest.raises(ValueError, match=r"options: unknown key\(s\) \['y_h'\]"):
+        env.reset(seed=0, options={"y_h": 10.0})
+    env.reset(seed=0)
+    for bad in (np.array([["a"], ["b"]]), None, "0.5"):
+        with pytest.raises(TypeError, match=r"actions: expected a numeric array of shape \(2, 1\)"):
+            env.step(bad)
