@@ -143,7 +143,7 @@ class MJSISMSB3VecEnv(VecEnv):
 
     # -------------------------------------------------------------------------------- attributes
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.venv._env, attr_name)
+        value = getattr(self.venv.single_env, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:

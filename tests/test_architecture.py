@@ -1,0 +1,141 @@
+"""The import rules of docs/architecture.md, checked by walking every import of the project's code.
+
+Layers, bottom to top: ``mjs_env`` (protocol, model, simulator, envs) -> ``baselines`` (model-based
+policies) -> ``agents`` (RL on SB3/torch) -> ``benchmarks`` (compare, sweep, speed, paper) ->
+``mjs_ism`` (the CLI, which only wires). A module may import its own layer and the layers below it.
+Imports inside functions count as much as top-level ones: a lazy import is still a dependency.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+LAYERS = ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism")
+HEAVY_RL = ("torch", "stable_baselines3", "sb3_contrib")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for pkg in LAYERS for p in sorted((ROOT / pkg).rglob("*.py"))}
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """Absolute names of every module ``path`` imports (relative imports resolved)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                mod = ".".join([*base, node.module] if node.module else base)
+            else:
+                mod = node.module or ""
+            # ``from pkg import sub`` names the submodule ``pkg.sub``; any other name is the module's own
+            subs = {f"{mod}.{alias.name}" for alias in node.names}
+            known = subs & set(_ALL_MODULES)
+            found.update(known)
+            if known != subs:
+                found.add(mod)
+    return found
+
+
+MODULES = _modules()
+_ALL_MODULES = tuple(MODULES)
+GRAPH = {name: {m for m in _imports(name, path) if m in MODULES and m != name} for name, path in MODULES.items()}
+
+
+def _layer(module: str) -> int:
+    return LAYERS.index(module.split(".")[0])
+
+
+def _is_entry_point(module: str) -> bool:
+    return module.split(".")[-1] == "__main__"
+
+
+def test_the_walk_sees_the_project():
+    assert len(MODULES) > 40
+    assert "mjs_env.env" in GRAPH and "mjs_env.plant" in GRAPH["mjs_env.env"]
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_point_down(module):
+    if _is_entry_point(module):
+        return  # ``python -m pkg`` entry points may call the CLI
+    up = sorted(m for m in GRAPH[module] if _layer(m) > _layer(module))
+    assert not up, f"{module} imports a higher layer: {up}"
+
+
+def test_no_library_module_imports_the_cli():
+    offenders = sorted(m for m, deps in GRAPH.items()
+                       if not m.startswith("mjs_ism") and not _is_entry_point(m)
+                       and any(d.startswith("mjs_ism") for d in deps))
+    assert offenders == []
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m.split(".")[0] in ("mjs_env", "baselines")))
+def test_model_and_baselines_know_no_torch_or_sb3(module):
+    heavy = sorted(m for m in _imports(module, MODULES[module]) if m.split(".")[0] in HEAVY_RL)
+    assert heavy == [], f"{module} imports {heavy}"
+
+
+def test_no_import_cycle():
+    # Tarjan's strongly connected components; any component of more than one module is a cycle.
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in GRAPH[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in sorted(GRAPH):
+        if v not in index:
+            visit(v)
+    assert cycles == []
+
+
+def test_the_walk_finds_a_planted_cycle(tmp_path):
+    """Anti-test: the cycle check fails on a graph that has one."""
+    global GRAPH
+    saved = GRAPH
+    try:
+        GRAPH = {**saved, "mjs_env.plant": saved["mjs_env.plant"] | {"mjs_env.env"}}
+        with pytest.raises(AssertionError):
+            test_no_import_cycle()
+    finally:
+        GRAPH = saved
