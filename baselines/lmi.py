@@ -63,6 +63,7 @@ __all__ = [
     "ISMDesign",
     "LMIResult",
     "PRINTED_DECAY",
+    "SynthesisFallbackWarning",
     "certify_gains",
     "synthesize",
     "synthesize_controller",
@@ -858,6 +859,12 @@ DESIGNS: dict[str, dict[str, Any]] = {
 DEFAULT_DESIGN = "guaranteed-cost"
 # Scales of the design's cost weights tried in turn by synthesize() (1 on the Section 6 plant).
 _COST_SCALES = (1.0, 0.1, 0.01, 1e-3)
+# The controller synthesize() falls back to (with a SynthesisFallbackWarning) when no scale is certified.
+_FALLBACK_DESIGN = "feasibility-0.25"
+
+
+class SynthesisFallbackWarning(UserWarning):
+    """The requested design had no certified solution; an earlier design was used (and recorded)."""
 
 
 @dataclass(frozen=True)
@@ -972,16 +979,29 @@ def synthesize(
         # The design's weights may be more than the lambda columns of (30) admit on another plant
         # (note 25): retry with the weights scaled down (same criterion up to a factor) before failing.
         controller = None
+        last_error = SynthesisError("synthesize", "no scale of the cost weights was tried")
         for factor in _COST_SCALES:
             try:
                 controller = synthesize_controller(plant, **{**kwargs, "cost": cost.scaled(factor)})
-            except SynthesisError:
-                if factor == _COST_SCALES[-1]:
-                    raise
+            except SynthesisError as exc:
+                last_error = exc
                 continue
             controller.params["cost_scale"] = factor
             break
-        assert controller is not None
+        if controller is None:
+            # No scale of the weights is certified on this plant (e.g. a badly conditioned cost LMI):
+            # fall back to the earlier feasibility design, said loudly and recorded, never silently.
+            fallback = {k: v for k, v in DESIGNS[_FALLBACK_DESIGN].items() if k != "observer_decay"}
+            try:
+                controller = synthesize_controller(plant, **{**kwargs, **fallback})
+            except SynthesisError:
+                raise last_error from None
+            warnings.warn(f"synthesize: the {design!r} design has no certified solution on this plant "
+                          f"({last_error.reason}); using the {_FALLBACK_DESIGN!r} controller instead "
+                          "(recorded as params['fallback'])", SynthesisFallbackWarning, stacklevel=2)
+            controller.params["cost_scale"] = 0.0
+            controller.params["fallback"] = _FALLBACK_DESIGN
+            name = f"{design} (fallback: {_FALLBACK_DESIGN})"
     else:
         controller = synthesize_controller(plant, **kwargs)
     ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)

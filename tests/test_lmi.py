@@ -11,7 +11,7 @@ from scipy.linalg import expm
 from baselines.errors import SynthesisError
 from baselines.lmi import synthesize, synthesize_controller, synthesize_observer
 from baselines.stability import closed_loop_continuous, ms_stability_continuous
-from mjs_env import MJSPlant, ModeChain
+from mjs_env import MJSPlant, ModeChain, paper_plant
 
 
 def coupled_lyapunov_max_eig(A_cl: np.ndarray, P: np.ndarray, Pi: np.ndarray, decay: float) -> float:
@@ -308,3 +308,26 @@ def test_guaranteed_cost_design_on_other_plants(N: int, n: int, seed: int) -> No
     if scale < 1.0:
         with pytest.raises(SynthesisError):
             synthesize(pl, cost=GuaranteedCost())  # the weights given explicitly: no scaling
+
+
+def test_guaranteed_cost_falls_back_loudly_where_it_has_no_certified_solution():
+    """On the paper plant with switching 4x slower, no scale of the guaranteed-cost weights is certified
+    (Clarabel fails on the cost LMI): synthesize() then uses the feasibility design, warns, and records
+    it in the design's name and params; the result is still certified and mean-square stable."""
+    import warnings
+
+    from baselines.lmi import SynthesisFallbackWarning
+
+    plant = paper_plant().replace(Pi=np.array([[-0.5, 0.5], [0.225, -0.225]]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        design = synthesize(plant, dt=0.01)
+    assert any(issubclass(w.category, SynthesisFallbackWarning) for w in caught)
+    assert design.design == "guaranteed-cost (fallback: feasibility-0.25)"
+    assert design.controller.params["fallback"] == "feasibility-0.25"
+    assert design.controller.params["cost_scale"] == 0.0
+    assert design.controller.recheck_ok and design.status == "ok"
+    # the paper plant itself needs no fallback
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SynthesisFallbackWarning)
+        assert synthesize(paper_plant()).design == "guaranteed-cost"
