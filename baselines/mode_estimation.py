@@ -394,30 +394,8 @@ class HiddenModePolicy(ModelPolicy):
         action, float32, and the new state.
         """
         del deterministic
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None, :]
-        if obs.ndim != 2 or obs.shape[1] != self._obs_dim:
-            raise ValueError(f"observation: expected shape ({self._obs_dim},) or (n_envs, {self._obs_dim}), "
-                             f"got {np.shape(observation)}")
-        if not np.all(np.isfinite(obs)):
-            raise ValueError("observation: expected finite values, found NaN or inf")
+        obs, single, st, starts = self._predict_inputs(observation, state, episode_start, self.state_size)
         B = obs.shape[0]
-        k = self.state_size
-        starts = np.zeros(B, dtype=bool)
-        if episode_start is not None:
-            es = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if es.shape != (B,):
-                raise ValueError(f"episode_start: expected shape ({B},), got {np.shape(episode_start)}")
-            starts |= es
-        if state is None:
-            st = np.zeros((B, k))
-            starts[:] = True
-        else:
-            st = np.array(state, dtype=np.float64)  # a copy: the caller's state stays untouched
-            if st.shape != (B, k):
-                raise ValueError(f"state: expected shape ({B}, {k}) (None to start afresh), got {st.shape}")
         est = st[:, : self._k_est]
         if np.any(starts):
             self.estimator.reset(est, starts)

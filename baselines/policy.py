@@ -174,6 +174,26 @@ class ModelPolicy:
             The new internal state (None for memoryless policies).
         """
         del deterministic
+        obs, single, st, starts = self._predict_inputs(observation, state, episode_start, self._state_size())
+        data = self.decode(obs)
+        k = st.shape[1]
+        if k and np.any(starts):
+            self._reset_rows(st, starts, data)
+        u = self._control(st, data)
+        action = (np.clip(u, -self.u_max, self.u_max) / self.u_max).astype(np.float32)
+        if k:
+            # Exactly what the env applies: clip(a, -1, 1) * u_max of the float32 action.
+            self._applied_input(st, np.clip(action.astype(np.float64), -1.0, 1.0) * self.u_max)
+        out_state = st if k else None
+        if single:
+            return action[0], out_state
+        return action, out_state
+
+    def _predict_inputs(self, observation: Any, state: Any, episode_start: Any, k: int
+                        ) -> tuple[FloatArray, bool, FloatArray, NDArray[np.bool_]]:
+        """The checked batch of a ``predict`` call: ``(obs (n_envs, obs_dim), single, state (n_envs, k),
+        starts (n_envs,))``; ``state`` is a copy (the caller's stays untouched), and rows start afresh
+        where ``episode_start`` is True or when ``state`` is None."""
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         if single:
@@ -184,8 +204,6 @@ class ModelPolicy:
         if not np.all(np.isfinite(obs)):
             raise ValueError("observation: expected finite values, found NaN or inf")
         n_envs = obs.shape[0]
-        data = self.decode(obs)
-        k = self._state_size()
         starts = np.zeros(n_envs, dtype=bool)
         if episode_start is not None:
             es = np.asarray(episode_start, dtype=bool).reshape(-1)
@@ -203,17 +221,7 @@ class ModelPolicy:
             if st.shape != (n_envs, k):
                 raise ValueError(f"state: expected shape ({n_envs}, {k}) (None to start afresh), "
                                  f"got {st.shape}")
-        if k and np.any(starts):
-            self._reset_rows(st, starts, data)
-        u = self._control(st, data)
-        action = (np.clip(u, -self.u_max, self.u_max) / self.u_max).astype(np.float32)
-        if k:
-            # Exactly what the env applies: clip(a, -1, 1) * u_max of the float32 action.
-            self._applied_input(st, np.clip(action.astype(np.float64), -1.0, 1.0) * self.u_max)
-        out_state = st if k else None
-        if single:
-            return action[0], out_state
-        return action, out_state
+        return obs, single, st, starts
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

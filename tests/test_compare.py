@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from benchmarks.compare import compare, rollout
+from benchmarks.compare.report import fmt
 from benchmarks.metrics import MetricOptions
 from benchmarks.policies import build_policy, parse_policy_spec
-from benchmarks.report import fmt
 from benchmarks.scenarios import SCENARIOS, get_scenario, resolve_scenarios
 from mjs_env import paper_plant
 from mjs_ism.cli import main as cli_main
@@ -438,7 +438,7 @@ def test_package_keeps_every_public_name_and_imports_no_cli() -> None:
         assert hasattr(pkg, name), name
     assert pkg.EVAL_SEED0 == TEST_SEED0 == 1_000_000
     root = Path(__file__).resolve().parents[1]
-    library = [*sorted((root / "benchmarks" / "compare").glob("*.py")), root / "benchmarks" / "report.py",
+    library = [*sorted((root / "benchmarks" / "compare").glob("*.py")),
                root / "benchmarks" / "simulate.py", root / "benchmarks" / "policies.py",
                root / "benchmarks" / "paper.py"]
     for path in library:
