@@ -33,7 +33,10 @@ import mjs_env
 from baselines.registry import ism_design, make_baseline
 from mjs_env.jsonio import write_json
 
-__all__ = ["add_arguments", "run", "run_episode", "TRANSIENT_S"]
+__all__ = ["MAX_DURATION_S", "TRANSIENT_S", "add_arguments", "run", "run_episode"]
+
+# The longest reproduction we run: 60,000 steps per episode at 10 ms, a few seconds and a few MB each.
+MAX_DURATION_S = 600.0
 
 FloatArray = NDArray[np.float64]
 TRANSIENT_S = 2.0  # "after the transient" means t >= 2 s (DESIGN-NOTES 5)
@@ -51,7 +54,8 @@ FIGURES = {
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (must be new or empty)")
     parser.add_argument("--seed", type=int, default=0, help="episode seed (mode path and d(t)); default 0")
-    parser.add_argument("--duration", type=float, default=10.0, help="episode length, s (default 10)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help=f"episode length, s (default 10, at most {MAX_DURATION_S:g})")
     parser.add_argument("--disturbance", default="piecewise",
                         help="bounded disturbance d(t) of the env (the paper gives none, ERRATA 17): "
                              "none, sinusoid, piecewise (default, the benchmark's), noise")
@@ -240,8 +244,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     force = bool(getattr(args, "force", False))
     seed = int(args.seed)
     duration = float(args.duration)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--duration: expected a float > 0 s, got {args.duration!r}")
+    if not (math.isfinite(duration) and 0 < duration <= MAX_DURATION_S):
+        raise ValueError(f"--duration: expected a float in (0, {MAX_DURATION_S:g}] s (each of the three "
+                         f"episodes is simulated, kept in memory and plotted), got {args.duration!r}")
     if not isinstance(args.disturbance, str) or args.disturbance not in mjs_env.DISTURBANCES:
         raise ValueError(f"--disturbance: expected one of {sorted(mjs_env.DISTURBANCES)}, "
                          f"got {args.disturbance!r}")

@@ -61,5 +61,8 @@ def test_paper_refuses_to_overwrite(tmp_path):
 def test_paper_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="--duration"):
         paper.run(_args(tmp_path / "a", duration=-1.0))
+    with pytest.raises(ValueError, match=r"--duration: expected a float in \(0, 600\] s"):
+        paper.run(_args(tmp_path / "a", duration=1e9))  # bounded, not a run without end
+    assert not (tmp_path / "a").exists()
     with pytest.raises(ValueError, match="--disturbance"):
         paper.run(_args(tmp_path / "b", disturbance="wind"))
