@@ -133,18 +133,23 @@ class PiecewiseConstant(Disturbance):
         self._left = self._draw_hold()
 
     def _draw_value(self) -> float | FloatArray:
-        # One channel: the scalar draw is the same number, without an array per segment.
+        # rng.uniform(low, high) is low + (high - low) * rng.random(), the same draw and the same
+        # arithmetic (NumPy's random_uniform), at a third of the call's cost; one channel: a scalar.
         a = self.amplitude
-        return self._rng.uniform(-a, a) if self._dim == 1 else self._rng.uniform(-a, a, size=self._dim)
+        lo, span = -a, a - (-a)
+        return lo + span * (self._rng.random() if self._dim == 1 else self._rng.random(self._dim))
 
     def _draw_hold(self) -> int:
-        return math.ceil(self._rng.exponential(self.hold) / self._dt) or 1
+        # rng.exponential(scale) is scale * rng.standard_exponential() (NumPy's random_exponential).
+        return math.ceil(self.hold * self._rng.standard_exponential() / self._dt) or 1
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
         # The segments as (value, length) and one np.repeat: a chunk holds ~size * dt / hold
-        # segments, and a NumPy call per segment would cost more than its two draws.
+        # segments, and a NumPy call per segment would cost more than its two draws. The draws are
+        # those of _draw_value and _draw_hold, inlined (a chunk is drawn at every reset of a copy).
         rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
-        uniform, exponential, ceil = rng.uniform, rng.exponential, math.ceil
+        random, exponential, ceil = rng.random, rng.standard_exponential, math.ceil
+        lo, span = -a, a - (-a)
         values: list[float | FloatArray] = []
         lengths: list[int] = []
         left, current = self._left, self._current
@@ -153,15 +158,17 @@ class PiecewiseConstant(Disturbance):
             values.append(current)
             lengths.append(left)
             k -= left
-            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
-            left = ceil(exponential(hold) / dt) or 1  # math.ceil, as np.ceil: at least 1 interval
+            current = lo + span * (random() if dim == 1 else random(dim))
+            left = ceil(hold * exponential() / dt) or 1  # math.ceil, as np.ceil: at least 1 interval
         values.append(current)  # the segment that the chunk's end cuts (or ends exactly at it)
         lengths.append(k)
         left -= k
         if left == 0:
-            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
-            left = ceil(exponential(hold) / dt) or 1
+            current = lo + span * (random() if dim == 1 else random(dim))
+            left = ceil(hold * exponential() / dt) or 1
         self._left, self._current = left, current
+        if dim == 1:
+            return np.repeat(np.array(values, dtype=np.float64), lengths).reshape(size, 1)
         return np.repeat(np.array(values, dtype=np.float64).reshape(-1, dim), lengths, axis=0)
 
 

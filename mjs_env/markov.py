@@ -34,7 +34,7 @@ class ModeChain:
         Mode at time 0.
     """
 
-    __slots__ = ("_rates", "_jump_cdf", "_rng", "mode", "next_time", "next_mode")
+    __slots__ = ("_rates", "_means", "_jump_cdf", "_rng", "mode", "next_time", "next_mode")
 
     def __init__(self, Pi: ArrayLike, rng: np.random.Generator, mode0: int) -> None:
         P = validate_generator(Pi)
@@ -46,6 +46,9 @@ class ModeChain:
         # Python floats (the same float64 values): a draw then costs no NumPy call but the two
         # draws from rng, which matters at one draw per jump in the batched env.
         self._rates: list[float] = rates.tolist()
+        # Mean holding times 1 / rate (inf for absorbing modes, never used): rng.exponential(scale)
+        # is scale * rng.standard_exponential(), the same draw and product, without the division.
+        self._means: list[float] = [1.0 / r if r > 0.0 else math.inf for r in self._rates]
         self._jump_cdf: list[list[float]] = np.cumsum(jump, axis=1).tolist()
         self.mode = self.next_mode = 0
         self.next_time = 0.0
@@ -80,7 +83,7 @@ class ModeChain:
             self.next_mode = mode
             return
         rng = self._rng
-        self.next_time = t + rng.exponential(1.0 / rate)
+        self.next_time = t + self._means[mode] * rng.standard_exponential()
         cdf = self._jump_cdf[mode]
         u = rng.random() * cdf[-1]
         # bisect on the float64 values gives np.searchsorted's index, side for side.
