@@ -694,6 +694,21 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             self._dstart[i] = k0
             self._didx[i] = (int(k[i]) - k0) * self.num_envs + i
 
+    def _write_chunks(self, ix: IntArray, chunks: FloatArray) -> None:
+        """Write ``chunks[j]`` (shape (CHUNK, n_d)) to column ``ix[j]`` of the disturbance buffer.
+
+        The transposed copy goes by runs of consecutive copies, at most 64 at a time: a fancy index on
+        the buffer's last axis, or one transposed copy of a thousand chunks, strides through memory
+        and costs ~3x as much (9 ms instead of 3 for a full reset of 1024 copies).
+        """
+        dbuf, K = self._dbuf, ix.size
+        bounds = [0, *(np.flatnonzero(np.diff(ix) != 1) + 1).tolist(), K]
+        starts = ix[bounds[:-1]].tolist()
+        for a, b, i0 in zip(bounds[:-1], bounds[1:], starts, strict=True):
+            for c in range(a, b, 64):
+                e = min(b, c + 64)
+                dbuf[:, :, i0 + c - a : i0 + e - a] = chunks[c:e].transpose(2, 1, 0)
+
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
         """Start a new episode in copies ``ix``: the single env's draws; writes their columns of R."""
         plant, ns = self.plant, self._ns
@@ -725,8 +740,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             dist.reset(starts.dist_rngs[j], n_d, dt)
             if chunked:  # the episode's first chunk now (its stream is the disturbance's own)
                 chunks.append(dist.chunk_at(0)[1])
-        if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer, in one copy
-            self._dbuf[:, :, ix] = np.stack(chunks).transpose(2, 1, 0)
+        if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
+            self._write_chunks(ix, np.stack(chunks))
         self._mode[ix] = mode0
         self._next_time[ix] = next_times
         self._k[ix] = 0
