@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mjs_env.plant import validate_generator
 
-__all__ = ["ModeChain", "sample_path"]
+__all__ = ["ModeChain", "sample_path", "two_mode_holding_draws"]
 
 
 class ModeChain:
@@ -55,6 +55,12 @@ class ModeChain:
         if not (isinstance(mode0, (int, np.integer)) and not isinstance(mode0, bool) and 0 <= mode0 < n):
             raise ValueError(f"mode0: expected an int in [0, {n}), got {mode0!r}")
         self.restart(rng, int(mode0))
+
+    @property
+    def mean_holding_times(self) -> list[float]:
+        """``1 / -Pi_ii`` per mode, the float a holding time's exponential draw is scaled by (inf for
+        an absorbing mode, which draws nothing)."""
+        return [1.0 / rate if rate > 0.0 else math.inf for rate in self._rates]
 
     @property
     def n_modes(self) -> int:
@@ -98,6 +104,26 @@ class ModeChain:
         self.mode = m
         self._draw_next(t)
         return t, m
+
+
+def two_mode_holding_draws(rng: np.random.Generator, count: int) -> list[float]:
+    """The next ``count`` holding-time draws of a two-mode chain on ``rng``, as :class:`ModeChain`
+    makes them.
+
+    Per jump a chain draws ``rng.exponential(mean)`` (``mean * rng.standard_exponential()``, the same
+    number) and then ``rng.random()`` for the next mode, which with two modes (both left at a positive
+    rate) is always the other one, whatever the draw. This makes those ``count`` pairs of draws and
+    returns the standard exponentials: a caller that scales them by the new mode's
+    :attr:`~ModeChain.mean_holding_times` entry and adds them to the jump time gets the chain's jump
+    times bit for bit. Drawing a few jumps ahead changes nothing: the chain's generator serves no one
+    else, and the next episode re-seeds it.
+    """
+    exponential, random = rng.standard_exponential, rng.random
+    out = []
+    for _ in range(count):
+        out.append(exponential())
+        random()
+    return out
 
 
 def sample_path(

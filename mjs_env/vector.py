@@ -39,7 +39,7 @@ from scipy.linalg import expm
 from mjs_env import _checks
 from mjs_env.disturbances import CHUNK, Disturbance
 from mjs_env.env import MJSISMEnv, draw_episode_starts
-from mjs_env.markov import ModeChain
+from mjs_env.markov import ModeChain, two_mode_holding_draws
 from mjs_env.protocol import MAX_EPISODE_STEPS
 
 __all__ = ["MJSISMVectorEnv", "expm_stack", "INFO_KEYS"]
@@ -111,6 +111,11 @@ def _taylor_terms(nu: float) -> int:
 
 def _pcg64_generator() -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(0))
+
+
+# Holding times pre-drawn per copy at a time (two-mode chains): a copy jumps ~13 times in a default
+# episode; a refill costs one visit of the copy's generator instead of one per jump.
+_HOLD_BLOCK = 8
 
 
 class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
@@ -267,6 +272,17 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._dist_rngs = [_pcg64_generator() for _ in range(N)]
         template = ModeChain(plant.Pi, np.random.default_rng(0), plant.mode0)
         self._chains: list[ModeChain] = [copy.copy(template) for _ in range(N)]
+        # Two modes, both left at a positive rate (the default plant), default mode: the jumps are
+        # taken in arrays (_jump_rows): each jump goes to the other mode, its holding time is the
+        # mode's mean times a standard exponential pre-drawn HOLD_BLOCK at a time from the copy's
+        # chain generator (two_mode_holding_draws: the chain's own draws), so the chain objects only
+        # draw each episode's first holding time (restart). Else (and bitwise) the chains jump.
+        means = template.mean_holding_times
+        self._vector_jumps = (not self.bitwise and self._n_modes == 2
+                              and all(math.isfinite(m) for m in means))
+        self._hold_means = np.tile(np.asarray(means, dtype=np.float64), (N, 1))  # (N, 2)
+        self._hold_E = np.zeros((N, _HOLD_BLOCK))
+        self._hold_pos = np.full(N, _HOLD_BLOCK, dtype=np.int64)  # _HOLD_BLOCK: none drawn
         self._S = np.zeros((ns, N))  # the state after the last step (a view of its R)
         self._S_in = np.zeros((ns, N))  # scratch: the state with this step's u and d
         self._k = np.zeros(N, dtype=np.int64)
@@ -538,12 +554,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         product does the rest, outputs included. Copies with more jumps (or every copy, for plants too
         fast for the table) are returned for :meth:`_finish_jumps`, their columns untouched.
         """
-        ixl = ix.tolist()
-        chains = [self._chains[i] for i in ixl]
         mode_a = self._mode[ix]
         t_jump = self._next_time[ix]
-        mode_b = np.array([chain.jump()[1] for chain in chains], dtype=np.int64)
-        nxt = np.array([chain.next_time for chain in chains])
+        if self._vector_jumps:
+            mode_b, nxt = self._jump_rows(ix, mode_a, t_jump)
+        else:
+            chains = [self._chains[i] for i in ix.tolist()]
+            mode_b = np.array([chain.jump()[1] for chain in chains], dtype=np.int64)
+            nxt = np.array([chain.next_time for chain in chains])
         t0 = t[ix]
         t_end = t0 + self.dt
         more = nxt <= t_end
@@ -564,12 +582,30 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                                             t_jump[one] - t0[one]).T
         return rest
 
+    def _jump_rows(self, ix: IntArray, mode_a: IntArray, t_jump: FloatArray
+                   ) -> tuple[IntArray, FloatArray]:
+        """Copies ``ix`` (two-mode chains) take their pending jump, at ``t_jump`` from ``mode_a``.
+
+        Returns the new modes (the other ones) and the next jump times, ``t_jump + mean * E``, the
+        same float operations as :meth:`ModeChain.jump` on the same draws ``E``.
+        """
+        pos = self._hold_pos[ix]
+        empty = pos >= _HOLD_BLOCK
+        if _any(empty):
+            for i in ix[empty].tolist():
+                self._hold_E[i] = two_mode_holding_draws(self._chain_rngs[i], _HOLD_BLOCK)
+            pos[empty] = 0
+        E = self._hold_E[ix, pos]
+        self._hold_pos[ix] = pos + 1
+        mode_b = 1 - mode_a
+        return mode_b, t_jump + self._hold_means[ix, mode_b] * E
+
     def _finish_jumps(self, ix: IntArray, mode_a: IntArray, t0: FloatArray, t_jump: FloatArray,
                       t_end: FloatArray, R: FloatArray, jumps: IntArray) -> None:
         """Copies ``ix`` took their first jump (at ``t_jump``, from ``mode_a``): split the rest of the
         interval at each further jump, batched, and write their columns of ``R``."""
         ns = self._ns
-        chains = [self._chains[i] for i in ix.tolist()]
+        chains = [] if self._vector_jumps else [self._chains[i] for i in ix.tolist()]
         s = self._propagate(self._S_in[:, ix].T, mode_a, t_jump - t0)
         t_cur = t_jump
         mode = self._mode[ix]
@@ -579,9 +615,12 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         while sub.size:
             s[sub] = self._propagate(s[sub], mode[sub], next_time[sub] - t_cur[sub])
             t_cur[sub] = next_time[sub]
-            todo = [chains[j] for j in sub.tolist()]
-            mode[sub] = [chain.jump()[1] for chain in todo]
-            next_time[sub] = [chain.next_time for chain in todo]
+            if self._vector_jumps:
+                mode[sub], next_time[sub] = self._jump_rows(ix[sub], mode[sub], next_time[sub])
+            else:
+                todo = [chains[j] for j in sub.tolist()]
+                mode[sub] = [chain.jump()[1] for chain in todo]
+                next_time[sub] = [chain.next_time for chain in todo]
             n_jumps[sub] += 1
             sub = sub[next_time[sub] <= t_end[sub]]
         s = self._propagate(s, mode, t_end - t_cur)
@@ -694,12 +733,13 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             self._dstart[i] = k0
             self._didx[i] = (int(k[i]) - k0) * self.num_envs + i
 
-    def _write_chunks(self, ix: IntArray, chunks: FloatArray) -> None:
+    def _write_chunks(self, ix: IntArray, chunks: list[FloatArray]) -> None:
         """Write ``chunks[j]`` (shape (CHUNK, n_d)) to column ``ix[j]`` of the disturbance buffer.
 
-        The transposed copy goes by runs of consecutive copies, at most 64 at a time: a fancy index on
-        the buffer's last axis, or one transposed copy of a thousand chunks, strides through memory
-        and costs ~3x as much (9 ms instead of 3 for a full reset of 1024 copies).
+        The transposed copy goes by runs of consecutive copies, at most 64 at a time, each stacked
+        on its own: a fancy index on the buffer's last axis, or one transposed copy of a thousand
+        stacked chunks, strides through memory and costs ~4x as much (9 ms instead of 2.2 for a full
+        reset of 1024 copies).
         """
         dbuf, K = self._dbuf, ix.size
         bounds = [0, *(np.flatnonzero(np.diff(ix) != 1) + 1).tolist(), K]
@@ -707,7 +747,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         for a, b, i0 in zip(bounds[:-1], bounds[1:], starts, strict=True):
             for c in range(a, b, 64):
                 e = min(b, c + 64)
-                dbuf[:, :, i0 + c - a : i0 + e - a] = chunks[c:e].transpose(2, 1, 0)
+                dbuf[:, :, i0 + c - a : i0 + e - a] = np.stack(chunks[c:e]).transpose(2, 1, 0)
 
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
         """Start a new episode in copies ``ix``: the single env's draws; writes their columns of R."""
@@ -735,15 +775,18 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             else:
                 chain = ModeChain(starts.generator_matrix(j, plant), starts.chain_rngs[j], mode0[j])
                 self._chains[i] = chain
+                if self._vector_jumps:
+                    self._hold_means[i] = chain.mean_holding_times
             next_times.append(chain.next_time)
             dist = self._dists[i]
             dist.reset(starts.dist_rngs[j], n_d, dt)
             if chunked:  # the episode's first chunk now (its stream is the disturbance's own)
                 chunks.append(dist.chunk_at(0)[1])
         if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
-            self._write_chunks(ix, np.stack(chunks))
+            self._write_chunks(ix, chunks)
         self._mode[ix] = mode0
         self._next_time[ix] = next_times
+        self._hold_pos[ix] = _HOLD_BLOCK  # the chain's draws go on after its first (restart)
         self._k[ix] = 0
         self._dstart[ix] = 0
         self._didx[ix] = ix
