@@ -60,7 +60,7 @@ class ModeChain:
     def mean_holding_times(self) -> list[float]:
         """``1 / -Pi_ii`` per mode, the float a holding time's exponential draw is scaled by (inf for
         an absorbing mode, which draws nothing)."""
-        return [1.0 / rate if rate > 0.0 else math.inf for rate in self._rates]
+        return list(self._means)
 
     @property
     def n_modes(self) -> int:
