@@ -79,7 +79,9 @@ class Disturbance:
 
     def _next_chunk(self) -> None:
         self._start += len(self._buf)
-        buf = np.clip(self._chunk(self._start, CHUNK), -self.amplitude, self.amplitude)
+        buf = self._chunk(self._start, CHUNK)
+        if not self._within_bounds():
+            buf = np.clip(buf, -self.amplitude, self.amplitude)
         if buf.shape != (CHUNK, self._dim):
             raise RuntimeError(f"{type(self).__name__}._chunk: expected shape {(CHUNK, self._dim)}, "
                                f"got {buf.shape}")
@@ -88,6 +90,10 @@ class Disturbance:
 
     def _init_state(self) -> None:
         pass
+
+    def _within_bounds(self) -> bool:
+        """Whether ``_chunk``'s values lie in ``[-amplitude, amplitude]`` by construction (no clip)."""
+        return False
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
         raise NotImplementedError
@@ -132,11 +138,19 @@ class PiecewiseConstant(Disturbance):
         self._current = self._draw_value()
         self._left = self._draw_hold()
 
+    def _within_bounds(self) -> bool:
+        # -a + 2a * u with u in [0, 1) lies in [-a, a] after rounding (each rounding is monotone and
+        # -a + 2a = a exactly), so the clip would return the same array; a subclass's _chunk is
+        # clipped.
+        return type(self)._chunk is PiecewiseConstant._chunk
+
     def _draw_value(self) -> float | FloatArray:
         # rng.uniform(low, high) is low + (high - low) * rng.random(), the same draw and the same
         # arithmetic (NumPy's random_uniform), at a third of the call's cost; one channel: a scalar.
         a = self.amplitude
         lo, span = -a, a - (-a)
+        if not math.isfinite(span):  # rng.uniform refuses it (OverflowError), as it did; every
+            return self._rng.uniform(-a, a)  # episode starts here (_init_state), so _chunk need not
         return lo + span * (self._rng.random() if self._dim == 1 else self._rng.random(self._dim))
 
     def _draw_hold(self) -> int:
