@@ -231,7 +231,11 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._obs_all = slice(ns, ns + k_obs)
         self._mode_rows = slice(ns + self._k_cont, ns + k_obs)  # the one-hot mode in R
         self._mode_ids = np.arange(self._n_modes)[:, None]
-        self._oh = np.zeros((self._n_modes, N), dtype=bool)
+        # The one-hot of each copy's mode as floats (column i: mode_i), kept by _set_modes where the
+        # modes change (a few copies per step) for the block product: multiplying by a bool mask
+        # casts 2 n_s N entries every step (~4 us of ~30 at N = 1024).
+        self._oh = np.zeros((self._n_modes, N))
+        self._oh[0] = 1.0  # (as _mode: all 0 until the first reset)
         # The block product of _product (up to 4 modes; beyond, a product per mode).
         self._W: FloatArray | None = None
         if 1 < self._n_modes <= 4:
@@ -518,9 +522,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             # One product for all copies and modes: block m of W holds the states of the copies in
             # mode m (zeros elsewhere), and [out_F[0], out_F[1], ...] @ W applies each copy its map.
             # Cheaper than a product per mode with the column gathers and scatters it needs.
-            oh = self._oh
-            np.equal(self._mode_ids, mode, out=oh)
-            np.multiply(S, oh[:, None, :], out=self._W)
+            np.multiply(S, self._oh[:, None, :], out=self._W)
             return np.asarray(self._F_blocks @ self._W.reshape(-1, N), dtype=np.float64)
         counts = np.bincount(mode, minlength=n_modes)
         major = int(np.argmax(counts))
@@ -530,6 +532,11 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 ix = np.flatnonzero(mode == m)
                 R[:, ix] = out_F[m] @ S[:, ix]
         return R
+
+    def _set_modes(self, ix: IntArray, modes: IntArray) -> None:
+        """Copies ``ix`` are now in ``modes``: the mode array and the product's one-hot columns."""
+        self._mode[ix] = modes
+        self._oh[:, ix] = self._mode_ids == modes
 
     def _step_jumps_bitwise(self, ix: IntArray, S: FloatArray, t: FloatArray, R: FloatArray,
                             jumps: IntArray) -> None:
@@ -565,7 +572,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         t0 = t[ix]
         t_end = t0 + self.dt
         more = nxt <= t_end
-        self._mode[ix] = mode_b
+        self._set_modes(ix, mode_b)
         self._next_time[ix] = nxt
         jumps[ix] = 1
         if self._H is None:
@@ -624,7 +631,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             n_jumps[sub] += 1
             sub = sub[next_time[sub] <= t_end[sub]]
         s = self._propagate(s, mode, t_end - t_cur)
-        self._mode[ix] = mode
+        self._set_modes(ix, mode)
         self._next_time[ix] = next_time
         jumps[ix] = n_jumps
         R[:ns, ix] = s.T
@@ -784,7 +791,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 chunks.append(dist.chunk_at(0)[1])
         if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
             self._write_chunks(ix, chunks)
-        self._mode[ix] = mode0
+        self._set_modes(ix, starts.mode0)
         self._next_time[ix] = next_times
         self._hold_pos[ix] = _HOLD_BLOCK  # the chain's draws go on after its first (restart)
         self._k[ix] = 0
