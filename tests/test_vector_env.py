@@ -337,3 +337,85 @@ def test_vector_keywords_and_options_are_strict() -> None:
     for bad in (np.array([["a"], ["b"]]), None, "0.5"):
         with pytest.raises(TypeError, match=r"actions: expected a numeric array of shape \(2, 1\)"):
             env.step(bad)
+
+
+def test_two_mode_holding_draws_are_the_chains_own_draws() -> None:
+    # A ModeChain's jump times against the pre-drawn standard exponentials scaled by the new mode's
+    # mean, bit for bit, and the generator left where the chain leaves it (rates as in the default
+    # plant, and a rate-scaled one; the same seed in both).
+    from mjs_env.markov import ModeChain, two_mode_holding_draws
+
+    for Pi, seed in ((np.array([[-0.8, 0.8], [1.3, -1.3]]), 3), (np.array([[-37.1, 37.1], [5.9, -5.9]]), 8)):
+        chain = ModeChain(Pi, np.random.default_rng(seed), 1)
+        rng = np.random.default_rng(seed)
+        means = chain.mean_holding_times
+        assert means == [1.0 / 0.8, 1.0 / 1.3] if seed == 3 else means == [1.0 / 37.1, 1.0 / 5.9]
+        first = two_mode_holding_draws(rng, 1)[0]  # the draw of restart
+        t, mode = means[1] * first, 1
+        assert t == chain.next_time
+        for block in (1, 8, 3, 8, 16):
+            for e in two_mode_holding_draws(rng, block):
+                t_jump, new_mode = chain.jump()
+                mode = 1 - mode
+                assert new_mode == mode
+                t = t_jump + means[mode] * e
+                assert t == chain.next_time  # exact
+        assert rng.bit_generator.state == chain._rng.bit_generator.state
+
+
+@pytest.mark.parametrize("dim, hold, amplitude", [(1, 1.0, 1.0), (1, 0.013, 0.3), (2, 0.2, 2.5),
+                                                  (1, 1.0, 0.0)])
+def test_piecewise_draws_are_those_of_uniform_and_exponential(dim: int, hold: float,
+                                                              amplitude: float) -> None:
+    # Reference: the segments drawn with rng.uniform(-a, a) and rng.exponential(hold), one at a time
+    # (the formula the disturbance documents); the chunks must hold exactly those values.
+    import math
+
+    from mjs_env.disturbances import PiecewiseConstant
+
+    dt, n = 0.01, 3000  # three chunks
+    d = PiecewiseConstant(amplitude=amplitude, hold=hold)
+    d.reset(np.random.default_rng(21), dim, dt)
+    rng = np.random.default_rng(21)
+    want = []
+    while len(want) < n:
+        value = rng.uniform(-amplitude, amplitude) if dim == 1 else rng.uniform(-amplitude, amplitude, dim)
+        length = math.ceil(rng.exponential(hold) / dt) or 1
+        want.extend([np.broadcast_to(value, (dim,))] * length)
+    got = np.array([d.value(k) for k in range(n)])
+    assert np.array_equal(got, np.array(want[:n]))
+    assert np.all(np.abs(got) <= amplitude)
+    with pytest.raises(OverflowError):  # 2 * amplitude overflows: NumPy's refusal, as before
+        PiecewiseConstant(amplitude=1e308).reset(np.random.default_rng(0), 1, dt)
+
+
+def test_many_copies_keep_the_seed_to_episode_mapping_and_the_one_hot() -> None:
+    # More copies than one block of the chunk writes (64) and non-contiguous masked resets: modes,
+    # jump counts and disturbances equal the single envs' exactly (default batched mode), the rest
+    # to rounding; the block product's one-hot follows the modes.
+    n, horizon = 150, 60
+    kw = dict(rate_scale_range=(1.0, 8.0), x0_range=1.0)
+    vec = MJSISMVectorEnv(num_envs=n, max_episode_steps=horizon, autoreset_mode="Disabled", **kw)
+    ref = SyncVectorEnv([lambda: gym.make("MJS-ISM-v0", max_episode_steps=horizon, **kw)
+                         for _ in range(n)], autoreset_mode=AutoresetMode.DISABLED)
+    vec.reset(seed=77)
+    ref.reset(seed=77)
+    actions = np.random.default_rng(2).uniform(-1.0, 1.0, (200, n, 1))
+    masks = 0
+    for k, a in enumerate(actions):
+        got, want = vec.step(a), ref.step(a)
+        for key in ("mode", "jumps", "d"):
+            assert np.array_equal(got[4][key], want[4][key]), (k, key)
+        _assert_info_equal(got[4], want[4], False, f"info {k}")
+        oh = np.zeros((2, n))
+        oh[vec._mode, np.arange(n)] = 1.0
+        assert np.array_equal(vec._oh, oh), k
+        done = want[2] | want[3]
+        if k % 37 == 36:  # reset every third copy too, on top of the finished ones: runs of 1 or 2
+            done = done | (np.arange(n) % 3 == 0)
+        if done.any():
+            masks += 1
+            o, i = vec.reset(options={"reset_mask": done.copy()})
+            o_r, i_r = ref.reset(options={"reset_mask": done.copy()})
+            _assert_info_equal(i, i_r, False, f"masked reset {k}")
+    assert masks >= 4
