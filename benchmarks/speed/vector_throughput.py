@@ -15,6 +15,9 @@ One core: ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS``/``MKL_NUM_THREADS`` are s
 NumPy is imported when this module is run as ``python -m benchmarks.speed.vector_throughput``; if NumPy
 was imported before (e.g. from another program), the result says ``"threads_pinned": false``.
 
+``--profile`` prints instead where the batched step at N = 1024 spends its time: per-section
+wall-clock timers over the benchmark's 1200 steps (resets included) and a cProfile of 300 of them.
+
 ``--ppo STEPS`` additionally trains PPO for STEPS env steps on the batched env (SB3 adapter) and on
 ``DummyVecEnv`` of the single env, with the same seeds and hyperparameters, and reports the mean
 episode cost of each trained policy on the same held-out seeds.
@@ -44,8 +47,8 @@ from mjs_env.jsonio import write_json  # noqa: E402
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0  # noqa: E402
 from mjs_env.vector import MJSISMVectorEnv  # noqa: E402
 
-__all__ = ["add_arguments", "main", "run", "time_bare_products", "time_batched", "time_pendulum",
-           "time_single", "time_sync", "train_ppo_pair"]
+__all__ = ["add_arguments", "main", "profile_sections", "run", "time_bare_products", "time_batched",
+           "time_pendulum", "time_single", "time_sync", "train_ppo_pair"]
 
 RATIO_N = 1024  # the batched env's size in the headline ratio to Pendulum-v1
 
@@ -142,6 +145,64 @@ def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False)
         for _ in range(steps):
             product()
     return timer.cpu / steps
+
+
+# The step's parts (methods of MJSISMVectorEnv), timed by profile_sections; nested ones
+# (_jump_rows and _jump_bracket inside _first_jumps, _write_chunks inside _reset_rows) count in both.
+_SECTIONS = ("_check_actions", "_first_jumps", "_jump_rows", "_jump_bracket", "_finish_jumps", "_product",
+             "_reset_rows", "_write_chunks", "_build")
+
+
+def profile_sections(n: int = RATIO_N, steps: int = int(1.2 * MAX_EPISODE_STEPS), seed: int = 0
+                     ) -> dict[str, float]:
+    """Microseconds per batched step spent in each of the step's parts (:data:`_SECTIONS`), and
+    ``"step"`` for the whole step, over ``steps`` steps of random actions at ``n`` copies."""
+    env = MJSISMVectorEnv(num_envs=n)
+    actions = _actions(steps, n, seed)
+    env.reset(seed=seed)
+    spent = dict.fromkeys(_SECTIONS, 0.0)
+    for name in _SECTIONS:
+        method = getattr(env, name)
+
+        def timed(*args: Any, _method: Callable[..., Any] = method, _name: str = name, **kw: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return _method(*args, **kw)
+            finally:
+                spent[_name] += time.perf_counter() - t0
+
+        setattr(env, name, timed)  # on the instance: the class stays as it is
+    t0 = time.perf_counter()
+    for k in range(steps):
+        env.step(actions[k])
+    out = {"step": (time.perf_counter() - t0) / steps * 1e6}
+    out.update({name: v / steps * 1e6 for name, v in spent.items()})
+    return out
+
+
+def _print_profile(seed: int) -> dict[str, float]:
+    import cProfile
+    import pstats
+
+    sections = profile_sections(seed=seed)
+    print(f"batched env, N = {RATIO_N}, per step over {int(1.2 * MAX_EPISODE_STEPS)} steps (wall clock, "
+          "nested parts count in their callers too):")
+    for name, us in sorted(sections.items(), key=lambda kv: -kv[1]):
+        print(f"  {name:>16}: {us:8.1f} us")
+    env = MJSISMVectorEnv(num_envs=RATIO_N)
+    actions = _actions(1200, RATIO_N, seed)
+    env.reset(seed=seed)
+    for k in range(900):  # into the episodes; the last 300 steps hold the autoresets at step 1000
+        env.step(actions[k])
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for k in range(900, 1200):
+        env.step(actions[k])
+    profiler.disable()
+    print()
+    print("cProfile of steps 900-1200 (by own time):")
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(15)
+    return sections
 
 
 def _summary(values: list[tuple[float, float]]) -> dict[str, Any]:
@@ -248,6 +309,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also train PPO for STEPS env steps on both envs (default 0: skip)")
     parser.add_argument("--ppo-bitwise", action="store_true",
                         help="train the batched PPO run in bitwise mode (identical data)")
+    parser.add_argument("--profile", action="store_true",
+                        help="print where the batched step at N = 1024 spends its time, then stop")
     parser.add_argument("--no-throughput", action="store_true",
                         help="skip the throughput timings (e.g. with --ppo alone)")
 
@@ -259,6 +322,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result: dict[str, Any] = {"threads_pinned": _THREADS_PINNED,
                               "omp_threads": os.environ.get("OMP_NUM_THREADS"),
                               "steps": args.steps, "repeats": args.repeats}
+    if getattr(args, "profile", False):
+        result["profile_us_per_step"] = _print_profile(args.seed)
+        return result
     if not getattr(args, "no_throughput", False):
         _run_throughput(args, result)
     if args.ppo:
