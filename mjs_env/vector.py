@@ -10,8 +10,9 @@ per-step cost of ``d`` is one fancy index.
 The arrays hold one column per copy (the state is ``(n_s, num_envs)``): the per-copy reductions of a
 step (divergence, cost) then run over contiguous rows. The batched env is built on the single env's
 public API only (:func:`~mjs_env.env.step_tables`, :func:`~mjs_env.env.draw_episode_starts`,
-:meth:`~mjs_env.markov.ModeChain.restart`, :meth:`~mjs_env.disturbances.Disturbance.chunk_at`), so a
-change of a draw or a table there changes both envs alike.
+:meth:`~mjs_env.markov.ModeChain.restart`, :func:`~mjs_env.markov.two_mode_holding_draws`,
+:meth:`~mjs_env.disturbances.Disturbance.chunk_at`), so a change of a draw or a table there changes
+both envs alike.
 
 Every copy ``k`` reproduces the single env ``gym.make("MJS-ISM-v0").reset(seed=s + k)`` (Gymnasium's
 ``SyncVectorEnv`` convention for an int seed) and its later unseeded resets, draw for draw: the
