@@ -79,7 +79,9 @@ class Disturbance:
 
     def _next_chunk(self) -> None:
         self._start += len(self._buf)
-        buf = np.clip(self._chunk(self._start, CHUNK), -self.amplitude, self.amplitude)
+        buf = self._chunk(self._start, CHUNK)
+        if not self._within_bounds():
+            buf = np.clip(buf, -self.amplitude, self.amplitude)
         if buf.shape != (CHUNK, self._dim):
             raise RuntimeError(f"{type(self).__name__}._chunk: expected shape {(CHUNK, self._dim)}, "
                                f"got {buf.shape}")
@@ -88,6 +90,10 @@ class Disturbance:
 
     def _init_state(self) -> None:
         pass
+
+    def _within_bounds(self) -> bool:
+        """Whether ``_chunk``'s values lie in ``[-amplitude, amplitude]`` by construction (no clip)."""
+        return False
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
         raise NotImplementedError
@@ -132,19 +138,32 @@ class PiecewiseConstant(Disturbance):
         self._current = self._draw_value()
         self._left = self._draw_hold()
 
+    def _within_bounds(self) -> bool:
+        # -a + 2a * u with u in [0, 1) lies in [-a, a] after rounding (each rounding is monotone and
+        # -a + 2a = a exactly), so the clip would return the same array; a subclass's _chunk is
+        # clipped.
+        return type(self)._chunk is PiecewiseConstant._chunk
+
     def _draw_value(self) -> float | FloatArray:
-        # One channel: the scalar draw is the same number, without an array per segment.
+        # rng.uniform(low, high) is low + (high - low) * rng.random(), the same draw and the same
+        # arithmetic (NumPy's random_uniform), at a third of the call's cost; one channel: a scalar.
         a = self.amplitude
-        return self._rng.uniform(-a, a) if self._dim == 1 else self._rng.uniform(-a, a, size=self._dim)
+        lo, span = -a, a - (-a)
+        if not math.isfinite(span):  # rng.uniform refuses it (OverflowError), as it did; every
+            return self._rng.uniform(-a, a)  # episode starts here (_init_state), so _chunk need not
+        return lo + span * (self._rng.random() if self._dim == 1 else self._rng.random(self._dim))
 
     def _draw_hold(self) -> int:
-        return math.ceil(self._rng.exponential(self.hold) / self._dt) or 1
+        # rng.exponential(scale) is scale * rng.standard_exponential() (NumPy's random_exponential).
+        return math.ceil(self.hold * self._rng.standard_exponential() / self._dt) or 1
 
     def _chunk(self, k0: int, size: int) -> FloatArray:
         # The segments as (value, length) and one np.repeat: a chunk holds ~size * dt / hold
-        # segments, and a NumPy call per segment would cost more than its two draws.
+        # segments, and a NumPy call per segment would cost more than its two draws. The draws are
+        # those of _draw_value and _draw_hold, inlined (a chunk is drawn at every reset of a copy).
         rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
-        uniform, exponential, ceil = rng.uniform, rng.exponential, math.ceil
+        random, exponential, ceil = rng.random, rng.standard_exponential, math.ceil
+        lo, span = -a, a - (-a)
         values: list[float | FloatArray] = []
         lengths: list[int] = []
         left, current = self._left, self._current
@@ -153,15 +172,17 @@ class PiecewiseConstant(Disturbance):
             values.append(current)
             lengths.append(left)
             k -= left
-            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
-            left = ceil(exponential(hold) / dt) or 1  # math.ceil, as np.ceil: at least 1 interval
+            current = lo + span * (random() if dim == 1 else random(dim))
+            left = ceil(hold * exponential() / dt) or 1  # math.ceil, as np.ceil: at least 1 interval
         values.append(current)  # the segment that the chunk's end cuts (or ends exactly at it)
         lengths.append(k)
         left -= k
         if left == 0:
-            current = uniform(-a, a) if dim == 1 else uniform(-a, a, size=dim)
-            left = ceil(exponential(hold) / dt) or 1
+            current = lo + span * (random() if dim == 1 else random(dim))
+            left = ceil(hold * exponential() / dt) or 1
         self._left, self._current = left, current
+        if dim == 1:
+            return np.repeat(np.array(values, dtype=np.float64), lengths).reshape(size, 1)
         return np.repeat(np.array(values, dtype=np.float64).reshape(-1, dim), lengths, axis=0)
 
 

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mjs_env.plant import validate_generator
 
-__all__ = ["ModeChain", "sample_path"]
+__all__ = ["ModeChain", "sample_path", "two_mode_holding_draws"]
 
 
 class ModeChain:
@@ -34,7 +34,7 @@ class ModeChain:
         Mode at time 0.
     """
 
-    __slots__ = ("_rates", "_jump_cdf", "_rng", "mode", "next_time", "next_mode")
+    __slots__ = ("_rates", "_means", "_jump_cdf", "_rng", "mode", "next_time", "next_mode")
 
     def __init__(self, Pi: ArrayLike, rng: np.random.Generator, mode0: int) -> None:
         P = validate_generator(Pi)
@@ -46,12 +46,21 @@ class ModeChain:
         # Python floats (the same float64 values): a draw then costs no NumPy call but the two
         # draws from rng, which matters at one draw per jump in the batched env.
         self._rates: list[float] = rates.tolist()
+        # Mean holding times 1 / rate (inf for absorbing modes, never used): rng.exponential(scale)
+        # is scale * rng.standard_exponential(), the same draw and product, without the division.
+        self._means: list[float] = [1.0 / r if r > 0.0 else math.inf for r in self._rates]
         self._jump_cdf: list[list[float]] = np.cumsum(jump, axis=1).tolist()
         self.mode = self.next_mode = 0
         self.next_time = 0.0
         if not (isinstance(mode0, (int, np.integer)) and not isinstance(mode0, bool) and 0 <= mode0 < n):
             raise ValueError(f"mode0: expected an int in [0, {n}), got {mode0!r}")
         self.restart(rng, int(mode0))
+
+    @property
+    def mean_holding_times(self) -> list[float]:
+        """``1 / -Pi_ii`` per mode, the float a holding time's exponential draw is scaled by (inf for
+        an absorbing mode, which draws nothing)."""
+        return list(self._means)
 
     @property
     def n_modes(self) -> int:
@@ -80,7 +89,7 @@ class ModeChain:
             self.next_mode = mode
             return
         rng = self._rng
-        self.next_time = t + rng.exponential(1.0 / rate)
+        self.next_time = t + self._means[mode] * rng.standard_exponential()
         cdf = self._jump_cdf[mode]
         u = rng.random() * cdf[-1]
         # bisect on the float64 values gives np.searchsorted's index, side for side.
@@ -95,6 +104,26 @@ class ModeChain:
         self.mode = m
         self._draw_next(t)
         return t, m
+
+
+def two_mode_holding_draws(rng: np.random.Generator, count: int) -> list[float]:
+    """The next ``count`` holding-time draws of a two-mode chain on ``rng``, as :class:`ModeChain`
+    makes them.
+
+    Per jump a chain draws ``rng.exponential(mean)`` (``mean * rng.standard_exponential()``, the same
+    number) and then ``rng.random()`` for the next mode, which with two modes (both left at a positive
+    rate) is always the other one, whatever the draw. This makes those ``count`` pairs of draws and
+    returns the standard exponentials: a caller that scales them by the new mode's
+    :attr:`~ModeChain.mean_holding_times` entry and adds them to the jump time gets the chain's jump
+    times bit for bit. Drawing a few jumps ahead changes nothing: the chain's generator serves no one
+    else, and the next episode re-seeds it.
+    """
+    exponential, random = rng.standard_exponential, rng.random
+    out = []
+    for _ in range(count):
+        out.append(exponential())
+        random()
+    return out
 
 
 def sample_path(
