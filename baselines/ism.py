@@ -251,10 +251,10 @@ class ISMPolicy(ModelPolicy):
         self._T = self._update_matrices()
         self._R = self._output_matrices()
         self._q, self._na, self._ph, self._p = q, na, ph, p
-        self.last_h_hat = np.zeros((1, ph))
-        self.last_s = np.zeros((1, p))
-        self.last_u1 = np.zeros((1, p))
-        self.last_u2 = np.zeros((1, p))
+        self.last_h_hat: FloatArray = np.zeros((1, ph))
+        self.last_s: FloatArray = np.zeros((1, p))
+        self.last_u1: FloatArray = np.zeros((1, p))
+        self.last_u2: FloatArray = np.zeros((1, p))
         self.last_unseen_jump = np.zeros(1, dtype=bool)
 
     def _update_matrices(self) -> FloatArray:

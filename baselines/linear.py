@@ -83,7 +83,7 @@ class LinearPolicy(ModelPolicy):
         N, p, na, ny = plant.n_modes, plant.n_inputs, plant.n_aug, plant.n_outputs
         self.K = _gain_stack("K", K, (N, p, na))
         if feedforward is None:
-            self.feedforward = np.zeros((N, p, ny))
+            self.feedforward: FloatArray = np.zeros((N, p, ny))
         elif isinstance(feedforward, str):
             if feedforward != "steady_state":
                 raise ValueError(f"feedforward: expected 'steady_state', None or an array, "

@@ -368,8 +368,8 @@ class HiddenModePolicy(ModelPolicy):
         self._base_dim = self._sl["y_h"].stop  # the entries before the (dropped) mode
         self._k_est = self.estimator.state_size
         self._k_inner = int(getattr(self.inner_policy, "state_size", 0))
-        self.last_mode_hat = np.zeros(1, dtype=np.int64)
-        self.last_probabilities = np.zeros((1, self.estimator.n_modes))
+        self.last_mode_hat: NDArray[np.int64] = np.zeros(1, dtype=np.int64)
+        self.last_probabilities: FloatArray = np.zeros((1, self.estimator.n_modes))
 
     def _state_size(self) -> int:
         """Floats of state per env: the estimator's, then the inner policy's."""

@@ -44,7 +44,7 @@ class Disturbance:
 
     def __init__(self, amplitude: float = 1.0) -> None:
         self.amplitude = _checks.nonneg("amplitude", amplitude)
-        self._buf = np.zeros((0, 1))
+        self._buf: FloatArray = np.zeros((0, 1))
         self._start = 0
 
     def reset(self, rng: np.random.Generator, dim: int, dt: float) -> None:

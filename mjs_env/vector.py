@@ -288,14 +288,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._hold_means = np.tile(np.asarray(means, dtype=np.float64), (N, 1))  # (N, 2)
         self._hold_E = np.zeros((N, _HOLD_BLOCK))
         self._hold_pos = np.full(N, _HOLD_BLOCK, dtype=np.int64)  # _HOLD_BLOCK: none drawn
-        self._S = np.zeros((ns, N))  # the state after the last step (a view of its R)
+        self._S: FloatArray = np.zeros((ns, N))  # the state after the last step (a view of its R)
         self._S_in = np.zeros((ns, N))  # scratch: the state with this step's u and d
         self._k = np.zeros(N, dtype=np.int64)
         self._mode = np.zeros(N, dtype=np.int64)
         self._next_time = np.zeros(N)
-        self._autoreset = np.zeros(N, dtype=bool)
+        self._autoreset: NDArray[np.bool_] = np.zeros(N, dtype=bool)
         self._any_autoreset = False
-        self._obs = np.zeros((N, k_obs), dtype=np.float32)
+        self._obs: NDArray[np.float32] = np.zeros((N, k_obs), dtype=np.float32)
         self._all = np.ones(N, dtype=bool)
         self._all.setflags(write=False)
         self._arange = np.arange(N)
@@ -329,14 +329,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             _checks.check_keys("options", options, ("reset_mask",))
         mask = None if options is None else options.get("reset_mask")
         if mask is None:
-            ix = self._arange
+            ix: IntArray = self._arange
         else:
             if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (N,)):
                 raise ValueError(f"options['reset_mask']: expected a bool array of shape ({N},), got "
                                  f"{type(mask).__name__} {getattr(mask, 'shape', '')}")
             if not self._started and not mask.all():
                 raise ValueError("options['reset_mask']: the first reset must reset every copy")
-            ix = np.flatnonzero(mask)
+            ix = np.flatnonzero(mask)  # type: ignore[assignment]  # intp (numpy 2.2 stubs)
             if ix.size == 0:
                 raise ValueError("options['reset_mask']: expected at least one True entry")
         R = np.zeros((self._n_R, N))
@@ -510,7 +510,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         if self.bitwise:
             # One matrix-vector product per copy, as the single env computes it (numpy hands each
             # slice of a stacked product to BLAS gemv with the same operands, hence the same rounding).
-            R = np.empty((self._n_R, N))
+            R: FloatArray = np.empty((self._n_R, N))
             Sr = np.ascontiguousarray(S.T)
             for m in range(n_modes):
                 ix = np.flatnonzero(mode == m)
