@@ -25,7 +25,13 @@ from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
 from benchmarks.sweep.config import load_config, parse_config
 from benchmarks.sweep.grid import expand
-from benchmarks.sweep.report import collect
+from benchmarks.sweep.report import (
+    TIME_TO_QUALITY_FACTOR,
+    collect,
+    headline_text,
+    time_to_quality,
+    write_report,
+)
 from benchmarks.sweep.store import SweepLockedError, SweepStore
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -329,6 +335,111 @@ def aggregate_runner(task: dict[str, Any]) -> dict[str, Any]:
             for m in out["metrics"]:
                 m["cost"] = 10.0 * table[spec["scenario"]][spec["train_seed"] // 1000]
     return out
+
+
+# ------------------------------------------------------------------------------------ time to quality
+# Validation curves {timesteps: mean cost} per (agent, training seed); jump-lq costs 10 on every
+# episode, so the threshold is 2 x 10 = 20. RL runs take 400 steps in all (PPO rounds its budget up).
+TTQ_CURVES: dict[str, dict[int, dict[int, float]]] = {
+    "ppo": {0: {100: 50.0, 200: 30.0, 300: 20.0},  # reaches it at its 3rd point (equality counts)
+            1000: {100: 25.0, 200: 19.5, 300: 15.0},  # at its 2nd
+            2000: {100: 80.0, 200: math.nan, 300: 40.0}},  # never (a NaN point never qualifies)
+    "bc": {0: {0: 15.0}, 1000: {0: 18.0}, 2000: {0: 30.0}},  # cloning alone: one point at step 0
+    "slow": {0: {100: 19.0, 200: 5.0, 300: 1.0}, 1000: {100: 21.0, 200: 25.0, 300: 20.5},
+             2000: {100: 100.0, 200: 90.0, 300: 80.0}},  # 1 run of 3 gets there: the median is never
+}
+TTQ_WALL = {"ppo": (40.0, 80.0, 100.0), "bc": (5.0, 9.0, 7.0), "slow": (60.0, 70.0, 80.0)}
+
+
+def ttq_runner(task: dict[str, Any]) -> dict[str, Any]:
+    spec = task["spec"]
+    if task["kind"] == "train":
+        curve = [(t, c, 0.0, 2) for t, c in TTQ_CURVES[spec["label"]][spec["seed"]].items()]
+        return {"summary": {"algo": spec["algo"], "timesteps": 400 if spec["timesteps"] else 0},
+                "curve": curve, "files": {"model.zip": b"fake"}}
+    cost = {"jump-lq": 10.0, "zero": 80.0}.get(spec["label"], 40.0)
+    metrics = [{"cost": cost, "cost_transient": 0.25 * cost, "cost_steady": 0.75 * cost,
+                "mean_abs_e_after_transient": 1.0, "peak_abs_u": 1.0, "diverged": 0.0} for _ in spec["seeds"]]
+    return {"status": "ok", "reason": "", "seeds": spec["seeds"], "metrics": metrics,
+            "reasons": ["time limit"] * len(spec["seeds"])}
+
+
+def _ttq_sweep(tmp_path: Path) -> tuple[Any, Path]:
+    raw = _base_config(output=str(tmp_path / "s"))
+    raw["train"]["seeds"] = [0, 1000, 2000]
+    ppo = dict(raw["train"]["agents"][0], timesteps=300, eval_freq=100)
+    raw["train"]["agents"] = [ppo, {"label": "bc", "algo": "ppo", "start": "bc", "timesteps": 0},
+                              dict(ppo, label="slow")]
+    raw["evaluate"]["baselines"] = ["jump-lq", "zero"]
+    raw["evaluate"]["scenarios"] = ["default"]
+    raw["report"]["references"] = ["jump-lq"]
+    config = parse_config(raw)
+    run_sweep(config, backend="serial", runner=ttq_runner, quiet=True)
+    db = tmp_path / "s" / "sweep.db"
+    con = sqlite3.connect(db)  # the training tasks' wall times, fixed (the driver measured real ones)
+    with con:
+        for label, walls in TTQ_WALL.items():
+            for seed, wall in zip((0, 1000, 2000), walls, strict=True):
+                con.execute("UPDATE tasks SET wall_s = ? WHERE key = ?", (wall, f"train/{label}/seed{seed}"))
+    con.close()
+    return config, db
+
+
+def test_time_to_quality_from_hand_made_curves(tmp_path: Path) -> None:
+    config, db = _ttq_sweep(tmp_path)
+    assert TIME_TO_QUALITY_FACTOR == 2.0
+    q = collect(db, config)["time_to_quality"]
+    assert (q["status"], q["reference"], q["reference_cost"], q["threshold"]) == ("ok", "jump-lq", 10.0, 20.0)
+    ppo = q["agents"]["ppo"]
+    # seed 0: 300 steps, 40 s x 300 / 400 = 30 s; seed 1000: 200 steps, 80 x 200 / 400 = 40 s; seed 2000 never
+    assert [(r["steps"], r["wall_s"]) for r in ppo["per_run"].values()] == [(300, 30.0), (200, 40.0),
+                                                                            ("never", "never")]
+    assert (ppo["n_runs"], ppo["n_reached"], ppo["steps"], ppo["wall_s"]) == (3, 2, 300.0, 40.0)
+    assert ppo["per_run"]["0"]["cost"] == 20.0 and ppo["per_run"]["0"]["total_steps"] == 400
+    bc = q["agents"]["bc"]  # cloning alone: the whole task's wall time when its step-0 point qualifies
+    assert [(r["steps"], r["wall_s"]) for r in bc["per_run"].values()] == [(0, 5.0), (0, 9.0), ("never", "never")]
+    assert (bc["n_reached"], bc["steps"], bc["wall_s"]) == (2, 0.0, 9.0)
+    slow = q["agents"]["slow"]  # the first qualifying point (100 steps), not the best; 2 of 3 never
+    assert slow["per_run"]["0"]["steps"] == 100 and slow["per_run"]["0"]["wall_s"] == 15.0
+    assert (slow["n_reached"], slow["steps"], slow["wall_s"]) == (1, "never", "never")
+
+    write_report(db, config, tmp_path / "s")
+    md = (tmp_path / "s" / "report.md").read_text()
+    assert "## Time to quality" in md and "pro rata" in md
+    assert "| ppo | 2 of 3 | 300 | 40.0 | 300, 200, never |" in md
+    assert "| bc | 2 of 3 | 0 | 9.0 | 0, 0, never |" in md
+    assert "| slow | 1 of 3 | never | never | 100, never, never |" in md
+    js = json.loads((tmp_path / "s" / "report.json").read_text())["time_to_quality"]
+    assert js["agents"]["ppo"]["wall_s"] == 40.0 and js["agents"]["ppo"]["per_run"]["2000"]["steps"] == "never"
+    assert js["agents"]["slow"]["steps"] == "never" and js["factor"] == 2.0
+    text = headline_text(db, config)
+    assert "time to quality (validation cost <= 2 x jump-lq" in text and "2 of 3" in text
+
+    # jump-lq not a reference: n/a, said so in the report
+    raw = config.raw | {"report": dict(config.raw["report"], references=["zero"])}
+    na = collect(db, parse_config(raw))["time_to_quality"]
+    assert na["status"] == "n/a" and na["agents"] == {} and na["reason"] == "jump-lq is not a reference of this sweep"
+    (tmp_path / "na").mkdir()
+    write_report(db, parse_config(raw), tmp_path / "na")
+    assert "## Time to quality\n\nn/a: jump-lq is not a reference of this sweep." in (
+        tmp_path / "na" / "report.md").read_text()
+
+
+def test_time_to_quality_median_counts_never_as_infinite() -> None:
+    curves = {1: {10: 5.0}, 2: {10: 50.0, 20: 1.0}, 3: {10: 99.0}, 4: {10: 99.0}}
+    runs = {1: (10.0, 20), 2: (30.0, 20), 3: (1.0, 20), 4: (1.0, 20)}
+    # seeds 1, 2 reach 2 x 3 = 6 at 10 and 20 steps; 3 and 4 never: half of an even count never -> never
+    out = time_to_quality(curves, runs, reference_cost=3.0)
+    assert (out["n_runs"], out["n_reached"], out["steps"], out["wall_s"]) == (4, 2, "never", "never")
+    assert out["per_run"]["2"]["wall_s"] == 30.0 and out["per_run"]["1"]["wall_s"] == 5.0
+    # without seed 4, the median of (10, 20, never) is 20 steps and of (5 s, 30 s, never) 30 s
+    del runs[4]
+    out = time_to_quality(curves, runs, reference_cost=3.0)
+    assert (out["n_runs"], out["n_reached"], out["steps"], out["wall_s"]) == (3, 2, 20.0, 30.0)
+    # a run with no training task record counts for nothing; no runs at all: n/a (None)
+    assert time_to_quality(curves, {}, reference_cost=3.0)["steps"] is None
+    # factor 20: seed 3's 99 > 60 still never, seed 2 now qualifies at its first point
+    assert time_to_quality(curves, runs, 3.0, factor=20.0)["per_run"]["2"]["steps"] == 10
 
 
 def test_changed_config_and_second_driver_refused(tmp_path: Path) -> None:

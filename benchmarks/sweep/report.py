@@ -15,6 +15,12 @@ Statistics (also in ``docs/sweep.md``):
   the interquartile mean (IQM) of the per-run ratios to the first reference pooled over the
   scenarios, and the median over scenarios of each scenario's mean ratio, with percentile intervals
   from the stratified bootstrap (training seeds resampled within each scenario).
+* Time to quality, per training run: the first point of its learning curve (validation seeds) whose
+  mean cost is at most ``TIME_TO_QUALITY_FACTOR`` times ``TIME_TO_QUALITY_REFERENCE``'s cost on the same
+  validation episodes; env steps = that point's timesteps; wall time = the training task's wall time
+  pro rata (steps / the run's total RL steps), since the curve has no clock (behaviour cloning alone:
+  the whole task, if its step-0 point qualifies). Per agent, the median over training seeds with a run
+  that never qualifies counted as +infinity ("never").
 """
 
 from __future__ import annotations
@@ -29,11 +35,21 @@ import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
-from benchmarks.sweep.grid import expand
+from benchmarks.sweep.grid import expand, train_key
 from benchmarks.sweep.store import SweepStore
 from mjs_env.jsonio import write_json
 
-__all__ = ["ALL_EPISODES", "HEADLINE", "collect", "headline_text", "run_values", "write_report"]
+__all__ = [
+    "ALL_EPISODES",
+    "HEADLINE",
+    "TIME_TO_QUALITY_FACTOR",
+    "TIME_TO_QUALITY_REFERENCE",
+    "collect",
+    "headline_text",
+    "run_values",
+    "time_to_quality",
+    "write_report",
+]
 
 # Metrics averaged over every episode (diverged ones included); the others skip diverged episodes.
 ALL_EPISODES = ("return", "cost", "cost_transient", "cost_steady", "diverged")
@@ -47,6 +63,11 @@ HEADLINE = (
     ("diverged", "divergence rate"),
 )
 RunKey = tuple[str, int | None, str]  # (policy, train_seed, scenario)
+# Time to quality: a run has reached quality once its validation cost is <= FACTOR x the reference's
+# (issue 13: "within 2x of jump-lq"); jump-lq is the strongest causal model-based policy.
+TIME_TO_QUALITY_REFERENCE = "jump-lq"
+TIME_TO_QUALITY_FACTOR = 2.0
+NEVER = "never"
 
 
 # ------------------------------------------------------------------------------------ numbers
@@ -87,6 +108,70 @@ def _fmt_stat(s: dict[str, Any] | None, digits: int = 4) -> str:
     if s["n"] == 1:
         return _fmt(s["median"], digits)
     return f"{_fmt(s['median'], digits)} [{_fmt(s['q25'], digits)}, {_fmt(s['q75'], digits)}]"
+
+
+def _median_or_never(values: list[float]) -> float | str:
+    """numpy's median with a run that never qualified as +inf: ``"never"`` when the median is infinite
+    (more than half the runs never qualified; for an even count, half of them already)."""
+    m = float(np.median(np.asarray(values, dtype=np.float64)))
+    return NEVER if math.isinf(m) else m
+
+
+def time_to_quality(
+    curves: dict[int, dict[int, float]],
+    runs: dict[int, tuple[float, int]],
+    reference_cost: float,
+    factor: float = TIME_TO_QUALITY_FACTOR,
+) -> dict[str, Any]:
+    """Env steps and wall time until one agent's validation cost first comes within ``factor`` x the
+    reference's.
+
+    Parameters
+    ----------
+    curves
+        Per training seed, the learning curve ``{timesteps: mean cost on the validation seeds}``.
+    runs
+        Per training seed, ``(wall_s, total RL steps)`` of the training task; only the seeds present in
+        both ``curves`` and ``runs`` count.
+    reference_cost
+        The reference's mean cost on the same validation episodes.
+    factor
+        A point qualifies when its mean cost is <= ``factor * reference_cost`` (NaN never does).
+
+    Returns
+    -------
+    dict
+        ``n_runs``, ``n_reached``, ``steps`` and ``wall_s`` (medians over the runs, or ``"never"``),
+        ``per_run`` (per seed: ``steps``, ``wall_s`` (``"never"`` if it did not qualify), ``cost``
+        at that point, ``run_wall_s``, ``total_steps``). Wall time is pro rata, ``run_wall_s * steps /
+        total_steps``; a run with no RL steps (behaviour cloning alone) gets its whole ``run_wall_s``.
+    """
+    threshold = factor * reference_cost
+    per_run: dict[str, dict[str, Any]] = {}
+    steps_all: list[float] = []
+    wall_all: list[float] = []
+    for seed in sorted(set(curves) & set(runs)):
+        run_wall, total = runs[seed]
+        hit = next((t for t, c in sorted(curves[seed].items()) if c <= threshold), None)  # NaN: False
+        if hit is None:
+            steps_all.append(math.inf)
+            wall_all.append(math.inf)
+            per_run[str(seed)] = {"steps": NEVER, "wall_s": NEVER, "cost": None,
+                                  "run_wall_s": run_wall, "total_steps": total}
+            continue
+        wall = run_wall if total <= 0 else run_wall * hit / total
+        steps_all.append(float(hit))
+        wall_all.append(wall)
+        per_run[str(seed)] = {"steps": hit, "wall_s": wall, "cost": curves[seed][hit],
+                              "run_wall_s": run_wall, "total_steps": total}
+    n = len(per_run)
+    return {
+        "n_runs": n,
+        "n_reached": sum(math.isfinite(v) for v in steps_all),
+        "steps": _median_or_never(steps_all) if n else None,
+        "wall_s": _median_or_never(wall_all) if n else None,
+        "per_run": per_run,
+    }
 
 
 def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
@@ -221,6 +306,36 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
             "env_steps_per_s": median_iqr([v for v in sps if v is not None]),
         }
 
+    # time to quality: per agent, from every point of its runs' curves and its training tasks
+    ttq_ref = learning_refs.get(TIME_TO_QUALITY_REFERENCE, math.nan)
+    ttq: dict[str, Any] = {
+        "reference": TIME_TO_QUALITY_REFERENCE,
+        "factor": TIME_TO_QUALITY_FACTOR,
+        "reference_cost": ttq_ref if math.isfinite(ttq_ref) else None,
+        "threshold": TIME_TO_QUALITY_FACTOR * ttq_ref if math.isfinite(ttq_ref) else None,
+        "status": "ok" if math.isfinite(ttq_ref) else "n/a",
+        "reason": "" if math.isfinite(ttq_ref) else (
+            f"{TIME_TO_QUALITY_REFERENCE} has no cost on the validation episodes"
+            if TIME_TO_QUALITY_REFERENCE in config.references
+            else f"{TIME_TO_QUALITY_REFERENCE} is not a reference of this sweep"
+        ),
+        "wall_time": "pro rata: the training task's wall time x steps / the run's total RL steps "
+        "(the learning curve has no clock); behaviour cloning alone: the whole task",
+        "agents": {},
+    }
+    if math.isfinite(ttq_ref):
+        for a in config.agents:
+            task_runs: dict[int, tuple[float, int]] = {}
+            for s in config.train_seeds:
+                r = by_key.get(train_key(a.label, s))
+                if r is None or r["status"] != "done" or r["wall_s"] is None:
+                    continue
+                done_steps = ((r["result"] or {}).get("summary") or {}).get("timesteps")
+                # the steps the run took (PPO rounds the budget up to whole rollouts), else its budget
+                total = int(done_steps) if isinstance(done_steps, int) else a.timesteps
+                task_runs[s] = (float(r["wall_s"]), total)
+            ttq["agents"][a.label] = time_to_quality(curve_runs.get(a.label, {}), task_runs, ttq_ref)
+
     return {
         "name": config.name,
         "policies": policies,
@@ -236,6 +351,7 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
         "aggregate": aggregate,
         "learning_curves": learning,
         "learning_references": learning_refs,
+        "time_to_quality": ttq,
         "training": training,
         "incomplete": incomplete,
         "tasks": _task_summary(rows),
@@ -297,6 +413,31 @@ def _headline_rows(data: dict[str, Any], scenario: str) -> tuple[list[str], list
     return head, body
 
 
+def _fmt_ttq(v: Any, digits: int) -> str:
+    if v is None:
+        return "n/a"
+    if v == NEVER:
+        return NEVER
+    return f"{v:.{digits}f}"
+
+
+def _ttq_rows(data: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """The time-to-quality table: per agent, runs that reached quality, median steps and wall time."""
+    head = ["agent", "runs reaching it", "env steps (median)", "wall s (median, pro rata)",
+            "env steps per run"]
+    body = []
+    for lab, e in data["time_to_quality"]["agents"].items():
+        per_run = ", ".join(_fmt_ttq(r["steps"], 0) for r in e["per_run"].values()) or "n/a"
+        body.append([lab, f"{e['n_reached']} of {e['n_runs']}", _fmt_ttq(e["steps"], 0),
+                     _fmt_ttq(e["wall_s"], 1), per_run])
+    return head, body
+
+
+def _ttq_title(data: dict[str, Any]) -> str:
+    q = data["time_to_quality"]
+    return f"validation cost <= {q['factor']:g} x {q['reference']}"
+
+
 def _markdown_table(head: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in body]
@@ -316,10 +457,15 @@ def headline_text(db: str | Path, config: SweepConfig) -> str:
     data = collect(db, config)
     sc = config.train_scenario if config.train_scenario in config.scenarios else config.scenarios[0]
     head, body = _headline_rows(data, sc)
-    return (
+    text = (
         f"scenario {sc!r}: median [IQR] over training seeds of the mean over {len(data['eval_seeds'])} "
         f"evaluation seeds\n" + _plain_table(head, body)
     )
+    q = data["time_to_quality"]
+    if q["status"] == "ok" and q["agents"]:
+        title = f"\ntime to quality ({_ttq_title(data)}; wall time pro rata):\n"
+        text += title + _plain_table(*_ttq_rows(data))
+    return text
 
 
 def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
@@ -425,6 +571,23 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
         ]
         if "learning_curves" in files:
             out.append(f"![learning curves]({Path(files['learning_curves']).name})")
+    q = data["time_to_quality"]
+    out += ["", "## Time to quality", ""]
+    if q["status"] != "ok":
+        out.append(f"n/a: {q['reason']}.")
+    else:
+        out += [
+            f"Per training run, the first periodic evaluation (validation seeds, the learning curve) whose "
+            f"mean cost is <= {q['factor']:g} x `{q['reference']}`'s on the same episodes "
+            f"({q['reference_cost']:.4g}, so <= {q['threshold']:.4g}): its env steps, and the wall time "
+            "*pro rata*, the training task's wall time x steps / the run's total RL steps (the curve has "
+            "no clock; behaviour cloning alone: the whole task, if its one point qualifies). Median over "
+            "training seeds, a run that never got there counted as never (the median is \"never\" when "
+            "more than half did not). The step resolution is the evaluation interval; for a run started from "
+            "a clone, pro rata spreads the cloning (a few seconds: the clone-alone rows) over its steps.",
+            "",
+            _markdown_table(*_ttq_rows(data)),
+        ]
     out += ["", "## Training runs", ""]
     head = [
         "agent",
