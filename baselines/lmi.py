@@ -274,7 +274,7 @@ def _recheck(lmis: Sequence[_LMI], values: dict[str, Any], margin: float) -> dic
         M = np.asarray(lmi.build(values, _np_bmat), dtype=np.float64)
         M = 0.5 * (M + M.T)
         # For "M < 0" report lambda_max(M); for "M > 0" report lambda_max(-M): both must be < -margin.
-        out[lmi.name] = float(np.linalg.eigvalsh(-lmi.sense * M).max())
+        out[lmi.name] = float(np.max(np.linalg.eigvalsh(-lmi.sense * M)))
     return out
 
 

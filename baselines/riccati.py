@@ -222,7 +222,7 @@ def _weights(plant: MJSPlant, dt: float, Q: ArrayLike | None, R: ArrayLike | Non
         Rd = np.array(R, dtype=np.float64)
         if Rd.shape != (p, p):
             raise ValueError(f"R: expected shape ({p}, {p}), got {Rd.shape}")
-        if not np.allclose(Rd, Rd.T) or np.linalg.eigvalsh(Rd).min() <= 0:
+        if not np.allclose(Rd, Rd.T) or float(np.min(np.linalg.eigvalsh(Rd))) <= 0:
             raise ValueError("R: expected a symmetric positive definite (p, p) weight")
     return Qd, Rd
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
@@ -50,8 +51,9 @@ IntArray = NDArray[np.int64]
 
 # Reductions as bare ufunc calls: ndarray.max()/.any() go through two Python wrappers each, which on
 # arrays of a thousand copies costs as much as the reduction.
-_max = np.maximum.reduce
-_any = np.logical_or.reduce
+# (Typed loosely: numpy 2.5's stubs reject 1-D arrays in the reductions' overloads.)
+_max: Callable[..., Any] = np.maximum.reduce
+_any: Callable[..., Any] = np.logical_or.reduce
 
 # The info keys of the single env, in its order.
 INFO_KEYS = ("t", "mode", "h", "d", "y", "y_d", "e", "y_h", "u", "u_raw", "x_bar", "sigma", "jumps",
