@@ -185,6 +185,8 @@ def test_quick_config_grid_is_tiny() -> None:
         ({"train.agents.0.timesteps": 0}, r"0 is only meaningful with start: bc"),
         ({"train.seeds": [0, 0]}, r"train\.seeds: duplicate seeds \[0\]"),
         ({"evaluate.seeds": [5]}, r"evaluate\.seeds: expected held-out seeds >= 1000000"),
+        ({"evaluate.seeds": {"first": 1_999_990, "count": 20}},
+         r"evaluate\.seeds: expected test seeds below 2000000 \(the validation seeds start there\), got 2000009"),
         ({"report.references": ["ppo"]}, r"report\.references\[0\]: 'ppo' is not an evaluated baseline"),
         ({"evaluate.colour": 3}, r"evaluate: unknown key\(s\) \['colour'\]"),
         ({"train.scenario": "mars"}, r"train\.scenario: unknown scenario 'mars'"),

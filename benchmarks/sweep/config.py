@@ -55,7 +55,7 @@ import yaml
 
 from mjs_env._checks import as_float, as_int, check_keys
 from mjs_env.jsonio import to_jsonable
-from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TRAIN_SEEDS
+from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 
 __all__ = [
     "STARTS",
@@ -493,6 +493,12 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         raise ValueError(
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
             f"got {min(eval_seeds)}"
+        )
+    if max(eval_seeds) >= TEST_SEEDS.stop:
+        # Past the test range lie the validation seeds that chose the agents' best checkpoints.
+        raise ValueError(
+            f"evaluate.seeds: expected test seeds below {TEST_SEEDS.stop} (the validation seeds start "
+            f"there), got {max(eval_seeds)}"
         )
     eval_max = _int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
     batch_size = _int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
