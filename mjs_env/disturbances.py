@@ -11,14 +11,16 @@ policy: the disturbance of an episode depends only on its seed.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mjs_env import _checks
+from mjs_env.draws import PairDraws, bulk_applies, draw_pairs
 
-__all__ = ["CHUNK", "DISTURBANCES", "Disturbance", "make_disturbance"]
+__all__ = ["CHUNK", "DISTURBANCES", "Disturbance", "make_disturbance", "start_episodes"]
 
 FloatArray = NDArray[np.float64]
 CHUNK = 1024
@@ -135,6 +137,7 @@ class PiecewiseConstant(Disturbance):
         self.hold = _checks.positive("hold", hold, unit="s (mean hold time)")
 
     def _init_state(self) -> None:
+        self._pending: tuple[PairDraws, int, int] | None = None
         self._current = self._draw_value()
         self._left = self._draw_hold()
 
@@ -161,6 +164,10 @@ class PiecewiseConstant(Disturbance):
         # The segments as (value, length) and one np.repeat: a chunk holds ~size * dt / hold
         # segments, and a NumPy call per segment would cost more than its two draws. The draws are
         # those of _draw_value and _draw_hold, inlined (a chunk is drawn at every reset of a copy).
+        if getattr(self, "_pending", None) is not None:  # undo the bulk draws the chunk left unused
+            draws, row, used = cast(tuple[PairDraws, int, int], self._pending)
+            draws.keep(row, self._rng, used)
+            self._pending = None
         rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
         random, exponential, ceil = rng.random, rng.standard_exponential, math.ceil
         lo, span = -a, a - (-a)
@@ -184,6 +191,106 @@ class PiecewiseConstant(Disturbance):
         if dim == 1:
             return np.repeat(np.array(values, dtype=np.float64), lengths).reshape(size, 1)
         return np.repeat(np.array(values, dtype=np.float64).reshape(-1, dim), lengths, axis=0)
+
+
+# Pairs drawn per copy for a first chunk in bulk: the mean number of segments and 3 standard
+# deviations more (~0.5 % of the chunks need more: those are drawn by the scalar path; more pairs
+# would cost more rows with an exponential off the ziggurat's fast path).
+def _pairs_for_chunk(hold_steps: float) -> int:
+    mean = CHUNK / max(hold_steps, 1.0) + 2.0
+    return int(mean + 3.0 * math.sqrt(mean) + 2.0)
+
+
+def _bulk_first_chunks(dists: Sequence[PiecewiseConstant], rngs: Sequence[np.random.Generator],
+                       dt: float) -> tuple[FloatArray, list[int]]:
+    """The first chunks of one-channel piecewise disturbances, from bulk draws (:mod:`mjs_env.draws`).
+
+    Each stream is pairs (``random()`` for a value, ``standard_exponential()`` for its hold), as
+    ``_init_state`` and ``_chunk`` draw them; segment ``j`` lasts ``h_j = ceil(hold E_j / dt) or 1``
+    intervals and the chunk ends inside segment ``J``, the first with ``h_0 + ... + h_J >= CHUNK``.
+    Returns the chunks (K, CHUNK) and the rows the bulk draws could not finish (rewound to where they
+    were: the caller draws those by the scalar path).
+    """
+    K = len(dists)
+    a = np.array([d.amplitude for d in dists])
+    hold = np.array([d.hold for d in dists])
+    M = _pairs_for_chunk(float(np.min(hold)) / dt)
+    draws = draw_pairs(rngs, M, exponential_first=False)
+    with np.errstate(over="ignore", invalid="ignore"):  # (an infinite span: the scalar path refuses)
+        lo, span = -a, a - (-a)
+        values = lo[:, None] + span[:, None] * draws.uniform
+        lengths = np.ceil(hold[:, None] * draws.exponential / dt)
+    lengths[lengths == 0.0] = 1.0  # (math.ceil(...) or 1)
+    ends = np.cumsum(lengths, axis=1)
+    inside = ends >= CHUNK
+    J = np.argmax(inside, axis=1)
+    rows = np.arange(K)
+    crossed = inside[rows, J]
+    exact_end = crossed & (ends[rows, J] == CHUNK)
+    used = J + 1 + exact_end  # the pairs the scalar path draws (one more when a segment ends at CHUNK)
+    finite = np.isfinite(span) & np.isfinite(lengths[rows, J])
+    ok = crossed & finite & (used <= draws.valid)
+    # Per-row lengths: the segments before J whole, segment J cut at CHUNK, nothing after.
+    cols = np.arange(M)[None, :]
+    before = np.where(J > 0, ends[rows, np.maximum(J - 1, 0)], 0.0)
+    cut = np.where(cols < J[:, None], lengths, 0.0)
+    cut[rows, J] = CHUNK - before
+    cut[~ok] = 0.0
+    cut[~ok, 0] = CHUNK  # placeholders, overwritten by the caller's scalar draws
+    values[~ok] = 0.0
+    chunks = np.repeat(values.ravel(), cut.ravel().astype(np.int64)).reshape(K, CHUNK)
+    failed = []
+    for k in range(K):
+        d, rng = dists[k], rngs[k]
+        if not ok[k]:  # (~20 %: a draw off NumPy's fast path before the chunk's end)
+            draws.keep(k, rng, 0)  # back to the episode's start: the scalar path draws it
+            failed.append(k)
+            continue
+        # The unused pairs are undone only if a next chunk is drawn (episodes past CHUNK steps).
+        d._pending = (draws, k, int(used[k]))
+        j = int(J[k])
+        d._rng, d._dim, d._dt = rng, 1, dt
+        d._start = 0
+        buf = chunks[k].reshape(CHUNK, 1)
+        buf.setflags(write=False)  # (a view: the caller's array is made read-only too)
+        d._buf = buf
+        if exact_end[k]:
+            d._current = float(values[k, j + 1])
+            d._left = math.ceil(d.hold * float(draws.exponential[k, j + 1]) / dt) or 1
+        else:  # the rest of segment J, as a Python int (the lengths array is float)
+            d._current = float(values[k, j])
+            d._left = (math.ceil(d.hold * float(draws.exponential[k, j]) / dt) or 1) - int(
+                CHUNK - before[k])
+    return chunks, failed
+
+
+def start_episodes(dists: Sequence[Disturbance], rngs: Sequence[np.random.Generator], dim: int,
+                   dt: float) -> FloatArray | None:
+    """``dists[k].reset(rngs[k], dim, dt)`` for every k, and their first chunks stacked.
+
+    Returns a read-only array of shape (K, CHUNK, dim) whose row ``k`` is ``dists[k].chunk_at(0)[1]``
+    (the disturbances may hold views of it), or None
+    if a disturbance is not chunked (it is reset, nothing drawn ahead). The same draws and numbers as
+    the calls one by one; one-channel :class:`PiecewiseConstant` disturbances (the env's default) are
+    drawn in bulk from their PCG64 streams (:func:`mjs_env.draws.draw_pairs`), ~10x faster.
+    """
+    if not all(d.chunked for d in dists):
+        for d, rng in zip(dists, rngs, strict=True):
+            d.reset(rng, dim, dt)
+        return None
+    bulk = (dim == 1 and len(dists) > 1 and bulk_applies(rngs)
+            and all(type(d) is PiecewiseConstant for d in dists))
+    todo: Sequence[int]
+    if bulk:
+        chunks, todo = _bulk_first_chunks(cast(Sequence[PiecewiseConstant], dists), rngs, float(dt))
+        out = chunks.reshape(len(dists), CHUNK, 1)
+    else:
+        out, todo = np.empty((len(dists), CHUNK, dim)), range(len(dists))
+    for k in todo:
+        dists[k].reset(rngs[k], dim, dt)
+        out[k] = dists[k].chunk_at(0)[1]
+    out.setflags(write=False)
+    return out
 
 
 class BandLimitedNoise(Disturbance):

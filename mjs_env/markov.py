@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mjs_env.draws import draw_pairs
 from mjs_env.plant import validate_generator
 
-__all__ = ["ModeChain", "sample_path", "two_mode_holding_draws"]
+__all__ = ["ModeChain", "sample_path", "two_mode_holding_blocks", "two_mode_holding_draws"]
 
 
 class ModeChain:
@@ -124,6 +126,20 @@ def two_mode_holding_draws(rng: np.random.Generator, count: int) -> list[float]:
         out.append(exponential())
         random()
     return out
+
+
+def two_mode_holding_blocks(rngs: Sequence[np.random.Generator], count: int
+                            ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """:func:`two_mode_holding_draws` for many generators at once, in bulk.
+
+    Returns ``(E, valid)``: ``E[k, :valid[k]]`` are the next standard exponentials of a two-mode
+    chain on ``rngs[k]`` (``valid[k] <= count``: usually all, fewer where a draw leaves NumPy's fast
+    path; the rest NaN), and ``rngs[k]`` stands after those ``valid[k]`` jumps' draws, so that
+    :func:`two_mode_holding_draws` goes on from there. The numbers are its own, bit for bit
+    (:func:`mjs_env.draws.draw_pairs`).
+    """
+    draws = draw_pairs(rngs, count, exponential_first=True)
+    return draws.exponential, draws.valid
 
 
 def sample_path(

@@ -10,7 +10,7 @@ per-step cost of ``d`` is one fancy index.
 The arrays hold one column per copy (the state is ``(n_s, num_envs)``): the per-copy reductions of a
 step (divergence, cost) then run over contiguous rows. The batched env is built on the single env's
 public API only (:func:`~mjs_env.env.step_tables`, :func:`~mjs_env.env.draw_episode_starts`,
-:meth:`~mjs_env.markov.ModeChain.restart`, :func:`~mjs_env.markov.two_mode_holding_draws`,
+:meth:`~mjs_env.markov.ModeChain.restart`, :func:`~mjs_env.markov.two_mode_holding_blocks`,
 :meth:`~mjs_env.disturbances.Disturbance.chunk_at`), so a change of a draw or a table there changes
 both envs alike.
 
@@ -38,10 +38,10 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from mjs_env import _checks
-from mjs_env.disturbances import CHUNK, Disturbance
+from mjs_env import _checks, _kernels
+from mjs_env.disturbances import CHUNK, Disturbance, start_episodes
 from mjs_env.env import MJSISMEnv, draw_episode_starts
-from mjs_env.markov import ModeChain, two_mode_holding_draws
+from mjs_env.markov import ModeChain, two_mode_holding_blocks, two_mode_holding_draws
 from mjs_env.protocol import MAX_EPISODE_STEPS
 
 __all__ = ["MJSISMVectorEnv", "expm_stack", "INFO_KEYS"]
@@ -116,9 +116,11 @@ def _pcg64_generator() -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(0))
 
 
-# Holding times pre-drawn per copy at a time (two-mode chains): a copy jumps ~13 times in a default
-# episode; a refill costs one visit of the copy's generator instead of one per jump.
-_HOLD_BLOCK = 8
+# Holding times pre-drawn per copy (two-mode chains) in bulk at each reset: a copy jumps ~13 times in
+# a default episode, and the bulk gives ~18 of 24 on average (it stops at the first draw off NumPy's
+# fast path); a copy that uses them up draws _REFILL more by scalar calls.
+_HOLD_BLOCK = 24
+_REFILL = 8
 
 
 class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
@@ -244,6 +246,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         if 1 < self._n_modes <= 4:
             self._W = np.zeros((self._n_modes, ns, N))
             self._F_blocks = np.ascontiguousarray(np.concatenate(list(self._out_F), axis=1))
+        # The compiled loops of the default step (mjs_env._kernels), where they apply: the block
+        # product's plants (2 to 4 modes), not bitwise; None: the NumPy code below.
+        self._kern = None if self.bitwise or self._W is None else _kernels.load()
         self._e_rows = range(self._rows["e"].start, self._rows["e"].stop)
         self._u_rows = range(sim.u_slice.start, sim.u_slice.stop)
         self._n_xbar = tables.n_x_bar
@@ -282,14 +287,15 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         # Two modes, both left at a positive rate (the default plant), default mode: the jumps are
         # taken in arrays (_jump_rows): each jump goes to the other mode, its holding time is the
         # mode's mean times a standard exponential pre-drawn HOLD_BLOCK at a time from the copy's
-        # chain generator (two_mode_holding_draws: the chain's own draws), so the chain objects only
+        # chain generator (two_mode_holding_blocks: the chain's own draws), so the chain objects only
         # draw each episode's first holding time (restart). Else (and bitwise) the chains jump.
         means = template.mean_holding_times
         self._vector_jumps = (not self.bitwise and self._n_modes == 2
                               and all(math.isfinite(m) for m in means))
         self._hold_means = np.tile(np.asarray(means, dtype=np.float64), (N, 1))  # (N, 2)
         self._hold_E = np.zeros((N, _HOLD_BLOCK))
-        self._hold_pos = np.full(N, _HOLD_BLOCK, dtype=np.int64)  # _HOLD_BLOCK: none drawn
+        self._hold_pos = np.zeros(N, dtype=np.int64)  # the next of the copy's drawn holding times
+        self._hold_n = np.zeros(N, dtype=np.int64)  # how many it has
         self._S: FloatArray = np.zeros((ns, N))  # the state after the last step (a view of its R)
         self._S_in = np.zeros((ns, N))  # scratch: the state with this step's u and d
         self._k = np.zeros(N, dtype=np.int64)
@@ -375,33 +381,43 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     "episode; reset them with reset(options={'reset_mask': mask}) (autoreset DISABLED)")
             if self.autoreset_mode is AutoresetMode.NEXT_STEP:
                 reset_ix = np.flatnonzero(self._autoreset)
+        kern = self._kern
         with np.errstate(over="ignore", invalid="ignore"):
             S = self._S_in  # scratch: R of earlier steps (and their infos' views) stay untouched
-            np.copyto(S, self._S)
-            # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max, u_max)
-            # (both round the same product, and the clipped values are exact).
-            u_raw = np.multiply(a, self.u_max, dtype=np.float64)
-            u = S[sim.u_slice]
-            np.minimum(u_raw.T, self.u_max, out=u)
-            np.maximum(u, -self.u_max, out=u)
             k = self._k
+            didx = self._didx
             if self._chunked:
-                didx = self._didx
                 if reset_ix is not None:  # their action is ignored: any index of their chunk will do
                     didx[reset_ix] = reset_ix
                 if self._d_left <= 0:
                     self._refill(np.flatnonzero(didx >= CHUNK * N))
                     self._d_left = CHUNK - int(_max(didx)) // N
-                np.take(self._dflat, didx, axis=1, out=S[sim.d_slice])
-                didx += N
                 self._d_left -= 1
+            if kern is not None:  # the same, in one compiled loop (d too, when chunked)
+                u_raw = np.empty((N, self._p))
+                t = np.empty(N)
+                jump = np.empty(N, dtype=bool)
+                kern.stage(self._S, S, self._W, self._mode, a, self.u_max, u_raw, sim.u_slice.start,
+                           sim.d_slice.start, self._chunked, self._dflat, didx, k, self.dt,
+                           self._next_time, t, jump)
             else:
+                np.copyto(S, self._S)
+                # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max,
+                # u_max) (both round the same product, and the clipped values are exact).
+                u_raw = np.multiply(a, self.u_max, dtype=np.float64)
+                u = S[sim.u_slice]
+                np.minimum(u_raw.T, self.u_max, out=u)
+                np.maximum(u, -self.u_max, out=u)
+                if self._chunked:
+                    np.take(self._dflat, didx, axis=1, out=S[sim.d_slice])
+                    didx += N
+                t = cast(FloatArray, k * self.dt)
+                jump = self._next_time <= t + self.dt
+            if not self._chunked:
                 skip = set() if reset_ix is None else set(reset_ix.tolist())
                 for i in range(N):
                     if i not in skip:
                         S[sim.d_slice, i] = self._dists[i].value(int(k[i]))
-            t = cast(FloatArray, k * self.dt)
-            jump = self._next_time <= t + self.dt
             if reset_ix is not None:
                 jump[reset_ix] = False
             jumps = np.zeros(N, dtype=np.int64)
@@ -416,8 +432,20 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 self._step_jumps_bitwise(jump_ix, S, t, R, jumps)
             self._k = k = k + 1
             X = R[: self._n_xbar]
-            norm2 = np.einsum("ij,ij->j", X, X)
-            any_div = not _max(norm2) < self._near_lo  # (a NaN max lands here too)
+            tb = self.tables
+            obs_k: NDArray[np.float32] | None = None
+            if kern is not None:  # norm, cost, reward, one-hot mode rows and observations
+                obs_k = np.empty((N, self._k_obs), dtype=np.float32)
+                cost, reward, norm2 = np.empty(N), np.empty(N), np.empty(N)
+                e_rows, u_rows = self._e_rows, self._u_rows
+                worst = kern.finish(R, self._n_xbar, e_rows.start, e_rows.stop, u_rows.start,
+                                    u_rows.stop, tb.inv_e2, tb.r_u, tb.inv_u2, tb.c_max, self.dt,
+                                    ns, self._k_obs, self._mode_rows.start, self._mode, obs_k,
+                                    cost, reward, norm2)
+            else:
+                norm2 = np.einsum("ij,ij->j", X, X)
+                worst = _max(norm2)
+            any_div = not worst < self._near_lo  # (a NaN max lands here too)
             if not any_div:  # the common case: every copy well inside the bound
                 diverged = np.zeros(N, dtype=bool)
             else:
@@ -428,11 +456,11 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 for i in near.tolist():
                     diverged[i] = not math.hypot(*X[:, i].tolist()) <= self._bound
                 any_div = bool(_any(diverged))
-            tb = self.tables
-            cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
-                    + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
-            np.fmin(cost, tb.c_max, out=cost)  # c_max where cost > c_max or NaN, as the single env
-            reward = cost * -self.dt  # = -cost * dt exactly (negation is exact)
+            if kern is None:
+                cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
+                        + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
+                np.fmin(cost, tb.c_max, out=cost)  # c_max where cost > c_max or NaN, as the single env
+                reward = cost * -self.dt  # = -cost * dt exactly (negation is exact)
             if any_div:
                 reward[diverged] -= tb.divergence_penalty
             if reset_ix is not None:
@@ -441,8 +469,10 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     arr[reset_ix] = 0
                 if any_div:  # the copies just reset may have been the diverged ones
                     any_div = bool(_any(diverged))
+                if obs_k is not None:  # their new episodes' first observations
+                    self._observe_rows(R, reset_ix, obs_k)
             self._S = R[:ns]
-            obs, info = self._build(R, u_raw, jumps, cost, diverged, any_div)
+            obs, info = self._build(R, u_raw, jumps, cost, diverged, any_div, obs_k)
             terminated = diverged
             if self.max_episode_steps is not None and _max(k) >= self.max_episode_steps:
                 truncated = k >= self.max_episode_steps
@@ -525,7 +555,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             # One product for all copies and modes: block m of W holds the states of the copies in
             # mode m (zeros elsewhere), and [out_F[0], out_F[1], ...] @ W applies each copy its map.
             # Cheaper than a product per mode with the column gathers and scatters it needs.
-            np.multiply(S, self._oh[:, None, :], out=self._W)
+            if self._kern is None:  # (the kernels wrote W: stage, then bracket for the jumps)
+                np.multiply(S, self._oh[:, None, :], out=self._W)
             return np.asarray(self._F_blocks @ self._W.reshape(-1, N), dtype=np.float64)
         counts = np.bincount(mode, minlength=n_modes)
         major = int(np.argmax(counts))
@@ -564,6 +595,8 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         product does the rest, outputs included. Copies with more jumps (or every copy, for plants too
         fast for the table) are returned for :meth:`_finish_jumps`, their columns untouched.
         """
+        if self._vector_jumps and self._kern is not None and self._H is not None:
+            return self._first_jumps_compiled(ix, S, t, jumps)
         mode_a = self._mode[ix]
         t_jump = self._next_time[ix]
         if self._vector_jumps:
@@ -588,9 +621,42 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             rest = ix[m], mode_a[m], t0[m], t_jump[m], t_end[m]
         cols = ix[one]
         if cols.size:
-            S[:, cols] = self._jump_bracket(S[:, cols].T, mode_a[one], mode_b[one],
-                                            t_jump[one] - t0[one]).T
+            if self._kern is not None:
+                assert self._H is not None
+                self._kern.bracket(self._H, self._grid_h, self._grid_n, S, self._W, cols,
+                                   mode_a[one], mode_b[one], t_jump[one] - t0[one])
+            else:
+                S[:, cols] = self._jump_bracket(S[:, cols].T, mode_a[one], mode_b[one],
+                                                t_jump[one] - t0[one]).T
         return rest
+
+    def _first_jumps_compiled(self, ix: IntArray, S: FloatArray, t: FloatArray, jumps: IntArray
+                              ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
+        """:meth:`_first_jumps` of two-mode chains in one compiled loop (the same operations)."""
+        assert self._kern is not None and self._H is not None
+        K = ix.size
+        t_jump = np.empty(K)
+        more = np.empty(K, dtype=np.int64)
+        refill = np.empty(K, dtype=np.int64)
+        n_more, n_refill = self._kern.two_mode_jumps(
+            ix, self._mode, self._oh, self._next_time, self._hold_E, self._hold_pos, self._hold_n,
+            self._hold_means, t, self.dt, jumps, self._H, self._grid_h, self._grid_n, S, self._W,
+            t_jump, more, refill)
+        if n_refill:
+            self._refill_holds(refill[:n_refill])
+        if not n_more:
+            return None
+        m = more[:n_more]
+        cols = ix[m]
+        t0 = t[cols]
+        return cols, 1 - self._mode[cols], t0, t_jump[m], t0 + self.dt
+
+    def _refill_holds(self, ix: IntArray) -> None:
+        """Copies ``ix`` used their pre-drawn holding times: the next ``_REFILL`` by scalar calls."""
+        for i in ix.tolist():
+            self._hold_E[i, :_REFILL] = two_mode_holding_draws(self._chain_rngs[i], _REFILL)
+            self._hold_n[i] = _REFILL
+            self._hold_pos[i] = 0
 
     def _jump_rows(self, ix: IntArray, mode_a: IntArray, t_jump: FloatArray
                    ) -> tuple[IntArray, FloatArray]:
@@ -599,14 +665,14 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         Returns the new modes (the other ones) and the next jump times, ``t_jump + mean * E``, the
         same float operations as :meth:`ModeChain.jump` on the same draws ``E``.
         """
+        # Every copy holds a draw at its next jump (_reset_rows and _refill_holds see to it).
         pos = self._hold_pos[ix]
-        empty = pos >= _HOLD_BLOCK
-        if _any(empty):
-            for i in ix[empty].tolist():
-                self._hold_E[i] = two_mode_holding_draws(self._chain_rngs[i], _HOLD_BLOCK)
-            pos[empty] = 0
         E = self._hold_E[ix, pos]
-        self._hold_pos[ix] = pos + 1
+        pos += 1
+        self._hold_pos[ix] = pos
+        used_up = pos >= self._hold_n[ix]
+        if _any(used_up):  # the pre-drawn block is used up: the next few by scalar calls
+            self._refill_holds(ix[used_up])
         mode_b = 1 - mode_a
         return mode_b, t_jump + self._hold_means[ix, mode_b] * E
 
@@ -743,7 +809,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             self._dstart[i] = k0
             self._didx[i] = (int(k[i]) - k0) * self.num_envs + i
 
-    def _write_chunks(self, ix: IntArray, chunks: list[FloatArray]) -> None:
+    def _write_chunks(self, ix: IntArray, chunks: FloatArray) -> None:
         """Write ``chunks[j]`` (shape (CHUNK, n_d)) to column ``ix[j]`` of the disturbance buffer.
 
         The transposed copy goes by runs of consecutive copies, at most 64 at a time, each stacked
@@ -757,7 +823,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         for a, b, i0 in zip(bounds[:-1], bounds[1:], starts, strict=True):
             for c in range(a, b, 64):
                 e = min(b, c + 64)
-                dbuf[:, :, i0 + c - a : i0 + e - a] = np.stack(chunks[c:e]).transpose(2, 1, 0)
+                dbuf[:, :, i0 + c - a : i0 + e - a] = chunks[c:e].transpose(2, 1, 0)
 
     def _reset_rows(self, ix: IntArray, seeds: list[int | None], R: FloatArray) -> None:
         """Start a new episode in copies ``ix``: the single env's draws; writes their columns of R."""
@@ -775,8 +841,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         nominal = starts.rate_scale is None
         mode0 = starts.mode0.tolist()
         next_times = []
-        chunks = []
-        chunked, n_d, dt = self._chunked, self._n_d, self.dt
+        n_d, dt = self._n_d, self.dt
         for j, i in enumerate(ixl):
             self._chain_rngs[i], self._dist_rngs[i] = starts.chain_rngs[j], starts.dist_rngs[j]
             if nominal:
@@ -788,15 +853,19 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 if self._vector_jumps:
                     self._hold_means[i] = chain.mean_holding_times
             next_times.append(chain.next_time)
-            dist = self._dists[i]
-            dist.reset(starts.dist_rngs[j], n_d, dt)
-            if chunked:  # the episode's first chunk now (its stream is the disturbance's own)
-                chunks.append(dist.chunk_at(0)[1])
-        if chunked:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
+        # The episodes' disturbances and their first chunks (each stream is its disturbance's own).
+        chunks = start_episodes([self._dists[i] for i in ixl], starts.dist_rngs, n_d, dt)
+        if chunks is not None:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
             self._write_chunks(ix, chunks)
         self._set_modes(ix, starts.mode0)
         self._next_time[ix] = next_times
-        self._hold_pos[ix] = _HOLD_BLOCK  # the chain's draws go on after its first (restart)
+        if self._vector_jumps:  # the next holding times, after the chain's first (restart), in bulk
+            self._hold_E[ix], self._hold_n[ix] = two_mode_holding_blocks(starts.chain_rngs,
+                                                                         _HOLD_BLOCK)
+            self._hold_pos[ix] = 0
+            none = ix[self._hold_n[ix] == 0]  # (the first draw left NumPy's fast path)
+            if none.size:  # every copy holds a draw before its next jump
+                self._refill_holds(none)
         self._k[ix] = 0
         self._dstart[ix] = 0
         self._didx[ix] = ix
@@ -805,13 +874,22 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         # One matrix-vector product per copy, as MJSISMEnv.reset computes it.
         R[ns:, ix] = np.matmul(self._out[starts.mode0], S0[:, :, None])[:, :, 0].T
 
+    def _observe_rows(self, R: FloatArray, ix: IntArray, obs: NDArray[np.float32]) -> None:
+        """Rows ``ix`` of ``obs`` (and the one-hot mode rows of their columns of ``R``) from ``R``."""
+        if self._k_cont < self._k_obs:
+            R[self._mode_rows, ix] = self._mode_ids == self._mode[ix]
+        obs[ix] = R[self._obs_all, ix].T
+
     def _build(self, R: FloatArray, u_raw: FloatArray, jumps: IntArray, cost: FloatArray,
-               diverged: NDArray[np.bool_], any_div: bool | None = None
+               diverged: NDArray[np.bool_], any_div: bool | None = None,
+               obs: NDArray[np.float32] | None = None
                ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Observations and the batched info dict from the stacked ``R = [state; outputs]``."""
-        if self._k_cont < self._k_obs:  # the one-hot mode rows of R (zero in out and out_F)
-            np.equal(self._mode_ids, self._mode, out=R[self._mode_rows])
-        obs = np.ascontiguousarray(R[self._obs_all].T, dtype=np.float32)
+        """Observations and the batched info dict from the stacked ``R = [state; outputs]``
+        (``obs``: the observations already made, with the mode rows of ``R``, by the kernels)."""
+        if obs is None:
+            if self._k_cont < self._k_obs:  # the one-hot mode rows of R (zero in out and out_F)
+                np.equal(self._mode_ids, self._mode, out=R[self._mode_rows])
+            obs = np.ascontiguousarray(R[self._obs_all].T, dtype=np.float32)
         if any_div or (any_div is None and _any(diverged)):
             # The bounds hold by construction while ||x_bar|| <= divergence_bound.
             d_ix = np.flatnonzero(diverged)

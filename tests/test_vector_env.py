@@ -100,10 +100,27 @@ def test_bitwise_mode_reproduces_sync_vector_env_exactly(case: str) -> None:
         assert ended > N * 3  # terminations on top of truncations
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def kernels(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    # The default mode with the compiled kernels (mjs_env._kernels) and with its NumPy code (what
+    # runs where Numba is missing): both must match the single env.
+    from mjs_env import _kernels
+
+    if request.param == "numpy":
+        monkeypatch.setattr(_kernels, "load", lambda: None)
+    else:
+        assert _kernels.load() is not None, "numba is a dependency: the kernels must load"
+    return str(request.param)
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_batched_mode_matches_sync_vector_env_to_rounding(case: str) -> None:
-    jumps, _, ended = _run_pair(CASES[case], bitwise=False, mode=AutoresetMode.NEXT_STEP)
+def test_batched_mode_matches_sync_vector_env_to_rounding(case: str, kernels: str) -> None:
+    vec = MJSISMVectorEnv(num_envs=N, **CASES[case])
+    assert (vec._kern is not None) == (kernels == "compiled")
+    jumps, multi, ended = _run_pair(CASES[case], bitwise=False, mode=AutoresetMode.NEXT_STEP)
     assert jumps > 0 and ended >= N * 2
+    if case == "fast_switching":
+        assert multi > 0  # intervals with several jumps were split (_finish_jumps)
 
 
 @pytest.mark.parametrize("bitwise", [True, False])
@@ -389,7 +406,7 @@ def test_piecewise_draws_are_those_of_uniform_and_exponential(dim: int, hold: fl
         PiecewiseConstant(amplitude=1e308).reset(np.random.default_rng(0), 1, dt)
 
 
-def test_many_copies_keep_the_seed_to_episode_mapping_and_the_one_hot() -> None:
+def test_many_copies_keep_the_seed_to_episode_mapping_and_the_one_hot(kernels: str) -> None:
     # More copies than one block of the chunk writes (64) and non-contiguous masked resets: modes,
     # jump counts and disturbances equal the single envs' exactly (default batched mode), the rest
     # to rounding; the block product's one-hot follows the modes.
