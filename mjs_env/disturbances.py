@@ -168,13 +168,16 @@ class PiecewiseConstant(Disturbance):
             draws, row, used = cast(tuple[PairDraws, int, int], self._pending)
             draws.keep(row, self._rng, used)
             self._pending = None
+        return self._segments([], [], size, self._left, self._current)
+
+    def _segments(self, values: list[float | FloatArray], lengths: list[int], k: int, left: int,
+                  current: float | FloatArray) -> FloatArray:
+        """The chunk from the segments ``values``/``lengths`` already drawn on, ``k`` intervals to
+        go, the current segment's value and intervals left; draws the rest from ``self._rng``."""
+        size = k + sum(lengths)
         rng, a, dim, hold, dt = self._rng, self.amplitude, self._dim, self.hold, self._dt
         random, exponential, ceil = rng.random, rng.standard_exponential, math.ceil
         lo, span = -a, a - (-a)
-        values: list[float | FloatArray] = []
-        lengths: list[int] = []
-        left, current = self._left, self._current
-        k = size
         while left < k:  # the segments that end inside this chunk
             values.append(current)
             lengths.append(left)
@@ -208,8 +211,9 @@ def _bulk_first_chunks(dists: Sequence[PiecewiseConstant], rngs: Sequence[np.ran
     Each stream is pairs (``random()`` for a value, ``standard_exponential()`` for its hold), as
     ``_init_state`` and ``_chunk`` draw them; segment ``j`` lasts ``h_j = ceil(hold E_j / dt) or 1``
     intervals and the chunk ends inside segment ``J``, the first with ``h_0 + ... + h_J >= CHUNK``.
-    Returns the chunks (K, CHUNK) and the rows the bulk draws could not finish (rewound to where they
-    were: the caller draws those by the scalar path).
+    Where a draw leaves NumPy's fast path before the chunk's end, the scalar path goes on from the
+    exact pairs. Returns the chunks (K, CHUNK) and the rows left to the caller (no exact pair, or an
+    infinite span: rewound to where they were, for the scalar path and its errors).
     """
     K = len(dists)
     a = np.array([d.amplitude for d in dists])
@@ -236,15 +240,30 @@ def _bulk_first_chunks(dists: Sequence[PiecewiseConstant], rngs: Sequence[np.ran
     cut = np.where(cols < J[:, None], lengths, 0.0)
     cut[rows, J] = CHUNK - before
     cut[~ok] = 0.0
-    cut[~ok, 0] = CHUNK  # placeholders, overwritten by the caller's scalar draws
-    values[~ok] = 0.0
-    chunks = np.repeat(values.ravel(), cut.ravel().astype(np.int64)).reshape(K, CHUNK)
+    cut[~ok, 0] = CHUNK  # placeholders, overwritten below or by the caller's scalar draws
+    fill = np.where(ok[:, None], values, 0.0)
+    chunks = np.repeat(fill.ravel(), cut.ravel().astype(np.int64)).reshape(K, CHUNK)
     failed = []
     for k in range(K):
         d, rng = dists[k], rngs[k]
         if not ok[k]:  # (~20 %: a draw off NumPy's fast path before the chunk's end)
-            draws.keep(k, rng, 0)  # back to the episode's start: the scalar path draws it
-            failed.append(k)
+            v = int(draws.valid[k])
+            if v == 0 or not finite[k]:
+                draws.keep(k, rng, 0)  # back to the episode's start: the scalar path draws it
+                failed.append(k)
+                continue
+            # The scalar path goes on from the v exact pairs: segments 0..v-2 whole, v-1 current
+            # (the chunk's end lies beyond segment v-2, since the crossing is at v-1 or later).
+            d._rng, d._dim, d._dt, d._start, d._pending = rng, 1, dt, 0, None
+            n = v - 1
+            chunk = d._segments(values[k, :n].tolist(), lengths[k, :n].astype(np.int64).tolist(),
+                                CHUNK - int(ends[k, n - 1] if n else 0.0),
+                                math.ceil(d.hold * float(draws.exponential[k, n]) / dt) or 1,
+                                float(values[k, n]))
+            chunks[k] = chunk[:, 0]
+            buf = chunks[k].reshape(CHUNK, 1)
+            buf.setflags(write=False)
+            d._buf = buf
             continue
         # The unused pairs are undone only if a next chunk is drawn (episodes past CHUNK steps).
         d._pending = (draws, k, int(used[k]))

@@ -651,6 +651,26 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         t0 = t[cols]
         return cols, 1 - self._mode[cols], t0, t_jump[m], t0 + self.dt
 
+    def _start_chains_in_bulk(self, ix: IntArray, rngs: list[np.random.Generator], mode0: IntArray
+                              ) -> None:
+        """Copies ``ix`` start their two-mode chains (nominal rates) in ``mode0``: the first holding
+        time, the one :meth:`ModeChain.restart` draws (``0.0 + mean * E``, its float operations), and
+        the next ``_HOLD_BLOCK`` in one bulk draw. The chain objects are not used for these copies
+        (their jumps are taken in arrays), so they are not restarted."""
+        E, valid = two_mode_holding_blocks(rngs, _HOLD_BLOCK + 1)
+        self._next_time[ix] = 0.0 + self._hold_means[ix, mode0] * E[:, 0]
+        self._hold_E[ix] = E[:, 1:]
+        self._hold_n[ix] = np.maximum(valid - 1, 0)
+        self._hold_pos[ix] = 0
+        for j in np.flatnonzero(valid == 0).tolist():  # the first draw left NumPy's fast path
+            i = int(ix[j])  # (the generator stands at its start: the chain draws it)
+            chain = self._chains[i]
+            chain.restart(rngs[j], int(mode0[j]))
+            self._next_time[i] = chain.next_time
+        none = ix[self._hold_n[ix] == 0]
+        if none.size:  # every copy holds a draw before its next jump
+            self._refill_holds(none)
+
     def _refill_holds(self, ix: IntArray) -> None:
         """Copies ``ix`` used their pre-drawn holding times: the next ``_REFILL`` by scalar calls."""
         for i in ix.tolist():
@@ -840,32 +860,36 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             generators=([self._chain_rngs[i] for i in ixl], [self._dist_rngs[i] for i in ixl]))
         nominal = starts.rate_scale is None
         mode0 = starts.mode0.tolist()
-        next_times = []
         n_d, dt = self._n_d, self.dt
         for j, i in enumerate(ixl):
             self._chain_rngs[i], self._dist_rngs[i] = starts.chain_rngs[j], starts.dist_rngs[j]
-            if nominal:
-                chain = self._chains[i]
-                chain.restart(starts.chain_rngs[j], mode0[j])
-            else:
-                chain = ModeChain(starts.generator_matrix(j, plant), starts.chain_rngs[j], mode0[j])
-                self._chains[i] = chain
-                if self._vector_jumps:
-                    self._hold_means[i] = chain.mean_holding_times
-            next_times.append(chain.next_time)
+        if self._vector_jumps and nominal:
+            self._start_chains_in_bulk(ix, starts.chain_rngs, starts.mode0)
+        else:
+            next_times = []
+            for j, i in enumerate(ixl):
+                if nominal:
+                    chain = self._chains[i]
+                    chain.restart(starts.chain_rngs[j], mode0[j])
+                else:
+                    chain = ModeChain(starts.generator_matrix(j, plant), starts.chain_rngs[j], mode0[j])
+                    self._chains[i] = chain
+                    if self._vector_jumps:
+                        self._hold_means[i] = chain.mean_holding_times
+                next_times.append(chain.next_time)
+            self._next_time[ix] = next_times
+            if self._vector_jumps:  # the next holding times, after the chain's first, in bulk
+                self._hold_E[ix], self._hold_n[ix] = two_mode_holding_blocks(starts.chain_rngs,
+                                                                             _HOLD_BLOCK)
+                self._hold_pos[ix] = 0
+                none = ix[self._hold_n[ix] == 0]  # (the first draw left NumPy's fast path)
+                if none.size:  # every copy holds a draw before its next jump
+                    self._refill_holds(none)
         # The episodes' disturbances and their first chunks (each stream is its disturbance's own).
         chunks = start_episodes([self._dists[i] for i in ixl], starts.dist_rngs, n_d, dt)
         if chunks is not None:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
             self._write_chunks(ix, chunks)
         self._set_modes(ix, starts.mode0)
-        self._next_time[ix] = next_times
-        if self._vector_jumps:  # the next holding times, after the chain's first (restart), in bulk
-            self._hold_E[ix], self._hold_n[ix] = two_mode_holding_blocks(starts.chain_rngs,
-                                                                         _HOLD_BLOCK)
-            self._hold_pos[ix] = 0
-            none = ix[self._hold_n[ix] == 0]  # (the first draw left NumPy's fast path)
-            if none.size:  # every copy holds a draw before its next jump
-                self._refill_holds(none)
         self._k[ix] = 0
         self._dstart[ix] = 0
         self._didx[ix] = ix
