@@ -94,7 +94,7 @@ class MJSISMSB3VecEnv(VecEnv):
     # ----------------------------------------------------------------------------------- stepping
     def reset(self) -> VecEnvObs:
         seeds = self._seeds
-        seed = None if all(s is None for s in seeds) else list(seeds)
+        seed: list[int | None] | None = None if all(s is None for s in seeds) else list(seeds)
         obs, info = self.venv.reset(seed=seed)
         self.reset_infos = self._split(info, range(self.num_envs))
         # Seeds and options are used once, as in DummyVecEnv (the env takes no reset options).

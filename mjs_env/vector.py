@@ -394,9 +394,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     self._d_left = CHUNK - int(_max(didx)) // N
                 self._d_left -= 1
             if kern is not None:  # the same, in one compiled loop (d too, when chunked)
-                u_raw = np.empty((N, self._p))
-                t = np.empty(N)
-                jump = np.empty(N, dtype=bool)
+                u_raw: FloatArray = np.empty((N, self._p))
+                t: FloatArray = np.empty(N)
+                jump: NDArray[np.bool_] = np.empty(N, dtype=bool)
                 kern.stage(self._S, S, self._W, self._mode, a, self.u_max, u_raw, sim.u_slice.start,
                            sim.d_slice.start, self._chunked, self._dflat, didx, k, self.dt,
                            self._next_time, t, jump)
@@ -436,7 +436,9 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
             obs_k: NDArray[np.float32] | None = None
             if kern is not None:  # norm, cost, reward, one-hot mode rows and observations
                 obs_k = np.empty((N, self._k_obs), dtype=np.float32)
-                cost, reward, norm2 = np.empty(N), np.empty(N), np.empty(N)
+                cost: FloatArray = np.empty(N)
+                reward: FloatArray = np.empty(N)
+                norm2: FloatArray = np.empty(N)
                 e_rows, u_rows = self._e_rows, self._u_rows
                 worst = kern.finish(R, self._n_xbar, e_rows.start, e_rows.stop, u_rows.start,
                                     u_rows.stop, tb.inv_e2, tb.r_u, tb.inv_u2, tb.c_max, self.dt,
@@ -447,7 +449,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 worst = _max(norm2)
             any_div = not worst < self._near_lo  # (a NaN max lands here too)
             if not any_div:  # the common case: every copy well inside the bound
-                diverged = np.zeros(N, dtype=bool)
+                diverged: NDArray[np.bool_] = np.zeros(N, dtype=bool)
             else:
                 diverged = ~(norm2 <= self._bound2)
                 # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a
