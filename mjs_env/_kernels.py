@@ -23,6 +23,32 @@ __all__ = ["load"]
 _LOADED: types.ModuleType | None | bool = False
 
 
+def _warm_up(kernels: types.ModuleType) -> None:
+    """Call every kernel once on tiny arrays, for float32 and float64 actions (SB3 sends either),
+    so that compiling them, or loading them from Numba's cache (~0.1-1 s), happens here and not
+    inside a user's first timed or trained steps."""
+    import numpy as np
+
+    ns, N, m = 2, 1, 2
+    S, W = np.zeros((ns, N)), np.zeros((m, ns, N))
+    mode, k = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=np.int64)
+    for dtype in (np.float32, np.float64):
+        kernels.stage(S, S.copy(), W, mode, np.zeros((N, 1), dtype=dtype), 1.0, np.zeros((N, 1)), 0,
+                      1, True, np.zeros((1, N)), np.zeros(N, dtype=np.int64), k, 0.01, np.ones(N),
+                      np.zeros(N), np.zeros(N, dtype=bool))
+    H = np.zeros((m, m, 1, ns, ns))
+    cols = np.zeros(N, dtype=np.int64)
+    kernels.bracket(H, 0.01, 0, S, W, cols, mode, mode + 1, np.zeros(N))
+    hold = np.ones((N, 2))
+    ints = [np.zeros(N, dtype=np.int64) for _ in range(4)]
+    kernels.two_mode_jumps(cols, mode.copy(), np.zeros((m, N)), np.zeros(N), hold, ints[0],
+                           np.full(N, 2, dtype=np.int64), hold, np.zeros(N), 0.01, ints[1], H, 0.01, 0,
+                           S, W, np.zeros(N), ints[2], ints[3])
+    R = np.zeros((4, N))
+    kernels.finish(R, 1, 1, 2, 2, 3, 1.0, 0.0, 1.0, 1.0, 0.01, 1, 2, 3, mode,
+                   np.zeros((N, 2), dtype=np.float32), np.zeros(N), np.zeros(N), np.zeros(N))
+
+
 def load() -> types.ModuleType | None:
     """The compiled kernels (:mod:`mjs_env._numba_kernels`, imported once per process), or None if
     Numba is missing or cannot be imported."""
@@ -33,5 +59,6 @@ def load() -> types.ModuleType | None:
         except ImportError:
             _LOADED = None
         else:
+            _warm_up(_numba_kernels)
             _LOADED = _numba_kernels
     return _LOADED if isinstance(_LOADED, types.ModuleType) else None

@@ -446,3 +446,22 @@ def test_benchmark_profile_times_the_step_parts_on_the_instance_only() -> None:
     assert out["step"] > 0 and all(0.0 <= out[name] <= out["step"] for name in _SECTIONS)
     assert out["_product"] > 0  # called every step
     assert all("timed" not in getattr(MJSISMVectorEnv, name).__qualname__ for name in _SECTIONS)
+
+
+def test_the_kernels_are_ready_before_the_first_step() -> None:
+    # _kernels.load() compiles (or loads from Numba's cache) every kernel for both action dtypes, so
+    # no step of a default-mode env compiles anything (which would cost ~0.1-1 s inside a user's
+    # first timed or trained steps).
+    from mjs_env import _kernels
+
+    kernels = _kernels.load()
+    assert kernels is not None
+    names = ("stage", "bracket", "two_mode_jumps", "finish")
+    before = {name: len(getattr(kernels, name).signatures) for name in names}
+    assert all(before.values())
+    env = MJSISMVectorEnv(num_envs=16, rate_scale_range=(20.0, 60.0))
+    env.reset(seed=3)
+    for dtype in (np.float32, np.float64):
+        for _ in range(60):
+            env.step(np.full((16, 1), 0.3, dtype=dtype))
+    assert {name: len(getattr(kernels, name).signatures) for name in names} == before
