@@ -277,8 +277,17 @@ def test_shipped_models_reproduce_their_cards():
         for key in ("command", "seed", "versions", "commit", "eval"):
             assert key in card, (name, key)
         # The first test seed's cost, recomputed now, equals the recorded one.
-        cost = evaluate_cost(load_policy(name), 1, TEST_SEED)[0]
+        policy = load_policy(name)
+        cost = evaluate_cost(policy, 1, TEST_SEED)[0]
         assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
+        # So does each scenario's (its env keywords as recorded), and the reference's on it.
+        for scenario, entry in card.get("scenarios", {}).items():
+            kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in entry["env_kwargs"].items()}
+            cost = evaluate_cost(policy, 1, TEST_SEED, kwargs)[0]
+            assert cost == pytest.approx(entry["costs"][0], rel=1e-6), (name, scenario)
+            assert len(entry["costs"]) == len(entry["reference"]["costs"]) == 20
+            ratio = np.mean(entry["costs"]) / np.mean(entry["reference"]["costs"])
+            assert entry["reference"]["ratio_of_means"] == pytest.approx(ratio, rel=1e-12)
 
 
 def test_bc_warm_start_then_ppo_counts_every_env_step(tmp_path):

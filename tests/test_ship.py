@@ -1,4 +1,4 @@
-"""Tests of ``agents.ship``: the one-command build of the shipped agents, their selection and cards,
+"""Tests of ``benchmarks.ship`` (and ``agents.ship``): the one-command build of the shipped agents, their selection and cards,
 and the floors of the shipped PPO agent (issue 13, "agents that generalize").
 
 The build runs here on a tiny recipe (2 expert episodes, a few hundred PPO steps, 2 seeds per
@@ -21,9 +21,10 @@ pytest.importorskip("torch")
 
 from agents.config import parse_env_kwargs  # noqa: E402
 from agents.load import PRETRAINED_DIR, load_policy, pretrained_names  # noqa: E402
-from agents.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, main, select_model  # noqa: E402
+from agents.ship import task_env_kwargs  # noqa: E402
 from baselines.registry import make_baseline  # noqa: E402
 from benchmarks.scenarios import episode_cost, get_scenario  # noqa: E402
+from benchmarks.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, main, select_model  # noqa: E402
 from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0  # noqa: E402
 
 TINY_PPO = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])",
@@ -148,7 +149,8 @@ def test_shipped_agents_were_trained_on_randomized_episodes_covering_the_test_sc
     low, high = card["env_kwargs"]["y_h_range"]
     assert low <= 10.0 and 50.0 <= high  # y_h-10 and y_h-50 lie inside the training range
     assert "--env-kwargs" in card["command"] and "y_h_range" in card["command"]
-    assert card["built_by"].startswith("python -m agents.ship --build")
+    assert card["built_by"].startswith("python -m benchmarks.ship --build")
+    assert task_env_kwargs(card["env_kwargs"]) == card["task_env_kwargs"] == {}
 
 
 def test_shipped_ppo_meets_the_floors_on_its_card_and_on_two_test_seeds_now():
@@ -164,3 +166,17 @@ def test_shipped_ppo_meets_the_floors_on_its_card_and_on_two_test_seeds_now():
         agent = np.mean([episode_cost(policy, get_scenario(s), k) for k in seeds])
         expert = np.mean([_jump_lq_cost(s, k) for k in seeds])
         assert agent <= floor * expert, (s, agent, expert)
+
+
+def test_agents_ship_scores_the_task_without_its_randomization(tiny_build, tmp_path):
+    from agents.ship import ship
+
+    root, _, cards = tiny_build
+    card = ship(root / "runs" / "bc", "clone", episodes=2, dest=tmp_path)
+    assert card["randomized"] is True and card["task_env_kwargs"] == {} and "scenarios" not in card
+    # The task of the randomized run is the paper's: the same costs as the build's default scenario.
+    assert card["eval"]["costs"] == pytest.approx(cards["bc-pretrained"]["scenarios"]["default"]["costs"],
+                                                  rel=1e-12)
+    assert card["eval"]["reference"]["name"] == "jump-lq"
+    with pytest.raises(FileExistsError, match="--force"):
+        ship(root / "runs" / "bc", "clone", episodes=2, dest=tmp_path)
