@@ -150,17 +150,19 @@ def _set_obs_stats(vec_normalize: Any, obs: NDArray[Any]) -> None:
 
 def choose_log_std(policy: Any, normalize: Any, data: Rollouts, seed: int, env_kwargs: dict[str, Any] | None,
                    candidates: tuple[float, ...] = (-1.0, -1.5, -2.0, -2.5, -3.0, -4.0),
-                   tolerance: float = 0.25, n_episodes: int = 4) -> float:
+                   tolerance: float = 0.25, n_episodes: int = 4, frame_stack: int = 1) -> float:
     """The largest exploration ``log_std`` whose stochastic cost stays within ``tolerance`` of the mean.
 
     PPO explores with ``N(mean, exp(log_std)^2)``. After cloning, too large a ``log_std`` hides what
     the clone learned (the first rollouts are noise-dominated and PPO's early updates undo the
     clone); too small a one stops exploration. We pick the largest candidate whose stochastic
     episode cost is at most ``(1 + tolerance)`` times the deterministic one (on ``n_episodes``
-    training-side seeds), and the smallest candidate if none qualifies.
+    training-side seeds), and the smallest candidate if none qualifies. ``frame_stack``: the
+    policy's observations are stacks of that many (:mod:`agents.frame_stack`).
     """
     import torch as th
 
+    from agents.frame_stack import FrameStackPolicy
     from agents.load import SB3Policy
 
     class _Wrapped:
@@ -173,7 +175,9 @@ def choose_log_std(policy: Any, normalize: Any, data: Rollouts, seed: int, env_k
             return self.policy.predict(obs, deterministic=deterministic)
 
     rms = normalize.obs_rms
-    student = SB3Policy(_Wrapped(policy), rms.mean, rms.var, normalize.clip_obs, normalize.epsilon)
+    student: Any = SB3Policy(_Wrapped(policy), rms.mean, rms.var, normalize.clip_obs, normalize.epsilon)
+    if frame_stack > 1:
+        student = FrameStackPolicy(student, frame_stack, student.obs_dim // frame_stack)
     base = float(np.mean(evaluate_cost(student, n_episodes, seed, env_kwargs)))
     chosen = candidates[-1]
     with th.no_grad():
@@ -190,12 +194,15 @@ def choose_log_std(policy: Any, normalize: Any, data: Rollouts, seed: int, env_k
 
 
 def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs: int = 30, seed: int = 0,
-                   env_kwargs: dict[str, Any] | None = None, set_log_std: bool = True) -> dict[str, Any]:
+                   env_kwargs: dict[str, Any] | None = None, set_log_std: bool = True,
+                   frame_stack: int = 1) -> dict[str, Any]:
     """Behaviour-clone ``expert`` into ``model`` (a PPO with ``VecNormalize``) in place.
 
     Expert rollouts on seeds ``seed .. seed + n_episodes - 1`` (training-side seeds, below the test
     seeds); the VecNormalize observation statistics are set to those of the expert data; the actor
-    is fitted; ``log_std`` is set by :func:`choose_log_std` if ``set_log_std``.
+    is fitted; ``log_std`` is set by :func:`choose_log_std` if ``set_log_std``. With ``frame_stack``
+    k > 1 the model sees stacks of k observations (its env is wrapped in ``VecFrameStack``): the
+    expert's episodes are stacked by :func:`agents.frame_stack.stack_episodes` (same pad rule).
 
     Returns
     -------
@@ -207,17 +214,24 @@ def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is None or not vec_normalize.norm_obs:
         raise ValueError("behaviour cloning: the PPO model must train on a VecNormalize(norm_obs=True) env")
+    from agents.frame_stack import check_frame_stack, stack_episodes
+
+    frame_stack = check_frame_stack(frame_stack)
     policy_expert = make_expert(expert, env_kwargs)
     data = rollout(policy_expert, n_episodes, seed, env_kwargs)
-    _set_obs_stats(vec_normalize, data.obs)
-    obs_n = vec_normalize.normalize_obs(data.obs)
+    obs = stack_episodes(data.obs, data.episode, frame_stack) if frame_stack > 1 else data.obs
+    if obs.shape[1] != int(np.prod(model.observation_space.shape)):
+        raise ValueError(f"frame_stack: {frame_stack} stacked observations have {obs.shape[1]} entries, the "
+                         f"model takes {model.observation_space.shape}")
+    _set_obs_stats(vec_normalize, obs)
+    obs_n = vec_normalize.normalize_obs(obs)
     losses = behaviour_clone(model.policy, obs_n, data.actions, epochs=epochs, seed=seed)
     info: dict[str, Any] = {"expert": expert if isinstance(expert, str) else type(expert).__name__,
                             "n_samples": int(data.obs.shape[0]),
                             "expert_cost_mean": float(np.mean(data.costs)),
                             "loss_first": losses[0], "loss_last": losses[-1], "losses": losses}
     if set_log_std:
-        log_std = choose_log_std(model.policy, vec_normalize, data, seed, env_kwargs)
+        log_std = choose_log_std(model.policy, vec_normalize, data, seed, env_kwargs, frame_stack=frame_stack)
         with th.no_grad():
             model.policy.log_std.fill_(log_std)
     info["log_std"] = float(model.policy.log_std.detach().mean())
@@ -225,7 +239,8 @@ def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
 
 
 def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs: int = 30, seed: int = 0,
-                   env_kwargs: dict[str, Any] | None = None, log_std: float | None = None) -> dict[str, Any]:
+                   env_kwargs: dict[str, Any] | None = None, log_std: float | None = None,
+                   frame_stack: int = 1) -> dict[str, Any]:
     """:func:`clone_into_ppo` for ``agents.train --bc-warmstart``.
 
     ``log_std`` None: chosen by :func:`choose_log_std`; a float: set to that value; NaN: kept as the
@@ -233,7 +248,8 @@ def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
     """
     import torch as th
 
-    info = clone_into_ppo(model, expert, n_episodes, epochs, seed, env_kwargs, set_log_std=log_std is None)
+    info = clone_into_ppo(model, expert, n_episodes, epochs, seed, env_kwargs, set_log_std=log_std is None,
+                          frame_stack=frame_stack)
     if log_std is not None and np.isfinite(log_std):
         with th.no_grad():
             model.policy.log_std.fill_(float(log_std))
@@ -270,9 +286,14 @@ class BCConfig:
     """replace an existing run folder in ``out``"""
     command: str | None = None
     """the command line, for the run record"""
+    frame_stack: int = 1
+    """observations stacked for the student (:mod:`agents.frame_stack`; 1: none)"""
 
     def __post_init__(self) -> None:
         from agents.envs import check_env_kwargs
+        from agents.frame_stack import check_frame_stack
+
+        self.frame_stack = check_frame_stack(self.frame_stack)
 
         if not isinstance(self.out, (str, Path)):
             raise TypeError(f"out: expected a path, got {self.out!r}")
@@ -325,13 +346,15 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
     record: dict[str, Any] = {"algo": "bc", "command": c.command, "seed": c.seed, "env_id": ENV_ID,
                               "env_kwargs": env_kwargs, "expert": expert_name, "hyperparams": hp.raw,
                               "params": c.params or {}, "versions": versions(), "commit": git_commit(),
-                              "status": "running"}
+                              "frame_stack": c.frame_stack, "status": "running"}
     write_run(out, record)
     try:
         t0 = time.perf_counter()
-        venv = make_train_env(1, c.seed, env_kwargs, hp.normalize or {"norm_obs": True})
+        venv = make_train_env(1, c.seed, env_kwargs, hp.normalize or {"norm_obs": True},
+                              frame_stack=c.frame_stack)
         model = PPO(hp.policy, venv, seed=c.seed, device="cpu", **hp.algo_kwargs)
-        info = clone_into_ppo(model, c.expert, c.episodes, c.epochs, c.seed, env_kwargs, set_log_std=False)
+        info = clone_into_ppo(model, c.expert, c.episodes, c.epochs, c.seed, env_kwargs, set_log_std=False,
+                              frame_stack=c.frame_stack)
         save_model(model, out / "model.zip")
         venv.close()
         wall = time.perf_counter() - t0
@@ -374,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hyperparams", default=None, help="PPO YAML (network shape; default ours)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--final-eval-episodes", type=int, default=20)
+    parser.add_argument("--validation-episodes", type=int, default=0,
+                        help="student's costs on validation seeds 2000000.. (default 0: none)")
+    parser.add_argument("--frame-stack", type=int, default=1, metavar="K",
+                        help="stack the last K observations for the student (default 1: none)")
     parser.add_argument("--force", action="store_true", help="replace an existing output folder")
     args = parser.parse_args(argv)
     command = " ".join(["python", "-m", "agents.bc", *(sys.argv[1:] if argv is None else argv)])
@@ -381,7 +408,8 @@ def main(argv: list[str] | None = None) -> int:
         result = run_bc(BCConfig(out=args.out, expert=args.expert, episodes=args.episodes, epochs=args.epochs,
                                  seed=args.seed, env_kwargs=parse_env_kwargs(args.env_kwargs),
                                  hyperparams=args.hyperparams, final_eval_episodes=args.final_eval_episodes,
-                                 force=args.force, command=command))
+                                 validation_episodes=args.validation_episodes,
+                                 frame_stack=args.frame_stack, force=args.force, command=command))
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -8,7 +8,8 @@ Training stack (:func:`make_train_env`), by ``vec_env``:
 ``batched`` ``VecNormalize(VecMonitor(MJSISMSB3VecEnv(n)))``: one batched step for all copies
 =========== ===========================================================================
 
-(``VecNormalize`` only when the hyperparameters ask for it.) The evaluation stack
+(``VecNormalize`` only when the hyperparameters ask for it; with ``frame_stack`` k > 1 a
+``VecFrameStack(., k)`` layer sits just inside it, see :mod:`agents.frame_stack`.) The evaluation stack
 (:func:`make_eval_env`) has the same layers of ``VecEnvWrapper`` as the training stack, because SB3's
 ``sync_envs_normalization`` walks both stacks in step and fails if they differ; it steps the single
 env (``DummyVecEnv``) in every mode, so validation episodes are those of ``gym.make`` whatever the
@@ -85,8 +86,18 @@ def check_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     return dict(env_kwargs)
 
 
+def _stacked(venv: Any, frame_stack: int) -> Any:
+    """``VecFrameStack(venv, frame_stack)`` (the layer inside ``VecNormalize``); ``venv`` itself for 1."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from agents.frame_stack import check_frame_stack
+
+    k = check_frame_stack(frame_stack)
+    return venv if k == 1 else VecFrameStack(venv, k, channels_order="last")
+
+
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
-                   vec_env: str = "dummy", stats_path: Path | None = None) -> Any:
+                   vec_env: str = "dummy", stats_path: Path | None = None, frame_stack: int = 1) -> Any:
     """The training VecEnv, its env ``i`` seeded ``seed + i`` (training seeds only).
 
     Parameters
@@ -101,6 +112,8 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         See the module notes.
     stats_path : Path, optional
         Saved ``VecNormalize`` statistics to continue from (a resumed run).
+    frame_stack : int
+        Observations stacked (``VecFrameStack``, inside ``VecNormalize``; 1: none).
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
@@ -115,6 +128,7 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
     else:
         cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
         venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+    venv = _stacked(venv, frame_stack)
     if stats_path is not None:
         return VecNormalize.load(str(stats_path), venv)
     if normalize is not None:
@@ -123,11 +137,11 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
 
 
 def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normalize: bool,
-                  vec_env: str = "dummy") -> Any:
+                  vec_env: str = "dummy", frame_stack: int = 1) -> Any:
     """One sub-env per episode, seeded ``seed, seed + 1, ...``; normalization frozen, rewards raw.
 
-    ``vec_env`` is the training stack's: with ``"batched"`` a ``VecMonitor`` layer is added so that
-    the wrapper layers match the training stack's (see the module notes).
+    ``vec_env`` and ``frame_stack`` are the training stack's: with ``"batched"`` a ``VecMonitor``
+    layer is added so that the wrapper layers match the training stack's (see the module notes).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
@@ -139,6 +153,7 @@ def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normal
 
         venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_episodes, seed=seed)
     venv.seed(seed)
+    venv = _stacked(venv, frame_stack)
     if normalize:
         venv = VecNormalize(venv, training=False, norm_reward=False)
     return venv

@@ -29,6 +29,12 @@ sb3-contrib load with the matching class when ``sb3_contrib`` is importable (``R
 hidden state is threaded through ``predict``'s ``state`` / ``episode_start``, as
 :func:`agents.rollout.rollout` and ``benchmarks.compare`` pass them); without it, or for an
 algorithm whose actions are not continuous, they are refused with the reason.
+
+Frame-stacked agents (trained with ``frame_stack`` k > 1, :mod:`agents.frame_stack`) load as a
+:class:`agents.frame_stack.FrameStackPolicy` around the :class:`SB3Policy`: it takes the env's plain
+observations and rebuilds the stack in ``predict``'s ``state``. The stack size is read from the run
+record (``run.json``'s ``frame_stack``) or from a shipped model's card (``NAME.json`` beside
+``NAME.zip``); absent from both, it is 1.
 """
 
 from __future__ import annotations
@@ -45,8 +51,8 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-__all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "load_policy",
-           "pretrained_names", "resolve_model_files", "trained_with_normalization"]
+__all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "frame_stack_of",
+           "load_policy", "pretrained_names", "resolve_model_files", "trained_with_normalization"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
@@ -318,8 +324,48 @@ def load_obs_stats(stats_path: Path) -> tuple[NDArray[Any], NDArray[Any], float,
             float(vn.epsilon))
 
 
+def frame_stack_of(model_path: Path) -> tuple[int, str]:
+    """The stack size ``model_path`` was trained with and what says so (``(1, "")`` if nothing does).
+
+    Looked for in the run record (``run.json`` of the model's folder or the one above, for
+    checkpoints) and then in a shipped model's card (``X.json`` beside ``X.zip``).
+    """
+    from agents.frame_stack import check_frame_stack
+
+    model_path = Path(model_path)
+    candidates = [model_path.parent / "run.json", model_path.parent.parent / "run.json",
+                  model_path.with_suffix(".json")]
+    for path in candidates:
+        if not path.is_file():
+            continue
+        try:
+            record = json.loads(path.read_text())
+        except ValueError:
+            continue
+        if isinstance(record, dict) and ("frame_stack" in record or path.name == "run.json"):
+            return check_frame_stack(record.get("frame_stack", 1), f"{path}: frame_stack"), str(path)
+    return 1, ""
+
+
+def _with_frame_stack(policy: SB3Policy, model_path: Path, frame_stack: int | str) -> Any:
+    """``policy`` itself, or a :class:`agents.frame_stack.FrameStackPolicy` around it (k > 1)."""
+    from agents.frame_stack import FrameStackPolicy, check_frame_stack
+
+    k, record = frame_stack_of(model_path) if frame_stack == "auto" else (check_frame_stack(frame_stack), "")
+    if k == 1:
+        return policy
+    said = record or "the caller"
+    if policy.stateful:
+        raise ValueError(f"load_policy: {model_path} is recurrent; frame_stack {k} (per {said}) applies to "
+                         "memoryless models only")
+    if policy.obs_dim % k:
+        raise ValueError(f"load_policy: {model_path} takes observations of size {policy.obs_dim}, not a "
+                         f"multiple of frame_stack {k} (per {said})")
+    return FrameStackPolicy(policy, k, policy.obs_dim // k)
+
+
 def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu",
-                stats: str | Path | None = "auto") -> SB3Policy:
+                stats: str | Path | None = "auto", frame_stack: int | str = "auto") -> Any:
     """Load a saved agent as a policy with the SB3 predict interface, normalization applied.
 
     Parameters
@@ -366,7 +412,8 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
     model = cls.load(model_path, device=device)
     obs_stats = load_obs_stats(stats_path) if stats_path is not None else None
     mean, var, clip_obs, eps = obs_stats if obs_stats is not None else (None, None, 10.0, 1e-8)
-    policy = SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path))
+    policy = _with_frame_stack(SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path)),
+                               model_path, frame_stack)
     if config is not None:
         obs_dim, p = int(config.obs_dim), int(config.plant.n_inputs)
         if (policy.obs_dim, policy.action_dim) != (obs_dim, p):

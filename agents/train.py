@@ -40,6 +40,7 @@ import numpy as np
 
 from agents.config import ALGOS, load_hyperparams, make_action_noise, parse_env_kwargs
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
+from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
 from agents.rollout import evaluate_cost
 from agents.runs import (
     git_commit,
@@ -116,6 +117,8 @@ class TrainConfig:
     """env steps between checkpoints"""
     vec_env: str = "dummy"
     """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv)"""
+    frame_stack: int = 1
+    """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
     progress_bar: bool = True
     """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra)"""
     verbose: int = 0
@@ -153,6 +156,7 @@ class TrainConfig:
         if self.bc_log_std is not None and not keep:
             self.bc_log_std = as_float("bc_log_std", self.bc_log_std)
         one_of("vec_env", self.vec_env, VEC_ENVS)
+        self.frame_stack = check_frame_stack(self.frame_stack)
         if self.command is not None and not isinstance(self.command, str):
             raise TypeError(f"command: expected a str or None, got {self.command!r}")
         if self.callbacks is not None and not isinstance(self.callbacks, (list, tuple)):
@@ -204,6 +208,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vec-env", choices=VEC_ENVS, default="dummy",
                         help="training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched "
                         "agents.vec_env.MJSISMSB3VecEnv (default dummy)")
+    parser.add_argument("--frame-stack", type=int, default=1, metavar="K",
+                        help=f"stack the last K observations for the agent (1..{MAX_FRAME_STACK}; zeros "
+                        "before an episode's start; default 1: none), e.g. for observe_mode=False")
     parser.add_argument("--no-progress-bar", action="store_true", help="no console progress bar")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
 
@@ -232,6 +239,7 @@ class _Plan:
     env_kwargs: dict[str, Any]
     seed: int
     record: dict[str, Any] | None  # the record of the run being resumed
+    frame_stack: int = 1
 
 
 def _resolve(config: TrainConfig) -> _Plan:
@@ -252,11 +260,14 @@ def _resolve(config: TrainConfig) -> _Plan:
             raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
         env_kwargs, seed = record["env_kwargs"], record["seed"]
         params, hyperparams, n_envs = record["params"], record["hyperparams_file"], record["n_envs"]
+        frame_stack = check_frame_stack(record.get("frame_stack", 1), "resume: frame_stack")
+    else:
+        frame_stack = config.frame_stack
     hp = load_hyperparams(config.algo, hyperparams, ENV_ID, overrides=params)
     n_envs = hp.n_envs if n_envs is None else as_int("n_envs", n_envs, 1)
     total = hp.n_timesteps if config.timesteps is None else config.timesteps
     check_seed_block(seed, n_envs, "training", "seed")
-    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record)
+    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record, frame_stack)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
@@ -266,7 +277,8 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
-            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env}
+            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env,
+            "frame_stack": plan.frame_stack}
 
 
 def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
@@ -278,7 +290,8 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     c, out = plan.config, plan.out
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
     if plan.record is None:
-        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env)
+        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env,
+                              frame_stack=plan.frame_stack)
         kwargs = dict(plan.hp.algo_kwargs)
         if "action_noise" in kwargs:
             kwargs["action_noise"] = make_action_noise(kwargs["action_noise"], venv.action_space.shape[0])
@@ -294,7 +307,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     # training range (a block of n_envs seeds that cannot reach the test seeds).
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
     venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, c.vec_env,
-                          stats if stats.is_file() else None)
+                          stats if stats.is_file() else None, frame_stack=plan.frame_stack)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     record = dict(plan.record)
     record["resumed_from"] = record.get("resumed_from", []) + [str(checkpoint)]
@@ -307,7 +320,8 @@ def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
 
     c = plan.config
     bc_info = warm_start_ppo(model, expert=c.expert, n_episodes=c.bc_episodes, epochs=c.bc_epochs,
-                             seed=plan.seed, env_kwargs=plan.env_kwargs, log_std=c.bc_log_std)
+                             seed=plan.seed, env_kwargs=plan.env_kwargs, log_std=c.bc_log_std,
+                             frame_stack=plan.frame_stack)
     record["bc"] = bc_info
     print(f"behaviour cloning from {c.expert!r}: loss {bc_info['loss_first']:.3g} -> "
           f"{bc_info['loss_last']:.3g}, log_std {bc_info['log_std']:.2f}")
@@ -348,7 +362,7 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
                                                name_prefix="rl_model", save_vecnormalize=True)]
     if c.eval_freq > 0:
         eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.env_kwargs, plan.hp.normalize is not None,
-                                 c.vec_env)
+                                 c.vec_env, frame_stack=plan.frame_stack)
         callbacks.append(SeededEvalCallback(
             eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
             best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
@@ -490,7 +504,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         bc_value_warmup=args.bc_value_warmup, bc_log_std=_log_std_arg(args.bc_log_std),
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
-        vec_env=args.vec_env, progress_bar=not args.no_progress_bar, verbose=args.verbose,
+        vec_env=args.vec_env, frame_stack=args.frame_stack, progress_bar=not args.no_progress_bar,
+        verbose=args.verbose,
         command=" ".join(getattr(args, "argv", None) or sys.argv),
     ))
 
