@@ -163,7 +163,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         t0 = time.perf_counter()
         venv = make_train_env(1, c.seed, student_kwargs, hp.normalize or {"norm_obs": True}, frame_stack=k)
         model = PPO(hp.policy, venv, seed=c.seed, device="cpu", **hp.algo_kwargs)
-        vec_normalize = model.get_vec_normalize_env()
+        vec_normalize: Any = model.get_vec_normalize_env()  # make_train_env normalizes observations
 
         def student() -> Any:
             rms = vec_normalize.obs_rms

@@ -101,6 +101,14 @@ class FrameStackPolicy:
         self.action_dim = getattr(policy, "action_dim", None)
         self.source = getattr(policy, "source", "")
 
+    @property
+    def observation_space(self) -> Any:
+        """The env observation it takes (one frame), so that ``mjs-ism compare`` reports a policy
+        trained on ``mode-hidden`` as n/a on a mode-observed scenario rather than as an error."""
+        from gymnasium import spaces
+
+        return spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+
     def stack(self, observation: NDArray[Any], state: Any = None, episode_start: Any = None
               ) -> NDArray[np.float32]:
         """The stacked observations ``(n_envs, k * obs_dim)`` after pushing ``observation`` in."""

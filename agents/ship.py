@@ -42,13 +42,15 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "i
     if stats is not None:
         shutil.copyfile(stats, stats_path_for(target))
     env_kwargs = record.get("env_kwargs") or {}
-    costs = evaluate_cost(load_policy(target), episodes, TEST_SEED, env_kwargs)
+    frame_stack = int(record.get("frame_stack", 1))  # the card carries it (agents.load.frame_stack_of)
+    costs = evaluate_cost(load_policy(target, frame_stack=frame_stack), episodes, TEST_SEED, env_kwargs)
     card: dict[str, Any] = {
         "name": name, "algo": record.get("algo"), "env_id": ENV_ID, "env_kwargs": env_kwargs,
         "command": record.get("command"), "seed": record.get("seed"),
         "timesteps": (record.get("result") or {}).get("timesteps"), "source_model": model_path.name,
-        "hyperparams": record.get("hyperparams"),
+        "hyperparams": record.get("hyperparams"), "frame_stack": frame_stack,
         "bc": _short_bc(record.get("bc") or (record.get("result") or {}).get("bc")),
+        "dagger": _short_dagger(record),
         "versions": record.get("versions"), "commit": record.get("commit"),
         "eval": {"seeds": [TEST_SEED, TEST_SEED + episodes - 1], "costs": costs,
                  "cost_mean": float(np.mean(costs)), "cost_median": float(np.median(costs))},
@@ -65,6 +67,16 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "i
             card["eval"]["reference"] = {"name": reference, "error": str(exc)}
     write_json(dest / f"{name}.json", card, force=True, name="name")
     return card
+
+
+def _short_dagger(record: dict[str, Any]) -> Any:
+    """The DAgger summary of an ``agents.dagger`` run (None for other runs)."""
+    result = record.get("result") or {}
+    if record.get("kind") != "dagger":
+        return None
+    return {"teacher": result.get("teacher"), "best_iteration": result.get("best_iteration"),
+            "validation_cost_mean": result.get("validation_cost_mean"),
+            "iterations": result.get("iterations")}
 
 
 def _short_bc(bc: Any) -> Any:

@@ -277,7 +277,7 @@ def test_shipped_models_reproduce_their_cards():
         for key in ("command", "seed", "versions", "commit", "eval"):
             assert key in card, (name, key)
         # The first test seed's cost, recomputed now, equals the recorded one.
-        cost = evaluate_cost(load_policy(name), 1, TEST_SEED)[0]
+        cost = evaluate_cost(load_policy(name), 1, TEST_SEED, card.get("env_kwargs") or {})[0]
         assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
 
 
@@ -399,7 +399,7 @@ def test_train_config_names_the_field():
     assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
                      "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
                      "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
-                     "final_eval_episodes", "checkpoint_freq", "vec_env", "progress_bar", "verbose",
+                     "final_eval_episodes", "checkpoint_freq", "vec_env", "frame_stack", "progress_bar", "verbose",
                      "command", "callbacks"]
 
 

@@ -207,3 +207,27 @@ def test_dagger_run_loads_as_a_stacked_policy(tmp_path):
     with pytest.raises(ValueError, match="memoryless"):
         run_dagger(DaggerConfig(out=tmp_path / "f", teacher="ism", episodes=1, iterations=0, epochs=1,
                                 env_kwargs=short, validation_episodes=1, final_eval_episodes=0))
+
+
+def test_shipped_stacked_model_keeps_its_stack_size_in_the_card(stacked_run, tmp_path):
+    from agents.ship import ship
+
+    card = ship(stacked_run, "fs-tiny", episodes=2, reference="jump-lq-hidden", dest=tmp_path)
+    assert card["frame_stack"] == 3 and json.loads((tmp_path / "fs-tiny.json").read_text())["frame_stack"] == 3
+    policy = load_policy(tmp_path / "fs-tiny.zip")  # no run.json beside it: the card says k
+    assert isinstance(policy, FrameStackPolicy) and policy.k == 3
+    from mjs_env.protocol import TEST_SEED0
+
+    assert evaluate_cost(policy, 2, TEST_SEED0, HIDDEN) == pytest.approx(card["eval"]["costs"], rel=1e-9)
+    assert card["eval"]["reference"]["name"] == "jump-lq-hidden" and "cost_mean" in card["eval"]["reference"]
+
+
+def test_compare_calls_a_hidden_mode_agent_na_on_a_mode_observed_scenario(stacked_run, tmp_path):
+    from mjs_ism.cli import main as cli_main
+
+    js = tmp_path / "c.json"
+    assert cli_main(["compare", str(stacked_run), "jump-lq", "--reference", "jump-lq", "--seeds", "1",
+                     "--max-steps", "20", "--workers", "1", "--no-progress", "--no-plots",
+                     "--out", str(tmp_path / "c"), "--json", str(js)]) == 0
+    agent = next(r for r in json.loads(js.read_text())["results"] if r["policy"] != "jump-lq")
+    assert agent["status"] == "n/a" and "observations of size 7" in json.dumps(agent)
