@@ -23,6 +23,7 @@ from agents.bc import behaviour_clone, clone_into_ppo  # noqa: E402
 from agents.config import linear_schedule, load_hyperparams, parse_env_kwargs  # noqa: E402
 from agents.load import load_policy, pretrained_names, resolve_model_files  # noqa: E402
 from agents.rollout import evaluate_cost, rollout  # noqa: E402
+from agents.ship import task_env_kwargs  # noqa: E402
 from agents.train import TEST_SEED, main, train  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])"}
@@ -278,7 +279,8 @@ def test_shipped_models_reproduce_their_cards():
             assert key in card, (name, key)
         # The first test seed's cost, recomputed now, equals the recorded one.
         policy = load_policy(name)
-        cost = evaluate_cost(policy, 1, TEST_SEED)[0]
+        task = task_env_kwargs(card.get("env_kwargs") or {})  # the card scores the task itself
+        cost = evaluate_cost(policy, 1, TEST_SEED, task)[0]
         assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
         # So does each scenario's (its env keywords as recorded), and the reference's on it.
         for scenario, entry in card.get("scenarios", {}).items():
@@ -408,7 +410,7 @@ def test_train_config_names_the_field():
     assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
                      "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
                      "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
-                     "final_eval_episodes", "checkpoint_freq", "vec_env", "progress_bar", "verbose",
+                     "final_eval_episodes", "checkpoint_freq", "vec_env", "frame_stack", "progress_bar", "verbose",
                      "command", "callbacks"]
 
 
