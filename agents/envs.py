@@ -85,8 +85,18 @@ def check_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     return dict(env_kwargs)
 
 
+def _factory(env_kwargs: dict[str, Any], residual: str | None) -> Any:
+    """``gym.make`` of the env, in :class:`agents.residual.ResidualWrapper` if ``residual`` names one."""
+    if residual is None:
+        return EnvFactory(dict(env_kwargs))
+    from agents.residual import ResidualEnvFactory, check_residual
+
+    return ResidualEnvFactory(check_residual(residual), dict(env_kwargs))
+
+
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
-                   vec_env: str = "dummy", stats_path: Path | None = None) -> Any:
+                   vec_env: str = "dummy", stats_path: Path | None = None,
+                   residual: str | None = None) -> Any:
     """The training VecEnv, its env ``i`` seeded ``seed + i`` (training seeds only).
 
     Parameters
@@ -101,12 +111,18 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         See the module notes.
     stats_path : Path, optional
         Saved ``VecNormalize`` statistics to continue from (a resumed run).
+    residual : str, optional
+        A baseline name: each env copy is wrapped in :class:`agents.residual.ResidualWrapper` with that
+        expert (the agent's action is a residual on the expert's); not with ``vec_env="batched"``.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
 
     one_of("vec_env", vec_env, VEC_ENVS)
     check_seed_block(seed, n_envs, "training", "seed")
+    if residual is not None and vec_env == "batched":
+        raise ValueError("vec_env: the residual wrapper needs one gym env per copy (dummy or subproc), "
+                         "got 'batched'")
     if vec_env == "batched":  # one batched step for all copies (agents.vec_env)
         from agents.vec_env import MJSISMSB3VecEnv
 
@@ -114,7 +130,7 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         venv.seed(seed)
     else:
         cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
-        venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+        venv = make_vec_env(_factory(env_kwargs, residual), n_envs=n_envs, seed=seed, vec_env_cls=cls)
     if stats_path is not None:
         return VecNormalize.load(str(stats_path), venv)
     if normalize is not None:
@@ -123,21 +139,22 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
 
 
 def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normalize: bool,
-                  vec_env: str = "dummy") -> Any:
+                  vec_env: str = "dummy", residual: str | None = None) -> Any:
     """One sub-env per episode, seeded ``seed, seed + 1, ...``; normalization frozen, rewards raw.
 
     ``vec_env`` is the training stack's: with ``"batched"`` a ``VecMonitor`` layer is added so that
-    the wrapper layers match the training stack's (see the module notes).
+    the wrapper layers match the training stack's (see the module notes). ``residual``: as in
+    :func:`make_train_env` (the evaluated agent acts on the same residual env it trains on).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     one_of("vec_env", vec_env, VEC_ENVS)
     if vec_env == "batched":
-        venv: Any = VecMonitor(DummyVecEnv([EnvFactory(dict(env_kwargs))] * n_episodes))
+        venv: Any = VecMonitor(DummyVecEnv([_factory(env_kwargs, residual)] * n_episodes))
     else:
         from stable_baselines3.common.env_util import make_vec_env
 
-        venv = make_vec_env(EnvFactory(dict(env_kwargs)), n_envs=n_episodes, seed=seed)
+        venv = make_vec_env(_factory(env_kwargs, residual), n_envs=n_episodes, seed=seed)
     venv.seed(seed)
     if normalize:
         venv = VecNormalize(venv, training=False, norm_reward=False)

@@ -46,7 +46,7 @@ import yaml
 from numpy.typing import NDArray
 
 __all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "load_policy",
-           "pretrained_names", "resolve_model_files", "trained_with_normalization"]
+           "pretrained_names", "residual_of", "resolve_model_files", "trained_with_normalization"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
@@ -319,7 +319,7 @@ def load_obs_stats(stats_path: Path) -> tuple[NDArray[Any], NDArray[Any], float,
 
 
 def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu",
-                stats: str | Path | None = "auto") -> SB3Policy:
+                stats: str | Path | None = "auto") -> Any:
     """Load a saved agent as a policy with the SB3 predict interface, normalization applied.
 
     Parameters
@@ -339,8 +339,10 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
 
     Returns
     -------
-    SB3Policy
-        ``predict(observation, state=None, episode_start=None, deterministic=True)``.
+    SB3Policy or agents.residual.ResidualPolicy
+        ``predict(observation, state=None, episode_start=None, deterministic=True)``. A residual run
+        (its ``run.json`` names an expert under ``"residual"``) gives the expert plus the residual
+        (:func:`residual_of`).
     """
     import torch
 
@@ -374,4 +376,36 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
                 f"load_policy: {model_path} expects observations of size {policy.obs_dim} and actions "
                 f"of size {policy.action_dim}; the env config has {obs_dim} and {p}"
             )
-    return policy
+    return residual_of(policy, model_path, config)
+
+
+def residual_of(policy: SB3Policy, model_path: Path, config: Any = None) -> Any:
+    """``policy`` itself, or, if its run record names a residual expert, that expert plus ``policy``.
+
+    The record is the ``run.json`` of the model's run folder (or of the folder above, for a
+    checkpoint). The expert is built for ``config`` if given, else for the nominal configuration of the
+    env the run trained on (``gym.make(ENV_ID, **record["env_kwargs"])``).
+    """
+    record: dict[str, Any] = {}
+    for d in (model_path.parent, model_path.parent.parent):  # the run folder, or checkpoints/ within it
+        if (d / "run.json").is_file():
+            try:
+                record = json.loads((d / "run.json").read_text())
+            except ValueError:
+                record = {}
+            break
+    name = record.get("residual") if isinstance(record, dict) else None
+    if name is None:
+        return policy
+    from agents.residual import ResidualPolicy, make_expert_for
+
+    if config is None:
+        import gymnasium as gym
+
+        import mjs_env  # noqa: F401  (registers the env)
+        from mjs_env.protocol import ENV_ID
+
+        env = gym.make(ENV_ID, **(record.get("env_kwargs") or {}))
+        config = env.unwrapped.config  # type: ignore[attr-defined]
+        env.close()
+    return ResidualPolicy(make_expert_for(name, config), policy, expert_name=name)

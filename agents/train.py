@@ -101,7 +101,8 @@ class TrainConfig:
     bc_epochs: int = 30
     """cloning epochs"""
     bc_value_warmup: int = 0
-    """after cloning, env steps of PPO with the actor frozen so the critic fits first (part of timesteps)"""
+    """after cloning (or the residual's zero start), env steps of PPO with the actor frozen so the critic
+    fits first (part of timesteps)"""
     bc_log_std: float | None = None
     """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
     eval_freq: int = 20_000
@@ -124,6 +125,9 @@ class TrainConfig:
     """the command line, for the run record"""
     callbacks: list[Any] | None = field(default=None, repr=False)
     """extra SB3 callbacks, run after ours (checkpoints, validation)"""
+    residual: str | None = None
+    """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
+    (:mod:`agents.residual`), its mean started at exactly 0"""
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)
@@ -159,6 +163,18 @@ class TrainConfig:
             raise TypeError(f"callbacks: expected a list of SB3 callbacks or None, got {self.callbacks!r}")
         if self.bc_warmstart and self.algo != "ppo":
             raise ValueError(f"bc_warmstart: only implemented for ppo, got algo {self.algo!r}")
+        if self.residual is not None:
+            from agents.residual import check_residual
+
+            check_residual(self.residual)
+            if self.algo != "ppo":
+                raise ValueError(f"residual: only implemented for ppo, got algo {self.algo!r}")
+            if self.bc_warmstart:
+                raise ValueError("residual: a residual agent starts from its expert itself; expected "
+                                 "bc_warmstart False, got True")
+            if self.vec_env == "batched":
+                raise ValueError("residual: needs one gym env per copy; expected vec_env 'dummy' or "
+                                 "'subproc', got 'batched'")
 
 
 # ---------------------------------------------------------------------------------------- arguments
@@ -189,6 +205,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bc-value-warmup", type=int, default=0, metavar="STEPS",
                         help="after cloning, env steps of PPO with the actor frozen so the critic "
                         "fits the clone first (counted in --timesteps; default 0)")
+    parser.add_argument("--residual", default=None, metavar="BASELINE",
+                        help="PPO only: learn a residual on this expert's action (e.g. jump-lq), the "
+                        "residual's mean started at 0 (agents.residual; docs/residual.md)")
     parser.add_argument("--bc-log-std", default="auto",
                         help="PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays "
                         "within 25%% of the clone's), 'keep' (the YAML's log_std_init) or a float")
@@ -232,6 +251,7 @@ class _Plan:
     env_kwargs: dict[str, Any]
     seed: int
     record: dict[str, Any] | None  # the record of the run being resumed
+    residual: str | None = None  # the residual's expert (baseline name), None for a plain agent
 
 
 def _resolve(config: TrainConfig) -> _Plan:
@@ -239,7 +259,7 @@ def _resolve(config: TrainConfig) -> _Plan:
     out = Path(config.out) if config.out is not None else Path("runs") / f"{config.algo}-seed{config.seed}"
     env_kwargs, seed = dict(config.env_kwargs or {}), config.seed
     params, hyperparams, n_envs = config.params, config.hyperparams, config.n_envs
-    record = None
+    record, residual = None, config.residual
     if config.resume:
         record = read_run(out)
         needed = ("env_kwargs", "seed", "params", "hyperparams_file", "n_envs")
@@ -252,11 +272,15 @@ def _resolve(config: TrainConfig) -> _Plan:
             raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
         env_kwargs, seed = record["env_kwargs"], record["seed"]
         params, hyperparams, n_envs = record["params"], record["hyperparams_file"], record["n_envs"]
+        residual = record.get("residual")
+        if config.residual is not None and config.residual != residual:
+            raise ValueError(f"resume: {out} is a run with residual {residual!r}, got residual "
+                             f"{config.residual!r}")
     hp = load_hyperparams(config.algo, hyperparams, ENV_ID, overrides=params)
     n_envs = hp.n_envs if n_envs is None else as_int("n_envs", n_envs, 1)
     total = hp.n_timesteps if config.timesteps is None else config.timesteps
     check_seed_block(seed, n_envs, "training", "seed")
-    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record)
+    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record, residual)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
@@ -266,7 +290,8 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
-            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env}
+            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env,
+            "residual": plan.residual}
 
 
 def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
@@ -278,12 +303,17 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     c, out = plan.config, plan.out
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
     if plan.record is None:
-        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env)
+        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env,
+                              residual=plan.residual)
         kwargs = dict(plan.hp.algo_kwargs)
         if "action_noise" in kwargs:
             kwargs["action_noise"] = make_action_noise(kwargs["action_noise"], venv.action_space.shape[0])
         model = cls(plan.hp.policy, venv, seed=plan.seed, device="cpu", verbose=c.verbose,
                     tensorboard_log=str(out / "tb"), **kwargs)
+        if plan.residual is not None:
+            from agents.residual import zero_residual_actor
+
+            zero_residual_actor(model)  # step 0 is the expert itself
         return model, venv, None, _new_record(plan)
     checkpoint = latest_good_checkpoint(out)
     if checkpoint is None:
@@ -294,7 +324,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     # training range (a block of n_envs seeds that cannot reach the test seeds).
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
     venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, c.vec_env,
-                          stats if stats.is_file() else None)
+                          stats if stats.is_file() else None, residual=plan.residual)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     record = dict(plan.record)
     record["resumed_from"] = record.get("resumed_from", []) + [str(checkpoint)]
@@ -303,7 +333,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
 
 def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
     """Behaviour cloning into PPO's actor (and the critic's warm-up); True if PPO steps were taken."""
-    from agents.bc import actor_parameters, warm_start_ppo
+    from agents.bc import warm_start_ppo
 
     c = plan.config
     bc_info = warm_start_ppo(model, expert=c.expert, n_episodes=c.bc_episodes, epochs=c.bc_epochs,
@@ -311,10 +341,19 @@ def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
     record["bc"] = bc_info
     print(f"behaviour cloning from {c.expert!r}: loss {bc_info['loss_first']:.3g} -> "
           f"{bc_info['loss_last']:.3g}, log_std {bc_info['log_std']:.2f}")
+    return _value_warmup(plan, model)
+
+
+def _value_warmup(plan: _Plan, model: Any) -> bool:
+    """``bc_value_warmup`` PPO steps with the actor frozen; True if any were taken."""
+    from agents.bc import actor_parameters
+
+    c = plan.config
     if c.bc_value_warmup <= 0:
         return False
-    # Fit the critic to the cloned actor before PPO may move the actor: with an untrained
-    # critic the first advantages are noise, and the first updates would undo the clone.
+    # Fit the critic to the starting actor (the clone, or the expert under a zero residual) before
+    # PPO may move the actor: with an untrained critic the first advantages are noise, and the first
+    # updates would undo the start.
     frozen = [*actor_parameters(model.policy), model.policy.log_std]
     for param in frozen:
         param.requires_grad_(False)
@@ -348,7 +387,7 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
                                                name_prefix="rl_model", save_vecnormalize=True)]
     if c.eval_freq > 0:
         eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.env_kwargs, plan.hp.normalize is not None,
-                                 c.vec_env)
+                                 c.vec_env, residual=plan.residual)
         callbacks.append(SeededEvalCallback(
             eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
             best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
@@ -459,7 +498,8 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         record["status"] = "running"
         write_run(plan.out, record)
         started = True
-        warmed = config.bc_warmstart and checkpoint is None and _warm_start(plan, model, record)
+        warmed = checkpoint is None and (_warm_start(plan, model, record) if config.bc_warmstart else
+                                         plan.residual is not None and _value_warmup(plan, model))
         callbacks = _callbacks(plan, model, resumed=checkpoint is not None)
         interrupted, wall, sps = _learn(plan, model, callbacks, reset=checkpoint is None and not warmed)
         result = _save_and_score(plan, model, venv, interrupted, wall, sps)
@@ -491,6 +531,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
         vec_env=args.vec_env, progress_bar=not args.no_progress_bar, verbose=args.verbose,
+        residual=args.residual,
         command=" ".join(getattr(args, "argv", None) or sys.argv),
     ))
 
