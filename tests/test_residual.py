@@ -216,3 +216,15 @@ def test_compare_scores_a_residual_run(residual_run, tmp_path: Path) -> None:
     policy = load_policy(out)
     costs = evaluate_cost(policy, 2, TEST_SEED0, {"max_episode_steps": 200})
     assert -rows["res"]["return_mean"] == pytest.approx(np.mean(costs), rel=1e-9)
+
+
+def test_resume_keeps_the_residual_and_refuses_another(tmp_path: Path) -> None:
+    out = tmp_path / "res"
+    train(timesteps=256, seed=9, out=out, residual="jump-lq", **FAST)
+    with pytest.raises(ValueError, match="residual 'jump-lq', got residual 'ism'"):
+        train(timesteps=512, seed=9, out=out, resume=True, residual="ism", **FAST)
+    result = train(timesteps=512, seed=9, out=out, resume=True, **FAST)  # residual read from the record
+    assert result["timesteps"] == 512
+    record = json.loads((out / "run.json").read_text())
+    assert record["residual"] == "jump-lq" and record["status"] == "done" and record["resumed_from"]
+    assert isinstance(load_policy(out / "model.zip"), ResidualPolicy)
