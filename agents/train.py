@@ -203,8 +203,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bc-episodes", type=int, default=16, help="expert episodes for cloning")
     parser.add_argument("--bc-epochs", type=int, default=30, help="cloning epochs")
     parser.add_argument("--bc-value-warmup", type=int, default=0, metavar="STEPS",
-                        help="after cloning, env steps of PPO with the actor frozen so the critic "
-                        "fits the clone first (counted in --timesteps; default 0)")
+                        help="after cloning (or a --residual agent's zero start), env steps of PPO with "
+                        "the actor frozen so the critic fits first (counted in --timesteps; default 0)")
     parser.add_argument("--residual", default=None, metavar="BASELINE",
                         help="PPO only: learn a residual on this expert's action (e.g. jump-lq), the "
                         "residual's mean started at 0 (agents.residual; docs/residual.md)")
