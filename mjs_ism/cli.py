@@ -36,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "synthesize": ("baselines.synthesize_cmd", "solve the observer/controller LMIs for the paper plant"),
     "paper": ("benchmarks.paper", "reproduce Section 6 of the paper: figures and summary.json"),
     "train": ("agents.train", "train an RL agent (PPO, SAC, TD3) on MJS-ISM-v0"),
+    "tune": ("agents.tune", "tune hyperparameters with Optuna on validation seeds, write an rl-zoo3 YAML"),
     "sweep": ("benchmarks.sweep", "grid of training runs and paired evaluations, with a report"),
 }
 

@@ -1,0 +1,497 @@
+"""``mjs-ism tune``: Optuna hyperparameter search for PPO (SAC, TD3) on MJS-ISM-v0.
+
+Call it as ``tune(TuneConfig(trials=..., timesteps=..., ...))``; every field of :class:`TuneConfig`
+is one keyword, checked in ``TuneConfig.__post_init__``.
+
+A trial is a normal training run (:func:`agents.train.train`, its folder ``runs_dir/trial-<n>``)
+with the sampled hyperparameters passed as ``params`` overrides of the base YAML. While it trains, a
+callback scores the current policy on the *validation* seeds ``eval_seed .. eval_seed +
+eval_episodes - 1`` (from 2_000_000, :mod:`mjs_env.protocol`) every ``eval_freq`` env steps and
+reports the mean episode cost to Optuna, whose pruner may stop the trial there. The trial's value
+is the mean validation cost of its *final* model (``model.zip``, not the best checkpoint), so the
+search optimizes what a from-scratch run delivers. Test seeds are never looked at. Trial ``n``
+trains on the block of training seeds from ``training_seed(seed + 1000 n)``.
+
+The study lives in Optuna's RDB storage (default ``sqlite:///runs/tune-<algo>.db``): a killed
+study started again with the same storage and study name loads its finished trials
+(``load_if_exists``) and runs only the trials still missing; ``trials`` is the total of complete and
+pruned trials wanted. Ctrl-C or SIGTERM stops the running trial (it is recorded as failed and run
+again on resume) and then the study.
+
+This is our own thin loop, not rl-zoo3's ``-optimize``: rl-zoo3 is not a dependency and its
+pinned versions do not all match ours; the YAML it writes (:func:`write_hyperparams`) is in
+rl-zoo3's format, read by ``mjs-ism train --hyperparams`` and by ``rl_zoo3 train -conf``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.config import ALGOS, load_hyperparams, parse_env_kwargs
+from agents.envs import check_env_kwargs
+from agents.rollout import evaluate_cost
+from mjs_env._checks import as_bool, as_int, one_of, positive
+from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
+
+__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "add_arguments", "exit_code", "run",
+           "sample_params", "tune", "write_hyperparams"]
+
+PRUNERS = ("median", "none")
+# Spacing of the training seeds of successive trials (larger than any n_envs we use).
+_TRIAL_SEED_STRIDE = 1000
+
+
+# ------------------------------------------------------------------------------------------- config
+@dataclass
+class TuneConfig:
+    """One study; every field is a keyword of :func:`tune` (checked in ``__post_init__``)."""
+
+    algo: str = "ppo"
+    """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
+    trials: int = 20
+    """complete + pruned trials the study should hold (a resumed study runs only the missing ones)"""
+    timesteps: int = 100_000
+    """env steps per trial (summed over the training envs)"""
+    seed: int = 0
+    """seed of the TPE sampler, and first training seed (trial n: ``training_seed(seed + 1000 n)``)"""
+    storage: str | None = None
+    """Optuna RDB URL (None: ``sqlite:///runs/tune-<algo>.db``)"""
+    study_name: str | None = None
+    """study name in the storage (None: ``tune-<algo>``)"""
+    out: str | Path | None = None
+    """the best hyperparameters as an rl-zoo3 YAML file (None: ``runs/tune-<algo>.yml``)"""
+    force: bool = False
+    """replace an existing ``out`` file"""
+    hyperparams: str | Path | None = None
+    """base rl-zoo3 YAML (file or folder) whose entries the sampled ones replace (None: agents/hyperparams)"""
+    env_kwargs: dict[str, Any] | None = None
+    """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords, for training and validation"""
+    eval_freq: int = 25_000
+    """env steps between the validation scores reported to the pruner"""
+    eval_episodes: int = 10
+    """validation episodes per score (seeds ``eval_seed ..``)"""
+    eval_seed: int = VALIDATION_SEED0
+    """first validation seed (the block must lie in the validation range)"""
+    pruner: str = "median"
+    """``"median"`` (Optuna's MedianPruner) or ``"none"``"""
+    n_startup_trials: int = 5
+    """trials completed before the pruner may prune (MedianPruner's ``n_startup_trials``)"""
+    n_warmup_steps: int | None = None
+    """env steps within a trial before it may be pruned (None: ``timesteps // 3``)"""
+    timeout: float | None = None
+    """wall seconds after which no new trial starts (None: no limit; the running trial finishes)"""
+    runs_dir: str | Path | None = None
+    """folder of the trials' run folders (None: ``runs/tune-<algo>``)"""
+    command: str | None = None
+    """the command line, for the YAML's header"""
+
+    def __post_init__(self) -> None:
+        one_of("algo", self.algo, ALGOS)
+        self.trials = as_int("trials", self.trials, 1)
+        self.timesteps = as_int("timesteps", self.timesteps, 1)
+        self.seed = as_int("seed", self.seed, 0)
+        check_seed_block(self.seed, 1, "training", "seed")
+        for name in ("storage", "study_name", "command"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, str):
+                raise TypeError(f"{name}: expected a str or None, got {value!r}")
+        if self.storage is not None and not self.storage:
+            raise ValueError("storage: expected an Optuna storage URL such as 'sqlite:///runs/tune.db', "
+                             "got ''")
+        for name in ("out", "hyperparams", "runs_dir"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, (str, Path)):
+                raise TypeError(f"{name}: expected a path or None, got {value!r}")
+        as_bool("force", self.force)
+        self.env_kwargs = check_env_kwargs(self.env_kwargs)
+        self.eval_freq = as_int("eval_freq", self.eval_freq, 1)
+        self.eval_episodes = as_int("eval_episodes", self.eval_episodes, 1)
+        self.eval_seed = as_int("eval_seed", self.eval_seed, 0)
+        check_seed_block(self.eval_seed, self.eval_episodes, "validation", "eval_seed")
+        one_of("pruner", self.pruner, PRUNERS)
+        self.n_startup_trials = as_int("n_startup_trials", self.n_startup_trials, 0)
+        if self.n_warmup_steps is None:
+            self.n_warmup_steps = self.timesteps // 3
+        self.n_warmup_steps = as_int("n_warmup_steps", self.n_warmup_steps, 0)
+        if self.timeout is not None:
+            self.timeout = positive("timeout", self.timeout, "s")
+
+    @property
+    def storage_url(self) -> str:
+        return self.storage if self.storage is not None else f"sqlite:///runs/tune-{self.algo}.db"
+
+    @property
+    def name(self) -> str:
+        return self.study_name if self.study_name is not None else f"tune-{self.algo}"
+
+    @property
+    def out_path(self) -> Path:
+        return Path(self.out) if self.out is not None else Path("runs") / f"tune-{self.algo}.yml"
+
+    @property
+    def runs_path(self) -> Path:
+        return Path(self.runs_dir) if self.runs_dir is not None else Path("runs") / f"tune-{self.algo}"
+
+
+# ---------------------------------------------------------------------------------------- arguments
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of the ``tune`` subcommand (``--json`` and ``--force`` are added by the CLI)."""
+    parser.add_argument("--algo", default="ppo", help=f"algorithm: one of {ALGOS} (default ppo)")
+    parser.add_argument("--trials", type=int, default=20,
+                        help="complete + pruned trials the study should hold (default 20); a resumed "
+                        "study runs only the missing ones")
+    parser.add_argument("--timesteps", type=int, default=100_000, help="env steps per trial (default 100000)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="sampler seed and first training seed (trial n trains from seed + 1000 n)")
+    parser.add_argument("--storage", default=None, metavar="URL",
+                        help="Optuna storage (default sqlite:///runs/tune-<algo>.db)")
+    parser.add_argument("--study-name", default=None, help="study name (default tune-<algo>)")
+    parser.add_argument("--out", default=None, metavar="PATH",
+                        help="best hyperparameters, rl-zoo3 YAML (default runs/tune-<algo>.yml)")
+    parser.add_argument("--hyperparams", default=None, metavar="PATH",
+                        help="base rl-zoo3 YAML file or folder (default agents/hyperparams)")
+    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
+                        help="gym.make keywords, values as Python literals")
+    parser.add_argument("--eval-freq", type=int, default=25_000,
+                        help="env steps between the validation scores the pruner sees (default 25000)")
+    parser.add_argument("--eval-episodes", type=int, default=10,
+                        help="validation episodes per score (default 10)")
+    parser.add_argument("--eval-seed", type=int, default=VALIDATION_SEED0,
+                        help=f"first validation seed (default {VALIDATION_SEED0})")
+    parser.add_argument("--pruner", choices=PRUNERS, default="median", help="pruner (default median)")
+    parser.add_argument("--n-startup-trials", type=int, default=5,
+                        help="trials completed before pruning starts (default 5)")
+    parser.add_argument("--n-warmup-steps", type=int, default=None,
+                        help="env steps of a trial before it may be pruned (default timesteps // 3)")
+    parser.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                        help="start no new trial after this wall time (default: none)")
+    parser.add_argument("--runs-dir", default=None, metavar="DIR",
+                        help="folder of the trials' run folders (default runs/tune-<algo>)")
+
+
+# ------------------------------------------------------------------------------------- search space
+def _net(width: int, depth: int = 2) -> list[int]:
+    return [width] * depth
+
+
+def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]:
+    """Hyperparameters for one trial, as rl-zoo3 YAML entries (the ``params`` of a training run).
+
+    Parameters
+    ----------
+    trial : optuna.Trial
+        Asked for every value (``suggest_*``), so the study records the sampled space.
+    algo : str
+        ``"ppo"``, ``"sac"`` or ``"td3"``.
+    base : dict
+        The base YAML entry (its ``normalize`` is kept, with its ``gamma`` set to the sampled one).
+
+    Returns
+    -------
+    dict
+        Entries in the YAML's own format (``policy_kwargs`` and ``normalize`` as strings).
+    """
+    params: dict[str, Any]
+    if algo == "ppo":
+        gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.999])
+        width = trial.suggest_categorical("net_width", [32, 64, 128])
+        log_std = trial.suggest_float("log_std_init", -3.0, 0.0)
+        lr = trial.suggest_float("learning_rate", 5e-5, 3e-3, log=True)
+        schedule = trial.suggest_categorical("lr_schedule", ["constant", "linear"])
+        params = {
+            "n_steps": trial.suggest_categorical("n_steps", [128, 256, 512, 1024]),
+            "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
+            "gamma": gamma,
+            "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98, 0.99]),
+            "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
+            "learning_rate": f"lin_{lr!r}" if schedule == "linear" else lr,
+            "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+            "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+            "vf_coef": trial.suggest_float("vf_coef", 0.25, 1.0),
+            "max_grad_norm": trial.suggest_categorical("max_grad_norm", [0.3, 0.5, 1.0, 2.0]),
+            "policy_kwargs": f"dict(net_arch=dict(pi={_net(width)}, vf={_net(width)}), "
+                             f"log_std_init={log_std!r})",
+        }
+    else:  # sac, td3: off-policy
+        gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995])
+        width = trial.suggest_categorical("net_width", [64, 128, 256])
+        params = {
+            "gamma": gamma,
+            "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
+            "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+            "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+            "train_freq": trial.suggest_categorical("train_freq", [1, 4, 8]),
+            "learning_starts": trial.suggest_categorical("learning_starts", [1000, 5000, 10000]),
+        }
+        params["gradient_steps"] = params["train_freq"]
+        if algo == "sac":
+            log_std = trial.suggest_float("log_std_init", -4.0, -1.0)
+            params["policy_kwargs"] = f"dict(net_arch={_net(width)}, log_std_init={log_std!r})"
+        else:
+            params["noise_type"] = "normal"
+            params["noise_std"] = trial.suggest_float("noise_std", 0.02, 0.3, log=True)
+            params["policy_kwargs"] = f"dict(net_arch={_net(width)})"
+    normalize = base.get("normalize")
+    if isinstance(normalize, str) and "gamma" in normalize:
+        # The return that VecNormalize scales rewards by is discounted with the agent's gamma.
+        from agents.config import parse_normalize
+
+        kwargs = parse_normalize(normalize) or {}
+        kwargs["gamma"] = gamma
+        params["normalize"] = repr(kwargs)
+    return params
+
+
+# --------------------------------------------------------------------------------------- the trials
+class ValidationReporter(BaseCallback):
+    """SB3 callback: every ``eval_freq`` env steps, the current policy's mean cost on the validation
+    seeds goes to the Optuna trial; when its pruner says so, training stops and ``pruned`` is True.
+
+    Parameters
+    ----------
+    trial : optuna.Trial
+        Receives ``report(cost, step)``; ``should_prune()`` decides.
+    eval_freq : int
+        Env steps (summed over the training envs) between reports.
+    n_episodes, seed : int
+        Validation episodes on seeds ``seed .. seed + n_episodes - 1`` (inside the validation range).
+    env_kwargs : dict
+        The env's keywords.
+    """
+
+    def __init__(self, trial: Any, eval_freq: int, n_episodes: int, seed: int,
+                 env_kwargs: dict[str, Any]) -> None:
+        super().__init__(verbose=0)
+        check_seed_block(seed, n_episodes, "validation", "seed")
+        self.trial, self.eval_freq, self.n_episodes = trial, eval_freq, n_episodes
+        self.seed, self.env_kwargs = seed, env_kwargs
+        self.next_eval = eval_freq
+        self.pruned = False
+        self.reports: list[tuple[int, float]] = []
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_eval:
+            return True
+        while self.next_eval <= self.num_timesteps:
+            self.next_eval += self.eval_freq
+        cost = _validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
+        self.reports.append((int(self.num_timesteps), cost))
+        self.trial.report(cost, int(self.num_timesteps))
+        if self.trial.should_prune():
+            self.pruned = True
+            return False  # SB3 stops learn(); train() saves the run as usual
+        return True
+
+
+def _current_policy(model: Any) -> Any:
+    """The model being trained behind the project's predict interface (its current obs statistics)."""
+    from agents.load import SB3Policy
+
+    vn = model.get_vec_normalize_env()
+    if vn is None or not vn.norm_obs:
+        return SB3Policy(model)
+    return SB3Policy(model, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs, vn.epsilon)
+
+
+def _validation_cost(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any]) -> float:
+    """Mean episode cost on the validation seeds ``seed ..``; +inf for a policy that diverged."""
+    check_seed_block(seed, n_episodes, "validation", "eval_seed")
+    cost = float(np.mean(evaluate_cost(policy, n_episodes, seed, env_kwargs)))
+    return cost if math.isfinite(cost) else math.inf
+
+
+def _trial_seed(config: TuneConfig, number: int, n_envs: int) -> int:
+    return training_seed((config.seed + _TRIAL_SEED_STRIDE * number) % (len(TRAIN_SEEDS) - n_envs + 1))
+
+
+def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
+    from agents.load import load_policy
+    from agents.train import TrainConfig, train
+
+    def objective(trial: optuna.Trial) -> float:
+        params = sample_params(trial, config.algo, base)
+        seed = _trial_seed(config, trial.number, n_envs)
+        reporter = ValidationReporter(trial, config.eval_freq, config.eval_episodes, config.eval_seed,
+                                       dict(config.env_kwargs or {}))
+        out = config.runs_path / f"trial-{trial.number}"
+        trial.set_user_attr("params", params)
+        trial.set_user_attr("seed", seed)
+        trial.set_user_attr("run", str(out))
+        result = train(TrainConfig(
+            algo=config.algo, timesteps=config.timesteps, seed=seed, env_kwargs=config.env_kwargs,
+            hyperparams=config.hyperparams, params=params, out=out, force=True, eval_freq=0,
+            final_eval_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
+            command=config.command, callbacks=[reporter]))
+        trial.set_user_attr("wall_s", result["wall_s"])
+        if result["interrupted"]:
+            raise KeyboardInterrupt(f"trial {trial.number} interrupted")  # Optuna records it as failed
+        if reporter.pruned:
+            raise optuna.TrialPruned(f"pruned at step {reporter.reports[-1][0]}")
+        return _validation_cost(load_policy(out / "model.zip"), config.eval_episodes, config.eval_seed,
+                                dict(config.env_kwargs or {}))
+
+    return objective
+
+
+# ------------------------------------------------------------------------------------------- output
+def _finished(study: Any) -> tuple[int, int, int]:
+    """``(complete, pruned, failed)`` trial counts."""
+    from optuna.trial import TrialState
+
+    states = [t.state for t in study.get_trials(deepcopy=False)]
+    return (states.count(TrialState.COMPLETE), states.count(TrialState.PRUNED),
+            states.count(TrialState.FAIL))
+
+
+def write_hyperparams(path: Path, base: dict[str, Any], params: dict[str, Any], header: list[str],
+                      force: bool = False) -> Path:
+    """Write ``base`` updated with ``params`` as an rl-zoo3 YAML file (``{ENV_ID: {...}}``).
+
+    Parameters
+    ----------
+    path : Path
+        The file; an existing one is replaced only with ``force``.
+    base, params : dict
+        The base YAML entry and the entries replacing its own.
+    header : list of str
+        Comment lines written above the entry (without the ``#``).
+    force : bool
+        Replace an existing file.
+    """
+    import yaml
+
+    path = Path(path)
+    if path.is_dir():
+        raise FileExistsError(f"out: {path} is a folder")
+    if path.exists() and not force:
+        raise FileExistsError(f"out: {path} exists; pass force=True to overwrite it")
+    entry = dict(base)
+    entry.update(params)
+    if "n_timesteps" in entry:
+        entry["n_timesteps"] = float(entry["n_timesteps"])
+    body = yaml.safe_dump({ENV_ID: entry}, sort_keys=False, default_flow_style=False, width=200)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(f"# {line}\n" if line else "#\n" for line in header) + body)
+    tmp.replace(path)
+    return path
+
+
+def _header(config: TuneConfig, study: Any, best: Any, wall: float) -> list[str]:
+    complete, pruned, failed = _finished(study)
+    first = config.eval_seed
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return [
+        f"{config.algo.upper()} on {ENV_ID}, tuned by `mjs-ism tune` (Optuna TPE, agents/tune.py); "
+        "rl-zoo3 format:",
+        f"  mjs-ism train --algo {config.algo} --hyperparams THIS_FILE   or   rl_zoo3 train --algo "
+        f"{config.algo} --env {ENV_ID} --gym-packages mjs_env -conf THIS_FILE",
+        f"study {config.name!r}: {complete} trials complete, {pruned} pruned, {failed} failed "
+        f"({config.pruner} pruner), {config.timesteps} env steps per trial, sampler seed {config.seed}",
+        f"best: trial {best.number}, mean cost {best.value:.6g} of its final model on the "
+        f"{config.eval_episodes} validation seeds {first}..{first + config.eval_episodes - 1}",
+        f"wall time of this call {wall:.0f} s; written {date}",
+        f"command: {config.command or '(library call)'}",
+        "n_timesteps is the per-trial budget the values were tuned at; train longer with --timesteps.",
+    ]
+
+
+# --------------------------------------------------------------------------------------------- tune
+def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
+    """Run (or resume) a study and write the best hyperparameters.
+
+    Parameters
+    ----------
+    config : TuneConfig, optional
+        The study; keywords (the field names of :class:`TuneConfig`) build one.
+
+    Returns
+    -------
+    dict
+        ``algo, study_name, storage, out, interrupted, trials_complete, trials_pruned, trials_failed,
+        trials_run`` (by this call), ``best_trial, best_value`` (mean validation cost),
+        ``best_params`` (the YAML entries), ``best_seed``, ``timesteps``, ``eval_seeds`` (first, last),
+        ``wall_s``. An interrupted study (Ctrl-C, SIGTERM) returns ``interrupted`` True, the
+        counts and ``out`` None, and writes no file.
+    """
+    if config is None:
+        config = TuneConfig(**kwargs)
+    elif not isinstance(config, TuneConfig):
+        raise TypeError(f"config: expected a TuneConfig or None, got {type(config).__name__}")
+    out = config.out_path
+    if out.exists() and not config.force:  # refused before any work
+        raise FileExistsError(f"out: {out} exists; pass force=True to overwrite it")
+    hp = load_hyperparams(config.algo, config.hyperparams, ENV_ID)
+    base = dict(hp.raw)
+    base["n_timesteps"] = config.timesteps
+    url = config.storage_url
+    if url.startswith("sqlite:///"):
+        Path(url[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
+    pruner: optuna.pruners.BasePruner = (
+        optuna.pruners.MedianPruner(n_startup_trials=config.n_startup_trials,
+                                    n_warmup_steps=int(config.n_warmup_steps or 0))
+        if config.pruner == "median" else optuna.pruners.NopPruner())
+    study = optuna.create_study(storage=url, study_name=config.name, direction="minimize",
+                                sampler=optuna.samplers.TPESampler(seed=config.seed), pruner=pruner,
+                                load_if_exists=True)
+    complete, pruned, _ = _finished(study)
+    missing = config.trials - complete - pruned
+    t0 = time.perf_counter()
+    if missing > 0:
+        print(f"study {config.name!r} in {url}: {complete} complete, {pruned} pruned; running {missing} "
+              f"trial(s) of {config.timesteps} steps")
+        try:
+            # A trial whose policy blows up (NaN in the network) fails, and the study goes on.
+            study.optimize(_objective(config, base, hp.n_envs), n_trials=missing,
+                           timeout=config.timeout, catch=(ValueError,))
+        except KeyboardInterrupt:
+            # Optuna recorded the running trial as failed; the finished ones are in the storage.
+            complete, pruned, failed = _finished(study)
+            print(f"interrupted: {complete} complete and {pruned} pruned trials kept in {url}; the same "
+                  f"command resumes the study (nothing written to {out})")
+            return {"algo": config.algo, "study_name": config.name, "storage": url, "out": None,
+                    "interrupted": True, "trials_complete": complete, "trials_pruned": pruned,
+                    "trials_failed": failed, "wall_s": time.perf_counter() - t0}
+    wall = time.perf_counter() - t0
+    complete, pruned, failed = _finished(study)
+    if complete == 0:
+        raise RuntimeError(f"study {config.name!r}: no trial completed ({pruned} pruned, {failed} failed)")
+    best = study.best_trial
+    params = dict(best.user_attrs["params"])
+    write_hyperparams(out, base, params, _header(config, study, best, wall), force=config.force)
+    print(f"best trial {best.number}: mean validation cost {best.value:.6g}; wrote {out}")
+    return {"algo": config.algo, "study_name": config.name, "storage": url, "out": str(out),
+            "interrupted": False, "trials_complete": complete, "trials_pruned": pruned,
+            "trials_failed": failed, "trials_run": max(missing, 0), "best_trial": best.number,
+            "best_value": best.value, "best_params": params, "best_seed": best.user_attrs.get("seed"),
+            "timesteps": config.timesteps,
+            "eval_seeds": [config.eval_seed, config.eval_seed + config.eval_episodes - 1], "wall_s": wall}
+
+
+def exit_code(result: dict[str, Any]) -> int:
+    """Exit status of ``mjs-ism tune``: 130 (as for Ctrl-C) when the study was interrupted."""
+    return 130 if result.get("interrupted") else 0
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Entry point of ``mjs-ism tune``."""
+    return tune(TuneConfig(
+        algo=args.algo, trials=args.trials, timesteps=args.timesteps, seed=args.seed, storage=args.storage,
+        study_name=args.study_name, out=args.out, force=getattr(args, "force", False),
+        hyperparams=args.hyperparams, env_kwargs=parse_env_kwargs(args.env_kwargs), eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, pruner=args.pruner,
+        n_startup_trials=args.n_startup_trials, n_warmup_steps=args.n_warmup_steps, timeout=args.timeout,
+        runs_dir=args.runs_dir,
+        command=" ".join(getattr(args, "argv", None) or ["mjs-ism", *sys.argv[1:]]),
+    ))
