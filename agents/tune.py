@@ -75,6 +75,8 @@ class TuneConfig:
     """replace an existing ``out`` file"""
     hyperparams: str | Path | None = None
     """base rl-zoo3 YAML (file or folder) whose entries the sampled ones replace (None: agents/hyperparams)"""
+    n_envs: int | None = None
+    """parallel training envs of every trial (None: ``n_envs`` of the base YAML)"""
     env_kwargs: dict[str, Any] | None = None
     """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords, for training and validation"""
     eval_freq: int = 25_000
@@ -114,6 +116,8 @@ class TuneConfig:
             if value is not None and not isinstance(value, (str, Path)):
                 raise TypeError(f"{name}: expected a path or None, got {value!r}")
         as_bool("force", self.force)
+        if self.n_envs is not None:
+            self.n_envs = as_int("n_envs", self.n_envs, 1)
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
         self.eval_freq = as_int("eval_freq", self.eval_freq, 1)
         self.eval_episodes = as_int("eval_episodes", self.eval_episodes, 1)
@@ -161,6 +165,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="best hyperparameters, rl-zoo3 YAML (default runs/tune-<algo>.yml)")
     parser.add_argument("--hyperparams", default=None, metavar="PATH",
                         help="base rl-zoo3 YAML file or folder (default agents/hyperparams)")
+    parser.add_argument("--n-envs", type=int, default=None,
+                        help="parallel training envs per trial (default: n_envs of the base YAML)")
     parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
                         help="gym.make keywords, values as Python literals")
     parser.add_argument("--eval-freq", type=int, default=25_000,
@@ -283,11 +289,13 @@ class ValidationReporter(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps < self.next_eval:
             return True
-        while self.next_eval <= self.num_timesteps:
-            self.next_eval += self.eval_freq
+        # Reported at the milestone (a multiple of eval_freq), not at num_timesteps (a multiple of
+        # n_envs past it), so that the pruner compares trials at the same steps whatever their n_envs.
+        step = self.num_timesteps - self.num_timesteps % self.eval_freq
+        self.next_eval = step + self.eval_freq
         cost = _validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
-        self.reports.append((int(self.num_timesteps), cost))
-        self.trial.report(cost, int(self.num_timesteps))
+        self.reports.append((step, cost))
+        self.trial.report(cost, step)
         if self.trial.should_prune():
             self.pruned = True
             return False  # SB3 stops learn(); train() saves the run as usual
@@ -329,9 +337,9 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
         trial.set_user_attr("seed", seed)
         trial.set_user_attr("run", str(out))
         result = train(TrainConfig(
-            algo=config.algo, timesteps=config.timesteps, seed=seed, env_kwargs=config.env_kwargs,
-            hyperparams=config.hyperparams, params=params, out=out, force=True, eval_freq=0,
-            final_eval_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
+            algo=config.algo, timesteps=config.timesteps, seed=seed, n_envs=n_envs,
+            env_kwargs=config.env_kwargs, hyperparams=config.hyperparams, params=params, out=out, force=True,
+            eval_freq=0, final_eval_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
             command=config.command, callbacks=[reporter]))
         trial.set_user_attr("wall_s", result["wall_s"])
         if result["interrupted"]:
@@ -435,6 +443,8 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     hp = load_hyperparams(config.algo, config.hyperparams, ENV_ID)
     base = dict(hp.raw)
     base["n_timesteps"] = config.timesteps
+    if config.n_envs is not None:
+        base["n_envs"] = config.n_envs
     url = config.storage_url
     if url.startswith("sqlite:///"):
         Path(url[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
@@ -453,7 +463,7 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
               f"trial(s) of {config.timesteps} steps")
         try:
             # A trial whose policy blows up (NaN in the network) fails, and the study goes on.
-            study.optimize(_objective(config, base, hp.n_envs), n_trials=missing,
+            study.optimize(_objective(config, base, int(base["n_envs"])), n_trials=missing,
                            timeout=config.timeout, catch=(ValueError,))
         except KeyboardInterrupt:
             # Optuna recorded the running trial as failed; the finished ones are in the storage.
@@ -489,7 +499,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return tune(TuneConfig(
         algo=args.algo, trials=args.trials, timesteps=args.timesteps, seed=args.seed, storage=args.storage,
         study_name=args.study_name, out=args.out, force=getattr(args, "force", False),
-        hyperparams=args.hyperparams, env_kwargs=parse_env_kwargs(args.env_kwargs), eval_freq=args.eval_freq,
+        hyperparams=args.hyperparams, n_envs=args.n_envs, env_kwargs=parse_env_kwargs(args.env_kwargs),
+        eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, pruner=args.pruner,
         n_startup_trials=args.n_startup_trials, n_warmup_steps=args.n_warmup_steps, timeout=args.timeout,
         runs_dir=args.runs_dir,

@@ -83,6 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser(only=command)
     args = parser.parse_args(argv)
+    args.argv = ["mjs-ism", *argv]  # the command line as typed, for run records (also when called in-process)
     if args.command is None:
         parser.print_help()
         return 0
