@@ -1,0 +1,28 @@
+# ppo-tuned.yml (study 'tune-ppo', its header below) with two changes: n_timesteps 300000, and learning_rate lin_5.0e-4 (linear decay to 0)
+# instead of the constant 5.0e-4. Chosen on the validation curves of 5 from-scratch 300k runs of ppo-tuned.yml (they
+# passed 0.12-0.17 and ended 0.21-0.24: the constant rate drifts), before any test score of this file; docs/tuning.md.
+# Test seeds, 5 training seeds x 300k steps, final models: median 1.64x jump-lq (ppo-tuned.yml: 2.12x).
+#
+# PPO on MJS-ISM-v0, tuned by `mjs-ism tune` (Optuna TPE, agents/tune.py); rl-zoo3 format:
+#   mjs-ism train --algo ppo --hyperparams THIS_FILE   or   rl_zoo3 train --algo ppo --env MJS-ISM-v0 --gym-packages mjs_env -conf THIS_FILE
+# study 'tune-ppo': 13 trials complete, 17 pruned, 0 failed (median pruner), 150000 env steps per trial, sampler seed 0
+# best: trial 12, mean cost 0.371288 of its final model on the 10 validation seeds 2000000..2000009
+# wall time of this call 2175 s; written 2026-12-16 18:20 UTC
+# command: mjs-ism tune --algo ppo --trials 30 --timesteps 150000 --seed 0 --timeout 2400 --out agents/hyperparams/ppo-tuned.yml --json runs/tune-ppo.json
+# n_timesteps: 300000 in this file, the budget the result above was measured at (the study's trials ran 150000).
+MJS-ISM-v0:
+  n_timesteps: 300000.0
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: '{''norm_obs'': True, ''norm_reward'': True, ''gamma'': 0.98}'
+  n_steps: 128
+  batch_size: 64
+  gamma: 0.98
+  gae_lambda: 0.99
+  n_epochs: 10
+  learning_rate: lin_5.0e-4
+  clip_range: 0.3
+  ent_coef: 6.994312984712314e-07
+  vf_coef: 0.6417109677248211
+  max_grad_norm: 2.0
+  policy_kwargs: dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), log_std_init=-0.14609242971301195)
