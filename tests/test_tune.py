@@ -224,3 +224,15 @@ def test_the_command_line_runs_a_study_and_writes_json(tmp_path, monkeypatch):
     assert summary["trials_complete"] + summary["trials_pruned"] == 2
     header = (tmp_path / "runs" / "tune-ppo.yml").read_text().splitlines()[5]
     assert header.startswith("# command: ") and "--trials 2" in header
+
+
+@pytest.mark.parametrize("name", ["ppo-tuned.yml", "ppo-tuned-lin.yml"])
+def test_the_shipped_tuned_files_load_and_say_where_they_come_from(name):
+    from agents.config import DEFAULT_HYPERPARAMS_DIR
+
+    path = DEFAULT_HYPERPARAMS_DIR / name
+    hp = load_hyperparams("ppo", path)
+    assert hp.n_envs == 8 and hp.normalize is not None and hp.normalize["gamma"] == hp.algo_kwargs["gamma"]
+    header = "\n".join(line for line in path.read_text().splitlines() if line.startswith("#"))
+    assert "13 trials complete, 17 pruned" in header and "150000 env steps per trial" in header
+    assert "command: mjs-ism tune" in header
