@@ -36,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "synthesize": ("baselines.synthesize_cmd", "solve the observer/controller LMIs for the paper plant"),
     "paper": ("benchmarks.paper", "reproduce Section 6 of the paper: figures and summary.json"),
     "train": ("agents.train", "train an RL agent (PPO, SAC, TD3) on MJS-ISM-v0"),
+    "tune": ("agents.tune", "tune hyperparameters with Optuna on validation seeds, write an rl-zoo3 YAML"),
     "sweep": ("benchmarks.sweep", "grid of training runs and paired evaluations, with a report"),
 }
 
@@ -82,6 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser(only=command)
     args = parser.parse_args(argv)
+    args.argv = ["mjs-ism", *argv]  # the command line as typed, for run records (also when called in-process)
     if args.command is None:
         parser.print_help()
         return 0
