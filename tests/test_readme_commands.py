@@ -30,6 +30,8 @@ BUDGETS: dict[str, list[str]] = {
     "mjs-ism train": ["--timesteps", "256", "--eval-freq", "128", "--eval-episodes", "1",
                       "--final-eval-episodes", "1", "--bc-episodes", "1", "--bc-epochs", "1"],
     "mjs-ism sweep": ["--dry-run"],
+    "mjs-ism tune": ["--trials", "2", "--timesteps", "256", "--n-envs", "1", "--eval-freq", "128",
+                     "--eval-episodes", "1", "--n-startup-trials", "1"],
     "mjs-ism throughput": ["--steps", "500", "--repeats", "1"],
     "mjs-ism paper": ["--duration", "0.5"],
     "mjs-ism synthesize": [],
@@ -81,6 +83,7 @@ def test_readme_shows_the_commands_we_run():
 def user_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     home = tmp_path_factory.mktemp("user")
     shutil.copytree(ROOT / "configs", home / "configs")
+    shutil.copytree(ROOT / "agents" / "hyperparams", home / "agents" / "hyperparams")  # a checkout's
     yaml_blocks = re.findall(r"```yaml\n(.*?)\n```", README, flags=re.S)
     plant_file = next(b for b in yaml_blocks if "name: my-plant" in b)
     (home / "my-plant.yaml").write_text(plant_file + "\n")
