@@ -161,6 +161,21 @@ def test_default_config_grid() -> None:
     assert bc.spec["start"] == "bc" and bc.spec["timesteps"] > 0
 
 
+def test_offpolicy_config_is_the_default_protocol_for_sac_and_td3() -> None:
+    # configs/sweep-offpolicy.yaml: SAC and TD3 from scratch at their own budget, scored on the default
+    # sweep's training seeds, validation curves, test seeds and references (so the tables compare).
+    default = load_config(DEFAULT_CONFIG)
+    cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy.yaml")
+    assert sorted(a.algo for a in cfg.agents) == ["sac", "td3"]
+    assert all(a.start == "scratch" and a.timesteps >= 100_000 for a in cfg.agents)
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "eval_freq", "eval_episodes",
+                "eval_seeds", "eval_max_episode_steps", "transient", "references"):
+        assert getattr(cfg, key) == getattr(default, key), key
+    assert set(cfg.references) <= set(cfg.baselines) and "default" in cfg.scenarios
+    train = [t for t in expand(cfg) if t.kind == "train"]
+    assert len(train) == 2 * len(default.train_seeds)
+
+
 def test_per_agent_expert_overrides_train_expert() -> None:
     cfg = parse_config(_base_config(**{"train.agents.1.expert": "jump-lq"}))
     experts = {t.spec["label"]: t.spec["expert"] for t in expand(cfg) if t.kind == "train"}
