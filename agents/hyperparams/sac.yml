@@ -1,6 +1,8 @@
 # SAC on MJS-ISM-v0 (rl-zoo3 format). Off-policy: far fewer env steps per second than PPO on our
 # 2-core machine, but more sample-efficient. Observations normalized, rewards not (SAC's entropy
 # temperature adapts to the reward scale).
+# Measured 2026-12-16 (docs/offpolicy.md, one training seed): these settings do not converge within 100k
+# steps (best validation cost at 10k, 11.5x jump-lq, then 70-200x); target_entropy -3 did not help.
 MJS-ISM-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
