@@ -1,8 +1,14 @@
-# Off-policy agents at a fair budget: SAC and TD3 from scratch, with the training seeds, validation
-# curves, scenarios, evaluation seeds and references of configs/sweep-default.yaml, at the budget their
-# learning curves need (docs/offpolicy.md). They do not fit the default sweep's hour, hence this file.
+# Off-policy agents at their own budget: SAC and TD3 from scratch, on the training seeds, validation
+# curves, scenarios, evaluation seeds and references of configs/sweep-default.yaml, so that its tables
+# compare with the default sweep's. Budgets from the learning curves of docs/offpolicy.md (one training
+# seed each): neither converges there. SAC's validation cost has no trend from 20k to 100k steps; TD3's
+# drifts down slowly up to 250k (about 100x jump-lq at 100k, 80x over 150k-250k). SAC 100k and TD3 250k
+# also take about the same wall time per run (about 600 s and 890 s).
 #   mjs-ism sweep configs/sweep-offpolicy.yaml          (2 local workers; --backend ray for a cluster)
-# Budget provisional (100k steps each) until the learning curves of docs/offpolicy.md are in.
+# Expected wall time on the 2-core development machine, 2 workers: about 65 min (training 5 x 600 s +
+# 5 x 890 s = 7,450 s of task time at the 152-180 SAC and 281 TD3 env steps/s measured there, then a
+# few minutes of evaluations). Not run as a whole yet. It does not fit the default sweep's hour, hence
+# this file.
 name: offpolicy
 output: runs/sweep-offpolicy
 train:
@@ -11,10 +17,10 @@ train:
   max_episode_steps: null        # the env's 1000 steps = 10 s
   eval_freq: 10000               # learning curves: every 10k env steps ...
   eval_episodes: 5               # ... on 5 fixed validation seeds (2,000,000..)
-  expert: ism
+  expert: ism                    # unused here (no bc start); kept as in the default sweep
   agents:
     - {label: sac, algo: sac, start: scratch, timesteps: 100000}
-    - {label: td3, algo: td3, start: scratch, timesteps: 100000}
+    - {label: td3, algo: td3, start: scratch, timesteps: 250000}
 evaluate:
   baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero]
   scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant,
