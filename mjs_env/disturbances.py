@@ -197,8 +197,8 @@ class PiecewiseConstant(Disturbance):
 
 
 # Pairs drawn per copy for a first chunk in bulk: the mean number of segments and 3 standard
-# deviations more (~0.5 % of the chunks need more: those are drawn by the scalar path; more pairs
-# would cost more rows with an exponential off the ziggurat's fast path).
+# deviations more (a chunk that needs more goes on by the scalar path; drawing more pairs would
+# cut more rows at an exponential off the ziggurat's fast path).
 def _pairs_for_chunk(hold_steps: float) -> int:
     mean = CHUNK / max(hold_steps, 1.0) + 2.0
     return int(mean + 3.0 * math.sqrt(mean) + 2.0)

@@ -4,7 +4,6 @@ blocks of the two-mode chains and the first chunks of piecewise disturbances."""
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import pytest
@@ -170,4 +169,3 @@ def test_the_overflowing_amplitude_is_refused_in_bulk_as_one_by_one() -> None:
     dists = [PiecewiseConstant(amplitude=1e308) for _ in range(3)]
     with pytest.raises(OverflowError):
         start_episodes(dists, [np.random.default_rng(i) for i in range(3)], 1, 0.01)
-    assert math.isinf(2 * 1e308)
