@@ -288,6 +288,8 @@ class BCConfig:
     """the command line, for the run record"""
     frame_stack: int = 1
     """observations stacked for the student (:mod:`agents.frame_stack`; 1: none)"""
+    validation_env_kwargs: dict[str, Any] | None = None
+    """keywords of the validation and test episodes' env (None: ``env_kwargs``)"""
 
     def __post_init__(self) -> None:
         from agents.envs import check_env_kwargs
@@ -305,6 +307,8 @@ class BCConfig:
         self.seed = as_int("seed", self.seed, 0)
         check_seed_block(self.seed, self.episodes, "training", "seed")
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
+        if self.validation_env_kwargs is not None:
+            self.validation_env_kwargs = check_env_kwargs(self.validation_env_kwargs)
         if self.params is not None and not isinstance(self.params, dict):
             raise TypeError(f"params: expected a dict or None, got {self.params!r}")
         self.validation_episodes = as_int("validation_episodes", self.validation_episodes, 0)
@@ -340,11 +344,13 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
     torch.set_num_threads(1)
     c, out = config, Path(config.out)
     env_kwargs = dict(c.env_kwargs or {})
+    score_kwargs = env_kwargs if c.validation_env_kwargs is None else dict(c.validation_env_kwargs)
     hp = load_hyperparams("ppo", c.hyperparams, overrides=c.params)
     prepare_out(out, c.force, resume=False)
     expert_name = c.expert if isinstance(c.expert, str) else type(c.expert).__name__
     record: dict[str, Any] = {"algo": "bc", "command": c.command, "seed": c.seed, "env_id": ENV_ID,
-                              "env_kwargs": env_kwargs, "expert": expert_name, "hyperparams": hp.raw,
+                              "env_kwargs": env_kwargs, "validation_env_kwargs": score_kwargs,
+                              "expert": expert_name, "hyperparams": hp.raw,
                               "params": c.params or {}, "versions": versions(), "commit": git_commit(),
                               "frame_stack": c.frame_stack, "status": "running"}
     write_run(out, record)
@@ -366,13 +372,13 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
         if c.validation_episodes > 0 or c.final_eval_episodes > 0:
             student = load_policy(out / "model.zip")
         if c.validation_episodes > 0:
-            costs = evaluate_cost(student, c.validation_episodes, VALIDATION_SEED0, env_kwargs)
+            costs = evaluate_cost(student, c.validation_episodes, VALIDATION_SEED0, score_kwargs)
             (out / "eval").mkdir(exist_ok=True)
             np.savez(out / "eval" / "evaluations.npz", timesteps=np.array([0]), results=-np.array([costs]),
                      ep_lengths=np.zeros((1, len(costs)), dtype=np.int64))
             result["validation_costs"] = costs
         if c.final_eval_episodes > 0:
-            costs = evaluate_cost(student, c.final_eval_episodes, TEST_SEED0, env_kwargs)
+            costs = evaluate_cost(student, c.final_eval_episodes, TEST_SEED0, score_kwargs)
             result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
     except BaseException as exc:
         record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")

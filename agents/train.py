@@ -131,6 +131,9 @@ class TrainConfig:
     residual: str | None = None
     """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
     (:mod:`agents.residual`), its mean started at exactly 0"""
+    eval_env_kwargs: dict[str, Any] | None = None
+    """keywords of the periodic evaluation's env (None: ``env_kwargs``); e.g. train on randomized
+    episodes, score the learning curve on the task itself"""
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)
@@ -141,6 +144,8 @@ class TrainConfig:
         if self.n_envs is not None:
             self.n_envs = as_int("n_envs", self.n_envs, 1)
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
+        if self.eval_env_kwargs is not None:
+            self.eval_env_kwargs = check_env_kwargs(self.eval_env_kwargs)
         if self.hyperparams is not None and not isinstance(self.hyperparams, (str, Path)):
             raise TypeError(f"hyperparams: expected a path or None, got {self.hyperparams!r}")
         if self.params is not None and not isinstance(self.params, dict):
@@ -196,6 +201,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
                         help="gym.make keywords, values as Python literals, e.g. x0_range=5 "
                         "disturbance=\"'sinusoid'\"")
+    parser.add_argument("--eval-env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
+                        help="keywords of the periodic and final evaluations' env (default: those of "
+                        "--env-kwargs; given alone: the default env), e.g. train on "
+                        "y_h_range='(5, 60)', evaluate on the task")
     parser.add_argument("--hyperparams", default=None, metavar="PATH",
                         help="rl-zoo3 YAML file or folder (default: agents/hyperparams)")
     parser.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
@@ -259,6 +268,7 @@ class _Plan:
     n_envs: int
     total: int
     env_kwargs: dict[str, Any]
+    eval_env_kwargs: dict[str, Any]
     seed: int
     record: dict[str, Any] | None  # the record of the run being resumed
     frame_stack: int = 1
@@ -269,6 +279,7 @@ def _resolve(config: TrainConfig) -> _Plan:
     """Read the hyperparameters (and, on resume, the run's record); check everything before any work."""
     out = Path(config.out) if config.out is not None else Path("runs") / f"{config.algo}-seed{config.seed}"
     env_kwargs, seed = dict(config.env_kwargs or {}), config.seed
+    eval_env_kwargs = dict(env_kwargs if config.eval_env_kwargs is None else config.eval_env_kwargs)
     params, hyperparams, n_envs = config.params, config.hyperparams, config.n_envs
     record, residual = None, config.residual
     if config.resume:
@@ -282,6 +293,7 @@ def _resolve(config: TrainConfig) -> _Plan:
         if record.get("algo") != config.algo:
             raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
         env_kwargs, seed = record["env_kwargs"], record["seed"]
+        eval_env_kwargs = record.get("eval_env_kwargs", env_kwargs)
         params, hyperparams, n_envs = record["params"], record["hyperparams_file"], record["n_envs"]
         frame_stack = check_frame_stack(record.get("frame_stack", 1), "resume: frame_stack")
         residual = record.get("residual")
@@ -294,13 +306,14 @@ def _resolve(config: TrainConfig) -> _Plan:
     n_envs = hp.n_envs if n_envs is None else as_int("n_envs", n_envs, 1)
     total = hp.n_timesteps if config.timesteps is None else config.timesteps
     check_seed_block(seed, n_envs, "training", "seed")
-    return _Plan(config, out, hp, n_envs, total, env_kwargs, seed, record, frame_stack, residual)
+    return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, seed, record, frame_stack,
+                 residual)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
     c = plan.config
     return {"algo": c.algo, "seed": plan.seed, "n_envs": plan.n_envs, "env_id": ENV_ID,
-            "env_kwargs": plan.env_kwargs,
+            "env_kwargs": plan.env_kwargs, "eval_env_kwargs": plan.eval_env_kwargs,
             "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
@@ -402,7 +415,8 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
     callbacks: list[Any] = [CheckpointCallback(max(c.checkpoint_freq // n, 1), str(out / "checkpoints"),
                                                name_prefix="rl_model", save_vecnormalize=True)]
     if c.eval_freq > 0:
-        eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.env_kwargs, plan.hp.normalize is not None,
+        eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.eval_env_kwargs,
+                                 plan.hp.normalize is not None,
                                  c.vec_env, frame_stack=plan.frame_stack, residual=plan.residual)
         callbacks.append(SeededEvalCallback(
             eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
@@ -439,10 +453,10 @@ def _final_eval(plan: _Plan, result: dict[str, Any]) -> None:
 
     n, out = plan.config.final_eval_episodes, plan.out
     chosen = Path(result["model_path"])
-    costs = evaluate_cost(load_policy(chosen), n, TEST_SEED0, plan.env_kwargs)
+    costs = evaluate_cost(load_policy(chosen), n, TEST_SEED0, plan.eval_env_kwargs)
     result["eval_costs"], result["eval_cost_mean"] = costs, float(np.mean(costs))
     if chosen.name != "model.zip":
-        last = evaluate_cost(load_policy(out / "model.zip"), n, TEST_SEED0, plan.env_kwargs)
+        last = evaluate_cost(load_policy(out / "model.zip"), n, TEST_SEED0, plan.eval_env_kwargs)
         result["final_model_cost_mean"] = float(np.mean(last))
     else:
         result["final_model_cost_mean"] = result["eval_cost_mean"]
@@ -540,6 +554,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return train(TrainConfig(
         algo=args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
         env_kwargs=parse_env_kwargs(args.env_kwargs), hyperparams=args.hyperparams,
+        eval_env_kwargs=(None if args.eval_env_kwargs is None else parse_env_kwargs(args.eval_env_kwargs)),
         params=parse_env_kwargs(args.params) if args.params else None, out=args.out,
         force=getattr(args, "force", False), resume=args.resume, bc_warmstart=args.bc_warmstart,
         expert=args.expert, bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,

@@ -2,7 +2,8 @@
 #   mjs-ism sweep configs/sweep-default.yaml            (2 local workers; --backend ray for a cluster)
 # Sized for well under an hour on 2 cores (docs/sweep.md, "Budget"). Training seeds are spaced by
 # 1000 because PPO's n_envs training envs use seeds seed..seed+n_envs-1: seeds 0, 1, 2 would share
-# episodes.
+# episodes. SAC and TD3 need more than this hour to converge (docs/offpolicy.md): they have their own
+# config, configs/sweep-offpolicy.yaml. The headline of earlier READMEs: configs/sweep-default-v1.yaml.
 name: default
 output: runs/sweep-default
 train:
@@ -15,18 +16,40 @@ train:
   bc_episodes: 16
   bc_epochs: 30
   agents:
-    - {label: ppo, algo: ppo, start: scratch, timesteps: 300000}   # = mjs-ism train's default
+    # From scratch: mjs-ism train's default hyperparameters, and those tuned on validation seeds
+    # (mjs-ism tune; docs/tuning.md).
+    - {label: ppo, algo: ppo, start: scratch, timesteps: 300000}
+    - {label: ppo-tuned, algo: ppo, start: scratch, timesteps: 300000,
+       hyperparams: ../agents/hyperparams/ppo-tuned-lin.yml}
+    # Imitation of the ISM expert and of the jump-aware LQ (the strongest causal model-based policy,
+    # docs/jump-lq.md), and plain PPO fine-tuning of the latter (it drifts away from the clone).
     - {label: bc, algo: ppo, start: bc, timesteps: 0}
-    - {label: bc+ppo, algo: ppo, start: bc, timesteps: 300000}
-    - {label: sac, algo: sac, start: scratch, timesteps: 50000, eval_freq: 5000}
-    # Cloning the jump-aware LQ, the strongest causal model-based policy (docs/jump-lq.md), as well as
-    # the ISM expert shows what imitation of each gives, and what PPO does to it.
     - {label: bc-lq, algo: ppo, start: bc, timesteps: 0, expert: jump-lq}
     - {label: bc-lq+ppo, algo: ppo, start: bc, timesteps: 300000, expert: jump-lq}
+    # Beating the clone: a residual on jump-lq's action, started at exactly zero (docs/residual.md,
+    # recipe F).
+    - label: residual-lq
+      algo: ppo
+      start: scratch
+      residual: jump-lq
+      timesteps: 150000
+      bc_value_warmup: 20000
+      params: {learning_rate: 3.0e-5, n_epochs: 1, batch_size: 4096, gae_lambda: 0.9,
+               policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"}
+    # Agents that generalize: the recipes of the shipped bc-pretrained and ppo-pretrained
+    # (benchmarks/ship.py), trained on randomized episodes (y_h, x(0), sigma(0), initial mode, rates).
+    - {label: bc-lq-rand, algo: ppo, start: bc, timesteps: 0, expert: jump-lq, randomize: true,
+       bc_episodes: 128, bc_epochs: 50}
+    - {label: bc-lq+ppo-rand, algo: ppo, start: bc, timesteps: 300000, expert: jump-lq, randomize: true,
+       bc_episodes: 128, bc_epochs: 50, bc_value_warmup: 20000, params: {learning_rate: 3.0e-5}}
+    # Hidden-mode track: a frame-stacked DAgger student of jump-lq that never sees the mode (the
+    # recipe of the shipped dagger-hidden, docs/hidden-mode-agents.md); scored on mode-hidden only.
+    - {label: dagger-hidden, algo: ppo, start: dagger, timesteps: 0, expert: jump-lq, observe_mode: false,
+       frame_stack: 4, bc_episodes: 16, bc_epochs: 30, dagger_iterations: 6}
 evaluate:
-  baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero]
-  scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, random-x0, perturbed-plant,
-              disturbance-dominant, disturbance-switching]
+  baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero, jump-lq-hidden]
+  scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, y_h-range, random-x0,
+              perturbed-plant, disturbance-dominant, disturbance-switching, mode-hidden]
   seeds: {first: 1000000, count: 20}
   max_episode_steps: null
   batch_size: 10

@@ -131,7 +131,7 @@ def test_default_config_grid() -> None:
 
     cfg = load_config(DEFAULT_CONFIG)
     labels = [a.label for a in cfg.agents]
-    assert {"ppo", "bc", "bc+ppo", "sac"} <= set(labels)
+    assert {"ppo", "ppo-tuned", "bc", "bc-lq", "bc-lq+ppo", "residual-lq", "bc-lq+ppo-rand", "dagger-hidden"} <= set(labels)
     assert {"ism", "ism-printed", "jump-lq", "lqr-per-mode", "zero"} <= set(cfg.baselines)
     assert len(cfg.train_seeds) >= 3 and "default" in cfg.scenarios and len(cfg.scenarios) >= 4
     tasks = expand(cfg)
@@ -157,7 +157,7 @@ def test_default_config_grid() -> None:
     for t in ev:
         per_run.setdefault((t.spec["label"], t.spec["train_seed"], t.spec["scenario"]), []).extend(t.spec["seeds"])
     assert all(sorted(s) == sorted(cfg.eval_seeds) for s in per_run.values())
-    bc = next(t for t in train if t.spec["label"] == "bc+ppo")
+    bc = next(t for t in train if t.spec["label"] == "bc-lq+ppo")
     assert bc.spec["start"] == "bc" and bc.spec["timesteps"] > 0
 
 

@@ -53,7 +53,7 @@ from typing import Any
 
 import yaml
 
-from mjs_env._checks import as_float, as_int, check_keys
+from mjs_env._checks import as_bool, as_float, as_int, check_keys
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 
@@ -67,7 +67,7 @@ __all__ = [
     "parse_config",
 ]
 
-STARTS = ("scratch", "bc")
+STARTS = ("scratch", "bc", "dagger")
 # Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
 RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
@@ -86,10 +86,11 @@ class AgentRun:
     algo : str
         ``ppo``, ``sac`` or ``td3`` (:data:`agents.config.ALGOS`).
     start : str
-        ``scratch`` (random initialization) or ``bc`` (behaviour cloning from ``train.expert`` first;
-        PPO only).
+        ``scratch`` (random initialization), ``bc`` (behaviour cloning from ``train.expert`` first;
+        PPO only) or ``dagger`` (a DAgger student of the expert, :mod:`agents.dagger`; imitation
+        only, ``timesteps: 0``, ``observe_mode: false``).
     timesteps : int
-        RL env steps after the start; 0 means behaviour cloning only (``start: bc``).
+        RL env steps after the start; 0 means imitation only (``start: bc`` or ``dagger``).
     params : dict
         Hyperparameter overrides, in the format of ``agents/hyperparams/<algo>.yml``.
     n_envs : int or None
@@ -97,7 +98,29 @@ class AgentRun:
     eval_freq : int or None
         Periodic-evaluation interval of this run, env steps (None: ``train.eval_freq``).
     expert : str or None
-        Baseline this run's ``bc`` start imitates (None: ``train.expert``).
+        Baseline this run's ``bc``/``dagger`` start imitates (None: ``train.expert``).
+    hyperparams : str or None
+        rl-zoo3 YAML of the run (absolute path; None: ``agents/hyperparams``); ``params`` go on top.
+    randomize : bool
+        Train on randomized episodes (:data:`benchmarks.ship.RANDOMIZED_ENV_KWARGS` on top of the
+        training scenario); the learning curve stays on the training scenario itself.
+    observe_mode : bool
+        False: the run's envs hide the mode (training, learning curve); such an agent is evaluated
+        on the scenarios that hide it (``mode-hidden``) and is n/a on the others.
+    frame_stack : int
+        Observations stacked for the policy (1: none).
+    residual : str or None
+        PPO only, ``start: scratch``: a baseline the agent learns a residual on (:mod:`agents.residual`).
+    bc_episodes, bc_epochs : int or None
+        Imitation data and epochs of this run (None: ``train.bc_episodes`` / ``train.bc_epochs``;
+        for ``dagger``: episodes per iteration and epochs per fit).
+    bc_value_warmup : int
+        Env steps with the actor frozen while the critic fits the clone (``start: bc``) or the
+        residual's expert (``residual``) before PPO.
+    bc_log_std : float or None
+        PPO's log_std after cloning (None: chosen on the cloning data, ``agents.bc.choose_log_std``).
+    dagger_iterations : int
+        DAgger rounds after the first cloning (``start: dagger``).
     """
 
     label: str
@@ -108,6 +131,16 @@ class AgentRun:
     n_envs: int | None = None
     eval_freq: int | None = None
     expert: str | None = None
+    hyperparams: str | None = None
+    randomize: bool = False
+    observe_mode: bool = True
+    frame_stack: int = 1
+    residual: str | None = None
+    bc_episodes: int | None = None
+    bc_epochs: int | None = None
+    bc_value_warmup: int = 0
+    bc_log_std: float | None = None
+    dagger_iterations: int = 6
 
 
 @dataclass(frozen=True)
@@ -276,7 +309,7 @@ def _known_algos() -> tuple[str, ...]:
     return tuple(ALGOS)
 
 
-def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
+def _check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str | None = None) -> None:
     """Refuse hyperparameters that ``algo`` does not take, before any training starts.
 
     The overrides go through ``agents.config.load_hyperparams`` (as in training), which splits off
@@ -284,7 +317,7 @@ def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
     each remaining key must be one of its parameters. Needs torch and SB3 (imported here, lazily);
     without them no agent can train, and the check is left to the run.
     """
-    if not params:
+    if not params and hyperparams is None:
         return
     for key in RESERVED_PARAMS:
         if key in params:
@@ -300,7 +333,7 @@ def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
     except ImportError:  # the RL extra is missing: no training can run, the check is moot
         return
     try:
-        hp = load_hyperparams(algo, None, overrides=params)
+        hp = load_hyperparams(algo, hyperparams, overrides=params)
     except (ValueError, TypeError) as exc:
         raise (TypeError if isinstance(exc, TypeError) else ValueError)(f"{path}: {exc}") from exc
     cls = getattr(stable_baselines3, algo.upper())
@@ -314,34 +347,104 @@ def _check_params(algo: str, params: dict[str, Any], path: str) -> None:
         )
 
 
-def _parse_agent(data: Any, path: str, algos: tuple[str, ...]) -> AgentRun:
+_AGENT_KEYS = {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert",
+               "hyperparams", "randomize", "observe_mode", "frame_stack", "residual", "bc_episodes",
+               "bc_epochs", "bc_value_warmup", "bc_log_std", "dagger_iterations"}
+
+
+def _hyperparams_path(value: Any, path: str, base: Path | None) -> str | None:
+    """An agent's ``hyperparams`` file, relative to the config's folder, as an absolute path."""
+    if value is None:
+        return None
+    p = Path(_str(value, path))
+    if not p.is_absolute():
+        p = (base or Path.cwd()) / p
+    if not p.is_file():
+        raise FileNotFoundError(f"{path}: no file {str(p)!r} (paths are relative to the config file)")
+    return str(p.resolve())
+
+
+def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
+    """The combinations of start, algorithm, budget and agent keys that a run can carry out."""
+    if run.start in ("bc", "dagger") and run.algo != "ppo":
+        what = "bc warm start" if run.start == "bc" else "dagger start"
+        raise ValueError(f"{path}.start: the {what} is implemented for ppo only, got algo {run.algo!r}")
+    if run.timesteps == 0 and run.start == "scratch":
+        raise ValueError(f"{path}.timesteps: 0 is only meaningful with start: bc or dagger (imitation "
+                         "only); got start 'scratch'")
+    if run.start == "dagger":
+        if run.timesteps != 0:
+            raise ValueError(f"{path}.timesteps: a dagger start is imitation only; expected 0, got "
+                             f"{run.timesteps}")
+        if run.observe_mode:
+            raise ValueError(f"{path}.observe_mode: DAgger trains a student that does not see the mode; "
+                             "expected observe_mode: false")
+    if run.expert is not None and run.start == "scratch":
+        raise ValueError(f"{path}.expert: only meaningful with start: bc or dagger, got start 'scratch'")
+    for key in ("bc_episodes", "bc_epochs"):
+        if key in d and run.start == "scratch":
+            raise ValueError(f"{path}.{key}: only meaningful with start: bc or dagger, got start 'scratch'")
+    if "dagger_iterations" in d and run.start != "dagger":
+        raise ValueError(f"{path}.dagger_iterations: only meaningful with start: dagger, got start "
+                         f"{run.start!r}")
+    if "bc_log_std" in d and not (run.start == "bc" and run.timesteps > 0):
+        raise ValueError(f"{path}.bc_log_std: PPO's log_std after cloning; only meaningful with start: bc "
+                         "and timesteps > 0")
+    if run.bc_value_warmup and not (run.timesteps > 0 and (run.start == "bc" or run.residual)):
+        raise ValueError(f"{path}.bc_value_warmup: the critic's warm-up before PPO; only meaningful with "
+                         "timesteps > 0 and start: bc or a residual")
+    if run.bc_value_warmup >= max(run.timesteps, 1):
+        raise ValueError(f"{path}.bc_value_warmup: expected fewer steps than timesteps "
+                         f"({run.timesteps}), got {run.bc_value_warmup}")
+    if run.residual is not None:
+        if run.algo != "ppo" or run.start != "scratch":
+            raise ValueError(f"{path}.residual: a residual agent is a PPO agent that starts from its "
+                             f"expert itself; expected algo ppo and start scratch, got {run.algo!r} "
+                             f"and {run.start!r}")
+        if run.frame_stack != 1:
+            raise ValueError(f"{path}.residual: not with frame stacking; expected frame_stack 1, got "
+                             f"{run.frame_stack}")
+    if run.start == "dagger" and run.randomize:
+        raise ValueError(f"{path}.randomize: not implemented for a dagger start")
+
+
+def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None = None) -> AgentRun:
     d = _mapping(data, path)
-    _check_keys(d, {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert"}, path)
+    _check_keys(d, _AGENT_KEYS, path)
     algo = _str(d.get("algo"), f"{path}.algo").lower()
     if algo not in algos:
         raise ValueError(f"{path}.algo: unknown algorithm {algo!r}; expected one of {list(algos)}")
     start = _str(d.get("start", "scratch"), f"{path}.start")
     if start not in STARTS:
         raise ValueError(f"{path}.start: expected one of {list(STARTS)}, got {start!r}")
-    if start == "bc" and algo != "ppo":
-        raise ValueError(f"{path}.start: the bc warm start is implemented for ppo only, got algo {algo!r}")
     if "timesteps" not in d:
         raise ValueError(f"{path}.timesteps: missing (env steps of RL training, an int >= 0)")
     timesteps = _int(d["timesteps"], f"{path}.timesteps", 0)
-    if timesteps == 0 and start != "bc":
-        raise ValueError(
-            f"{path}.timesteps: 0 is only meaningful with start: bc (behaviour cloning only); "
-            f"got start {start!r}"
-        )
-    label = _label(d.get("label", f"{'bc+' if start == 'bc' and timesteps else ''}{algo}"), f"{path}.label")
-    params = _mapping(d.get("params"), f"{path}.params")
-    n_envs = _int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True)
-    eval_freq = _int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True)
-    expert = None if d.get("expert") is None else _str(d["expert"], f"{path}.expert")
-    if expert is not None and start != "bc":
-        raise ValueError(f"{path}.expert: only meaningful with start: bc, got start {start!r}")
-    _check_params(algo, params, f"{path}.params")
-    return AgentRun(label, algo, start, timesteps, params, n_envs, eval_freq, expert)
+    default_label = f"{'bc+' if start == 'bc' and timesteps else ''}{algo}"
+    label = _label(d.get("label", default_label), f"{path}.label")
+    log_std = d.get("bc_log_std")
+    run = AgentRun(
+        label, algo, start, timesteps,
+        params=_mapping(d.get("params"), f"{path}.params"),
+        n_envs=_int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True),
+        eval_freq=_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
+        expert=None if d.get("expert") is None else _str(d["expert"], f"{path}.expert"),
+        hyperparams=_hyperparams_path(d.get("hyperparams"), f"{path}.hyperparams", base),
+        randomize=as_bool(f"{path}.randomize", d.get("randomize", False)),
+        observe_mode=as_bool(f"{path}.observe_mode", d.get("observe_mode", True)),
+        frame_stack=_int(d.get("frame_stack", 1), f"{path}.frame_stack", 1),
+        residual=None if d.get("residual") is None else _str(d["residual"], f"{path}.residual"),
+        bc_episodes=_int(d.get("bc_episodes"), f"{path}.bc_episodes", 1, allow_none=True),
+        bc_epochs=_int(d.get("bc_epochs"), f"{path}.bc_epochs", 1, allow_none=True),
+        bc_value_warmup=_int(d.get("bc_value_warmup", 0), f"{path}.bc_value_warmup", 0),
+        bc_log_std=None if log_std is None else as_float(f"{path}.bc_log_std", log_std),
+        dagger_iterations=_int(d.get("dagger_iterations", 6), f"{path}.dagger_iterations", 0),
+    )
+    _check_start(run, d, path)
+    if run.frame_stack > 64:
+        raise ValueError(f"{path}.frame_stack: expected an int in 1..64, got {run.frame_stack}")
+    _check_params(algo, run.params, f"{path}.params", run.hyperparams)
+    return run
 
 
 def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> list[tuple[str, str, Any]]:
@@ -448,7 +551,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     if not isinstance(agents_raw, (list, tuple)):
         raise TypeError(f"train.agents: expected a list of mappings, got {agents_raw!r}")
     algos = _known_algos()
-    agents = [_parse_agent(a, f"train.agents[{i}]", algos) for i, a in enumerate(agents_raw)]
+    agents = [_parse_agent(a, f"train.agents[{i}]", algos, base) for i, a in enumerate(agents_raw)]
     train_seeds = _seeds(tr.get("seeds", [0]), "train.seeds")
     if max(train_seeds) >= TRAIN_SEEDS.stop:
         raise ValueError(
@@ -469,10 +572,12 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         "evaluate",
     )
     baselines = _str_list(ev.get("baselines", []), "evaluate.baselines")
-    needs_expert = any(a.start == "bc" and a.expert is None for a in agents)
+    needs_expert = any(a.start in ("bc", "dagger") and a.expert is None for a in agents)
     checks = [(f"evaluate.baselines[{i}]", b) for i, b in enumerate(baselines)]
     checks += [("train.expert", expert)] if needs_expert else []
     checks += [(f"train.agents[{i}].expert", a.expert) for i, a in enumerate(agents) if a.expert is not None]
+    checks += [(f"train.agents[{i}].residual", a.residual) for i, a in enumerate(agents)
+               if a.residual is not None]
     for where, spec in checks:
         try:
             parse_policy_spec(spec)

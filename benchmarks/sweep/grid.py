@@ -12,7 +12,7 @@ import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label, file_digest
+from benchmarks.sweep.config import VALIDATION, AgentRun, SweepConfig, baseline_label, file_digest
 from mjs_env.protocol import VALIDATION_SEED0
 
 __all__ = ["TaskSpec", "config_digest", "expand", "run_dir_name", "train_key"]
@@ -46,6 +46,36 @@ class TaskSpec:
 
 
 # ------------------------------------------------------------------------------------ expansion
+def _training_envs(a: AgentRun, task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """``(training env keywords, learning-curve env keywords or None for the same)`` of agent ``a``.
+
+    ``observe_mode: false`` hides the mode in both; ``randomize`` randomizes the training episodes
+    only, so that the learning curve, like every agent's, is scored on the training scenario's
+    validation episodes (those of the references' lines and of the time to quality).
+    """
+    env = dict(task)
+    if not a.observe_mode:
+        env["observe_mode"] = False
+    if not a.randomize:
+        return env, None
+    from benchmarks.ship import RANDOMIZED_ENV_KWARGS
+
+    randomized = {k: list(v) if isinstance(v, tuple) else v for k, v in RANDOMIZED_ENV_KWARGS.items()}
+    return {**env, **randomized}, env
+
+
+def _extra_keys(a: AgentRun) -> dict[str, Any]:
+    """The spec entries of the agent keys that differ from their defaults."""
+    out: dict[str, Any] = {}
+    if a.hyperparams is not None:
+        out.update(hyperparams=a.hyperparams, hyperparams_digest=file_digest(a.hyperparams))
+    defaults = AgentRun(a.label, a.algo, a.start, a.timesteps)
+    for key in ("frame_stack", "residual", "bc_value_warmup", "bc_log_std", "dagger_iterations"):
+        if getattr(a, key) != getattr(defaults, key) or (key == "dagger_iterations" and a.start == "dagger"):
+            out[key] = getattr(a, key)
+    return out
+
+
 def train_key(label: str, seed: int) -> str:
     return f"train/{label}/seed{seed}"
 
@@ -74,6 +104,7 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
         for i in range(0, len(config.eval_seeds), config.batch_size)
     ]
     for a in config.agents:
+        env_kwargs, eval_env_kwargs = _training_envs(a, train_env_kwargs)
         for seed in config.train_seeds:
             spec = {
                 "label": a.label,
@@ -83,14 +114,19 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                 "seed": seed,
                 "params": a.params,
                 "n_envs": a.n_envs,
-                "env_kwargs": train_env_kwargs,
+                "env_kwargs": env_kwargs,
                 "expert": config.expert if a.expert is None else a.expert,
-                "bc_episodes": config.bc_episodes,
-                "bc_epochs": config.bc_epochs,
+                "bc_episodes": config.bc_episodes if a.bc_episodes is None else a.bc_episodes,
+                "bc_epochs": config.bc_epochs if a.bc_epochs is None else a.bc_epochs,
                 "eval_freq": config.eval_freq if a.eval_freq is None else a.eval_freq,
                 "eval_episodes": config.eval_episodes,
                 "run_dir": run_dir_name(a.label, seed),
             }
+            # The keys of the newer agent kinds only where they are used: the specs (and keys, and
+            # the digest of the grid) of the agents of an older config stay as they were.
+            spec.update(_extra_keys(a))
+            if eval_env_kwargs is not None:
+                spec["eval_env_kwargs"] = eval_env_kwargs
             tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))
     for sc in config.scenarios:
         common: dict[str, Any] = {"max_steps": config.eval_max_episode_steps, "transient": config.transient}

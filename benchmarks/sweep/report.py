@@ -42,6 +42,7 @@ from mjs_env.jsonio import write_json
 __all__ = [
     "ALL_EPISODES",
     "HEADLINE",
+    "HIDDEN_REFERENCE",
     "TIME_TO_QUALITY_FACTOR",
     "TIME_TO_QUALITY_REFERENCE",
     "collect",
@@ -68,6 +69,8 @@ RunKey = tuple[str, int | None, str]  # (policy, train_seed, scenario)
 TIME_TO_QUALITY_REFERENCE = "jump-lq"
 TIME_TO_QUALITY_FACTOR = 2.0
 NEVER = "never"
+# The yardstick of the scenarios that hide the mode: jump-lq driven by a causal mode estimate.
+HIDDEN_REFERENCE = "jump-lq-hidden"
 
 
 # ------------------------------------------------------------------------------------ numbers
@@ -261,6 +264,8 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
                 ),
             }
 
+    hidden = _hidden_mode(config, policies, runs, values, stat)
+
     # learning curves: per agent, the evaluations at the steps every training seed reached
     curve_runs: dict[str, dict[int, dict[int, float]]] = defaultdict(dict)
     for c in curves:
@@ -300,6 +305,7 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
             "algo": a.algo,
             "start": a.start,
             "timesteps": a.timesteps,
+            "variant": _variant(a, config.train_scenario),
             "runs_done": len(done),
             "runs_failed": sum(r is not None and r["status"] == "failed" for r in recs),
             "wall_s": median_iqr([r["wall_s"] for r in done]),
@@ -352,6 +358,7 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
         "learning_curves": learning,
         "learning_references": learning_refs,
         "time_to_quality": ttq,
+        "hidden_mode": hidden,
         "training": training,
         "incomplete": incomplete,
         "tasks": _task_summary(rows),
@@ -396,6 +403,67 @@ def _timing(rows: list[dict[str, Any]], invocations: list[dict[str, Any]]) -> di
         "backends": backends,
         "commits": commits,
     }
+
+
+def _variant(a: Any, scenario: str) -> str:
+    """What a training run is besides its algorithm and start: episodes, observation, expert, file."""
+    parts = [f"{scenario}, randomized" if a.randomize else scenario]
+    if not a.observe_mode:
+        parts.append("mode hidden")
+    if a.frame_stack != 1:
+        parts.append(f"frame stack {a.frame_stack}")
+    if a.start in ("bc", "dagger"):
+        parts.append(f"expert {a.expert or 'train.expert'}")
+    if a.residual is not None:
+        parts.append(f"residual on {a.residual}")
+    if a.hyperparams is not None:
+        parts.append(Path(a.hyperparams).name)
+    return "; ".join(parts)
+
+
+def _twin_with_mode(name: str, scenarios: tuple[str, ...]) -> str | None:
+    """The evaluated scenario with the same episodes as hidden-mode scenario ``name``, mode observed."""
+    from benchmarks.scenarios import SCENARIOS
+
+    sc = SCENARIOS[name]
+    want = {k: v for k, v in sc.env_kwargs.items() if k != "observe_mode"}
+    for other in scenarios:
+        o = SCENARIOS.get(other)
+        if (o is not None and o.policy_config().observe_mode and dict(o.env_kwargs) == want
+                and (o.plant, o.perturbation, o.perturbation_seed) == (sc.plant, sc.perturbation,
+                                                                     sc.perturbation_seed)):
+            return other
+    return None
+
+
+def _hidden_mode(config: SweepConfig, policies: list[str], runs: dict[tuple[str, str], list[int | None]],
+                 values: dict[RunKey, dict[str, float]], stat: Any) -> dict[str, Any]:
+    """Per named scenario that hides the mode: each policy's cost there, against ``HIDDEN_REFERENCE``
+    (the model-based policy that estimates the mode) and against ``jump-lq`` with the mode observed
+    on the same episodes (the scenario's twin with the mode observed, when the sweep evaluates it)."""
+    from benchmarks.scenarios import SCENARIOS
+
+    out: dict[str, Any] = {}
+    for sc in config.scenarios:
+        if sc not in SCENARIOS or SCENARIOS[sc].policy_config().observe_mode:
+            continue
+        twin = _twin_with_mode(sc, config.scenarios)
+        refs = [(HIDDEN_REFERENCE, HIDDEN_REFERENCE, sc)]
+        if twin is not None:
+            with_mode = TIME_TO_QUALITY_REFERENCE
+            refs.append((f"{with_mode} with the mode ({twin})", with_mode, twin))
+        refs = [r for r in refs if runs.get((r[1], r[2]))]
+        rows = {}
+        for p in policies:
+            if not runs.get((p, sc)):
+                continue
+            entry: dict[str, Any] = {"n_runs": len(runs[(p, sc)]), "cost": stat(p, sc, "cost")}
+            for title, ref, ref_sc in refs:
+                den = values[(ref, None, ref_sc)]["cost"]
+                entry[title] = median_iqr([values[(p, s, sc)]["cost"] / den for s in runs[(p, sc)]])
+            rows[p] = entry
+        out[sc] = {"twin": twin, "references": [r[0] for r in refs], "rows": rows}
+    return out
 
 
 # ------------------------------------------------------------------------------------ text
@@ -499,6 +567,23 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
         "",
     ]
     out.append(_markdown_table(*_headline_rows(data, sc0)))
+    for sc, h in data.get("hidden_mode", {}).items():
+        if not h["rows"]:
+            continue
+        out += [
+            "",
+            f"## Hidden mode: scenario `{sc}`",
+            "",
+            "The mode is not observed. The yardsticks: `jump-lq-hidden` (jump-lq driven by a causal "
+            "estimate of the mode, docs/hidden-mode.md) and jump-lq given the mode, on the same episodes "
+            f"(scenario `{h['twin']}`, which differs only by observing the mode). Policies that need the "
+            "mode are n/a here and left out. Median [IQR] over training seeds.",
+            "",
+        ]
+        head = ["policy", "runs", "episode cost"] + [f"cost / {r}" for r in h["references"]]
+        body = [[p, str(e["n_runs"]), _fmt_stat(e["cost"], 4)] + [_fmt_stat(e[r], 3) for r in h["references"]]
+                for p, e in h["rows"].items()]
+        out.append(_markdown_table(head, body))
     if data["aggregate"]:
         ref = data["references"][0]
         level = int(round(100 * next(iter(data["aggregate"].values()))["iqm"]["level"]))
@@ -536,7 +621,8 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             "",
             f"## Generalization: cost / {ref} per scenario",
             "",
-            f"Agents trained on `{data['train_scenario']}` only; median [IQR] over training seeds.",
+            f"Agents trained on `{data['train_scenario']}` (some on randomized episodes around it, see "
+            "\"Training runs\"); median [IQR] over training seeds.",
             "",
         ]
         head = ["policy"] + data["scenarios"]
@@ -593,6 +679,7 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
         "agent",
         "algo",
         "start",
+        "training",
         "RL steps",
         "runs done",
         "failed",
@@ -604,6 +691,7 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             lab,
             tr["algo"],
             tr["start"],
+            tr.get("variant", ""),
             str(tr["timesteps"]),
             str(tr["runs_done"]),
             str(tr["runs_failed"]),

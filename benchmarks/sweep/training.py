@@ -19,7 +19,8 @@ __all__ = ["KEPT_FILES", "MODEL_FILES", "NO_CHECKPOINTS"]
 
 # Files of a training run that the sweep keeps (checkpoints and TensorBoard logs stay in the worker).
 KEPT_FILES = ("model.zip", "model_vecnormalize.pkl", "eval/evaluations.npz", "run.json")
-MODEL_FILES = ("model.zip", "model_vecnormalize.pkl")
+# run.json too: the loader reads a frame-stacked or residual agent's kind from it (agents.load).
+MODEL_FILES = ("model.zip", "model_vecnormalize.pkl", "run.json")
 NO_CHECKPOINTS = 10**12  # checkpoint frequency that never triggers (train() saves the final one anyway)
 
 
@@ -33,6 +34,49 @@ def _learning_curve(npz_path: Path) -> list[tuple[int, float, float, int]]:
         steps, returns = data["timesteps"], data["results"]
     costs = -np.asarray(returns, dtype=np.float64).reshape(len(steps), -1)
     return [(int(t), float(c.mean()), float(c.std()), int(c.size)) for t, c in zip(steps, costs, strict=True)]
+
+
+def _hyperparams(spec: dict[str, Any]) -> str | None:
+    """The run's hyperparameter file, checked against the digest the grid recorded."""
+    path = spec.get("hyperparams")
+    if path is None:
+        return None
+    from benchmarks.sweep.config import file_digest
+
+    if not Path(path).is_file() or file_digest(path) != spec["hyperparams_digest"]:
+        raise RuntimeError(f"hyperparameter file {path} is missing or changed after the sweep was "
+                           "configured; restore it or rerun the sweep (it refuses the changed config)")
+    return str(path)
+
+
+def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
+    """A DAgger student (``start: dagger``, :func:`agents.dagger.run_dagger`), saved like a final model.
+
+    Its learning curve is one point at step 0: the kept student's cost on the run's validation
+    episodes (DAgger keeps the best of its iterations on those seeds, so this point is optimistic;
+    the sweep's scores are on the test seeds).
+    """
+    import numpy as np
+
+    from agents.dagger import DaggerConfig, run_dagger
+    from agents.load import load_policy
+    from agents.rollout import evaluate_cost
+    from mjs_env.protocol import VALIDATION_SEED0
+
+    env_kwargs = {k: v for k, v in spec["env_kwargs"].items() if k != "observe_mode"}
+    result = run_dagger(DaggerConfig(
+        out=out, teacher=spec["expert"], frame_stack=spec.get("frame_stack", 1),
+        episodes=spec["bc_episodes"], iterations=spec["dagger_iterations"], epochs=spec["bc_epochs"],
+        seed=spec["seed"], env_kwargs=env_kwargs, hyperparams=_hyperparams(spec),
+        params=spec["params"] or None, validation_episodes=spec["eval_episodes"], final_eval_episodes=0,
+        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+    ))
+    costs = evaluate_cost(load_policy(out / "model.zip"), spec["eval_episodes"], VALIDATION_SEED0,
+                          spec["env_kwargs"])
+    (out / "eval").mkdir(exist_ok=True)
+    np.savez(out / "eval" / "evaluations.npz", timesteps=np.array([0]), results=-np.array([costs]),
+             ep_lengths=np.zeros((1, len(costs)), dtype=np.int64))
+    return {k: result[k] for k in ("algo", "timesteps", "seed", "wall_s", "env_steps_per_s")}
 
 
 def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
@@ -52,7 +96,10 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         epochs=spec["bc_epochs"],
         seed=spec["seed"],
         env_kwargs=dict(spec["env_kwargs"]),
+        validation_env_kwargs=spec.get("eval_env_kwargs"),
+        hyperparams=_hyperparams(spec),
         params=spec["params"] or None,
+        frame_stack=spec.get("frame_stack", 1),
         validation_episodes=spec["eval_episodes"],
         final_eval_episodes=0,
         command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
@@ -61,7 +108,9 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
 
 
 def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
-    """One training run into ``out`` (behaviour cloning alone when ``timesteps`` is 0)."""
+    """One training run into ``out`` (imitation alone when ``timesteps`` is 0)."""
+    if spec["start"] == "dagger":
+        return _dagger_only(spec, out)
     if spec["timesteps"] == 0:
         return _bc_only(spec, out)
     from agents.train import TrainConfig, train
@@ -72,9 +121,15 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         seed=spec["seed"],
         n_envs=spec["n_envs"],
         env_kwargs=dict(spec["env_kwargs"]),
+        eval_env_kwargs=spec.get("eval_env_kwargs"),
+        hyperparams=_hyperparams(spec),
         params=spec["params"] or None,
         out=out,
         bc_warmstart=spec["start"] == "bc",
+        bc_value_warmup=spec.get("bc_value_warmup", 0),
+        bc_log_std=spec.get("bc_log_std"),
+        frame_stack=spec.get("frame_stack", 1),
+        residual=spec.get("residual"),
         expert=spec["expert"],
         bc_episodes=spec["bc_episodes"],
         bc_epochs=spec["bc_epochs"],
