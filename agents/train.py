@@ -131,6 +131,13 @@ class TrainConfig:
     residual: str | None = None
     """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
     (:mod:`agents.residual`), its mean started at exactly 0"""
+    init_model: str | Path | None = None
+    """PPO only: start from this saved PPO-format model (a run folder, a ``.zip`` or a shipped name, as
+    :func:`agents.load.load_policy` finds it): its policy weights and its ``VecNormalize`` statistics;
+    ``bc_log_std`` a float sets its log_std (None or NaN keep the model's), then ``bc_value_warmup``"""
+    freeze_obs_stats: bool = False
+    """with ``init_model``: keep its observation statistics fixed (the reward's still adapt); a started
+    actor is tuned to those statistics, and PPO's own visits would otherwise move them"""
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)
@@ -147,7 +154,7 @@ class TrainConfig:
             raise TypeError(f"params: expected a dict or None, got {self.params!r}")
         if self.out is not None and not isinstance(self.out, (str, Path)):
             raise TypeError(f"out: expected a path or None, got {self.out!r}")
-        for name in ("force", "resume", "bc_warmstart", "progress_bar"):
+        for name in ("force", "resume", "bc_warmstart", "progress_bar", "freeze_obs_stats"):
             as_bool(name, getattr(self, name))
         for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0), ("eval_freq", 0),
                           ("eval_episodes", 1), ("eval_seed", 0), ("final_eval_episodes", 0),
@@ -182,6 +189,23 @@ class TrainConfig:
             if self.frame_stack != 1:  # the expert reads one observation, the residual k of them
                 raise ValueError(f"residual: not with frame stacking; expected frame_stack 1, got "
                                  f"{self.frame_stack!r}")
+        if self.init_model is not None:
+            self._check_init_model()
+        elif self.freeze_obs_stats:
+            raise ValueError("freeze_obs_stats: keeps init_model's statistics; expected init_model set "
+                             "with it, got None")
+
+    def _check_init_model(self) -> None:
+        if not isinstance(self.init_model, (str, Path)):
+            raise TypeError(f"init_model: expected a path, a shipped name or None, got {self.init_model!r}")
+        if self.algo != "ppo":
+            raise ValueError(f"init_model: only implemented for ppo, got algo {self.algo!r}")
+        # Each of these starts the actor some other way (or from the run's own checkpoint).
+        for name, value in (("bc_warmstart", self.bc_warmstart), ("resume", self.resume),
+                            ("residual", self.residual)):
+            if value not in (False, None):
+                raise ValueError(f"init_model: starts from a saved model; expected {name} "
+                                 f"{'None' if name == 'residual' else 'False'} with it, got {value!r}")
 
 
 # ---------------------------------------------------------------------------------------- arguments
@@ -233,6 +257,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frame-stack", type=int, default=1, metavar="K",
                         help=f"stack the last K observations for the agent (1..{MAX_FRAME_STACK}; zeros "
                         "before an episode's start; default 1: none), e.g. for observe_mode=False")
+    parser.add_argument("--init-model", default=None, metavar="PATH",
+                        help="PPO only: start from this saved PPO-format model (run folder, .zip or shipped "
+                        "name): its weights and VecNormalize statistics; --bc-log-std FLOAT sets its "
+                        "log_std, then --bc-value-warmup (not with --bc-warmstart, --residual, --resume)")
+    parser.add_argument("--freeze-obs-stats", action="store_true",
+                        help="with --init-model: keep its VecNormalize observation statistics fixed")
     parser.add_argument("--no-progress-bar", action="store_true", help="no console progress bar")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
 
@@ -305,7 +335,71 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
             "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env,
-            "frame_stack": plan.frame_stack, "residual": plan.residual}
+            "frame_stack": plan.frame_stack, "residual": plan.residual,
+            "init_model": None if c.init_model is None else str(c.init_model)}
+
+
+def _frozen(rms: Any) -> Any:
+    """A copy of the running statistics ``rms`` that ignores updates, saved as SB3's plain ones.
+
+    ``VecNormalize`` updates ``obs_rms`` on every training step; the copy keeps its values, and
+    pickles (and deep-copies) as a plain ``RunningMeanStd``, so saved statistics load without this module.
+    """
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    class FrozenRunningMeanStd(RunningMeanStd):  # type: ignore[misc]
+        def update(self, arr: Any) -> None:  # noqa: ARG002 - frozen: the statistics stay as loaded
+            return None
+
+        def __reduce_ex__(self, protocol: Any) -> Any:  # RunningMeanStd(epsilon, shape), then its state
+            state = {"mean": self.mean.copy(), "var": self.var.copy(), "count": self.count}
+            return RunningMeanStd, (1e-4, self.mean.shape), state
+
+    frozen = FrozenRunningMeanStd(shape=rms.mean.shape)
+    frozen.mean, frozen.var, frozen.count = rms.mean.copy(), rms.var.copy(), rms.count
+    return frozen
+
+
+def _init_source(plan: _Plan) -> tuple[Any, Path, Path | None]:
+    """``(model, zip, statistics or None)`` of ``init_model``, checked against the run's frame stack and
+    normalization."""
+    from stable_baselines3 import PPO
+
+    from agents.load import frame_stack_of, resolve_model_files
+
+    c = plan.config
+    model_path, stats = resolve_model_files(c.init_model)  # type: ignore[arg-type]  # set when called
+    k, said = frame_stack_of(model_path)
+    if k != plan.frame_stack:
+        raise ValueError(f"init_model: {model_path} was trained with frame_stack {k} (per "
+                         f"{said or 'no record: default'}), the run has frame_stack {plan.frame_stack}")
+    if (stats is None) != (plan.hp.normalize is None):
+        raise ValueError(f"init_model: {model_path} has {'no' if stats is None else 'its'} VecNormalize "
+                         f"statistics, the run's hyperparameters normalize "
+                         f"{'nothing' if plan.hp.normalize is None else 'observations'}")
+    return PPO.load(str(model_path), device="cpu"), model_path, stats
+
+
+def _check_spaces(source: Any, model_path: Path, venv: Any) -> None:
+    for name in ("observation_space", "action_space"):
+        ours, theirs = getattr(venv, name), getattr(source, name)
+        if ours.shape != theirs.shape:
+            raise ValueError(f"init_model: {model_path} has {name} of shape {theirs.shape}, the training "
+                             f"env {ours.shape}")
+
+
+def _load_init(model: Any, source: Any, model_path: Path, log_std: float | None) -> None:
+    """Copy the policy weights of ``source`` into ``model`` (same network), then set log_std."""
+    import torch
+
+    try:
+        model.policy.load_state_dict(source.policy.state_dict())
+    except RuntimeError as exc:  # another network (net_arch) than the run's hyperparameters
+        raise ValueError(f"init_model: {model_path}'s network differs from the run's policy_kwargs: "
+                         f"{exc}") from exc
+    if log_std is not None and math.isfinite(log_std):
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)
 
 
 def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
@@ -319,6 +413,16 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     if plan.record is None:
         venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual)
+        source, init, init_stats = _init_source(plan) if c.init_model is not None else (None, None, None)
+        if init is not None:
+            _check_spaces(source, init, venv)
+        if init_stats is not None:  # the source's statistics on the same env, trained on as a fresh run's
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            venv = VecNormalize.load(str(init_stats), venv.venv)
+            venv.training = True
+            if c.freeze_obs_stats:
+                venv.obs_rms = _frozen(venv.obs_rms)
         kwargs = dict(plan.hp.algo_kwargs)
         if "action_noise" in kwargs:
             kwargs["action_noise"] = make_action_noise(kwargs["action_noise"], venv.action_space.shape[0])
@@ -328,6 +432,8 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
             from agents.residual import zero_residual_actor
 
             zero_residual_actor(model)  # step 0 is the expert itself
+        if init is not None:
+            _load_init(model, source, init, c.bc_log_std)
         return model, venv, None, _new_record(plan)
     checkpoint = latest_good_checkpoint(out)
     if checkpoint is None:
@@ -515,7 +621,8 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         write_run(plan.out, record)
         started = True
         warmed = checkpoint is None and (_warm_start(plan, model, record) if config.bc_warmstart else
-                                         plan.residual is not None and _value_warmup(plan, model))
+                                         (plan.residual is not None or config.init_model is not None)
+                                         and _value_warmup(plan, model))
         callbacks = _callbacks(plan, model, resumed=checkpoint is not None)
         interrupted, wall, sps = _learn(plan, model, callbacks, reset=checkpoint is None and not warmed)
         result = _save_and_score(plan, model, venv, interrupted, wall, sps)
@@ -547,7 +654,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
         vec_env=args.vec_env, frame_stack=args.frame_stack, progress_bar=not args.no_progress_bar,
-        verbose=args.verbose, residual=args.residual,
+        verbose=args.verbose, residual=args.residual, init_model=args.init_model,
+        freeze_obs_stats=args.freeze_obs_stats,
         command=" ".join(getattr(args, "argv", None) or sys.argv),
     ))
 
