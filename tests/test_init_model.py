@@ -141,3 +141,22 @@ def test_init_model_flag_parses():
     assert (args.init_model, args.freeze_obs_stats) == ("dagger-hidden", True)
     args = parser.parse_args([])
     assert (args.init_model, args.freeze_obs_stats) == (None, False)
+
+
+def test_shipped_ppo_hidden_is_ppo_from_dagger_hidden_within_its_floor():
+    """``ppo-hidden`` (docs/hidden-mode-agents.md): PPO-trained from ``dagger-hidden`` on mode-hidden with K = 4;
+    on its card's 20 test seeds within 1.05x ``jump-lq-hidden``, and on two test seeds recomputed now."""
+    from agents.load import PRETRAINED_DIR, load_policy, pretrained_names
+    from agents.rollout import evaluate_cost
+    from mjs_env.protocol import TEST_SEED0
+
+    if "ppo-hidden" not in pretrained_names():
+        pytest.skip("ppo-hidden is not shipped")
+    card = json.loads((PRETRAINED_DIR / "ppo-hidden.json").read_text())
+    assert card["algo"] == "ppo" and card["frame_stack"] == 4 and card["env_kwargs"] == {"observe_mode": False}
+    assert "--init-model dagger-hidden" in card["command"] and "--freeze-obs-stats" in card["command"]
+    reference = card["eval"]["reference"]
+    assert reference["name"] == "jump-lq-hidden" and len(card["eval"]["costs"]) == 20
+    assert reference["ratio_of_means"] <= 1.05
+    costs = evaluate_cost(load_policy("ppo-hidden"), 2, TEST_SEED0, {"observe_mode": False})
+    assert np.mean(costs) <= 1.05 * np.mean(reference["costs"][:2])
