@@ -42,10 +42,26 @@ train:
        bc_episodes: 128, bc_epochs: 50}
     - {label: bc-lq+ppo-rand, algo: ppo, start: bc, timesteps: 300000, expert: jump-lq, randomize: true,
        bc_episodes: 128, bc_epochs: 50, bc_value_warmup: 20000, params: {learning_rate: 3.0e-5}}
-    # Hidden-mode track: a frame-stacked DAgger student of jump-lq that never sees the mode (the
-    # recipe of the shipped dagger-hidden, docs/hidden-mode-agents.md); scored on mode-hidden only.
+    # Hidden-mode track (docs/hidden-mode-agents.md; scored on mode-hidden only): a frame-stacked DAgger
+    # student of jump-lq that never sees the mode (6 iterations; the shipped dagger-hidden has 20, which
+    # take ~1000 s a seed), and PPO from that student with its observation statistics kept (the recipe of
+    # the shipped ppo-hidden).
     - {label: dagger-hidden, algo: ppo, start: dagger, timesteps: 0, expert: jump-lq, observe_mode: false,
        frame_stack: 4, bc_episodes: 16, bc_epochs: 30, dagger_iterations: 6}
+    - label: dagger+ppo-hidden
+      algo: ppo
+      start: dagger
+      timesteps: 150000
+      expert: jump-lq
+      observe_mode: false
+      frame_stack: 4
+      bc_episodes: 16
+      bc_epochs: 30
+      dagger_iterations: 6
+      freeze_obs_stats: true
+      bc_log_std: -2.0
+      bc_value_warmup: 20000
+      params: {learning_rate: 3.0e-5, n_epochs: 1, batch_size: 4096, gae_lambda: 0.9}
 evaluate:
   baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero, jump-lq-hidden]
   scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, y_h-range, random-x0,

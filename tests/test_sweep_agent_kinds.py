@@ -42,6 +42,8 @@ def test_default_config_has_every_agent_kind_of_the_frontier() -> None:
     assert by["bc-lq+ppo-rand"].randomize and by["bc-lq-rand"].randomize
     hidden = by["dagger-hidden"]
     assert hidden.start == "dagger" and not hidden.observe_mode and hidden.frame_stack == 4
+    ppo_hidden = by["dagger+ppo-hidden"]  # the recipe of the shipped ppo-hidden
+    assert ppo_hidden.freeze_obs_stats and ppo_hidden.timesteps == 150_000 and ppo_hidden.bc_log_std == -2.0
     assert "mode-hidden" in cfg.scenarios and "jump-lq-hidden" in cfg.baselines
     assert not any(a.algo in ("sac", "td3") for a in cfg.agents)  # their own config (docs/offpolicy.md)
     specs = {t.spec["label"]: t.spec for t in expand(cfg) if t.kind == "train"}
@@ -85,8 +87,10 @@ def test_hyperparams_path_is_relative_to_the_config_file(tmp_path: Path) -> None
     ("agent", "message"),
     [
         ({"start": "dagger", "timesteps": 0}, r"agents\[0\]\.observe_mode: DAgger trains a student"),
-        ({"start": "dagger", "timesteps": 512, "observe_mode": False},
-         r"agents\[0\]\.timesteps: a dagger start is imitation only; expected 0, got 512"),
+        ({"start": "bc", "freeze_obs_stats": True},
+         r"agents\[0\]\.freeze_obs_stats: keeps the DAgger student's statistics during PPO"),
+        ({"start": "dagger", "timesteps": 0, "observe_mode": False, "freeze_obs_stats": True},
+         r"freeze_obs_stats: .*only meaningful with start: dagger and timesteps > 0"),
         ({"algo": "sac", "start": "dagger", "timesteps": 0, "observe_mode": False},
          r"the dagger start is implemented for ppo only"),
         ({"residual": "jump-lq", "start": "bc"}, r"agents\[0\]\.residual: .*expected algo ppo and start scratch"),
@@ -130,6 +134,10 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
          "observe_mode": False, "frame_stack": 2, "bc_episodes": 1, "bc_epochs": 1, "dagger_iterations": 1},
         {"label": "tuned", "algo": "ppo", "timesteps": 256, "n_envs": 2, "hyperparams": str(TUNED),
          "params": TINY_PPO},
+        {"label": "dagppo", "algo": "ppo", "start": "dagger", "timesteps": 256, "expert": "jump-lq",
+         "observe_mode": False, "frame_stack": 2, "bc_episodes": 1, "bc_epochs": 1, "dagger_iterations": 0,
+         "freeze_obs_stats": True, "bc_log_std": -2.0, "bc_value_warmup": 128, "n_envs": 2, "eval_freq": 64,
+         "params": TINY_PPO},
         {"label": "bcpr", "algo": "ppo", "start": "bc", "timesteps": 256, "expert": "jump-lq", "randomize": True,
          "bc_episodes": 1, "bc_epochs": 1, "bc_value_warmup": 128, "n_envs": 2, "params": TINY_PPO},
     ]
@@ -144,7 +152,8 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     table = data["table"]
 
     # the hidden-mode student runs where the mode is hidden only; the others only where it is seen
-    assert table["dag|default"]["status"] == "n/a" and table["dag|mode-hidden"]["n_runs"] == 1
+    for label in ("dag", "dagppo"):
+        assert table[f"{label}|default"]["status"] == "n/a" and table[f"{label}|mode-hidden"]["n_runs"] == 1
     for label in ("res", "bcr", "tuned", "bcpr", "jump-lq"):
         assert table[f"{label}|mode-hidden"]["status"] == "n/a", label
         assert table[f"{label}|default"]["n_runs"] == 1, label
@@ -192,12 +201,19 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     assert tuned_run["hyperparams"]["gamma"] == 0.98  # the file's, not agents/hyperparams/ppo.yml's
     dag_run = json.loads((out / "runs" / "dag-seed0" / "run.json").read_text())
     assert dag_run["frame_stack"] == 2
+    # PPO from the DAgger student: started from it (same frame stack), its observation statistics kept
+    dagppo = json.loads((out / "runs" / "dagppo-seed0" / "run.json").read_text())
+    assert dagppo["frame_stack"] == 2 and dagppo["init_model"].endswith("dagger/model.zip")
+    assert dagppo["env_kwargs"]["observe_mode"] is False
+    assert len(data["learning_curves"]["dagppo"]["timesteps"]) >= 1
+    assert "dagppo" in hidden["rows"]
     assert math.isfinite(data["training"]["dag"]["wall_s"]["median"])
     variants = {k: v["variant"] for k, v in data["training"].items()}
     assert variants == {"res": "default; residual on jump-lq", "bcr": "default, randomized; expert jump-lq",
                         "dag": "default; mode hidden; frame stack 2; expert jump-lq",
                         "tuned": "default; ppo-tuned-lin.yml",
-                        "bcpr": "default, randomized; expert jump-lq"}
+                        "bcpr": "default, randomized; expert jump-lq",
+                        "dagppo": "default; mode hidden; frame stack 2; expert jump-lq"}
 
 
 def test_train_scores_on_eval_env_kwargs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -87,8 +87,8 @@ class AgentRun:
         ``ppo``, ``sac`` or ``td3`` (:data:`agents.config.ALGOS`).
     start : str
         ``scratch`` (random initialization), ``bc`` (behaviour cloning from ``train.expert`` first;
-        PPO only) or ``dagger`` (a DAgger student of the expert, :mod:`agents.dagger`; imitation
-        only, ``timesteps: 0``, ``observe_mode: false``).
+        PPO only) or ``dagger`` (a DAgger student of the expert, :mod:`agents.dagger`, then PPO
+        from it if ``timesteps`` > 0; ``observe_mode: false``).
     timesteps : int
         RL env steps after the start; 0 means imitation only (``start: bc`` or ``dagger``).
     params : dict
@@ -121,6 +121,9 @@ class AgentRun:
         PPO's log_std after cloning (None: chosen on the cloning data, ``agents.bc.choose_log_std``).
     dagger_iterations : int
         DAgger rounds after the first cloning (``start: dagger``).
+    freeze_obs_stats : bool
+        ``start: dagger`` with PPO steps: PPO keeps the student's observation statistics
+        (``agents.train.TrainConfig.freeze_obs_stats``).
     """
 
     label: str
@@ -141,6 +144,7 @@ class AgentRun:
     bc_value_warmup: int = 0
     bc_log_std: float | None = None
     dagger_iterations: int = 6
+    freeze_obs_stats: bool = False
 
 
 @dataclass(frozen=True)
@@ -349,7 +353,7 @@ def _check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str
 
 _AGENT_KEYS = {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert",
                "hyperparams", "randomize", "observe_mode", "frame_stack", "residual", "bc_episodes",
-               "bc_epochs", "bc_value_warmup", "bc_log_std", "dagger_iterations"}
+               "bc_epochs", "bc_value_warmup", "bc_log_std", "dagger_iterations", "freeze_obs_stats"}
 
 
 def _hyperparams_path(value: Any, path: str, base: Path | None) -> str | None:
@@ -373,9 +377,6 @@ def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
         raise ValueError(f"{path}.timesteps: 0 is only meaningful with start: bc or dagger (imitation "
                          "only); got start 'scratch'")
     if run.start == "dagger":
-        if run.timesteps != 0:
-            raise ValueError(f"{path}.timesteps: a dagger start is imitation only; expected 0, got "
-                             f"{run.timesteps}")
         if run.observe_mode:
             raise ValueError(f"{path}.observe_mode: DAgger trains a student that does not see the mode; "
                              "expected observe_mode: false")
@@ -387,12 +388,16 @@ def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
     if "dagger_iterations" in d and run.start != "dagger":
         raise ValueError(f"{path}.dagger_iterations: only meaningful with start: dagger, got start "
                          f"{run.start!r}")
-    if "bc_log_std" in d and not (run.start == "bc" and run.timesteps > 0):
+    imitated_then_ppo = run.start in ("bc", "dagger") and run.timesteps > 0
+    if "bc_log_std" in d and not imitated_then_ppo:
         raise ValueError(f"{path}.bc_log_std: PPO's log_std after cloning; only meaningful with start: bc "
-                         "and timesteps > 0")
-    if run.bc_value_warmup and not (run.timesteps > 0 and (run.start == "bc" or run.residual)):
+                         "or dagger and timesteps > 0")
+    if run.bc_value_warmup and not (imitated_then_ppo or (run.timesteps > 0 and run.residual)):
         raise ValueError(f"{path}.bc_value_warmup: the critic's warm-up before PPO; only meaningful with "
-                         "timesteps > 0 and start: bc or a residual")
+                         "timesteps > 0 and start: bc or dagger, or a residual")
+    if run.freeze_obs_stats and not (run.start == "dagger" and run.timesteps > 0):
+        raise ValueError(f"{path}.freeze_obs_stats: keeps the DAgger student's statistics during PPO; "
+                         "only meaningful with start: dagger and timesteps > 0")
     if run.bc_value_warmup >= max(run.timesteps, 1):
         raise ValueError(f"{path}.bc_value_warmup: expected fewer steps than timesteps "
                          f"({run.timesteps}), got {run.bc_value_warmup}")
@@ -439,6 +444,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
         bc_value_warmup=_int(d.get("bc_value_warmup", 0), f"{path}.bc_value_warmup", 0),
         bc_log_std=None if log_std is None else as_float(f"{path}.bc_log_std", log_std),
         dagger_iterations=_int(d.get("dagger_iterations", 6), f"{path}.dagger_iterations", 0),
+        freeze_obs_stats=as_bool(f"{path}.freeze_obs_stats", d.get("freeze_obs_stats", False)),
     )
     _check_start(run, d, path)
     if run.frame_stack > 64:

@@ -70,7 +70,8 @@ def _extra_keys(a: AgentRun) -> dict[str, Any]:
     if a.hyperparams is not None:
         out.update(hyperparams=a.hyperparams, hyperparams_digest=file_digest(a.hyperparams))
     defaults = AgentRun(a.label, a.algo, a.start, a.timesteps)
-    for key in ("frame_stack", "residual", "bc_value_warmup", "bc_log_std", "dagger_iterations"):
+    for key in ("frame_stack", "residual", "bc_value_warmup", "bc_log_std", "dagger_iterations",
+                "freeze_obs_stats"):
         if getattr(a, key) != getattr(defaults, key) or (key == "dagger_iterations" and a.start == "dagger"):
             out[key] = getattr(a, key)
     return out

@@ -108,10 +108,15 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
 
 
 def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
-    """One training run into ``out`` (imitation alone when ``timesteps`` is 0)."""
+    """One training run into ``out`` (imitation alone when ``timesteps`` is 0; PPO from a DAgger
+    student, trained first into a sibling folder, for ``start: dagger`` with PPO steps)."""
+    init_model = None
     if spec["start"] == "dagger":
-        return _dagger_only(spec, out)
-    if spec["timesteps"] == 0:
+        if spec["timesteps"] == 0:
+            return _dagger_only(spec, out)
+        _dagger_only(spec, out.parent / "dagger")
+        init_model = out.parent / "dagger" / "model.zip"
+    elif spec["timesteps"] == 0:
         return _bc_only(spec, out)
     from agents.train import TrainConfig, train
 
@@ -130,6 +135,8 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         bc_log_std=spec.get("bc_log_std"),
         frame_stack=spec.get("frame_stack", 1),
         residual=spec.get("residual"),
+        init_model=init_model,
+        freeze_obs_stats=spec.get("freeze_obs_stats", False),
         expert=spec["expert"],
         bc_episodes=spec["bc_episodes"],
         bc_epochs=spec["bc_epochs"],
