@@ -305,7 +305,7 @@ def collect(db: str | Path, config: SweepConfig) -> dict[str, Any]:
             "algo": a.algo,
             "start": a.start,
             "timesteps": a.timesteps,
-            "variant": _variant(a, config.train_scenario),
+            "variant": _variant(a, config.train_scenario, config.expert),
             "runs_done": len(done),
             "runs_failed": sum(r is not None and r["status"] == "failed" for r in recs),
             "wall_s": median_iqr([r["wall_s"] for r in done]),
@@ -405,7 +405,7 @@ def _timing(rows: list[dict[str, Any]], invocations: list[dict[str, Any]]) -> di
     }
 
 
-def _variant(a: Any, scenario: str) -> str:
+def _variant(a: Any, scenario: str, expert: str) -> str:
     """What a training run is besides its algorithm and start: episodes, observation, expert, file."""
     parts = [f"{scenario}, randomized" if a.randomize else scenario]
     if not a.observe_mode:
@@ -413,7 +413,7 @@ def _variant(a: Any, scenario: str) -> str:
     if a.frame_stack != 1:
         parts.append(f"frame stack {a.frame_stack}")
     if a.start in ("bc", "dagger"):
-        parts.append(f"expert {a.expert or 'train.expert'}")
+        parts.append(f"expert {a.expert or expert}")
     if a.residual is not None:
         parts.append(f"residual on {a.residual}")
     if a.hyperparams is not None:
@@ -476,7 +476,8 @@ def _headline_rows(data: dict[str, Any], scenario: str) -> tuple[list[str], list
             body.append([p, "0"] + ["n/a"] * (len(head) - 2))
             continue
         row = [p, str(e["n_runs"])] + [_fmt_stat(e[m], 3 if m == "diverged" else 4) for m, _ in HEADLINE]
-        row += [_fmt_stat(e[f"ratio_to_{r}"], 3) for r in data["references"]]
+        # 4 digits: the floors of the frontier sit at 1.0x, where 3 would print 0.9997 as 1
+        row += [_fmt_stat(e[f"ratio_to_{r}"], 4) for r in data["references"]]
         body.append(row)
     return head, body
 
@@ -581,7 +582,7 @@ def _markdown(data: dict[str, Any], files: dict[str, str]) -> str:
             "",
         ]
         head = ["policy", "runs", "episode cost"] + [f"cost / {r}" for r in h["references"]]
-        body = [[p, str(e["n_runs"]), _fmt_stat(e["cost"], 4)] + [_fmt_stat(e[r], 3) for r in h["references"]]
+        body = [[p, str(e["n_runs"]), _fmt_stat(e["cost"], 4)] + [_fmt_stat(e[r], 4) for r in h["references"]]
                 for p, e in h["rows"].items()]
         out.append(_markdown_table(head, body))
     if data["aggregate"]:
