@@ -5,10 +5,11 @@
 # drifts down slowly up to 250k (about 100x jump-lq at 100k, 80x over 150k-250k). SAC 100k and TD3 250k
 # also take about the same wall time per run (about 600 s and 890 s).
 #   mjs-ism sweep configs/sweep-offpolicy.yaml          (2 local workers; --backend ray for a cluster)
-# Expected wall time on the 2-core development machine, 2 workers: about 65 min (training 5 x 600 s +
-# 5 x 890 s = 7,450 s of task time at the 152-180 SAC and 281 TD3 env steps/s measured there, then a
-# few minutes of evaluations). Not run as a whole yet. It does not fit the default sweep's hour, hence
-# this file.
+# Run once at commit 1e488ea: 59.3 min wall on the 2-core development machine, 2 workers (SAC 100k
+# 519-563 s a run, TD3 250k 808-829 s); final models 67.6x (SAC) and 60.1x (TD3) jump-lq, none within
+# 2x of it on validation (docs/sweep-offpolicy-report.md). It does not fit the default sweep's hour,
+# hence this file. Its scenarios are the 9 of the earlier default (the default now adds y_h-range and
+# mode-hidden).
 name: offpolicy
 output: runs/sweep-offpolicy
 train:
