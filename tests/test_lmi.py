@@ -128,7 +128,13 @@ def _random_plant(N: int, n: int, seed: int) -> MJSPlant:
 
     p = n with B_i near I, and one D for all modes: then u can set x' = -alpha x - b D^T xi in every
     mode, and P = [[I, eps D^T], [eps D, b]] is a common Lyapunov matrix (docs/synthesis.md), whatever
-    Pi is. q = p_h <= n with V_i invertible and C_i of full column rank makes the observer feasible.
+    Pi is. q = p_h <= n with V_i invertible and C_i of full column rank lets L_i C_bar_i V_i be any
+    matrix; but the observer's LMI (8) also bounds the gain of L_i C_bar_d,i by lam1 (0.8), so a fast
+    observer needs a small disturbance term. With G_i = pinv(C_i V_i) C_d,i, c_i = 2 lambda_max(sym W_i)
+    + decay and L_i = -k pinv(C_bar_i V_i), P_i = I gives (8) = (c_i - 2k) I + (k/lam1)^2 G_i G_i^T,
+    negative at k = lam1^2 / ||G_i||^2 when ||G_i||^2 c_i < lam1^2: C_d,i is scaled so that
+    ||G_i||^2 c_i <= lam1^2 / 4 (checked by :func:`_observer_certificate`). Without that scaling
+    hypothesis found plants with no certified observer (N=3, n=1, seed=190).
     """
     rng = np.random.default_rng(seed)
     q = max(1, n - 1)
@@ -142,15 +148,46 @@ def _random_plant(N: int, n: int, seed: int) -> MJSPlant:
     Pi = R - np.diag(R.sum(axis=1))
     W = rng.normal(size=(N, q, q))
     V = np.eye(q) + 0.2 * rng.normal(size=(N, q, q))
-    return MJSPlant(A=A, B=B, C=C, C_d=0.3 * rng.normal(size=(N, n, 1)), D=D, D_d=D.copy(),
+    C_d = 0.3 * rng.normal(size=(N, n, 1))
+    for i in range(N):
+        g2 = float(np.linalg.norm(np.linalg.pinv(C[i] @ V[i]) @ C_d[i], 2) ** 2)
+        c = _observer_c(W[i])
+        if c > 0 and g2 * c > _LAM1**2 / 4:
+            C_d[i] *= np.sqrt(_LAM1**2 / (4 * g2 * c))
+    return MJSPlant(A=A, B=B, C=C, C_d=C_d, D=D, D_d=D.copy(),
                     E_d=np.full((N, 1, 1), 0.1), W=W, V=V, Pi=Pi, x0=np.ones(n), sigma0=np.ones(q),
                     y_h=np.ones(1))
+
+
+_LAM1, _OBS_DECAY = 0.8, 0.1  # synthesize's default lam1; the observer decay of the test below
+
+
+def _observer_c(W: np.ndarray) -> float:
+    return 2 * float(np.linalg.eigvalsh(0.5 * (W + W.T)).max()) + _OBS_DECAY
+
+
+def _observer_certificate(pl: MJSPlant) -> float:
+    """Largest eigenvalue over modes of LMI (8)'s Schur form at P_i = I and the gain of the docstring
+    of :func:`_random_plant` (negative: the observer LMI is feasible)."""
+    worst = -np.inf
+    for i in range(pl.n_modes):
+        CV = pl.C_bar[i] @ pl.V[i]
+        G = np.linalg.pinv(CV) @ pl.C_d_bar[i]
+        g2 = float(np.linalg.norm(G, 2) ** 2)
+        k = _LAM1**2 / g2 if g2 > 0 else 1.0
+        L = -k * np.linalg.pinv(CV)
+        M = pl.W[i] + L @ CV
+        X = M + M.T + _OBS_DECAY * np.eye(M.shape[0])  # sum_j Pi_ij P_j = 0 at a common P
+        T = L @ pl.C_d_bar[i]
+        worst = max(worst, float(np.linalg.eigvalsh(X + T @ T.T / _LAM1**2).max()))
+    return worst
 
 
 @settings(max_examples=12, deadline=None)
 @given(st.integers(1, 3), st.integers(1, 3), st.integers(0, 2**31 - 1))
 def test_random_stabilizable_systems(N: int, n: int, seed: int) -> None:
     pl = _random_plant(N, n, seed)
+    assert _observer_certificate(pl) < 0  # the generator's claim: a certified observer exists
     # The claim (docs/synthesis.md section 6) is about feasibility of (30): the feasibility design.
     design = synthesize(pl, observer_decay=0.1, design="feasibility-0.25", decay=0.1)
     assert design.recheck_ok and design.mean_square_stable and design.status == "ok"
