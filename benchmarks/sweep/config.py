@@ -368,6 +368,13 @@ def _hyperparams_path(value: Any, path: str, base: Path | None) -> str | None:
     return str(p.resolve())
 
 
+def _frame_stack(value: Any, path: str) -> int:
+    """The stack size as training checks it (one validator: :func:`agents.frame_stack.check_frame_stack`)."""
+    from agents.frame_stack import check_frame_stack  # numpy only: no torch at import
+
+    return check_frame_stack(value, path)
+
+
 def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
     """The combinations of start, algorithm, budget and agent keys that a run can carry out."""
     if run.start in ("bc", "dagger") and run.algo != "ppo":
@@ -437,7 +444,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
         hyperparams=_hyperparams_path(d.get("hyperparams"), f"{path}.hyperparams", base),
         randomize=as_bool(f"{path}.randomize", d.get("randomize", False)),
         observe_mode=as_bool(f"{path}.observe_mode", d.get("observe_mode", True)),
-        frame_stack=_int(d.get("frame_stack", 1), f"{path}.frame_stack", 1),
+        frame_stack=_frame_stack(d.get("frame_stack", 1), f"{path}.frame_stack"),
         residual=None if d.get("residual") is None else _str(d["residual"], f"{path}.residual"),
         bc_episodes=_int(d.get("bc_episodes"), f"{path}.bc_episodes", 1, allow_none=True),
         bc_epochs=_int(d.get("bc_epochs"), f"{path}.bc_epochs", 1, allow_none=True),
@@ -447,8 +454,6 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
         freeze_obs_stats=as_bool(f"{path}.freeze_obs_stats", d.get("freeze_obs_stats", False)),
     )
     _check_start(run, d, path)
-    if run.frame_stack > 64:
-        raise ValueError(f"{path}.frame_stack: expected an int in 1..64, got {run.frame_stack}")
     _check_params(algo, run.params, f"{path}.params", run.hyperparams)
     return run
 
