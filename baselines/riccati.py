@@ -70,6 +70,7 @@ from baselines.stability import (
     ms_stability_sampled,
     zoh_augmented,
 )
+from baselines.step_model import JUMP_MODELS, WITHIN_STEP_NODES, StepModel, ms_radius, step_model
 from mjs_env._checks import as_int, one_of, positive
 from mjs_env.plant import MJSPlant
 
@@ -420,80 +421,6 @@ def _steady_targets(plant: MJSPlant) -> FloatArray:
     return X
 
 
-JUMP_MODELS = ("held", "within-step")
-WITHIN_STEP_NODES = 6
-
-
-@dataclass(frozen=True)
-class StepModel:
-    """The sampled jump system as a finite set of one-step transitions.
-
-    From mode ``i`` (observed at the sample) the next sample sees mode ``j`` and the augmented state
-    ``x_bar' = Phi[i, j, q] x_bar + Gam[i, j, q] u + Href[i, j, q] y_h`` with probability ``w[i, j, q]``
-    (``sum_q w[i, j, q] = p_ij``). Shapes (N, N, n_q, n_aug, n_aug), (N, N, n_q, n_aug, p),
-    (N, N, n_q, n_aug, n_y) and (N, N, n_q).
-    """
-
-    Phi: FloatArray
-    Gam: FloatArray
-    Href: FloatArray
-    w: FloatArray
-    jumps: str
-
-
-def _zoh_full(Ab: FloatArray, Bb: FloatArray, Hb: FloatArray, t: float
-              ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    na, p = Bb.shape
-    big = np.zeros((na + p + Hb.shape[1], na + p + Hb.shape[1]))
-    big[:na, :na] = Ab
-    big[:na, na:na + p] = Bb
-    big[:na, na + p:] = Hb
-    E = expm(big * t)
-    return E[:na, :na], E[:na, na:na + p], E[:na, na + p:]
-
-
-def step_model(plant: MJSPlant, dt: float, jumps: str = "held", nodes: int = WITHIN_STEP_NODES) -> StepModel:
-    """The one-step transitions of the sampled jump system (docs/jump-lq.md, section 5).
-
-    ``jumps="held"``: one transition per mode pair, the exact ZOH of mode ``i`` (the model of
-    :func:`jump_lq`, :func:`baselines.stability.ms_stability_sampled`). ``jumps="within-step"``: what the
-    env does when the mode changes inside the step: given one jump ``i -> j`` in the interval, its time
-    ``tau`` has density proportional to ``exp(pi_ii tau + pi_jj (dt - tau))``; ``nodes`` Gauss-Legendre
-    nodes in ``tau`` give the transitions ``expm(A_j (dt - tau)) expm(A_i tau)`` (with the matching held
-    input and reference terms), weighted so that their probabilities add to ``p_ij = expm(Pi dt)_ij``.
-    Paths with several jumps in one step (probability ``O(dt^2)``) are lumped with the single-jump
-    ones that end in the same mode.
-    """
-    check_plant(plant)
-    h = check_dt(dt)
-    one_of("jumps", jumps, JUMP_MODELS)
-    n_q = 1 if jumps == "held" else as_int("nodes", nodes, low=1)
-    Ab, Bb, Hb, Pi = plant.A_bar, plant.B_bar, plant.H_bar, plant.Pi
-    Pm = jump_probabilities(Pi, h)
-    N, na, p = Bb.shape
-    ny = Hb.shape[2]
-    Phi = np.empty((N, N, n_q, na, na))
-    Gam = np.empty((N, N, n_q, na, p))
-    Href = np.empty((N, N, n_q, na, ny))
-    w = np.empty((N, N, n_q))
-    xg, wg = np.polynomial.legendre.leggauss(n_q)
-    tau = 0.5 * h * (xg + 1.0)
-    held = [_zoh_full(Ab[i], Bb[i], Hb[i], h) for i in range(N)]
-    for i in range(N):
-        for j in range(N):
-            if i == j or jumps == "held":
-                Phi[i, j], Gam[i, j], Href[i, j] = held[i]
-                w[i, j] = Pm[i, j] / n_q
-                continue
-            dens = wg * np.exp(Pi[i, i] * tau + Pi[j, j] * (h - tau))
-            w[i, j] = Pm[i, j] * dens / dens.sum()
-            for q, t in enumerate(tau):
-                F1, G1, H1 = _zoh_full(Ab[i], Bb[i], Hb[i], float(t))
-                F2, G2, H2 = _zoh_full(Ab[j], Bb[j], Hb[j], h - float(t))
-                Phi[i, j, q], Gam[i, j, q], Href[i, j, q] = F2 @ F1, F2 @ G1 + G2, F2 @ H1 + H2
-    return StepModel(Phi=Phi, Gam=Gam, Href=Href, w=w, jumps=jumps)
-
-
 def _sm_terms(M: StepModel, R: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``G_i = R + sum w Gam^T P_j Gam``, ``L_i = sum w Gam^T P_j Phi``, ``F_i = sum w Phi^T P_j Phi``."""
     PG = np.einsum("jab,ijqbp->ijqap", P, M.Gam)
@@ -537,15 +464,7 @@ def ms_stability_model(M: StepModel, K: ArrayLike) -> StabilityResult:
     ``X_j <- sum_{i,q} w_ijq Phi_cl,ijq X_i Phi_cl,ijq^T`` (below one iff stable)."""
     N = M.w.shape[0]
     na, p = M.Gam.shape[3], M.Gam.shape[4]
-    C = _sm_closed(M, as_gain_stack("K", K, (N, p, na)))
-    m = na * na
-    T = np.zeros((N * m, N * m))
-    for i in range(N):
-        for j in range(N):
-            for q in range(M.w.shape[2]):
-                T[j * m:(j + 1) * m, i * m:(i + 1) * m] += M.w[i, j, q] * np.kron(C[i, j, q], C[i, j, q])
-    radius = float(np.max(np.abs(np.linalg.eigvals(T))))
-    return StabilityResult(stable=radius < 1.0, abscissa_or_radius=radius, kind="sampled")
+    return ms_radius(_sm_closed(M, as_gain_stack("K", K, (N, p, na))), M.w)
 
 
 def _within_step(plant: MJSPlant, held: LQDesign, nodes: int, tol: float, max_iter: int) -> LQDesign:
