@@ -81,6 +81,7 @@ FloatArray = NDArray[np.float64]
 # Name of the hidden-mode policy -> name of the mode-observing baseline it drives.
 HIDDEN_BASELINES: dict[str, str] = {
     "jump-lq-hidden": "jump-lq",
+    "jump-lqg-hidden": "jump-lqg",
     "ism-hidden": "ism",
     "ism-lq-hidden": "ism-lq",
 }

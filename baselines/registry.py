@@ -16,6 +16,9 @@ name                   policy
 ``ism-lq``             ISM layer (corrected observer and surface) over the jump-aware LQ nominal control
 ``jump-lq``            jump-aware LQ state feedback (coupled Riccati, sampled) + the exact reference
                        terms of the jump system (affine part of the value function), docs/jump-lq.md
+``jump-lqg``           the causal yardstick: jump-aware LQ with the env's own weights on the plant extended
+                       with its disturbance model + Kalman filter, feedforward of the estimates
+                       (docs/jump-lqg.md); also for ``observation="output"``
 ``jump-lq-ff``         the previous ``jump-lq``: same Riccati design with the project's first weights +
                        per-mode steady-state feedforward (``jump-lq`` with ``reference="feedforward"``)
 ``lqr-per-mode``       per-mode LQR ignoring the jumps + steady-state feedforward
@@ -37,7 +40,7 @@ import numpy as np
 from baselines.policy import ModelPolicy, check_config
 from mjs_env.env import EnvConfig
 
-__all__ = ["BASELINES", "design_cache_clear", "ism_design", "make_baseline"]
+__all__ = ["BASELINES", "design_cache_clear", "ism_design", "lqg_design", "make_baseline"]
 
 BASELINES: dict[str, str] = {
     "ism": "corrected ISM: guaranteed-cost gains from the coupled LMI (30), observer decay 2 re-initialized "
@@ -50,6 +53,9 @@ BASELINES: dict[str, str] = {
     "ism-lq": "ISM layer (corrected observer and surface) over the jump-aware LQ nominal control",
     "jump-lq": "jump-aware LQ state feedback (sampled coupled Riccati) with the exact reference terms "
                "of the jump system (affine part of the value function)",
+    "jump-lqg": "the causal yardstick: jump-aware LQ with the env's own cost weights on the plant extended "
+                "with its disturbance model, Kalman filter on the disturbance states (and on x with "
+                "observation='output'), feedforward of the estimates (docs/jump-lqg.md)",
     "jump-lq-ff": "the previous jump-lq: sampled coupled Riccati with per-mode steady-state feedforward",
     "lqr-per-mode": "per-mode LQR ignoring the jumps, with steady-state feedforward",
     "printed-gains": "plain linear feedback u = -K_printed x_bar (no observer, no ISM)",
@@ -153,6 +159,26 @@ def _make_jump_lq(config: EnvConfig, reference: str = "value", **lq: Any) -> Mod
     return LinearPolicy(config, design.K, feedforward=terms.N_ff, name="jump-lq")
 
 
+def lqg_design(config: EnvConfig, rates: str = "auto", **options: Any) -> Any:
+    """The (cached) :class:`baselines.lqg.LQGDesign` of ``jump-lqg`` for ``config``: its plant, ``dt``,
+    ``u_max``, ``e_scale``, ``r_u``, ``observation`` and the switching rates ``rates`` selects
+    (:func:`baselines.lqg.design_plant`: ``"auto"``, ``"task"`` or ``"nominal"``). ``options`` go to
+    :func:`baselines.lqg.jump_lqg`."""
+    from baselines.lqg import design_plant, jump_lqg
+
+    env = {"u_max": config.u_max, "e_scale": config.e_scale, "r_u": config.r_u,
+           "observation": config.observation}
+    key = {**options, **env, "rates": rates, "rate_scale_range": config.rate_scale_range}
+    plant = design_plant(config, rates)
+    return _cached("jump_lqg", config, key, lambda: jump_lqg(plant, config.dt, **env, **options))
+
+
+def _make_jump_lqg(config: EnvConfig, design: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
+    from baselines.lqg import LQGPolicy
+
+    return LQGPolicy(config, lqg_design(config, **dict(design or {})), **kw)
+
+
 def _make_jump_lq_ff(config: EnvConfig, **lq: Any) -> ModelPolicy:
     from baselines.linear import LinearPolicy
 
@@ -190,6 +216,9 @@ def _check_paper_sizes(config: EnvConfig, K_shape: tuple[int, ...], name: str) -
                          f"({p.n_modes}, {p.n_inputs}, {p.n_aug})")
 
 
+# Baselines that run on observation="output" as well (they estimate the plant state).
+_OUTPUT_OK = frozenset({"jump-lqg"})
+
 _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism": _make_ism,
     "ism-feasibility": _make_ism_feasibility,
@@ -197,6 +226,7 @@ _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism-printed-literal": lambda config, **kw: _make_ism_printed(config, literal=True, **kw),
     "ism-lq": _make_ism_lq,
     "jump-lq": _make_jump_lq,
+    "jump-lqg": _make_jump_lqg,
     "jump-lq-ff": _make_jump_lq_ff,
     "lqr-per-mode": _make_per_mode,
     "printed-gains": _make_printed_gains,
@@ -236,8 +266,8 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
         raise ValueError(f"baseline: expected one of {sorted(BASELINES)}, got {name!r}")
     # Check what the policy reads before any design is solved (a clear error, no wasted LMI solve).
     needs = name != "zero"
-    check_config(config, need_state=needs, need_mode=needs and name not in _MODE_ESTIMATED,
-                 who=f"baseline {name!r}")
+    check_config(config, need_state=needs and name not in _OUTPUT_OK,
+                 need_mode=needs and name not in _MODE_ESTIMATED, who=f"baseline {name!r}")
     return _FACTORIES[name](config, **kwargs)
 
 
@@ -253,10 +283,11 @@ def _make_hidden(name: str) -> Callable[..., ModelPolicy]:
     return make
 
 
-_MODE_ESTIMATED = frozenset({"jump-lq-hidden", "ism-hidden", "ism-lq-hidden"})
+_MODE_ESTIMATED = frozenset({"jump-lq-hidden", "jump-lqg-hidden", "ism-hidden", "ism-lq-hidden"})
 BASELINES.update({
     "jump-lq-hidden": "jump-lq driven by a causal mode estimate (HMM filter: output equation, ZOH "
                       "one-step residual, Markov prior); for observe_mode=False",
+    "jump-lqg-hidden": "jump-lqg driven by the same causal mode estimate; for observe_mode=False",
     "ism-hidden": "ism driven by the same causal mode estimate; for observe_mode=False",
     "ism-lq-hidden": "ism-lq driven by the same causal mode estimate; for observe_mode=False",
 })

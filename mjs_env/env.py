@@ -82,6 +82,14 @@ class EnvConfig:
         ``"state"`` or ``"output"`` (see :class:`MJSISMEnv`).
     observe_mode : bool
         Whether the one-hot mode ends the observation.
+    e_scale : float
+        Error scale of the reward, ``c = (e / e_scale)^2 + r_u (u / u_max)^2`` (part of the task's
+        published cost, so a designer may use it; the policies never read ``info``).
+    r_u : float
+        Input weight of the reward.
+    rate_scale_range : (float, float) or None
+        The env's per-episode factor on the generator, ``Pi`` times ``U(low, high)`` (None: 1). The
+        ``plant`` keeps the nominal ``Pi``; a design may use the task's switching statistics from here.
     """
 
     plant: MJSPlant
@@ -90,6 +98,9 @@ class EnvConfig:
     obs_scale: float
     observation: str
     observe_mode: bool
+    e_scale: float = 10.0
+    r_u: float = 0.01
+    rate_scale_range: tuple[float, float] | None = None
 
     def obs_slices(self) -> dict[str, slice]:
         """Named slices of the observation vector."""
@@ -151,7 +162,7 @@ class EnvSettings:
     def config(self) -> EnvConfig:
         """The :class:`EnvConfig` a model-based policy reads."""
         return EnvConfig(self.plant, self.dt, self.u_max, self.obs_scale, self.observation,
-                         self.observe_mode)
+                         self.observe_mode, self.e_scale, self.r_u, self.rate_scale_range)
 
     @property
     def randomized_start(self) -> bool:

@@ -1,0 +1,77 @@
+"""Choose the free parameters of ``jump-lqg`` on the validation seeds (never the test seeds).
+
+One parameter at a time around :data:`baselines.lqg.LQG_DEFAULTS` (and the policy's ``at_jump`` and
+``sigma_prior``), each candidate scored on every scenario by its mean cost over the validation seeds,
+relative to ``jump-lq`` on the same seeds; the score of a candidate is the geometric mean of those
+ratios over the scenarios. Prints one row per candidate::
+
+    python -m benchmarks.lqg_tuning --seeds 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from baselines.registry import make_baseline
+from benchmarks.scenarios import episode_cost, get_scenario
+from mjs_env.protocol import VALIDATION_SEEDS
+
+__all__ = ["CANDIDATES", "SCENARIOS", "score"]
+
+SCENARIOS = ("default", "fast-switching", "perturbed-plant", "disturbance-dominant", "disturbance-switching")
+CANDIDATES: dict[str, tuple[Any, ...]] = {
+    "r_scale": (1.0, 10.0),
+    "rates": ("auto", "task", "nominal"),
+    "xi_weight": (1e-6, 1e-4, 1e-2),
+    "q_x": (1e-4, 1e-3, 1e-2, 1e-1),
+    "q_sigma": (1e-3, 1e-2, 1e-1),
+    "q_d": (0.1, 1.0, 5.0),
+    "r_meas": (1e-6, 1e-5, 1e-4),
+    "at_jump": ("predict", "update"),
+    "sigma_prior": ("nominal", "zero"),
+}
+_POLICY_KEYS = ("at_jump", "sigma_prior")
+
+
+def score(options: dict[str, Any], scenarios: Sequence[str], seeds: Sequence[int],
+          baseline: dict[str, float]) -> dict[str, float]:
+    """Cost ratio to ``baseline`` (mean cost per scenario) of ``jump-lqg`` with ``options``."""
+    design = {k: v for k, v in options.items() if k not in _POLICY_KEYS}
+    policy = {k: v for k, v in options.items() if k in _POLICY_KEYS}
+    out: dict[str, float] = {}
+    for name in scenarios:
+        sc = get_scenario(name)
+        pol = make_baseline("jump-lqg", sc.policy_config(), design=design, **policy)
+        out[name] = float(np.mean([episode_cost(pol, sc, s) for s in seeds])) / baseline[name]
+    out["geomean"] = math.exp(float(np.mean([math.log(out[n]) for n in scenarios])))
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning", description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=10, help="validation seeds per scenario (default 10)")
+    parser.add_argument("--scenario", action="append", help="scenario, repeatable (default: five)")
+    args = parser.parse_args(argv)
+    scenarios = args.scenario or list(SCENARIOS)
+    seeds = [VALIDATION_SEEDS.start + k for k in range(args.seeds)]
+    baseline = {}
+    for name in scenarios:
+        sc = get_scenario(name)
+        pol = make_baseline("jump-lq", sc.policy_config())
+        baseline[name] = float(np.mean([episode_cost(pol, sc, s) for s in seeds]))
+    print("parameter      value     " + "  ".join(f"{n[:12]:>12}" for n in scenarios) + "       geomean")
+    for key, values in CANDIDATES.items():
+        for value in values:
+            r = score({key: value}, scenarios, seeds, baseline)
+            print(f"{key:<14} {value!s:<9} " + "  ".join(f"{r[n]:12.4g}" for n in scenarios)
+                  + f"  {r['geomean']:12.4g}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
