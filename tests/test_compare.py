@@ -857,17 +857,19 @@ def test_json_layout_is_todays(tmp_path: Path) -> None:
     ran = [*head, "episodes", "diverged", "divergence_rate", "diverged_seeds",
            *[f"{m}_{s}" for m in METRICS for s in ("mean", "std", "ci95", "n")],
            "mean_abs_e_after_transient", "peak_abs_u", "cost_ratio_vs_expert", "cost_ratio_vs_expert_ci95"]
+    # Keys added later come last, so every older key keeps its place (the gap split's only with gap=True).
+    added = ["saturated", "saturated_time_s", "saturated_fraction"]
     assert list(by[("zero", "default")]) == [
-        *ran, *[f"{m}_diff_vs_expert_{s}" for m in paired for s in ("mean", "ci95")], "paired_vs_expert"]
+        *ran, *[f"{m}_diff_vs_expert_{s}" for m in paired for s in ("mean", "ci95")], "paired_vs_expert", *added]
     assert list(by[("zero", "default")]["paired_vs_expert"]) == paired
     assert list(by[("needs", "mode-hidden")]) == [
         *head, "episodes", "diverged", "return_mean", "iae_mean", "iae_ci95", "mean_abs_e_after_transient",
-        "peak_abs_u", "cost_ratio_vs_expert"]
+        "peak_abs_u", "cost_ratio_vs_expert", *added]
     # The reference n/a in a scenario: no paired keys, a note instead.
     comp = run(("needs=test_compare:make_needs_mode", "zero=test_compare:make_zero"),
                scenarios=("mode-hidden",), seeds=2, steps=30)
     zero = next(r for r in comp.results if r["policy"] == "zero")
-    assert list(zero) == [*ran, "reference_note"] and zero["cost_ratio_vs_expert"] is None
+    assert list(zero) == [*ran, "reference_note", *added] and zero["cost_ratio_vs_expert"] is None
     assert list(comp.episodes[0])[:4] == ["policy", "scenario", "seed", "end"]
 
 

@@ -14,12 +14,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from benchmarks.compare.records import EpisodeRecord, PolicyResult, Stat
+from benchmarks.compare.saturation import row_saturation, saturation_note
 from benchmarks.compare.tasks import TaskResult
-from benchmarks.metrics import METRICS, Trace, bootstrap_ratio_ci, paired_difference, summarize
+from benchmarks.metrics import METRICS, MetricOptions, Trace, bootstrap_ratio_ci, paired_difference, summarize
 from benchmarks.policies import PolicySpec
 from benchmarks.scenarios import Scenario
 
-__all__ = ["PAIRED_METRICS", "add_cost_ratios", "aggregate"]
+__all__ = ["PAIRED_METRICS", "add_cost_ratios", "aggregate", "episode_costs", "paired_cost_ratio"]
 
 # Metrics whose per-seed differences against the reference are reported; the cost split into the
 # windows after mode jumps and the rest joins where benchmarks.metrics defines it.
@@ -40,8 +41,16 @@ def aggregate(
     scenarios: Sequence[Scenario],
     seeds: Sequence[int],
     reference: str,
+    options: MetricOptions | None = None,
 ) -> tuple[list[PolicyResult], list[EpisodeRecord], dict[tuple[str, str], dict[int, Trace]]]:
-    """Per (policy, scenario) records with paired differences against ``reference``; episode records."""
+    """Per (policy, scenario) records with paired differences against ``reference``; episode records.
+
+    A row whose input sits at its limit more than
+    :data:`~benchmarks.compare.saturation.SATURATED_FRACTION` of the time after the transient
+    (``options.transient``) gets status ``"ok (saturated)"`` (a row with some diverged episodes keeps
+    ``"ok (some diverged)"``) and the time at the limit as its reason.
+    """
+    options = options or MetricOptions()
     by_key: dict[tuple[str, str], list[TaskResult]] = {}
     for r in done:
         by_key.setdefault((r.policy, r.scenario), []).append(r)
@@ -94,6 +103,14 @@ def aggregate(
             if n_div:
                 rec.status = "diverged" if n_div == len(seed_rows) else "ok (some diverged)"
             rec.metrics = {name: Stat.of(s) for name, s in summarize(seed_rows).items()}
+            rec.saturated_time_s, rec.saturated_fraction = row_saturation(seed_rows)
+            note = saturation_note(rec.saturated_time_s, rec.saturated_fraction, rec.episodes - n_div,
+                                   options)
+            rec.saturated = note is not None
+            if note is not None:
+                rec.reason = note
+                if rec.status == "ok":
+                    rec.status = "ok (saturated)"
             ok_peaks = [m["peak_abs_u"] for m in seed_rows if not m["diverged"]]
             rec.peak_abs_u = max(ok_peaks) if ok_peaks else math.nan
             if ref_ok:
@@ -109,6 +126,30 @@ def aggregate(
     return results, episodes, traces
 
 
+def episode_costs(episodes: Sequence[EpisodeRecord]) -> dict[tuple[str, str], dict[int, float]]:
+    """``(policy, scenario) -> {seed: cost}`` of every episode (the divergence penalty included)."""
+    cost: dict[tuple[str, str], dict[int, float]] = {}
+    for ep in episodes:
+        cost.setdefault((ep.policy, ep.scenario), {})[ep.seed] = ep.value("cost")
+    return cost
+
+
+def paired_cost_ratio(mine: dict[int, float] | None, ref: dict[int, float] | None
+                      ) -> tuple[float | None, list[float] | None]:
+    """Mean cost / mean reference cost over the same seeds, with its paired bootstrap 95% interval.
+
+    ``mine`` and ``ref`` map seed -> cost; (None, None) when either is missing or their seeds differ;
+    the ratio is nan when the reference's mean cost is not > 0.
+    """
+    if not mine or not ref or set(mine) != set(ref):
+        return None, None
+    seeds = sorted(mine)
+    a = _finite_or_nan([mine[s] for s in seeds])
+    b = _finite_or_nan([ref[s] for s in seeds])
+    ref_mean = float(np.mean(b))
+    return (float(np.mean(a)) / ref_mean if ref_mean > 0 else math.nan), bootstrap_ratio_ci(a, b)
+
+
 def add_cost_ratios(results: list[PolicyResult], episodes: list[EpisodeRecord], other: str) -> None:
     """Add the cost ratio against ``other`` (and its bootstrap interval) to every record, paired on seeds.
 
@@ -116,20 +157,10 @@ def add_cost_ratios(results: list[PolicyResult], episodes: list[EpisodeRecord], 
     so a user also wants to know how far a policy is from the jump-aware LQ optimum on the same seeds.
     Records of scenarios where ``other`` did not run get None.
     """
-    cost: dict[tuple[str, str], dict[int, float]] = {}
-    for ep in episodes:
-        cost.setdefault((ep.policy, ep.scenario), {})[ep.seed] = ep.value("cost")
+    cost = episode_costs(episodes)
     for rec in results:
         if rec.ratio_vs is None:
             rec.ratio_vs, rec.ratio_vs_ci95 = {}, {}
         assert rec.ratio_vs_ci95 is not None
-        mine, ref = cost.get((rec.policy, rec.scenario)), cost.get((other, rec.scenario))
-        if not mine or not ref or set(mine) != set(ref):
-            rec.ratio_vs[other], rec.ratio_vs_ci95[other] = None, None
-            continue
-        seeds = sorted(mine)
-        a = _finite_or_nan([mine[s] for s in seeds])
-        b = _finite_or_nan([ref[s] for s in seeds])
-        ref_mean = float(np.mean(b))
-        rec.ratio_vs[other] = float(np.mean(a)) / ref_mean if ref_mean > 0 else math.nan
-        rec.ratio_vs_ci95[other] = bootstrap_ratio_ci(a, b)
+        rec.ratio_vs[other], rec.ratio_vs_ci95[other] = paired_cost_ratio(
+            cost.get((rec.policy, rec.scenario)), cost.get((other, rec.scenario)))

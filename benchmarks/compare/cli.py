@@ -72,6 +72,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
                         help="a listed policy to report cost ratios against as well, repeatable "
                              "(JSON key cost_ratio_vs; default: jump-lq where it is listed)")
+    parser.add_argument("--gap", action=argparse.BooleanOptionalAction, default=False,
+                        help="split each policy's distance to hindsight into its design gap (cost / the "
+                             "scenario's causal yardstick) and the information gap (yardstick / hindsight); "
+                             "adds the yardstick and hindsight where not named (JSON keys "
+                             "ratio_to_yardstick, ratio_to_hindsight, gap_split). Off by default: hindsight "
+                             "solves one QP per episode, which roughly doubles the default run")
     parser.add_argument("--scenario", action="append", default=None, metavar="NAME",
                         help=f"scenario, repeatable, or 'all': {', '.join(SCENARIOS)} (default: default, "
                              "or only the --scenario-file ones when files are given)")
@@ -337,7 +343,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers")
     comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
-                   progress=not args.no_progress, env=args.env, also_vs=others)
+                   progress=not args.no_progress, env=args.env, also_vs=others,
+                   gap=bool(getattr(args, "gap", False)))
     comp.notes.extend([*warnings, *notes])
     meta = metadata(comp, argv=getattr(args, "argv", None))
     print(console_table(comp))
@@ -353,7 +360,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for rec in comp.failed:
         print(f"error: policy {rec.policy!r} in scenario {rec.scenario!r} failed: {rec.reason}",
               file=sys.stderr)
-    return {"results": comp.results, "meta": meta, "files": [str(f) for f in files]}
+    out_json: dict[str, Any] = {"results": comp.results, "meta": meta, "files": [str(f) for f in files]}
+    if comp.gap_split is not None:
+        out_json["gap_split"] = comp.gaps
+    return out_json
 
 
 def exit_code(result: dict[str, Any]) -> int:

@@ -17,7 +17,7 @@ from benchmarks.metrics import MetricOptions, Trace
 from benchmarks.policies import PolicySpec
 from benchmarks.scenarios import Scenario
 
-__all__ = ["Comparison", "EpisodeRecord", "PolicyResult", "Stat"]
+__all__ = ["Comparison", "EpisodeRecord", "GapRatios", "GapSplit", "PolicyResult", "Stat"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,71 @@ class Stat:
         return {"mean": self.mean, "std": self.std, "ci95": list(self.ci95), "n": self.n}
 
 
+@dataclass(frozen=True)
+class GapRatios:
+    """One row's cost against its scenario's causal yardstick and against hindsight (the gap split).
+
+    Attributes
+    ----------
+    to_yardstick, to_yardstick_ci95 : float or None, list or None
+        Mean cost / mean cost of the scenario's yardstick on the same seeds (the policy's *design gap*),
+        with its paired bootstrap 95% interval; None where either did not run.
+    to_hindsight, to_hindsight_ci95 : float or None, list or None
+        Mean cost / mean cost of ``hindsight`` on the same seeds: ``to_yardstick`` times the scenario's
+        information gap (exactly, the means being over the same seeds).
+    """
+
+    to_yardstick: float | None = None
+    to_yardstick_ci95: list[float] | None = None
+    to_hindsight: float | None = None
+    to_hindsight_ci95: list[float] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ratio_to_yardstick": self.to_yardstick, "ratio_to_yardstick_ci95": self.to_yardstick_ci95,
+                "ratio_to_hindsight": self.to_hindsight, "ratio_to_hindsight_ci95": self.to_hindsight_ci95}
+
+
+@dataclass
+class GapSplit:
+    """The gap split of one scenario: policy / hindsight = design gap x information gap.
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario name.
+    yardstick, hindsight : str
+        Labels of the rows used as the causal yardstick (``benchmarks.yardsticks.yardstick_for`` of the
+        scenario's nominal config) and as the clairvoyant bound.
+    yardstick_cost, hindsight_cost : float or None
+        Their mean cost over the seeds (None where that row did not run).
+    information_gap, information_gap_ci95 : float or None, list or None
+        ``yardstick_cost / hindsight_cost`` with its paired bootstrap interval: what knowing the future
+        is worth to the yardstick (an upper bound on what it is worth to the best causal policy, which
+        no causal policy can close; a better causal design would shrink the rest).
+    design_gap : dict
+        Policy label -> its cost / ``yardstick_cost`` (``GapRatios.to_yardstick``), None where n/a.
+    note : str
+        Why the split is missing or partial ("" otherwise).
+    """
+
+    scenario: str
+    yardstick: str
+    hindsight: str
+    yardstick_cost: float | None = None
+    hindsight_cost: float | None = None
+    information_gap: float | None = None
+    information_gap_ci95: list[float] | None = None
+    design_gap: dict[str, float | None] = field(default_factory=dict)
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The public layout of one ``gap_split`` entry."""
+        return {"scenario": self.scenario, "yardstick": self.yardstick, "hindsight": self.hindsight,
+                "yardstick_cost": self.yardstick_cost, "hindsight_cost": self.hindsight_cost,
+                "information_gap": self.information_gap, "information_gap_ci95": self.information_gap_ci95,
+                "design_gap": dict(self.design_gap), "note": self.note}
+
+
 @dataclass
 class PolicyResult:
     """One policy in one scenario.
@@ -47,9 +112,11 @@ class PolicyResult:
     policy, scenario, kind, spec : str
         Label, scenario name, spec kind and target.
     status : str
-        ``"ok"``, ``"ok (some diverged)"``, ``"diverged"``, ``"n/a"`` (does not apply) or ``"error"``.
+        ``"ok"``, ``"ok (saturated)"`` (input at its limit more than
+        :data:`~benchmarks.compare.saturation.SATURATED_FRACTION` of the time after the transient),
+        ``"ok (some diverged)"``, ``"diverged"``, ``"n/a"`` (does not apply) or ``"error"``.
     reason : str
-        Why it is n/a or an error ("" otherwise).
+        Why it is n/a, an error or saturated ("" otherwise).
     episodes : int
         Episodes run (0 when it did not run).
     diverged_seeds : list of int
@@ -65,6 +132,15 @@ class PolicyResult:
         the reference did not run in this scenario (``reference_note`` says why).
     ratio_vs, ratio_vs_ci95 : dict or None
         Cost ratios against the ``also_vs`` policies (None: none were asked for).
+    saturated : bool or None
+        Whether the input sat at its limit more than the threshold fraction of the time after the
+        transient (mean over the non-diverged episodes; also for a row with some diverged episodes,
+        whose status stays ``"ok (some diverged)"``). None where it did not run.
+    saturated_time_s, saturated_fraction : float or None
+        Time at the limit after the transient, s, and its fraction of that time, means over the
+        non-diverged episodes (:mod:`benchmarks.compare.saturation`).
+    gap : GapRatios or None
+        The row's ratios to the yardstick and to hindsight (None: no gap split was asked for).
     """
 
     policy: str
@@ -83,6 +159,10 @@ class PolicyResult:
     reference_note: str | None = None
     ratio_vs: dict[str, float | None] | None = None
     ratio_vs_ci95: dict[str, list[float] | None] | None = None
+    saturated: bool | None = None
+    saturated_time_s: float | None = None
+    saturated_fraction: float | None = None
+    gap: GapRatios | None = None
 
     @property
     def ran(self) -> bool:
@@ -141,6 +221,11 @@ class PolicyResult:
         if self.ratio_vs is not None:
             d["cost_ratio_vs"] = dict(self.ratio_vs)
             d["cost_ratio_vs_ci95"] = dict(self.ratio_vs_ci95 or {})
+        d["saturated"] = self.saturated
+        d["saturated_time_s"] = self.saturated_time_s
+        d["saturated_fraction"] = self.saturated_fraction
+        if self.gap is not None:
+            d.update(self.gap.to_dict())
         return d
 
 
@@ -186,10 +271,16 @@ class Comparison:
     elapsed_s: float
     notes: list[str]
     secondary: list[str] = field(default_factory=list)  # policies of the extra cost_ratio_vs columns
+    gap_split: list[GapSplit] | None = None  # one per scenario; None: no gap split was asked for
 
     @property
     def results(self) -> list[dict[str, Any]]:
         return [r.to_dict() for r in self.records]
+
+    @property
+    def gaps(self) -> list[dict[str, Any]] | None:
+        """The public layout of :attr:`gap_split` (the ``gap_split`` key of the JSON), or None."""
+        return None if self.gap_split is None else [g.to_dict() for g in self.gap_split]
 
     @property
     def episodes(self) -> list[dict[str, Any]]:

@@ -40,11 +40,13 @@ from mjs_env.jsonio import read_json, write_json
 
 __all__ = [
     "FIXED_FILES",
+    "GAP_COLUMNS",
     "TABLE2_COLUMNS",
     "TABLE_COLUMNS",
     "Column",
     "console_table",
     "fmt",
+    "gap_lines",
     "metadata",
     "output_files",
     "plot_boxplots",
@@ -139,18 +141,29 @@ def _ratio_vs(other: str) -> Column:
                   lambda r: (r.ratio_vs_ci95 or {}).get(other))
 
 
+# The gap split's columns (compare(..., gap=True)): the design gap and the distance to hindsight.
+GAP_COLUMNS: list[Column] = [
+    Column("cost/yardstick", lambda r: r.gap.to_yardstick if r.gap else None,
+           lambda r: r.gap.to_yardstick_ci95 if r.gap else None),
+    Column("cost/hindsight", lambda r: r.gap.to_hindsight if r.gap else None,
+           lambda r: r.gap.to_hindsight_ci95 if r.gap else None),
+]
+
+
 def table_columns(comp: Comparison, second: bool = False) -> list[Column]:
     """The columns of a scenario's first (or ``second``) table for this comparison.
 
-    The first gets one ``cost/<policy>`` column per ``also_vs`` policy after ``cost/ref``; the
-    observer column of the second names its window (``h RMS t>=2s``).
+    The first gets one ``cost/<policy>`` column per ``also_vs`` policy after ``cost/ref``, then the
+    gap split's ``cost/yardstick`` and ``cost/hindsight`` where the comparison has one; the observer
+    column of the second names its window (``h RMS t>=2s``).
     """
     if second:
         window = f"h RMS t>={comp.options.transient:g}s"
         return [dataclasses.replace(c, header=window) if c.header == "h RMS t>=Ttr" else c
                 for c in TABLE2_COLUMNS]
     at = [c.header for c in TABLE_COLUMNS].index("cost/ref") + 1
-    return [*TABLE_COLUMNS[:at], *(_ratio_vs(o) for o in comp.secondary), *TABLE_COLUMNS[at:]]
+    gap = GAP_COLUMNS if comp.gap_split is not None else []
+    return [*TABLE_COLUMNS[:at], *(_ratio_vs(o) for o in comp.secondary), *gap, *TABLE_COLUMNS[at:]]
 
 
 def table_rows(comp: Comparison, scenario: str, second: bool = False) -> list[list[str]]:
@@ -186,6 +199,20 @@ def _caption(comp: Comparison, scenario: str) -> str:
     return f"scenario {scenario}: {desc}"
 
 
+def gap_lines(comp: Comparison, scenario: str) -> list[str]:
+    """The gap split of one scenario in words (empty without a gap split)."""
+    split = next((g for g in comp.gap_split or [] if g.scenario == scenario), None)
+    if split is None:
+        return []
+    if split.information_gap is None:
+        return [f"gap split: n/a ({split.note or 'the yardstick or hindsight did not run'})"]
+    return [f"gap split: yardstick {split.yardstick!r} cost {fmt(split.yardstick_cost)}, {split.hindsight!r} "
+            f"cost {fmt(split.hindsight_cost)}: information gap (yardstick/hindsight) "
+            f"{fmt(split.information_gap)}{_ci(split.information_gap_ci95)}: what knowing the future is "
+            "worth to the yardstick (an upper bound on its worth to the best causal policy)",
+            "  a row's cost/yardstick is its design gap; cost/hindsight = design gap x information gap"]
+
+
 def console_table(comp: Comparison) -> str:
     """Plain-text tables, one per scenario, with notes on policies that do not apply."""
     out = [_legend(comp), ""]
@@ -205,9 +232,13 @@ def console_table(comp: Comparison) -> str:
                 out.append(f"  {rec.policy}: could not be built: {rec.reason}")
             if rec.diverged:
                 out.append(f"  {rec.policy}: diverged on {rec.diverged}/{rec.episodes} episodes (seeds "
-                           f"{rec.diverged_seeds[:10]}{'...' if rec.diverged > 10 else ''})")
+                           f"{rec.diverged_seeds[:10]}{'...' if rec.diverged > 10 else ''}); its cost split "
+                           f"is over the other {rec.episodes - rec.diverged} and does not add up to its cost")
+            if rec.saturated:
+                out.append(f"  {rec.policy}: saturated: {rec.reason}")
         notes = {r.reference_note for r in comp.records if r.scenario == sc.name and r.reference_note}
         out += [f"  {n}; no ratios or paired differences" for n in sorted(notes)]
+        out += ["  " + line for line in gap_lines(comp, sc.name)]
         out.append("")
     return "\n".join(out)
 
@@ -232,6 +263,9 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
             if r.scenario == sc.name and r.status in ("n/a", "error"):
                 what = "not applicable" if r.status == "n/a" else "could not be built"
                 lines.append(f"- `{r.policy}`: {what}: {r.reason}")
+            if r.scenario == sc.name and r.saturated:
+                lines.append(f"- `{r.policy}`: saturated: {r.reason}")
+        lines += [f"- {line.strip()}" for line in gap_lines(comp, sc.name)]
         lines += ["", "All metrics, mean +- std over seeds (diverged episodes excluded except for cost):", ""]
         lines.append("| metric | unit | " + " | ".join(r.policy for r in entries) + " |")
         lines.append("|---|---|" + "---|" * len(entries))
@@ -316,12 +350,17 @@ def metadata(comp: Comparison, argv: Sequence[str] | None = None) -> dict[str, A
                      "with the same t-interval; cost ratio: paired percentile bootstrap, 2000 resamples, "
                      "seed 0",
         "elapsed_s": comp.elapsed_s,
+        "gap_split": comp.gap_split is not None,
         "notes": list(comp.notes),
     }
 
 
 def write_results_json(path: Path, comp: Comparison, meta: dict[str, Any]) -> Path:
-    return write_json(path, {"results": comp.results, "meta": meta, "episodes": comp.episodes}, force=True)
+    """``{"results", "meta", "episodes"}``, and ``"gap_split"`` when the comparison has one."""
+    data: dict[str, Any] = {"results": comp.results, "meta": meta, "episodes": comp.episodes}
+    if comp.gap_split is not None:
+        data["gap_split"] = comp.gaps
+    return write_json(path, data, force=True)
 
 
 # The files every comparison writes; the figures are per scenario (output_files).

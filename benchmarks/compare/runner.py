@@ -22,6 +22,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from benchmarks.compare.aggregation import add_cost_ratios, aggregate
+from benchmarks.compare.gap import gap_policies, split_gaps
 from benchmarks.compare.records import Comparison
 from benchmarks.compare.tasks import (
     ENV_BACKENDS,
@@ -134,6 +135,7 @@ def compare(
     progress: bool = True,
     env: str = "single",
     also_vs: Sequence[str] = (),
+    gap: bool = False,
 ) -> Comparison:
     """Run every policy on every scenario and seed, and aggregate against ``reference`` (a label).
 
@@ -142,13 +144,16 @@ def compare(
     run: ``"single"`` (one ``gym.make`` env per episode), ``"vector"`` or ``"vector-bitwise"`` (one
     :class:`mjs_env.vector.MJSISMVectorEnv` per batch; the bitwise mode gives results identical to
     ``"single"``, the default batched mode equal to rounding). ``also_vs``: labels of policies to
-    report paired cost ratios against as well (:func:`add_cost_ratios`).
+    report paired cost ratios against as well (:func:`add_cost_ratios`). ``gap``: also run each
+    scenario's causal yardstick and ``hindsight`` where they are not among ``policies`` (added last),
+    and split every row's distance to hindsight into its design gap and the scenario's information
+    gap (:mod:`benchmarks.compare.gap`; ``Comparison.gap_split``).
 
     Raises
     ------
     ValueError
-        Bad sizes, negative or repeated seeds, repeated scenario names, or a reference that is not
-        among the policies.
+        Bad sizes, negative or repeated seeds, repeated scenario names, a reference that is not
+        among the policies, or (with ``gap``) a yardstick or ``hindsight`` that cannot be added.
     """
     options = options or MetricOptions()
     if workers < 1:
@@ -159,6 +164,13 @@ def compare(
         raise ValueError(f"env: expected one of {ENV_BACKENDS}, got {env!r}")
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise ValueError(f"scenarios: expected distinct names, got {names}")
+    yardsticks: dict[str, str] = {}
+    hindsight = ""
+    if gap:
+        policies, yardsticks, hindsight = gap_policies(policies, scenarios)
     labels = [p.label for p in policies]
     if len(set(labels)) != len(labels):
         raise ValueError(f"policies: expected distinct labels, got {labels} (name them with LABEL=SPEC)")
@@ -167,9 +179,6 @@ def compare(
     for other in also_vs:
         if other not in labels:
             raise ValueError(f"also_vs {other!r}: expected one of the compared policies {labels}")
-    names = [s.name for s in scenarios]
-    if len(set(names)) != len(names):
-        raise ValueError(f"scenarios: expected distinct names, got {names}")
     seeds = [int(s) for s in seeds]
     if min(seeds) < 0:
         raise ValueError(f"seeds: expected ints >= 0 (episode seeds), got {min(seeds)}")
@@ -192,11 +201,12 @@ def compare(
     finally:
         bar.close()
     elapsed = time.perf_counter() - t0
-    results, episodes, traces = aggregate(done, policies, scenarios, seeds, reference)
+    results, episodes, traces = aggregate(done, policies, scenarios, seeds, reference, options)
     for other in also_vs:
         add_cost_ratios(results, episodes, other)
+    splits = split_gaps(results, episodes, yardsticks, hindsight) if gap else None
     return Comparison(list(policies), reference, list(scenarios), seeds, options, results, episodes,
-                      traces, elapsed, [], list(also_vs))
+                      traces, elapsed, [], list(also_vs), splits)
 
 
 class _NoBar:

@@ -28,6 +28,7 @@ from benchmarks.compare.rollouts import (
     rollout_vector,
     scenario_key,
 )
+from benchmarks.compare.saturation import episode_saturation
 from benchmarks.metrics import MetricOptions, Trace, episode_metrics
 from benchmarks.policies import PolicyLoadError, PolicyNotApplicable, PolicySpec, build_policy
 from benchmarks.scenarios import Scenario, get_scenario
@@ -136,7 +137,11 @@ def _scenario_of(task: Task) -> Scenario:
 
 
 def run_task(task: Task) -> TaskResult:
-    """Run one task; a policy that does not apply to the scenario gives status ``"n/a"``."""
+    """Run one task; a policy that does not apply to the scenario gives status ``"n/a"``.
+
+    Each episode's metrics are those of :func:`benchmarks.metrics.episode_metrics` plus the time at the
+    actuator limit after the transient (:func:`benchmarks.compare.saturation.episode_saturation`).
+    """
     scenario = _scenario_of(task)
     label, name = task.policy.label, scenario.name
     proto = _prototype(task.policy, scenario)
@@ -159,7 +164,7 @@ def run_task(task: Task) -> TaskResult:
         return TaskResult(label, name, task.seeds, status, str(exc))
     res = TaskResult(label, name, task.seeds, "ok")
     for seed, tr in zip(task.seeds, traces, strict=True):
-        res.metrics.append(episode_metrics(tr, task.options))
+        res.metrics.append({**episode_metrics(tr, task.options), **episode_saturation(tr, task.options)})
         res.reasons.append(tr.reason)
         if seed in task.keep_traces:
             res.traces[seed] = tr
