@@ -162,11 +162,16 @@ def test_the_gap_split_calls_yardstick_for_and_reuses_named_policies(monkeypatch
     assert [p.label for p in pols] == ["zero", "ism-lq", "hindsight"] and ys == {"default": "ism-lq"}
 
 
-def test_the_gap_split_refuses_a_label_it_must_add() -> None:
-    with pytest.raises(ValueError, match=r"the yardstick 'jump-lq' must be added, but the label 'jump-lq' "
-                                         r"already names callable 'test_compare:make_zero'"):
+def test_the_gap_split_refuses_a_label_it_must_add(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    message = r"the yardstick 'jump-lq' must be added, but the label 'jump-lq' already names callable"
+    with pytest.raises(ValueError, match=message + r" 'test_compare:make_zero'"):
         compare(specs("jump-lq=test_compare:make_zero"), [get_scenario("default")], SEEDS, "jump-lq",
                 max_steps=20, progress=False, workers=1, gap=True)
+    argv = ["compare", "jump-lq=test_compare:make_zero", "--gap", "--seeds", "1", "--max-steps", "20",
+            "--no-progress", "--out", str(tmp_path / "c")]
+    assert cli_main(argv) == 2  # refused before anything runs
+    out = capsys.readouterr()
+    assert "comparing" not in out.out and "gap split: the yardstick 'jump-lq' must be added" in out.err
 
 
 def test_the_gap_split_where_the_yardstick_does_not_apply(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -25,6 +25,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from benchmarks.compare.gap import gap_policies
 from benchmarks.compare.report import (
     console_table,
     metadata,
@@ -320,6 +321,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for other in others:
         if other not in labels:
             raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
+    if getattr(args, "gap", False):  # added here, so a clash fails before anything runs and is counted
+        specs = gap_policies(specs, scenarios)[0]
     warnings = check_seeds(args.seed0, args.seeds, specs, args.allow_training_seeds)
     seeds = list(range(args.seed0, args.seed0 + args.seeds))
     plot_seed = seeds[0] if args.plot_seed is None else args.plot_seed
