@@ -19,7 +19,9 @@ constraints; banded, so the interior-point solver Clarabel takes a fraction of a
 Its optimum is a lower bound on the unclipped cost of every policy, causal or not, on that episode:
 any policy's applied inputs satisfy the box and give the same affine error. The env's (clipped) cost of
 the hindsight inputs is at most the optimum and equals it when no step reaches ``c_max``. The gap between
-a causal policy and ``hindsight`` is the price of not knowing the future (DESIGN-NOTES 8). The model is
+a causal policy and ``hindsight`` is its design gap (policy / best causal) times the information gap (best
+causal / hindsight); only the second is the price of not knowing the future (DESIGN-NOTES 8;
+``mjs-ism compare --gap``, :mod:`benchmarks.compare.gap`). The model is
 the env's own plant (the perturbed one in ``perturbed-plant``), so the bound holds for the env as run.
 """
 

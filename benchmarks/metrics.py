@@ -12,7 +12,9 @@ An episode is recorded as a :class:`Trace`: the samples the env reports in ``inf
 * The cost splits by the step that incurs it (step ``k`` ends at ``t_k``): the transient (``t_k <=
   T_tr``), the window after a mode jump (``t_k > T_tr`` and ``0 <= t_k - t_j < jump_window`` for a
   step ``j`` that contains a jump, ``jump_window`` 0.5 s by default) and the rest. The three parts add
-  up to ``cost`` (to rounding); a divergence penalty goes to the part of the step that ended the episode.
+  up to ``cost`` per episode (to rounding); a divergence penalty goes to the part of the step that ended
+  the episode. Their means over seeds (:func:`summarize`) are over the episodes that did not diverge,
+  ``cost``'s over all of them, so the means add up only where none diverged.
 
 See ``docs/compare.md`` for every formula.
 """
