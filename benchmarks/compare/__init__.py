@@ -14,6 +14,8 @@ The package, one job per module:
   lockstep, the batched env, or one at a time for the hindsight reference);
 * :mod:`~benchmarks.compare.tasks`: picklable worker tasks and their per-process caches;
 * :mod:`~benchmarks.compare.aggregation`: summaries over seeds and paired differences;
+* :mod:`~benchmarks.compare.saturation`: time at the actuator limit after the transient, the flag;
+* :mod:`~benchmarks.compare.gap`: the gap split (design gap x information gap, ``gap=True``);
 * :mod:`~benchmarks.compare.records`: the typed results and their JSON layout;
 * :mod:`~benchmarks.compare.runner`: :func:`compare` (the worker pool);
 * :mod:`~benchmarks.compare.report`: tables, files and figures;
@@ -28,7 +30,7 @@ from __future__ import annotations
 from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggregate
 from benchmarks.compare.cli import DEFAULT_BASELINES, add_arguments, exit_code, run
 from benchmarks.compare.cli import _resolve_policies as _resolve_policies  # tests resolve the defaults
-from benchmarks.compare.records import Comparison, EpisodeRecord, PolicyResult, Stat
+from benchmarks.compare.records import Comparison, EpisodeRecord, GapRatios, GapSplit, PolicyResult, Stat
 from benchmarks.compare.rollouts import (
     ObservationShapeError,
     PolicyError,
@@ -48,6 +50,8 @@ __all__ = [
     "PAIRED_METRICS",
     "Comparison",
     "EpisodeRecord",
+    "GapRatios",
+    "GapSplit",
     "ObservationShapeError",
     "PolicyError",
     "PolicyResult",
