@@ -78,7 +78,7 @@ __all__ = ["LQGDesign", "LQGPolicy", "LQG_DEFAULTS", "NO_SWITCHING_JUMPS", "RATE
 LQG_DEFAULTS: dict[str, Any] = {
     "xi_weight": 1e-4,    # per second, on the integral of e (the reward does not see it)
     "r_scale": 1.0,       # input weight / the reward's r_u (> 1: gentler on the actuator, see the docs)
-    "q_x": 1e-3,          # process noise on x: model error the filter must not read as disturbance
+    "q_x": 0.1,           # process noise on x: model error the filter must not read as disturbance
     "q_sigma": 1e-2,      # process noise on the exosystem state
     "q_d": 1.0,           # random-walk step of d (held d jumps by O(amplitude) about once a second)
     "r_meas": 1e-5,       # measurement noise (the float32 rounding of the observation is ~1e-6)

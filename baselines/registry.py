@@ -13,7 +13,9 @@ name                   policy
 ``ism-printed``        the paper as printed (printed L_i, K_i, ``s(0) = F x_bar(0)``, sign law, ``omega``
                        continuous at jumps, ``omega(0) = 0``) but with the stable ``u1 = -K x_bar``
 ``ism-printed-literal`` the same with ``u1 = +K x_bar`` exactly as printed (diverges, ERRATA 13)
-``ism-lq``             ISM layer (corrected observer and surface) over the jump-aware LQ nominal control
+``ism-lq``             ISM layer (corrected observer and surface) over the ``jump-lq`` nominal: its gains
+                       and exact reference terms
+``ism-lq-ff``          the previous ``ism-lq``: the same layer over the ``jump-lq-ff`` nominal
 ``jump-lq``            jump-aware LQ state feedback (coupled Riccati, sampled) + the exact reference
                        terms of the jump system (affine part of the value function), docs/jump-lq.md
 ``jump-lqg``           the causal yardstick: jump-aware LQ with the env's own weights on the plant extended
@@ -50,7 +52,10 @@ BASELINES: dict[str, str] = {
     "ism-printed": "the paper's ISM as printed (printed L_i, K_i, s(0)=F x(0), sign law, no observer "
                    "re-init) with the stable sign u1 = -K x_bar",
     "ism-printed-literal": "the paper's ISM exactly as printed, u1 = +K x_bar (diverges, ERRATA 13)",
-    "ism-lq": "ISM layer (corrected observer and surface) over the jump-aware LQ nominal control",
+    "ism-lq": "ISM layer (corrected observer and surface) over the jump-lq nominal (its gains and exact "
+              "reference terms)",
+    "ism-lq-ff": "the previous ism-lq: ISM layer over the jump-lq-ff nominal (first weights, steady-state "
+                 "feedforward)",
     "jump-lq": "jump-aware LQ state feedback (sampled coupled Riccati) with the exact reference terms "
                "of the jump system (affine part of the value function)",
     "jump-lqg": "the causal yardstick: jump-aware LQ with the env's own cost weights on the plant extended "
@@ -137,25 +142,43 @@ def _make_ism_printed(config: EnvConfig, literal: bool, **kw: Any) -> ModelPolic
 
 def _make_ism_lq(config: EnvConfig, synthesis: dict[str, Any] | None = None,
                  lq: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
+    """ISM over the ``jump-lq`` nominal: its gains and exact reference terms (``lq``: keywords of
+    :func:`baselines.riccati.jump_lq_tracking`, as ``jump-lq`` takes them)."""
+    from baselines.ism import ISMPolicy
+
+    L = _observer_gains(config, dict(synthesis or {}))
+    design, terms = _jump_lq_tracking(config, dict(lq or {}))
+    return ISMPolicy(config, L, design.K, feedforward=terms.N_ff, name="ism-lq", **kw)
+
+
+def _make_ism_lq_ff(config: EnvConfig, synthesis: dict[str, Any] | None = None,
+                    lq: dict[str, Any] | None = None, **kw: Any) -> ModelPolicy:
+    """The previous ``ism-lq``: ISM over the ``jump-lq-ff`` nominal (first weights, steady-state
+    feedforward)."""
     from baselines.ism import ISMPolicy
     from baselines.linear import reference_feedforward
 
     L = _observer_gains(config, dict(synthesis or {}))
-    design = _jump_lq(config, dict(lq or {}))
-    K = np.asarray(design.K)
-    return ISMPolicy(config, L, K, feedforward=reference_feedforward(config.plant, K), name="ism-lq", **kw)
+    K = np.asarray(_jump_lq(config, dict(lq or {})).K)
+    return ISMPolicy(config, L, K, feedforward=reference_feedforward(config.plant, K), name="ism-lq-ff",
+                     **kw)
+
+
+def _jump_lq_tracking(config: EnvConfig, lq: dict[str, Any]) -> Any:
+    from baselines.riccati import jump_lq_tracking
+
+    # u_max sets the input weight: it belongs to the cache key (the key already has plant and dt).
+    return _cached("jump_lq_tracking", config, {**lq, "u_max": config.u_max},
+                   lambda: jump_lq_tracking(config.plant, config.dt, config.u_max, **lq))
 
 
 def _make_jump_lq(config: EnvConfig, reference: str = "value", **lq: Any) -> ModelPolicy:
     from baselines.linear import REFERENCES, LinearPolicy
-    from baselines.riccati import jump_lq_tracking
     from mjs_env._checks import one_of
 
     if one_of("reference", reference, REFERENCES) == "feedforward":
         return _make_jump_lq_ff(config, **lq)
-    # u_max sets the input weight: it belongs to the cache key (the key already has plant and dt).
-    design, terms = _cached("jump_lq_tracking", config, {**lq, "u_max": config.u_max},
-                            lambda: jump_lq_tracking(config.plant, config.dt, config.u_max, **lq))
+    design, terms = _jump_lq_tracking(config, lq)
     return LinearPolicy(config, design.K, feedforward=terms.N_ff, name="jump-lq")
 
 
@@ -225,6 +248,7 @@ _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism-printed": lambda config, **kw: _make_ism_printed(config, literal=False, **kw),
     "ism-printed-literal": lambda config, **kw: _make_ism_printed(config, literal=True, **kw),
     "ism-lq": _make_ism_lq,
+    "ism-lq-ff": _make_ism_lq_ff,
     "jump-lq": _make_jump_lq,
     "jump-lqg": _make_jump_lqg,
     "jump-lq-ff": _make_jump_lq_ff,
@@ -250,7 +274,9 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
         ``unseen_jump_factor``, ...).
         ``ism-printed(-literal)``: :class:`~baselines.ism.ISMPolicy` keywords (override the printed
         choices). ``ism-lq``: ``synthesis=`` (observer LMI), ``lq=`` (for
-        :func:`baselines.riccati.jump_lq`) and ISMPolicy keywords. ``jump-lq``: ``reference="value"``
+        :func:`baselines.riccati.jump_lq_tracking`) and ISMPolicy keywords; ``ism-lq-ff`` the same with
+        ``lq=`` for :func:`baselines.riccati.jump_lq`. ``jump-lqg``: ``design=`` (``rates=`` and the
+        options of :func:`baselines.lqg.jump_lqg`) and :class:`baselines.lqg.LQGPolicy` keywords. ``jump-lq``: ``reference="value"``
         (default) or ``"feedforward"`` (= ``jump-lq-ff``) and the keywords of
         :func:`baselines.riccati.jump_lq_tracking` (``Q``, ``R``). ``jump-lq-ff``, ``lqr-per-mode``:
         keywords of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.

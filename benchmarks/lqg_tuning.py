@@ -6,6 +6,7 @@ relative to ``jump-lq`` on the same seeds; the score of a candidate is the geome
 ratios over the scenarios. Prints one row per candidate::
 
     python -m benchmarks.lqg_tuning --seeds 10
+    python -m benchmarks.lqg_tuning --seeds 10 --base q_x=0.1 --param q_sigma --param r_meas
 """
 
 from __future__ import annotations
@@ -28,10 +29,10 @@ CANDIDATES: dict[str, tuple[Any, ...]] = {
     "r_scale": (1.0, 10.0),
     "rates": ("auto", "task", "nominal"),
     "xi_weight": (1e-6, 1e-4, 1e-2),
-    "q_x": (1e-4, 1e-3, 1e-2, 1e-1),
-    "q_sigma": (1e-3, 1e-2, 1e-1),
+    "q_x": (1e-3, 1e-2, 1e-1, 0.3, 1.0),
+    "q_sigma": (1e-4, 1e-3, 1e-2, 1e-1),
     "q_d": (0.1, 1.0, 5.0),
-    "r_meas": (1e-6, 1e-5, 1e-4),
+    "r_meas": (1e-6, 1e-5, 1e-4, 1e-3),
     "at_jump": ("predict", "update"),
     "sigma_prior": ("nominal", "zero"),
 }
@@ -53,10 +54,21 @@ def score(options: dict[str, Any], scenarios: Sequence[str], seeds: Sequence[int
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning",
+                                     description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--seeds", type=int, default=10, help="validation seeds per scenario (default 10)")
     parser.add_argument("--scenario", action="append", help="scenario, repeatable (default: five)")
+    parser.add_argument("--base", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="options the candidates vary around (default: the shipped defaults)")
+    parser.add_argument("--param", action="append", choices=sorted(CANDIDATES),
+                        help="only these parameters, repeatable (default: all)")
     args = parser.parse_args(argv)
+    base: dict[str, Any] = {}
+    for item in args.base:
+        key, _, value = item.partition("=")
+        if key not in CANDIDATES or not value:
+            parser.error(f"--base: expected KEY=VALUE with KEY one of {sorted(CANDIDATES)}, got {item!r}")
+        base[key] = value if key in ("rates", *_POLICY_KEYS) else float(value)
     scenarios = args.scenario or list(SCENARIOS)
     seeds = [VALIDATION_SEEDS.start + k for k in range(args.seeds)]
     baseline = {}
@@ -66,8 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         baseline[name] = float(np.mean([episode_cost(pol, sc, s) for s in seeds]))
     print("parameter      value     " + "  ".join(f"{n[:12]:>12}" for n in scenarios) + "       geomean")
     for key, values in CANDIDATES.items():
+        if args.param and key not in args.param:
+            continue
         for value in values:
-            r = score({key: value}, scenarios, seeds, baseline)
+            r = score({**base, key: value}, scenarios, seeds, baseline)
             print(f"{key:<14} {value!s:<9} " + "  ".join(f"{r[n]:12.4g}" for n in scenarios)
                   + f"  {r['geomean']:12.4g}", flush=True)
     return 0

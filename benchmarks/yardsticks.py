@@ -2,8 +2,9 @@
 
 Every per-task ratio the suite and the gap split report is ``policy cost / yardstick cost`` on the same
 seeds (DESIGN-NOTES 10). The yardstick depends only on what the policy may read: where the mode is
-observed it is :data:`YARDSTICK`, where it is hidden :data:`YARDSTICK_HIDDEN` (the same controller driven
-by the causal mode estimate).
+observed it is :data:`YARDSTICK` (``jump-lqg``: the jump-aware LQ on the plant extended with its
+disturbance model, with a Kalman filter; docs/jump-lqg.md), where it is hidden :data:`YARDSTICK_HIDDEN`
+(the same controller driven by the causal mode estimate).
 """
 
 from __future__ import annotations
@@ -12,8 +13,8 @@ from mjs_env.env import EnvConfig
 
 __all__ = ["YARDSTICK", "YARDSTICK_HIDDEN", "yardstick_for"]
 
-YARDSTICK = "jump-lq"
-YARDSTICK_HIDDEN = "jump-lq-hidden"
+YARDSTICK = "jump-lqg"
+YARDSTICK_HIDDEN = "jump-lqg-hidden"
 
 
 def yardstick_for(config: EnvConfig) -> str:

@@ -25,6 +25,8 @@ from benchmarks.hindsight import HindsightPolicy
 from benchmarks.metrics import MetricOptions, Trace
 from benchmarks.policies import build_policy, parse_policy_spec
 from benchmarks.scenarios import Scenario, get_scenario
+from benchmarks.yardsticks import YARDSTICK as YS
+from benchmarks.yardsticks import YARDSTICK_HIDDEN as YS_HIDDEN
 from mjs_ism.cli import main as cli_main
 
 SEEDS = [1_000_000, 1_000_001]
@@ -122,11 +124,11 @@ def test_gap_split_ratios_against_direct_costs_and_the_hindsight_optimum() -> No
     steps, sc = 100, get_scenario("default")
     comp = compare(specs("gain=test_compare:make_gain"), [sc], SEEDS, "gain", max_steps=steps,
                    progress=False, workers=1, gap=True)
-    assert [p.label for p in comp.policies] == ["gain", "jump-lq", "hindsight"]  # added, last
+    assert [p.label for p in comp.policies] == ["gain", YS, "hindsight"]  # added, last
     cfg = sc.policy_config()
     cost = {name: np.mean([direct_episode(build_policy(parse_policy_spec(spec), cfg), sc, s, steps, 2.0)[0]
                            for s in SEEDS])
-            for name, spec in (("gain", "test_compare:make_gain"), ("jump-lq", "jump-lq"))}
+            for name, spec in (("gain", "test_compare:make_gain"), (YS, YS))}
     objectives = []
     for s in SEEDS:
         h = HindsightPolicy(cfg)
@@ -134,13 +136,13 @@ def test_gap_split_ratios_against_direct_costs_and_the_hindsight_optimum() -> No
         objectives.append(h.objective)
     cost["hindsight"] = float(np.mean(objectives))  # the QP optimum: the env cost to 1e-6 (docs)
     (split,) = comp.gap_split or []
-    assert (split.scenario, split.yardstick, split.hindsight, split.note) == ("default", "jump-lq", "hindsight", "")
-    assert split.yardstick_cost == pytest.approx(cost["jump-lq"], rel=1e-12)
+    assert (split.scenario, split.yardstick, split.hindsight, split.note) == ("default", YS, "hindsight", "")
+    assert split.yardstick_cost == pytest.approx(cost[YS], rel=1e-12)
     assert split.hindsight_cost == pytest.approx(cost["hindsight"], rel=1e-5)
-    assert split.information_gap == pytest.approx(cost["jump-lq"] / cost["hindsight"], rel=1e-5)
+    assert split.information_gap == pytest.approx(cost[YS] / cost["hindsight"], rel=1e-5)
     for rec in comp.records:
         assert rec.gap is not None
-        assert rec.gap.to_yardstick == pytest.approx(cost[rec.policy] / cost["jump-lq"], rel=1e-12)
+        assert rec.gap.to_yardstick == pytest.approx(cost[rec.policy] / cost[YS], rel=1e-12)
         assert rec.gap.to_hindsight == pytest.approx(cost[rec.policy] / cost["hindsight"], rel=1e-5)
         # policy / hindsight = design gap x information gap, exactly (means over the same seeds)
         assert rec.gap.to_hindsight == pytest.approx(rec.gap.to_yardstick * split.information_gap, rel=1e-12)
@@ -152,9 +154,9 @@ def test_gap_split_ratios_against_direct_costs_and_the_hindsight_optimum() -> No
 
 def test_the_gap_split_calls_yardstick_for_and_reuses_named_policies(monkeypatch: pytest.MonkeyPatch) -> None:
     scenarios = [get_scenario("default"), get_scenario("mode-hidden")]
-    pols, ys, hs = gap_policies(specs("Y=jump-lq", "H=hindsight"), scenarios)
-    assert [p.label for p in pols] == ["Y", "H", "jump-lq-hidden"] and hs == "H"
-    assert ys == {"default": "Y", "mode-hidden": "jump-lq-hidden"}
+    pols, ys, hs = gap_policies(specs(f"Y={YS}", "H=hindsight"), scenarios)
+    assert [p.label for p in pols] == ["Y", "H", YS_HIDDEN] and hs == "H"
+    assert ys == {"default": "Y", "mode-hidden": YS_HIDDEN}
     import benchmarks.compare.gap as gap
 
     monkeypatch.setattr(gap, "yardstick_for", lambda config: "ism-lq")  # the constant may change
@@ -163,15 +165,15 @@ def test_the_gap_split_calls_yardstick_for_and_reuses_named_policies(monkeypatch
 
 
 def test_the_gap_split_refuses_a_label_it_must_add(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    message = r"the yardstick 'jump-lq' must be added, but the label 'jump-lq' already names callable"
+    message = rf"the yardstick '{YS}' must be added, but the label '{YS}' already names callable"
     with pytest.raises(ValueError, match=message + r" 'test_compare:make_zero'"):
-        compare(specs("jump-lq=test_compare:make_zero"), [get_scenario("default")], SEEDS, "jump-lq",
+        compare(specs(f"{YS}=test_compare:make_zero"), [get_scenario("default")], SEEDS, YS,
                 max_steps=20, progress=False, workers=1, gap=True)
-    argv = ["compare", "jump-lq=test_compare:make_zero", "--gap", "--seeds", "1", "--max-steps", "20",
+    argv = ["compare", f"{YS}=test_compare:make_zero", "--gap", "--seeds", "1", "--max-steps", "20",
             "--no-progress", "--out", str(tmp_path / "c")]
     assert cli_main(argv) == 2  # refused before anything runs
     out = capsys.readouterr()
-    assert "comparing" not in out.out and "gap split: the yardstick 'jump-lq' must be added" in out.err
+    assert "comparing" not in out.out and f"gap split: the yardstick '{YS}' must be added" in out.err
 
 
 def test_the_gap_split_where_the_yardstick_does_not_apply(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -206,7 +208,7 @@ def test_cli_gap_keys_and_their_absence_by_default(tmp_path: Path, capsys: pytes
     assert set(split) == {"scenario", "yardstick", "hindsight", "yardstick_cost", "hindsight_cost",
                           "information_gap", "information_gap_ci95", "design_gap", "note"}
     by = {r["policy"]: r for r in data["results"]}
-    assert list(by) == ["zero", "jump-lq", "hindsight"]
+    assert list(by) == ["zero", YS, "hindsight"]
     for r in by.values():
         assert r["ratio_to_hindsight"] == pytest.approx(r["cost_mean"] / split["hindsight_cost"], rel=1e-12)
         assert r["ratio_to_yardstick"] == pytest.approx(r["cost_mean"] / split["yardstick_cost"], rel=1e-12)

@@ -432,9 +432,14 @@ def test_registry_keeps_the_previous_design_and_ism_lq_nominal() -> None:
     assert new.name == "jump-lq"
     with pytest.raises(ValueError, match="reference: expected one of \\('value', 'feedforward'\\)"):
         make_baseline("jump-lq", cfg, reference="steady")
-    # ism-lq's nominal is the jump_lq design with its own default weights, as before.
+    # ism-lq's nominal is jump-lq's (gains and exact reference terms); the previous one, over
+    # jump-lq-ff's design, is ism-lq-ff.
     ism_lq = make_baseline("ism-lq", cfg)
-    np.testing.assert_array_equal(np.asarray(ism_lq.K), old.K)
+    np.testing.assert_array_equal(np.asarray(ism_lq.K), d.K)
+    np.testing.assert_array_equal(np.asarray(ism_lq.feedforward), t.N_ff)
+    ism_lq_ff = make_baseline("ism-lq-ff", cfg)
+    np.testing.assert_array_equal(np.asarray(ism_lq_ff.K), old.K)
+    np.testing.assert_array_equal(np.asarray(ism_lq_ff.feedforward), reference_feedforward(cfg.plant, old.K))
 
 
 def test_new_design_costs_less_than_the_old_on_validation_seeds() -> None:
