@@ -31,6 +31,7 @@ __all__ = ["COMMANDS", "build_parser", "main", "write_json"]
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("benchmarks.compare", "compare policies against the ISM expert on paired seeds"),
+    "bench": ("benchmarks.bench", "score policies on MJS-Bench, the versioned task suite (IQM, profiles)"),
     "simulate": ("benchmarks.simulate", "run one seeded episode with a chosen policy, plot it"),
     "throughput": ("benchmarks.speed.throughput", "time env steps/s against Gymnasium's Pendulum-v1"),
     "synthesize": ("baselines.synthesize_cmd", "solve the observer/controller LMIs for the paper plant"),

@@ -36,7 +36,7 @@ from benchmarks.compare.rollouts import (
     rollout_each,
     rollout_vector,
 )
-from benchmarks.compare.runner import compare
+from benchmarks.compare.runner import compare, run_tasks
 from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
 from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
 from mjs_env.protocol import TEST_SEED0
@@ -65,6 +65,7 @@ __all__ = [
     "rollout_vector",
     "run",
     "run_task",
+    "run_tasks",
 ]
 
 # The first test seed under its old name (mjs_env.protocol.TEST_SEED0 is the one definition).

@@ -36,7 +36,7 @@ from benchmarks.metrics import MetricOptions
 from benchmarks.policies import PolicySpec
 from benchmarks.scenarios import Scenario
 
-__all__ = ["Terminated", "compare"]
+__all__ = ["Terminated", "compare", "run_tasks"]
 
 
 class Terminated(SystemExit):
@@ -75,8 +75,8 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _run_pool(tasks: list[Task], workers: int, bar: Any) -> list[TaskResult]:
-    if sys.platform == "linux" and "torch" not in sys.modules:
+def _run_pool(tasks: list[Task], workers: int, bar: Any, prebuild: bool = True) -> list[TaskResult]:
+    if prebuild and sys.platform == "linux" and "torch" not in sys.modules:
         # Build the model-based policies once here: forked workers inherit them (agents load in
         # the workers, so torch stays out of this process).
         for task in tasks:
@@ -180,23 +180,40 @@ def compare(
     tasks = [Task(p, s, c, max_steps, options, tuple(x for x in keep if x in c), env)
              for s in scenarios for p in policies for c in chunks]
     t0 = time.perf_counter()
-    done: list[TaskResult] = []
-    bar = _progress(len(tasks), progress)
-    try:
-        if workers == 1 or len(tasks) == 1:
-            for task in tasks:
-                done.append(run_task(task))
-                bar.update(1)
-        else:
-            done = _run_pool(tasks, workers, bar)
-    finally:
-        bar.close()
+    done = run_tasks(tasks, workers, progress)
     elapsed = time.perf_counter() - t0
     results, episodes, traces = aggregate(done, policies, scenarios, seeds, reference)
     for other in also_vs:
         add_cost_ratios(results, episodes, other)
     return Comparison(list(policies), reference, list(scenarios), seeds, options, results, episodes,
                       traces, elapsed, [], list(also_vs))
+
+
+def run_tasks(tasks: Sequence[Task], workers: int = 2, progress: bool = True,
+              desc: str = "episode batches", prebuild: bool = True) -> list[TaskResult]:
+    """Run ``tasks`` in ``workers`` processes (in this process for one worker or one task).
+
+    The results come in completion order (each :class:`TaskResult` names its policy, scenario and
+    seeds); they do not depend on ``workers``. ``progress``: a tqdm bar on stderr, one tick per task.
+    ``prebuild``: build the model-based policies in this process before forking the workers (they
+    inherit them); pass False where most scenarios are used by one task only (a plant per seed), so
+    the designs are made in parallel in the workers instead.
+    """
+    if workers < 1:
+        raise ValueError(f"workers: expected an int >= 1, got {workers}")
+    tasks = list(tasks)
+    done: list[TaskResult] = []
+    bar = _progress(len(tasks), progress, desc)
+    try:
+        if workers == 1 or len(tasks) <= 1:
+            for task in tasks:
+                done.append(run_task(task))
+                bar.update(1)
+        else:
+            done = _run_pool(tasks, workers, bar, prebuild)
+    finally:
+        bar.close()
+    return done
 
 
 class _NoBar:
@@ -207,9 +224,9 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool) -> Any:
+def _progress(total: int, enabled: bool, desc: str = "episode batches") -> Any:
     if not enabled:
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="episode batches", unit="batch", file=sys.stderr, leave=False)
+    return tqdm(total=total, desc=desc, unit="batch", file=sys.stderr, leave=False)

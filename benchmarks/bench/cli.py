@@ -1,0 +1,148 @@
+"""The ``bench`` subcommand: ``mjs-ism bench [POLICY ...]`` scores policies on MJS-Bench.
+
+With no policy named it scores the experts (:data:`DEFAULT_EXPERTS` where the mode is observed,
+``compare``'s hidden-mode baselines where it is hidden), every shipped agent, each task's yardstick
+(:func:`benchmarks.yardsticks.yardstick_for`) and the hindsight bound. Named policies are resolved as
+``mjs-ism compare`` resolves them (:func:`benchmarks.policies.parse_policy_spec`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from benchmarks.bench.hindsight_cache import DEFAULT_CACHE, HindsightCache
+from benchmarks.bench.report import console_tables, profile_figure
+from benchmarks.bench.runner import run_suite
+from benchmarks.bench.suite import SUITES, Suite, get_suite, latest_version
+from benchmarks.compare.cli import HIDDEN_MODE_BASELINES
+from benchmarks.policies import (
+    PolicySpec,
+    cwd_on_path,
+    known_baselines,
+    parse_policy_spec,
+    pretrained_available,
+    shipped_agents,
+)
+from mjs_env import jsonio
+
+__all__ = ["DEFAULT_EXPERTS", "add_arguments", "default_policies", "run"]
+
+# The model-based experts of the default run where the mode is observed (the yardstick joins anyway).
+DEFAULT_EXPERTS = ("jump-lq", "ism", "ism-lq")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("policies", nargs="*", metavar="POLICY",
+                        help="policies to score, as mjs-ism compare takes them (baseline name, saved agent "
+                             "path or shipped name, module:callable, LABEL=SPEC). Default: the experts "
+                             f"({', '.join(DEFAULT_EXPERTS)}; the hidden-mode ones where the mode is "
+                             "hidden) and every shipped agent")
+    parser.add_argument("--suite-version", default=None, metavar="V",
+                        help=f"suite version, one of {sorted(SUITES, key=int)} (default: the latest, "
+                             f"{latest_version()})")
+    parser.add_argument("--task", action="append", default=None, metavar="NAME",
+                        help="run only these tasks of the suite, repeatable (default: all)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="only the first N of the suite's test seeds (default: all 20)")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="episode length in steps (default: the env's 1000 = 10 s)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--n-boot", type=int, default=2000,
+                        help="bootstrap resamples of the aggregate intervals (default 2000, seeded)")
+    parser.add_argument("--hindsight-cache", default=str(DEFAULT_CACHE), metavar="PATH",
+                        help=f"JSON file of hindsight costs per episode (default {DEFAULT_CACHE}); "
+                             "'none': no file")
+    parser.add_argument("--recompute-hindsight", action="store_true",
+                        help="solve every hindsight QP again and overwrite the cached costs")
+    parser.add_argument("--out", default=None,
+                        help="output folder for bench.json and the performance profile (default "
+                             "runs/bench-<UTC timestamp>); an existing one only with --force")
+    parser.add_argument("--no-plots", action="store_true", help="skip the performance-profile figure")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _chosen(suite: Suite, tasks: list[str] | None, seeds: int | None) -> Suite:
+    chosen = suite.tasks if not tasks else tuple(suite.task(n) for n in dict.fromkeys(tasks))
+    if seeds is not None and not 1 <= seeds <= len(suite.seeds):
+        raise ValueError(f"--seeds: expected an int in [1, {len(suite.seeds)}], got {seeds}")
+    picked = suite.seeds if seeds is None else suite.seeds[:seeds]
+    return Suite(suite.name, suite.version, chosen, picked)
+
+
+def default_policies(suite: Suite) -> tuple[dict[str, list[PolicySpec]], dict[str, dict[str, str]],
+                                             list[str]]:
+    """Per task, the default run's policies, the ones skipped there with why, and notes."""
+    baselines = known_baselines()
+    agents, notes = [], []
+    for name in shipped_agents():
+        ok, why = pretrained_available(name)
+        if ok:
+            agents.append(parse_policy_spec(name))
+        else:
+            notes.append(f"note: {name} skipped: {why}")
+    policies: dict[str, list[PolicySpec]] = {}
+    skipped: dict[str, dict[str, str]] = {}
+    for task in suite.tasks:
+        hidden = not task.scenario_for(suite.seeds[0]).policy_config().observe_mode
+        names = HIDDEN_MODE_BASELINES if hidden else DEFAULT_EXPERTS
+        skip = dict(task.default_skip)
+        policies[task.name] = [parse_policy_spec(n) for n in names if n in baselines and n not in skip]
+        policies[task.name] += agents
+        skipped[task.name] = {n: why for n, why in skip.items() if n in names}
+    return policies, skipped, notes
+
+
+def _out_dir(out: str | None, force: bool) -> Path:
+    if out is None:
+        out = str(Path("runs") / f"bench-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')}")
+    path = Path(out)
+    if path.exists() and (not path.is_dir() or not force):
+        raise FileExistsError(f"--out: {path} exists; pass --force to write into it")
+    return path
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the suite the arguments describe; print the tables; write bench.json and the figure."""
+    t0 = time.perf_counter()
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps: expected an int >= 1, got {args.max_steps}")
+    if args.workers < 1:
+        raise ValueError(f"--workers: expected an int >= 1, got {args.workers}")
+    out = _out_dir(args.out, bool(getattr(args, "force", False)))
+    suite = _chosen(get_suite(args.suite_version), args.task, args.seeds)
+    cwd_on_path()
+    if args.policies:
+        specs = [parse_policy_spec(n) for n in args.policies]
+        policies = {t.name: list(specs) for t in suite.tasks}
+        skipped: dict[str, dict[str, str]] = {}
+        notes: list[str] = []
+    else:
+        policies, skipped, notes = default_policies(suite)
+    for note in notes:
+        print(note)
+    cache_path = None if args.hindsight_cache.lower() == "none" else args.hindsight_cache
+    cache = HindsightCache(cache_path, recompute=args.recompute_hindsight)
+    print(f"{suite.name} v{suite.version}: {len(suite.tasks)} tasks x {len(suite.seeds)} seeds, "
+          f"{args.workers} workers")
+    result = run_suite(suite, policies, skipped, max_steps=args.max_steps, workers=args.workers,
+                       progress=not args.no_progress, cache=cache, n_boot=args.n_boot)
+    result.notes.extend(notes)
+    cache.save()
+    print(console_tables(result))
+    data = result.to_dict()
+    data["argv"] = getattr(args, "argv", None)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [jsonio.write_json(out / "bench.json", data, force=True, name="--out")]
+    if not args.no_plots:
+        files.append(profile_figure(result, out / "performance_profile.png"))
+    data["files"] = [str(f) for f in files]
+    data["elapsed_total_s"] = time.perf_counter() - t0
+    print(f"elapsed: {result.elapsed_s:.1f} s for the episodes ({data['elapsed_total_s']:.1f} s in all; "
+          f"{result.hindsight_cached} hindsight episodes from the cache); results in {out}/",
+          file=sys.stdout)
+    return data

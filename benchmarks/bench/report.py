@@ -1,0 +1,84 @@
+"""The suite's console tables and its performance-profile figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench.runner import BenchResult
+from benchmarks.bench.stats import normalized_scores, performance_profile
+
+__all__ = ["console_tables", "profile_figure", "profile_scores"]
+
+
+def _g(v: float | None, digits: int = 4) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.{digits}g}"
+
+
+def console_tables(result: BenchResult) -> str:
+    """Per task: yardstick, hindsight and each row; then the aggregate per policy."""
+    s = result.suite
+    lines = [f"{s.name} v{s.version}: {len(result.tasks)} tasks x {len(result.tasks[0].seeds)} seeds"
+             if result.tasks else f"{s.name} v{s.version}: no tasks"]
+    for t in result.tasks:
+        lines.append("")
+        lines.append(f"[{t.task}] {t.status}; yardstick {t.yardstick} {_g(t.yardstick_cost)}, hindsight "
+                     f"{_g(t.hindsight_cost)}, yardstick/hindsight {_g(t.yardstick_over_hindsight)}")
+        for r in t.rows:
+            tag = " (yardstick)" if r.is_yardstick else ""
+            why = f"  {r.reason[:90]}" if r.status != "ok" else ""
+            lines.append(f"  {r.policy:<18} {r.status:<8} cost {_g(r.cost_mean):>10}  "
+                         f"ratio {_g(r.ratio_to_yardstick):>8}{tag}{why}")
+    lines.append("")
+    lines.append(f"{'policy':<18} {'tasks':>5} {'IQM':>8} {'95% CI':>19} {'median':>8} {'95% CI':>19} "
+                 f"{'P(<yard)':>8}")
+    for a in result.aggregate:
+        lines.append(f"{a.policy:<18} {len(a.tasks):>5} {_g(a.iqm):>8} "
+                     f"[{_g(a.iqm_ci[0]):>8}, {_g(a.iqm_ci[1]):>8}] {_g(a.median):>8} "
+                     f"[{_g(a.median_ci[0]):>8}, {_g(a.median_ci[1]):>8}] {_g(a.prob_improvement, 3):>8}")
+    return "\n".join(lines)
+
+
+def profile_scores(result: BenchResult) -> dict[str, list[np.ndarray]]:
+    """Policy -> per-task normalized scores, over the tasks where it and the yardstick ran."""
+    out: dict[str, list[np.ndarray]] = {}
+    for t in result.tasks:
+        if t.status != "ok" or t.yardstick_cost is None:
+            continue
+        for r in t.rows:
+            if r.status == "ok":
+                out.setdefault(r.policy, []).append(normalized_scores(r.costs, t.yardstick_cost))
+    return out
+
+
+def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> Path:
+    """Performance profiles: fraction of runs with cost / yardstick cost <= tau, tau on a log axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scores = profile_scores(result)
+    finite = np.concatenate([np.concatenate(v) for v in scores.values()]) if scores else np.array([1.0])
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.1, 10.0)
+    taus = np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for policy, per_task in scores.items():
+        ax.step(taus, performance_profile(per_task, taus), where="post",
+                label=f"{policy} ({len(per_task)} tasks)")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$\tau$ (cost / yardstick cost)")
+    ax.set_ylabel(r"fraction of runs with ratio $\leq \tau$")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(f"{result.suite.name} v{result.suite.version}: performance profiles")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
