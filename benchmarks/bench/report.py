@@ -41,14 +41,15 @@ def console_tables(result: BenchResult) -> str:
 
 
 def profile_scores(result: BenchResult) -> dict[str, list[np.ndarray]]:
-    """Policy -> per-task normalized scores, over the tasks where it and the yardstick ran."""
+    """Policy -> per-task per-seed ratios to the yardstick, over the tasks where both ran."""
     out: dict[str, list[np.ndarray]] = {}
     for t in result.tasks:
-        if t.status != "ok" or t.yardstick_cost is None:
+        yard = t.row(t.yardstick)
+        if t.status != "ok" or yard is None:
             continue
         for r in t.rows:
             if r.status == "ok":
-                out.setdefault(r.policy, []).append(normalized_scores(r.costs, t.yardstick_cost))
+                out.setdefault(r.policy, []).append(normalized_scores(r.costs, yard.costs))
     return out
 
 
@@ -70,7 +71,7 @@ def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> P
                 label=f"{policy} ({len(per_task)} tasks)")
     ax.axvline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xscale("log")
-    ax.set_xlabel(r"$\tau$ (cost / yardstick cost)")
+    ax.set_xlabel(r"$\tau$ (cost / yardstick cost, per seed)")
     ax.set_ylabel(r"fraction of runs with ratio $\leq \tau$")
     ax.set_ylim(0, 1.02)
     ax.set_title(f"{result.suite.name} v{result.suite.version}: performance profiles")

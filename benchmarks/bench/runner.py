@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.bench.hindsight_cache import HindsightCache
-from benchmarks.bench.stats import AggregateRow, aggregate_policy, normalized_scores
+from benchmarks.bench.stats import AggregateRow, aggregate_policy
 from benchmarks.bench.suite import BenchTask, Suite
 from benchmarks.compare import Task, TaskResult, run_tasks
 from benchmarks.metrics import MetricOptions
@@ -213,7 +213,8 @@ def _score(task: BenchTask, plan: tuple[str, list[PolicySpec]], skipped: dict[st
     hindsight = float(np.mean(h)) if all(math.isfinite(v) for v in h) else None
     yard = next(r for r in rows if r.policy == yardstick)
     yard.is_yardstick = True
-    status = "ok" if yard.status == "ok" and yard.cost_mean and yard.cost_mean > 0 else "yardstick n/a"
+    positive = yard.status == "ok" and all(math.isfinite(c) and c > 0 for c in yard.costs)
+    status = "ok" if positive else "yardstick n/a"
     y_cost = yard.cost_mean if status == "ok" else None
     for r in rows:
         if y_cost is not None and r.cost_mean is not None:
@@ -233,8 +234,8 @@ def _aggregate(scores: list[TaskScore], n_boot: int) -> list[AggregateRow]:
             if t.status != "ok" or row is None or row.status != "ok" or yard is None:
                 continue
             names.append(t.task)
-            per_task.append(normalized_scores(row.costs, float(t.yardstick_cost or math.nan)))
-            yard_task.append(normalized_scores(yard.costs, float(t.yardstick_cost or math.nan)))
+            per_task.append(np.asarray(row.costs))
+            yard_task.append(np.asarray(yard.costs))
         if names:
             out.append(aggregate_policy(label, names, per_task, yard_task, n_boot=n_boot))
     return out

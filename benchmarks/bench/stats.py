@@ -2,16 +2,18 @@
 probability of improvement and performance profiles (rliable's definitions, Agarwal et al. 2021).
 
 Scores are costs (lower is better). A run is one seed of one task; its normalized score is the run's
-cost over the task's **yardstick cost** (the mean over the task's seeds of the yardstick's cost), the
-per-task constant that plays the role of rliable's human-normalization. So the mean of a task's
-normalized scores is that task's ``ratio_to_yardstick``. The aggregate estimators and the stratified
+cost over the **yardstick's cost on the same seed** (the env makes a seed fix the episode whatever the
+actions, so the ratio is paired). The yardstick itself scores exactly 1 on every run, and a task's
+spread of seed difficulty cancels. (The per-task row ``ratio_to_yardstick`` is the ratio of the means,
+which weighs the costly seeds more; rliable's median, the median of per-task means of the per-seed
+ratios, need not equal the median of those rows.) The aggregate estimators and the stratified
 bootstrap are :mod:`benchmarks.aggregate` (IQM of the pooled runs, median of the per-task means, runs
 resampled within each task); this module adds what the suite needs beside them:
 
 * :func:`probability_of_improvement`: rliable's ``probability_of_improvement`` for costs: per task,
   ``P(X < Y)`` over every pair of a run of ``X`` and a run of ``Y`` (the Mann-Whitney U statistic over
   ``n m``, ties counting 1/2), averaged over the tasks;
-* :func:`performance_profile`: rliable's score distribution for costs: per ``tau``, the fraction of a
+* :func:`performance_profile`: rliable's score distribution for ratios: per ``tau``, the fraction of a
   task's runs with normalized score ``<= tau``, averaged over the tasks (the pooled fraction when every
   task has as many runs).
 
@@ -50,12 +52,21 @@ def _vector(name: str, values: ArrayLike) -> FloatArray:
     return v
 
 
-def normalized_scores(costs: ArrayLike, yardstick_cost: float) -> FloatArray:
-    """Per-seed costs over the task's yardstick cost (a float > 0); non-finite costs become NaN."""
-    c = _vector("costs", costs)
-    y = float(yardstick_cost)
-    if not (math.isfinite(y) and y > 0):
-        raise ValueError(f"yardstick_cost: expected a finite float > 0, got {yardstick_cost!r}")
+def normalized_scores(costs: ArrayLike, yardstick_costs: ArrayLike) -> FloatArray:
+    """Per-seed ``cost / yardstick cost`` on the same seed; a non-finite ratio becomes NaN.
+
+    Raises
+    ------
+    ValueError
+        Different lengths, or a yardstick cost that is not a finite float > 0.
+    """
+    c, y = _vector("costs", costs), _vector("yardstick_costs", yardstick_costs)
+    if c.shape != y.shape:
+        raise ValueError(f"costs, yardstick_costs: expected the same seeds, got {c.size} and {y.size} values")
+    bad = ~(np.isfinite(y) & (y > 0))
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise ValueError(f"yardstick_costs: expected finite floats > 0, got {float(y[i])!r} at index {i}")
     out = c / y
     out[~np.isfinite(out)] = np.nan
     return out
@@ -74,9 +85,8 @@ def probability_of_improvement(policy: Sequence[ArrayLike], yardstick: Sequence[
     Parameters
     ----------
     policy, yardstick : sequence of array_like
-        Per task, the per-seed costs (or normalized scores: the same per-task constant divides both)
-        of the policy and of the yardstick. NaN entries are dropped; a task where either side has no
-        finite run is left out.
+        Per task, the per-seed costs of the policy and of the yardstick. NaN entries are dropped;
+        a task where either side has no finite run is left out.
 
     Returns
     -------
@@ -146,19 +156,20 @@ class AggregateRow:
                 "tasks": list(self.tasks), "n_tasks": len(self.tasks), "n_boot": self.n_boot}
 
 
-def aggregate_policy(policy: str, tasks: Sequence[str], scores: Sequence[ArrayLike],
-                     yardstick_scores: Sequence[ArrayLike], n_boot: int = 2000, level: float = 0.95,
+def aggregate_policy(policy: str, tasks: Sequence[str], costs: Sequence[ArrayLike],
+                     yardstick_costs: Sequence[ArrayLike], n_boot: int = 2000, level: float = 0.95,
                      seed: int = 0) -> AggregateRow:
     """IQM, median (stratified-bootstrap intervals, seeded) and probability of improvement of one policy.
 
-    ``scores[m]`` are the policy's normalized scores on task ``tasks[m]``, ``yardstick_scores[m]`` the
-    yardstick's on the same seeds.
+    ``costs[m]`` are the policy's per-seed costs on task ``tasks[m]``, ``yardstick_costs[m]`` the
+    yardstick's on the same seeds; the scores are their ratios (:func:`normalized_scores`).
     """
-    if not (len(tasks) == len(scores) == len(yardstick_scores)):
-        raise ValueError(f"tasks, scores, yardstick_scores: expected equal lengths, got {len(tasks)}, "
-                         f"{len(scores)} and {len(yardstick_scores)}")
+    if not (len(tasks) == len(costs) == len(yardstick_costs)):
+        raise ValueError(f"tasks, costs, yardstick_costs: expected equal lengths, got {len(tasks)}, "
+                         f"{len(costs)} and {len(yardstick_costs)}")
+    scores = [normalized_scores(c, y) for c, y in zip(costs, yardstick_costs, strict=True)]
     iqm = stratified_bootstrap_ci(scores, "iqm", n_boot=n_boot, level=level, seed=seed)
     med = stratified_bootstrap_ci(scores, "median", n_boot=n_boot, level=level, seed=seed)
     return AggregateRow(policy, list(tasks), float(iqm["estimate"]), [float(v) for v in iqm["ci"]],
                         float(med["estimate"]), [float(v) for v in med["ci"]],
-                        probability_of_improvement(scores, yardstick_scores), int(n_boot))
+                        probability_of_improvement(costs, yardstick_costs), int(n_boot))
