@@ -188,6 +188,17 @@ def test_yardstick_that_does_not_apply_is_a_task_status() -> None:
     assert res.aggregate == []
 
 
+def test_default_policies_per_task() -> None:
+    from benchmarks.bench.cli import DEFAULT_EXPERTS, default_policies
+    from benchmarks.compare.cli import HIDDEN_MODE_BASELINES
+
+    policies, skipped, _ = default_policies(get_suite("1"))
+    labels = {task: [s.label for s in specs] for task, specs in policies.items()}
+    assert set(DEFAULT_EXPERTS) <= set(labels["default"])
+    assert set(HIDDEN_MODE_BASELINES) <= set(labels["mode-hidden-equal-output"])
+    assert "ism" not in labels["plant-family"] and "ism" in skipped["plant-family"]
+
+
 # ---------------------------------------------------------------------------------- the command
 def test_cli_help(capsys) -> None:
     from mjs_ism.cli import main

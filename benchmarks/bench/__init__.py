@@ -15,9 +15,9 @@ See ``docs/bench.md``.
 
 from __future__ import annotations
 
-from benchmarks.bench.cli import add_arguments, run
+from benchmarks.bench.cli import add_arguments, exit_code, run
 from benchmarks.bench.runner import BenchResult, PolicyRow, TaskScore, run_suite
 from benchmarks.bench.suite import SUITE_NAME, SUITES, BenchTask, Suite, get_suite
 
 __all__ = ["SUITES", "SUITE_NAME", "BenchResult", "BenchTask", "PolicyRow", "Suite", "TaskScore",
-           "add_arguments", "get_suite", "run", "run_suite"]
+           "add_arguments", "exit_code", "get_suite", "run", "run_suite"]

@@ -30,7 +30,7 @@ from benchmarks.policies import (
 )
 from mjs_env import jsonio
 
-__all__ = ["DEFAULT_EXPERTS", "add_arguments", "default_policies", "run"]
+__all__ = ["DEFAULT_EXPERTS", "add_arguments", "default_policies", "exit_code", "run"]
 
 # The model-based experts of the default run where the mode is observed (the yardstick joins anyway).
 DEFAULT_EXPERTS = ("jump-lq", "ism", "ism-lq")
@@ -146,3 +146,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"{result.hindsight_cached} hindsight episodes from the cache); results in {out}/",
           file=sys.stdout)
     return data
+
+
+def exit_code(result: dict[str, Any]) -> int:
+    """1 if some policy could not be built or loaded, or its ``predict`` raised, on some task; else 0."""
+    return 1 if any(row.get("status") == "error" for t in result.get("tasks", [])
+                    for row in t.get("rows", [])) else 0
