@@ -163,7 +163,7 @@ def _disturbance_feedforward(X: ExtendedModel, lq: LQDesign) -> tuple[FloatArray
                                                                                    X.S_w[i, j, k].T)
     Mv = np.linalg.solve(big, rhs)
     residual = float(np.linalg.norm(big @ Mv - rhs) / max(float(np.linalg.norm(rhs)), 1e-300))
-    Mw = Mv.reshape(N, na, nw)
+    Mw: FloatArray = Mv.reshape(N, na, nw).astype(np.float64)
     Wt = PG + np.einsum("jab,ijqbc->ijqac", Mw, X.S_w)  # P_j Gam_w + M_j S_w
     G = R[None] + np.einsum("ijq,ijqbp,jbc,ijqcr->ipr", X.w, X.Gam, P, X.Gam)
     N_w = -np.linalg.solve(G, np.einsum("ijq,ijqbp,ijqbc->ipc", X.w, X.Gam, Wt))

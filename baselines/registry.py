@@ -189,8 +189,8 @@ def lqg_design(config: EnvConfig, rates: str = "auto", **options: Any) -> Any:
     :func:`baselines.lqg.jump_lqg`."""
     from baselines.lqg import design_plant, jump_lqg
 
-    env = {"u_max": config.u_max, "e_scale": config.e_scale, "r_u": config.r_u,
-           "observation": config.observation}
+    env: dict[str, Any] = {"u_max": config.u_max, "e_scale": config.e_scale, "r_u": config.r_u,
+                           "observation": config.observation}
     key = {**options, **env, "rates": rates, "rate_scale_range": config.rate_scale_range}
     plant = design_plant(config, rates)
     return _cached("jump_lqg", config, key, lambda: jump_lqg(plant, config.dt, **env, **options))
@@ -276,10 +276,10 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
         choices). ``ism-lq``: ``synthesis=`` (observer LMI), ``lq=`` (for
         :func:`baselines.riccati.jump_lq_tracking`) and ISMPolicy keywords; ``ism-lq-ff`` the same with
         ``lq=`` for :func:`baselines.riccati.jump_lq`. ``jump-lqg``: ``design=`` (``rates=`` and the
-        options of :func:`baselines.lqg.jump_lqg`) and :class:`baselines.lqg.LQGPolicy` keywords. ``jump-lq``: ``reference="value"``
-        (default) or ``"feedforward"`` (= ``jump-lq-ff``) and the keywords of
-        :func:`baselines.riccati.jump_lq_tracking` (``Q``, ``R``). ``jump-lq-ff``, ``lqr-per-mode``:
-        keywords of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.
+        options of :func:`baselines.lqg.jump_lqg`) and :class:`baselines.lqg.LQGPolicy` keywords.
+        ``jump-lq``: ``reference="value"`` (default) or ``"feedforward"`` (= ``jump-lq-ff``) and the
+        keywords of :func:`baselines.riccati.jump_lq_tracking` (``Q``, ``R``). ``jump-lq-ff``,
+        ``lqr-per-mode``: keywords of the Riccati design (``Q``, ``R``). ``printed-gains``, ``zero``: none.
 
     Raises
     ------
