@@ -70,7 +70,8 @@ from mjs_env.protocol import MAX_EPISODE_STEPS
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["LQGDesign", "LQGPolicy", "LQG_DEFAULTS", "NO_SWITCHING_JUMPS", "RATES", "design_plant",
+__all__ = ["D_HOLD", "LQGDesign", "LQGPolicy", "LQG_DEFAULTS", "NO_SWITCHING_JUMPS", "RATES", "d_step",
+           "design_plant",
            "expected_jumps", "extended_model", "jump_lqg", "lqg_weights", "task_plant"]
 
 # Free choices of the design, chosen on the validation seeds (docs/jump-lqg.md). Noise levels are
@@ -80,7 +81,7 @@ LQG_DEFAULTS: dict[str, Any] = {
     "r_scale": 1.0,       # input weight / the reward's r_u (> 1: gentler on the actuator, see the docs)
     "q_x": 0.1,           # process noise on x: model error the filter must not read as disturbance
     "q_sigma": 1e-2,      # process noise on the exosystem state
-    "q_d": 1.0,           # random-walk step of d (held d jumps by O(amplitude) about once a second)
+    "q_d": "auto",        # random-walk step of d; "auto": the task's (see d_step)
     "r_meas": 1e-5,       # measurement noise (the float32 rounding of the observation is ~1e-6)
 }
 
@@ -348,9 +349,21 @@ def _certificate(X: ExtendedModel, lq: LQDesign, N_w: FloatArray, F: FloatArray,
     return ms_radius(C, Pm[:, :, None])
 
 
+D_HOLD = 1.0
+"""Mean hold time (s) the random-walk model of ``d`` assumes (the env's ``"piecewise"`` disturbance)."""
+
+
+def d_step(amplitude: float, dt: float, hold: float = D_HOLD) -> float:
+    """Standard deviation per step of the random walk that models a piecewise-constant ``d``: a new
+    value ``U(-a, a)`` about every ``hold`` s changes ``d`` by a variance of ``2 a^2 / 3`` per jump, so
+    ``sqrt(2 a^2 dt / (3 hold))`` per step (0.082 for the default ``a = 1``, ``dt = 0.01``)."""
+    a = nonneg("disturbance_amplitude", amplitude)
+    return float(np.sqrt(2.0 * a**2 * check_dt(dt) / (3.0 * positive("hold", hold))))
+
+
 def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 10.0, r_u: float = 0.01,
              observation: str = "state", jumps: str = "within-step", nodes: int = WITHIN_STEP_NODES,
-             **options: float) -> LQGDesign:
+             disturbance_amplitude: float = 1.0, **options: Any) -> LQGDesign:
     """The ``jump-lqg`` design for ``plant`` sampled at ``dt`` with the env's cost weights.
 
     Parameters
@@ -359,6 +372,8 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
         The nominal model.
     dt, u_max, e_scale, r_u : float
         The env's control interval and cost (``EnvConfig``).
+    disturbance_amplitude : float
+        The task's bound on ``d`` (``EnvConfig.disturbance_amplitude``): sets ``q_d="auto"``.
     observation : {"state", "output"}
         What the filter measures: ``x_bar``, or ``[y; xi]``.
     jumps : {"within-step", "held"}
@@ -385,6 +400,8 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
     if unknown:
         raise ValueError(f"jump_lqg: unknown option(s) {unknown}: expected some of {sorted(LQG_DEFAULTS)}")
     opts = {**LQG_DEFAULTS, **options}
+    if opts["q_d"] == "auto":
+        opts["q_d"] = d_step(disturbance_amplitude, h)
     for key in ("q_x", "q_sigma", "q_d"):
         nonneg(key, opts[key])
     positive("r_meas", opts["r_meas"])

@@ -190,7 +190,8 @@ def lqg_design(config: EnvConfig, rates: str = "auto", **options: Any) -> Any:
     from baselines.lqg import design_plant, jump_lqg
 
     env: dict[str, Any] = {"u_max": config.u_max, "e_scale": config.e_scale, "r_u": config.r_u,
-                           "observation": config.observation}
+                           "observation": config.observation,
+                           "disturbance_amplitude": config.disturbance_amplitude}
     key = {**options, **env, "rates": rates, "rate_scale_range": config.rate_scale_range}
     plant = design_plant(config, rates)
     return _cached("jump_lqg", config, key, lambda: jump_lqg(plant, config.dt, **env, **options))

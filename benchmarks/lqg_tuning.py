@@ -26,12 +26,12 @@ __all__ = ["CANDIDATES", "SCENARIOS", "score"]
 
 SCENARIOS = ("default", "fast-switching", "perturbed-plant", "disturbance-dominant", "disturbance-switching")
 CANDIDATES: dict[str, tuple[Any, ...]] = {
-    "r_scale": (1.0, 10.0),
+    "r_scale": (1.0, 3.0, 10.0),
     "rates": ("auto", "task", "nominal"),
     "xi_weight": (1e-6, 1e-4, 1e-2),
     "q_x": (1e-3, 1e-2, 1e-1, 0.3, 1.0),
     "q_sigma": (1e-4, 1e-3, 1e-2, 1e-1),
-    "q_d": (0.1, 1.0, 5.0),
+    "q_d": ("auto", 0.1, 1.0),
     "r_meas": (1e-6, 1e-5, 1e-4, 1e-3),
     "at_jump": ("predict", "update"),
     "sigma_prior": ("nominal", "zero"),
@@ -68,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         key, _, value = item.partition("=")
         if key not in CANDIDATES or not value:
             parser.error(f"--base: expected KEY=VALUE with KEY one of {sorted(CANDIDATES)}, got {item!r}")
-        base[key] = value if key in ("rates", *_POLICY_KEYS) else float(value)
+        base[key] = value if key in ("rates", *_POLICY_KEYS) or value == "auto" else float(value)
     scenarios = args.scenario or list(SCENARIOS)
     seeds = [VALIDATION_SEEDS.start + k for k in range(args.seeds)]
     baseline = {}

@@ -16,6 +16,7 @@ Renaming a cache or reordering a draw here therefore changes both envs alike.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -90,6 +91,9 @@ class EnvConfig:
     rate_scale_range : (float, float) or None
         The env's per-episode factor on the generator, ``Pi`` times ``U(low, high)`` (None: 1). The
         ``plant`` keeps the nominal ``Pi``; a design may use the task's switching statistics from here.
+    disturbance_amplitude : float
+        The bound on ``||d||_inf`` of the env's bounded disturbance (the task's disturbance statistics,
+        as ``rate_scale_range`` is its switching statistics).
     """
 
     plant: MJSPlant
@@ -101,6 +105,7 @@ class EnvConfig:
     e_scale: float = 10.0
     r_u: float = 0.01
     rate_scale_range: tuple[float, float] | None = None
+    disturbance_amplitude: float = 1.0
 
     def obs_slices(self) -> dict[str, slice]:
         """Named slices of the observation vector."""
@@ -744,7 +749,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.render_mode = render_mode
         tables = step_tables(settings)
         self.tables = tables
-        self.config = settings.config
+        self.config = dataclasses.replace(settings.config, disturbance_amplitude=self.disturbance.amplitude)
         # The settings as attributes, as before (baselines and scripts read env.unwrapped.dt etc.).
         self.plant, self.dt, self.u_max = settings.plant, settings.dt, settings.u_max
         self.obs_scale, self.e_scale, self.r_u = settings.obs_scale, settings.e_scale, settings.r_u
