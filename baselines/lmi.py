@@ -481,6 +481,7 @@ def synthesize_controller(
     fallback: bool = True,
     cost: GuaranteedCost | None = None,
     normalization: float = 1.0,
+    extra_lmis: Sequence[_LMI] = (),
 ) -> LMIResult:
     """Nominal controller gains ``K_i`` from Theorem 3, LMI (30) (ERRATA 10), optionally Theorem 4.
 
@@ -529,6 +530,9 @@ def synthesize_controller(
         ``params`` then holds ``cost_bound`` and the weights.
     normalization : float
         The lower bound ``Q_i >= normalization I`` that fixes the scale of the certificate (> 0).
+    extra_lmis : sequence of _LMI
+        Further LMIs in ``Q_i``, ``T2_i``, solved and re-checked with the others (the actuator bound of
+        :mod:`baselines.lmi_actuator`).
 
     Returns
     -------
@@ -577,9 +581,11 @@ def synthesize_controller(
     Q = {f"Q_{i + 1}": cp.Variable((na, na), symmetric=True, name=f"Q_{i + 1}") for i in range(N)}
     T = {f"T2_{i + 1}": cp.Variable((p, na), name=f"T2_{i + 1}") for i in range(N)}
     variables: dict[str, Any] = {**Q, **T}
-    lmis = _controller_lmis(plant, coupled, decay, (lam1, lam2, lam3), cost, normalization)
+    lmis = _controller_lmis(plant, coupled, decay, (lam1, lam2, lam3), cost, normalization) + list(extra_lmis)
     label = "coupled form (ERRATA 10, 12)" if coupled else "printed uncoupled form (ERRATA 10)"
     theorem = f"Theorem 3, LMI (30), {label}, decay={decay:g}, lambdas=({lam1:g}, {lam2:g}, {lam3:g})"
+    if extra_lmis:
+        theorem += ", + " + ", ".join(lmi.name for lmi in extra_lmis)
     objective: Any = 0
     extra: list[Any] = []
     params: dict[str, Any] = {"form": form, "decay": decay, "lambdas": [lam1, lam2, lam3], "margin": margin,
@@ -893,6 +899,10 @@ class ISMDesign:
         The name of the design in :data:`DESIGNS` (``"custom"`` when keywords changed it).
     ms_sampled : StabilityResult or None
         Sampled second-moment test (spectral radius) at the ``dt`` given to :func:`synthesize`.
+    actuator : dict or None
+        With ``u_max`` given to :func:`synthesize`: the actuator-bound record of
+        :func:`baselines.lmi_actuator.bound_input` (``certified``, ``active``, the ``budget`` split,
+        ``bound`` per mode, ``u1_at_0``, ``reason``); None without.
     """
 
     L: FloatArray
@@ -906,6 +916,7 @@ class ISMDesign:
     solve_time_s: float
     design: str = DEFAULT_DESIGN
     ms_sampled: StabilityResult | None = None
+    actuator: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -921,6 +932,7 @@ class ISMDesign:
             "solve_time_s": self.solve_time_s,
             "observer": self.observer.to_dict(),
             "controller": self.controller.to_dict(),
+            "actuator": self.actuator,
         }
 
 
@@ -930,6 +942,7 @@ def synthesize(
     observer_decay: float | None = None,
     design: str = DEFAULT_DESIGN,
     dt: float | None = None,
+    u_max: float | None = None,
     **controller_kwargs: Any,
 ) -> ISMDesign:
     """Observer (Theorem 1) and nominal controller (Theorem 3/4) for ``plant``.
@@ -948,6 +961,12 @@ def synthesize(
     dt : float, optional
         Control interval: also run the sampled mean-square test of ``K`` under a ``dt`` hold (an
         unstable verdict makes ``status`` say so).
+    u_max : float, optional
+        Actuator limit (> 0; the env's ``config.u_max``): bound the nominal input over an ellipsoid
+        containing ``x_bar(0)`` (:func:`baselines.lmi_actuator.bound_input`, docs/synthesis.md 3.2), or
+        warn (:class:`~baselines.lmi_actuator.ActuatorBoundWarning`) and record it in
+        ``ISMDesign.actuator`` where that cannot be certified. None (default): no bound, the design as
+        before this option existed (the coupled form without Theorem 4 only).
     **controller_kwargs
         Passed to :func:`synthesize_controller` (``form``, ``decay``, ``lambdas``, ``theorem4``, ``beta``,
         ``zeta``, ``cost``, ``normalization``, ``solver``, ``margin``); ``solver`` and ``margin`` also
@@ -958,6 +977,14 @@ def synthesize(
     ISMDesign
     """
     one_of("design", design, tuple(DESIGNS))
+    if u_max is not None:
+        from baselines.lmi_actuator import check_u_max
+
+        u_max = check_u_max(u_max)
+        if controller_kwargs.get("form") == "printed" or controller_kwargs.get("theorem4") \
+                or controller_kwargs.get("zeta") is not None:
+            raise ValueError("u_max: the actuator bound is built for the coupled form without Theorem 4; "
+                             "expected u_max=None with form='printed', theorem4 or zeta")
     preset = dict(DESIGNS[design])
     preset_obs_decay = preset.pop("observer_decay")
     obs_decay = preset_obs_decay if observer_decay is None else observer_decay
@@ -979,10 +1006,12 @@ def synthesize(
         # The design's weights may be more than the lambda columns of (30) admit on another plant
         # (note 25): retry with the weights scaled down (same criterion up to a factor) before failing.
         controller = None
+        used: dict[str, Any] = kwargs
         last_error = SynthesisError("synthesize", "no scale of the cost weights was tried")
         for factor in _COST_SCALES:
             try:
-                controller = synthesize_controller(plant, **{**kwargs, "cost": cost.scaled(factor)})
+                used = {**kwargs, "cost": cost.scaled(factor)}
+                controller = synthesize_controller(plant, **used)
             except SynthesisError as exc:
                 last_error = exc
                 continue
@@ -993,7 +1022,8 @@ def synthesize(
             # fall back to the earlier feasibility design, said loudly and recorded, never silently.
             fallback = {k: v for k, v in DESIGNS[_FALLBACK_DESIGN].items() if k != "observer_decay"}
             try:
-                controller = synthesize_controller(plant, **{**kwargs, **fallback})
+                used = {**kwargs, **fallback}
+                controller = synthesize_controller(plant, **used)
             except SynthesisError:
                 raise last_error from None
             warnings.warn(f"synthesize: the {design!r} design has no certified solution on this plant "
@@ -1003,7 +1033,13 @@ def synthesize(
             controller.params["fallback"] = _FALLBACK_DESIGN
             name = f"{design} (fallback: {_FALLBACK_DESIGN})"
     else:
+        used = kwargs
         controller = synthesize_controller(plant, **kwargs)
+    actuator = None
+    if u_max is not None:
+        from baselines.lmi_actuator import bound_input
+
+        controller, actuator = bound_input(plant, controller, u_max, used)
     ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)
     ms_s = None
     if dt is not None:
@@ -1033,4 +1069,5 @@ def synthesize(
         solve_time_s=time.perf_counter() - t0,
         design=name,
         ms_sampled=ms_s,
+        actuator=actuator,
     )

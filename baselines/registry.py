@@ -78,12 +78,14 @@ def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
     """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``.
 
     ``synthesis`` goes to :func:`baselines.lmi.synthesize` (``design="feasibility-0.25"`` gives the
-    ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt``.
+    ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt`` and the actuator
+    bound uses ``config.u_max`` (``u_max=None`` in ``synthesis`` gives the unbounded design of before,
+    docs/synthesis.md 3.2). ``u_max`` is part of the cache key.
     """
     from baselines.lmi import synthesize
 
     check_config(config, need_state=False, need_mode=False, who="ism_design")
-    kw = {"dt": float(config.dt), **synthesis}
+    kw = {"dt": float(config.dt), "u_max": float(config.u_max), **synthesis}
     return _cached("lmi", config, kw, lambda: synthesize(config.plant, **kw))
 
 
@@ -112,7 +114,8 @@ def _make_ism_feasibility(config: EnvConfig, synthesis: dict[str, Any] | None = 
                           **kw: Any) -> ModelPolicy:
     from baselines.ism import ISMPolicy
 
-    design = ism_design(config, **{"design": "feasibility-0.25", **dict(synthesis or {})})
+    # As shipped: no actuator bound (u_max=None) unless synthesis= asks for one.
+    design = ism_design(config, **{"design": "feasibility-0.25", "u_max": None, **dict(synthesis or {})})
     opts: dict[str, Any] = {"unseen_jump_factor": None, **kw}  # as shipped: no residual test
     return ISMPolicy(config, design.L, design.K, name="ism-feasibility", **opts)
 

@@ -1,0 +1,321 @@
+"""Actuator bound in the LMI synthesis of the ISM nominal control (issue 18, DESIGN-NOTES 11).
+
+The LMIs (30) of the paper, with or without the guaranteed-cost columns, do not look at ``u_max``: a
+design can be certified and still ask for inputs far beyond the actuator (on a 3-state user plant the
+first ``u1`` was -2000 against ``u_max = 100``). Following Boyd et al. (1994), ch. 7, the nominal input
+``u1 = K_i x_bar`` is bounded over an ellipsoid that contains the initial state. With ``Q_i = P_i^-1``
+the certificate of (30), ``T_2i = K_i Q_i`` and a level ``gamma > 0`` of ``V = x_bar^T P_r x_bar``, let
+``E_i = {x_bar : x_bar^T (gamma Q_i)^-1 x_bar <= 1}`` (the level set ``V <= gamma`` of mode ``i``).
+Then, for the initial mode ``m0`` and every mode ``i``::
+
+    [[gamma, x_bar(0)^T], [x_bar(0), Q_m0]] > 0         x_bar(0) in E_m0 (Schur complement)
+    [[(u1_max^2 / gamma) I, T_2i], [T_2i^T, Q_i]] > 0    gamma K_i Q_i K_i^T < u1_max^2 I
+
+so ``max over E_i of |K_i x_bar| = sqrt(gamma K_i Q_i K_i^T) < u1_max`` (for ``p = 1``; the 2-norm for
+``p > 1``). Both are linear in ``(Q_i, T_2i)`` for a fixed ``gamma``, which is searched on a grid (as
+``zeta`` in Theorem 4). The split of the actuator (:class:`InputBudget`)::
+
+    u_max = u1_max + u2_max + uh_max,    u2_max = max_i ||G_i||   (switching term (18), |u2| <= ||G_i||)
+                                         uh_max = max_i ||K_h,i|| h_max   (the observer's -K_h h_hat)
+
+with ``G_i`` at the ISM layer's default ``alpha = epsilon = d_bound = 1`` and ``h_max`` the peak of
+``|V_i e^{W_i t} sigma(0)|`` over the horizon (the nominal exosystem from the plant's ``sigma(0)``).
+
+What is certified, and what is not (docs/synthesis.md 3.2): for the undisturbed loop with ``y_h = 0``
+the level set is invariant in expectation (the coupled (30) makes ``E V`` decrease), and inside it
+``u1`` never saturates. Not covered: the reference term (``y_h != 0`` moves the closed loop's
+equilibrium off the origin; its input ``u_ss,i`` is small where the task fits the actuator, but the
+path from ``x_bar(0)`` to it is not certified to stay in ``E_i``), the disturbances, and the switches:
+``V_r`` jumps when ``P_i != P_j``, so the set is not invariant path by path. The certificate always
+bounds the first input, ``|u1(0)| < u1_max``; saturation later must be checked in simulation.
+
+References
+----------
+S. Boyd, L. El Ghaoui, E. Feron, V. Balakrishnan, *Linear Matrix Inequalities in System and Control
+Theory*, SIAM 1994, sections 7.2.1 (invariant ellipsoids) and 7.2.3 (input constraints).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import expm
+
+from baselines.errors import SynthesisError
+from baselines.lmi import _LMI, LMIResult, _sym_bmat, synthesize_controller
+from mjs_env._checks import positive
+from mjs_env.plant import MJSPlant
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "GAMMA_GRID",
+    "WEIGHT_PATH",
+    "ActuatorBoundWarning",
+    "InputBudget",
+    "actuator_certificate",
+    "actuator_lmis",
+    "bound_input",
+    "check_u_max",
+    "input_budget",
+]
+
+# Levels gamma tried, relative to V(0) of the unbounded design (the natural scale of the certificate:
+# the guaranteed-cost P_i is a cost-to-go, so gamma is of the order of the cost bound).
+GAMMA_GRID = (0.1, 1.0, 10.0, 100.0, 1000.0)
+# Where the design's own weights admit no bounded solution, the integral weight is lowered and the input
+# weight raised, in this order (factors on xi_weight, u_weight): without a reference feedforward (16)
+# u1(0) = K_x x(0), and a large integral weight makes K_x large (on the user plant of
+# tests/data/user-3state-unstable.yaml: |u1(0)| = 2008 at the design's weights).
+WEIGHT_PATH = ((1.0, 1.0), (0.1, 10.0), (0.01, 10.0))
+
+
+class ActuatorBoundWarning(UserWarning):
+    """The actuator bound could not be certified; the design is used anyway and the failure recorded."""
+
+
+def check_u_max(u_max: object) -> float:
+    """``u_max`` as a finite float > 0 (input units).
+
+    Raises
+    ------
+    ValueError
+        ``u_max`` is not finite or not > 0.
+    TypeError
+        ``u_max`` is not a real number (strings and bools are refused).
+    """
+    return positive("u_max", u_max, unit="(actuator limit, input units)")
+
+
+@dataclass(frozen=True)
+class InputBudget:
+    """The split of the actuator limit between the terms of ``u = u1 + u2`` (16), (18).
+
+    Attributes
+    ----------
+    u_max : float
+        The actuator limit (``EnvConfig.u_max``).
+    u2_max : float
+        Bound on the switching term: ``|u2| <= max_i ||G_i||`` for both switching laws.
+    uh_max : float
+        Bound on the observer's disturbance compensation ``K_h,i h_hat`` (``max_i ||K_h,i|| h_max``).
+    u1_max : float
+        What is left for the feedback ``K_i x_bar``: ``u_max - u2_max - uh_max`` (may be <= 0: then
+        nothing can be certified).
+    h_max : float
+        Peak of the nominal ``|h(t)|`` used for ``uh_max``.
+    """
+
+    u_max: float
+    u2_max: float
+    uh_max: float
+    u1_max: float
+    h_max: float
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-ready form."""
+        return {"u_max": self.u_max, "u2_max": self.u2_max, "uh_max": self.uh_max, "u1_max": self.u1_max,
+                "h_max": self.h_max}
+
+
+def input_budget(plant: MJSPlant, u_max: float, horizon: float = 10.0, alpha: float = 1.0,
+                 epsilon: float = 1.0, d_bound: float = 1.0) -> InputBudget:
+    """The :class:`InputBudget` of ``plant`` under the actuator limit ``u_max``.
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    u_max : float
+        Actuator limit (> 0).
+    horizon : float
+        Seconds over which the peak of the nominal disturbance ``h = V_i sigma`` is taken.
+    alpha, epsilon, d_bound : float
+        The ISM layer's switching parameters (:class:`baselines.ism.ISMPolicy` defaults).
+    """
+    from baselines.ism import surface_matrices, switching_gains  # lazy: ism imports the observer
+
+    u_max = check_u_max(u_max)
+    horizon = positive("horizon", horizon, unit="seconds")
+    G = switching_gains(plant, surface_matrices(plant), alpha, epsilon, d_bound)
+    u2_max = max(float(np.linalg.norm(G[i], 2)) for i in range(plant.n_modes))
+    ts = np.linspace(0.0, horizon, 1001)
+    h_max = 0.0
+    for i in range(plant.n_modes):
+        step = expm(plant.W[i] * (ts[1] - ts[0]))
+        sigma = np.asarray(plant.sigma0, dtype=np.float64)
+        for _ in ts:
+            h_max = max(h_max, float(np.linalg.norm(plant.V[i] @ sigma)))
+            sigma = step @ sigma
+    Kh = [np.linalg.pinv(plant.B_bar[i]) @ plant.C_bar[i] for i in range(plant.n_modes)]
+    uh_max = max(float(np.linalg.norm(k, 2)) for k in Kh) * h_max
+    return InputBudget(u_max, u2_max, uh_max, u_max - u2_max - uh_max, h_max)
+
+
+def _x_bar0(plant: MJSPlant) -> FloatArray:
+    return np.concatenate([np.asarray(plant.x0, dtype=np.float64), np.zeros(plant.n_outputs)])
+
+
+def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float) -> list[_LMI]:
+    """The two LMIs of the module docstring for every mode, as ``_LMI`` objects of :mod:`baselines.lmi`.
+
+    They read ``Q_i`` and ``T2_i`` from the value map (the variables of
+    :func:`baselines.lmi.synthesize_controller`) and are re-checked in numpy with the others.
+    """
+    u1_max = positive("u1_max", u1_max)
+    gamma = positive("gamma", gamma)
+    N, p = plant.n_modes, plant.n_inputs
+    x0 = _x_bar0(plant).reshape(-1, 1)
+    m0 = plant.mode0
+
+    def bound(i: int) -> Callable[[dict[str, Any], Callable[..., Any]], Any]:
+        # [[(u1_max^2 / gamma) I, T2_i], [T2_i^T, Q_i]] > 0  <=>  gamma K_i Q_i K_i^T < u1_max^2 I.
+        return lambda v, bmat: _sym_bmat([(u1_max**2 / gamma) * np.eye(p), v[f"T2_{i + 1}"]],
+                                         [v[f"Q_{i + 1}"]], bmat)
+
+    def contains(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
+        # [[gamma, x0^T], [x0, Q_m0]] > 0  <=>  x0^T Q_m0^-1 x0 < gamma.
+        return _sym_bmat([np.array([[gamma]]), x0.T], [v[f"Q_{m0 + 1}"]], bmat)
+
+    out = [_LMI(f"|K_{i + 1} x| <= u1_max on E_{i + 1}", +1, bound(i)) for i in range(N)]
+    out.append(_LMI(f"x_bar(0) in E_{m0 + 1}", +1, contains))
+    return out
+
+
+def actuator_certificate(plant: MJSPlant, K: FloatArray, Q: FloatArray, u1_max: float,
+                         gamma: float | None = None) -> dict[str, Any]:
+    """Re-check in numpy the actuator bound of gains ``K`` with the certificate ``Q`` of (30).
+
+    Parameters
+    ----------
+    plant : MJSPlant
+    K : ndarray (N, p, n_aug)
+        Gains, ``u1 = +K_i x_bar``.
+    Q : ndarray (N, n_aug, n_aug)
+        ``Q_i = P_i^-1`` of (30).
+    u1_max : float
+        Budget of the feedback term.
+    gamma : float, optional
+        Level of ``V``; default: the smallest that puts ``x_bar(0)`` in ``E_m0``, ``x_bar(0)^T P_m0
+        x_bar(0)``.
+
+    Returns
+    -------
+    dict
+        ``gamma``; ``E`` (N, n_aug, n_aug), the ellipsoids' shape matrices ``gamma Q_i`` (``E_i =
+        {x : x^T E^-1 x <= 1}``); ``x0_level`` ``= x_bar(0)^T E_m0^-1 x_bar(0)`` (<= 1 when contained);
+        ``bound`` (N,), ``max over E_i of ||K_i x|| = sqrt(||K_i E_i K_i^T||)``; ``u1_at_0`` ``=
+        ||K_m0 x_bar(0)||``; ``ok`` (contained and every bound <= ``u1_max``).
+    """
+    x0 = _x_bar0(plant)
+    m0 = plant.mode0
+    if gamma is None:
+        gamma = float(x0 @ np.linalg.solve(Q[m0], x0))
+    E = gamma * np.asarray(Q, dtype=np.float64)
+    level = float(x0 @ np.linalg.solve(E[m0], x0))
+    bound = np.array([np.sqrt(float(np.linalg.norm(K[i] @ E[i] @ K[i].T, 2))) for i in range(len(K))])
+    return {"gamma": float(gamma), "E": E, "x0_level": level, "bound": bound,
+            "u1_at_0": float(np.linalg.norm(K[m0] @ x0)),
+            "ok": bool(level <= 1.0 + 1e-9 and np.all(bound <= u1_max))}
+
+
+def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
+                controller_kwargs: dict[str, Any]) -> tuple[LMIResult, dict[str, Any]]:
+    """Make the nominal controller respect the actuator, or say loudly that it cannot.
+
+    1. The given (unbounded) ``controller`` is checked with :func:`actuator_certificate` at its own
+       level ``gamma_0 = V(0)``: if the bound already holds, it is returned unchanged (the default
+       paper plant, docs/synthesis.md 3.2).
+    2. Otherwise :func:`baselines.lmi.synthesize_controller` is solved again with ``controller_kwargs``
+       plus :func:`actuator_lmis` for ``gamma = gamma_0 g``, ``g`` in :data:`GAMMA_GRID`; the certified
+       solution with the lowest cost bound (the first one for a feasibility design) is returned. With a
+       guaranteed cost, the weights are moved along :data:`WEIGHT_PATH` until a level is certified
+       (the factors used are recorded as ``weights``; an :class:`ActuatorBoundWarning` says so when they
+       are not the design's own).
+    3. If still none is certified, the same search runs without the cost (a feasibility design,
+       ``weights: "feasibility"``, with a warning); if that fails too, or ``u1_max <= 0``, an
+       :class:`ActuatorBoundWarning` is issued and the unbounded controller is returned; the record
+       says so (``certified: False``).
+
+    Returns
+    -------
+    (LMIResult, dict)
+        The controller and the record stored in :attr:`baselines.lmi.ISMDesign.actuator`: the budget,
+        ``certified``, ``active`` (the bound changed the design), ``gamma``, ``bound`` (per mode),
+        ``u1_at_0``, ``x0_level``, ``reason``, ``grid_tried``.
+    """
+    horizon = float(getattr(controller_kwargs.get("cost"), "horizon", 10.0))
+    budget = input_budget(plant, u_max, horizon=horizon)
+    K, Q = controller.gains, controller.certificates["Q"]
+    record: dict[str, Any] = {"budget": budget.to_dict(), "active": False, "grid_tried": 0}
+
+    def finish(res: LMIResult, cert: dict[str, Any], certified: bool, reason: str) -> tuple[LMIResult,
+                                                                                             dict[str, Any]]:
+        record.update(certified=certified, reason=reason, gamma=cert["gamma"], bound=cert["bound"].tolist(),
+                      u1_at_0=cert["u1_at_0"], x0_level=cert["x0_level"])
+        res.params["actuator"] = {k: v for k, v in record.items() if k != "budget"}
+        return res, record
+
+    cert0 = actuator_certificate(plant, K, Q, max(budget.u1_max, 0.0))
+    if budget.u1_max <= 0.0:
+        reason = (f"u_max = {budget.u_max:g} leaves nothing for the feedback u1 after the switching term "
+                  f"({budget.u2_max:.3g}) and the disturbance compensation ({budget.uh_max:.3g})")
+        warnings.warn(f"synthesize: actuator bound not certified: {reason}; the unbounded design is used",
+                      ActuatorBoundWarning, stacklevel=3)
+        return finish(controller, cert0, False, reason)
+    if cert0["ok"]:
+        return finish(controller, cert0, True, "the unbounded design already meets the bound")
+    cost = controller_kwargs.get("cost")
+    steps: list[tuple[Any, dict[str, Any]]] = []
+    if cost is not None:
+        for xs, us in WEIGHT_PATH:
+            w = type(cost)(cost.e_weight, cost.xi_weight * xs, cost.u_weight * us, cost.horizon)
+            steps.append(((xs, us), {**controller_kwargs, "cost": w}))
+    steps.append(("feasibility", {**controller_kwargs, "cost": None}))
+    best: tuple[LMIResult, dict[str, Any]] | None = None
+    errors: list[str] = []
+    gamma0 = cert0["gamma"]
+    for label, kw in steps:
+        kwargs = {**kw, "fallback": False}  # SCS is slow to declare infeasible grid points
+        for g in GAMMA_GRID:
+            gamma = gamma0 * g
+            record["grid_tried"] += 1
+            try:
+                res = synthesize_controller(plant, **kwargs,
+                                            extra_lmis=actuator_lmis(plant, budget.u1_max, gamma))
+            except SynthesisError as exc:
+                errors.append(f"{label}, gamma={gamma:.3g}: {exc.reason}")
+                continue
+            cert = actuator_certificate(plant, res.gains, res.certificates["Q"], budget.u1_max, gamma)
+            if not cert["ok"]:  # the LMI re-check passed; this is the same bound from K and Q directly
+                errors.append(f"{label}, gamma={gamma:.3g}: numpy bound {cert['bound'].max():.4g} > "
+                              f"{budget.u1_max:.4g}")
+                continue
+            if best is None or res.params.get("cost_bound", 0.0) < best[0].params.get("cost_bound", 0.0):
+                best = (res, cert)
+            if "cost_bound" not in res.params:
+                break  # feasibility design: the first certified level will do
+        if best is not None:
+            record["weights"] = label if isinstance(label, str) else {"xi_weight_factor": label[0],
+                                                                       "u_weight_factor": label[1]}
+            break
+    if best is None:
+        reason = (f"no level gamma in {gamma0:.3g} * {GAMMA_GRID} gives |K x| <= {budget.u1_max:.4g} "
+                  f"on an ellipsoid containing x_bar(0), with any weights of {WEIGHT_PATH} or none "
+                  f"(unbounded design: max |K x| = {cert0['bound'].max():.4g}, |u1(0)| = "
+                  f"{cert0['u1_at_0']:.4g}); " + "; ".join(errors[:2]))
+        warnings.warn(f"synthesize: actuator bound not certified: {reason}; the unbounded design is used",
+                      ActuatorBoundWarning, stacklevel=3)
+        return finish(controller, cert0, False, reason)
+    if steps and record["weights"] != {"xi_weight_factor": 1.0, "u_weight_factor": 1.0} \
+            and cost is not None:
+        warnings.warn(f"synthesize: the design's cost weights admit no input-bounded solution on this plant "
+                      f"(|u1(0)| = {cert0['u1_at_0']:.4g} > u1_max = {budget.u1_max:.4g}); certified with "
+                      f"weights {record['weights']} instead (recorded in ISMDesign.actuator)",
+                      ActuatorBoundWarning, stacklevel=3)
+    record["active"] = True
+    return finish(best[0], best[1], True, f"bounded: |u1(0)| was {cert0['u1_at_0']:.4g}")
