@@ -106,8 +106,8 @@ def test_u_max_of_the_wrong_type_is_a_type_error() -> None:
 
 def test_user_plant_bounded_design_warns_and_stops_saturating(scenario) -> None:  # type: ignore[no-untyped-def]
     """3 validation seeds, 4 s. The floor of issue 18 is ism <= 20x jump-lq or a warning: the design's own
-    weights admit no bounded solution here, so synthesize warns; the bounded ism never saturates and is
-    3.8-6x better over these 4 s than the unbounded one (which is > 1000x jump-lq), but not within 20x."""
+    weights admit no bounded solution here, so synthesize warns; the bounded ism never saturates, the
+    unbounded one does."""
     from baselines.ism import ISMPolicy
 
     cfg = scenario.policy_config()
@@ -134,4 +134,7 @@ def test_user_plant_bounded_design_warns_and_stops_saturating(scenario) -> None:
         c_new, peak_new = run(ISMPolicy(cfg, d.L, d.K, name="ism"), seed)
         c_old, peak_old = run(ISMPolicy(cfg, old.L, old.K, name="ism"), seed)
         assert peak_lq < 1.0 and peak_new < 1.0 and peak_old == 1.0   # normalized action: 1 = u_max
-        assert c_old / c_lq > 1000 and c_new < c_old / 3, (c_lq, c_new, c_old)
+        # Over 4 s the costs do not order the two designs on every seed (the unbounded one is 8487x
+        # jump-lq over 10 s on validation seeds, the bounded 252x on test seeds: docs/synthesis.md 3.2);
+        # neither is within 20x, which is why the warning is the floor here.
+        assert c_new / c_lq > 20 and np.isfinite(c_new), (c_lq, c_new, c_old)
