@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also impose (37)/(38) as corrected by ERRATA 11 and minimize beta")
     parser.add_argument("--solver", choices=("CLARABEL", "SCS"), default="CLARABEL",
                         help="first solver to try; SCS is the fallback (with SCS first, no fallback)")
+    parser.add_argument("--u-max", type=float, default=100.0,
+                        help="actuator limit for the input bound (docs/synthesis.md 3.2; default 100, the "
+                             "env's); 0 for no bound (the unbounded design of before)")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -60,6 +63,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["theorem4"] = True
     if args.solver == "CLARABEL":
         kwargs.pop("solver")
+    if args.u_max != 0 and args.form == "coupled" and not args.theorem4:
+        kwargs["u_max"] = args.u_max  # the ism baseline's bound (registry.ism_design passes config.u_max)
     try:
         design = synthesize(plant, lam1=args.lam1_observer, observer_decay=args.observer_decay,
                             design=args.design, dt=0.01, **kwargs)
