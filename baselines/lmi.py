@@ -902,7 +902,11 @@ class ISMDesign:
     actuator : dict or None
         With ``u_max`` given to :func:`synthesize`: the actuator-bound record of
         :func:`baselines.lmi_actuator.bound_input` (``certified``, ``active``, the ``budget`` split,
-        ``bound`` per mode, ``u1_at_0``, ``reason``); None without.
+        ``bound`` per mode, ``u1_at_0``, ``reason``, ``ran``, ``first_input``, ``feedforward``); None
+        without.
+    feedforward : ndarray (N, p, n_y) or None
+        Reference feedforward of the nominal, ``u1 += N_i y_h`` with ``N_i = U_i - K_i [X_i; 0]``, where
+        the actuator bound ran (docs/synthesis.md 3.2, note 25c); None otherwise (the paper's (16)).
     """
 
     L: FloatArray
@@ -917,6 +921,7 @@ class ISMDesign:
     design: str = DEFAULT_DESIGN
     ms_sampled: StabilityResult | None = None
     actuator: dict[str, Any] | None = None
+    feedforward: FloatArray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -933,6 +938,7 @@ class ISMDesign:
             "observer": self.observer.to_dict(),
             "controller": self.controller.to_dict(),
             "actuator": self.actuator,
+            "feedforward": None if self.feedforward is None else self.feedforward.tolist(),
         }
 
 
@@ -943,6 +949,7 @@ def synthesize(
     design: str = DEFAULT_DESIGN,
     dt: float | None = None,
     u_max: float | None = None,
+    actuator: str = "auto",
     **controller_kwargs: Any,
 ) -> ISMDesign:
     """Observer (Theorem 1) and nominal controller (Theorem 3/4) for ``plant``.
@@ -967,6 +974,12 @@ def synthesize(
         warn (:class:`~baselines.lmi_actuator.ActuatorBoundWarning`) and record it in
         ``ISMDesign.actuator`` where that cannot be certified. None (default): no bound, the design as
         before this option existed (the coupled form without Theorem 4 only).
+    actuator : {"auto", "always"}
+        With ``u_max``: ``"auto"`` (default) runs the bound only where the unbounded design's first input
+        exceeds the budget, ``||K_m0 x_bar(0)|| > u1_max`` (elsewhere the design is exactly the one with
+        ``u_max=None``; the check is recorded in ``ISMDesign.actuator``); ``"always"`` runs it whatever
+        the first input. Where the bound runs, the design also carries the reference feedforward
+        (``ISMDesign.feedforward``).
     **controller_kwargs
         Passed to :func:`synthesize_controller` (``form``, ``decay``, ``lambdas``, ``theorem4``, ``beta``,
         ``zeta``, ``cost``, ``normalization``, ``solver``, ``margin``); ``solver`` and ``margin`` also
@@ -977,6 +990,11 @@ def synthesize(
     ISMDesign
     """
     one_of("design", design, tuple(DESIGNS))
+    from baselines.lmi_actuator import ACTUATOR_MODES
+
+    one_of("actuator", actuator, ACTUATOR_MODES)
+    if u_max is None and actuator != "auto":
+        raise ValueError(f"actuator={actuator!r} needs u_max (the actuator limit); u_max=None never bounds")
     if u_max is not None:
         from baselines.lmi_actuator import check_u_max
 
@@ -1035,11 +1053,15 @@ def synthesize(
     else:
         used = kwargs
         controller = synthesize_controller(plant, **kwargs)
-    actuator = None
+    record = None
+    feedforward = None
     if u_max is not None:
+        from baselines.linear import reference_feedforward
         from baselines.lmi_actuator import bound_input
 
-        controller, actuator = bound_input(plant, controller, u_max, used)
+        controller, record = bound_input(plant, controller, u_max, used, mode=actuator)
+        if record["feedforward"]:
+            feedforward = reference_feedforward(plant, controller.gains)
     ms = ms_stability_continuous(closed_loop_continuous(plant, controller.gains), plant.Pi)
     ms_s = None
     if dt is not None:
@@ -1069,5 +1091,6 @@ def synthesize(
         solve_time_s=time.perf_counter() - t0,
         design=name,
         ms_sampled=ms_s,
-        actuator=actuator,
+        actuator=record,
+        feedforward=feedforward,
     )

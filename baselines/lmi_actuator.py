@@ -54,6 +54,7 @@ from mjs_env.plant import MJSPlant
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "ACTUATOR_MODES",
     "GAMMA_GRID",
     "WEIGHT_PATH",
     "ActuatorBoundWarning",
@@ -63,6 +64,7 @@ __all__ = [
     "bound_input",
     "check_u_max",
     "input_budget",
+    "steady_offset",
 ]
 
 # Levels gamma tried, relative to V(0) of the unbounded design (the natural scale of the certificate:
@@ -160,16 +162,35 @@ def _x_bar0(plant: MJSPlant) -> FloatArray:
     return np.concatenate([np.asarray(plant.x0, dtype=np.float64), np.zeros(plant.n_outputs)])
 
 
-def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float) -> list[_LMI]:
+def steady_offset(plant: MJSPlant) -> tuple[FloatArray, float]:
+    """``(x_bar(0) - [x_ss,m0; 0], max_i ||u_ss,i||)`` at the plant's nominal ``y_h``.
+
+    With the reference feedforward ``N_i = U_i - K_i [X_i; 0]`` the nominal input is ``u1 = u_ss,i +
+    K_i (x_bar - [x_ss,i; 0])``: the ellipsoid must contain the start's deviation from the initial mode's
+    steady state, and ``max_i ||u_ss,i||`` (``u_ss,i = U_i y_h``) comes off the budget of ``K_i x``.
+    """
+    from baselines.linear import steady_state_maps  # lazy: linear imports the policy machinery
+
+    X, U = steady_state_maps(plant)
+    y_h = np.asarray(plant.y_h, dtype=np.float64)
+    x_ss = X[plant.mode0] @ y_h
+    u_ss = max(float(np.linalg.norm(U[i] @ y_h)) for i in range(plant.n_modes))
+    return _x_bar0(plant) - np.concatenate([x_ss, np.zeros(plant.n_outputs)]), u_ss
+
+
+def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float,
+                  x0: FloatArray | None = None) -> list[_LMI]:
     """The two LMIs of the module docstring for every mode, as ``_LMI`` objects of :mod:`baselines.lmi`.
 
     They read ``Q_i`` and ``T2_i`` from the value map (the variables of
-    :func:`baselines.lmi.synthesize_controller`) and are re-checked in numpy with the others.
+    :func:`baselines.lmi.synthesize_controller`) and are re-checked in numpy with the others. ``x0``:
+    the point the ellipsoid must contain (default ``x_bar(0)``; with the reference feedforward, the
+    deviation of :func:`steady_offset`).
     """
     u1_max = positive("u1_max", u1_max)
     gamma = positive("gamma", gamma)
     N, p = plant.n_modes, plant.n_inputs
-    x0 = _x_bar0(plant).reshape(-1, 1)
+    x0 = (_x_bar0(plant) if x0 is None else np.asarray(x0, dtype=np.float64)).reshape(-1, 1)
     m0 = plant.mode0
 
     def bound(i: int) -> Callable[[dict[str, Any], Callable[..., Any]], Any]:
@@ -187,7 +208,7 @@ def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float) -> list[_LMI]:
 
 
 def actuator_certificate(plant: MJSPlant, K: FloatArray, Q: FloatArray, u1_max: float,
-                         gamma: float | None = None) -> dict[str, Any]:
+                         gamma: float | None = None, x0: FloatArray | None = None) -> dict[str, Any]:
     """Re-check in numpy the actuator bound of gains ``K`` with the certificate ``Q`` of (30).
 
     Parameters
@@ -202,6 +223,8 @@ def actuator_certificate(plant: MJSPlant, K: FloatArray, Q: FloatArray, u1_max: 
     gamma : float, optional
         Level of ``V``; default: the smallest that puts ``x_bar(0)`` in ``E_m0``, ``x_bar(0)^T P_m0
         x_bar(0)``.
+    x0 : ndarray (n_aug,), optional
+        The point to contain instead of ``x_bar(0)`` (:func:`steady_offset` with the feedforward).
 
     Returns
     -------
@@ -223,13 +246,23 @@ def actuator_certificate(plant: MJSPlant, K: FloatArray, Q: FloatArray, u1_max: 
             "ok": bool(level <= 1.0 + 1e-9 and np.all(bound <= u1_max))}
 
 
+ACTUATOR_MODES = ("auto", "always")
+
+
 def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
-                controller_kwargs: dict[str, Any]) -> tuple[LMIResult, dict[str, Any]]:
+                controller_kwargs: dict[str, Any], mode: str = "auto") -> tuple[LMIResult, dict[str, Any]]:
     """Make the nominal controller respect the actuator, or say loudly that it cannot.
 
-    1. The given (unbounded) ``controller`` is checked with :func:`actuator_certificate` at its own
-       level ``gamma_0 = V(0)``: if the bound already holds, it is returned unchanged (the default
-       paper plant, docs/synthesis.md 3.2).
+    0. Activation (``mode="auto"``): the bound runs only where the unbounded design asks for more than
+       the actuator at the start, ``||K_m0 x_bar(0)|| > u1_max`` (``m0 = plant.mode0``, ``u1_max`` of
+       :func:`input_budget`). Otherwise ``controller`` is returned unchanged, without feedforward (the
+       Section 6 plant: 39.9 < 98.3, so ``ism`` there is the design of before). ``mode="always"`` runs
+       the bound whatever the first input.
+    1. Where it runs, the nominal also gets the reference feedforward ``N_i = U_i - K_i [X_i; 0]``
+       (``record["feedforward"] = True``; :func:`baselines.lmi.synthesize` computes ``N_i`` from the
+       final gains), so the ellipsoid must contain the deviation ``x_bar(0) - [x_ss,m0; 0]`` and the
+       budget of ``K_i x`` is ``u1_max - max_i ||u_ss,i||`` (:func:`steady_offset`; docs/synthesis.md
+       3.2 and note 25c). The given gains are kept if their certificate already meets that bound.
     2. Otherwise :func:`baselines.lmi.synthesize_controller` is solved again with ``controller_kwargs``
        plus :func:`actuator_lmis` for ``gamma = gamma_0 g``, ``g`` in :data:`GAMMA_GRID`; the certified
        solution with the lowest cost bound (the first one for a feasibility design) is returned. With a
@@ -237,21 +270,33 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
        (the factors used are recorded as ``weights``; an :class:`ActuatorBoundWarning` says so when they
        are not the design's own).
     3. If still none is certified, the same search runs without the cost (a feasibility design,
-       ``weights: "feasibility"``, with a warning); if that fails too, or ``u1_max <= 0``, an
-       :class:`ActuatorBoundWarning` is issued and the unbounded controller is returned; the record
-       says so (``certified: False``).
+       ``weights: "feasibility"``, with a warning); if that fails too, or the budget is <= 0, an
+       :class:`ActuatorBoundWarning` is issued and the unbounded gains are kept (with the feedforward);
+       the record says so (``certified: False``).
 
     Returns
     -------
     (LMIResult, dict)
-        The controller and the record stored in :attr:`baselines.lmi.ISMDesign.actuator`: the budget,
-        ``certified``, ``active`` (the bound changed the design), ``gamma``, ``bound`` (per mode),
-        ``u1_at_0``, ``x0_level``, ``reason``, ``grid_tried``.
+        The controller and the record stored in :attr:`baselines.lmi.ISMDesign.actuator`: ``mode``,
+        ``ran`` (the bound ran), ``first_input`` (``||K_m0 x_bar(0)||`` of the unbounded design, the
+        activation check), the ``budget`` (with ``u_ss_max`` and ``u1_ff_max``, the budget of ``K x``
+        where the feedforward is on), ``feedforward``, ``certified`` (the ellipsoid bound holds for the
+        returned gains; where the bound did not run, whether it would have held), ``active`` (the bound
+        changed the gains), ``gamma``, ``bound`` (per mode), ``u1_at_0`` (``||K_m0 x0||`` at the point
+        contained), ``x0_level``, ``reason``, ``grid_tried``.
     """
+    if mode not in ACTUATOR_MODES:
+        raise ValueError(f"actuator: expected one of {ACTUATOR_MODES}, got {mode!r}")
     horizon = float(getattr(controller_kwargs.get("cost"), "horizon", 10.0))
     budget = input_budget(plant, u_max, horizon=horizon)
     K, Q = controller.gains, controller.certificates["Q"]
-    record: dict[str, Any] = {"budget": budget.to_dict(), "active": False, "grid_tried": 0}
+    first = float(np.linalg.norm(K[plant.mode0] @ _x_bar0(plant)))
+    offset, u_ss_max = steady_offset(plant)
+    u1_ff = budget.u1_max - u_ss_max
+    record: dict[str, Any] = {"mode": mode, "first_input": first,
+                              "budget": {**budget.to_dict(), "u_ss_max": u_ss_max, "u1_ff_max": u1_ff},
+                              "ran": mode == "always" or first > budget.u1_max, "feedforward": False,
+                              "active": False, "grid_tried": 0}
 
     def finish(res: LMIResult, cert: dict[str, Any], certified: bool, reason: str) -> tuple[LMIResult,
                                                                                              dict[str, Any]]:
@@ -260,15 +305,22 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
         res.params["actuator"] = {k: v for k, v in record.items() if k != "budget"}
         return res, record
 
-    cert0 = actuator_certificate(plant, K, Q, max(budget.u1_max, 0.0))
-    if budget.u1_max <= 0.0:
+    if not record["ran"]:
+        cert0 = actuator_certificate(plant, K, Q, max(budget.u1_max, 0.0))
+        return finish(controller, cert0, bool(cert0["ok"]),
+                      f"not needed: the unbounded design's first input |K x_bar(0)| = {first:.4g} <= "
+                      f"u1_max = {budget.u1_max:.4g}")
+    record["feedforward"] = True
+    cert0 = actuator_certificate(plant, K, Q, max(u1_ff, 0.0), x0=offset)
+    if u1_ff <= 0.0:
         reason = (f"u_max = {budget.u_max:g} leaves nothing for the feedback u1 after the switching term "
-                  f"({budget.u2_max:.3g}) and the disturbance compensation ({budget.uh_max:.3g})")
+                  f"({budget.u2_max:.3g}), the disturbance compensation ({budget.uh_max:.3g}) and the "
+                  f"steady-state input ({u_ss_max:.3g})")
         warnings.warn(f"synthesize: actuator bound not certified: {reason}; the unbounded design is used",
                       ActuatorBoundWarning, stacklevel=3)
         return finish(controller, cert0, False, reason)
     if cert0["ok"]:
-        return finish(controller, cert0, True, "the unbounded design already meets the bound")
+        return finish(controller, cert0, True, "the unbounded gains already meet the bound (with feedforward)")
     cost = controller_kwargs.get("cost")
     steps: list[tuple[Any, dict[str, Any]]] = []
     if cost is not None:
@@ -286,14 +338,14 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
             record["grid_tried"] += 1
             try:
                 res = synthesize_controller(plant, **kwargs,
-                                            extra_lmis=actuator_lmis(plant, budget.u1_max, gamma))
+                                            extra_lmis=actuator_lmis(plant, u1_ff, gamma, x0=offset))
             except SynthesisError as exc:
                 errors.append(f"{label}, gamma={gamma:.3g}: {exc.reason}")
                 continue
-            cert = actuator_certificate(plant, res.gains, res.certificates["Q"], budget.u1_max, gamma)
+            cert = actuator_certificate(plant, res.gains, res.certificates["Q"], u1_ff, gamma, x0=offset)
             if not cert["ok"]:  # the LMI re-check passed; this is the same bound from K and Q directly
                 errors.append(f"{label}, gamma={gamma:.3g}: numpy bound {cert['bound'].max():.4g} > "
-                              f"{budget.u1_max:.4g}")
+                              f"{u1_ff:.4g}")
                 continue
             if best is None or res.params.get("cost_bound", 0.0) < best[0].params.get("cost_bound", 0.0):
                 best = (res, cert)
@@ -304,18 +356,17 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
                                                                        "u_weight_factor": label[1]}
             break
     if best is None:
-        reason = (f"no level gamma in {gamma0:.3g} * {GAMMA_GRID} gives |K x| <= {budget.u1_max:.4g} "
-                  f"on an ellipsoid containing x_bar(0), with any weights of {WEIGHT_PATH} or none "
-                  f"(unbounded design: max |K x| = {cert0['bound'].max():.4g}, |u1(0)| = "
-                  f"{cert0['u1_at_0']:.4g}); " + "; ".join(errors[:2]))
+        reason = (f"no level gamma in {gamma0:.3g} * {GAMMA_GRID} gives |K x| <= {u1_ff:.4g} "
+                  f"on an ellipsoid containing x_bar(0) - x_ss, with any weights of {WEIGHT_PATH} or none "
+                  f"(unbounded design: max |K x| = {cert0['bound'].max():.4g}, |K x_bar(0)| = "
+                  f"{first:.4g}); " + "; ".join(errors[:2]))
         warnings.warn(f"synthesize: actuator bound not certified: {reason}; the unbounded design is used",
                       ActuatorBoundWarning, stacklevel=3)
         return finish(controller, cert0, False, reason)
-    if steps and record["weights"] != {"xi_weight_factor": 1.0, "u_weight_factor": 1.0} \
-            and cost is not None:
+    if record["weights"] != {"xi_weight_factor": 1.0, "u_weight_factor": 1.0} and cost is not None:
         warnings.warn(f"synthesize: the design's cost weights admit no input-bounded solution on this plant "
-                      f"(|u1(0)| = {cert0['u1_at_0']:.4g} > u1_max = {budget.u1_max:.4g}); certified with "
+                      f"(|K x_bar(0)| = {first:.4g} > u1_max = {budget.u1_max:.4g}); certified with "
                       f"weights {record['weights']} instead (recorded in ISMDesign.actuator)",
                       ActuatorBoundWarning, stacklevel=3)
     record["active"] = True
-    return finish(best[0], best[1], True, f"bounded: |u1(0)| was {cert0['u1_at_0']:.4g}")
+    return finish(best[0], best[1], True, f"bounded: |K x_bar(0)| was {first:.4g}")

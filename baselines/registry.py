@@ -85,8 +85,9 @@ def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
 
     ``synthesis`` goes to :func:`baselines.lmi.synthesize` (``design="feasibility-0.25"`` gives the
     ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt`` and the actuator
-    bound uses ``config.u_max`` (``u_max=None`` in ``synthesis`` gives the unbounded design of before,
-    docs/synthesis.md 3.2). ``u_max`` is part of the cache key.
+    bound uses ``config.u_max`` where the unbounded design's first input exceeds its budget
+    (``u_max=None`` in ``synthesis`` never bounds, ``actuator="always"`` always does; docs/synthesis.md
+    3.2). ``u_max`` and ``actuator`` are part of the cache key.
     """
     from baselines.lmi import synthesize
 
@@ -113,7 +114,9 @@ def _make_ism(config: EnvConfig, synthesis: dict[str, Any] | None = None, **kw: 
     from baselines.ism import ISMPolicy
 
     design = ism_design(config, **dict(synthesis or {}))
-    return ISMPolicy(config, design.L, design.K, name="ism", **kw)
+    # The reference feedforward only where the actuator bound ran (docs/synthesis.md 3.2).
+    opts: dict[str, Any] = {"feedforward": design.feedforward, **kw}
+    return ISMPolicy(config, design.L, design.K, name="ism", **opts)
 
 
 def _make_ism_feasibility(config: EnvConfig, synthesis: dict[str, Any] | None = None,
