@@ -320,7 +320,7 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
                       ActuatorBoundWarning, stacklevel=3)
         return finish(controller, cert0, False, reason)
     if cert0["ok"]:
-        return finish(controller, cert0, True, "the unbounded gains already meet the bound (with feedforward)")
+        return finish(controller, cert0, True, "the unbounded gains meet the bound (with feedforward)")
     cost = controller_kwargs.get("cost")
     steps: list[tuple[Any, dict[str, Any]]] = []
     if cost is not None:
