@@ -41,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--u-max", type=float, default=100.0,
                         help="actuator limit for the input bound (docs/synthesis.md 3.2; default 100, the "
                              "env's); 0 for no bound (the unbounded design of before)")
+    parser.add_argument("--actuator", choices=("auto", "always"), default="auto",
+                        help="auto (default): the bound runs only where the unbounded design's first input "
+                             "exceeds its budget (not on the paper plant); always: force it (with the "
+                             "reference feedforward), docs/synthesis.md 3.2")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -65,6 +69,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         kwargs.pop("solver")
     if args.u_max != 0 and args.form == "coupled" and not args.theorem4:
         kwargs["u_max"] = args.u_max  # the ism baseline's bound (registry.ism_design passes config.u_max)
+        if args.actuator != "auto":
+            kwargs["actuator"] = args.actuator
     try:
         design = synthesize(plant, lam1=args.lam1_observer, observer_decay=args.observer_decay,
                             design=args.design, dt=0.01, **kwargs)
@@ -79,6 +85,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(f"controller: {c.theorem}; {c.solver} {c.status}; min margin {-max(c.margins.values()):.3g}")
     for i, K in enumerate(design.K):
         print(f"  K_{i + 1} = {np.round(K, 4).tolist()}   (u1 = +K x_bar)")
+    if design.actuator is not None:
+        a = design.actuator
+        print(f"actuator bound: ran {a['ran']} (|K x_bar(0)| of the unbounded design {a['first_input']:.4g}, "
+              f"u1_max {a['budget']['u1_max']:.4g}, mode {a['mode']}); {a['reason']}")
+    if design.feedforward is not None:
+        for i, N in enumerate(design.feedforward):
+            print(f"  N_{i + 1} = {np.round(N, 4).tolist()}   (u1 += N y_h, reference feedforward)")
     if "beta" in c.params:
         print(f"  Theorem 4: beta = {c.params['beta']:.4g}, zeta = {c.params['zeta']:.4g}")
     ms = design.ms_stability
