@@ -21,13 +21,18 @@ so ``max over E_i of |K_i x_bar| = sqrt(gamma K_i Q_i K_i^T) < u1_max`` (for ``p
 with ``G_i`` at the ISM layer's default ``alpha = epsilon = d_bound = 1`` and ``h_max`` the peak of
 ``|V_i e^{W_i t} sigma(0)|`` over the horizon (the nominal exosystem from the plant's ``sigma(0)``).
 
-What is certified, and what is not (docs/synthesis.md 3.2): for the undisturbed loop with ``y_h = 0``
-the level set is invariant in expectation (the coupled (30) makes ``E V`` decrease), and inside it
-``u1`` never saturates. Not covered: the reference term (``y_h != 0`` moves the closed loop's
-equilibrium off the origin; its input ``u_ss,i`` is small where the task fits the actuator, but the
-path from ``x_bar(0)`` to it is not certified to stay in ``E_i``), the disturbances, and the switches:
-``V_r`` jumps when ``P_i != P_j``, so the set is not invariant path by path. The certificate always
-bounds the first input, ``|u1(0)| < u1_max``; saturation later must be checked in simulation.
+When it runs (:func:`bound_input`): only where the unbounded design's first input exceeds the budget,
+``||K_m0 x_bar(0)|| > u1_max`` (``actuator="always"`` forces it). Where it runs, the nominal also gets the
+reference feedforward ``N_i = U_i - K_i [X_i; 0]`` (not in the paper's (16); docs/synthesis.md note 25c):
+``u1 = u_ss,i + K_i (x_bar - [x_ss,i; 0])``, so the ellipsoid contains ``x_bar(0) - [x_ss,m0; 0]``
+instead of ``x_bar(0)`` and ``K_i x`` gets ``u1_max - max_i ||u_ss,i||`` (:func:`steady_offset`).
+
+What is certified, and what is not (docs/synthesis.md 3.2): for the undisturbed loop with constant
+``y_h`` in one mode the level set about ``[x_ss,i; 0]`` is invariant in expectation (the coupled (30)
+makes ``E V`` decrease), and inside it ``u1`` never saturates. Not covered: the switches (the centre
+moves with the mode, and ``V_r`` jumps when ``P_i != P_j``, so the set is not invariant path by path),
+the disturbances, and a randomized ``y_h``. The certificate always bounds the first input, ``|u1(0)| <
+u1_max``; saturation later must be checked in simulation.
 
 References
 ----------

@@ -7,7 +7,9 @@ name                   policy
 =====================  ==================================================================================
 ``ism``                corrected design, ``design="guaranteed-cost"``: K minimizes a guaranteed-cost bound in
                        the coupled LMI (30), observer LMI (8) at decay 2, observer re-initialized at seen
-                       jumps and residual test for unseen ones, ``s(0) = 0``, boundary-layer switching
+                       jumps and residual test for unseen ones, ``s(0) = 0``, boundary-layer switching;
+                       actuator bound + reference feedforward only where the first input exceeds
+                       ``u_max`` (not on the paper plant; docs/synthesis.md 3.2)
 ``ism-feasibility``    the ``ism`` shipped before (``design="feasibility-0.25"``): (30) coupled solved as a
                        feasibility problem at decay 0.25, observer decay 0, no residual test
 ``ism-printed``        the paper as printed (printed L_i, K_i, ``s(0) = F x_bar(0)``, sign law, ``omega``
