@@ -7,7 +7,9 @@ name                   policy
 =====================  ==================================================================================
 ``ism``                corrected design, ``design="guaranteed-cost"``: K minimizes a guaranteed-cost bound in
                        the coupled LMI (30), observer LMI (8) at decay 2, observer re-initialized at seen
-                       jumps and residual test for unseen ones, ``s(0) = 0``, boundary-layer switching
+                       jumps and residual test for unseen ones, ``s(0) = 0``, boundary-layer switching;
+                       actuator bound + reference feedforward only where the first input exceeds
+                       ``u_max`` (not on the paper plant; docs/synthesis.md 3.2)
 ``ism-feasibility``    the ``ism`` shipped before (``design="feasibility-0.25"``): (30) coupled solved as a
                        feasibility problem at decay 0.25, observer decay 0, no residual test
 ``ism-printed``        the paper as printed (printed L_i, K_i, ``s(0) = F x_bar(0)``, sign law, ``omega``
@@ -89,12 +91,15 @@ def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
     """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``.
 
     ``synthesis`` goes to :func:`baselines.lmi.synthesize` (``design="feasibility-0.25"`` gives the
-    ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt``.
+    ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt`` and the actuator
+    bound uses ``config.u_max`` where the unbounded design's first input exceeds its budget
+    (``u_max=None`` in ``synthesis`` never bounds, ``actuator="always"`` always does; docs/synthesis.md
+    3.2). ``u_max`` and ``actuator`` are part of the cache key.
     """
     from baselines.lmi import synthesize
 
     check_config(config, need_state=False, need_mode=False, who="ism_design")
-    kw = {"dt": float(config.dt), **synthesis}
+    kw = {"dt": float(config.dt), "u_max": float(config.u_max), **synthesis}
     return _cached("lmi", config, kw, lambda: synthesize(config.plant, **kw))
 
 
@@ -116,14 +121,17 @@ def _make_ism(config: EnvConfig, synthesis: dict[str, Any] | None = None, **kw: 
     from baselines.ism import ISMPolicy
 
     design = ism_design(config, **dict(synthesis or {}))
-    return ISMPolicy(config, design.L, design.K, name="ism", **kw)
+    # The reference feedforward only where the actuator bound ran (docs/synthesis.md 3.2).
+    opts: dict[str, Any] = {"feedforward": design.feedforward, **kw}
+    return ISMPolicy(config, design.L, design.K, name="ism", **opts)
 
 
 def _make_ism_feasibility(config: EnvConfig, synthesis: dict[str, Any] | None = None,
                           **kw: Any) -> ModelPolicy:
     from baselines.ism import ISMPolicy
 
-    design = ism_design(config, **{"design": "feasibility-0.25", **dict(synthesis or {})})
+    # As shipped: no actuator bound (u_max=None) unless synthesis= asks for one.
+    design = ism_design(config, **{"design": "feasibility-0.25", "u_max": None, **dict(synthesis or {})})
     opts: dict[str, Any] = {"unseen_jump_factor": None, **kw}  # as shipped: no residual test
     return ISMPolicy(config, design.L, design.K, name="ism-feasibility", **opts)
 
