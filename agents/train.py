@@ -22,7 +22,8 @@ that crashed before saving any model, see :mod:`agents.runs`)::
 
 Ctrl-C or SIGTERM stops training and saves a checkpoint; ``resume`` continues from the latest
 readable checkpoint (a truncated newer one is skipped with a warning) with the step count carried
-on (``timesteps`` is the total, not the increment).
+on (``timesteps`` is the total, not the increment), and with every setting of the run's record
+restored: a field given with another value than the recorded one is refused (:mod:`agents.resume`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import numpy as np
 from agents.config import ALGOS, load_hyperparams, make_action_noise, parse_env_kwargs
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
 from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
+from agents.resume import config_record, invocation, restore_config
 from agents.rollout import evaluate_cost
 from agents.runs import (
     git_commit,
@@ -196,7 +198,7 @@ class TrainConfig:
                                  f"{self.frame_stack!r}")
         if self.init_model is not None:
             self._check_init_model()
-        elif self.freeze_obs_stats:
+        elif self.freeze_obs_stats and not self.resume:  # a resume restores it with the run's record
             raise ValueError("freeze_obs_stats: keeps init_model's statistics; expected init_model set "
                              "with it, got None")
 
@@ -308,10 +310,7 @@ class _Plan:
 def _resolve(config: TrainConfig) -> _Plan:
     """Read the hyperparameters (and, on resume, the run's record); check everything before any work."""
     out = Path(config.out) if config.out is not None else Path("runs") / f"{config.algo}-seed{config.seed}"
-    env_kwargs, seed = dict(config.env_kwargs or {}), config.seed
-    eval_env_kwargs = dict(env_kwargs if config.eval_env_kwargs is None else config.eval_env_kwargs)
-    params, hyperparams, n_envs = config.params, config.hyperparams, config.n_envs
-    record, residual = None, config.residual
+    record = None
     if config.resume:
         record = read_run(out)
         needed = ("env_kwargs", "seed", "params", "hyperparams_file", "n_envs")
@@ -320,24 +319,15 @@ def _resolve(config: TrainConfig) -> _Plan:
             raise ValueError(f"resume: the run in {out} has no {missing} in its record (status "
                              f"{record.get('status')!r}: {record.get('error', 'no error recorded')}); "
                              "start it again without resume")
-        if record.get("algo") != config.algo:
-            raise ValueError(f"resume: {out} is a {record.get('algo')} run, got algo {config.algo!r}")
-        env_kwargs, seed = record["env_kwargs"], record["seed"]
-        eval_env_kwargs = record.get("eval_env_kwargs", env_kwargs)
-        params, hyperparams, n_envs = record["params"], record["hyperparams_file"], record["n_envs"]
-        frame_stack = check_frame_stack(record.get("frame_stack", 1), "resume: frame_stack")
-        residual = record.get("residual")
-        if config.residual is not None and config.residual != residual:
-            raise ValueError(f"resume: {out} is a run with residual {residual!r}, got residual "
-                             f"{config.residual!r}")
-    else:
-        frame_stack = config.frame_stack
-    hp = load_hyperparams(config.algo, hyperparams, ENV_ID, overrides=params)
-    n_envs = hp.n_envs if n_envs is None else as_int("n_envs", n_envs, 1)
+        config = restore_config(config, record, out)  # every recorded field (agents.resume)
+    env_kwargs = dict(config.env_kwargs or {})
+    eval_env_kwargs = dict(env_kwargs if config.eval_env_kwargs is None else config.eval_env_kwargs)
+    hp = load_hyperparams(config.algo, config.hyperparams, ENV_ID, overrides=config.params)
+    n_envs = hp.n_envs if config.n_envs is None else as_int("n_envs", config.n_envs, 1)
     total = hp.n_timesteps if config.timesteps is None else config.timesteps
-    check_seed_block(seed, n_envs, "training", "seed")
-    return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, seed, record, frame_stack,
-                 residual)
+    check_seed_block(config.seed, n_envs, "training", "seed")
+    return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
+                 config.frame_stack, config.residual)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
@@ -349,7 +339,8 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
             "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
-            "init_model": None if c.init_model is None else str(c.init_model)}
+            "init_model": None if c.init_model is None else str(c.init_model),
+            "config": config_record(c, plan.n_envs), "invocations": []}
 
 
 def _frozen(rms: Any) -> Any:
@@ -460,7 +451,10 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
                           residual=plan.residual)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+    if c.freeze_obs_stats and model.get_vec_normalize_env() is not None:  # fixed as the run started
+        model.get_vec_normalize_env().obs_rms = _frozen(model.get_vec_normalize_env().obs_rms)
     record = dict(plan.record)
+    record["config"] = {**record.get("config", {}), **config_record(c, plan.n_envs)}
     record["resumed_from"] = record.get("resumed_from", []) + [str(checkpoint)]
     return model, venv, checkpoint, record
 
@@ -622,12 +616,14 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         config = dataclasses.replace(config, **kwargs)
     torch.set_num_threads(1)
     plan = _resolve(config)
+    config = plan.config  # on resume, with the recorded fields restored
     prepare_out(plan.out, config.force, config.resume)
     record: dict[str, Any] = plan.record or {}
     started = False
     try:
         model, venv, checkpoint, record = _build_model(plan)
         record["timesteps"] = plan.total
+        record["invocations"] = [*record.get("invocations", []), invocation(config, git_commit())]
         if plan.total - int(model.num_timesteps) <= 0:
             raise ValueError(f"timesteps: the run is already at {model.num_timesteps} steps; ask for more "
                              f"than that (the total), got {plan.total}")

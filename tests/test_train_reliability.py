@@ -1,0 +1,72 @@
+"""Issue 21: a resumed run keeps its recorded settings, interrupted runs exit 130/143 with a checkpoint,
+malformed YAML and storage are clear errors, and models without VecNormalize load. Tiny budgets
+(a few hundred env steps, 8-unit nets): machinery, not learning."""
+
+from __future__ import annotations
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from agents.train import train  # noqa: E402
+from mjs_ism.cli import main as cli_main  # noqa: E402
+
+TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"}
+FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
+            checkpoint_freq=10_000)
+CLI_TINY = ["--n-envs", "2", "--params", "n_steps=64", "batch_size=64", "n_epochs=1",
+            "policy_kwargs=dict(net_arch=[8])", "--eval-freq", "0", "--final-eval-episodes", "0",
+            "--no-progress-bar"]
+
+
+def _stats(path):
+    with open(path, "rb") as f:
+        return pickle.load(f)
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory):
+    out = tmp_path_factory.mktemp("src") / "source"
+    train(timesteps=128, out=out, **FAST)
+    return out
+
+
+# ------------------------------------------------------------------------ 1. resume keeps its record
+def test_resume_of_a_frozen_run_keeps_the_statistics_fixed(source, tmp_path):
+    out = tmp_path / "frozen"
+    train(timesteps=128, out=out, init_model=source / "model.zip", freeze_obs_stats=True, **FAST)
+    record = json.loads((out / "run.json").read_text())
+    assert record["config"]["freeze_obs_stats"] is True and record["config"]["checkpoint_freq"] == 10_000
+    assert {"bc_value_warmup", "expert", "eval_freq", "checkpoint_freq"} <= set(record["config"])
+    # Resumed with and without the flag: both keep the source's observation statistics.
+    train(timesteps=256, out=out, resume=True, freeze_obs_stats=True, **FAST)
+    assert cli_main(["train", "--resume", "--timesteps", "384", "--out", str(out), "--no-progress-bar"]) == 0
+    saved, start = _stats(out / "model_vecnormalize.pkl"), _stats(source / "model_vecnormalize.pkl")
+    np.testing.assert_array_equal(saved.obs_rms.mean, start.obs_rms.mean)
+    np.testing.assert_array_equal(saved.obs_rms.var, start.obs_rms.var)
+    record = json.loads((out / "run.json").read_text())
+    assert record["result"]["timesteps"] == 384 and record["config"]["freeze_obs_stats"] is True
+    invocations = record["invocations"]
+    assert [i["resume"] for i in invocations] == [False, True, True]
+    assert "--resume" in invocations[-1]["command"] and invocations[-1]["timesteps"] == 384
+
+
+@pytest.mark.parametrize(("flag", "value", "recorded"), [
+    ("--seed", "5", "0"), ("--n-envs", "4", "2"), ("--env-kwargs", "max_episode_steps=40", "{}"),
+    ("--checkpoint-freq", "64", "10000")])
+def test_resume_refuses_a_setting_other_than_the_recorded_one(source, tmp_path, capsys, flag, value, recorded):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(source, out)
+    before = (out / "run.json").read_text()
+    assert cli_main(["train", "--resume", "--timesteps", "256", "--out", str(out), flag, value,
+                     "--no-progress-bar"]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and f"{flag[2:].replace('-', '_')} {recorded}" in err
+    assert (out / "run.json").read_text() == before  # nothing trained, the record untouched
