@@ -150,13 +150,18 @@ def _normalizes(value: Any, extra: Any = None) -> bool:
 def _normalization_from_sb3_data(model_path: Path) -> bool | None:
     """What the model's own saved state says: SB3 keeps the last observation the network saw
     (``_last_obs``) and, when it has it, the raw one (``_last_original_obs``). Equal: raw
-    observations; different: normalized ones; ``_last_obs`` unset (``learn`` never ran): unknown."""
+    observations; different: normalized ones; ``_last_obs`` unset (``learn`` never ran): unknown.
+
+    Off-policy algorithms (SAC, TD3, DDPG, TQC: they save a ``replay_buffer_class``) without
+    ``VecNormalize`` keep ``_last_original_obs`` one step behind ``_last_obs``, so there "different"
+    says nothing: raw observations when one exceeds ``VecNormalize``'s default clip (10), else unknown."""
     from stable_baselines3.common.save_util import json_to_data
 
     try:
         with zipfile.ZipFile(model_path) as zf:
             raw = json.loads(zf.read("data"))
         data = json_to_data(json.dumps({k: raw.get(k) for k in ("_last_obs", "_last_original_obs")}))
+        off_policy = "replay_buffer_class" in raw
     except Exception:  # noqa: BLE001 - unreadable state says nothing either way
         return None
     seen, original = data.get("_last_obs"), data.get("_last_original_obs")
@@ -166,7 +171,11 @@ def _normalization_from_sb3_data(model_path: Path) -> bool | None:
         return False
     if not isinstance(original, np.ndarray) or seen.shape != original.shape:
         return None
-    return not np.array_equal(seen.astype(np.float64), original.astype(np.float64))
+    if np.array_equal(seen.astype(np.float64), original.astype(np.float64)):
+        return False
+    if off_policy:  # one step behind without VecNormalize (see above)
+        return False if float(np.max(np.abs(seen))) > 10.0 else None
+    return True
 
 
 def trained_with_normalization(model_path: Path) -> tuple[bool | None, str]:

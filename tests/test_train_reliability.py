@@ -70,3 +70,22 @@ def test_resume_refuses_a_setting_other_than_the_recorded_one(source, tmp_path, 
     err = capsys.readouterr().err
     assert flag in err and f"{flag[2:].replace('-', '_')} {recorded}" in err
     assert (out / "run.json").read_text() == before  # nothing trained, the record untouched
+
+
+# --------------------------------------------------- 2. off-policy models without VecNormalize load
+@pytest.mark.parametrize("algo", ["SAC", "TD3"])
+def test_an_off_policy_model_without_normalization_is_not_refused(algo, tmp_path):
+    import gymnasium as gym
+    import stable_baselines3
+
+    import mjs_env  # noqa: F401
+    from agents.load import load_policy
+
+    model = getattr(stable_baselines3, algo)("MlpPolicy", gym.make("MJS-ISM-v0", max_episode_steps=20),
+                                            learning_starts=10, buffer_size=100, batch_size=8,
+                                            policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
+    model.learn(30)
+    model.save(tmp_path / "m.zip")  # a bare zip: no run.json, no statistics
+    with pytest.warns(UserWarning, match="nothing says how it was trained"):
+        policy = load_policy(tmp_path / "m.zip")
+    assert np.isfinite(policy.predict(np.zeros(policy.obs_dim, np.float32))[0]).all()
