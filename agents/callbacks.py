@@ -11,7 +11,15 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-__all__ = ["SaveVecNormalizeCallback", "SeededEvalCallback", "sigterm_as_keyboard_interrupt"]
+__all__ = ["SaveVecNormalizeCallback", "SeededEvalCallback", "Terminated", "sigterm_as_keyboard_interrupt"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as a KeyboardInterrupt (caught where Ctrl-C is) that says which signal it was."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
 
 
 class SaveVecNormalizeCallback(BaseCallback):
@@ -49,14 +57,14 @@ class SeededEvalCallback(EvalCallback):
 
 @contextlib.contextmanager
 def sigterm_as_keyboard_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM (``kill PID``) raises KeyboardInterrupt like Ctrl-C does.
+    """Within the block, SIGTERM (``kill PID``) raises KeyboardInterrupt (:class:`Terminated`) like Ctrl-C.
 
     The training loop catches KeyboardInterrupt and saves a checkpoint, so a killed run can be
     resumed. Outside the main thread signals cannot be handled; the block is then a no-op.
     """
 
     def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
+        raise Terminated(signum)
 
     try:
         previous = signal.signal(signal.SIGTERM, handler)

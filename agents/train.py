@@ -20,10 +20,11 @@ that crashed before saving any model, see :mod:`agents.runs`)::
     eval/evaluations.npz          the periodic evaluations (SB3 format)
     tb/                           TensorBoard logs
 
-Ctrl-C or SIGTERM stops training and saves a checkpoint; ``resume`` continues from the latest
-readable checkpoint (a truncated newer one is skipped with a warning) with the step count carried
-on (``timesteps`` is the total, not the increment), and with every setting of the run's record
-restored: a field given with another value than the recorded one is refused (:mod:`agents.resume`).
+Ctrl-C or SIGTERM stops training and saves a checkpoint (exit 130 or 143, :mod:`agents.interrupt`);
+``resume`` continues from the latest readable checkpoint (a truncated newer one is skipped with a
+warning) with the step count carried on (``timesteps`` is the total, not the increment), and with
+every setting of the run's record restored: a field given with another value than the recorded one
+is refused (:mod:`agents.resume`).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ import numpy as np
 from agents.config import ALGOS, load_hyperparams, make_action_noise, parse_env_kwargs
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
 from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
+from agents.frozen_stats import frozen as _frozen
+from agents.interrupt import exit_code, save_warm_start_stop, signal_of
 from agents.resume import config_record, invocation, restore_config
 from agents.rollout import evaluate_cost
 from agents.runs import (
@@ -63,7 +66,8 @@ from mjs_env.protocol import (
     training_seed,
 )
 
-__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "add_arguments", "evaluate_cost", "main", "run", "train"]
+__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "add_arguments", "evaluate_cost", "exit_code", "main",
+           "run", "train"]
 
 TEST_SEED = TEST_SEED0  # first held-out test seed (alias kept for the callers of agents.train)
 EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; alias as above)
@@ -305,6 +309,7 @@ class _Plan:
     record: dict[str, Any] | None  # the record of the run being resumed
     frame_stack: int = 1
     residual: str | None = None  # the residual's expert (baseline name), None for a plain agent
+    stopped_by: str | None = None  # "SIGINT" or "SIGTERM" once training was interrupted
 
 
 def _resolve(config: TrainConfig) -> _Plan:
@@ -341,27 +346,6 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "frame_stack": plan.frame_stack, "residual": plan.residual,
             "init_model": None if c.init_model is None else str(c.init_model),
             "config": config_record(c, plan.n_envs), "invocations": []}
-
-
-def _frozen(rms: Any) -> Any:
-    """A copy of the running statistics ``rms`` that ignores updates, saved as SB3's plain ones.
-
-    ``VecNormalize`` updates ``obs_rms`` on every training step; the copy keeps its values, and
-    pickles (and deep-copies) as a plain ``RunningMeanStd``, so saved statistics load without this module.
-    """
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-
-    class FrozenRunningMeanStd(RunningMeanStd):  # type: ignore[misc]
-        def update(self, arr: Any) -> None:  # noqa: ARG002 - frozen: the statistics stay as loaded
-            return None
-
-        def __reduce_ex__(self, protocol: Any) -> Any:  # RunningMeanStd(epsilon, shape), then its state
-            state = {"mean": self.mean.copy(), "var": self.var.copy(), "count": self.count}
-            return RunningMeanStd, (1e-4, self.mean.shape), state
-
-    frozen = FrozenRunningMeanStd(shape=rms.mean.shape)
-    frozen.mean, frozen.var, frozen.count = rms.mean.copy(), rms.var.copy(), rms.count
-    return frozen
 
 
 def _init_source(plan: _Plan) -> tuple[Any, Path, Path | None]:
@@ -541,8 +525,8 @@ def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[
         with sigterm_as_keyboard_interrupt():
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
                         progress_bar=c.progress_bar, tb_log_name=c.algo)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as exc:
+        interrupted, plan.stopped_by = True, signal_of(exc)
     wall = time.perf_counter() - t0
     return interrupted, wall, (int(model.num_timesteps) - steps0) / max(wall, 1e-9)
 
@@ -574,7 +558,8 @@ def _save_and_score(plan: _Plan, model: Any, venv: Any, interrupted: bool, wall:
     result: dict[str, Any] = {"algo": plan.config.algo, "timesteps": int(model.num_timesteps),
                               "seed": plan.seed, "model_path": str(chosen), "env_steps_per_s": sps,
                               "eval_cost_mean": None, "eval_costs": None, "final_model_cost_mean": None,
-                              "out": str(out), "interrupted": interrupted, "wall_s": wall}
+                              "out": str(out), "interrupted": interrupted, "wall_s": wall,
+                              "signal": plan.stopped_by}
     if plan.config.final_eval_episodes > 0 and not interrupted:
         _final_eval(plan, result)
     return result
@@ -630,9 +615,16 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         record["status"] = "running"
         write_run(plan.out, record)
         started = True
-        warmed = checkpoint is None and (_warm_start(plan, model, record) if config.bc_warmstart else
-                                         (plan.residual is not None or config.init_model is not None)
-                                         and _value_warmup(plan, model))
+        from agents.callbacks import sigterm_as_keyboard_interrupt
+
+        t0 = time.perf_counter()
+        try:  # Ctrl-C or SIGTERM here: the model saved as it stands (agents.interrupt)
+            with sigterm_as_keyboard_interrupt():
+                warmed = checkpoint is None and (_warm_start(plan, model, record) if config.bc_warmstart else
+                                                 (plan.residual is not None or config.init_model is not None)
+                                                 and _value_warmup(plan, model))
+        except KeyboardInterrupt as exc:
+            return save_warm_start_stop(plan, model, venv, record, exc, time.perf_counter() - t0)
         callbacks = _callbacks(plan, model, resumed=checkpoint is not None)
         interrupted, wall, sps = _learn(plan, model, callbacks, reset=checkpoint is None and not warmed)
         result = _save_and_score(plan, model, venv, interrupted, wall, sps)
@@ -690,7 +682,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    return exit_code(result)
 
 
 if __name__ == "__main__":

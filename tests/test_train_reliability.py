@@ -89,3 +89,46 @@ def test_an_off_policy_model_without_normalization_is_not_refused(algo, tmp_path
     with pytest.warns(UserWarning, match="nothing says how it was trained"):
         policy = load_policy(tmp_path / "m.zip")
     assert np.isfinite(policy.predict(np.zeros(policy.obs_dim, np.float32))[0]).all()
+
+
+# ------------------------------------------------------------- 3. interrupted runs exit 130 / 143
+@pytest.mark.parametrize(("signame", "code"), [("SIGINT", 130), ("SIGTERM", 143)])
+def test_an_interrupted_run_exits_128_plus_the_signal_with_its_checkpoint(tmp_path, monkeypatch, signame, code):
+    import os
+    import signal
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import agents.train as train_module
+
+    class KillAt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 128:
+                os.kill(os.getpid(), getattr(signal, signame))
+            return True
+
+    class Killed(train_module.TrainConfig):  # the CLI's config, with the callback that sends the signal
+        def __init__(self, **kwargs):
+            super().__init__(**{"callbacks": [KillAt()], **kwargs})
+
+    monkeypatch.setattr(train_module, "TrainConfig", Killed)
+    out = tmp_path / "run"
+    assert cli_main(["train", "--timesteps", "100000", "--out", str(out), "--checkpoint-freq", "10000",
+                     *CLI_TINY]) == code
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "interrupted" and record["result"]["signal"] == signame
+    assert (out / "checkpoints" / f"rl_model_{record['result']['timesteps']}_steps.zip").is_file()
+
+
+def test_ctrl_c_during_behaviour_cloning_exits_130_with_the_model_saved(tmp_path, monkeypatch):
+    import agents.bc
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(agents.bc, "warm_start_ppo", interrupted)
+    out = tmp_path / "bc"
+    assert cli_main(["train", "--bc-warmstart", "--timesteps", "256", "--out", str(out), *CLI_TINY]) == 130
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "interrupted" and record["interrupted_in"] == "warm_start"
+    assert (out / "model.zip").is_file() and record["result"]["signal"] == "SIGINT"
