@@ -137,6 +137,14 @@ def _hyperparams_file(source: str | Path | None, algo: str) -> Path:
     return path
 
 
+def yaml_error(path: Any, exc: Any) -> str:
+    """``"hyperparameters: PATH, line L, column C: not valid YAML (problem)"`` from a ``yaml.YAMLError``."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or str(exc)
+    return f"hyperparameters: {path}{where}: not valid YAML ({problem})"
+
+
 def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = "MJS-ISM-v0",
                      overrides: dict[str, Any] | None = None) -> HyperParams:
     """Read the hyperparameters of ``algo`` on ``env_id`` from an rl-zoo3 style YAML file.
@@ -160,7 +168,10 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
         raise ValueError(f"algo: expected one of {ALGOS}, got {algo!r}")
     path = _hyperparams_file(source, algo)
     with open(path) as fh:
-        data = yaml.safe_load(fh)
+        try:
+            data = yaml.safe_load(fh)
+        except yaml.YAMLError as exc:  # the file and line, not a traceback
+            raise ValueError(yaml_error(path, exc)) from exc
     if not isinstance(data, dict) or env_id not in data:
         keys = list(data) if isinstance(data, dict) else []
         raise ValueError(f"hyperparameters: {path} has no entry {env_id!r} (found {keys})")

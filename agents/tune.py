@@ -44,8 +44,8 @@ from agents.rollout import evaluate_cost
 from mjs_env._checks import as_bool, as_int, one_of, positive
 from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
 
-__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "add_arguments", "exit_code", "run",
-           "sample_params", "tune", "write_hyperparams"]
+__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "add_arguments", "check_storage", "exit_code",
+           "run", "sample_params", "tune", "write_hyperparams"]
 
 PRUNERS = ("median", "none")
 # Spacing of the training seeds of successive trials (larger than any n_envs we use).
@@ -416,6 +416,36 @@ def _header(config: TuneConfig, study: Any, best: Any, wall: float) -> list[str]
 
 
 # --------------------------------------------------------------------------------------------- tune
+def check_storage(url: str) -> None:
+    """Refuse an Optuna storage URL that cannot work, before any trial runs.
+
+    Raises ValueError for text that is no database URL, a backend whose driver is not installed, and
+    an SQLite file whose folder does not exist.
+    """
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    hint = "expected an Optuna RDB URL such as 'sqlite:///runs/tune.db'"
+    try:
+        parsed = make_url(url)
+    except ArgumentError as exc:
+        raise ValueError(f"storage: {url!r} is not a database URL; {hint}") from exc
+    if parsed.get_backend_name() == "sqlite":
+        db = parsed.database
+        if not db or db == ":memory:":
+            raise ValueError(f"storage: {url!r} names no file (an in-memory study cannot be resumed); {hint}")
+        if not Path(db).parent.is_dir():
+            raise ValueError(f"storage: the folder {str(Path(db).parent)!r} of {url!r} does not exist; "
+                             "create it first")
+        return
+    try:
+        dialect = parsed.get_dialect()
+        getattr(dialect, "import_dbapi", getattr(dialect, "dbapi", lambda: None))()
+    except (NoSuchModuleError, ImportError) as exc:
+        raise ValueError(f"storage: {url!r}: the {parsed.drivername!r} backend is not available "
+                         f"({type(exc).__name__}: {exc}); {hint}") from exc
+
+
 def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     """Run (or resume) a study and write the best hyperparameters.
 
@@ -440,13 +470,15 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     out = config.out_path
     if out.exists() and not config.force:  # refused before any work
         raise FileExistsError(f"out: {out} exists; pass force=True to overwrite it")
+    if config.storage is not None:
+        check_storage(config.storage)
     hp = load_hyperparams(config.algo, config.hyperparams, ENV_ID)
     base = dict(hp.raw)
     base["n_timesteps"] = config.timesteps
     if config.n_envs is not None:
         base["n_envs"] = config.n_envs
     url = config.storage_url
-    if url.startswith("sqlite:///"):
+    if config.storage is None:  # the default's folder (runs/) is ours to create
         Path(url[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
     pruner: optuna.pruners.BasePruner = (
         optuna.pruners.MedianPruner(n_startup_trials=config.n_startup_trials,

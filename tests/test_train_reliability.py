@@ -132,3 +132,37 @@ def test_ctrl_c_during_behaviour_cloning_exits_130_with_the_model_saved(tmp_path
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "interrupted" and record["interrupted_in"] == "warm_start"
     assert (out / "model.zip").is_file() and record["result"]["signal"] == "SIGINT"
+
+
+# ------------------------------------------------------- 4. malformed YAML, unusable tune storage
+BAD_YAML = "MJS-ISM-v0:\n  n_steps: 64\n  batch_size: [64\n"
+
+
+@pytest.mark.parametrize("command", ["train", "tune"])
+def test_a_malformed_hyperparameter_file_is_exit_2_naming_file_and_line(tmp_path, capsys, command):
+    bad = tmp_path / "ppo.yml"
+    bad.write_text(BAD_YAML)
+    extra = (["--out", str(tmp_path / "run")] if command == "train" else
+             ["--storage", f"sqlite:///{tmp_path / 's.db'}", "--out", str(tmp_path / "best.yml")])
+    assert cli_main([command, "--hyperparams", str(bad), "--timesteps", "64", *extra]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}, line 4, column 1: not valid YAML" in err and "Traceback" not in err
+
+
+def test_a_sweep_with_a_malformed_hyperparameter_file_is_a_value_error(tmp_path):
+    from benchmarks.sweep.config import _check_params
+
+    bad = tmp_path / "ppo.yml"
+    bad.write_text(BAD_YAML)
+    with pytest.raises(ValueError, match=r"agents\[0\]: hyperparameters: .*ppo.yml, line 4, column 1"):
+        _check_params("ppo", {}, "agents[0]", str(bad))
+
+
+@pytest.mark.parametrize(("storage", "message"), [
+    ("not a url", "is not a database URL"), ("postgresql+nosuchdriver://u@h/db", "backend is not available"),
+    ("sqlite:///{tmp}/missing/s.db", "does not exist; create it first")])
+def test_tune_refuses_an_unusable_storage_up_front(tmp_path, capsys, storage, message):
+    storage = storage.format(tmp=tmp_path)
+    assert cli_main(["tune", "--storage", storage, "--trials", "1", "--timesteps", "64",
+                     "--out", str(tmp_path / "best.yml")]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "missing").exists()
