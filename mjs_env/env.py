@@ -303,6 +303,16 @@ class StepTables:
     inv_e2: float
     inv_u2: float
 
+    # Copies (pickle, deepcopy) stay read-only: ``rows`` (a mappingproxy, which neither pickles nor
+    # deep-copies) travels as a dict, and unpickled arrays come back writeable.
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "rows": dict(self.rows)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, rows=MappingProxyType(state["rows"]))
+        for arr in (self.out, self.out_F, self.obs_low, self.obs_high):
+            arr.setflags(write=False)
+
 
 def observation_bound(settings: EnvSettings) -> float:
     """Half-width ``b`` of the continuous entries of the observation space (see :class:`MJSISMEnv`).
@@ -691,6 +701,17 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     rate ``max_i(-Pi_ii)`` (times ``rate_scale_range``'s high end) at most 1000 expected jumps per
     step (:data:`MAX_JUMPS_PER_STEP`), which bounds the work of one step (ValueError otherwise).
 
+    ## Rendering
+
+    ``render_mode="rgb_array"`` draws the episode so far (output, reference, input, mode) as an
+    image. ``metadata["render_fps"]`` is 100, one frame per control step at the default
+    ``dt = 0.01`` s (``1 / dt``).
+
+    ## Copying
+
+    The env (bare or wrapped by ``gym.make``) pickles and deep-copies; a copy continues the same
+    episode exactly (its random streams are copied with it).
+
     ## Version History
 
     * v0: initial version.
@@ -708,7 +729,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     (0.01, False, False)
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # 1 / dt at the default dt = 0.01 s
 
     def __init__(
         self,
@@ -769,7 +790,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._a_shape = (p,)
         self._out, self._out_F = tables.out, tables.out_F
         self._k_obs, self._mode0 = tables.obs_dim, tables.mode_start
-        self._rows = tables.rows
+        self._rows = dict(tables.rows)  # a plain dict: the env pickles (a mappingproxy does not)
         self._obs_low, self._obs_high = tables.obs_low, tables.obs_high
         self._n_s, self._n_xbar = tables.n_s, tables.n_x_bar
         self._u_sl, self._d_sl = sim.u_slice, sim.d_slice

@@ -471,3 +471,36 @@ def test_mode_chain_restart_and_disturbance_chunks_are_the_constructor_and_value
             k0, values = b.chunk_at(k)
             assert values.shape == (CHUNK, 1) and not values.flags.writeable
             assert np.array_equal(values[k - k0], a.value(k)), (kind, k)
+
+
+@pytest.mark.parametrize("wrapped", [True, False], ids=["gym.make", "unwrapped"])
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_env_continues_the_same_episode_exactly(wrapped: bool, how: str) -> None:
+    import copy
+    import pickle
+
+    # Randomized starts and the piecewise disturbance: every random stream must travel with the copy.
+    made = gym.make("MJS-ISM-v0", x0_range=5.0, random_mode0=True, rate_scale_range=(0.5, 4.0))
+    env = made if wrapped else made.unwrapped
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for a in rng.uniform(-1, 1, (5, 1)).astype(np.float32):
+        env.step(a)
+    clone = copy.deepcopy(env) if how == "deepcopy" else pickle.loads(pickle.dumps(env))
+    t = clone.unwrapped.tables
+    assert isinstance(t.rows, type(env.unwrapped.tables.rows))  # read-only again
+    assert not any(arr.flags.writeable for arr in (t.out, t.out_F, t.obs_low, t.obs_high))
+    modes = set()
+    for a in rng.uniform(-1, 1, (300, 1)).astype(np.float32):
+        o1, r1, te1, tr1, i1 = env.step(a)
+        o2, r2, te2, tr2, i2 = clone.step(a)
+        np.testing.assert_array_equal(o2, o1)
+        assert (r2, te2, tr2, i2["mode"], i2["jumps"]) == (r1, te1, tr1, i1["mode"], i1["jumps"])
+        modes.add(i1["mode"])
+    assert modes == {0, 1}  # the copies went through jumps, not only a quiet stretch
+
+
+def test_render_fps_is_one_step_per_frame_at_the_default_dt() -> None:
+    env = gym.make("MJS-ISM-v0")
+    assert env.metadata["render_fps"] == MJSISMEnv.metadata["render_fps"] == 100
+    assert env.metadata["render_fps"] == round(1.0 / env.unwrapped.dt)
