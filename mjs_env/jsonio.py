@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["dumps", "from_jsonable", "read_json", "to_jsonable", "write_json"]
+__all__ = ["ResultExit", "dumps", "from_jsonable", "read_json", "to_jsonable", "write_json"]
 
 _INF = {"inf": math.inf, "-inf": -math.inf}
 
@@ -74,6 +74,15 @@ def write_json(path: str | Path, data: Any, force: bool = False, name: str = "pa
     tmp.write_text(dumps(data) + "\n")
     tmp.replace(p)
     return p
+
+
+class ResultExit(SystemExit):
+    """``SystemExit(code)`` that carries a command's result: ``mjs-ism`` writes it to ``--json``
+    (a file or standard output) before exiting, as it does for a result returned normally."""
+
+    def __init__(self, code: int, result: dict[str, Any]) -> None:
+        super().__init__(code)
+        self.result = result
 
 
 def read_json(path: str | Path) -> Any:

@@ -6,9 +6,15 @@ Each subcommand lives in the module that owns the job and exposes two functions:
     run(args: argparse.Namespace) -> dict   # prints its own summary; the dict goes to --json
 
 A module may also define ``exit_code(result: dict) -> int``: the exit status once the result is
-written (``compare`` returns 1 when a policy could not be loaded). Exit 2: bad arguments or an
-error raised by ``run`` (the message, no traceback). An existing ``--json`` without ``--force`` is
-refused before ``run`` starts, so no work is lost to it.
+written (``compare`` returns 1 when a policy could not be loaded). A ``run`` that must exit early
+with its result (``sweep`` when tasks failed) raises :class:`mjs_env.jsonio.ResultExit`: the result
+is written to ``--json`` first. Exit 2: bad arguments or an error raised by ``run`` (the message,
+no traceback). An existing ``--json`` without ``--force`` is refused before ``run`` starts, so no
+work is lost to it.
+
+``--json -`` writes the JSON to standard output, alone: while ``run`` works, everything printed to
+standard output (by Python code, a C library or a worker process) goes to standard error instead, so
+``mjs-ism compare ... --json - | jq`` reads valid JSON. ``mjs-ism --version`` prints the version.
 
 This module only wires them; it imports a subcommand's module when that subcommand runs, so
 ``mjs-ism --help`` stays fast and a missing optional extra (the RL stack) only affects the commands
@@ -18,15 +24,22 @@ that need it. JSON goes through :mod:`mjs_env.jsonio` (nan -> null, +-inf -> "in
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import importlib.metadata
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from mjs_env import jsonio
+from mjs_env.jsonio import ResultExit
 
-__all__ = ["COMMANDS", "build_parser", "main", "write_json"]
+__all__ = ["COMMANDS", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
+
+STDOUT = "-"
+"""The ``--json`` value that means standard output."""
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -51,8 +64,54 @@ def write_json(path: str | Path, data: dict[str, Any], force: bool = False) -> P
     return jsonio.write_json(path, data, force=force, name="--json")
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("mjs-ism")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "unknown (not installed)"
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr() -> Iterator[None]:
+    """Send standard output to standard error: ``sys.stdout`` and, where it is a real file, file
+    descriptor 1 too (C libraries and child processes write there)."""
+    sys.stdout.flush()
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (pytest's capsys)
+        fd = -1
+    saved = os.dup(fd) if fd >= 0 else -1
+    try:
+        if saved >= 0:
+            os.dup2(sys.stderr.fileno(), fd)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stderr.flush()
+        if saved >= 0:
+            os.dup2(saved, fd)
+            os.close(saved)
+
+
+def _emit_json(args: argparse.Namespace, result: dict[str, Any]) -> bool:
+    """Write ``result`` to ``--json`` (a file, or standard output for ``-``); False on an error."""
+    if not args.json:
+        return True
+    if args.json == STDOUT:
+        sys.stdout.write(jsonio.dumps(result) + "\n")
+        sys.stdout.flush()
+        return True
+    try:
+        path = write_json(args.json, result, force=args.force)
+    except OSError as exc:
+        print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
+        return False
+    print(f"wrote {path}")
+    return True
+
+
 def _check_json_target(path: str | None, force: bool) -> None:
-    if path is None:
+    if path is None or path == STDOUT:
         return
     p = Path(path)
     if p.is_dir():
@@ -67,13 +126,15 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         description="mjs-ism: a Markovian jump system benchmark with the integral sliding mode expert "
         "of Shen, Zhang and Yi (2021) and RL agents compared against it.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         if name == only:  # only the chosen subcommand's module is imported
             importlib.import_module(module).add_arguments(sp)
         sp.add_argument("--json", metavar="PATH", default=None,
-                        help="also write the machine-readable result to PATH")
+                        help="also write the machine-readable result to PATH ('-': standard output, "
+                        "alone; the console output then goes to standard error)")
         sp.add_argument("--force", action="store_true",
                         help="overwrite outputs (the --json file, output folders) that already exist")
     return parser
@@ -94,18 +155,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
     module = importlib.import_module(COMMANDS[args.command][0])
+    quiet = _stdout_to_stderr() if args.json == STDOUT else contextlib.nullcontext()
     try:
-        result = module.run(args)
+        with quiet:
+            result = module.run(args)
+    except ResultExit as exc:
+        _emit_json(args, exc.result)
+        raise
     except (ValueError, TypeError, OSError) as exc:  # FileExistsError, FileNotFoundError, permissions
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    if args.json:
-        try:
-            path = write_json(args.json, result, force=args.force)
-        except OSError as exc:
-            print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
-            return 2
-        print(f"wrote {path}")
+    if not _emit_json(args, result):
+        return 2
     exit_code = getattr(module, "exit_code", None)
     return int(exit_code(result)) if exit_code is not None else 0
 

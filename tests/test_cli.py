@@ -62,3 +62,44 @@ def test_python_m_mjs_env_is_the_cli() -> None:
     res = subprocess.run([sys.executable, "-m", "mjs_env", "--help"], capture_output=True, text=True,
                          timeout=60, check=False)
     assert res.returncode == 0 and "compare" in res.stdout
+
+
+def test_version_is_the_installed_package_version(capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.metadata
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"mjs-ism {importlib.metadata.version('mjs-ism')}"
+
+
+def test_compare_json_to_stdout_is_valid_json_alone(tmp_path: Path) -> None:
+    """A real process: what a worker or a C library writes to file descriptor 1 must not reach stdout."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), str(root / "tests")])}
+    res = subprocess.run(
+        [sys.executable, "-m", "mjs_ism", "compare", "zero=test_compare:make_zero",
+         "gain=test_compare:make_gain", "--reference", "zero", "--seeds", "2", "--max-steps", "30",
+         "--workers", "2", "--batch-size", "1", "--no-progress", "--no-plots", "--out", str(tmp_path / "c"),
+         "--json", "-"], env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert {r["policy"] for r in data["results"]} == {"zero", "gain"}
+    assert "elapsed:" in res.stderr and "zero" in res.stderr  # the console table went to stderr
+    assert not (tmp_path / "-").exists()
+
+
+def test_bench_json_to_stdout(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["bench", "jump-lq", "--task", "default", "--seeds", "2", "--max-steps", "20",
+                 "--workers", "1", "--n-boot", "20", "--no-progress", "--out", str(tmp_path / "out"),
+                 "--hindsight-cache", str(tmp_path / "h.json"), "--json", "-"])
+    assert code == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["tasks"][0]["task"] == "default"
+    assert "jump-lq" in captured.err  # the tables, on stderr
+    assert "wrote" not in captured.out

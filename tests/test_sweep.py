@@ -917,3 +917,18 @@ def test_ray_backend_matches_local(tmp_path: Path) -> None:
     with SweepStore(tmp_path / "ray" / "sweep.db", lock=False) as store:
         assert store.invocations()[0]["backend"] == "ray"
     assert collect(tmp_path / "ray" / "sweep.db", config)["table"]["zero|default"]["n_runs"] == 1
+
+
+def test_failed_sweep_writes_its_result_to_json_stdout(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjs_ism.cli import main
+
+    path = _cli_config(tmp_path, _fake_raw(tmp_path / "s"))
+    _cli_runner(monkeypatch, failing_runner)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"])
+    assert exit_info.value.code == 1
+    captured = capsys.readouterr()
+    assert "train/bc/seed1000" in json.loads(captured.out)["failed"]  # stdout: the JSON alone
+    assert "tasks failed" in captured.err

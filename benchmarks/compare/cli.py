@@ -190,7 +190,7 @@ def _out_dir(out: str | None, force: bool) -> Path:
 
 
 def _check_json(json_path: str | None, force: bool) -> None:
-    if not json_path:
+    if not json_path or json_path == "-":  # "-": standard output (mjs_ism.cli)
         return
     p = Path(json_path)
     if p.is_dir():

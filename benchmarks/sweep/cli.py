@@ -20,7 +20,7 @@ from benchmarks.sweep.config import load_config
 from benchmarks.sweep.grid import expand
 from benchmarks.sweep.run import DB_NAME, run_sweep
 from benchmarks.sweep.store import SweepLockedError
-from mjs_env.jsonio import write_json
+from mjs_env.jsonio import ResultExit
 
 __all__ = ["DEFAULT_CONFIG", "QUICK_CONFIG", "add_arguments", "run"]
 
@@ -144,19 +144,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
         print(headline_text(out / DB_NAME, config))
     if result["failed"]:
-        # A sweep with failed tasks is not a success: exit 1 (after the --json the CLI would write).
+        # A sweep with failed tasks is not a success: exit 1, after the CLI wrote the --json.
         n, total = len(result["failed"]), len(expand(config))
         print(
             f"mjs-ism sweep: {n} of {total} tasks failed (listed in {out / 'report.md'} when the rest is "
             "done; their errors are in the database); rerun with --retry-failed to redo them",
             file=sys.stderr,
         )
-        if getattr(args, "json", None):
-            try:
-                print(f"wrote {write_json(args.json, result, force=bool(args.force), name='--json')}")
-            except FileExistsError as exc:
-                print(f"mjs-ism sweep: error: {exc}", file=sys.stderr)
-        raise SystemExit(1)
+        raise ResultExit(1, result)  # mjs_ism.cli writes the result to --json, then exits 1
     return result
 
 
