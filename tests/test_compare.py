@@ -281,7 +281,8 @@ def test_cli_files_parse_and_agree_with_console(tmp_path: Path, capsys: pytest.C
         row = rows[r["policy"]]
         assert float(row["iae_mean"]) == pytest.approx(r["iae_mean"], rel=1e-12)
         assert float(row["cost_ratio_vs_expert"]) == pytest.approx(r["cost_ratio_vs_expert"], rel=1e-12)
-        line = next(ln for ln in console.splitlines() if ln.startswith(r["policy"] + " "))
+        # the policy's rows of every part of the table (a narrow terminal splits it in several)
+        line = " ".join(ln for ln in console.splitlines() if ln.startswith(r["policy"] + " "))
         assert fmt(float(row["cost_mean"])) in line and fmt(float(row["iae_mean"])) in line
         iae = np.mean([float(e["iae"]) for e in eps if e["policy"] == r["policy"]])
         assert iae == pytest.approx(r["iae_mean"], rel=1e-12)
@@ -898,3 +899,33 @@ def test_mode_hidden_default_run_has_a_model_based_yardstick(tmp_path: Path) -> 
         assert rows[(hidden, "mode-hidden")]["cost_mean"] == pytest.approx(
             rows[(observed, "default")]["cost_mean"], rel=1e-9)
     assert rows[("jump-lq", "mode-hidden")]["status"] != "ok"  # needs the mode: not applicable there
+
+
+@pytest.mark.parametrize("columns", [80, 60])
+def test_console_fits_the_terminal_and_the_files_keep_the_full_width(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        columns: int) -> None:
+    """COLUMNS=80: the default table (234 columns in one piece) is split, each part repeating the policy."""
+    monkeypatch.setenv("COLUMNS", str(columns))
+    monkeypatch.chdir(tmp_path)  # a short --out: a path is one word, never broken
+    argv = [*_cmp(tmp_path, "zero=test_compare:make_zero", "gain=test_compare:make_gain", "--reference", "zero",
+                  "--also-vs", "gain"), "--out", "cmp"]
+    assert cli_main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(ln) for ln in lines) <= columns, [ln for ln in lines if len(ln) > columns]
+    headers = [ln for ln in lines if ln.startswith("policy ")]
+    assert len(headers) >= 4  # several parts, each headed by the policy column
+    # the columns of both tables are all there
+    text = "\n".join(lines)
+    for header in ("cost/ref", "cost/gain", "dcost vs ref", "IAE", "max|e|>Ttr", "peak|u|", "h RMS t>=0.1s"):
+        assert header in text
+    # the files keep one row per policy with every column
+    md = (tmp_path / "cmp" / "summary.md").read_text()
+    row = next(ln for ln in md.splitlines() if ln.startswith("| zero |"))
+    assert len(row) > 120 and "| policy | status | div | cost | cost/ref | cost/gain |" in md
+    # unlimited width (a file or a pipe): one line per row, as before
+    monkeypatch.delenv("COLUMNS")
+    assert cli_main([*argv, "--force"]) == 0
+    full = capsys.readouterr().out.splitlines()
+    assert max(len(ln) for ln in full) > 120
+    assert sum(ln.startswith("zero ") for ln in full) == 2  # first table and second table

@@ -28,8 +28,10 @@ from typing import Any
 from benchmarks.compare.gap import gap_policies
 from benchmarks.compare.report import (
     console_table,
+    console_width,
     metadata,
     remove_previous_outputs,
+    wrap,
     write_outputs,
     write_results_json,
 )
@@ -338,27 +340,29 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 f"the transient T_tr = {options.transient:g} s: every after-transient metric (cost_steady, "
                 "mean/max |e| after T_tr, recovery, h RMS after T_tr) is nan; lower --transient or raise "
                 "--max-steps")
+    width = console_width()  # the terminal's (or $COLUMNS); None into a file or a pipe
     for w in warnings:
-        print(w, file=sys.stderr)
+        print("\n".join(wrap(w, console_width(sys.stderr))), file=sys.stderr)
     for note in notes:
-        print(note)
-    print(f"comparing {len(specs)} policies x {len(scenarios)} scenarios x {len(seeds)} seeds "
-          f"({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers")
+        print("\n".join(wrap(note, width)))
+    print("\n".join(wrap(f"comparing {len(specs)} policies x {len(scenarios)} scenarios x {len(seeds)} "
+                         f"seeds ({seeds[0]}..{seeds[-1]}), reference {ref_label!r}, {args.workers} workers",
+                         width)))
     comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
                    progress=not args.no_progress, env=args.env, also_vs=others,
                    gap=bool(getattr(args, "gap", False)))
     comp.notes.extend([*warnings, *notes])
     meta = metadata(comp, argv=getattr(args, "argv", None))
-    print(console_table(comp))
+    print(console_table(comp, width))
     if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
         remove_previous_outputs(out)
     files = write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
     total = time.perf_counter() - t_start
     meta["elapsed_total_s"] = total
     n_ep = len(comp.episode_records)
-    print(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, files included); "
-          f"results in {out}/")
+    print("\n".join(wrap(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, "
+                         f"files included); results in {out}/", width)))
     write_results_json(out / "results.json", comp, meta)
     for rec in comp.failed:
         print(f"error: policy {rec.policy!r} in scenario {rec.scenario!r} failed: {rec.reason}",

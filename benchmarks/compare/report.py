@@ -23,9 +23,11 @@ import csv
 import dataclasses
 import importlib.metadata
 import math
+import os
 import platform
 import subprocess
 import sys
+import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -45,6 +47,7 @@ __all__ = [
     "TABLE_COLUMNS",
     "Column",
     "console_table",
+    "console_width",
     "fmt",
     "gap_lines",
     "metadata",
@@ -53,6 +56,7 @@ __all__ = [
     "plot_episode",
     "plot_trajectories",
     "remove_previous_outputs",
+    "wrap",
     "table_columns",
     "write_outputs",
     "write_results_json",
@@ -176,14 +180,51 @@ def table_rows(comp: Comparison, scenario: str, second: bool = False) -> list[li
     return rows
 
 
-def _text_table(rows: list[list[str]]) -> list[str]:
+def _text_table(rows: list[list[str]], width: int | None = None) -> list[str]:
+    """``rows`` as aligned text; wider than ``width``, as several tables of at most ``width``
+    characters, each repeating the first column (the policy). A cell is never broken: a part holds at
+    least one column besides the first, so a single cell wider than ``width`` overflows."""
     widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
-    out = []
-    for i, r in enumerate(rows):
-        out.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-        if i == 0:
-            out.append("  ".join("-" * w for w in widths))
+    parts: list[list[int]] = [[]]
+    used = widths[0]
+    for j in range(1, len(widths)):
+        if width is not None and parts[-1] and used + 2 + widths[j] > width:
+            parts.append([])
+            used = widths[0]
+        parts[-1].append(j)
+        used += 2 + widths[j]
+    out: list[str] = []
+    for k, cols in enumerate(parts):
+        if k:
+            out.append("")
+        cols = [0, *cols]
+        for i, r in enumerate(rows):
+            out.append("  ".join(r[j].ljust(widths[j]) for j in cols).rstrip())
+            if i == 0:
+                out.append("  ".join("-" * widths[j] for j in cols))
     return out
+
+
+def console_width(stream: Any = None) -> int | None:
+    """Columns of the terminal the console output goes to: ``$COLUMNS`` when set, else the size of
+    ``stream`` (default ``sys.stdout``) when it is a terminal, else None (a file or a pipe: no limit)."""
+    cols = os.environ.get("COLUMNS", "")
+    if cols.isdigit() and int(cols) > 0:
+        return int(cols)
+    stream = sys.stdout if stream is None else stream
+    try:
+        return os.get_terminal_size(stream.fileno()).columns if stream.isatty() else None
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def wrap(text: str, width: int | None, indent: str = "") -> list[str]:
+    """``text`` in lines of at most ``width`` characters (None: one line), continuation lines indented
+    by two more spaces than ``indent``; words (paths included) are never broken."""
+    if width is None:
+        return [indent + text]
+    return textwrap.wrap(text, width, initial_indent=indent, subsequent_indent=indent + "  ",
+                         break_long_words=False, break_on_hyphens=False) or [""]
 
 
 def _legend(comp: Comparison) -> str:
@@ -213,32 +254,39 @@ def gap_lines(comp: Comparison, scenario: str) -> list[str]:
             "  a row's cost/yardstick is its design gap; cost/hindsight = design gap x information gap"]
 
 
-def console_table(comp: Comparison) -> str:
-    """Plain-text tables, one per scenario, with notes on policies that do not apply."""
-    out = [_legend(comp), ""]
+def console_table(comp: Comparison, width: int | None = None) -> str:
+    """Plain-text tables, one per scenario, with notes on policies that do not apply.
+
+    ``width``: the most characters per line (see :func:`console_width`); a wider table is split into
+    several (each repeating the policy column) and the text is wrapped. None: one line per row, as in
+    ``summary.md`` (the files always have the full width)."""
+    out = [*wrap(_legend(comp), width), ""]
     for sc in comp.scenarios:
-        out.append(_caption(comp, sc.name))
-        out += _text_table(table_rows(comp, sc.name))
+        out += wrap(_caption(comp, sc.name), width)
+        out += _text_table(table_rows(comp, sc.name), width)
         second = table_rows(comp, sc.name, second=True)
         if len(second) > 1:
             out.append("")
-            out += _text_table(second)
+            out += _text_table(second, width)
+        notes: list[str] = []
         for rec in comp.records:
             if rec.scenario != sc.name:
                 continue
             if rec.status == "n/a":
-                out.append(f"  {rec.policy}: not applicable: {rec.reason}")
+                notes.append(f"{rec.policy}: not applicable: {rec.reason}")
             if rec.status == "error":
-                out.append(f"  {rec.policy}: could not be built: {rec.reason}")
+                notes.append(f"{rec.policy}: could not be built: {rec.reason}")
             if rec.diverged:
-                out.append(f"  {rec.policy}: diverged on {rec.diverged}/{rec.episodes} episodes (seeds "
-                           f"{rec.diverged_seeds[:10]}{'...' if rec.diverged > 10 else ''}); its cost split "
-                           f"is over the other {rec.episodes - rec.diverged} and does not add up to its cost")
+                more = "..." if rec.diverged > 10 else ""
+                notes.append(f"{rec.policy}: diverged on {rec.diverged}/{rec.episodes} episodes (seeds "
+                             f"{rec.diverged_seeds[:10]}{more}); its cost split is over the other "
+                             f"{rec.episodes - rec.diverged} and does not add up to its cost")
             if rec.saturated:
-                out.append(f"  {rec.policy}: saturated: {rec.reason}")
-        notes = {r.reference_note for r in comp.records if r.scenario == sc.name and r.reference_note}
-        out += [f"  {n}; no ratios or paired differences" for n in sorted(notes)]
-        out += ["  " + line for line in gap_lines(comp, sc.name)]
+                notes.append(f"{rec.policy}: saturated: {rec.reason}")
+        refs = {r.reference_note for r in comp.records if r.scenario == sc.name and r.reference_note}
+        notes += [f"{n}; no ratios or paired differences" for n in sorted(refs)]
+        for line in [*notes, *gap_lines(comp, sc.name)]:
+            out += wrap(line.strip(), width, "  " + " " * (len(line) - len(line.lstrip())))
         out.append("")
     return "\n".join(out)
 
