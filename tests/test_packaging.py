@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,3 +27,47 @@ def test_citation_cites_the_project_and_the_paper():
     paper = cff["references"][0]
     assert paper["doi"] == "10.3390/electronics10091075"
     assert [a["family-names"] for a in paper["authors"]] == ["Shen", "Zhang", "Yi"]
+
+
+def test_the_wheel_ships_the_configs(tmp_path):
+    """``mjs-ism sweep --quick`` and the scenario files work from a non-editable install."""
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+
+    if subprocess.run([sys.executable, "-m", "pip", "--version"], capture_output=True).returncode != 0:
+        pytest.skip("no pip in this interpreter")
+    # A copy of what the wheel is built from, so that the build leaves no build/ or egg-info here.
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy(ROOT / name, src / name)
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for pkg in ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism"):
+        shutil.copytree(ROOT / pkg, src / pkg, ignore=skip)
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                          "--no-cache-dir", "-q", "-w", str(tmp_path / "dist"), str(src)],
+                         capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    (wheel,) = (tmp_path / "dist").glob("mjs_ism-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    configs = {p.relative_to(ROOT / "benchmarks").as_posix()
+               for p in (ROOT / "benchmarks" / "configs").rglob("*.yaml")}
+    assert {"configs/sweep-quick.yaml", "configs/sweep-default.yaml", "configs/scenarios/my-plant.yaml",
+            "configs/scenarios/three-modes.yaml"} <= configs
+    assert {f"benchmarks/{c}" for c in configs} <= names
+    # the paths the sweep looks them up by are these
+    from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG
+
+    for path in (QUICK_CONFIG, DEFAULT_CONFIG):
+        assert f"benchmarks/configs/{path.name}" in names and path.is_file()
+    # the files the shipped configs name (relative to benchmarks/configs/) are in the wheel too
+    import posixpath
+
+    for c in configs:
+        for agent in (yaml.safe_load((ROOT / "benchmarks" / c).read_text()).get("train") or {}).get("agents", []):
+            if agent.get("hyperparams"):
+                assert posixpath.normpath(f"benchmarks/configs/{agent['hyperparams']}") in names
+    # the repository's configs/ (README, docs) is the same folder
+    assert (ROOT / "configs").resolve() == (ROOT / "benchmarks" / "configs").resolve()

@@ -82,7 +82,9 @@ def test_readme_shows_the_commands_we_run():
 @pytest.fixture(scope="module")
 def user_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     home = tmp_path_factory.mktemp("user")
-    shutil.copytree(ROOT / "configs", home / "configs")
+    # The checkout's layout: configs/ links to benchmarks/configs/ (the configs' paths are relative to it)
+    shutil.copytree(ROOT / "benchmarks" / "configs", home / "benchmarks" / "configs")
+    (home / "configs").symlink_to(Path("benchmarks") / "configs")
     shutil.copytree(ROOT / "agents" / "hyperparams", home / "agents" / "hyperparams")  # a checkout's
     yaml_blocks = re.findall(r"```yaml\n(.*?)\n```", README, flags=re.S)
     plant_file = next(b for b in yaml_blocks if "name: my-plant" in b)

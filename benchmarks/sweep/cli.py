@@ -24,7 +24,9 @@ from mjs_env.jsonio import ResultExit
 
 __all__ = ["DEFAULT_CONFIG", "QUICK_CONFIG", "add_arguments", "run"]
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+# Package data (pyproject), so that --quick works from an installed wheel too; the repository's
+# configs/ is a link to this folder, for the paths the README and docs show.
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 QUICK_CONFIG = CONFIG_DIR / "sweep-quick.yaml"
 DEFAULT_CONFIG = CONFIG_DIR / "sweep-default.yaml"
 

@@ -17,10 +17,11 @@ train:
   bc_epochs: 30
   agents:
     # From scratch: mjs-ism train's default hyperparameters, and those tuned on validation seeds
-    # (mjs-ism tune; docs/tuning.md).
+    # (mjs-ism tune; docs/tuning.md). Paths are relative to this file's real folder, benchmarks/configs/
+    # (the repository's configs/ links to it), in a checkout and in an installed wheel alike.
     - {label: ppo, algo: ppo, start: scratch, timesteps: 300000}
     - {label: ppo-tuned, algo: ppo, start: scratch, timesteps: 300000,
-       hyperparams: ../agents/hyperparams/ppo-tuned-lin.yml}
+       hyperparams: ../../agents/hyperparams/ppo-tuned-lin.yml}
     # Imitation of the ISM expert and of the jump-aware LQ (the strongest causal model-based policy,
     # docs/jump-lq.md), and plain PPO fine-tuning of the latter (it drifts away from the clone).
     - {label: bc, algo: ppo, start: bc, timesteps: 0}
