@@ -27,6 +27,7 @@ import argparse
 import contextlib
 import importlib
 import importlib.metadata
+import importlib.util
 import os
 import sys
 from collections.abc import Iterator, Sequence
@@ -36,7 +37,7 @@ from typing import Any
 from mjs_env import jsonio
 from mjs_env.jsonio import ResultExit
 
-__all__ = ["COMMANDS", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
+__all__ = ["COMMANDS", "PACKAGES", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
 
 STDOUT = "-"
 """The ``--json`` value that means standard output."""
@@ -62,6 +63,33 @@ _jsonable = jsonio.to_jsonable
 def write_json(path: str | Path, data: dict[str, Any], force: bool = False) -> Path:
     """Write ``data`` with :func:`mjs_env.jsonio.write_json`, the error naming ``--json``."""
     return jsonio.write_json(path, data, force=force, name="--json")
+
+
+# The top-level packages the wheel installs (pyproject's packages.find); generic names a user's own
+# folder may well have.
+PACKAGES = ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism")
+
+
+def _shadowing_packages() -> list[str]:
+    """One line per package of ours that another folder or module would be imported in place of:
+    found first on ``sys.path`` (``python -m mjs_ism`` puts the current folder first), or in the
+    current folder (commands such as ``compare`` add it to ``sys.path`` to import the user's
+    policies)."""
+    ours = Path(__file__).resolve().parents[1]
+    found = []
+    for name in PACKAGES:
+        spec = importlib.util.find_spec(name)
+        origin = Path(spec.origin).resolve() if spec is not None and spec.origin else None
+        here = (Path.cwd() / name / "__init__.py", Path.cwd() / f"{name}.py")
+        candidates = [p for p in here if p.is_file()]
+        if origin is not None:
+            candidates.insert(0, origin)
+        for path in candidates:
+            where = path.parent if path.name == "__init__.py" else path
+            if where.resolve() != ours / name:
+                found.append(f"{where} shadows mjs-ism's own package {name!r} ({ours / name})")
+                break
+    return found
 
 
 def _version() -> str:
@@ -142,6 +170,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    shadows = _shadowing_packages()
+    if shadows:  # refused before anything is imported from the wrong folder
+        print("mjs-ism: error: " + "; ".join(shadows) + ". Python would import it instead of ours: rename "
+              "it, or run mjs-ism from another folder", file=sys.stderr)
+        return 2
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser(only=command)
     args = parser.parse_args(argv)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -103,3 +106,33 @@ def test_bench_json_to_stdout(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert data["tasks"][0]["task"] == "default"
     assert "jump-lq" in captured.err  # the tables, on stderr
     assert "wrote" not in captured.out
+
+
+def _python_m_mjs_ism(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    return subprocess.run([sys.executable, "-m", "mjs_ism", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=120, check=False)
+
+
+def test_a_users_package_of_our_name_is_refused_not_imported(tmp_path: Path) -> None:
+    """``python -m mjs_ism`` puts the current folder first on sys.path: its agents/ would shadow ours."""
+    (tmp_path / "agents").mkdir()
+    (tmp_path / "agents" / "__init__.py").write_text("raise SystemExit('the user agents package ran')\n")
+    res = _python_m_mjs_ism(tmp_path, "--help")
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert f"{tmp_path / 'agents'} shadows mjs-ism's own package 'agents'" in res.stderr
+    assert "rename it, or run mjs-ism from another folder" in res.stderr
+    assert "the user agents package ran" not in res.stderr and "usage" not in res.stdout
+    # a module file of the name too
+    (tmp_path / "agents" / "__init__.py").unlink()
+    (tmp_path / "baselines.py").write_text("")
+    res = _python_m_mjs_ism(tmp_path, "--help")
+    assert res.returncode == 2 and "baselines.py shadows mjs-ism's own package 'baselines'" in res.stderr
+
+
+def test_a_plain_folder_of_our_name_is_no_shadow(tmp_path: Path) -> None:
+    """A folder without __init__.py (data, runs) is a namespace portion that never wins over ours."""
+    (tmp_path / "agents" / "hyperparams").mkdir(parents=True)
+    res = _python_m_mjs_ism(tmp_path, "--help")
+    assert res.returncode == 0 and "compare" in res.stdout, res.stderr
