@@ -264,7 +264,7 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
        Section 6 plant: 39.9 < 98.3, so ``ism`` there is the design of before). ``mode="always"`` runs
        the bound whatever the first input.
     1. Where it runs, the nominal also gets the reference feedforward ``N_i = U_i - K_i [X_i; 0]``
-       (``record["feedforward"] = True``; :func:`baselines.lmi.synthesize` computes ``N_i`` from the
+       (``record["feedforward"] = True``; :func:`baselines.ism_synthesis.synthesize` computes ``N_i`` from the
        final gains), so the ellipsoid must contain the deviation ``x_bar(0) - [x_ss,m0; 0]`` and the
        budget of ``K_i x`` is ``u1_max - max_i ||u_ss,i||`` (:func:`steady_offset`; docs/synthesis.md
        3.2 and note 25c). The given gains are kept if their certificate already meets that bound.
@@ -282,7 +282,7 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
     Returns
     -------
     (LMIResult, dict)
-        The controller and the record stored in :attr:`baselines.lmi.ISMDesign.actuator`: ``mode``,
+        The controller and the record stored in :attr:`baselines.ism_synthesis.ISMDesign.actuator`: ``mode``,
         ``ran`` (the bound ran), ``first_input`` (``||K_m0 x_bar(0)||`` of the unbounded design, the
         activation check), the ``budget`` (with ``u_ss_max`` and ``u1_ff_max``, the budget of ``K x``
         where the feedforward is on), ``feedforward``, ``certified`` (the ellipsoid bound holds for the

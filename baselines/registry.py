@@ -88,15 +88,15 @@ def _cached(kind: str, config: EnvConfig, kwargs: dict[str, Any], make: Callable
 
 
 def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
-    """The (cached) :class:`baselines.lmi.ISMDesign` the ``ism`` baseline uses for ``config.plant``.
+    """The (cached) :class:`baselines.ism_synthesis.ISMDesign` the ``ism`` baseline uses for ``config.plant``.
 
-    ``synthesis`` goes to :func:`baselines.lmi.synthesize` (``design="feasibility-0.25"`` gives the
+    ``synthesis`` goes to :func:`baselines.ism_synthesis.synthesize` (``design="feasibility-0.25"`` gives the
     ``ism-feasibility`` gains); the sampled mean-square test runs at ``config.dt`` and the actuator
     bound uses ``config.u_max`` where the unbounded design's first input exceeds its budget
     (``u_max=None`` in ``synthesis`` never bounds, ``actuator="always"`` always does; docs/synthesis.md
     3.2). ``u_max`` and ``actuator`` are part of the cache key.
     """
-    from baselines.lmi import synthesize
+    from baselines.ism_synthesis import synthesize
 
     check_config(config, need_state=False, need_mode=False, who="ism_design")
     kw = {"dt": float(config.dt), "u_max": float(config.u_max), **synthesis}
@@ -104,7 +104,8 @@ def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
 
 
 def _observer_gains(config: EnvConfig, synthesis: dict[str, Any]) -> np.ndarray:
-    from baselines.lmi import DEFAULT_DESIGN, DESIGNS, synthesize_observer
+    from baselines.ism_synthesis import DEFAULT_DESIGN, DESIGNS
+    from baselines.lmi import synthesize_observer
 
     kw = {"decay": DESIGNS[DEFAULT_DESIGN]["observer_decay"], **synthesis}  # the ism observer by default
     res = _cached("observer", config, kw, lambda: synthesize_observer(config.plant, **kw))
@@ -277,7 +278,7 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
     config : EnvConfig
         ``env.unwrapped.config`` of the env the policy will act on.
     **kwargs
-        ``ism``, ``ism-feasibility``: ``synthesis=dict(...)`` for :func:`baselines.lmi.synthesize`
+        ``ism``, ``ism-feasibility``: ``synthesis=dict(...)`` for :func:`baselines.ism_synthesis.synthesize`
         (``design=``, ``observer_decay=``, ``cost=``, ...), other keywords for
         :class:`baselines.ism.ISMPolicy` (``alpha``, ``epsilon``, ``switching``, ``boundary_width``,
         ``unseen_jump_factor``, ...).

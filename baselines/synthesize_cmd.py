@@ -9,7 +9,7 @@ import numpy as np
 
 from mjs_env import paper_plant
 
-# baselines.lmi.DESIGNS and DEFAULT_DESIGN, spelled here so that the CLI starts without cvxpy
+# baselines.ism_synthesis.DESIGNS and DEFAULT_DESIGN, spelled here so that the CLI starts without cvxpy
 # (tests/test_lmi.py checks they agree).
 DESIGN_NAMES = ("guaranteed-cost", "feasibility-0.25")
 
@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Solve, print a summary, and return the result (gains, status, checks, timing)."""
     from baselines.errors import SynthesisError
-    from baselines.lmi import synthesize
+    from baselines.ism_synthesis import synthesize
 
     if args.decay is not None and not (np.isfinite(args.decay) and args.decay >= 0):
         raise ValueError(f"--decay: expected a float >= 0, got {args.decay!r}")

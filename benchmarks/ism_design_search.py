@@ -4,8 +4,8 @@
 design parameter setting, synthesize (certified, re-checked, mean-square tested), run the ``ism`` policy
 on the default scenario and on ``fast-switching``, validation seeds ``VALIDATION_SEED0 ..``, and print
 cost, IAE, h RMS after 2 s and the mean-square abscissa. The shipped design (``design=
-"guaranteed-cost"`` in :data:`baselines.lmi.DESIGNS`) is the lowest default-scenario validation cost of
-the grid below (docs/synthesis.md section 3.1).
+"guaranteed-cost"`` in :data:`baselines.ism_synthesis.DESIGNS`) is the lowest default-scenario
+validation cost of the grid below (docs/synthesis.md section 3.1).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ import numpy as np
 
 from baselines.errors import SynthesisError
 from baselines.ism import ISMPolicy
-from baselines.lmi import GuaranteedCost, synthesize
+from baselines.ism_synthesis import synthesize
+from baselines.lmi import GuaranteedCost
 from benchmarks.compare import rollout_vector
 from benchmarks.metrics import episode_metrics
 from benchmarks.scenarios import SCENARIOS

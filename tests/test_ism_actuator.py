@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
+from baselines.ism_synthesis import synthesize
 from baselines.linear import reference_feedforward, steady_state_maps
-from baselines.lmi import synthesize
 from baselines.lmi_actuator import (
     ActuatorBoundWarning,
     actuator_certificate,

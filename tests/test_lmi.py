@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from scipy.linalg import expm
 
 from baselines.errors import SynthesisError
-from baselines.lmi import synthesize, synthesize_controller, synthesize_observer
+from baselines.ism_synthesis import synthesize
+from baselines.lmi import synthesize_controller, synthesize_observer
 from baselines.stability import closed_loop_continuous, ms_stability_continuous
 from mjs_env import MJSPlant, ModeChain, paper_plant
 
@@ -268,7 +269,8 @@ def test_printed_gains_satisfy_coupled_not_printed_lmi(plant: MJSPlant) -> None:
 def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant) -> None:
     """docs/synthesis.md 3.1: the ism design passes the numpy re-check, both mean-square tests, and its
     bound tr(G^T P G) is recomputed from the certificate (independent of the solver's tr Z)."""
-    from baselines.lmi import DESIGNS, cost_directions
+    from baselines.ism_synthesis import DESIGNS
+    from baselines.lmi import cost_directions
 
     d = synthesize(plant, dt=0.01)
     assert d.design == "guaranteed-cost" and d.status == "ok" and d.recheck_ok
@@ -324,7 +326,7 @@ def test_synthesis_error_carries_data_and_hints_from_it(plant: MJSPlant) -> None
 
 
 def test_design_names_agree_with_the_cli() -> None:
-    from baselines.lmi import DEFAULT_DESIGN, DESIGNS
+    from baselines.ism_synthesis import DEFAULT_DESIGN, DESIGNS
     from baselines.synthesize_cmd import DESIGN_NAMES
 
     assert DESIGN_NAMES == tuple(DESIGNS) and DESIGN_NAMES[0] == DEFAULT_DESIGN
@@ -353,7 +355,7 @@ def test_guaranteed_cost_falls_back_loudly_where_it_has_no_certified_solution():
     it in the design's name and params; the result is still certified and mean-square stable."""
     import warnings
 
-    from baselines.lmi import SynthesisFallbackWarning
+    from baselines.ism_synthesis import SynthesisFallbackWarning
 
     plant = paper_plant().replace(Pi=np.array([[-0.5, 0.5], [0.225, -0.225]]))
     with warnings.catch_warnings(record=True) as caught:

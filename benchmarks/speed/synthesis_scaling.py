@@ -3,8 +3,9 @@
 Times are wall-clock seconds of :func:`baselines.lmi.synthesize_controller` (coupled LMI (30), Clarabel)
 and :func:`baselines.lmi.synthesize_observer` (LMI (8)), problem construction and the numpy re-check
 included, on random jump systems that are mean-square stabilizable by construction
-(:func:`random_stabilizable_plant`). The Section 6 figure is the full :func:`baselines.lmi.synthesize`
-(observer + controller), median of several repeats, after one warm-up (imports).
+(:func:`random_stabilizable_plant`). The Section 6 figure is the full
+:func:`baselines.ism_synthesis.synthesize` (observer + controller), median of several repeats, after
+one warm-up (imports).
 
 Run ``python -m benchmarks.speed.synthesis_scaling`` (a few minutes) or with ``--quick`` (seconds).
 """
@@ -29,7 +30,8 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from baselines.errors import SynthesisError  # noqa: E402
-from baselines.lmi import synthesize, synthesize_controller, synthesize_observer  # noqa: E402
+from baselines.ism_synthesis import synthesize  # noqa: E402
+from baselines.lmi import synthesize_controller, synthesize_observer  # noqa: E402
 from mjs_env import MJSPlant, paper_plant  # noqa: E402
 
 __all__ = ["random_stabilizable_plant", "time_grid", "time_paper"]
