@@ -223,7 +223,9 @@ def synthesize(
         last_error = SynthesisError("synthesize", "no scale of the cost weights was tried")
         for factor in _COST_SCALES:
             try:
-                used = {**kwargs, "cost": cost.scaled(factor)}
+                # Clarabel alone unless told otherwise: SCS takes a minute or more to declare a scale
+                # infeasible (issue 21: bound the work), and Clarabel certifies the paper plant's design.
+                used = {"fallback": False, **kwargs, "cost": cost.scaled(factor)}
                 controller = synthesize_controller(plant, **used)
             except SynthesisError as exc:
                 last_error = exc
