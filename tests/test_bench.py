@@ -20,7 +20,7 @@ from benchmarks.bench.stats import (
 )
 from benchmarks.bench.suite import SUITES, Suite, get_suite
 from benchmarks.policies import parse_policy_spec
-from benchmarks.yardsticks import yardstick_for
+from benchmarks.yardsticks import YARDSTICK, yardstick_for
 from mjs_env.plant_family import FAMILY_SEEDS, PBH_TOL, family_plant, pbh_margin
 from mjs_env.protocol import TEST_SEED0
 
@@ -148,7 +148,7 @@ def _tiny(*names: str) -> Suite:
 
 def test_tiny_run_json_and_ratios(tmp_path) -> None:
     suite = _tiny("default", "plant-family")
-    specs = [parse_policy_spec("jump-lq"), parse_policy_spec("zero")]
+    specs = [parse_policy_spec(YARDSTICK), parse_policy_spec("zero")]
     cache = HindsightCache(tmp_path / "h.json")
     res = run_suite(suite, {t.name: specs for t in suite.tasks}, {}, max_steps=30, workers=1,
                     progress=False, cache=cache, n_boot=50)
@@ -165,11 +165,11 @@ def test_tiny_run_json_and_ratios(tmp_path) -> None:
             assert row["ratio_to_yardstick"] == pytest.approx(row["cost_mean"] / t["yardstick_cost"],
                                                               rel=1e-12)
     agg = {a["policy"]: a for a in data["aggregate"]}
-    assert set(agg) == {"jump-lq", "zero"}
+    assert set(agg) == {YARDSTICK, "zero"}
     for a in agg.values():
         assert {"policy", "iqm", "iqm_ci", "median", "median_ci", "prob_improvement"} <= set(a)
-    assert agg["jump-lq"]["prob_improvement"] == pytest.approx(0.5)
-    assert agg["jump-lq"]["iqm"] == pytest.approx(1.0) and agg["jump-lq"]["iqm_ci"] == [1.0, 1.0]
+    assert agg[YARDSTICK]["prob_improvement"] == pytest.approx(0.5)
+    assert agg[YARDSTICK]["iqm"] == pytest.approx(1.0) and agg[YARDSTICK]["iqm_ci"] == [1.0, 1.0]
     # The second run takes every hindsight cost from the file.
     again = run_suite(suite, {t.name: specs[:1] for t in suite.tasks}, {}, max_steps=30, workers=1,
                       progress=False, cache=HindsightCache(tmp_path / "h.json"), n_boot=50)
@@ -177,8 +177,16 @@ def test_tiny_run_json_and_ratios(tmp_path) -> None:
     assert [t.hindsight_cost for t in again.tasks] == [t.hindsight_cost for t in res.tasks]
 
 
-def test_yardstick_that_does_not_apply_is_a_task_status() -> None:
+def test_yardstick_that_does_not_apply_is_a_task_status(monkeypatch: pytest.MonkeyPatch) -> None:
+    import benchmarks.bench.runner as runner
+
     suite = Suite("MJS-Bench", "1", (get_suite("1").task("output-feedback"),), (TEST_SEED0,))
+    # jump-lqg estimates the state and runs on observation="output" ...
+    (t,) = run_suite(suite, {"output-feedback": [parse_policy_spec("zero")]}, {}, max_steps=10,
+                     workers=1, progress=False, n_boot=10).tasks
+    assert t.status == "ok" and t.yardstick == YARDSTICK and t.yardstick_cost is not None
+    # ... a yardstick that needs the state does not: the task says so instead of failing.
+    monkeypatch.setattr(runner, "yardstick_for", lambda config: "jump-lq")
     res = run_suite(suite, {"output-feedback": [parse_policy_spec("zero")]}, {}, max_steps=10,
                     workers=1, progress=False, n_boot=10)
     (t,) = res.tasks

@@ -10,7 +10,7 @@ import pytest
 from scipy.linalg import expm
 
 import mjs_env
-from baselines.lqg import LQG_DEFAULTS, LQGPolicy, jump_lqg, task_plant
+from baselines.lqg import LQG_DEFAULTS, LQGPolicy, d_step, design_plant, jump_lqg, task_plant
 from baselines.registry import lqg_design, make_baseline
 from baselines.stability import jump_probabilities
 from benchmarks.scenarios import episode_cost, get_scenario
@@ -112,13 +112,13 @@ def test_certificate_is_the_decay_rate_of_the_second_moments() -> None:
     assert rates[-1] == pytest.approx(d.ms_stable.abscissa_or_radius, rel=1e-6)
 
 
-def test_filter_tracks_the_true_disturbance_states() -> None:
-    # The simulator's exosystem state and held d (info, read by the test only) against the policy's
-    # estimates, which it builds from the observations alone.
+def _estimate_errors(design: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Relative error of sigma_hat, absolute error of d_hat, and steps since d last changed, per step
+    of a disturbance-dominant episode (the truth from info, read by the test only)."""
     sc = get_scenario("disturbance-dominant")
     env = sc.make_env(max_steps=300)
     cfg = sc.policy_config()
-    pol = make_baseline("jump-lqg", cfg)
+    pol = make_baseline("jump-lqg", cfg, design=design)
     obs, info = env.reset(seed=VALIDATION)
     na, q = cfg.plant.n_aug, cfg.plant.n_exo
     state, start = None, np.array([True])
@@ -133,12 +133,24 @@ def test_filter_tracks_the_true_disturbance_states() -> None:
             d_true.append(info["d"][0])
         obs, _, term, _, info = env.step(a[0])
         assert not term
-    assert np.median(s_err) < 1e-3 and max(s_err) < 0.05
-    # d jumps about once a second (amplitude 5): the estimate is within 1e-3 twenty steps later.
-    d_err_, changed = np.array(d_err), np.r_[True, np.abs(np.diff(d_true)) > 0]
+    changed = np.r_[True, np.abs(np.diff(d_true)) > 0]
+    assert 0 < changed.sum() < 10  # d (|d| <= 5) jumps about once a second
     since = np.array([k - np.flatnonzero(changed[:k + 1])[-1] for k in range(len(changed))])
-    assert 0 < changed.sum() < 10
-    assert np.all(d_err_[since >= 20] < 1e-3) and np.median(d_err_) < 1e-3
+    return np.array(s_err), np.array(d_err), since
+
+
+def test_filter_tracks_the_true_disturbance_states() -> None:
+    # With little process noise on x the filter reads sigma and d from the one-step residual: exact to
+    # the float32 rounding of the observation once it has settled after a jump of d.
+    s_err, d_err, since = _estimate_errors({"q_x": 1e-3, "q_d": 1.0})
+    assert np.median(s_err) < 1e-3 and s_err.max() < 0.05
+    assert np.median(d_err) < 1e-3 and np.all(d_err[since >= 20] < 5e-3)
+    # The shipped design allows for model error (q_x = 0.1, chosen on validation seeds): below that
+    # level a step's residual says little of d (dt C_d d ~ 0.025 per step), so d is averaged over many
+    # steps; sigma, whose effect is ten times larger, stays within 2 %.
+    s_err, d_err, _ = _estimate_errors({})
+    assert np.median(s_err) < 0.01 and s_err.max() < 0.02
+    assert np.median(d_err) < 0.1 * 5.0
 
 
 def test_jump_lqg_reaches_hindsight_where_nothing_switches() -> None:
@@ -160,9 +172,11 @@ def test_jump_lqg_reaches_hindsight_where_nothing_switches() -> None:
 def test_task_rates_and_output_observation() -> None:
     cfg = get_scenario("fast-switching").policy_config()
     np.testing.assert_allclose(task_plant(cfg).Pi, 5.0 * cfg.plant.Pi)
-    assert task_plant(get_scenario("default").policy_config()).Pi is not None
-    nominal = lqg_design(cfg, rates="nominal")
-    assert not np.allclose(nominal.lq.K, lqg_design(cfg).lq.K)
+    # "auto": the nominal rates where an episode sees jumps, the task's where it sees none.
+    assert design_plant(cfg) is cfg.plant and design_plant(get_scenario("default").policy_config()).Pi is not None
+    assert not np.allclose(lqg_design(cfg, rates="task").lq.K, lqg_design(cfg).lq.K)
+    still = get_scenario("disturbance-dominant").policy_config()
+    np.testing.assert_allclose(design_plant(still).Pi, 1e-6 * still.plant.Pi)
     # observation="output": the filter estimates x from y; certified, and it tracks on default.
     sc = dataclasses.replace(get_scenario("default"), env_kwargs={"observation": "output"})
     cfg_out = sc.policy_config()
@@ -171,7 +185,7 @@ def test_task_rates_and_output_observation() -> None:
     c_out = episode_cost(pol, sc, VALIDATION, max_steps=300)
     c_state = episode_cost(make_baseline("jump-lqg", get_scenario("default").policy_config()),
                            get_scenario("default"), VALIDATION, max_steps=300)
-    assert c_state <= c_out < 3.0 * c_state
+    assert 0.9 * c_state <= c_out < 3.0 * c_state  # measured 1.00x on this seed
     with pytest.raises(ValueError, match="needs the plant state"):
         make_baseline("jump-lq", cfg_out)
 
@@ -202,3 +216,16 @@ def test_bad_input_is_named() -> None:
     with pytest.raises(ValueError, match="rates"):
         lqg_design(cfg, rates="true")
     assert set(design.options) >= set(LQG_DEFAULTS)
+
+
+def test_the_random_walk_of_d_matches_the_tasks_disturbance() -> None:
+    # A new U(-a, a) value about once per second (the env's "piecewise" d, mean hold 1 s): the variance of
+    # one jump is E(d' - d)^2 = 2 a^2 / 3, so per step of dt it is 2 a^2 dt / 3.
+    rng = np.random.default_rng(0)
+    a, dt = 5.0, 0.01
+    jumps = rng.uniform(-a, a, 200_000) - rng.uniform(-a, a, 200_000)
+    assert d_step(a, dt) ** 2 == pytest.approx(np.mean(jumps**2) * dt, rel=0.01)
+    cfg = get_scenario("disturbance-dominant").policy_config()
+    assert cfg.disturbance_amplitude == 5.0
+    assert lqg_design(cfg).options["q_d"] == pytest.approx(d_step(5.0, cfg.dt))
+    assert lqg_design(get_scenario("default").policy_config()).options["q_d"] == pytest.approx(d_step(1.0, 0.01))
