@@ -54,7 +54,7 @@ from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_ra
 
 __all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
 
-DEFAULT_BASELINES = ("ism", "ism-printed", "ism-lq", "jump-lq", "lqr-per-mode")
+DEFAULT_BASELINES = ("ism", "ism-printed", "ism-lq", "jump-lq", "jump-lqg", "lqr-per-mode")
 # Added to the default run when a scenario hides the mode: the experts above need it, these estimate it
 # causally from the observation (baselines.mode_estimation), so hidden-mode agents have a yardstick.
 HIDDEN_MODE_BASELINES = ("ism-hidden", "ism-lq-hidden", "jump-lq-hidden")
@@ -74,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "added if not listed (default: ism, the corrected expert)")
     parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
                         help="a listed policy to report cost ratios against as well, repeatable "
-                             "(JSON key cost_ratio_vs; default: jump-lq where it is listed)")
+                             "(JSON key cost_ratio_vs; default: jump-lq and jump-lqg where listed)")
     parser.add_argument("--gap", action=argparse.BooleanOptionalAction, default=False,
                         help="split each policy's distance to hindsight into its design gap (cost / the "
                              "scenario's causal yardstick) and the information gap (yardstick / hindsight); "
@@ -319,7 +319,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
     specs, ref_label, notes = _resolve_policies(args.policies, args.reference, scenarios)
     labels = [p.label for p in specs]
-    others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq",) if n in labels]
+    others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq", "jump-lqg") if n in labels]
     for other in others:
         if other not in labels:
             raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
