@@ -70,16 +70,17 @@ from mjs_env.protocol import MAX_EPISODE_STEPS
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["D_HOLD", "LQGDesign", "LQGPolicy", "LQG_DEFAULTS", "NO_SWITCHING_JUMPS", "RATES", "d_step",
-           "design_plant",
-           "expected_jumps", "extended_model", "jump_lqg", "lqg_weights", "task_plant"]
+__all__ = ["D_HOLD", "LQGDesign", "LQGPolicy", "LQG_DEFAULTS", "NO_SWITCHING_JUMPS", "Q_X_OUTPUT",
+           "Q_X_STATE", "RATES", "d_step", "design_plant", "expected_jumps", "extended_model", "jump_lqg",
+           "lqg_weights", "task_plant"]
 
 # Free choices of the design, chosen on the validation seeds (docs/jump-lqg.md). Noise levels are
 # standard deviations per step in physical units.
 LQG_DEFAULTS: dict[str, Any] = {
     "xi_weight": 1e-4,    # per second, on the integral of e (the reward does not see it)
     "r_scale": 1.0,       # input weight / the reward's r_u (> 1: gentler on the actuator, see the docs)
-    "q_x": 0.1,           # process noise on x: model error the filter must not read as disturbance
+    "q_x": "auto",        # process noise on x (model error the filter must not read as disturbance):
+                          # "auto": Q_X_STATE or Q_X_OUTPUT by what is measured
     "q_sigma": 1e-2,      # process noise on the exosystem state
     "q_d": "auto",        # random-walk step of d; "auto": the task's (see d_step)
     "r_meas": 1e-5,       # measurement noise (the float32 rounding of the observation is ~1e-6)
@@ -349,6 +350,15 @@ def _certificate(X: ExtendedModel, lq: LQDesign, N_w: FloatArray, F: FloatArray,
     return ms_radius(C, Pm[:, :, None])
 
 
+Q_X_STATE = 0.1
+"""``q_x="auto"`` with ``observation="state"``: the residual of the measured state carries the model's
+error, which must not be read as a disturbance (validation seeds: 1e-3 costs 1.024x ``jump-lq`` on
+``perturbed-plant``, 0.1 costs 1.007x, with the disturbance tasks within 10 %)."""
+Q_X_OUTPUT = 1e-3
+"""``q_x="auto"`` with ``observation="output"``: the state is estimated from ``y`` through the model, and a
+large process noise makes that estimate follow the noise (validation seeds of ``default`` with
+``observation="output"``: 0.106 at 1e-3, 0.121 at 1e-2, 1.73 at 0.1)."""
+
 D_HOLD = 1.0
 """Mean hold time (s) the random-walk model of ``d`` assumes (the env's ``"piecewise"`` disturbance)."""
 
@@ -402,6 +412,8 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
     opts = {**LQG_DEFAULTS, **options}
     if opts["q_d"] == "auto":
         opts["q_d"] = d_step(disturbance_amplitude, h)
+    if opts["q_x"] == "auto":
+        opts["q_x"] = Q_X_STATE if observation == "state" else Q_X_OUTPUT
     for key in ("q_x", "q_sigma", "q_d"):
         nonneg(key, opts[key])
     positive("r_meas", opts["r_meas"])

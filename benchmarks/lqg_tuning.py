@@ -29,7 +29,7 @@ CANDIDATES: dict[str, tuple[Any, ...]] = {
     "r_scale": (1.0, 3.0, 10.0),
     "rates": ("auto", "task", "nominal"),
     "xi_weight": (1e-6, 1e-4, 1e-2),
-    "q_x": (1e-3, 1e-2, 1e-1, 0.3, 1.0),
+    "q_x": ("auto", 1e-3, 1e-2, 0.3, 1.0),
     "q_sigma": (1e-4, 1e-3, 1e-2, 1e-1),
     "q_d": ("auto", 0.1, 1.0),
     "r_meas": (1e-6, 1e-5, 1e-4, 1e-3),

@@ -27,6 +27,8 @@ README = (ROOT / "README.md").read_text()
 # (prefix of the command, flags appended to it). Longest prefix wins.
 BUDGETS: dict[str, list[str]] = {
     "mjs-ism compare": ["--seeds", "2", "--max-steps", "60", "--workers", "1", "--no-progress", "--no-plots"],
+    "mjs-ism bench": ["--task", "default", "--task", "output-feedback", "--seeds", "1", "--max-steps", "30",
+                      "--workers", "1", "--no-progress", "--no-plots", "--hindsight-cache", "none"],
     "mjs-ism train": ["--timesteps", "256", "--eval-freq", "128", "--eval-episodes", "1",
                       "--final-eval-episodes", "1", "--bc-episodes", "1", "--bc-epochs", "1"],
     "mjs-ism sweep": ["--dry-run"],
