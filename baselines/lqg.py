@@ -53,7 +53,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +62,7 @@ from baselines._checks import check_dt, check_plant
 from baselines.policy import Decoded, ModelPolicy
 from baselines.riccati import LQDesign, TrackingTerms, jump_lq_tracking
 from baselines.stability import StabilityResult, jump_probabilities
-from baselines.step_model import JUMP_MODELS, WITHIN_STEP_NODES, StepModel, ms_radius, transitions
+from baselines.step_model import JUMP_MODELS, WITHIN_STEP_NODES, ms_radius, transitions
 from mjs_env._checks import nonneg, one_of, positive
 from mjs_env.env import OBSERVATIONS, EnvConfig
 from mjs_env.plant import MJSPlant
@@ -117,9 +117,6 @@ class ExtendedModel:
     S_w: FloatArray
     w: FloatArray
 
-    def as_step_model(self) -> StepModel:
-        """The ``x_bar`` part as a :class:`~baselines.step_model.StepModel`."""
-        return StepModel(Phi=self.Phi, Gam=self.Gam, Href=self.Href, w=self.w, jumps="")
 
 
 def extended_model(plant: MJSPlant, dt: float, jumps: str = "within-step",
@@ -564,7 +561,7 @@ class LQGPolicy(ModelPolicy):
         state[rows, -1] = obs.mode[rows]
 
     def _control(self, state: FloatArray, obs: Decoded) -> FloatArray:
-        assert isinstance(obs, _LQGDecoded)
+        meas = cast(_LQGDecoded, obs).meas  # our decode() made it
         d, nz, p = self.design, self._nz, self._p
         z = state[:, :nz]
         u_prev = state[:, nz: nz + p]
@@ -579,7 +576,7 @@ class LQGPolicy(ModelPolicy):
             z[moved] = pred
         # Measurement update with the gain of the mode seen now (no correction of w across a jump).
         L = np.where((i != j)[:, None, None], self._L_jump[j], d.L[j])
-        innov = obs.meas - (d.Cm[j] @ z[:, :, None])[:, :, 0]
+        innov = meas - (d.Cm[j] @ z[:, :, None])[:, :, 0]
         z = z + (L @ innov[:, :, None])[:, :, 0]
         state[:, :nz] = z
         state[:, -1] = j
