@@ -18,7 +18,6 @@ import json
 import pickle
 import platform
 import shutil
-import subprocess
 import warnings
 import zipfile
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from mjs_env.jsonio import read_json, to_jsonable, write_json
+from mjs_env.provenance import package_version, source_commit
 
 __all__ = ["RUN_FILE", "checkpoints", "git_commit", "latest_good_checkpoint", "prepare_out", "read_run",
            "readable_checkpoint", "save_model", "versions", "write_run"]
@@ -36,7 +36,7 @@ RUN_FILE = "run.json"
 _MODEL_GLOBS = ("*.zip", "checkpoints/*.zip")
 
 
-def versions() -> dict[str, str]:
+def versions() -> dict[str, str | None]:
     """Versions of the packages a result depends on, for run records and model cards."""
     import gymnasium
     import stable_baselines3
@@ -46,20 +46,14 @@ def versions() -> dict[str, str]:
 
     return {"python": platform.python_version(), "numpy": np.__version__,
             "gymnasium": gymnasium.__version__, "stable_baselines3": stable_baselines3.__version__,
-            "torch": torch.__version__, "mjs_env": mjs_env.__version__}
+            "torch": torch.__version__, "mjs_env": mjs_env.__version__, "mjs-ism": package_version()}
 
 
 def git_commit() -> str | None:
-    """The commit of the source tree (with ``-dirty`` if it has local changes), None outside git."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                             check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return sha + ("-dirty" if dirty else "")
+    """The commit of the package's own checkout (``-dirty`` if tracked files changed), None when the
+    package is not a checkout (an installed wheel): :func:`mjs_env.provenance.source_commit`."""
+    commit = source_commit()
+    return None if commit is None else commit.label
 
 
 def read_run(out: Path) -> dict[str, Any]:

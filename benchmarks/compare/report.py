@@ -25,7 +25,6 @@ import importlib.metadata
 import math
 import os
 import platform
-import subprocess
 import sys
 import textwrap
 from collections.abc import Callable, Sequence
@@ -39,6 +38,7 @@ import numpy as np
 from benchmarks.compare.records import Comparison, PolicyResult
 from benchmarks.metrics import METRICS, Trace
 from mjs_env.jsonio import read_json, write_json
+from mjs_env.provenance import file_sha256, package_version, source_commit
 
 __all__ = [
     "FIXED_FILES",
@@ -364,6 +364,23 @@ def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
                             else r.get(k)) for k in fields})
 
 
+def policy_files(kind: str, target: str) -> dict[str, Any]:
+    """``{"files": {"model": {"path", "sha256"}, "stats": ...}}`` for a trained agent: which zip was
+    scored (a run folder's ``best_model.zip`` when it has one) and a hash of it; {} for other kinds."""
+    if kind != "agent":
+        return {}
+    from agents.load import resolve_model_files
+
+    try:
+        model, stats = resolve_model_files(target)
+    except (FileNotFoundError, ValueError):
+        return {}
+    files = {"model": {"path": str(model), "sha256": file_sha256(model)}}
+    if stats is not None:
+        files["stats"] = {"path": str(stats), "sha256": file_sha256(stats)}
+    return {"files": files}
+
+
 def metadata(comp: Comparison, argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Versions, seeds, scenarios, policies, options and the git commit of the run."""
     versions: dict[str, str | None] = {}
@@ -372,27 +389,21 @@ def metadata(comp: Comparison, argv: Sequence[str] | None = None) -> dict[str, A
             versions[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
             versions[dist] = None
-    root = Path(__file__).resolve().parents[2]
-    commit, dirty = None, None
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                                    capture_output=True, text=True, timeout=10).stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        pass
+    commit = source_commit()
     return {
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": list(sys.argv if argv is None else argv),
         "versions": versions,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        "git_commit": commit,
-        "git_dirty": dirty,
+        "package_version": package_version(),
+        "git_commit": None if commit is None else str(commit),
+        "git_dirty": None if commit is None else commit.dirty,
         "reference": comp.reference,
         "seeds": {"n": len(comp.seeds), "first": comp.seeds[0], "last": comp.seeds[-1], "list": comp.seeds},
         "scenarios": [s.as_dict() for s in comp.scenarios],
-        "policies": [{"label": p.label, "kind": p.kind, "spec": p.target} for p in comp.policies],
+        "policies": [{"label": p.label, "kind": p.kind, "spec": p.target, **policy_files(p.kind, p.target)}
+                     for p in comp.policies],
         "options": dataclasses.asdict(comp.options),
         "ci_method": "mean +- t_{0.975,n-1} s/sqrt(n) over seeds (Student t); paired differences per seed "
                      "with the same t-interval; cost ratio: paired percentile bootstrap, 2000 resamples, "

@@ -37,6 +37,7 @@ from benchmarks.sweep.grid import TaskSpec, config_digest, expand
 from benchmarks.sweep.store import DriverLock, SweepStore
 from benchmarks.sweep.tasks import execute_task
 from benchmarks.sweep.training import MODEL_FILES
+from mjs_env.provenance import source_commit
 
 __all__ = ["DB_NAME", "SWEEP_FILES", "run_sweep"]
 
@@ -96,12 +97,8 @@ def _store_outcome(
 
 
 def _git_commit() -> str | None:
-    try:
-        from agents.runs import git_commit
-
-        return git_commit()
-    except Exception:  # noqa: BLE001 - the RL extra missing; the commit is only a record
-        return None
+    commit = source_commit()
+    return None if commit is None else commit.label
 
 
 # What a sweep writes at the top of its folder (besides runs/ and the lock file, which stays).
