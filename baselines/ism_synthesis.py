@@ -237,7 +237,7 @@ def synthesize(
             # fall back to the earlier feasibility design, said loudly and recorded, never silently.
             fallback = {k: v for k, v in DESIGNS[_FALLBACK_DESIGN].items() if k != "observer_decay"}
             try:
-                used = {**kwargs, **fallback}
+                used = {"fallback": False, **kwargs, **fallback}  # Clarabel alone here too
                 controller = synthesize_controller(plant, **used)
             except SynthesisError:
                 raise last_error from None

@@ -370,3 +370,24 @@ def test_guaranteed_cost_falls_back_loudly_where_it_has_no_certified_solution():
     with warnings.catch_warnings():
         warnings.simplefilter("error", SynthesisFallbackWarning)
         assert synthesize(paper_plant()).design == "guaranteed-cost"
+
+
+def test_a_plant_that_never_switches_is_refused_in_seconds_not_minutes(monkeypatch):
+    """A zero generator (a scenario file without switching): no design is certified. Every try of
+    synthesize() -- the cost scales and the feasibility fallback -- is Clarabel alone, so the refusal
+    comes in seconds; SCS would take minutes to give up on each."""
+    import baselines.ism_synthesis as ism_synthesis
+
+    calls: list[dict] = []
+    real = ism_synthesis.synthesize_controller
+
+    def spy(plant, **kw):
+        calls.append(kw)
+        return real(plant, **kw)
+
+    monkeypatch.setattr(ism_synthesis, "synthesize_controller", spy)
+    plant = paper_plant().replace(Pi=np.zeros((2, 2)))
+    with pytest.raises(SynthesisError, match="no certified solution") as err:
+        synthesize(plant, dt=0.01)
+    assert err.value.solvers_tried == ("CLARABEL",)
+    assert len(calls) >= 2 and all(kw.get("fallback") is False for kw in calls), calls
