@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 
 __all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "frame_stack_of",
            "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
-           "trained_with_normalization"]
+           "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
@@ -334,14 +334,13 @@ def load_obs_stats(stats_path: Path) -> tuple[NDArray[Any], NDArray[Any], float,
             float(vn.epsilon))
 
 
-def frame_stack_of(model_path: Path) -> tuple[int, str]:
-    """The stack size ``model_path`` was trained with and what says so (``(1, "")`` if nothing does).
+def training_record(model_path: str | Path) -> tuple[dict[str, Any], Path] | None:
+    """The record of how ``model_path`` was trained, and the file it came from (None if none is found).
 
     Looked for in the run record (``run.json`` of the model's folder or the one above, for
-    checkpoints) and then in a shipped model's card (``X.json`` beside ``X.zip``).
+    checkpoints) and then in a shipped model's card (``X.json`` beside ``X.zip``). A file that is not
+    a JSON object is skipped.
     """
-    from agents.frame_stack import check_frame_stack
-
     model_path = Path(model_path)
     candidates = [model_path.parent / "run.json", model_path.parent.parent / "run.json",
                   model_path.with_suffix(".json")]
@@ -352,8 +351,22 @@ def frame_stack_of(model_path: Path) -> tuple[int, str]:
             record = json.loads(path.read_text())
         except ValueError:
             continue
-        if isinstance(record, dict) and ("frame_stack" in record or path.name == "run.json"):
-            return check_frame_stack(record.get("frame_stack", 1), f"{path}: frame_stack"), str(path)
+        if isinstance(record, dict):
+            return record, path
+    return None
+
+
+def frame_stack_of(model_path: Path) -> tuple[int, str]:
+    """The stack size ``model_path`` was trained with and what says so (``(1, "")`` if nothing does):
+    the ``frame_stack`` of its :func:`training_record` (1 where a ``run.json`` does not name one)."""
+    from agents.frame_stack import check_frame_stack
+
+    found = training_record(model_path)
+    if found is None:
+        return 1, ""
+    record, path = found
+    if "frame_stack" in record or path.name == "run.json":
+        return check_frame_stack(record.get("frame_stack", 1), f"{path}: frame_stack"), str(path)
     return 1, ""
 
 

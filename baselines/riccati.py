@@ -306,13 +306,18 @@ def jump_lq(
     N, na, _ = A.shape
     P = np.broadcast_to(Qw, (N, na, na)).copy()
     it = 0
-    # Value iteration until the greedy gains stabilize in the mean-square sense.
+    # Value iteration until the greedy gains stabilize in the mean-square sense. The test is an
+    # eigenvalue problem of N n^2 second moments: checked at iterations 25, 50, 100, 200, ... so that
+    # its cost stays a log factor of the iterations (60 modes: seconds each).
     K = _gains(A, B, np.einsum("ij,jab->iab", Pm, P), Rw)
+    check_at = 25
     while it < max_iter:
         P, K = _riccati_map(A, B, Qw, Rw, Pm, P)
         it += 1
-        if it % 25 == 0 and ms_stability_sampled(A + B @ K, Pm).stable:
-            break
+        if it == check_at:
+            check_at *= 2
+            if ms_stability_sampled(A + B @ K, Pm).stable:
+                break
     # Lyapunov (Newton-Kleinman) iterations: quadratic convergence from a stabilizing gain.
     res = _residual(A, B, Qw, Rw, Pm, P)
     while res > tol and it < max_iter:

@@ -59,7 +59,9 @@ __all__ = [
 # the sparse operator. The second-moment maps preserve the cone of PSD matrices, so their dominant
 # eigenvalue (largest real part for G, largest modulus for T) is real (Krein-Rutman), which is the
 # eigenvalue ARPACK's "LR"/"LM" modes converge to first.
-DENSE_LIMIT = 1500
+DENSE_LIMIT = 400
+# (A dense eigenvalue problem of N n^2 = 1500 takes seconds and is repeated inside the Riccati
+# iterations: 60 modes stalled jump-lq for minutes. ARPACK on the sparse operator takes milliseconds.)
 
 
 @dataclass(frozen=True)

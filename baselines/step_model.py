@@ -22,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
+from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs
 
 from baselines._checks import check_dt, check_plant
-from baselines.stability import StabilityResult, jump_probabilities
+from baselines.stability import DENSE_LIMIT, StabilityResult, jump_probabilities
 from mjs_env._checks import as_int, one_of
 from mjs_env.plant import MJSPlant
 
@@ -94,6 +95,17 @@ def transitions(A: FloatArray, B: FloatArray, H: FloatArray, Pi: FloatArray, dt:
     xg, wg = np.polynomial.legendre.leggauss(n_q)
     tau = 0.5 * h * (xg + 1.0)
     held = [_zoh_full(A[i], B[i], H[i], h) for i in range(N)]
+    if jumps == "within-step" and N > 1:
+        # One exponential per mode and node (before the jump over tau_q, after it over h - tau_q); the
+        # pairs (i, j) are products of those: 2 N n_q exponentials, not 2 N^2 n_q (60 modes: seconds).
+        first = [[_zoh_full(A[i], B[i], H[i], float(t)) for t in tau] for i in range(N)]
+        second = [[_zoh_full(A[j], B[j], H[j], h - float(t)) for t in tau] for j in range(N)]
+        F1, G1, H1 = (np.array([[f[k] for f in row] for row in first]) for k in range(3))
+        F2, G2, H2 = (np.array([[f[k] for f in row] for row in second]) for k in range(3))
+        # [i, j, q]: F2[j, q] @ (F1, G1, H1)[i, q] (+ G2, H2 of j)
+        Phi[:] = np.einsum("jqab,iqbc->ijqac", F2, F1)
+        Gam[:] = np.einsum("jqab,iqbc->ijqac", F2, G1) + G2[None]
+        Href[:] = np.einsum("jqab,iqbc->ijqac", F2, H1) + H2[None]
     for i in range(N):
         for j in range(N):
             if i == j or jumps == "held":
@@ -102,10 +114,6 @@ def transitions(A: FloatArray, B: FloatArray, H: FloatArray, Pi: FloatArray, dt:
                 continue
             dens = wg * np.exp(Pi[i, i] * tau + Pi[j, j] * (h - tau))
             w[i, j] = Pm[i, j] * dens / dens.sum()
-            for q, t in enumerate(tau):
-                F1, G1, H1 = _zoh_full(A[i], B[i], H[i], float(t))
-                F2, G2, H2 = _zoh_full(A[j], B[j], H[j], h - float(t))
-                Phi[i, j, q], Gam[i, j, q], Href[i, j, q] = F2 @ F1, F2 @ G1 + G2, F2 @ H1 + H2
     return StepModel(Phi=Phi, Gam=Gam, Href=Href, w=w, jumps=jumps)
 
 
@@ -125,6 +133,10 @@ def ms_radius(C: FloatArray, w: FloatArray) -> StabilityResult:
     the spectral radius of ``X_j <- sum_{i,q} w_ijq C_ijq X_i C_ijq^T`` (below one iff stable)."""
     N, _, n_q, nx, _ = C.shape
     m = nx * nx
+    if N * m > DENSE_LIMIT:
+        radius = _dominant_radius(C, w)
+        if radius is not None:
+            return StabilityResult(stable=radius < 1.0, abscissa_or_radius=radius, kind="sampled")
     T = np.zeros((N * m, N * m))
     for i in range(N):
         for j in range(N):
@@ -132,3 +144,21 @@ def ms_radius(C: FloatArray, w: FloatArray) -> StabilityResult:
                 T[j * m:(j + 1) * m, i * m:(i + 1) * m] += w[i, j, q] * np.kron(C[i, j, q], C[i, j, q])
     radius = float(np.max(np.abs(np.linalg.eigvals(T))))
     return StabilityResult(stable=radius < 1.0, abscissa_or_radius=radius, kind="sampled")
+
+
+def _dominant_radius(C: FloatArray, w: FloatArray) -> float | None:
+    """ARPACK on the second-moment map applied matrix-free (None if it does not converge). The map
+    keeps the PSD cone, so its dominant eigenvalue is real and non-negative (Krein-Rutman)."""
+    N, _, n_q, nx, _ = C.shape
+    wC = np.sqrt(w)[..., None, None] * C  # w C X C^T = (sqrt(w) C) X (sqrt(w) C)^T
+
+    def apply(v: FloatArray) -> FloatArray:
+        X = v.reshape(N, nx, nx)
+        return np.einsum("ijqab,ibc,ijqdc->jad", wC, X, wC, optimize=True).ravel()
+
+    op = LinearOperator((N * nx * nx, N * nx * nx), matvec=apply, dtype=np.float64)
+    try:
+        vals = eigs(op, k=1, which="LM", tol=1e-12, maxiter=20000, return_eigenvectors=False)
+    except (ArpackNoConvergence, ArpackError):
+        return None
+    return float(abs(vals[0]))

@@ -28,7 +28,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mjs_env import EnvConfig
+from mjs_env.plant import MJSPlant, paper_plant
 
 __all__ = [
     "HINDSIGHT",
@@ -276,6 +279,42 @@ def build_policy(spec: PolicySpec, config: EnvConfig) -> Any:
         raise TypeError(f"policy {spec.label!r}: expected an object with predict(observation, state, "
                         f"episode_start, deterministic), got {type(policy).__name__}")
     return policy
+
+
+# The fields that make two plants the same system (initial conditions and the reference do not).
+DYNAMICS_FIELDS = ("A", "B", "C", "C_d", "D", "D_d", "E_d", "W", "V", "Pi")
+
+
+def off_training_plant(spec: PolicySpec, plant: MJSPlant) -> str:
+    """Why a trained agent scored on ``plant`` is off its training plant, or "" (also for any other
+    kind of policy, and for an agent whose record says nothing comparable).
+
+    The plant it was trained on is the one of its training record (``run.json`` or the shipped card,
+    :func:`agents.load.training_record`): the paper plant unless ``env_kwargs`` names a plant. A
+    plant given as an object is recorded as text and cannot be compared: "" then.
+    """
+    if spec.kind != "agent":
+        return ""
+    try:
+        load = importlib.import_module("agents.load")
+        model, _ = load.resolve_model_files(spec.target)
+        found = load.training_record(model)
+    except (ImportError, OSError, ValueError):
+        return ""
+    if found is None:
+        return ""
+    record, path = found
+    env_kwargs = record.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, dict) or "plant" in env_kwargs:
+        return ""
+    trained = paper_plant()
+    differ = [f for f in DYNAMICS_FIELDS if np.shape(getattr(trained, f)) != np.shape(getattr(plant, f))
+              or not np.array_equal(getattr(trained, f), getattr(plant, f))]
+    if not differ:
+        return ""
+    return (f"trained on the paper plant ({path} names no other), scored on a plant whose "
+            f"{', '.join(differ)} differ ({plant.n_modes} modes, {plant.n_states} states): its cost here "
+            "measures transfer, not what it learned")
 
 
 def _load_agent(spec: PolicySpec) -> Any:

@@ -859,7 +859,7 @@ def test_json_layout_is_todays(tmp_path: Path) -> None:
            *[f"{m}_{s}" for m in METRICS for s in ("mean", "std", "ci95", "n")],
            "mean_abs_e_after_transient", "peak_abs_u", "cost_ratio_vs_expert", "cost_ratio_vs_expert_ci95"]
     # Keys added later come last, so every older key keeps its place (the gap split's only with gap=True).
-    added = ["saturated", "saturated_time_s", "saturated_fraction"]
+    added = ["saturated", "saturated_time_s", "saturated_fraction", "warning"]
     assert list(by[("zero", "default")]) == [
         *ran, *[f"{m}_diff_vs_expert_{s}" for m in paired for s in ("mean", "ci95")], "paired_vs_expert", *added]
     assert list(by[("zero", "default")]["paired_vs_expert"]) == paired

@@ -88,3 +88,28 @@ def test_compare_records_which_model_file_it_scored_and_its_hash(tmp_path):
     assert files["model"] == {"path": str(run / "best_model.zip"), "sha256": file_sha256(run / "best_model.zip")}
     assert files["stats"]["sha256"] == "sha256:" + hashlib.sha256(b"stats").hexdigest()
     assert policy_files("expert", "jump-lq") == {}
+
+
+def test_compare_warns_when_an_agent_is_scored_off_its_training_plant(tmp_path):
+    """The shipped dagger-hidden was trained on the paper plant (its card's env_kwargs name no plant):
+    on a plant with other dynamics its row carries a warning; on the paper plant, and for experts, none."""
+    import numpy as np
+
+    from benchmarks.policies import PolicySpec, off_training_plant
+    from mjs_env.plant import paper_plant
+
+    agent = PolicySpec("dagger-hidden", "agent", "dagger-hidden")
+    assert off_training_plant(agent, paper_plant()) == ""
+    assert off_training_plant(agent, paper_plant().replace(y_h=np.array([10.0]))) == ""  # a task, not a plant
+    slow = paper_plant().replace(Pi=paper_plant().Pi / 4)
+    note = off_training_plant(agent, slow)
+    assert "trained on the paper plant" in note and "Pi" in note and "dagger-hidden.json" in note
+    assert off_training_plant(PolicySpec("jump-lq", "baseline", "jump-lq"), slow) == ""
+    # A run whose record names a plant object (recorded as text): nothing comparable, no warning.
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(b"")
+    (run / "run.json").write_text('{"env_kwargs": {"plant": "MJSPlant(...)"}}')
+    assert off_training_plant(PolicySpec("mine", "agent", str(run)), slow) == ""
+    (run / "run.json").write_text('{"env_kwargs": {"observe_mode": false}}')
+    assert "Pi" in off_training_plant(PolicySpec("mine", "agent", str(run)), slow)

@@ -463,3 +463,27 @@ def test_new_design_costs_less_than_the_old_on_validation_seeds() -> None:
     upper = diff.mean() + 2.708 * diff.std(ddof=1) / np.sqrt(len(diff))  # t_{0.99, 39}
     assert diff.mean() < -0.01 * cost["jump-lq-ff"].mean()
     assert upper < 0.0
+
+
+def test_ms_radius_of_many_modes_agrees_with_the_dense_second_moment_operator() -> None:
+    """Above stability.DENSE_LIMIT second moments the radius comes from ARPACK on the map applied
+    matrix-free; here against the dense operator sum_q w_ijq C_ijq (x) C_ijq built independently."""
+    from baselines.stability import DENSE_LIMIT
+    from baselines.step_model import ms_radius
+
+    rng = np.random.default_rng(7)
+    N, n_q, nx = 20, 2, 5
+    assert N * nx * nx > DENSE_LIMIT
+    C = 0.35 * rng.normal(size=(N, N, n_q, nx, nx))
+    w = rng.uniform(size=(N, N, n_q))
+    w /= w.sum(axis=(1, 2), keepdims=True)
+    T = np.zeros((N * nx * nx, N * nx * nx))
+    m = nx * nx
+    for i in range(N):
+        for j in range(N):
+            T[j * m:(j + 1) * m, i * m:(i + 1) * m] = sum(w[i, j, q] * np.kron(C[i, j, q], C[i, j, q])
+                                                          for q in range(n_q))
+    dense = float(np.max(np.abs(np.linalg.eigvals(T))))
+    got = ms_radius(C, w)
+    assert got.abscissa_or_radius == pytest.approx(dense, rel=1e-9)
+    assert got.stable == (dense < 1.0)

@@ -17,7 +17,7 @@ from benchmarks.compare.records import EpisodeRecord, PolicyResult, Stat
 from benchmarks.compare.saturation import row_saturation, saturation_note
 from benchmarks.compare.tasks import TaskResult
 from benchmarks.metrics import METRICS, MetricOptions, Trace, bootstrap_ratio_ci, paired_difference, summarize
-from benchmarks.policies import PolicySpec
+from benchmarks.policies import PolicySpec, off_training_plant
 from benchmarks.scenarios import Scenario
 
 __all__ = ["PAIRED_METRICS", "add_cost_ratios", "aggregate", "episode_costs", "paired_cost_ratio"]
@@ -94,6 +94,8 @@ def aggregate(
             st, why = status[key]
             rec = PolicyResult(p.label, sc.name, p.kind, p.target, st, why)
             results.append(rec)
+            if st == "ok":
+                rec.warning = off_training_plant(p, sc.policy_config().plant)
             if st != "ok":
                 continue
             seed_rows = [per_seed[key][s] for s in seeds]

@@ -141,6 +141,9 @@ class PolicyResult:
         non-diverged episodes (:mod:`benchmarks.compare.saturation`).
     gap : GapRatios or None
         The row's ratios to the yardstick and to hindsight (None: no gap split was asked for).
+    warning : str
+        "" or why the row may not mean what it seems: a trained agent scored on another plant than the
+        one its ``run.json`` or card says it was trained on (:func:`benchmarks.policies.off_training_plant`).
     """
 
     policy: str
@@ -163,6 +166,7 @@ class PolicyResult:
     saturated_time_s: float | None = None
     saturated_fraction: float | None = None
     gap: GapRatios | None = None
+    warning: str = ""
 
     @property
     def ran(self) -> bool:
@@ -226,6 +230,7 @@ class PolicyResult:
         d["saturated_fraction"] = self.saturated_fraction
         if self.gap is not None:
             d.update(self.gap.to_dict())
+        d["warning"] = self.warning
         return d
 
 

@@ -283,6 +283,8 @@ def console_table(comp: Comparison, width: int | None = None) -> str:
                              f"{rec.episodes - rec.diverged} and does not add up to its cost")
             if rec.saturated:
                 notes.append(f"{rec.policy}: saturated: {rec.reason}")
+            if rec.warning:
+                notes.append(f"{rec.policy}: warning: {rec.warning}")
         refs = {r.reference_note for r in comp.records if r.scenario == sc.name and r.reference_note}
         notes += [f"{n}; no ratios or paired differences" for n in sorted(refs)]
         for line in [*notes, *gap_lines(comp, sc.name)]:
@@ -313,6 +315,8 @@ def _markdown(comp: Comparison, meta: dict[str, Any]) -> str:
                 lines.append(f"- `{r.policy}`: {what}: {r.reason}")
             if r.scenario == sc.name and r.saturated:
                 lines.append(f"- `{r.policy}`: saturated: {r.reason}")
+            if r.scenario == sc.name and r.warning:
+                lines.append(f"- `{r.policy}`: warning: {r.warning}")
         lines += [f"- {line.strip()}" for line in gap_lines(comp, sc.name)]
         lines += ["", "All metrics, mean +- std over seeds (diverged episodes excluded except for cost):", ""]
         lines.append("| metric | unit | " + " | ".join(r.policy for r in entries) + " |")
