@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import math
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -36,15 +37,22 @@ from typing import Any
 
 import numpy as np
 import optuna
+from optuna.trial import TrialState
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.callbacks import Terminated, sigterm_as_keyboard_interrupt
 from agents.config import ALGOS, load_hyperparams, parse_env_kwargs
 from agents.envs import check_env_kwargs
+from agents.interrupt import exit_code as train_exit_code
+from agents.interrupt import signal_of
 from agents.rollout import evaluate_cost
+from mjs_env import jsonio
 from mjs_env._checks import as_bool, as_int, one_of, positive
 from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
+from mjs_env.provenance import file_sha256
 
-__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "add_arguments", "check_storage", "exit_code",
+__all__ = ["PRUNERS", "STUDY_FILE", "TuneConfig", "ValidationReporter", "add_arguments", "check_storage",
+           "check_study_config", "claim_runs_folder", "exit_code",
            "run", "sample_params", "tune", "write_hyperparams"]
 
 PRUNERS = ("median", "none")
@@ -145,7 +153,19 @@ class TuneConfig:
 
     @property
     def runs_path(self) -> Path:
-        return Path(self.runs_dir) if self.runs_dir is not None else Path("runs") / f"tune-{self.algo}"
+        """The trials' folder: ``runs_dir``, or ``runs/<study name>`` (one folder per study)."""
+        return Path(self.runs_dir) if self.runs_dir is not None else Path("runs") / self.name
+
+    def comparable(self) -> dict[str, Any]:
+        """What makes two calls' trials comparable (stored in the study, :func:`check_study_config`):
+        the algorithm, the budget, the env, the base hyperparameters (file and content) and the
+        validation protocol."""
+        hp = None if self.hyperparams is None else Path(self.hyperparams)
+        return {"algo": self.algo, "timesteps": self.timesteps, "n_envs": self.n_envs,
+                "env_kwargs": {k: repr(v) for k, v in sorted((self.env_kwargs or {}).items())},
+                "hyperparams": None if hp is None else str(hp),
+                "hyperparams_sha256": file_sha256(hp) if hp is not None and hp.is_file() else None,
+                "eval_freq": self.eval_freq, "eval_episodes": self.eval_episodes, "eval_seed": self.eval_seed}
 
 
 # ---------------------------------------------------------------------------------------- arguments
@@ -342,8 +362,10 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
             eval_freq=0, final_eval_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
             command=config.command, callbacks=[reporter]))
         trial.set_user_attr("wall_s", result["wall_s"])
-        if result["interrupted"]:
-            raise KeyboardInterrupt(f"trial {trial.number} interrupted")  # Optuna records it as failed
+        if result["interrupted"]:  # Optuna records the trial as failed and re-raises
+            if result.get("signal") == "SIGTERM":
+                raise Terminated(signal.SIGTERM)
+            raise KeyboardInterrupt(f"trial {trial.number} interrupted")
         if reporter.pruned:
             raise optuna.TrialPruned(f"pruned at step {reporter.reports[-1][0]}")
         return _validation_cost(load_policy(out / "model.zip"), config.eval_episodes, config.eval_seed,
@@ -355,8 +377,6 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
 # ------------------------------------------------------------------------------------------- output
 def _finished(study: Any) -> tuple[int, int, int]:
     """``(complete, pruned, failed)`` trial counts."""
-    from optuna.trial import TrialState
-
     states = [t.state for t in study.get_trials(deepcopy=False)]
     return (states.count(TrialState.COMPLETE), states.count(TrialState.PRUNED),
             states.count(TrialState.FAIL))
@@ -446,6 +466,70 @@ def check_storage(url: str) -> None:
                          f"({type(exc).__name__}: {exc}); {hint}") from exc
 
 
+STUDY_FILE = "study.json"
+"""The file in a study's trials folder that names its study (so another study cannot overwrite it)."""
+
+
+def check_study_config(study: Any, config: TuneConfig, url: str) -> None:
+    """Store ``config.comparable()`` in a new study; refuse to resume one that was run with another.
+
+    Raises
+    ------
+    ValueError
+        Naming each setting that differs, with the stored and the asked value.
+    """
+    asked = jsonio.to_jsonable(config.comparable())
+    stored = study.user_attrs.get("config")
+    if stored is None:
+        if study.get_trials(deepcopy=False):
+            return  # a study from before the configuration was stored: nothing to compare with
+        study.set_user_attr("config", asked)
+        return
+    diffs = [f"{k}: {stored.get(k)!r} in the study, {asked[k]!r} now"
+             for k in asked if stored.get(k) != asked[k]]
+    if diffs:
+        raise ValueError(f"study {config.name!r} in {url} was run with other settings, so its trials "
+                         f"would not compare with new ones ({'; '.join(diffs)}); resume it with its own "
+                         "settings, or choose another study name or storage")
+
+
+def claim_runs_folder(path: Path, url: str, name: str) -> None:
+    """Write :data:`STUDY_FILE` in the trials folder ``path``, or refuse a folder of another study."""
+    marker = path / STUDY_FILE
+    mine = {"storage": url, "study_name": name}
+    if marker.is_file():
+        try:
+            theirs = jsonio.read_json(marker)
+        except ValueError:
+            theirs = None
+        if theirs != mine:
+            raise FileExistsError(f"runs_dir: {path} holds the trials of another study ({marker}: {theirs}); "
+                                  "choose another runs_dir or study name")
+        return
+    if path.is_dir() and any(path.glob("trial-*")):
+        raise FileExistsError(f"runs_dir: {path} holds trial folders of an unknown study (no {STUDY_FILE}); "
+                              "choose another runs_dir or study name, or remove it")
+    path.mkdir(parents=True, exist_ok=True)
+    jsonio.write_json(marker, mine, force=True, name="runs_dir")
+
+
+def _create_study(url: str, config: TuneConfig, pruner: Any) -> Any:
+    """``optuna.create_study(..., load_if_exists=True)``, tried again while another driver is creating
+    the same new SQLite file's tables (SQLAlchemy then reports a race, not an error of ours)."""
+    import sqlalchemy.exc
+
+    for attempt in range(6):
+        try:
+            return optuna.create_study(storage=url, study_name=config.name, direction="minimize",
+                                       sampler=optuna.samplers.TPESampler(seed=config.seed), pruner=pruner,
+                                       load_if_exists=True)
+        except (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.DuplicatedStudyError):
+            if attempt == 5:
+                raise
+            time.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     """Run (or resume) a study and write the best hyperparameters.
 
@@ -484,27 +568,32 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         optuna.pruners.MedianPruner(n_startup_trials=config.n_startup_trials,
                                     n_warmup_steps=int(config.n_warmup_steps or 0))
         if config.pruner == "median" else optuna.pruners.NopPruner())
-    study = optuna.create_study(storage=url, study_name=config.name, direction="minimize",
-                                sampler=optuna.samplers.TPESampler(seed=config.seed), pruner=pruner,
-                                load_if_exists=True)
+    study = _create_study(url, config, pruner)
+    check_study_config(study, config, url)
     complete, pruned, _ = _finished(study)
     missing = config.trials - complete - pruned
     t0 = time.perf_counter()
     if missing > 0:
         print(f"study {config.name!r} in {url}: {complete} complete, {pruned} pruned; running {missing} "
               f"trial(s) of {config.timesteps} steps")
+        claim_runs_folder(config.runs_path, url, config.name)
+        # Two drivers on one study stop at `trials` in all (each alone would run `missing` more).
+        enough = optuna.study.MaxTrialsCallback(config.trials,
+                                                states=(TrialState.COMPLETE, TrialState.PRUNED))
         try:
-            # A trial whose policy blows up (NaN in the network) fails, and the study goes on.
-            study.optimize(_objective(config, base, int(base["n_envs"])), n_trials=missing,
-                           timeout=config.timeout, catch=(ValueError,))
-        except KeyboardInterrupt:
+            # A trial whose policy blows up (NaN in the network) fails, and the study goes on. SIGTERM
+            # anywhere in a trial (its final validation included) fails that trial, never leaves it RUNNING.
+            with sigterm_as_keyboard_interrupt():
+                study.optimize(_objective(config, base, int(base["n_envs"])), n_trials=missing,
+                               timeout=config.timeout, catch=(ValueError,), callbacks=[enough])
+        except KeyboardInterrupt as exc:
             # Optuna recorded the running trial as failed; the finished ones are in the storage.
             complete, pruned, failed = _finished(study)
             print(f"interrupted: {complete} complete and {pruned} pruned trials kept in {url}; the same "
                   f"command resumes the study (nothing written to {out})")
             return {"algo": config.algo, "study_name": config.name, "storage": url, "out": None,
-                    "interrupted": True, "trials_complete": complete, "trials_pruned": pruned,
-                    "trials_failed": failed, "wall_s": time.perf_counter() - t0}
+                    "interrupted": True, "signal": signal_of(exc), "trials_complete": complete,
+                    "trials_pruned": pruned, "trials_failed": failed, "wall_s": time.perf_counter() - t0}
     wall = time.perf_counter() - t0
     complete, pruned, failed = _finished(study)
     if complete == 0:
@@ -522,8 +611,8 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
 
 
 def exit_code(result: dict[str, Any]) -> int:
-    """Exit status of ``mjs-ism tune``: 130 (as for Ctrl-C) when the study was interrupted."""
-    return 130 if result.get("interrupted") else 0
+    """Exit status of ``mjs-ism tune``: 130 (Ctrl-C) or 143 (SIGTERM) when the study was interrupted."""
+    return train_exit_code(result)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:

@@ -236,3 +236,63 @@ def test_the_shipped_tuned_files_load_and_say_where_they_come_from(name):
     header = "\n".join(line for line in path.read_text().splitlines() if line.startswith("#"))
     assert "13 trials complete, 17 pruned" in header and "150000 env steps per trial" in header
     assert "command: mjs-ism tune" in header
+
+
+def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_path, monkeypatch):
+    """``kill PID`` while the finished model is scored: the trial is FAIL (never left RUNNING), the
+    result names the signal, and the exit status is 143 (128 + SIGTERM)."""
+    import os
+    import signal
+    import time
+
+    def killed(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+        raise AssertionError("SIGTERM was not handled")
+
+    monkeypatch.setattr(tune_mod, "_validation_cost", killed)
+    stopped = tune(_fast(tmp_path, pruner="none", trials=1))
+    assert stopped["interrupted"] and stopped["signal"] == "SIGTERM"
+    assert tune_mod.exit_code(stopped) == 143
+    assert [t.state for t in _study(tmp_path).trials] == [optuna.trial.TrialState.FAIL]
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone afterwards
+
+
+def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
+    tune(_fast(tmp_path, pruner="none", trials=1))
+    stored = _study(tmp_path).user_attrs["config"]
+    assert stored["timesteps"] == 256 and stored["algo"] == "ppo" and stored["eval_episodes"] == 1
+    with pytest.raises(ValueError, match=r"timesteps: 256 in the study, 512 now"):
+        tune(_fast(tmp_path, pruner="none", trials=2, timesteps=512, out=tmp_path / "b.yml"))
+    with pytest.raises(ValueError, match=r"env_kwargs"):
+        tune(_fast(tmp_path, pruner="none", trials=2, env_kwargs={"y_h": 10.0}, out=tmp_path / "b.yml"))
+    assert len(_study(tmp_path).trials) == 1  # nothing ran
+
+
+def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert TuneConfig(algo="ppo").runs_path == tune_mod.Path("runs") / "tune-ppo"
+    assert TuneConfig(algo="ppo", study_name="wide").runs_path == tune_mod.Path("runs") / "wide"
+    tune(_fast(tmp_path, pruner="none", trials=1))
+    assert json.loads((tmp_path / "trials" / tune_mod.STUDY_FILE).read_text())["study_name"] == "tune-ppo"
+    model = (tmp_path / "trials" / "trial-0" / "model.zip").read_bytes()
+    with pytest.raises(FileExistsError, match="another study"):
+        tune(_fast(tmp_path, pruner="none", trials=1, study_name="other", out=tmp_path / "b.yml"))
+    assert (tmp_path / "trials" / "trial-0" / "model.zip").read_bytes() == model  # not overwritten
+
+
+def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
+    """Another driver finishing a trial meanwhile counts: the study ends at ``trials`` complete."""
+    real = tune_mod._validation_cost
+    calls = []
+
+    def with_a_second_driver(*args, **kwargs):
+        if not calls:  # while our first trial is scored, the other driver completes one
+            _study(tmp_path).add_trial(optuna.trial.create_trial(value=1e9, params={}, distributions={}))
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tune_mod, "_validation_cost", with_a_second_driver)
+    result = tune(_fast(tmp_path, pruner="none", trials=3))
+    assert result["trials_complete"] == 3 and len(_study(tmp_path).trials) == 3  # without the callback: 4
+    assert sorted(p.name for p in (tmp_path / "trials").glob("trial-*")) == ["trial-0", "trial-2"]
