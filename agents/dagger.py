@@ -1,5 +1,5 @@
-"""DAgger for the hidden-mode track: a frame-stacked student that does not see the mode, taught by
-``jump-lq`` that does.
+"""DAgger: a frame-stacked student taught by a model-based teacher that knows what one observation
+does not show (the mode on ``mode-hidden``; the disturbance states on the disturbance tasks).
 
 Plain behaviour cloning on ``mode-hidden`` episodes (``python -m agents.bc --env-kwargs
 observe_mode=False --frame-stack 4``) fits the expert's actions closely on the expert's own states
@@ -7,12 +7,21 @@ and then drifts off them: a small error takes the student where it has no data, 
 validation episodes diverge (``docs/hidden-mode-agents.md``). DAgger (Ross, Gordon and Bagnell 2011)
 labels the states the *student* visits with the expert's action and refits on all data so far.
 
-The teacher is ``jump-lq`` run on the mode-observed env, a memoryless policy, so labelling a visited
-state needs only that state: the episodes run in ``gym.make("MJS-ISM-v0", observe_mode=True,
-**env_kwargs)`` and the student sees the observation with the one-hot mode entries removed, which is
-exactly the observation of ``observe_mode=False`` (same seeds, same episodes: a test checks it). The
-teacher's knowledge of the mode is used for labels only, at training time; the shipped student acts on
-``mode-hidden`` observations alone.
+Hidden mode (``hide_mode=True``, the default): the teacher is ``jump-lq`` run on the mode-observed
+env, a memoryless policy, so labelling a visited state needs only that state: the episodes run in
+``gym.make("MJS-ISM-v0", observe_mode=True, **env_kwargs)`` and the student sees the observation with
+the one-hot mode entries removed, which is exactly the observation of ``observe_mode=False`` (same
+seeds, same episodes: a test checks it). The teacher's knowledge of the mode is used for labels only,
+at training time; the shipped student acts on ``mode-hidden`` observations alone.
+
+Hidden disturbance (``hide_mode=False``): student and teacher see the same observation, the env's
+own (``env_kwargs`` as given, e.g. a scenario's plant); what the student lacks is the teacher's
+*memory*. A teacher with a state between steps (``jump-lqg``: a Kalman filter on the disturbance
+states, driven by the observations and the input applied) labels a student's episode by running
+alongside it on the same observations, step by step, its filter told the input the *student* applied
+(:meth:`baselines.policy.ModelPolicy.with_applied`): the teacher's causal estimate along the
+student's own trajectory, from the observation and the applied input only, never ``info``
+(:class:`TeacherAlongside`). A memoryless teacher labels each visited state afterwards, as before.
 
 :func:`run_dagger` with a :class:`DaggerConfig` writes a run folder that :func:`agents.load.load_policy`
 and ``mjs-ism compare`` load (``model.zip``, ``model_vecnormalize.pkl``, ``run.json`` with
@@ -34,10 +43,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.rollout import evaluate_cost, rollout
-from mjs_env._checks import as_bool, as_int
+from mjs_env._checks import as_bool, as_int, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["DaggerConfig", "HideMode", "main", "run_dagger"]
+__all__ = ["FITS", "DaggerConfig", "HideMode", "TeacherAlongside", "fit_linear_actor", "main", "run_dagger"]
+
+FITS = ("adam", "lstsq")
 
 
 class HideMode:
@@ -52,6 +63,74 @@ class HideMode:
         return self.policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
+class TeacherAlongside:
+    """The student acting, the teacher labelling each step on the student's own trajectory.
+
+    ``predict`` returns the student's action (on the observation's ``keep`` columns) and logs the
+    teacher's action for the same full observation; the teacher's state is then told the student's
+    action (:meth:`baselines.policy.ModelPolicy.with_applied`), so its filter runs on what the env
+    applied. The carried state is the pair ``(student state, teacher state)``; ``episode_start``
+    resets both. :meth:`labels` aligns the log with a :class:`agents.rollout.Rollouts` of it.
+    """
+
+    stateful = True
+
+    def __init__(self, student: Any, teacher: Any, keep: NDArray[np.int64]) -> None:
+        self.student, self.teacher, self.keep = student, teacher, np.asarray(keep)
+        self.log: list[NDArray[np.float32]] = []
+
+    def predict(self, observation: NDArray[Any], state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[NDArray[np.float32], Any]:
+        obs = np.asarray(observation)
+        s_state, t_state = (None, None) if state is None else state
+        label, t_state = self.teacher.predict(obs, state=t_state, episode_start=episode_start)
+        action, s_state = self.student.predict(obs[..., self.keep], state=s_state,
+                                               episode_start=episode_start, deterministic=deterministic)
+        action = np.asarray(action, dtype=np.float32)
+        t_state = self.teacher.with_applied(t_state, action) if t_state is not None else None
+        self.log.append(np.asarray(label, dtype=np.float32).reshape(len(obs), -1).copy())
+        return action, (s_state, t_state)
+
+    def labels(self, data: Any) -> NDArray[np.float32]:
+        """The teacher's actions for the rows of ``data`` (a rollout of this object, episode after
+        episode; episode ``e`` ran from the first call, so its row ``t`` is call ``t``'s row ``e``)."""
+        out = []
+        for e in np.unique(data.episode):
+            length = int(np.sum(data.episode == e))
+            out.append(np.stack([self.log[t][e] for t in range(length)]))
+        return np.concatenate(out).astype(np.float32)
+
+
+def fit_linear_actor(policy: Any, obs: NDArray[Any], actions: NDArray[Any], ridge: float = 1e-9) -> float:
+    """Set a *linear* actor's mean action (no hidden layer: ``net_arch`` with ``pi=[]``) to the least-
+    squares fit of ``actions`` (clipped to [-1, 1]) on ``obs`` (as the network sees them), exactly.
+
+    A linear teacher (``jump-lqg``: a linear law on a linear filter's state) is matched best by a
+    linear student, and its fit is one least-squares problem, not an optimisation Adam may leave
+    half done on ill-conditioned inputs. ``ridge`` (relative to the mean squared input) only keeps
+    constant columns (the zero padding, an unvarying mode) from making the normal equations
+    singular. Returns the training MSE.
+    """
+    import torch as th
+
+    layers = [m for m in policy.mlp_extractor.policy_net.modules() if isinstance(m, th.nn.Linear)]
+    if layers:
+        raise ValueError("fit='lstsq' needs a linear actor: policy_kwargs net_arch with pi=[] "
+                         f"(this one has {len(layers)} hidden layer(s))")
+    X = np.asarray(obs, dtype=np.float64)
+    Y = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    Xb = np.concatenate([X, np.ones((X.shape[0], 1))], axis=1)
+    G = Xb.T @ Xb
+    G[np.diag_indices_from(G)] += ridge * max(float(np.trace(G)) / G.shape[0], 1e-300)
+    coef = np.linalg.solve(G, Xb.T @ Y)  # (d + 1, p)
+    net = policy.action_net
+    with th.no_grad():
+        net.weight.copy_(th.as_tensor(coef[:-1].T, dtype=net.weight.dtype))
+        net.bias.copy_(th.as_tensor(coef[-1], dtype=net.bias.dtype))
+        pred = net(th.as_tensor(X, dtype=net.weight.dtype)).double().numpy()
+    return float(np.mean((pred - Y) ** 2))
+
+
 @dataclass
 class DaggerConfig:
     """One DAgger run (``python -m agents.dagger``)."""
@@ -59,7 +138,8 @@ class DaggerConfig:
     out: str | Path
     """output folder (an existing run folder is replaced only with ``force``)"""
     teacher: str = "jump-lq"
-    """mode-observing, memoryless ``baselines.registry`` policy that labels the states"""
+    """mode-observing ``baselines.registry`` policy that labels the states (memoryless, such as
+    ``jump-lq``, or with a filter, such as ``jump-lqg``, run alongside the student)"""
     frame_stack: int = 4
     """observations stacked for the student"""
     episodes: int = 16
@@ -68,10 +148,20 @@ class DaggerConfig:
     """DAgger iterations after the initial cloning"""
     epochs: int = 30
     """cloning epochs per fit (on all data so far, from the current weights)"""
+    fit: str = "adam"
+    """how each fit is made: ``"adam"`` (behaviour cloning, ``epochs`` of minibatch Adam) or
+    ``"lstsq"`` (a linear actor, ``pi=[]`` in ``params``' net_arch, solved exactly:
+    :func:`fit_linear_actor`)"""
     seed: int = 0
     """first training seed; iteration i uses seeds ``seed + i * episodes ..``"""
     env_kwargs: dict[str, Any] | None = None
-    """env keywords besides ``observe_mode`` (forced False for the student, True for the teacher)"""
+    """env keywords; with ``hide_mode`` besides ``observe_mode`` (forced False for the student, True
+    for the teacher); they may hold a ``plant`` object (a scenario's, recorded as its ``str``)"""
+    hide_mode: bool = True
+    """the student sees the observation without the mode (the hidden-mode track); False: the env's
+    own observation, the same as the teacher's (the disturbance tasks)"""
+    task: str | None = None
+    """name of the task the env keywords make (a scenario's name), for the run record"""
     hyperparams: str | Path | None = None
     """PPO rl-zoo3 YAML giving the network and normalization (None: ours)"""
     params: dict[str, Any] | None = None
@@ -101,8 +191,12 @@ class DaggerConfig:
         check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
         if self.final_eval_episodes:
             check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
+        as_bool("hide_mode", self.hide_mode)
+        one_of("fit", self.fit, FITS)
+        if self.task is not None and not isinstance(self.task, str):
+            raise TypeError(f"task: expected a name or None, got {self.task!r}")
         kwargs = dict(self.env_kwargs or {})
-        if "observe_mode" in kwargs:
+        if self.hide_mode and "observe_mode" in kwargs:
             raise ValueError("env_kwargs: observe_mode is set by DAgger (False for the student, True for "
                              "the teacher); leave it out")
         self.env_kwargs = check_env_kwargs(kwargs)
@@ -111,7 +205,10 @@ class DaggerConfig:
         as_bool("force", self.force)
 
 
-def _hidden_columns(config: Any) -> NDArray[np.int64]:
+def _hidden_columns(config: Any, hide_mode: bool = True) -> NDArray[np.int64]:
+    """The observation columns the student sees: all but the mode's (``hide_mode``), or all."""
+    if not hide_mode:
+        return np.arange(config.obs_dim, dtype=np.int64)
     mode = config.obs_slices()["mode"]
     return np.array([i for i in range(config.obs_dim) if not mode.start <= i < mode.stop], dtype=np.int64)
 
@@ -144,18 +241,22 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         raise TypeError(f"config: expected a DaggerConfig, got {type(config).__name__}")
     torch.set_num_threads(1)
     c, out, k = config, Path(config.out), config.frame_stack
-    student_kwargs = {**(c.env_kwargs or {}), "observe_mode": False}
-    teacher_kwargs = {**(c.env_kwargs or {}), "observe_mode": True}
+    if c.hide_mode:
+        student_kwargs = {**(c.env_kwargs or {}), "observe_mode": False}
+        teacher_kwargs = {**(c.env_kwargs or {}), "observe_mode": True}
+    else:
+        student_kwargs = teacher_kwargs = dict(c.env_kwargs or {})
     env = gym.make(ENV_ID, **teacher_kwargs)
     env_config = env.unwrapped.config  # type: ignore[attr-defined]
     env.close()
     teacher = make_baseline(c.teacher, env_config)
-    keep = _hidden_columns(env_config)
+    keep = _hidden_columns(env_config, c.hide_mode)
     hp = load_hyperparams("ppo", c.hyperparams, overrides=c.params)
     prepare_out(out, c.force, resume=False)
     record: dict[str, Any] = {"algo": "bc", "kind": "dagger", "command": c.command, "seed": c.seed,
                               "env_id": ENV_ID, "env_kwargs": student_kwargs, "expert": c.teacher,
-                              "teacher_env_kwargs": teacher_kwargs, "frame_stack": k, "hyperparams": hp.raw,
+                              "teacher_env_kwargs": teacher_kwargs, "hide_mode": c.hide_mode, "task": c.task,
+                              "fit": c.fit, "frame_stack": k, "hyperparams": hp.raw,
                               "params": c.params or {}, "versions": versions(), "commit": git_commit(),
                               "status": "running"}
     write_run(out, record)
@@ -171,9 +272,10 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
             return FrameStackPolicy(inner, k, len(keep))
 
         data = rollout(teacher, c.episodes, c.seed, teacher_kwargs)
-        if teacher.predict(data.obs[:1])[1] is not None:
-            raise ValueError(f"teacher: {c.teacher!r} keeps a state between steps; DAgger labels visited "
-                             "states one by one and needs a memoryless teacher (jump-lq)")
+        stateful = teacher.predict(data.obs[:1])[1] is not None
+        if stateful and not hasattr(teacher, "with_applied"):
+            raise ValueError(f"teacher: {c.teacher!r} keeps a state between steps but cannot be told the "
+                             "input applied (with_applied); DAgger cannot run it alongside the student")
         obs_all = [stack_episodes(data.obs[:, keep], data.episode, k)]
         act_all = [data.actions]
         # The normalization is fixed by the teacher's data (what the student should see near the
@@ -183,14 +285,22 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         best: tuple[float, int, Any] = (float("inf"), -1, None)
         for it in range(c.iterations + 1):
             if it > 0:
-                visited = rollout(HideMode(student(), keep), c.episodes, c.seed + it * c.episodes,
-                                  teacher_kwargs)
-                labels, _ = teacher.predict(visited.obs)
+                seed = c.seed + it * c.episodes
+                if stateful:  # the teacher's filter runs on the student's trajectory (module notes)
+                    alongside = TeacherAlongside(student(), teacher, keep)
+                    visited = rollout(alongside, c.episodes, seed, teacher_kwargs)
+                    labels = alongside.labels(visited)
+                else:
+                    visited = rollout(HideMode(student(), keep), c.episodes, seed, teacher_kwargs)
+                    labels, _ = teacher.predict(visited.obs)
                 obs_all.append(stack_episodes(visited.obs[:, keep], visited.episode, k))
                 act_all.append(np.asarray(labels, dtype=np.float32).reshape(len(visited.obs), -1))
             obs = np.concatenate(obs_all)
-            losses = behaviour_clone(model.policy, vec_normalize.normalize_obs(obs), np.concatenate(act_all),
-                                     epochs=c.epochs, seed=c.seed + it)
+            seen, targets = vec_normalize.normalize_obs(obs), np.concatenate(act_all)
+            if c.fit == "lstsq":
+                losses = [fit_linear_actor(model.policy, seen, targets)]
+            else:
+                losses = behaviour_clone(model.policy, seen, targets, epochs=c.epochs, seed=c.seed + it)
             val = float(np.mean(evaluate_cost(student(), c.validation_episodes, VALIDATION_SEED0,
                                               student_kwargs)))
             history.append({"iteration": it, "n_samples": int(obs.shape[0]), "loss_last": losses[-1],
@@ -203,7 +313,8 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         save_model(model, out / "model.zip")
         venv.close()
         result: dict[str, Any] = {"kind": "dagger", "algo": "bc", "timesteps": 0, "seed": c.seed,
-                                  "frame_stack": k, "teacher": c.teacher, "iterations": history,
+                                  "frame_stack": k, "teacher": c.teacher, "task": c.task, "fit": c.fit,
+                                  "iterations": history,
                                   "best_iteration": best[1], "validation_cost_mean": best[0],
                                   "model_path": str(out / "model.zip"), "eval_cost_mean": None,
                                   "eval_costs": None, "env_steps_per_s": None}

@@ -27,7 +27,7 @@ import numpy as np
 from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_path_for
 from agents.rollout import evaluate_cost
 from agents.runs import read_run
-from mjs_env.jsonio import write_json
+from mjs_env.jsonio import to_jsonable, write_json
 from mjs_env.protocol import ENV_ID
 from mjs_env.protocol import TEST_SEED0 as TEST_SEED
 
@@ -44,7 +44,7 @@ def task_env_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
 
 def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "jump-lq",
          force: bool = False, dest: Path = PRETRAINED_DIR, model: str | Path | None = None,
-         extra: dict[str, Any] | None = None) -> dict[str, Any]:
+         extra: dict[str, Any] | None = None, task: dict[str, Any] | None = None) -> dict[str, Any]:
     """Copy a model of ``run_dir`` to ``dest/NAME.zip`` (+ statistics) and write its card.
 
     Parameters
@@ -66,6 +66,11 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "j
     extra : dict, optional
         Entries added to (or replacing those of) the card, e.g. the model selection or per-scenario
         scores (``benchmarks.ship``).
+    task : dict, optional
+        ``gym.make`` keywords of the card's evaluation, for a run whose record cannot rebuild its task
+        (its env keywords held a ``plant`` object, recorded as a string: a scenario's agent,
+        ``benchmarks.disturbance_agents``). Default: :func:`task_env_kwargs` of the run's env keywords.
+        The card records them JSON-safe (a plant as its ``str``).
     """
     run_dir = Path(run_dir)
     record = read_run(run_dir)
@@ -78,19 +83,20 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "j
     if stats is not None:
         shutil.copyfile(stats, stats_path_for(target))
     env_kwargs = record.get("env_kwargs") or {}
-    task = task_env_kwargs(env_kwargs)
+    task = task_env_kwargs(env_kwargs) if task is None else dict(task)
+    task_json = json.loads(json.dumps(to_jsonable(task), default=str))
     frame_stack = int(record.get("frame_stack", 1))  # the card carries it (agents.load.frame_stack_of)
     costs = evaluate_cost(load_policy(target, frame_stack=frame_stack), episodes, TEST_SEED, task)
     card: dict[str, Any] = {
         "name": name, "algo": record.get("algo"), "env_id": ENV_ID, "env_kwargs": env_kwargs,
-        "randomized": any(k in env_kwargs for k in RANDOMIZATION_KEYS), "task_env_kwargs": task,
+        "randomized": any(k in env_kwargs for k in RANDOMIZATION_KEYS), "task_env_kwargs": task_json,
         "command": record.get("command"), "seed": record.get("seed"),
         "timesteps": (record.get("result") or {}).get("timesteps"), "source_model": model_path.name,
         "hyperparams": record.get("hyperparams"), "frame_stack": frame_stack,
         "bc": _short_bc(record.get("bc") or (record.get("result") or {}).get("bc")),
         "dagger": _short_dagger(record),
         "versions": record.get("versions"), "commit": record.get("commit"),
-        "eval": {"seeds": [TEST_SEED, TEST_SEED + episodes - 1], "env_kwargs": task, "costs": costs,
+        "eval": {"seeds": [TEST_SEED, TEST_SEED + episodes - 1], "env_kwargs": task_json, "costs": costs,
                  "cost_mean": float(np.mean(costs)), "cost_median": float(np.median(costs))},
     }
     if reference:

@@ -131,6 +131,18 @@ class ModelPolicy:
         """Floats of internal state per env."""
         return self._state_size()
 
+    def with_applied(self, state: FloatArray | None, action: NDArray[Any]) -> FloatArray | None:
+        """``state`` (as ``predict`` returned it) told that the env applied ``action`` instead of the
+        policy's own: a copy whose remembered input is ``clip(action, -1, 1) * u_max``, exactly what
+        the env applies. For a teacher run alongside another policy (DAgger with ``jump-lqg``: its
+        filter must see the input that was applied). Memoryless policies: ``state`` as given."""
+        if self._state_size() == 0 or state is None:
+            return state
+        st = np.array(state, dtype=np.float64)
+        a = np.asarray(action, dtype=np.float32).astype(np.float64).reshape(st.shape[0], -1)
+        self._applied_input(st, np.clip(a, -1.0, 1.0) * self.u_max)
+        return st
+
     def decode(self, obs: FloatArray) -> Decoded:
         """Physical ``x_bar``, ``y_h`` and mode of a batch of observations (n_envs, obs_dim)."""
         sl, sc = self._sl, self._scale

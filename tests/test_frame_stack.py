@@ -204,9 +204,10 @@ def test_dagger_run_loads_as_a_stacked_policy(tmp_path):
     assert np.mean(costs) == pytest.approx(best["validation_cost_mean"], rel=1e-6)
     with pytest.raises(ValueError, match="observe_mode"):
         DaggerConfig(out=tmp_path / "e", env_kwargs={"observe_mode": False})
-    with pytest.raises(ValueError, match="memoryless"):
-        run_dagger(DaggerConfig(out=tmp_path / "f", teacher="ism", episodes=1, iterations=0, epochs=1,
-                                env_kwargs=short, validation_episodes=1, final_eval_episodes=0))
+    # A teacher with memory (ism-lq's observer) runs alongside the student (agents.dagger.TeacherAlongside).
+    stateful = run_dagger(DaggerConfig(out=tmp_path / "f", teacher="ism-lq", episodes=1, iterations=1, epochs=1,
+                                       env_kwargs=short, validation_episodes=1, final_eval_episodes=0))
+    assert stateful["iterations"][1]["n_samples"] == 2 * 30
 
 
 def test_shipped_stacked_model_keeps_its_stack_size_in_the_card(stacked_run, tmp_path):

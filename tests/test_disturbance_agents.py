@@ -1,0 +1,91 @@
+"""DAgger from ``jump-lqg`` on the disturbance scenarios (benchmarks/disturbance_agents.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+SCENARIO = "disturbance-dominant"
+
+
+def _config():
+    from benchmarks.scenarios import get_scenario
+
+    return get_scenario(SCENARIO).policy_config()
+
+
+def test_teacher_alongside_itself_labels_its_own_actions():
+    """Run alongside a copy of itself (its own actions applied), jump-lqg's labels are its actions,
+    step for step: the log is aligned with the rollout rows and with_applied feeds the filter the
+    input the env applied."""
+    from agents.dagger import TeacherAlongside
+    from agents.rollout import rollout
+    from baselines.registry import make_baseline
+    from benchmarks.disturbance_agents import scenario_env_kwargs
+
+    config, kwargs = _config(), scenario_env_kwargs(SCENARIO)
+    teacher = make_baseline("jump-lqg", config)
+    keep = np.arange(config.obs_dim)
+    alongside = TeacherAlongside(make_baseline("jump-lqg", config), teacher, keep)
+    data = rollout(alongside, 2, 7, {**kwargs, "max_episode_steps": 60})
+    own = rollout(teacher, 2, 7, {**kwargs, "max_episode_steps": 60})
+    assert np.array_equal(data.obs, own.obs)
+    assert np.array_equal(alongside.labels(data), own.actions)
+
+
+def test_with_applied_changes_what_the_filter_sees():
+    from baselines.registry import make_baseline
+
+    config = _config()
+    policy = make_baseline("jump-lqg", config)
+    import gymnasium as gym
+
+    from benchmarks.disturbance_agents import scenario_env_kwargs
+    from mjs_env.protocol import ENV_ID
+
+    env = gym.make(ENV_ID, **scenario_env_kwargs(SCENARIO))
+    obs, _ = env.reset(seed=3)
+    action, state = policy.predict(obs[None])
+    other = policy.with_applied(state, np.array([[0.25]], dtype=np.float32))
+    assert state is not None and other is not None and other is not state
+    p = config.plant.n_inputs
+    nz = policy.state_size - p - 1
+    assert other[0, nz] == pytest.approx(0.25 * config.u_max)
+    assert state[0, nz] == pytest.approx(float(np.clip(action[0, 0], -1, 1)) * config.u_max)
+    assert make_baseline("jump-lq", config).with_applied(None, action) is None
+    env.close()
+
+
+def test_dagger_from_jump_lqg_beats_zero_action(tmp_path):
+    """A tiny budget: the linear k = 4 student of jump-lqg, least squares, far below u = 0 and within
+    a few times ism-lq on two validation seeds (the full study: docs/disturbance-agents.md)."""
+    from agents.dagger import run_dagger
+    from agents.load import load_policy
+    from agents.rollout import evaluate_cost
+    from baselines.registry import make_baseline
+    from benchmarks.disturbance_agents import DisturbanceRecipe, dagger_config, scenario_env_kwargs
+    from mjs_env.protocol import VALIDATION_SEED0
+
+    recipe = DisturbanceRecipe(scenario=SCENARIO, frame_stacks=(4,), episodes=2, iterations=1,
+                               validation_episodes=1, runs=tmp_path)
+    result = run_dagger(dagger_config(recipe, 4))
+    assert result["teacher"] == "jump-lqg" and result["fit"] == "lstsq" and result["task"] == SCENARIO
+    kwargs, config = scenario_env_kwargs(SCENARIO), _config()
+    student = load_policy(tmp_path / SCENARIO / "k4")
+    costs = np.array(evaluate_cost(student, 2, VALIDATION_SEED0 + 5, kwargs))
+    zero = np.array(evaluate_cost(make_baseline("zero", config), 2, VALIDATION_SEED0 + 5, kwargs))
+    ism_lq = np.array(evaluate_cost(make_baseline("ism-lq", config), 2, VALIDATION_SEED0 + 5, kwargs))
+    assert np.all(costs < 1e-3 * zero)
+    assert np.all(costs < 3.0 * ism_lq)
+
+
+def test_fit_lstsq_needs_a_linear_actor(tmp_path):
+    from agents.dagger import DaggerConfig, run_dagger
+
+    with pytest.raises(ValueError, match="linear actor"):
+        run_dagger(DaggerConfig(out=tmp_path / "x", fit="lstsq", episodes=1, iterations=0,
+                                validation_episodes=1, final_eval_episodes=0))
+    with pytest.raises(ValueError, match="fit"):
+        DaggerConfig(out=tmp_path / "y", fit="sgd")
