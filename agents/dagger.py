@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.rollout import evaluate_cost, rollout
-from mjs_env._checks import as_bool, as_int, one_of
+from mjs_env._checks import as_bool, as_int, nonneg, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
 __all__ = ["FITS", "DaggerConfig", "HideMode", "TeacherAlongside", "fit_linear_actor", "main", "run_dagger"]
@@ -117,7 +117,9 @@ def fit_linear_actor(policy: Any, obs: NDArray[Any], actions: NDArray[Any], ridg
     if layers:
         raise ValueError("fit='lstsq' needs a linear actor: policy_kwargs net_arch with pi=[] "
                          f"(this one has {len(layers)} hidden layer(s))")
-    X = np.asarray(obs, dtype=np.float64)
+    with th.no_grad():  # the features the actor's linear map sees (the observation, or gated ones)
+        X = policy.extract_features(th.as_tensor(np.asarray(obs, dtype=np.float32)),
+                                    policy.pi_features_extractor).double().numpy()
     Y = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
     Xb = np.concatenate([X, np.ones((X.shape[0], 1))], axis=1)
     G = Xb.T @ Xb
@@ -152,6 +154,8 @@ class DaggerConfig:
     """how each fit is made: ``"adam"`` (behaviour cloning, ``epochs`` of minibatch Adam) or
     ``"lstsq"`` (a linear actor, ``pi=[]`` in ``params``' net_arch, solved exactly:
     :func:`fit_linear_actor`)"""
+    ridge: float = 1e-9
+    """``fit="lstsq"``: ridge weight, relative to the mean squared feature (:func:`fit_linear_actor`)"""
     seed: int = 0
     """first training seed; iteration i uses seeds ``seed + i * episodes ..``"""
     env_kwargs: dict[str, Any] | None = None
@@ -160,6 +164,10 @@ class DaggerConfig:
     hide_mode: bool = True
     """the student sees the observation without the mode (the hidden-mode track); False: the env's
     own observation, the same as the teacher's (the disturbance tasks)"""
+    mode_gated: bool = False
+    """the actor sees :class:`agents.features.ModeGatedFeatures` (per-mode copies of the stacked
+    observation, gated by the newest frame's mode): with a linear actor, a per-mode linear student
+    (``jump-lqg``'s gains are the mode's); needs the mode in the student's observation"""
     task: str | None = None
     """name of the task the env keywords make (a scenario's name), for the run record"""
     hyperparams: str | Path | None = None
@@ -192,7 +200,11 @@ class DaggerConfig:
         if self.final_eval_episodes:
             check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
         as_bool("hide_mode", self.hide_mode)
+        as_bool("mode_gated", self.mode_gated)
+        if self.mode_gated and self.hide_mode:
+            raise ValueError("mode_gated: the student must see the mode (hide_mode=False)")
         one_of("fit", self.fit, FITS)
+        self.ridge = nonneg("ridge", self.ridge)
         if self.task is not None and not isinstance(self.task, str):
             raise TypeError(f"task: expected a name or None, got {self.task!r}")
         kwargs = dict(self.env_kwargs or {})
@@ -256,14 +268,24 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     record: dict[str, Any] = {"algo": "bc", "kind": "dagger", "command": c.command, "seed": c.seed,
                               "env_id": ENV_ID, "env_kwargs": student_kwargs, "expert": c.teacher,
                               "teacher_env_kwargs": teacher_kwargs, "hide_mode": c.hide_mode, "task": c.task,
-                              "fit": c.fit, "frame_stack": k, "hyperparams": hp.raw,
+                              "fit": c.fit, "ridge": c.ridge, "mode_gated": c.mode_gated, "frame_stack": k,
+                              "hyperparams": hp.raw,
                               "params": c.params or {}, "versions": versions(), "commit": git_commit(),
                               "status": "running"}
     write_run(out, record)
     try:
         t0 = time.perf_counter()
         venv = make_train_env(1, c.seed, student_kwargs, hp.normalize or {"norm_obs": True}, frame_stack=k)
-        model = PPO(hp.policy, venv, seed=c.seed, device="cpu", **hp.algo_kwargs)
+        algo_kwargs = dict(hp.algo_kwargs)
+        if c.mode_gated:
+            from agents.features import ModeGatedFeatures
+
+            newest = (k - 1) * len(keep) + env_config.obs_slices()["mode"].start
+            algo_kwargs["policy_kwargs"] = {**(algo_kwargs.get("policy_kwargs") or {}),
+                                            "features_extractor_class": ModeGatedFeatures,
+                                            "features_extractor_kwargs": {
+                                                "mode_start": newest, "n_modes": env_config.plant.n_modes}}
+        model = PPO(hp.policy, venv, seed=c.seed, device="cpu", **algo_kwargs)
         vec_normalize: Any = model.get_vec_normalize_env()  # make_train_env normalizes observations
 
         def student() -> Any:
@@ -298,7 +320,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
             obs = np.concatenate(obs_all)
             seen, targets = vec_normalize.normalize_obs(obs), np.concatenate(act_all)
             if c.fit == "lstsq":
-                losses = [fit_linear_actor(model.policy, seen, targets)]
+                losses = [fit_linear_actor(model.policy, seen, targets, c.ridge)]
             else:
                 losses = behaviour_clone(model.policy, seen, targets, epochs=c.epochs, seed=c.seed + it)
             val = float(np.mean(evaluate_cost(student(), c.validation_episodes, VALIDATION_SEED0,

@@ -35,7 +35,7 @@ __all__ = ["LINEAR_STUDENT", "SCENARIOS", "SHIPPED_NAME", "DisturbanceRecipe", "
            "main", "run_study", "scenario_env_kwargs", "ship_student"]
 
 SCENARIOS = ("disturbance-dominant", "disturbance-switching")
-SHIPPED_NAME = "dagger-lqg-disturbance"
+SHIPPED_NAME = "dagger-lqg-dd"
 # PPO-format network with a linear actor (no hidden layer); the critic is only used by a later PPO.
 LINEAR_STUDENT: dict[str, Any] = {
     "policy_kwargs": "dict(net_arch=dict(pi=[], vf=[64, 64]), log_std_init=-1.0)"}
@@ -74,6 +74,10 @@ class DisturbanceRecipe:
     """epochs per fit with ``fit="adam"``"""
     params: dict[str, Any] = field(default_factory=lambda: dict(LINEAR_STUDENT))
     """PPO hyperparameters replaced (the student's network)"""
+    ridge: float = 1e-9
+    """``agents.dagger.DaggerConfig.ridge``"""
+    mode_gated: bool = False
+    """per-mode linear student (``agents.dagger.DaggerConfig.mode_gated``; for switching scenarios)"""
     seed: int = 0
     validation_episodes: int = 20
     runs: str | Path = "runs/disturbance"
@@ -95,8 +99,8 @@ class DisturbanceRecipe:
         """The Python call equivalent to the run of stack size ``k`` (for the run record)."""
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "frame_stacks"}
         args = ", ".join(f"{n}={v!r}" for n, v in fields.items())
-        return (f"python -c 'from benchmarks.disturbance_agents import *; "
-                f"run_study(DisturbanceRecipe({args}, frame_stacks=({k},)))'")
+        return (f'python -c "from benchmarks.disturbance_agents import *; '
+                f'run_study(DisturbanceRecipe({args}, frame_stacks=({k},)))"')
 
 
 def dagger_config(recipe: DisturbanceRecipe, k: int, force: bool = False) -> Any:
@@ -105,7 +109,8 @@ def dagger_config(recipe: DisturbanceRecipe, k: int, force: bool = False) -> Any
 
     r = recipe
     return DaggerConfig(out=r.run_dir(k), teacher=r.teacher, frame_stack=k, episodes=r.episodes,
-                        iterations=r.iterations, epochs=r.epochs, fit=r.fit, seed=r.seed,
+                        iterations=r.iterations, epochs=r.epochs, fit=r.fit, ridge=r.ridge,
+                        mode_gated=r.mode_gated, seed=r.seed,
                         env_kwargs=scenario_env_kwargs(r.scenario), hide_mode=False, task=r.scenario,
                         params=dict(r.params), validation_episodes=r.validation_episodes,
                         final_eval_episodes=0, force=force, command=r.command(k))

@@ -280,13 +280,24 @@ def test_shipped_models_reproduce_their_cards():
         # The first test seed's cost, recomputed now, equals the recorded one.
         policy = load_policy(name)
         task = task_env_kwargs(card.get("env_kwargs") or {})  # the card scores the task itself
+        if card.get("task"):  # a scenario's agent (its plant is an object): the scenario's keywords
+            from benchmarks.disturbance_agents import scenario_env_kwargs
+
+            task = scenario_env_kwargs(card["task"])
         cost = evaluate_cost(policy, 1, TEST_SEED, task)[0]
-        assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6)
-        # So does each scenario's (its env keywords as recorded), and the reference's on it.
+        # abs: a float32 network's output changes in its last bits with the batch size (the card scores
+        # 20 episodes at once), which moves a cost of ~3e-5 (dagger-lqg-dd) by ~2e-10.
+        assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6, abs=1e-9)
+        # So does each scenario's (its env keywords as recorded, and its own plant), and the
+        # reference's on it.
         for scenario, entry in card.get("scenarios", {}).items():
+            from benchmarks.scenarios import get_scenario
+
             kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in entry["env_kwargs"].items()}
+            if get_scenario(scenario).env_plant() is not None:
+                kwargs["plant"] = get_scenario(scenario).env_plant()
             cost = evaluate_cost(policy, 1, TEST_SEED, kwargs)[0]
-            assert cost == pytest.approx(entry["costs"][0], rel=1e-6), (name, scenario)
+            assert cost == pytest.approx(entry["costs"][0], rel=1e-6, abs=1e-9), (name, scenario)
             assert len(entry["costs"]) == len(entry["reference"]["costs"]) == 20
             ratio = np.mean(entry["costs"]) / np.mean(entry["reference"]["costs"])
             assert entry["reference"]["ratio_of_means"] == pytest.approx(ratio, rel=1e-12)

@@ -89,3 +89,20 @@ def test_fit_lstsq_needs_a_linear_actor(tmp_path):
                                 validation_episodes=1, final_eval_episodes=0))
     with pytest.raises(ValueError, match="fit"):
         DaggerConfig(out=tmp_path / "y", fit="sgd")
+
+
+def test_mode_gated_features_are_per_mode_copies():
+    import torch as th
+    from gymnasium import spaces
+
+    from agents.features import ModeGatedFeatures
+
+    f = ModeGatedFeatures(spaces.Box(-np.inf, np.inf, (9,), np.float32), mode_start=7, n_modes=2)
+    assert f.features_dim == 20
+    s = th.arange(18, dtype=th.float32).reshape(2, 9)
+    s[0, 7:] = th.tensor([1.5, -1.5])  # mode 0 (normalized one-hot: n, -n)
+    s[1, 7:] = th.tensor([-0.2, 0.2])  # mode 1
+    out = f(s)
+    ext = th.cat([s, th.ones(2, 1)], dim=1)
+    assert th.equal(out[0, :10], ext[0]) and th.equal(out[0, 10:], th.zeros(10))
+    assert th.equal(out[1, 10:], ext[1]) and th.equal(out[1, :10], th.zeros(10))
