@@ -14,9 +14,8 @@ the DAgger iteration are chosen on the *validation* seeds ``2_000_000..`` (:func
 test seeds are used once, for the chosen student (``mjs-ism compare``, and the card written by
 :func:`ship_student`). See docs/disturbance-agents.md.
 
-``python -m benchmarks.disturbance_agents`` runs :func:`build` with :class:`DisturbanceRecipe`'s
-defaults (both scenarios, k in 2, 4, 8) and ships the chosen ``disturbance-dominant`` student as
-:data:`SHIPPED_NAME`.
+``python -m benchmarks.disturbance_agents`` runs :func:`build` with :data:`DEFAULT_RECIPES` (both
+scenarios) and ships the chosen ``disturbance-dominant`` student as :data:`SHIPPED_NAME`.
 """
 
 from __future__ import annotations
@@ -31,8 +30,8 @@ from typing import Any
 from agents.load import PRETRAINED_DIR
 from mjs_env._checks import as_int
 
-__all__ = ["LINEAR_STUDENT", "SCENARIOS", "SHIPPED_NAME", "DisturbanceRecipe", "build", "dagger_config",
-           "main", "run_study", "scenario_env_kwargs", "ship_student"]
+__all__ = ["DEFAULT_RECIPES", "LINEAR_STUDENT", "SCENARIOS", "SHIPPED_NAME", "DisturbanceRecipe", "build",
+           "dagger_config", "main", "run_study", "scenario_env_kwargs", "ship_student"]
 
 SCENARIOS = ("disturbance-dominant", "disturbance-switching")
 SHIPPED_NAME = "dagger-lqg-dd"
@@ -103,6 +102,13 @@ class DisturbanceRecipe:
                 f'run_study(DisturbanceRecipe({args}, frame_stacks=({k},)))"')
 
 
+# The studies of docs/disturbance-agents.md: a linear student on disturbance-dominant; a per-mode linear
+# one, and more DAgger iterations, where the mode switches (a single linear map diverges there).
+DEFAULT_RECIPES = (DisturbanceRecipe(scenario="disturbance-dominant"),
+                   DisturbanceRecipe(scenario="disturbance-switching", frame_stacks=(2, 4), iterations=8,
+                                     mode_gated=True))
+
+
 def dagger_config(recipe: DisturbanceRecipe, k: int, force: bool = False) -> Any:
     """The :class:`agents.dagger.DaggerConfig` of ``recipe``'s run with stack size ``k``."""
     from agents.dagger import DaggerConfig
@@ -169,7 +175,7 @@ def build(recipes: list[DisturbanceRecipe] | None = None, force: bool = False, s
           dest: Path = PRETRAINED_DIR) -> dict[str, Any]:
     """Run the study on each recipe (default: both :data:`SCENARIOS`) and ship the first recipe's
     chosen student as ``ship_name``. Returns the studies and the card."""
-    chosen = recipes if recipes is not None else [DisturbanceRecipe(scenario=s) for s in SCENARIOS]
+    chosen = recipes if recipes is not None else list(DEFAULT_RECIPES)
     studies = [run_study(r, force) for r in chosen]
     first = studies[0]
     card = ship_student(first["chosen_run"], ship_name, chosen[0].scenario, force=force, dest=dest,
