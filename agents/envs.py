@@ -107,7 +107,7 @@ def _factory(env_kwargs: dict[str, Any], residual: str | None) -> Any:
 
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
                    vec_env: str = "dummy", stats_path: Path | None = None, frame_stack: int = 1,
-                   residual: str | None = None) -> Any:
+                   residual: str | None = None, reward_transform: str | None = None) -> Any:
     """The training VecEnv, its env ``i`` seeded ``seed + i`` (training seeds only).
 
     Parameters
@@ -127,6 +127,10 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
     residual : str, optional
         A baseline name: each env copy is wrapped in :class:`agents.residual.ResidualWrapper` with that
         expert (the agent's action is a residual on the expert's); not with ``vec_env="batched"``.
+    reward_transform : str, optional
+        :class:`agents.reward_transform.RewardTransform` text (``"log1p:1e4"``) for the rewards the
+        learner sees, applied inside ``VecNormalize`` and outside ``VecMonitor`` (whose episode returns
+        stay the env's own); None or ``"none"``: the env's reward.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
@@ -145,6 +149,11 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
         venv = make_vec_env(_factory(env_kwargs, residual), n_envs=n_envs, seed=seed, vec_env_cls=cls)
     venv = _stacked(venv, frame_stack)
+    from agents.reward_transform import RewardTransform, TransformedReward
+
+    transform = RewardTransform.parse(reward_transform)
+    if not transform.identity:
+        venv = TransformedReward(venv, transform)
     if stats_path is not None:
         return VecNormalize.load(str(stats_path), venv)
     if normalize is not None:
