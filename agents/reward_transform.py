@@ -59,7 +59,8 @@ class RewardTransform:
                             f"{type(text).__name__}")
         kind, sep, value = text.partition(":")
         if kind != "log1p" or not sep:
-            raise ValueError(f"reward_transform: expected 'none' or 'log1p:K' (e.g. 'log1p:1e4'), got {text!r}")
+            raise ValueError(f"reward_transform: expected 'none' or 'log1p:K' (e.g. 'log1p:1e4'), "
+                             f"got {text!r}")
         try:
             scale = float(value)
         except ValueError:
