@@ -49,8 +49,8 @@ from numpy.typing import ArrayLike, NDArray
 from baselines.observer import DisturbanceObserver
 from baselines.policy import Decoded, ModelPolicy
 from mjs_env._checks import as_bool, nonneg, one_of, positive
-from mjs_env.env import EnvConfig
 from mjs_env.plant import MJSPlant
+from mjs_env.settings import EnvConfig
 
 __all__ = ["SWITCHING", "SURFACES", "ISMPolicy", "surface_matrices", "switching_gains"]
 

@@ -22,8 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from baselines.policy import Decoded, ModelPolicy
 from mjs_env._checks import one_of
-from mjs_env.env import EnvConfig
 from mjs_env.plant import MJSPlant
+from mjs_env.settings import EnvConfig
 
 __all__ = ["REFERENCES", "LinearPolicy", "ZeroPolicy", "jump_lq_policy", "per_mode_lqr_policy",
            "printed_gains_policy", "steady_state_maps"]

@@ -64,9 +64,9 @@ from baselines.riccati import LQDesign, TrackingTerms, jump_lq_tracking
 from baselines.stability import StabilityResult, jump_probabilities
 from baselines.step_model import JUMP_MODELS, WITHIN_STEP_NODES, ms_radius, transitions
 from mjs_env._checks import nonneg, one_of, positive
-from mjs_env.env import OBSERVATIONS, EnvConfig
 from mjs_env.plant import MJSPlant
 from mjs_env.protocol import MAX_EPISODE_STEPS
+from mjs_env.settings import OBSERVATIONS, EnvConfig
 
 FloatArray = NDArray[np.float64]
 

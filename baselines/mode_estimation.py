@@ -1,7 +1,7 @@
 """Hidden-mode track: a causal mode estimate (sampled Wonham / HMM filter) driving a mode-observing policy.
 
 With ``observe_mode=False`` the env drops the one-hot mode from the observation. The policies here
-estimate the mode from what the observation and the nominal model (:class:`~mjs_env.env.EnvConfig`)
+estimate the mode from what the observation and the nominal model (:class:`~mjs_env.settings.EnvConfig`)
 give, never from ``info``, and hand the maximum a posteriori (MAP) mode to a mode-observing baseline
 (``jump-lq``, ``ism``, ``ism-lq``) built for the same config with ``observe_mode=True``.
 
@@ -72,7 +72,7 @@ from scipy.linalg import expm
 from baselines.policy import ModelPolicy
 from baselines.stability import jump_probabilities
 from mjs_env._checks import as_bool, as_float, one_of, positive
-from mjs_env.env import EnvConfig
+from mjs_env.settings import EnvConfig
 
 __all__ = ["HIDDEN_BASELINES", "HiddenModePolicy", "ModeEstimator", "hidden_mode_policy"]
 

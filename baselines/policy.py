@@ -10,7 +10,7 @@ has memory, :meth:`ModelPolicy._state_size` and :meth:`ModelPolicy._reset_rows`.
 
 What a policy reads
 -------------------
-Only the observation vector and the :class:`~mjs_env.env.EnvConfig` given at construction:
+Only the observation vector and the :class:`~mjs_env.settings.EnvConfig` given at construction:
 
 * from the observation, through ``config.obs_slices()``: ``x`` (times ``obs_scale``), ``xi`` (times
   ``obs_scale``), ``y_h`` (times ``obs_scale``) and, where a policy needs it, the one-hot ``mode``
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mjs_env.env import EnvConfig
+from mjs_env.settings import EnvConfig
 
 __all__ = ["Decoded", "ModelPolicy", "check_config"]
 

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policy import ModelPolicy, check_config
-from mjs_env.env import EnvConfig
+from mjs_env.settings import EnvConfig
 
 __all__ = ["BASELINES", "design_cache_clear", "ism_design", "lqg_design", "make_baseline"]
 
@@ -296,7 +296,7 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
     ValueError
         Unknown name (the message lists the valid ones), or a config the policy cannot use.
     TypeError
-        ``config`` is not an :class:`~mjs_env.env.EnvConfig`, or unexpected keywords.
+        ``config`` is not an :class:`~mjs_env.settings.EnvConfig`, or unexpected keywords.
     """
     if not isinstance(name, str) or name not in _FACTORIES:
         raise ValueError(f"baseline: expected one of {sorted(BASELINES)}, got {name!r}")

@@ -20,7 +20,7 @@ import mjs_env
 from baselines.mode_estimation import HIDDEN_BASELINES
 from baselines.registry import make_baseline
 from mjs_env._checks import one_of
-from mjs_env.env import EnvConfig
+from mjs_env.settings import EnvConfig
 
 __all__ = ["main", "measure"]
 

@@ -38,8 +38,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from mjs_env.env import EnvConfig, MJSISMEnv
+from mjs_env.env import MJSISMEnv
 from mjs_env.protocol import MAX_EPISODE_STEPS
+from mjs_env.settings import EnvConfig
 
 __all__ = ["EpisodeProblem", "HindsightError", "HindsightPolicy", "episode_problem", "solve_episode"]
 

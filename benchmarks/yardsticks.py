@@ -9,7 +9,7 @@ disturbance model, with a Kalman filter; docs/jump-lqg.md), where it is hidden :
 
 from __future__ import annotations
 
-from mjs_env.env import EnvConfig
+from mjs_env.settings import EnvConfig
 
 __all__ = ["YARDSTICK", "YARDSTICK_HIDDEN", "yardstick_for"]
 

@@ -4,21 +4,15 @@ Importing this package registers ``MJS-ISM-v0`` with Gymnasium.
 """
 
 from mjs_env.disturbances import DISTURBANCES, Disturbance, make_disturbance
-from mjs_env.env import (
-    EnvConfig,
-    EnvSettings,
-    EpisodeStarts,
-    MJSISMEnv,
-    StepTables,
-    draw_episode_starts,
-    step_tables,
-    validate_settings,
-)
+from mjs_env.env import MJSISMEnv
+from mjs_env.episode import EpisodeStarts, draw_episode_starts
 from mjs_env.markov import ModeChain, sample_path
 from mjs_env.plant import MJSPlant, paper_plant, stationary_distribution, validate_generator
 from mjs_env.protocol import ENV_ID, MAX_EPISODE_STEPS
 from mjs_env.registration import register_envs
+from mjs_env.settings import EnvConfig, EnvSettings, validate_settings
 from mjs_env.simulator import JumpSimulator
+from mjs_env.tables import StepTables, step_tables
 
 __version__ = "0.1.0"
 

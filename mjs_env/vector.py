@@ -9,7 +9,7 @@ per-step cost of ``d`` is one fancy index.
 
 The arrays hold one column per copy (the state is ``(n_s, num_envs)``): the per-copy reductions of a
 step (divergence, cost) then run over contiguous rows. The batched env is built on the single env's
-public API only (:func:`~mjs_env.env.step_tables`, :func:`~mjs_env.env.draw_episode_starts`,
+public API only (:func:`~mjs_env.tables.step_tables`, :func:`~mjs_env.episode.draw_episode_starts`,
 :meth:`~mjs_env.markov.ModeChain.restart`, :func:`~mjs_env.markov.two_mode_holding_blocks`,
 :meth:`~mjs_env.disturbances.Disturbance.chunk_at`), so a change of a draw or a table there changes
 both envs alike.
@@ -40,7 +40,8 @@ from scipy.linalg import expm
 
 from mjs_env import _checks, _kernels
 from mjs_env.disturbances import CHUNK, Disturbance, start_episodes
-from mjs_env.env import MJSISMEnv, draw_episode_starts
+from mjs_env.env import MJSISMEnv
+from mjs_env.episode import draw_episode_starts
 from mjs_env.markov import ModeChain, two_mode_holding_blocks, two_mode_holding_draws
 from mjs_env.protocol import MAX_EPISODE_STEPS
 

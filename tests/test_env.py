@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import mjs_env
 import mjs_env.env
+import mjs_env.settings
 from mjs_env import MJSISMEnv
 
 INFO_KEYS = {"t", "mode", "h", "d", "y", "y_d", "e", "y_h", "u", "u_raw", "x_bar", "sigma", "jumps", "cost"}
@@ -359,7 +360,7 @@ def test_non_numeric_actions_name_the_action(action: object) -> None:
 
 
 # ------------------------------------------------- issue 10: the public API both envs are built on
-def _old_reset_draws(rng: np.random.Generator, s: mjs_env.env.EnvSettings) -> dict:
+def _old_reset_draws(rng: np.random.Generator, s: mjs_env.settings.EnvSettings) -> dict:
     """The reset draws as MJSISMEnv.reset spelled them before draw_episode_starts (the reference)."""
     plant = s.plant
     child = np.random.SeedSequence(int(rng.integers(0, 2**63))).spawn(3)
@@ -384,7 +385,8 @@ def _old_reset_draws(rng: np.random.Generator, s: mjs_env.env.EnvSettings) -> di
                                     {"y_h_range": (20.0, 21.0)}])
 @pytest.mark.parametrize("K", [1, 3, 40])
 def test_draw_episode_starts_reproduces_the_reference_draws_for_any_batch(kwargs: dict, K: int) -> None:
-    from mjs_env.env import draw_episode_starts, validate_settings
+    from mjs_env.episode import draw_episode_starts
+    from mjs_env.settings import validate_settings
 
     s = validate_settings(**kwargs)
     seeds = [0, 1, 2**31 - 1, 123456789][: max(1, min(K, 4))] + list(range(100, 100 + K))[: max(0, K - 4)]
@@ -407,7 +409,7 @@ def test_draw_episode_starts_reproduces_the_reference_draws_for_any_batch(kwargs
 
 
 def test_batched_seed_hash_is_numpys_seed_sequence() -> None:
-    from mjs_env.env import _seed_pcg64, _spawned_seed_words
+    from mjs_env.episode import _seed_pcg64, _spawned_seed_words
 
     entropy = [0, 1, 2**32 - 1, 2**32, 2**63 - 1, 2**64 - 1, *np.random.default_rng(3).integers(0, 2**63, 30)]
     words = _spawned_seed_words([int(e) for e in entropy], (0, 1, 2))

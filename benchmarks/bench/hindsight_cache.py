@@ -26,8 +26,9 @@ __all__ = ["CODE_MODULES", "DEFAULT_CACHE", "HindsightCache", "code_digest"]
 DEFAULT_CACHE = Path("runs") / "bench-cache" / "hindsight.json"
 # The modules whose code decides a hindsight cost: the QP and the env's episode (plant, simulator,
 # chain, disturbances).
-CODE_MODULES = ("benchmarks.hindsight", "mjs_env.env", "mjs_env.simulator", "mjs_env.markov",
-                "mjs_env.disturbances", "mjs_env.plant")
+CODE_MODULES = ("benchmarks.hindsight", "mjs_env.env", "mjs_env.settings", "mjs_env.tables",
+                "mjs_env.episode", "mjs_env.simulator", "mjs_env.markov", "mjs_env.disturbances",
+                "mjs_env.plant")
 _DIGESTS: dict[str, str] = {}
 
 

@@ -122,7 +122,7 @@ def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False)
     """CPU seconds per call of the batched step's matrix products alone, on random states.
 
     The default mode's product: one ``[out_F[0], out_F[1], ...] @ W`` over the modes' blocks (the
-    tables of :func:`mjs_env.env.step_tables`); bitwise: one ``out_F[mode] @ s`` per copy.
+    tables of :func:`mjs_env.tables.step_tables`); bitwise: one ``out_F[mode] @ s`` per copy.
     """
     env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
     out_F = env.tables.out_F
