@@ -107,7 +107,7 @@ def two_mode_jumps(ix: Any, mode: Any, onehot: Any, next_time: Any, hold_E: Any,
 
     Writes ``t_jump[q]`` (the jump's time) for each ``q``; returns ``(n_more, n_refill)``: the
     positions in ``ix`` of the copies with another jump in the step (``more[:n_more]``, for the
-    split of ``_finish_jumps``) and the copies whose pre-drawn holding times are used up
+    split of ``BatchedModes.finish_jumps``) and the copies whose pre-drawn holding times are used up
     (``refill[:n_refill]``: the caller draws more before their next jump).
     """
     ns = S.shape[0]

@@ -36,16 +36,16 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from mjs_env import _checks, _kernels
 from mjs_env.disturbances import CHUNK, Disturbance, start_episodes
 from mjs_env.env import MJSISMEnv
 from mjs_env.episode import draw_episode_starts
-from mjs_env.markov import ModeChain, two_mode_holding_blocks, two_mode_holding_draws
+from mjs_env.linalg import jump_split
 from mjs_env.protocol import MAX_EPISODE_STEPS
+from mjs_env.vector_modes import BatchedModes
 
-__all__ = ["MJSISMVectorEnv", "expm_stack", "INFO_KEYS"]
+__all__ = ["MJSISMVectorEnv", "INFO_KEYS"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -60,68 +60,8 @@ _any: Callable[..., Any] = np.logical_or.reduce
 INFO_KEYS = ("t", "mode", "h", "d", "y", "y_d", "e", "y_h", "u", "u_raw", "x_bar", "sigma", "jumps",
              "cost")
 
-# Pade [13/13] coefficients and the 1-norm bound up to which it is accurate to unit roundoff
-# (Higham, "The scaling and squaring method for the matrix exponential revisited", SIMAX 2005).
-_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
-_THETA13 = 5.371920351148152
-
-
-def expm_stack(A: FloatArray) -> FloatArray:
-    """Matrix exponentials of a stack ``A`` of shape (K, n, n), all at once.
-
-    Scaling and squaring with the [13/13] Pade approximant (Higham 2005), with one scaling for the
-    whole stack chosen from its largest 1-norm: each slice is then approximated to unit roundoff, as
-    by :func:`scipy.linalg.expm`, but the K exponentials cost a handful of batched products instead
-    of K Python-level calls. The results agree with SciPy's to rounding, not bit for bit.
-    """
-    A = np.asarray(A, dtype=np.float64)
-    if A.ndim != 3 or A.shape[1] != A.shape[2]:
-        raise ValueError(f"A: expected a stack of square matrices (K, n, n), got shape {A.shape}")
-    K, n, _ = A.shape
-    if K == 0:
-        return A.copy()
-    norm = float(np.max(np.sum(np.abs(A), axis=1)))
-    s = max(0, math.ceil(math.log2(norm / _THETA13))) if norm > _THETA13 else 0
-    if s:
-        A = A / 2.0**s
-    b = _PADE13
-    eye = np.eye(n)
-    A2 = A @ A
-    A4 = A2 @ A2
-    A6 = A4 @ A2
-    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
-             + b[1] * eye)
-    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
-    E = np.linalg.solve(V - U, V + U)
-    for _ in range(s):
-        E = E @ E
-    return np.asarray(E, dtype=np.float64)
-
-
-def _taylor_terms(nu: float) -> int:
-    """Terms of the Taylor series of ``expm(A) v`` with ``||A||_1 <= nu <= 1`` for unit roundoff.
-
-    The remainder after ``m`` terms is at most ``nu^(m+1) / (m+1)! e^nu ||v||``; ``m`` is the first
-    that brings it below ``2^-56``.
-    """
-    m, bound = 0, math.e * nu
-    while bound > 2.0**-56:
-        m += 1
-        bound *= nu / (m + 1)
-    return m
-
-
 def _pcg64_generator() -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(0))
-
-
-# Holding times pre-drawn per copy (two-mode chains) in bulk at each reset: a copy jumps ~13 times in
-# a default episode, and the bulk gives ~18 of 24 on average (it stops at the first draw off NumPy's
-# fast path); a copy that uses them up draws _REFILL more by scalar calls.
-_HOLD_BLOCK = 24
-_REFILL = 8
 
 
 class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
@@ -236,12 +176,6 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._k_cont = m0 if m0 >= 0 else k_obs  # the continuous entries come first, then the mode
         self._obs_all = slice(ns, ns + k_obs)
         self._mode_rows = slice(ns + self._k_cont, ns + k_obs)  # the one-hot mode in R
-        self._mode_ids = np.arange(self._n_modes)[:, None]
-        # The one-hot of each copy's mode as floats (column i: mode_i), kept by _set_modes where the
-        # modes change (a few copies per step) for the block product: multiplying by a bool mask
-        # casts 2 n_s N entries every step (~4 us of ~30 at N = 1024).
-        self._oh = np.zeros((self._n_modes, N))
-        self._oh[0] = 1.0  # (as _mode: all 0 until the first reset)
         # The block product of _product (up to 4 modes; beyond, a product per mode).
         self._W: FloatArray | None = None
         if 1 < self._n_modes <= 4:
@@ -260,9 +194,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._bound, self._bound2 = tables.divergence_bound, tables.divergence_bound2
         # No copy with norm^2 below this is within 1e-9 of the bound^2 (the hypot re-check zone).
         self._near_lo = self._bound2 * (1.0 - 2e-9)
-        self._Sc = sim.S  # continuous-time augmented generators, for the jump splits
-        self._Sc_norm = np.abs(sim.S).sum(axis=1).max(axis=1)  # their 1-norms
-        self._build_split_table()
+        self._split = jump_split(sim.S, self.dt)  # the exact propagation over jump splits
 
         # One disturbance object per copy (each draws from its copy's stream). Their values are read
         # a whole chunk at a time into _dbuf unless a subclass overrides value().
@@ -283,25 +215,16 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._rngs: list[np.random.Generator | None] = [None] * N
         self._chain_rngs = [_pcg64_generator() for _ in range(N)]
         self._dist_rngs = [_pcg64_generator() for _ in range(N)]
-        template = ModeChain(plant.Pi, np.random.default_rng(0), plant.mode0)
-        self._chains: list[ModeChain] = [copy.copy(template) for _ in range(N)]
-        # Two modes, both left at a positive rate (the default plant), default mode: the jumps are
-        # taken in arrays (_jump_rows): each jump goes to the other mode, its holding time is the
-        # mode's mean times a standard exponential pre-drawn HOLD_BLOCK at a time from the copy's
-        # chain generator (two_mode_holding_blocks: the chain's own draws), so the chain objects only
-        # draw each episode's first holding time (restart). Else (and bitwise) the chains jump.
-        means = template.mean_holding_times
-        self._vector_jumps = (not self.bitwise and self._n_modes == 2
-                              and all(math.isfinite(m) for m in means))
-        self._hold_means = np.tile(np.asarray(means, dtype=np.float64), (N, 1))  # (N, 2)
-        self._hold_E = np.zeros((N, _HOLD_BLOCK))
-        self._hold_pos = np.zeros(N, dtype=np.int64)  # the next of the copy's drawn holding times
-        self._hold_n = np.zeros(N, dtype=np.int64)  # how many it has
+        # The copies' modes, next jump times and chains, and the jumps of a step; the arrays are
+        # shared (written in place), the one-hot columns ``_oh`` feed the block product.
+        modes = BatchedModes(plant, N, sim, tables.out, self._split, self._kern, self._W, self.bitwise,
+                             self._chain_rngs)
+        self._modes = modes
+        self._mode, self._oh, self._next_time = modes.mode, modes.oh, modes.next_time
+        self._mode_ids = modes.mode_ids
         self._S: FloatArray = np.zeros((ns, N))  # the state after the last step (a view of its R)
         self._S_in = np.zeros((ns, N))  # scratch: the state with this step's u and d
         self._k = np.zeros(N, dtype=np.int64)
-        self._mode = np.zeros(N, dtype=np.int64)
-        self._next_time = np.zeros(N)
         self._autoreset: NDArray[np.bool_] = np.zeros(N, dtype=bool)
         self._any_autoreset = False
         self._obs: NDArray[np.float32] = np.zeros((N, k_obs), dtype=np.float32)
@@ -369,11 +292,17 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
     def step(
         self, actions: NDArray[Any]
     ) -> tuple[NDArray[np.float32], FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        """Step every copy with its row of ``actions`` (shape (num_envs, p), normalized units)."""
+        """Step every copy with its row of ``actions`` (shape (num_envs, p), normalized units).
+
+        One interval in stages, each a function per path (compiled loops, NumPy, bitwise): the inputs
+        and disturbances held over it (:meth:`_stage_compiled` / :meth:`_stage_numpy`), the state at
+        its end with the jumps inside it (:meth:`_advance`), the costs and divergence
+        (:meth:`_score_compiled` / :meth:`_score_numpy`), then the resets, observations and infos.
+        """
         if not self._started:
             raise RuntimeError("MJSISMVectorEnv: call reset() before step()")
         a = self._check_actions(actions)
-        N, ns, sim = self.num_envs, self._ns, self.sim
+        N = self.num_envs
         reset_ix: IntArray | None = None
         if self._any_autoreset:
             if self.autoreset_mode is AutoresetMode.DISABLED:
@@ -382,90 +311,27 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     "episode; reset them with reset(options={'reset_mask': mask}) (autoreset DISABLED)")
             if self.autoreset_mode is AutoresetMode.NEXT_STEP:
                 reset_ix = np.flatnonzero(self._autoreset)
-        kern = self._kern
+        compiled = self._kern is not None
         with np.errstate(over="ignore", invalid="ignore"):
             S = self._S_in  # scratch: R of earlier steps (and their infos' views) stay untouched
-            k = self._k
-            didx = self._didx
             if self._chunked:
-                if reset_ix is not None:  # their action is ignored: any index of their chunk will do
-                    didx[reset_ix] = reset_ix
-                if self._d_left <= 0:
-                    self._refill(np.flatnonzero(didx >= CHUNK * N))
-                    self._d_left = CHUNK - int(_max(didx)) // N
-                self._d_left -= 1
-            if kern is not None:  # the same, in one compiled loop (d too, when chunked)
-                u_raw: FloatArray = np.empty((N, self._p))
-                t: FloatArray = np.empty(N)
-                jump: NDArray[np.bool_] = np.empty(N, dtype=bool)
-                kern.stage(self._S, S, self._W, self._mode, a, self.u_max, u_raw, sim.u_slice.start,
-                           sim.d_slice.start, self._chunked, self._dflat, didx, k, self.dt,
-                           self._next_time, t, jump)
-            else:
-                np.copyto(S, self._S)
-                # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max,
-                # u_max) (both round the same product, and the clipped values are exact).
-                u_raw = np.multiply(a, self.u_max, dtype=np.float64)
-                u = S[sim.u_slice]
-                np.minimum(u_raw.T, self.u_max, out=u)
-                np.maximum(u, -self.u_max, out=u)
-                if self._chunked:
-                    np.take(self._dflat, didx, axis=1, out=S[sim.d_slice])
-                    didx += N
-                t = cast(FloatArray, k * self.dt)
-                jump = self._next_time <= t + self.dt
+                self._advance_chunks(reset_ix)
+            stage = self._stage_compiled if compiled else self._stage_numpy
+            u_raw, t, jump = stage(a, S)
             if not self._chunked:
                 skip = set() if reset_ix is None else set(reset_ix.tolist())
                 for i in range(N):
                     if i not in skip:
-                        S[sim.d_slice, i] = self._dists[i].value(int(k[i]))
+                        S[self.sim.d_slice, i] = self._dists[i].value(int(self._k[i]))
             if reset_ix is not None:
                 jump[reset_ix] = False
-            jumps = np.zeros(N, dtype=np.int64)
-            jump_ix = jump.nonzero()[0]
-            multi = None
-            if jump_ix.size and not self.bitwise:
-                multi = self._first_jumps(jump_ix, S, t, jumps)
-            R = self._product(S)
-            if multi is not None:
-                self._finish_jumps(*multi, R, jumps)
-            elif jump_ix.size and self.bitwise:
-                self._step_jumps_bitwise(jump_ix, S, t, R, jumps)
-            self._k = k = k + 1
-            X = R[: self._n_xbar]
-            tb = self.tables
-            obs_k: NDArray[np.float32] | None = None
-            if kern is not None:  # norm, cost, reward, one-hot mode rows and observations
-                obs_k = np.empty((N, self._k_obs), dtype=np.float32)
-                cost: FloatArray = np.empty(N)
-                reward: FloatArray = np.empty(N)
-                norm2: FloatArray = np.empty(N)
-                e_rows, u_rows = self._e_rows, self._u_rows
-                worst = kern.finish(R, self._n_xbar, e_rows.start, e_rows.stop, u_rows.start,
-                                    u_rows.stop, tb.inv_e2, tb.r_u, tb.inv_u2, tb.c_max, self.dt,
-                                    ns, self._k_obs, self._mode_rows.start, self._mode, obs_k,
-                                    cost, reward, norm2)
-            else:
-                norm2 = np.einsum("ij,ij->j", X, X)
-                worst = _max(norm2)
-            any_div = not worst < self._near_lo  # (a NaN max lands here too)
-            if not any_div:  # the common case: every copy well inside the bound
-                diverged: NDArray[np.bool_] = np.zeros(N, dtype=bool)
-            else:
-                diverged = ~(norm2 <= self._bound2)
-                # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a
-                # few ulps at most, so only copies this close to the bound can decide otherwise.
-                near = np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2)
-                for i in near.tolist():
-                    diverged[i] = not math.hypot(*X[:, i].tolist()) <= self._bound
-                any_div = bool(_any(diverged))
-            if kern is None:
-                cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
-                        + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
-                np.fmin(cost, tb.c_max, out=cost)  # c_max where cost > c_max or NaN, as the single env
-                reward = cost * -self.dt  # = -cost * dt exactly (negation is exact)
+            R, jumps = self._advance(S, t, jump)
+            self._k = k = self._k + 1
+            score = self._score_compiled if compiled else self._score_numpy
+            obs_k, cost, reward, norm2, worst = score(R)
+            diverged, any_div = self._diverged(R, norm2, worst)
             if any_div:
-                reward[diverged] -= tb.divergence_penalty
+                reward[diverged] -= self.tables.divergence_penalty
             if reset_ix is not None:
                 self._reset_rows(reset_ix, [None] * reset_ix.size, R)
                 for arr in (diverged, cost, reward, u_raw, jumps):
@@ -474,7 +340,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                     any_div = bool(_any(diverged))
                 if obs_k is not None:  # their new episodes' first observations
                     self._observe_rows(R, reset_ix, obs_k)
-            self._S = R[:ns]
+            self._S = R[: self._ns]
             obs, info = self._build(R, u_raw, jumps, cost, diverged, any_div, obs_k)
             terminated = diverged
             if self.max_episode_steps is not None and _max(k) >= self.max_episode_steps:
@@ -494,6 +360,107 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         self._obs = obs
         return obs.copy(), reward, terminated, truncated, info
 
+    def _advance_chunks(self, reset_ix: IntArray | None) -> None:
+        """Chunked disturbances: fetch the next chunks of the copies at the end of theirs."""
+        N, didx = self.num_envs, self._didx
+        if reset_ix is not None:  # their action is ignored: any index of their chunk will do
+            didx[reset_ix] = reset_ix
+        if self._d_left <= 0:
+            self._refill(np.flatnonzero(didx >= CHUNK * N))
+            self._d_left = CHUNK - int(_max(didx)) // N
+        self._d_left -= 1
+
+    def _stage_compiled(self, a: NDArray[Any], S: FloatArray
+                        ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """:meth:`_stage_numpy` in one compiled loop (``d`` too, when chunked)."""
+        assert self._kern is not None
+        N, sim = self.num_envs, self.sim
+        u_raw: FloatArray = np.empty((N, self._p))
+        t: FloatArray = np.empty(N)
+        jump: NDArray[np.bool_] = np.empty(N, dtype=bool)
+        self._kern.stage(self._S, S, self._W, self._mode, a, self.u_max, u_raw, sim.u_slice.start,
+                         sim.d_slice.start, self._chunked, self._dflat, self._didx, self._k, self.dt,
+                         self._next_time, t, jump)
+        return u_raw, t, jump
+
+    def _stage_numpy(self, a: NDArray[Any], S: FloatArray
+                     ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """``S``: the last state with this step's input (and chunked ``d``); the raw inputs, the
+        interval's start times and which copies jump inside it."""
+        sim = self.sim
+        np.copyto(S, self._S)
+        # u_max * clip(a, -1, 1), as the single env computes it, is clip(u_max * a, -u_max,
+        # u_max) (both round the same product, and the clipped values are exact).
+        u_raw = np.multiply(a, self.u_max, dtype=np.float64)
+        u = S[sim.u_slice]
+        np.minimum(u_raw.T, self.u_max, out=u)
+        np.maximum(u, -self.u_max, out=u)
+        if self._chunked:
+            np.take(self._dflat, self._didx, axis=1, out=S[sim.d_slice])
+            self._didx += self.num_envs
+        t = cast(FloatArray, self._k * self.dt)
+        jump = self._next_time <= t + self.dt
+        return u_raw, t, jump
+
+    def _advance(self, S: FloatArray, t: FloatArray, jump: NDArray[np.bool_]
+                 ) -> tuple[FloatArray, IntArray]:
+        """``R = [s; Y]`` at the end of the interval for every copy, and each copy's jumps in it."""
+        jumps = np.zeros(self.num_envs, dtype=np.int64)
+        jump_ix = jump.nonzero()[0]
+        if self.bitwise:
+            R = self._product(S)
+            if jump_ix.size:
+                self._modes.step_bitwise(jump_ix, S, t, R, jumps)
+            return R, jumps
+        multi = self._modes.first_jumps(jump_ix, S, t, jumps) if jump_ix.size else None
+        R = self._product(S)
+        if multi is not None:
+            self._modes.finish_jumps(*multi, self._S_in, R, jumps)
+        return R, jumps
+
+    def _score_compiled(self, R: FloatArray) -> tuple[NDArray[np.float32] | None, FloatArray,
+                                                      FloatArray, FloatArray, float]:
+        """Norm, cost, reward, one-hot mode rows and observations in one compiled loop."""
+        assert self._kern is not None
+        N, tb = self.num_envs, self.tables
+        obs_k = np.empty((N, self._k_obs), dtype=np.float32)
+        cost: FloatArray = np.empty(N)
+        reward: FloatArray = np.empty(N)
+        norm2: FloatArray = np.empty(N)
+        e_rows, u_rows = self._e_rows, self._u_rows
+        worst = self._kern.finish(R, self._n_xbar, e_rows.start, e_rows.stop, u_rows.start,
+                                  u_rows.stop, tb.inv_e2, tb.r_u, tb.inv_u2, tb.c_max, self.dt,
+                                  self._ns, self._k_obs, self._mode_rows.start, self._mode, obs_k,
+                                  cost, reward, norm2)
+        return obs_k, cost, reward, norm2, worst
+
+    def _score_numpy(self, R: FloatArray) -> tuple[NDArray[np.float32] | None, FloatArray,
+                                                   FloatArray, FloatArray, float]:
+        """The squared norms of ``x_bar`` and their largest, the costs and rewards of the step
+        (no observations: :meth:`_build` forms them)."""
+        tb = self.tables
+        X = R[: self._n_xbar]
+        norm2 = np.einsum("ij,ij->j", X, X)
+        cost = (_sum_sq(R, self._e_rows) * tb.inv_e2
+                + tb.r_u * _sum_sq(R, self._u_rows) * tb.inv_u2)
+        np.fmin(cost, tb.c_max, out=cost)  # c_max where cost > c_max or NaN, as the single env
+        reward = cost * -self.dt  # = -cost * dt exactly (negation is exact)
+        return None, cost, reward, norm2, _max(norm2)
+
+    def _diverged(self, R: FloatArray, norm2: FloatArray, worst: float
+                  ) -> tuple[NDArray[np.bool_], bool]:
+        """Which copies left the bound on ``||x_bar||`` this step, and whether any did."""
+        if worst < self._near_lo:  # the common case: every copy well inside the bound
+            return np.zeros(self.num_envs, dtype=bool), False  # (a NaN max goes on below)
+        diverged = ~(norm2 <= self._bound2)
+        # The single env tests math.hypot(x_bar) <= bound; that and sqrt(norm2) differ by a
+        # few ulps at most, so only copies this close to the bound can decide otherwise.
+        near = np.flatnonzero(np.abs(norm2 - self._bound2) <= 1e-9 * self._bound2)
+        X = R[: self._n_xbar]
+        for i in near.tolist():
+            diverged[i] = not math.hypot(*X[:, i].tolist()) <= self._bound
+        return diverged, bool(_any(diverged))
+
     @property
     def divergence_penalty(self) -> float:
         """Extra cost charged on the step that diverges (the single env's ``divergence_penalty``)."""
@@ -501,7 +468,7 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
 
     def close_extras(self, **kwargs: Any) -> None:
         self._dists.clear()
-        self._chains = []
+        self._modes.chains = []
 
     def __repr__(self) -> str:
         return f"MJSISMVectorEnv(num_envs={self.num_envs}, bitwise={self.bitwise})"
@@ -570,259 +537,6 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
                 R[:, ix] = out_F[m] @ S[:, ix]
         return R
 
-    def _set_modes(self, ix: IntArray, modes: IntArray) -> None:
-        """Copies ``ix`` are now in ``modes``: the mode array and the product's one-hot columns."""
-        self._mode[ix] = modes
-        self._oh[:, ix] = self._mode_ids == modes
-
-    def _step_jumps_bitwise(self, ix: IntArray, S: FloatArray, t: FloatArray, R: FloatArray,
-                            jumps: IntArray) -> None:
-        """Copies ``ix`` jump inside their interval: the simulator's own split, copy by copy."""
-        ns, sim = self._ns, self.sim
-        for i in ix.tolist():
-            chain = self._chains[i]
-            s, n_j = sim.step_augmented(S[:, i].copy(), float(t[i]), chain)
-            R[:ns, i] = s
-            R[ns:, i] = self._out[chain.mode] @ s
-            jumps[i] = n_j
-            self._mode[i] = chain.mode
-            self._next_time[i] = chain.next_time
-
-    def _first_jumps(self, ix: IntArray, S: FloatArray, t: FloatArray, jumps: IntArray
-                     ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
-        """Copies ``ix`` jump inside their interval: take their first jump, before the product.
-
-        A copy with one jump, at ``t + tau`` from mode ``a`` to ``b``, ends the interval at
-        ``F_b(dt - tau) F_a(tau) s = F_b(dt) [F_b(-tau) F_a(tau) s]``: its column of ``S`` becomes the
-        bracket (one tabulated product, :meth:`_build_jump_table`) and its mode ``b``, and the step's
-        product does the rest, outputs included. Copies with more jumps (or every copy, for plants too
-        fast for the table) are returned for :meth:`_finish_jumps`, their columns untouched.
-        """
-        if self._vector_jumps and self._kern is not None and self._H is not None:
-            return self._first_jumps_compiled(ix, S, t, jumps)
-        mode_a = self._mode[ix]
-        t_jump = self._next_time[ix]
-        if self._vector_jumps:
-            mode_b, nxt = self._jump_rows(ix, mode_a, t_jump)
-        else:
-            chains = [self._chains[i] for i in ix.tolist()]
-            mode_b = np.array([chain.jump()[1] for chain in chains], dtype=np.int64)
-            nxt = np.array([chain.next_time for chain in chains])
-        t0 = t[ix]
-        t_end = t0 + self.dt
-        more = nxt <= t_end
-        self._set_modes(ix, mode_b)
-        self._next_time[ix] = nxt
-        jumps[ix] = 1
-        if self._H is None:
-            return ix, mode_a, t0, t_jump, t_end
-        one: IntArray | slice = slice(None)
-        rest = None
-        if _any(more):
-            one = np.flatnonzero(~more)
-            m = np.flatnonzero(more)
-            rest = ix[m], mode_a[m], t0[m], t_jump[m], t_end[m]
-        cols = ix[one]
-        if cols.size:
-            if self._kern is not None:
-                assert self._H is not None
-                self._kern.bracket(self._H, self._grid_h, self._grid_n, S, self._W, cols,
-                                   mode_a[one], mode_b[one], t_jump[one] - t0[one])
-            else:
-                S[:, cols] = self._jump_bracket(S[:, cols].T, mode_a[one], mode_b[one],
-                                                t_jump[one] - t0[one]).T
-        return rest
-
-    def _first_jumps_compiled(self, ix: IntArray, S: FloatArray, t: FloatArray, jumps: IntArray
-                              ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
-        """:meth:`_first_jumps` of two-mode chains in one compiled loop (the same operations)."""
-        assert self._kern is not None and self._H is not None
-        K = ix.size
-        t_jump = np.empty(K)
-        more = np.empty(K, dtype=np.int64)
-        refill = np.empty(K, dtype=np.int64)
-        n_more, n_refill = self._kern.two_mode_jumps(
-            ix, self._mode, self._oh, self._next_time, self._hold_E, self._hold_pos, self._hold_n,
-            self._hold_means, t, self.dt, jumps, self._H, self._grid_h, self._grid_n, S, self._W,
-            t_jump, more, refill)
-        if n_refill:
-            self._refill_holds(refill[:n_refill])
-        if not n_more:
-            return None
-        m = more[:n_more]
-        cols = ix[m]
-        t0 = t[cols]
-        return cols, 1 - self._mode[cols], t0, t_jump[m], t0 + self.dt
-
-    def _start_chains_in_bulk(self, ix: IntArray, rngs: list[np.random.Generator], mode0: IntArray
-                              ) -> None:
-        """Copies ``ix`` start their two-mode chains (nominal rates) in ``mode0``: the first holding
-        time, the one :meth:`ModeChain.restart` draws (``0.0 + mean * E``, its float operations), and
-        the next ``_HOLD_BLOCK`` in one bulk draw. The chain objects are not used for these copies
-        (their jumps are taken in arrays), so they are not restarted."""
-        E, valid = two_mode_holding_blocks(rngs, _HOLD_BLOCK + 1)
-        self._next_time[ix] = 0.0 + self._hold_means[ix, mode0] * E[:, 0]
-        self._hold_E[ix] = E[:, 1:]
-        self._hold_n[ix] = np.maximum(valid - 1, 0)
-        self._hold_pos[ix] = 0
-        for j in np.flatnonzero(valid == 0).tolist():  # the first draw left NumPy's fast path
-            i = int(ix[j])  # (the generator stands at its start: the chain draws it)
-            chain = self._chains[i]
-            chain.restart(rngs[j], int(mode0[j]))
-            self._next_time[i] = chain.next_time
-        none = ix[self._hold_n[ix] == 0]
-        if none.size:  # every copy holds a draw before its next jump
-            self._refill_holds(none)
-
-    def _refill_holds(self, ix: IntArray) -> None:
-        """Copies ``ix`` used their pre-drawn holding times: the next ``_REFILL`` by scalar calls."""
-        for i in ix.tolist():
-            self._hold_E[i, :_REFILL] = two_mode_holding_draws(self._chain_rngs[i], _REFILL)
-            self._hold_n[i] = _REFILL
-            self._hold_pos[i] = 0
-
-    def _jump_rows(self, ix: IntArray, mode_a: IntArray, t_jump: FloatArray
-                   ) -> tuple[IntArray, FloatArray]:
-        """Copies ``ix`` (two-mode chains) take their pending jump, at ``t_jump`` from ``mode_a``.
-
-        Returns the new modes (the other ones) and the next jump times, ``t_jump + mean * E``, the
-        same float operations as :meth:`ModeChain.jump` on the same draws ``E``.
-        """
-        # Every copy holds a draw at its next jump (_reset_rows and _refill_holds see to it).
-        pos = self._hold_pos[ix]
-        E = self._hold_E[ix, pos]
-        pos += 1
-        self._hold_pos[ix] = pos
-        used_up = pos >= self._hold_n[ix]
-        if _any(used_up):  # the pre-drawn block is used up: the next few by scalar calls
-            self._refill_holds(ix[used_up])
-        mode_b = 1 - mode_a
-        return mode_b, t_jump + self._hold_means[ix, mode_b] * E
-
-    def _finish_jumps(self, ix: IntArray, mode_a: IntArray, t0: FloatArray, t_jump: FloatArray,
-                      t_end: FloatArray, R: FloatArray, jumps: IntArray) -> None:
-        """Copies ``ix`` took their first jump (at ``t_jump``, from ``mode_a``): split the rest of the
-        interval at each further jump, batched, and write their columns of ``R``."""
-        ns = self._ns
-        chains = [] if self._vector_jumps else [self._chains[i] for i in ix.tolist()]
-        s = self._propagate(self._S_in[:, ix].T, mode_a, t_jump - t0)
-        t_cur = t_jump
-        mode = self._mode[ix]
-        next_time = self._next_time[ix]
-        n_jumps = np.ones(ix.size, dtype=np.int64)
-        sub = np.flatnonzero(next_time <= t_end)
-        while sub.size:
-            s[sub] = self._propagate(s[sub], mode[sub], next_time[sub] - t_cur[sub])
-            t_cur[sub] = next_time[sub]
-            if self._vector_jumps:
-                mode[sub], next_time[sub] = self._jump_rows(ix[sub], mode[sub], next_time[sub])
-            else:
-                todo = [chains[j] for j in sub.tolist()]
-                mode[sub] = [chain.jump()[1] for chain in todo]
-                next_time[sub] = [chain.next_time for chain in todo]
-            n_jumps[sub] += 1
-            sub = sub[next_time[sub] <= t_end[sub]]
-        s = self._propagate(s, mode, t_end - t_cur)
-        self._set_modes(ix, mode)
-        self._next_time[ix] = next_time
-        jumps[ix] = n_jumps
-        R[:ns, ix] = s.T
-        R[ns:, ix] = np.matmul(self._out[mode], s[:, :, None])[:, :, 0].T
-
-    def _build_split_table(self) -> None:
-        """Tabulate ``G[mode, j, i] = F_mode(j h) S_mode^i / i!`` for the exact jump splits.
-
-        ``h = dt / n`` with ``n`` such that ``||S_mode h||_1 <= 1/32`` (within a memory cap), and
-        ``i = 0..m`` with ``m`` the Taylor terms that make ``expm(S r) = sum_i (S r)^i / i!`` exact to
-        unit roundoff for ``|r| <= h`` (:func:`_taylor_terms`). ``F_mode(j h)`` is SciPy's expm.
-        """
-        S, dt = self.sim.S, self.dt
-        n_modes, ns = S.shape[0], S.shape[1]
-        norm = float(self._Sc_norm.max())
-        cap = max(16, int(32e6 // (n_modes * 8 * ns * ns * 8)))  # ~32 MB at m = 7
-        self._grid_n = int(min(cap, max(16, math.ceil(32 * norm * dt))))
-        self._grid_h = dt / self._grid_n
-        nu = norm * self._grid_h
-        self._taylor_m = _taylor_terms(nu) if nu <= 1.0 else 0
-        m = self._taylor_m
-        G = np.zeros((n_modes, self._grid_n + 1, (m + 1) * ns, ns))
-        for mode in range(n_modes):
-            powers = [np.eye(ns)]
-            for i in range(1, m + 1):
-                powers.append(powers[-1] @ S[mode] / i)
-            for j in range(self._grid_n + 1):
-                F = expm(S[mode] * (j * self._grid_h))
-                for i in range(m + 1):
-                    G[mode, j, i * ns : (i + 1) * ns] = F @ powers[i]
-        self._G = G
-        self._powers_of_r = np.arange(m + 1)
-        self._build_jump_table()
-
-    def _build_jump_table(self) -> None:
-        """Tabulate ``H[a, b, j, i]``, the Taylor terms of ``F_b(-tau) F_a(tau)`` about ``tau = j h``.
-
-        ``F_b(-(jh + r)) F_a(jh + r) = e^(-S_b r) E_j e^(S_a r)`` with ``E_j = F_b(-jh) F_a(jh)``, so
-        the coefficient of ``r^i`` is ``sum_(k + l = i) (-S_b)^k / k! E_j S_a^l / l!``; ``i = 0..m``
-        with ``m`` the terms that reach unit roundoff for ``(||S_a|| + ||S_b||) h``. Only for plants
-        with ``||S_mode dt||_1 <= 1`` (then ``F_b(-tau)`` grows nothing by more than e, and the bracket
-        is as well conditioned as the split) and up to 4 modes; else ``H`` is None and every jump takes
-        the split of :meth:`_finish_jumps`.
-        """
-        S, dt, n = self.sim.S, self.dt, self._grid_n
-        n_modes, ns = S.shape[0], S.shape[1]
-        norm = float(self._Sc_norm.max())
-        self._H: FloatArray | None = None
-        if n_modes > 4 or norm * dt > 1.0:
-            return
-        h = self._grid_h
-        m = _taylor_terms(2.0 * norm * h)
-        self._H_powers = np.arange(m + 1)
-        H = np.zeros((n_modes, n_modes, n + 1, (m + 1) * ns, ns))
-        fact = [float(math.factorial(i)) for i in range(m + 1)]
-        pw = [[np.linalg.matrix_power(S[q], i) / fact[i] for i in range(m + 1)] for q in range(n_modes)]
-        for a in range(n_modes):
-            for b in range(n_modes):
-                if a == b:
-                    continue
-                neg = [(-1.0) ** k * pw[b][k] for k in range(m + 1)]
-                for j in range(n + 1):
-                    E = expm(-S[b] * (j * h)) @ expm(S[a] * (j * h))
-                    for i in range(m + 1):
-                        H[a, b, j, i * ns : (i + 1) * ns] = sum(
-                            neg[k] @ E @ pw[a][i - k] for k in range(i + 1))
-        self._H = H
-
-    def _jump_bracket(self, s: FloatArray, mode_a: IntArray, mode_b: IntArray, tau: FloatArray
-                      ) -> FloatArray:
-        """``F_b(-tau) F_a(tau) s`` per row of ``s`` (K, n_s), ``0 <= tau <= dt``, from the table."""
-        assert self._H is not None
-        # tau = j h + r exactly (divmod's remainder is exact); j <= grid_n since tau <= dt.
-        q, r = np.divmod(tau, self._grid_h)
-        j = q.astype(np.int64)
-        K, ns = s.shape
-        Y = np.matmul(self._H[mode_a, mode_b, j], s[:, :, None]).reshape(K, -1, ns)
-        w = r[:, None] ** self._H_powers
-        return np.asarray(np.matmul(w[:, None, :], Y)[:, 0], dtype=np.float64)
-
-    def _propagate(self, s: FloatArray, mode: IntArray, tau: FloatArray) -> FloatArray:
-        """Exact ``expm(S_mode tau) @ s`` per row of ``s`` (shape (K, n_s)), batched, ``0 <= tau <= dt``.
-
-        ``tau = j h + r`` with ``h`` the grid step and ``0 <= r < h``; then
-        ``expm(S tau) s = sum_i r^i G[mode, j, i] s`` with the tabulated ``G = F(j h) S^i / i!``: one
-        gathered matrix-vector product per row and a weighted sum, whatever the batch. ``tau = 0``
-        gives ``s`` exactly (``G[mode, 0, 0]`` is the identity and the other weights are 0).
-        """
-        if self._taylor_m == 0:  # a plant too fast for the grid: form the exponentials
-            A = self._Sc[mode] * tau[:, None, None]
-            return np.asarray(np.matmul(expm_stack(A), s[:, :, None])[:, :, 0], dtype=np.float64)
-        j = (tau * (1.0 / self._grid_h)).astype(np.int64)
-        np.minimum(j, self._grid_n, out=j)  # tau >= 0, so j >= 0
-        r = tau - j * self._grid_h
-        K, ns = s.shape
-        Y = np.matmul(self._G[mode, j], s[:, :, None]).reshape(K, -1, ns)
-        w = r[:, None] ** self._powers_of_r
-        return np.asarray(np.matmul(w[:, None, :], Y)[:, 0], dtype=np.float64)
-
     def _refill(self, ix: IntArray) -> None:
         """Fetch the next chunk of disturbance values of copies ``ix`` from their own streams."""
         k = self._k
@@ -861,38 +575,15 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         starts = draw_episode_starts(
             rngs, self.settings,
             generators=([self._chain_rngs[i] for i in ixl], [self._dist_rngs[i] for i in ixl]))
-        nominal = starts.rate_scale is None
-        mode0 = starts.mode0.tolist()
         n_d, dt = self._n_d, self.dt
         for j, i in enumerate(ixl):
             self._chain_rngs[i], self._dist_rngs[i] = starts.chain_rngs[j], starts.dist_rngs[j]
-        if self._vector_jumps and nominal:
-            self._start_chains_in_bulk(ix, starts.chain_rngs, starts.mode0)
-        else:
-            next_times = []
-            for j, i in enumerate(ixl):
-                if nominal:
-                    chain = self._chains[i]
-                    chain.restart(starts.chain_rngs[j], mode0[j])
-                else:
-                    chain = ModeChain(starts.generator_matrix(j, plant), starts.chain_rngs[j], mode0[j])
-                    self._chains[i] = chain
-                    if self._vector_jumps:
-                        self._hold_means[i] = chain.mean_holding_times
-                next_times.append(chain.next_time)
-            self._next_time[ix] = next_times
-            if self._vector_jumps:  # the next holding times, after the chain's first, in bulk
-                self._hold_E[ix], self._hold_n[ix] = two_mode_holding_blocks(starts.chain_rngs,
-                                                                             _HOLD_BLOCK)
-                self._hold_pos[ix] = 0
-                none = ix[self._hold_n[ix] == 0]  # (the first draw left NumPy's fast path)
-                if none.size:  # every copy holds a draw before its next jump
-                    self._refill_holds(none)
+        self._modes.restart(ix, starts, plant)
         # The episodes' disturbances and their first chunks (each stream is its disturbance's own).
         chunks = start_episodes([self._dists[i] for i in ixl], starts.dist_rngs, n_d, dt)
         if chunks is not None:  # (K, CHUNK, n_d) -> columns ix of the (n_d, CHUNK, N) buffer
             self._write_chunks(ix, chunks)
-        self._set_modes(ix, starts.mode0)
+        self._modes.set_modes(ix, starts.mode0)
         self._k[ix] = 0
         self._dstart[ix] = 0
         self._didx[ix] = ix

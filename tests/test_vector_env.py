@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from scipy.linalg import expm
 
 import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
-from mjs_env.vector import INFO_KEYS, MJSISMVectorEnv, expm_stack
+from mjs_env.linalg import expm_stack, jump_split
+from mjs_env.vector import INFO_KEYS, MJSISMVectorEnv
 
 # Kwargs that exercise every reset draw, many jumps (some intervals hold several: rates x 20..60),
 # divergence (a bound the open-loop plant crosses under random inputs) and a short horizon.
@@ -243,7 +244,7 @@ def test_jump_split_propagation_agrees_with_scipy() -> None:
     mode = rng.integers(0, 2, K)
     tau = rng.uniform(0.0, env.dt, K)
     tau[:3] = [0.0, env.dt, env.dt / 64]  # grid points and the no-op
-    got = env._propagate(s, mode, tau)
+    got = jump_split(env.sim.S, env.dt).propagate(s, mode, tau)
     for i in range(K):
         ref = expm(env.sim.S[mode[i]] * tau[i]) @ s[i]
         np.testing.assert_allclose(got[i], ref, rtol=1e-13, atol=1e-12 * np.abs(s[i]).max())
@@ -319,15 +320,16 @@ def test_bitwise_divergence_at_the_bound_is_decided_as_the_single_env_does(seed:
 def test_jump_bracket_then_the_step_map_is_the_exact_split() -> None:
     # F_b(dt) [F_b(-tau) F_a(tau) s] must be F_b(dt - tau) F_a(tau) s, the split the single env takes.
     env = MJSISMVectorEnv(num_envs=1)
-    assert env._H is not None  # the paper plant: ||S dt||_1 = 0.7 <= 1
+    split = jump_split(env.sim.S, env.dt)
+    assert split.H is not None  # the paper plant: ||S dt||_1 = 0.7 <= 1
     rng = np.random.default_rng(1)
     K, dt, S = 60, env.dt, env.sim.S
     s = rng.normal(size=(K, env.sim.n_s)) * 30
     a = rng.integers(0, 2, K)
     b = 1 - a
     tau = rng.uniform(0.0, dt, K)
-    tau[:3] = [0.0, dt, env._grid_h * 5]  # the ends and a grid point
-    w = env._jump_bracket(s, a, b, tau)
+    tau[:3] = [0.0, dt, split.grid_h * 5]  # the ends and a grid point
+    w = split.bracket(s, a, b, tau)
     for i in range(K):
         got = env.sim.F[b[i]] @ w[i]
         ref = expm(S[b[i]] * (dt - tau[i])) @ (expm(S[a[i]] * tau[i]) @ s[i])
@@ -337,7 +339,7 @@ def test_jump_bracket_then_the_step_map_is_the_exact_split() -> None:
 @pytest.mark.parametrize("bitwise", [True, False])
 def test_a_plant_too_fast_for_the_bracket_table_still_matches_sync_vector_env(bitwise: bool) -> None:
     kw: dict[str, Any] = dict(dt=0.05, rate_scale_range=(5.0, 20.0), disturbance="sinusoid")
-    assert MJSISMVectorEnv(num_envs=1, **kw)._H is None  # ||S dt||_1 = 3.5 > 1: the general split
+    assert MJSISMVectorEnv(num_envs=1, **kw)._split.H is None  # ||S dt||_1 = 3.5 > 1: the general split
     jumps, multi, ended = _run_pair(kw, bitwise=bitwise, mode=AutoresetMode.NEXT_STEP)
     assert jumps > 50 and multi > 0 and ended >= N
 

@@ -147,12 +147,12 @@ def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False)
     return timer.cpu / steps
 
 
-# The step's parts (methods of MJSISMVectorEnv), timed by profile_sections; nested ones
-# (_first_jumps_compiled, _jump_rows and _jump_bracket inside _first_jumps, _write_chunks inside
-# _reset_rows) count in both. With the compiled kernels (mjs_env._kernels) the staging of u and d,
-# the cost and the observations run inside step itself.
-_SECTIONS = ("_check_actions", "_first_jumps", "_first_jumps_compiled", "_jump_rows", "_jump_bracket",
-             "_finish_jumps", "_product", "_reset_rows", "_write_chunks", "_build")
+# The step's parts (methods of MJSISMVectorEnv), timed by profile_sections; nested ones (_product
+# inside _advance, which also takes the jumps; _write_chunks inside _reset_rows) count in both. The
+# compiled kernels (mjs_env._kernels) stage u and d in _stage_compiled and form the cost and the
+# observations in _score_compiled; without them _stage_numpy and _score_numpy run.
+_SECTIONS = ("_check_actions", "_stage_compiled", "_stage_numpy", "_advance", "_product",
+             "_score_compiled", "_score_numpy", "_diverged", "_reset_rows", "_write_chunks", "_build")
 
 
 def profile_sections(n: int = RATIO_N, steps: int = int(1.2 * MAX_EPISODE_STEPS), seed: int = 0
