@@ -1,11 +1,11 @@
 """The ISM scheme's design: observer (8) and nominal controller (30) together, as named designs.
 
-:func:`synthesize` solves both LMIs of :mod:`baselines.lmi` for a named design of :data:`DESIGNS`, certifies
-the result (continuous and sampled mean-square tests), falls back to the earlier design with a
-:class:`SynthesisFallbackWarning` when no scale of the design's cost weights is certified, and, where the
-unbounded design asks for more than the actuator at the start, bounds the nominal input
-(:mod:`baselines.lmi_actuator`, docs/synthesis.md 3.2). It lives apart from the LMI plumbing so that the
-actuator bound can build on :mod:`baselines.lmi` without an import cycle.
+:func:`synthesize` solves both LMIs of the :mod:`baselines.lmi` package for a named design of
+:data:`DESIGNS`, certifies the result (continuous and sampled mean-square tests), falls back to the
+earlier design with a :class:`SynthesisFallbackWarning` when no scale of the design's cost weights is
+certified, and, where the unbounded design asks for more than the actuator at the start, bounds the
+nominal input (:mod:`baselines.lmi_actuator`, docs/synthesis.md 3.2). It lives apart from the LMI plumbing
+so that the actuator bound can build on the :mod:`baselines.lmi` modules without an import cycle.
 """
 
 from __future__ import annotations
@@ -19,14 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.errors import SynthesisError
-from baselines.lmi import (
-    _MISSING,
-    COUPLED_DECAY_DEFAULT,
-    GuaranteedCost,
-    LMIResult,
-    synthesize_controller,
-    synthesize_observer,
-)
+from baselines.lmi.controller import COUPLED_DECAY_DEFAULT, synthesize_controller
+from baselines.lmi.cost import GuaranteedCost
+from baselines.lmi.observer import synthesize_observer
+from baselines.lmi.solve import MISSING, LMIResult
 from baselines.stability import (
     StabilityResult,
     closed_loop_continuous,
@@ -208,7 +204,7 @@ def synthesize(
             preset.pop("decay", None)  # the printed form's own default decay
     kwargs = {**preset, **controller_kwargs}
     same = (observer_decay is None or observer_decay == DESIGNS[design]["observer_decay"]) and all(
-        k in ("solver", "margin") or DESIGNS[design].get(k, _MISSING) == v
+        k in ("solver", "margin") or DESIGNS[design].get(k, MISSING) == v
         for k, v in controller_kwargs.items())
     name = design if same else "custom"
     t0 = time.perf_counter()

@@ -52,7 +52,8 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from baselines.errors import SynthesisError
-from baselines.lmi import _LMI, LMIResult, _sym_bmat, synthesize_controller
+from baselines.lmi.controller import synthesize_controller
+from baselines.lmi.solve import LMI, LMIResult, sym_bmat
 from mjs_env._checks import positive
 from mjs_env.plant import MJSPlant
 
@@ -184,13 +185,13 @@ def steady_offset(plant: MJSPlant) -> tuple[FloatArray, float]:
 
 
 def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float,
-                  x0: FloatArray | None = None) -> list[_LMI]:
-    """The two LMIs of the module docstring for every mode, as ``_LMI`` objects of :mod:`baselines.lmi`.
+                  x0: FloatArray | None = None) -> list[LMI]:
+    """The two LMIs of the module docstring for every mode, as ``LMI`` objects of :mod:`baselines.lmi.solve`.
 
     They read ``Q_i`` and ``T2_i`` from the value map (the variables of
-    :func:`baselines.lmi.synthesize_controller`) and are re-checked in numpy with the others. ``x0``:
-    the point the ellipsoid must contain (default ``x_bar(0)``; with the reference feedforward, the
-    deviation of :func:`steady_offset`).
+    :func:`baselines.lmi.controller.synthesize_controller`) and are re-checked in numpy with the others.
+    ``x0``: the point the ellipsoid must contain (default ``x_bar(0)``; with the reference feedforward,
+    the deviation of :func:`steady_offset`).
     """
     u1_max = positive("u1_max", u1_max)
     gamma = positive("gamma", gamma)
@@ -200,15 +201,15 @@ def actuator_lmis(plant: MJSPlant, u1_max: float, gamma: float,
 
     def bound(i: int) -> Callable[[dict[str, Any], Callable[..., Any]], Any]:
         # [[(u1_max^2 / gamma) I, T2_i], [T2_i^T, Q_i]] > 0  <=>  gamma K_i Q_i K_i^T < u1_max^2 I.
-        return lambda v, bmat: _sym_bmat([(u1_max**2 / gamma) * np.eye(p), v[f"T2_{i + 1}"]],
+        return lambda v, bmat: sym_bmat([(u1_max**2 / gamma) * np.eye(p), v[f"T2_{i + 1}"]],
                                          [v[f"Q_{i + 1}"]], bmat)
 
     def contains(v: dict[str, Any], bmat: Callable[..., Any]) -> Any:
         # [[gamma, x0^T], [x0, Q_m0]] > 0  <=>  x0^T Q_m0^-1 x0 < gamma.
-        return _sym_bmat([np.array([[gamma]]), x0.T], [v[f"Q_{m0 + 1}"]], bmat)
+        return sym_bmat([np.array([[gamma]]), x0.T], [v[f"Q_{m0 + 1}"]], bmat)
 
-    out = [_LMI(f"|K_{i + 1} x| <= u1_max on E_{i + 1}", +1, bound(i)) for i in range(N)]
-    out.append(_LMI(f"x_bar(0) in E_{m0 + 1}", +1, contains))
+    out = [LMI(f"|K_{i + 1} x| <= u1_max on E_{i + 1}", +1, bound(i)) for i in range(N)]
+    out.append(LMI(f"x_bar(0) in E_{m0 + 1}", +1, contains))
     return out
 
 
@@ -268,10 +269,11 @@ def bound_input(plant: MJSPlant, controller: LMIResult, u_max: float,
        final gains), so the ellipsoid must contain the deviation ``x_bar(0) - [x_ss,m0; 0]`` and the
        budget of ``K_i x`` is ``u1_max - max_i ||u_ss,i||`` (:func:`steady_offset`; docs/synthesis.md
        3.2 and note 25c). The given gains are kept if their certificate already meets that bound.
-    2. Otherwise :func:`baselines.lmi.synthesize_controller` is solved again with ``controller_kwargs``
-       plus :func:`actuator_lmis` for ``gamma = gamma_0 g``, ``g`` in :data:`GAMMA_GRID`; the certified
-       solution with the lowest cost bound (the first one for a feasibility design) is returned. With a
-       guaranteed cost, the weights are moved along :data:`WEIGHT_PATH` until a level is certified
+    2. Otherwise :func:`baselines.lmi.controller.synthesize_controller` is solved again with
+       ``controller_kwargs`` plus :func:`actuator_lmis` for ``gamma = gamma_0 g``, ``g`` in
+       :data:`GAMMA_GRID`; the certified solution with the lowest cost bound (the first one for a
+       feasibility design) is returned. With a guaranteed cost, the weights are moved along
+       :data:`WEIGHT_PATH` until a level is certified
        (the factors used are recorded as ``weights``; an :class:`ActuatorBoundWarning` says so when they
        are not the design's own).
     3. If still none is certified, the same search runs without the cost (a feasibility design,

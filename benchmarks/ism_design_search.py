@@ -20,7 +20,7 @@ import numpy as np
 from baselines.errors import SynthesisError
 from baselines.ism import ISMPolicy
 from baselines.ism_synthesis import synthesize
-from baselines.lmi import GuaranteedCost
+from baselines.lmi.cost import GuaranteedCost
 from benchmarks.compare import rollout_vector
 from benchmarks.metrics import episode_metrics
 from benchmarks.scenarios import SCENARIOS

@@ -10,7 +10,8 @@ from scipy.linalg import expm
 
 from baselines.errors import SynthesisError
 from baselines.ism_synthesis import synthesize
-from baselines.lmi import synthesize_controller, synthesize_observer
+from baselines.lmi.controller import synthesize_controller
+from baselines.lmi.observer import synthesize_observer
 from baselines.stability import closed_loop_continuous, ms_stability_continuous
 from mjs_env import MJSPlant, ModeChain, paper_plant
 
@@ -254,7 +255,7 @@ def test_printed_gains_satisfy_coupled_not_printed_lmi(plant: MJSPlant) -> None:
     # ERRATA 13 and the new note in docs/synthesis.md: with u1 = -K x_bar the printed gains admit a
     # certificate of the coupled LMI (30) (decay 0 and 0.05), but none of the printed uncoupled LMI, not
     # even without decay (mode 2 alone is unstable under them); with u1 = +K x_bar nothing certifies them.
-    from baselines.lmi import certify_gains
+    from baselines.lmi.controller import certify_gains
     from baselines.printed import PRINTED_K, PRINTED_SIGN
 
     for decay in (0.0, 0.05):
@@ -270,7 +271,7 @@ def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant
     """docs/synthesis.md 3.1: the ism design passes the numpy re-check, both mean-square tests, and its
     bound tr(G^T P G) is recomputed from the certificate (independent of the solver's tr Z)."""
     from baselines.ism_synthesis import DESIGNS
-    from baselines.lmi import cost_directions
+    from baselines.lmi.cost import cost_directions
 
     d = synthesize(plant, dt=0.01)
     assert d.design == "guaranteed-cost" and d.status == "ok" and d.recheck_ok
@@ -296,7 +297,7 @@ def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant
 def test_lambda_columns_bound_the_certified_cost(plant: MJSPlant) -> None:
     """Note 25 (docs/controller.md): the cost-augmented (30) is feasible at the design's weights and
     infeasible at 10x the same weights (the lambda terms grow like |P|^2, the cost terms like |P|)."""
-    from baselines.lmi import GuaranteedCost
+    from baselines.lmi.cost import GuaranteedCost
 
     ok = synthesize_controller(plant, decay=0.0, cost=GuaranteedCost(), margin=1e-3, fallback=False)
     assert ok.recheck_ok
@@ -337,7 +338,7 @@ def test_guaranteed_cost_design_on_other_plants(N: int, n: int, seed: int) -> No
     """The ism design on plants other than the paper's: where the design's weights are more than the
     lambda columns of (30) admit (note 25; the first two plants), synthesize() scales them down and
     says so in ``cost_scale``; the result is certified and mean-square stable either way."""
-    from baselines.lmi import GuaranteedCost
+    from baselines.lmi.cost import GuaranteedCost
 
     pl = _random_plant(N, n, seed)
     d = synthesize(pl, dt=0.01)

@@ -1,8 +1,8 @@
 """Synthesis time: the Section 6 problem, then a grid of modes x state size on random jump systems.
 
-Times are wall-clock seconds of :func:`baselines.lmi.synthesize_controller` (coupled LMI (30), Clarabel)
-and :func:`baselines.lmi.synthesize_observer` (LMI (8)), problem construction and the numpy re-check
-included, on random jump systems that are mean-square stabilizable by construction
+Times are wall-clock seconds of :func:`baselines.lmi.controller.synthesize_controller` (coupled LMI (30),
+Clarabel) and :func:`baselines.lmi.observer.synthesize_observer` (LMI (8)), problem construction and the
+numpy re-check included, on random jump systems that are mean-square stabilizable by construction
 (:func:`random_stabilizable_plant`). The Section 6 figure is the full
 :func:`baselines.ism_synthesis.synthesize` (observer + controller), median of several repeats, after
 one warm-up (imports).
@@ -31,7 +31,8 @@ import numpy as np  # noqa: E402
 
 from baselines.errors import SynthesisError  # noqa: E402
 from baselines.ism_synthesis import synthesize  # noqa: E402
-from baselines.lmi import synthesize_controller, synthesize_observer  # noqa: E402
+from baselines.lmi.controller import synthesize_controller  # noqa: E402
+from baselines.lmi.observer import synthesize_observer  # noqa: E402
 from mjs_env import MJSPlant, paper_plant  # noqa: E402
 
 __all__ = ["random_stabilizable_plant", "time_grid", "time_paper"]
