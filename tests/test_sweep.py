@@ -25,14 +25,9 @@ from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
 from benchmarks.sweep.config import load_config, parse_config
 from benchmarks.sweep.grid import expand
-from benchmarks.sweep.report import (
-    TIME_TO_QUALITY_FACTOR,
-    collect,
-    headline_text,
-    time_to_quality,
-    write_report,
-)
+from benchmarks.sweep.report import collect, headline_text, write_report
 from benchmarks.sweep.store import SweepLockedError, SweepStore
+from benchmarks.sweep.summary import TIME_TO_QUALITY_FACTOR, time_to_quality
 
 ROOT = Path(__file__).resolve().parent.parent
 

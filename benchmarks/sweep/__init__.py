@@ -2,7 +2,8 @@
 
 Modules, in the order data flows through them:
 
-* :mod:`~benchmarks.sweep.config`: the YAML schema and its validation (:func:`load_config`);
+* :mod:`~benchmarks.sweep.config`: the YAML schema and its validation (:func:`load_config`), with
+  the field readers of :mod:`~benchmarks.sweep.fields`;
 * :mod:`~benchmarks.sweep.grid`: the config expanded into tasks with stable keys (:func:`expand`);
 * :mod:`~benchmarks.sweep.run`: the driver (:func:`run_sweep`): schedules tasks on a backend and
   stores each outcome;
@@ -10,7 +11,9 @@ Modules, in the order data flows through them:
 * :mod:`~benchmarks.sweep.tasks` and :mod:`~benchmarks.sweep.training`: what a worker runs
   (evaluation through ``benchmarks.compare``, training through ``agents``);
 * :mod:`~benchmarks.sweep.store`: the SQLite database (one writer, resumable);
-* :mod:`~benchmarks.sweep.report`: tables, aggregate scores (:mod:`benchmarks.aggregate`), figures;
+* :mod:`~benchmarks.sweep.summary`: the report's numbers as one record (tables, aggregate scores
+  with :mod:`benchmarks.aggregate`, curves); :mod:`~benchmarks.sweep.render` its text and figures;
+  :mod:`~benchmarks.sweep.report` writes them;
 * :mod:`~benchmarks.sweep.cli`: ``add_arguments`` and ``run`` for ``mjs_ism.cli``.
 """
 

@@ -53,7 +53,18 @@ from typing import Any
 
 import yaml
 
-from mjs_env._checks import as_bool, as_float, as_int, check_keys
+from benchmarks.sweep.fields import (
+    LABEL_CHARS,
+    check_fields,
+    read_float,
+    read_int,
+    read_label,
+    read_mapping,
+    read_seeds,
+    read_str,
+    read_str_list,
+)
+from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 
@@ -71,7 +82,6 @@ STARTS = ("scratch", "bc", "dagger")
 # Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
 RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
-_LABEL_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.+-")
 
 
 # ------------------------------------------------------------------------------------ dataclasses
@@ -228,83 +238,10 @@ class SweepConfig:
         return dict(self.scenario_files).get(name)
 
 
-# ------------------------------------------------------------------------------------ validation
-def _mapping(value: Any, path: str) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise TypeError(f"{path or 'config'}: expected a mapping, got {type(value).__name__} {value!r}")
-    return dict(value)
-
-
-def _check_keys(data: Mapping[str, Any], allowed: set[str], path: str) -> None:
-    check_keys(path or "config", data, allowed)
-
-
-def _int(value: Any, path: str, low: int | None = 0, allow_none: bool = False) -> Any:
-    """``value`` as an int >= ``low`` (``3.0``, bools and strings refused, as ``agents.train`` does)."""
-    if value is None and allow_none:
-        return None
-    as_int(path, value)  # the type first: "expected an int, got 'a'"
-    return as_int(path, value, low)
-
-
-def _float(
-    value: Any, path: str, low: float = 0.0, high: float | None = None, open_low: bool = False
-) -> float:
-    """``value`` as a finite float >= ``low`` (> with ``open_low``) and < ``high``."""
-    v = as_float(path, value, low=low, strict_low=open_low)
-    if high is not None and v >= high:
-        sign = ">" if open_low else ">="
-        raise ValueError(f"{path}: expected a finite float {sign} {low:g} and < {high:g}, got {value!r}")
-    return v
-
-
-def _str(value: Any, path: str) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise TypeError(f"{path}: expected a non-empty string, got {value!r}")
-    return value.strip()
-
-
-def _label(value: Any, path: str) -> str:
-    text = _str(value, path)
-    if not set(text) <= _LABEL_CHARS:
-        raise ValueError(f"{path}: expected letters, digits and '_.+-' only, got {text!r}")
-    return text
-
-
-def _str_list(value: Any, path: str) -> list[str]:
-    if isinstance(value, str) or not isinstance(value, (list, tuple)):
-        raise TypeError(f"{path}: expected a list of strings, got {value!r}")
-    out = [_str(v, f"{path}[{i}]") for i, v in enumerate(value)]
-    dup = sorted({v for v in out if out.count(v) > 1})
-    if dup:
-        raise ValueError(f"{path}: duplicate entries {dup}")
-    return out
-
-
-def _seeds(value: Any, path: str) -> list[int]:
-    if isinstance(value, Mapping):
-        data = dict(value)
-        _check_keys(data, {"first", "count"}, path)
-        first = _int(data.get("first", TEST_SEED0), f"{path}.first", 0)
-        count = _int(data.get("count"), f"{path}.count", 1)
-        return list(range(first, first + count))
-    if isinstance(value, (list, tuple)):
-        seeds = [_int(v, f"{path}[{i}]", 0) for i, v in enumerate(value)]
-        if not seeds:
-            raise ValueError(f"{path}: expected at least one seed")
-        dup = sorted({s for s in seeds if seeds.count(s) > 1})
-        if dup:
-            raise ValueError(f"{path}: duplicate seeds {dup}")
-        return seeds
-    raise TypeError(f"{path}: expected a list of ints or {{first: int, count: int}}, got {value!r}")
-
-
 def baseline_label(spec: str) -> str:
     """The label of a baseline spec: ``LABEL=SPEC`` gives LABEL, otherwise the spec itself."""
     head, sep, _ = spec.partition("=")
-    return head if sep and set(head) <= _LABEL_CHARS else spec
+    return head if sep and set(head) <= LABEL_CHARS else spec
 
 
 def _known_algos() -> tuple[str, ...]:
@@ -360,7 +297,7 @@ def _hyperparams_path(value: Any, path: str, base: Path | None) -> str | None:
     """An agent's ``hyperparams`` file, relative to the config's folder, as an absolute path."""
     if value is None:
         return None
-    p = Path(_str(value, path))
+    p = Path(read_str(value, path))
     if not p.is_absolute():
         p = (base or Path.cwd()) / p
     if not p.is_file():
@@ -421,36 +358,36 @@ def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
 
 
 def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None = None) -> AgentRun:
-    d = _mapping(data, path)
-    _check_keys(d, _AGENT_KEYS, path)
-    algo = _str(d.get("algo"), f"{path}.algo").lower()
+    d = read_mapping(data, path)
+    check_fields(d, _AGENT_KEYS, path)
+    algo = read_str(d.get("algo"), f"{path}.algo").lower()
     if algo not in algos:
         raise ValueError(f"{path}.algo: unknown algorithm {algo!r}; expected one of {list(algos)}")
-    start = _str(d.get("start", "scratch"), f"{path}.start")
+    start = read_str(d.get("start", "scratch"), f"{path}.start")
     if start not in STARTS:
         raise ValueError(f"{path}.start: expected one of {list(STARTS)}, got {start!r}")
     if "timesteps" not in d:
         raise ValueError(f"{path}.timesteps: missing (env steps of RL training, an int >= 0)")
-    timesteps = _int(d["timesteps"], f"{path}.timesteps", 0)
+    timesteps = read_int(d["timesteps"], f"{path}.timesteps", 0)
     default_label = f"{'bc+' if start == 'bc' and timesteps else ''}{algo}"
-    label = _label(d.get("label", default_label), f"{path}.label")
+    label = read_label(d.get("label", default_label), f"{path}.label")
     log_std = d.get("bc_log_std")
     run = AgentRun(
         label, algo, start, timesteps,
-        params=_mapping(d.get("params"), f"{path}.params"),
-        n_envs=_int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True),
-        eval_freq=_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
-        expert=None if d.get("expert") is None else _str(d["expert"], f"{path}.expert"),
+        params=read_mapping(d.get("params"), f"{path}.params"),
+        n_envs=read_int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True),
+        eval_freq=read_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
+        expert=None if d.get("expert") is None else read_str(d["expert"], f"{path}.expert"),
         hyperparams=_hyperparams_path(d.get("hyperparams"), f"{path}.hyperparams", base),
         randomize=as_bool(f"{path}.randomize", d.get("randomize", False)),
         observe_mode=as_bool(f"{path}.observe_mode", d.get("observe_mode", True)),
         frame_stack=_frame_stack(d.get("frame_stack", 1), f"{path}.frame_stack"),
-        residual=None if d.get("residual") is None else _str(d["residual"], f"{path}.residual"),
-        bc_episodes=_int(d.get("bc_episodes"), f"{path}.bc_episodes", 1, allow_none=True),
-        bc_epochs=_int(d.get("bc_epochs"), f"{path}.bc_epochs", 1, allow_none=True),
-        bc_value_warmup=_int(d.get("bc_value_warmup", 0), f"{path}.bc_value_warmup", 0),
+        residual=None if d.get("residual") is None else read_str(d["residual"], f"{path}.residual"),
+        bc_episodes=read_int(d.get("bc_episodes"), f"{path}.bc_episodes", 1, allow_none=True),
+        bc_epochs=read_int(d.get("bc_epochs"), f"{path}.bc_epochs", 1, allow_none=True),
+        bc_value_warmup=read_int(d.get("bc_value_warmup", 0), f"{path}.bc_value_warmup", 0),
         bc_log_std=None if log_std is None else as_float(f"{path}.bc_log_std", log_std),
-        dagger_iterations=_int(d.get("dagger_iterations", 6), f"{path}.dagger_iterations", 0),
+        dagger_iterations=read_int(d.get("dagger_iterations", 6), f"{path}.dagger_iterations", 0),
         freeze_obs_stats=as_bool(f"{path}.freeze_obs_stats", d.get("freeze_obs_stats", False)),
     )
     _check_start(run, d, path)
@@ -461,7 +398,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
 def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> list[tuple[str, str, Any]]:
     """``(name, absolute path, Scenario)`` of every ``evaluate.scenario_files`` entry."""
     where = "evaluate.scenario_files"
-    paths = _str_list(value, where)
+    paths = read_str_list(value, where)
     if not paths:
         return []
     resolved: list[Path] = []
@@ -488,7 +425,7 @@ def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> lis
         except (ValueError, TypeError) as exc:
             kind = TypeError if isinstance(exc, TypeError) else ValueError
             raise kind(f"{where}[{i}] ({p}): {exc}") from exc
-        name = _label(scenario.name, f"{where}[{i}]: scenario name")
+        name = read_label(scenario.name, f"{where}[{i}]: scenario name")
         if name == VALIDATION or name in taken:
             raise ValueError(
                 f"{where}[{i}]: scenario name {name!r} ({p}) is already taken (by a named scenario, "
@@ -528,13 +465,13 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     from benchmarks.policies import parse_policy_spec
     from benchmarks.scenarios import SCENARIOS
 
-    top = _mapping(data, "")
-    _check_keys(top, {"name", "output", "train", "evaluate", "report"}, "")
-    name = _label(top.get("name", "sweep"), "name")
-    output = Path(_str(top.get("output", f"runs/sweep-{name}"), "output"))
+    top = read_mapping(data, "")
+    check_fields(top, {"name", "output", "train", "evaluate", "report"}, "")
+    name = read_label(top.get("name", "sweep"), "name")
+    output = Path(read_str(top.get("output", f"runs/sweep-{name}"), "output"))
 
-    tr = _mapping(top.get("train"), "train")
-    _check_keys(
+    tr = read_mapping(top.get("train"), "train")
+    check_fields(
         tr,
         {
             "scenario",
@@ -549,7 +486,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         },
         "train",
     )
-    train_scenario = _str(tr.get("scenario", "default"), "train.scenario")
+    train_scenario = read_str(tr.get("scenario", "default"), "train.scenario")
     if train_scenario not in SCENARIOS:
         raise ValueError(
             f"train.scenario: unknown scenario {train_scenario!r}; expected one of {sorted(SCENARIOS)}"
@@ -563,26 +500,26 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         raise TypeError(f"train.agents: expected a list of mappings, got {agents_raw!r}")
     algos = _known_algos()
     agents = [_parse_agent(a, f"train.agents[{i}]", algos, base) for i, a in enumerate(agents_raw)]
-    train_seeds = _seeds(tr.get("seeds", [0]), "train.seeds")
+    train_seeds = read_seeds(tr.get("seeds", [0]), "train.seeds")
     if max(train_seeds) >= TRAIN_SEEDS.stop:
         raise ValueError(
             f"train.seeds: expected seeds below {TRAIN_SEEDS.stop} (the evaluation seeds start there), "
             f"got {max(train_seeds)}"
         )
-    train_max = _int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
-    eval_freq = _int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
-    eval_episodes = _int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
-    expert = _str(tr.get("expert", "ism"), "train.expert")
-    bc_episodes = _int(tr.get("bc_episodes", 16), "train.bc_episodes", 1)
-    bc_epochs = _int(tr.get("bc_epochs", 30), "train.bc_epochs", 1)
+    train_max = read_int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
+    eval_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
+    eval_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
+    expert = read_str(tr.get("expert", "ism"), "train.expert")
+    bc_episodes = read_int(tr.get("bc_episodes", 16), "train.bc_episodes", 1)
+    bc_epochs = read_int(tr.get("bc_epochs", 30), "train.bc_epochs", 1)
 
-    ev = _mapping(top.get("evaluate"), "evaluate")
-    _check_keys(
+    ev = read_mapping(top.get("evaluate"), "evaluate")
+    check_fields(
         ev,
         {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient", "scenario_files"},
         "evaluate",
     )
-    baselines = _str_list(ev.get("baselines", []), "evaluate.baselines")
+    baselines = read_str_list(ev.get("baselines", []), "evaluate.baselines")
     needs_expert = any(a.start in ("bc", "dagger") and a.expert is None for a in agents)
     checks = [(f"evaluate.baselines[{i}]", b) for i, b in enumerate(baselines)]
     checks += [("train.expert", expert)] if needs_expert else []
@@ -595,7 +532,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         except (ValueError, TypeError, FileNotFoundError) as exc:
             raise ValueError(f"{where}: unknown policy {spec!r}: {exc}") from exc
     files_given = bool(ev.get("scenario_files"))
-    scenarios = _str_list(ev.get("scenarios", [] if files_given else ["default"]), "evaluate.scenarios")
+    scenarios = read_str_list(ev.get("scenarios", [] if files_given else ["default"]), "evaluate.scenarios")
     for i, sc in enumerate(scenarios):
         if sc not in SCENARIOS:
             raise ValueError(
@@ -604,7 +541,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     files = _load_scenario_files(ev.get("scenario_files", []), base, [*SCENARIOS])
     if not scenarios and not files:
         raise ValueError("evaluate.scenarios: expected at least one scenario")
-    eval_seeds = _seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
+    eval_seeds = read_seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
     if min(eval_seeds) < TEST_SEED0:
         raise ValueError(
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
@@ -616,9 +553,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             f"evaluate.seeds: expected test seeds below {TEST_SEEDS.stop} (the validation seeds start "
             f"there), got {max(eval_seeds)}"
         )
-    eval_max = _int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
-    batch_size = _int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
-    transient = _float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
+    eval_max = read_int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
+    batch_size = read_int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
+    transient = read_float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
     # The metrics after the transient need steps after it: an episode no longer than the transient
     # would give nan for every one of them, in every scenario where it happens.
     env_of = [(sc, SCENARIOS[sc].env_kwargs) for sc in scenarios]
@@ -642,10 +579,10 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     if not labels:
         raise ValueError("nothing to evaluate: train.agents and evaluate.baselines are both empty")
 
-    rp = _mapping(top.get("report"), "report")
-    _check_keys(rp, {"references", "n_boot", "level", "seed"}, "report")
+    rp = read_mapping(top.get("report"), "report")
+    check_fields(rp, {"references", "n_boot", "level", "seed"}, "report")
     base_labels = [baseline_label(b) for b in baselines]
-    references = _str_list(
+    references = read_str_list(
         rp.get("references", [b for b in ("ism", "jump-lq") if b in base_labels]), "report.references"
     )
     for i, ref in enumerate(references):
@@ -654,9 +591,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
                 f"report.references[{i}]: {ref!r} is not an evaluated baseline; expected one of "
                 f"{base_labels} (ratios are taken against a model-based policy)"
             )
-    n_boot = _int(rp.get("n_boot", 2000), "report.n_boot", 1)
-    level = _float(rp.get("level", 0.95), "report.level", 0.0, 1.0, open_low=True)
-    report_seed = _int(rp.get("seed", 0), "report.seed", 0)
+    n_boot = read_int(rp.get("n_boot", 2000), "report.n_boot", 1)
+    level = read_float(rp.get("level", 0.95), "report.level", 0.0, 1.0, open_low=True)
+    report_seed = read_int(rp.get("seed", 0), "report.seed", 0)
 
     return SweepConfig(
         name,
