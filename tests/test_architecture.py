@@ -139,3 +139,29 @@ def test_the_walk_finds_a_planted_cycle(tmp_path):
             test_no_import_cycle()
     finally:
         GRAPH = saved
+
+
+MAX_MODULE_LINES = 700
+
+
+def test_no_module_is_over_the_size_budget():
+    """Every module of the project packages fits in ``MAX_MODULE_LINES`` lines (the file's lines)."""
+    over = {str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path): n
+            for path in MODULES.values() if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert over == {}, "modules over {} lines (split them): {}".format(
+        MAX_MODULE_LINES, ", ".join(f"{name} has {n}" for name, n in sorted(over.items())))
+
+
+def test_the_size_budget_fails_on_a_long_module(tmp_path):
+    """Anti-test: a module one line over the budget is reported by name and count."""
+    global MODULES
+    saved = MODULES
+    long = tmp_path / "mjs_env" / "long.py"
+    long.parent.mkdir()
+    long.write_text("x = 1\n" * (MAX_MODULE_LINES + 1))
+    try:
+        MODULES = {**saved, "mjs_env.long": long}
+        with pytest.raises(AssertionError, match=r"long\.py has 701"):
+            test_no_module_is_over_the_size_budget()
+    finally:
+        MODULES = saved
