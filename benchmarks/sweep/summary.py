@@ -67,7 +67,7 @@ HEADLINE = (
 )
 RunKey = tuple[str, int | None, str]  # (policy, train_seed, scenario)
 # Time to quality: a run has reached quality once its validation cost is <= FACTOR x the reference's
-# (issue 13: "within 2x of jump-lq"); jump-lq is the strongest causal model-based policy.
+# ("within 2x of jump-lq"); jump-lq is the strongest causal model-based policy.
 TIME_TO_QUALITY_REFERENCE = "jump-lq"
 TIME_TO_QUALITY_FACTOR = 2.0
 NEVER = "never"
