@@ -17,6 +17,12 @@ folder, not the hyperparameters). The keys rl-zoo3 itself consumes (``n_timestep
 ``n_envs``, ``normalize``, ``noise_type``, ``noise_std``) are split off here; everything else is passed to the
 SB3 algorithm's constructor. ``policy_kwargs`` is a Python expression string, as in rl-zoo3,
 evaluated with only ``dict``, ``nn`` (``torch.nn``) and ``th`` (``torch``) in scope.
+
+One key is ours, not rl-zoo3's: ``vec_env`` (``dummy``, ``subproc`` or ``batched``) names the training
+VecEnv a recipe is meant for (``agents/hyperparams/ppo-fast.yml`` says ``batched``: its 64 envs are
+stepped in one batched call, :mod:`agents.vec_env`). ``agents.train`` uses it unless its own
+``vec_env`` is given; rl-zoo3 would pass it to the algorithm's constructor, which refuses it, so a file
+with this key is for ``mjs-ism train`` only.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from agents.envs import VEC_ENVS
 
 __all__ = [
     "ALGOS",
@@ -44,7 +52,7 @@ DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 # Keys that rl-zoo3 consumes itself; every other key goes to the algorithm's constructor.
 _ZOO_KEYS = {"n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std",
-             "normalize_kwargs"}
+             "normalize_kwargs", "vec_env"}
 # rl-zoo3 keys we do not implement: refuse them rather than ignore them silently.
 _UNSUPPORTED = {"env_wrapper", "frame_stack", "callback", "vec_env_wrapper"}
 
@@ -70,6 +78,9 @@ class HyperParams:
         ``lin_*`` learning rates turned into schedules, action noise built for SAC/TD3).
     raw : dict
         The YAML entry as read, for the run record.
+    vec_env : str or None
+        The training VecEnv the file asks for (``vec_env`` key: dummy, subproc or batched); None when
+        it names none (``agents.train`` then uses ``dummy``).
     """
 
     algo: str
@@ -79,6 +90,7 @@ class HyperParams:
     normalize: dict[str, Any] | None
     algo_kwargs: dict[str, Any]
     raw: dict[str, Any] = field(default_factory=dict)
+    vec_env: str | None = None
 
 
 def linear_schedule(initial: float) -> Any:
@@ -205,8 +217,11 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
     noise_type = raw.get("noise_type")
     if noise_type is not None:
         kwargs["action_noise"] = (noise_type, float(raw.get("noise_std", 0.1)))
+    vec_env = raw.get("vec_env")
+    if vec_env is not None and vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env: expected one of {VEC_ENVS} in {path}, got {vec_env!r}")
     return HyperParams(algo, n_timesteps, str(raw.get("policy", "MlpPolicy")), n_envs, normalize,
-                       kwargs, raw)
+                       kwargs, raw, vec_env)
 
 
 def make_action_noise(spec: tuple[str, float] | None, n_actions: int) -> Any:

@@ -122,8 +122,9 @@ class TrainConfig:
     """test episodes on seeds 1_000_000.. after training (0: none)"""
     checkpoint_freq: int = 50_000
     """env steps between checkpoints"""
-    vec_env: str = "dummy"
-    """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv)"""
+    vec_env: str | None = None
+    """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv); None:
+    the hyperparameter file's ``vec_env`` (``ppo-fast.yml``: batched), else dummy"""
     frame_stack: int = 1
     """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
     progress_bar: bool = True
@@ -177,7 +178,8 @@ class TrainConfig:
         keep = isinstance(self.bc_log_std, float) and math.isnan(self.bc_log_std)  # NaN: keep the YAML's
         if self.bc_log_std is not None and not keep:
             self.bc_log_std = as_float("bc_log_std", self.bc_log_std)
-        one_of("vec_env", self.vec_env, VEC_ENVS)
+        if self.vec_env is not None:
+            one_of("vec_env", self.vec_env, VEC_ENVS)
         self.frame_stack = check_frame_stack(self.frame_stack)
         if self.command is not None and not isinstance(self.command, str):
             raise TypeError(f"command: expected a str or None, got {self.command!r}")
@@ -282,6 +284,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
 
 
+def _vec_env_arg(value: str | None) -> str | None:
+    """``--vec-env`` for TrainConfig: its default ``dummy`` defers to the hyperparameter file's ``vec_env``.
+
+    (``--params vec_env=dummy`` forces DummyVecEnv on a file that asks for another; once the option's
+    default is None, an explicit ``--vec-env dummy`` can say it too.)
+    """
+    return None if value in (None, "dummy") else value
+
+
 def _log_std_arg(text: str) -> float | None:
     if text == "auto":
         return None
@@ -309,6 +320,7 @@ class _Plan:
     record: dict[str, Any] | None  # the record of the run being resumed
     frame_stack: int = 1
     residual: str | None = None  # the residual's expert (baseline name), None for a plain agent
+    vec_env: str = "dummy"  # the config's, else the hyperparameter file's, else dummy
     stopped_by: str | None = None  # "SIGINT" or "SIGTERM" once training was interrupted
 
 
@@ -331,8 +343,13 @@ def _resolve(config: TrainConfig) -> _Plan:
     n_envs = hp.n_envs if config.n_envs is None else as_int("n_envs", config.n_envs, 1)
     total = hp.n_timesteps if config.timesteps is None else config.timesteps
     check_seed_block(config.seed, n_envs, "training", "seed")
+    vec_env = config.vec_env or hp.vec_env or "dummy"
+    if config.residual is not None and vec_env == "batched":  # the file's choice (the config's: checked)
+        raise ValueError(f"residual: needs one gym env per copy; the hyperparameter file "
+                         f"{config.hyperparams} asks for vec_env 'batched': pass vec_env 'dummy' or "
+                         "'subproc'")
     return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
-                 config.frame_stack, config.residual)
+                 config.frame_stack, config.residual, vec_env)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
@@ -342,7 +359,7 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
-            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": c.vec_env,
+            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
             "init_model": None if c.init_model is None else str(c.init_model),
             "config": config_record(c, plan.n_envs), "invocations": []}
@@ -399,7 +416,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     c, out = plan.config, plan.out
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
     if plan.record is None:
-        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, c.vec_env,
+        venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual)
         source, init, init_stats = _init_source(plan) if c.init_model is not None else (None, None, None)
         if init is not None:
@@ -431,7 +448,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     # Fresh episodes after a resume: offset the seeds by the steps already taken, inside the
     # training range (a block of n_envs seeds that cannot reach the test seeds).
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
-    venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, c.vec_env,
+    venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
                           residual=plan.residual)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
@@ -501,7 +518,7 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
     if c.eval_freq > 0:
         eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.eval_env_kwargs,
                                  plan.hp.normalize is not None,
-                                 c.vec_env, frame_stack=plan.frame_stack, residual=plan.residual)
+                                 plan.vec_env, frame_stack=plan.frame_stack, residual=plan.residual)
         callbacks.append(SeededEvalCallback(
             eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
             best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
@@ -656,7 +673,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         bc_value_warmup=args.bc_value_warmup, bc_log_std=_log_std_arg(args.bc_log_std),
         eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
         final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
-        vec_env=args.vec_env, frame_stack=args.frame_stack, progress_bar=not args.no_progress_bar,
+        vec_env=_vec_env_arg(args.vec_env), frame_stack=args.frame_stack,
+        progress_bar=not args.no_progress_bar,
         verbose=args.verbose, residual=args.residual, init_model=args.init_model,
         freeze_obs_stats=args.freeze_obs_stats,
         command=" ".join(getattr(args, "argv", None) or sys.argv),
