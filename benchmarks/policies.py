@@ -4,7 +4,10 @@ A policy spec is one of (optionally prefixed by ``LABEL=`` to name it in tables)
 
 * a built-in baseline name from :data:`baselines.registry.BASELINES` (``ism``, ``jump-lq``, ...);
 * a saved agent: a path to a model zip or run folder, or a shipped name such as ``ppo-pretrained``,
-  loaded by :func:`agents.load.load_policy` (the RL extra must be installed);
+  loaded by :func:`agents.load.load_policy` (the RL extra must be installed). A run folder of
+  ``mjs-ism train`` is scored by its ``best_model.zip`` (best on the periodic validation
+  evaluations) when it has one, else by its final ``model.zip``; name ``RUN/model.zip`` to score the
+  final model. :func:`scored_model_note` says which, and ``mjs-ism compare`` prints it;
 * ``module:callable`` (``pkg.mod:attr``, dotted attributes allowed) naming either a factory
   ``callable(config) -> policy`` that receives the env's nominal :class:`~mjs_env.EnvConfig`, or a
   ready policy object (anything with ``predict``), used as is;
@@ -42,6 +45,7 @@ __all__ = [
     "shipped_agents",
     "parse_policy_spec",
     "pretrained_available",
+    "scored_model_note",
 ]
 
 PRETRAINED_DEFAULT = "ppo-pretrained"
@@ -214,6 +218,32 @@ def parse_policy_spec(text: str) -> PolicySpec:
         f"unknown policy {text!r}: expected a baseline name (one of {sorted(baselines)}){hint}, a shipped "
         f"agent (one of {shipped}), a path to a saved agent, {HINDSIGHT!r}, or module:callable"
     )
+
+
+def scored_model_note(spec: PolicySpec) -> str | None:
+    """``"note: ..."`` naming the model file a run-folder agent is scored by; None for anything else.
+
+    A folder holding ``best_model.zip`` is scored by it (chosen on the validation seeds), not by the
+    final ``model.zip`` beside it: the two can differ a lot (the tuned PPO's seed 0: 1.31x and 1.44x
+    jump-lq on the test seeds), so the comparison says which one it used.
+    """
+    if spec.kind != "agent" or not Path(spec.target).is_dir():
+        return None
+    try:
+        load = importlib.import_module("agents.load")
+        model_path, _ = load.resolve_model_files(spec.target)
+    except (ImportError, FileNotFoundError):  # the loader's own error comes when the agent is built
+        return None
+    final = Path(spec.target) / "model.zip"
+    if model_path.name == "best_model.zip":
+        what = "its best model on the validation evaluations"
+        if final.is_file():
+            what += f", not its final model: name {final} to score that"
+    elif model_path.name == "model.zip":
+        what = "its final model; the run kept no best_model.zip"
+    else:
+        what = "the rl-zoo3 model of the folder"
+    return f"note: policy {spec.label!r} is a run folder, scored by {model_path.name} ({what})"
 
 
 def _import_target(target: str) -> Any:

@@ -929,3 +929,26 @@ def test_console_fits_the_terminal_and_the_files_keep_the_full_width(
     full = capsys.readouterr().out.splitlines()
     assert max(len(ln) for ln in full) > 120
     assert sum(ln.startswith("zero ") for ln in full) == 2  # first table and second table
+
+
+def test_a_run_folder_says_which_of_its_models_is_scored(tmp_path: Path) -> None:
+    # issue 20: a run folder is scored by best_model.zip when it has one; the note (printed by compare and
+    # kept in results.json's notes) says so, and how to score the final model instead.
+    from benchmarks.compare.cli import _resolve_policies
+    from benchmarks.policies import scored_model_note
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(b"")
+    only_final = parse_policy_spec(f"r={run}")
+    assert scored_model_note(only_final) == ("note: policy 'r' is a run folder, scored by model.zip (its final "
+                                             "model; the run kept no best_model.zip)")
+    (run / "best_model.zip").write_bytes(b"")
+    note = scored_model_note(parse_policy_spec(f"r={run}"))
+    assert note is not None and "scored by best_model.zip (its best model on the validation" in note
+    assert f"name {run / 'model.zip'} to score that" in note
+    # A zip, a baseline: nothing to say.
+    assert scored_model_note(parse_policy_spec(str(run / "model.zip"))) is None
+    assert scored_model_note(parse_policy_spec("jump-lq")) is None
+    _, _, notes = _resolve_policies([f"r={run}", "jump-lq"], "jump-lq")
+    assert notes == [note]

@@ -45,6 +45,7 @@ from benchmarks.policies import (
     known_baselines,
     parse_policy_spec,
     pretrained_available,
+    scored_model_note,
     shipped_agents,
 )
 from benchmarks.scenarios import SCENARIOS, Scenario, resolve_scenarios
@@ -161,6 +162,8 @@ def _resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[
         else:
             specs.insert(0, ref)
             ref_label = ref.label
+    # Which model of a run folder is scored (best_model.zip when there is one), in the output and its JSON.
+    notes += [n for n in map(scored_model_note, specs) if n is not None]
     return specs, ref_label, notes
 
 
