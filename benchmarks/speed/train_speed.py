@@ -7,6 +7,12 @@ gradient updates together, no evaluation, no progress bar). Pendulum-v1 is the r
 Gymnasium classic-control env of the same size (1 action), so the ratio says how much our exact
 jump simulator costs inside a real training loop. MJS-ISM-v0 is timed with ``DummyVecEnv`` (what
 ``agents.train`` uses by default) and with the batched ``agents.vec_env.MJSISMSB3VecEnv``.
+
+The same run then times the learner of each recipe in :data:`RECIPES` (:func:`recipe_speeds`): the
+old one (``ppo.yml``, 8 envs on ``DummyVecEnv``, 10 epochs of minibatches of 256) and the fast one
+(``ppo-fast.yml``: the batched env its file asks for, large minibatches, few epochs), each for
+``--steps`` env steps (rounded up to whole rollouts of ``n_envs x n_steps``; the fast recipe's is
+8,192 steps, so give ``--steps`` 100000 or more for a stable figure).
 """
 
 from __future__ import annotations
@@ -20,12 +26,19 @@ from typing import Any
 
 from mjs_env.protocol import ENV_ID
 
-__all__ = ["main", "measure"]
+__all__ = ["RECIPES", "main", "measure", "recipe_speeds"]
+
+RECIPES = ("ppo.yml", "ppo-fast.yml")
+"""the recipes :func:`recipe_speeds` times by default: files in ``agents/hyperparams``"""
 
 
-def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_envs: int | None = None
-            ) -> dict[str, Any]:
-    """Time ``PPO.learn(steps)`` with our PPO hyperparameters on ``env_id``."""
+def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy", n_envs: int | None = None,
+            hyperparams: str | Path | None = None) -> dict[str, Any]:
+    """Time ``PPO.learn(steps)`` with our PPO hyperparameters on ``env_id``.
+
+    ``hyperparams``: an rl-zoo3 YAML file (default ``agents/hyperparams/ppo.yml``); ``vec_env`` None
+    takes the file's ``vec_env`` (else dummy), as ``agents.train`` does.
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -36,8 +49,9 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_en
     from agents.envs import make_train_env
 
     torch.set_num_threads(1)
-    hp = load_hyperparams("ppo")
+    hp = load_hyperparams("ppo", hyperparams)
     n = hp.n_envs if n_envs is None else n_envs
+    vec_env = vec_env or hp.vec_env or "dummy"
     if env_id == ENV_ID:
         venv = make_train_env(n, seed, {}, hp.normalize, vec_env)
     else:
@@ -50,7 +64,29 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_en
     wall = time.perf_counter() - t0
     venv.close()
     return {"env": env_id, "vec_env": vec_env, "n_envs": n, "steps": int(model.num_timesteps),
-            "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall}
+            "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall,
+            "hyperparams": Path(hyperparams).name if hyperparams is not None else "ppo.yml"}
+
+
+def recipe_speeds(steps: int, seed: int = 0, recipes: tuple[str | Path, ...] = RECIPES
+                  ) -> list[dict[str, Any]]:
+    """The learner's env steps/s of each recipe on MJS-ISM-v0, one after the other in this process.
+
+    Each entry of ``recipes`` is a file name in ``agents/hyperparams`` or a path; each recipe runs on
+    the VecEnv its file asks for (``vec_env``, else dummy) with its own ``n_envs``. Rows as
+    :func:`measure`'s, plus ``relative_to_first`` (steps/s over the first recipe's).
+    """
+    from agents.config import DEFAULT_HYPERPARAMS_DIR
+
+    rows = []
+    for recipe in recipes:
+        path = Path(recipe)
+        if not path.is_file():
+            path = DEFAULT_HYPERPARAMS_DIR / path
+        rows.append(measure(ENV_ID, steps, seed, vec_env=None, hyperparams=path))
+    for r in rows:
+        r["relative_to_first"] = r["env_steps_per_s"] / rows[0]["env_steps_per_s"]
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,13 +115,21 @@ def main(argv: list[str] | None = None) -> int:
         r["relative_to_pendulum"] = r["env_steps_per_s"] / ref
         print(f"  {r['env']:12s} {r['vec_env']:8s} n_envs={r['n_envs']}: {r['env_steps_per_s']:8.0f} "
               f"env steps/s ({r['relative_to_pendulum']:.2f}x Pendulum-v1)")
-    result = {"steps": args.steps, "results": rows, "versions": versions(), "commit": git_commit()}
+    recipes = recipe_speeds(args.steps, args.seed)
+    print(f"PPO learner on {ENV_ID}, old and new recipe (agents/hyperparams), >= {args.steps} env steps "
+          "each")
+    for r in recipes:
+        print(f"  {r['hyperparams']:14s} {r['vec_env']:8s} n_envs={r['n_envs']:<4d}: {r['steps']:8d} steps "
+              f"in {r['wall_s']:6.1f} s, {r['env_steps_per_s']:8.0f} env steps/s "
+              f"({r['relative_to_first']:.1f}x)")
+    result = {"steps": args.steps, "results": rows, "recipes": recipes, "versions": versions(),
+              "commit": git_commit()}
     if args.json:
         from mjs_env.jsonio import write_json
 
         print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
     else:
-        print(json.dumps({"results": rows})[:2000])
+        print(json.dumps({"results": rows, "recipes": recipes})[:3000])
     return 0
 
 
