@@ -38,6 +38,8 @@ def test_default_config_has_every_agent_kind_of_the_frontier() -> None:
     cfg = load_config(DEFAULT_CONFIG)
     by = {a.label: a for a in cfg.agents}
     assert by["ppo-tuned"].hyperparams == str(TUNED.resolve())
+    fast = by["ppo-fast"]  # issue 20: the fast recipe on its batched env, in the time-to-quality table
+    assert fast.hyperparams == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast.eval_freq == 100_000
     assert by["residual-lq"].residual == "jump-lq" and by["residual-lq"].bc_value_warmup == 20_000
     assert by["bc-lq+ppo-rand"].randomize and by["bc-lq-rand"].randomize
     hidden = by["dagger-hidden"]
