@@ -22,7 +22,7 @@ train:
     - {label: ppo, algo: ppo, start: scratch, timesteps: 300000}
     - {label: ppo-tuned, algo: ppo, start: scratch, timesteps: 300000,
        hyperparams: ../../agents/hyperparams/ppo-tuned-lin.yml}
-    # Fast PPO (docs/agents.md, "Fast PPO"): 64 batched envs, 1M steps in about a minute; its learning curve
+    # Fast PPO (docs/agents.md, "Fast PPO"): 64 batched envs, 1M steps; its learning curve
     # every 100k steps (one evaluation of 5 episodes costs about as much as 15k of its training steps).
     - {label: ppo-fast, algo: ppo, start: scratch, timesteps: 1000000, eval_freq: 100000,
        hyperparams: ../../agents/hyperparams/ppo-fast.yml}
