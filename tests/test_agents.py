@@ -634,19 +634,19 @@ def test_resume_of_a_run_that_crashed_before_it_started_says_so(tmp_path, capsys
 
 
 # ------------------------------------------------------------------------ issue 20: the fast PPO recipe
-FAST = Path(__file__).resolve().parent.parent / "agents" / "hyperparams" / "ppo-fast.yml"
+FAST_YML = Path(__file__).resolve().parent.parent / "agents" / "hyperparams" / "ppo-fast.yml"
 
 
 def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     from agents.train import TrainConfig
 
-    hp = load_hyperparams("ppo", FAST)
+    hp = load_hyperparams("ppo", FAST_YML)
     assert hp.vec_env == "batched" and hp.n_envs >= 32 and hp.algo_kwargs["batch_size"] >= 1024
     assert "vec_env" not in hp.algo_kwargs  # ours, not PPO's
     # A few hundred steps of the recipe itself (its network, epochs, schedule), on fewer copies, as the
     # README runs it (mjs-ism train --hyperparams ...: the file's batched env, the progress bar).
     tiny = {"n_steps": 64, "batch_size": 128}
-    assert _cli_train("--hyperparams", str(FAST), "--n-envs", "4", "--timesteps", "256", "--params",
+    assert _cli_train("--hyperparams", str(FAST_YML), "--n-envs", "4", "--timesteps", "256", "--params",
                       "n_steps=64", "batch_size=128", "--out", str(tmp_path / "fast"), "--eval-freq", "0",
                       "--final-eval-episodes", "0") == 0
     record = json.loads((tmp_path / "fast" / "run.json").read_text())
@@ -654,12 +654,12 @@ def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     assert record["config"]["vec_env"] is None  # the file's choice, found again on resume
     assert load_policy(tmp_path / "fast").model.n_epochs == hp.algo_kwargs["n_epochs"]
     # The config's vec_env wins over the file's, and so does the file's key given in params.
-    train(hyperparams=FAST, n_envs=2, timesteps=128, params={**tiny, "vec_env": "dummy"}, out=tmp_path / "d",
+    train(hyperparams=FAST_YML, n_envs=2, timesteps=128, params={**tiny, "vec_env": "dummy"}, out=tmp_path / "d",
           eval_freq=0, final_eval_episodes=0, progress_bar=False)
     assert json.loads((tmp_path / "d" / "run.json").read_text())["vec_env"] == "dummy"
     with pytest.raises(ValueError, match=r"vec_env: expected one of"):
-        load_hyperparams("ppo", FAST, overrides={"vec_env": "ray"})
+        load_hyperparams("ppo", FAST_YML, overrides={"vec_env": "ray"})
     # A residual agent needs one gym env per copy: refused before any work, naming the file.
     with pytest.raises(ValueError, match=r"ppo-fast.yml asks for vec_env 'batched'"):
-        train(TrainConfig(hyperparams=FAST, residual="jump-lq", out=tmp_path / "r"))
+        train(TrainConfig(hyperparams=FAST_YML, residual="jump-lq", out=tmp_path / "r"))
     assert not (tmp_path / "r").exists()
