@@ -19,7 +19,6 @@ mean |e| for t >= 2 s, peak |u|, RMS of h - h_hat, crossings of s = 0 per second
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from pathlib import Path
@@ -33,7 +32,7 @@ import mjs_env
 from baselines.registry import ism_design, make_baseline
 from mjs_env.jsonio import write_json
 
-__all__ = ["MAX_DURATION_S", "TRANSIENT_S", "add_arguments", "run", "run_episode"]
+__all__ = ["MAX_DURATION_S", "TRANSIENT_S", "run", "run_episode"]
 
 # The longest reproduction we run: 60,000 steps per episode at 10 ms, a few seconds and a few MB each.
 MAX_DURATION_S = 600.0
@@ -49,16 +48,6 @@ FIGURES = {
     "fig5_input.png": "Figure 5: control input",
     "fig6_surface.png": "Figure 6: integral sliding variable",
 }
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (must be new or empty)")
-    parser.add_argument("--seed", type=int, default=0, help="episode seed (mode path and d(t)); default 0")
-    parser.add_argument("--duration", type=float, default=10.0,
-                        help=f"episode length, s (default 10, at most {MAX_DURATION_S:g})")
-    parser.add_argument("--disturbance", default="piecewise",
-                        help="bounded disturbance d(t) of the env (the paper gives none, ERRATA 17): "
-                             "none, sinusoid, piecewise (default, the benchmark's), noise")
 
 
 def run_episode(name: str, seed: int, steps: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -238,22 +227,24 @@ def _check_out(out: Path, force: bool) -> None:
         raise FileExistsError(f"--out: {out} exists and is not empty; pass --force to overwrite its files")
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Run the reproduction; returns the summary (also written to DIR/summary.json)."""
-    out = Path(args.out)
-    force = bool(getattr(args, "force", False))
-    seed = int(args.seed)
-    duration = float(args.duration)
+def run(out: str | Path, seed: int = 0, duration: float = 10.0, disturbance: str = "piecewise",
+        force: bool = False) -> dict[str, Any]:
+    """Run the reproduction into the folder ``out`` (new or empty, or any with ``force``): episodes
+    of ``duration`` s with ``seed`` and the env's ``disturbance``; returns the summary (also written
+    to ``out/summary.json``)."""
+    given_duration, out = duration, Path(out)
+    seed = int(seed)
+    duration = float(duration)
     if not (math.isfinite(duration) and 0 < duration <= MAX_DURATION_S):
         raise ValueError(f"--duration: expected a float in (0, {MAX_DURATION_S:g}] s (each of the three "
-                         f"episodes is simulated, kept in memory and plotted), got {args.duration!r}")
-    if not isinstance(args.disturbance, str) or args.disturbance not in mjs_env.DISTURBANCES:
+                         f"episodes is simulated, kept in memory and plotted), got {given_duration!r}")
+    if not isinstance(disturbance, str) or disturbance not in mjs_env.DISTURBANCES:
         raise ValueError(f"--disturbance: expected one of {sorted(mjs_env.DISTURBANCES)}, "
-                         f"got {args.disturbance!r}")
+                         f"got {disturbance!r}")
     _check_out(out, force)
     t0 = time.perf_counter()
     # One plant object for every env: the designs are solved once (the registry caches per plant).
-    env_kwargs: dict[str, Any] = {"disturbance": args.disturbance, "plant": mjs_env.paper_plant()}
+    env_kwargs: dict[str, Any] = {"disturbance": disturbance, "plant": mjs_env.paper_plant()}
     probe: Any = gym.make("MJS-ISM-v0", **env_kwargs).unwrapped
     cfg = probe.config
     steps = max(1, round(duration / cfg.dt))
@@ -271,7 +262,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "paper": "Shen, Zhang, Yi, Electronics 10(9):1075, 2021, Section 6",
         "env": {"id": mjs_env.ENV_ID, "seed": seed, "duration_s": steps * cfg.dt, "dt": cfg.dt,
-                "u_max": cfg.u_max, "disturbance": args.disturbance, "plant": "paper_plant()"},
+                "u_max": cfg.u_max, "disturbance": disturbance, "plant": "paper_plant()"},
         "transient_s": TRANSIENT_S,
         "designs": designs,
         "metrics": metrics,

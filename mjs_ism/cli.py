@@ -1,24 +1,28 @@
 """``mjs-ism`` (also ``python -m mjs_env`` and ``python -m mjs_ism``): one subcommand per job.
 
-Each subcommand lives in the module that owns the job and exposes two functions::
+Each subcommand's parser lives in :mod:`mjs_ism.commands` (``mjs_ism/commands/<name>.py``), which
+exposes two functions::
 
     add_arguments(parser: argparse.ArgumentParser) -> None
     run(args: argparse.Namespace) -> dict   # prints its own summary; the dict goes to --json
 
-A module may also define ``exit_code(result: dict) -> int``: the exit status once the result is
-written (``compare`` returns 1 when a policy could not be loaded). A ``run`` that must exit early
-with its result (``sweep`` when tasks failed) raises :class:`mjs_env.jsonio.ResultExit`: the result
-is written to ``--json`` first. Exit 2: bad arguments or an error raised by ``run`` (the message,
-no traceback). An existing ``--json`` without ``--force`` is refused before ``run`` starts, so no
-work is lost to it.
+Its ``run`` turns the arguments into the typed call of the library module that owns the job
+(``benchmarks.compare.cli.run(CompareRequest(...))``, ``agents.train.train(TrainConfig(...))``);
+the library knows no ``argparse``. A command module may also define ``exit_code(result: dict) ->
+int``: the exit status once the result is written (``compare`` returns 1 when a policy could not be
+loaded). A ``run`` that must exit early with its result (``sweep`` when tasks failed) raises
+:class:`mjs_env.jsonio.ResultExit`: the result is written to ``--json`` first. Exit 2: bad arguments
+or an error raised by ``run`` (the message, no traceback). An existing ``--json`` without
+``--force`` is refused before ``run`` starts, so no work is lost to it.
 
 ``--json -`` writes the JSON to standard output, alone: while ``run`` works, everything printed to
 standard output (by Python code, a C library or a worker process) goes to standard error instead, so
 ``mjs-ism compare ... --json - | jq`` reads valid JSON. ``mjs-ism --version`` prints the version.
 
-This module only wires them; it imports a subcommand's module when that subcommand runs, so
-``mjs-ism --help`` stays fast and a missing optional extra (the RL stack) only affects the commands
-that need it. JSON goes through :mod:`mjs_env.jsonio` (nan -> null, +-inf -> "inf"/"-inf").
+This module only wires them; it imports a subcommand's module (and with it the library) when that
+subcommand runs, so ``mjs-ism --help`` stays fast and a missing optional extra (the RL stack) only
+affects the commands that need it. JSON goes through :mod:`mjs_env.jsonio` (nan -> null, +-inf ->
+"inf"/"-inf").
 """
 
 from __future__ import annotations
@@ -36,24 +40,27 @@ from typing import Any
 
 from mjs_env import jsonio
 from mjs_env.jsonio import ResultExit
+from mjs_ism.commands._common import STDOUT, check_json_target
 
 __all__ = ["COMMANDS", "PACKAGES", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
 
-STDOUT = "-"
-"""The ``--json`` value that means standard output."""
-
-# name -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "compare": ("benchmarks.compare", "compare policies against the ISM expert on paired seeds"),
-    "bench": ("benchmarks.bench", "score policies on MJS-Bench, the versioned task suite (IQM, profiles)"),
-    "simulate": ("benchmarks.simulate", "run one seeded episode with a chosen policy, plot it"),
-    "throughput": ("benchmarks.speed.throughput", "time env steps/s against Gymnasium's Pendulum-v1"),
-    "synthesize": ("baselines.synthesize_cmd", "solve the observer/controller LMIs for the paper plant"),
-    "paper": ("benchmarks.paper", "reproduce Section 6 of the paper: figures and summary.json"),
-    "train": ("agents.train", "train an RL agent (PPO, SAC, TD3) on MJS-ISM-v0"),
-    "tune": ("agents.tune", "tune hyperparameters with Optuna on validation seeds, write an rl-zoo3 YAML"),
-    "sweep": ("benchmarks.sweep", "grid of training runs and paired evaluations, with a report"),
+# name -> one-line help; the subcommand's module is mjs_ism.commands.<name> (dashes as underscores)
+COMMANDS: dict[str, str] = {
+    "compare": "compare policies against the ISM expert on paired seeds",
+    "bench": "score policies on MJS-Bench, the versioned task suite (IQM, profiles)",
+    "simulate": "run one seeded episode with a chosen policy, plot it",
+    "throughput": "time env steps/s against Gymnasium's Pendulum-v1",
+    "synthesize": "solve the observer/controller LMIs for the paper plant",
+    "paper": "reproduce Section 6 of the paper: figures and summary.json",
+    "train": "train an RL agent (PPO, SAC, TD3) on MJS-ISM-v0",
+    "tune": "tune hyperparameters with Optuna on validation seeds, write an rl-zoo3 YAML",
+    "sweep": "grid of training runs and paired evaluations, with a report",
 }
+
+
+def command_module(name: str) -> str:
+    """The module of the subcommand ``name``: its arguments and its ``run``."""
+    return f"mjs_ism.commands.{name.replace('-', '_')}"
 
 
 # Kept for callers not yet on mjs_env.jsonio (agents.train); the library should import jsonio itself.
@@ -138,16 +145,6 @@ def _emit_json(args: argparse.Namespace, result: dict[str, Any]) -> bool:
     return True
 
 
-def _check_json_target(path: str | None, force: bool) -> None:
-    if path is None or path == STDOUT:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise FileExistsError(f"--json: {p} is a folder")
-    if p.exists() and not force:
-        raise FileExistsError(f"--json: {p} exists; pass --force to overwrite it")
-
-
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjs-ism",
@@ -156,10 +153,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, (module, help_text) in COMMANDS.items():
+    for name, help_text in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         if name == only:  # only the chosen subcommand's module is imported
-            importlib.import_module(module).add_arguments(sp)
+            importlib.import_module(command_module(name)).add_arguments(sp)
         sp.add_argument("--json", metavar="PATH", default=None,
                         help="also write the machine-readable result to PATH ('-': standard output, "
                         "alone; the console output then goes to standard error)")
@@ -183,11 +180,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        _check_json_target(args.json, args.force)
+        check_json_target(args.json, args.force)
     except FileExistsError as exc:
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[args.command][0])
+    module = importlib.import_module(command_module(args.command))
     quiet = _stdout_to_stderr() if args.json == STDOUT else contextlib.nullcontext()
     try:
         with quiet:

@@ -4,6 +4,11 @@ Layers, bottom to top: ``mjs_env`` (protocol, model, simulator, envs) -> ``basel
 policies) -> ``agents`` (RL on SB3/torch) -> ``benchmarks`` (compare, sweep, speed, paper) ->
 ``mjs_ism`` (the CLI, which only wires). A module may import its own layer and the layers below it.
 Imports inside functions count as much as top-level ones: a lazy import is still a dependency.
+
+``python -m`` entry points may call the CLI: a ``__main__`` module, and the imports inside a module's
+top-level ``if __name__ == "__main__":`` block (``python -m benchmarks.speed.throughput`` runs
+``mjs_ism.commands.throughput.main``), are exempt from the layer rules; nothing imported as a library
+runs them.
 """
 
 from __future__ import annotations
@@ -29,9 +34,28 @@ def _modules() -> dict[str, Path]:
     return {_module_name(p): p for pkg in LAYERS for p in sorted((ROOT / pkg).rglob("*.py"))}
 
 
-def _imports(name: str, path: Path) -> set[str]:
-    """Absolute names of every module ``path`` imports (relative imports resolved)."""
+def _is_main_block(node: ast.stmt) -> bool:
+    """``if __name__ == "__main__":`` (either order of the comparison)."""
+    if not isinstance(node, ast.If) or not isinstance(node.test, ast.Compare) or len(node.test.ops) != 1:
+        return False
+    sides = [node.test.left, *node.test.comparators]
+    names = {s.id for s in sides if isinstance(s, ast.Name)}
+    consts = {s.value for s in sides if isinstance(s, ast.Constant)}
+    return isinstance(node.test.ops[0], ast.Eq) and names == {"__name__"} and consts == {"__main__"}
+
+
+def _library_tree(path: Path) -> ast.Module:
+    """The module as a library import sees it: without its top-level ``if __name__ == "__main__":``
+    blocks."""
     tree = ast.parse(path.read_text(), filename=str(path))
+    tree.body = [node for node in tree.body if not _is_main_block(node)]
+    return tree
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """Absolute names of every module ``path`` imports (relative imports resolved), outside its
+    ``if __name__ == "__main__":`` blocks."""
+    tree = _library_tree(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
     for node in ast.walk(tree):

@@ -434,7 +434,7 @@ def test_package_keeps_every_public_name_and_imports_no_cli() -> None:
     from mjs_env.protocol import TEST_SEED0
 
     for name in ["DEFAULT_BASELINES", "ENV_BACKENDS", "EVAL_SEED0", "Comparison", "PolicyError",
-                 "add_arguments", "add_cost_ratios", "aggregate", "compare", "rollout", "rollout_vector",
+                 "CompareRequest", "add_cost_ratios", "aggregate", "compare", "rollout", "rollout_vector",
                  "run", "Task", "run_task"]:
         assert hasattr(pkg, name), name
     assert pkg.EVAL_SEED0 == TEST_SEED0 == 1_000_000
@@ -445,7 +445,10 @@ def test_package_keeps_every_public_name_and_imports_no_cli() -> None:
     for path in library:
         if path.name == "__main__.py":
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        # ``python -m`` entry points may call the CLI: skip an ``if __name__ == "__main__":`` block.
+        tree.body = [n for n in tree.body if not (isinstance(n, ast.If) and "__main__" in ast.unparse(n.test))]
+        for node in ast.walk(tree):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n == "mjs_ism" or n.startswith("mjs_ism.") for n in names), path

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -14,15 +13,12 @@ from mjs_ism.cli import main
 
 
 def _args(out, **kw):
-    ns = argparse.Namespace(out=str(out), seed=0, duration=4.0, disturbance="piecewise", force=False)
-    for k, v in kw.items():
-        setattr(ns, k, v)
-    return ns
+    return {"out": str(out), "seed": 0, "duration": 4.0, "disturbance": "piecewise", "force": False, **kw}
 
 
 def test_paper_writes_figures_and_summary(tmp_path, capsys):
     out = tmp_path / "paper"
-    summary = paper.run(_args(out))
+    summary = paper.run(**_args(out))
     for f in paper.FIGURES:
         assert (out / f).stat().st_size > 5000, f
     on_disk = json.loads((out / "summary.json").read_text())
@@ -51,7 +47,7 @@ def test_paper_refuses_to_overwrite(tmp_path):
     out.mkdir()
     (out / "keep.txt").write_text("user data")
     with pytest.raises(FileExistsError, match="--force"):
-        paper.run(_args(out, duration=0.5))
+        paper.run(**_args(out, duration=0.5))
     assert main(["paper", "--out", str(out), "--duration", "0.5"]) == 2
     assert (out / "keep.txt").read_text() == "user data"
     assert main(["paper", "--out", str(out), "--duration", "0.5", "--force"]) == 0
@@ -60,9 +56,9 @@ def test_paper_refuses_to_overwrite(tmp_path):
 
 def test_paper_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="--duration"):
-        paper.run(_args(tmp_path / "a", duration=-1.0))
+        paper.run(**_args(tmp_path / "a", duration=-1.0))
     with pytest.raises(ValueError, match=r"--duration: expected a float in \(0, 600\] s"):
-        paper.run(_args(tmp_path / "a", duration=1e9))  # bounded, not a run without end
+        paper.run(**_args(tmp_path / "a", duration=1e9))  # bounded, not a run without end
     assert not (tmp_path / "a").exists()
     with pytest.raises(ValueError, match="--disturbance"):
-        paper.run(_args(tmp_path / "b", disturbance="wind"))
+        paper.run(**_args(tmp_path / "b", disturbance="wind"))

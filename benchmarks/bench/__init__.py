@@ -8,16 +8,17 @@ One job per module:
 * :mod:`~benchmarks.bench.hindsight_cache`: the file cache of hindsight costs;
 * :mod:`~benchmarks.bench.runner`: :func:`run_suite`;
 * :mod:`~benchmarks.bench.report`: console tables and the performance-profile figure;
-* :mod:`~benchmarks.bench.cli`: the subcommand (``add_arguments``, ``run``).
+* :mod:`~benchmarks.bench.cli`: the subcommand's run (:class:`BenchRequest`, :func:`run`; its arguments
+  are parsed in :mod:`mjs_ism.commands.bench`).
 
 See ``docs/bench.md``.
 """
 
 from __future__ import annotations
 
-from benchmarks.bench.cli import add_arguments, exit_code, run
+from benchmarks.bench.cli import BenchRequest, exit_code, run
 from benchmarks.bench.runner import BenchResult, PolicyRow, TaskScore, run_suite
 from benchmarks.bench.suite import SUITE_NAME, SUITES, BenchTask, Suite, get_suite
 
-__all__ = ["SUITES", "SUITE_NAME", "BenchResult", "BenchTask", "PolicyRow", "Suite", "TaskScore",
-           "add_arguments", "exit_code", "get_suite", "run", "run_suite"]
+__all__ = ["SUITES", "SUITE_NAME", "BenchRequest", "BenchResult", "BenchTask", "PolicyRow", "Suite",
+           "TaskScore", "exit_code", "get_suite", "run", "run_suite"]

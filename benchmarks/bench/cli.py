@@ -8,9 +8,10 @@ With no policy named it scores the experts (:data:`DEFAULT_EXPERTS` where the mo
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ from typing import Any
 from benchmarks.bench.hindsight_cache import DEFAULT_CACHE, HindsightCache
 from benchmarks.bench.report import console_tables, profile_figure
 from benchmarks.bench.runner import run_suite
-from benchmarks.bench.suite import SUITES, Suite, get_suite, latest_version
+from benchmarks.bench.suite import Suite, get_suite
 from benchmarks.compare.cli import HIDDEN_MODE_BASELINES
 from benchmarks.policies import (
     PolicySpec,
@@ -30,40 +31,32 @@ from benchmarks.policies import (
 )
 from mjs_env import jsonio
 
-__all__ = ["DEFAULT_EXPERTS", "add_arguments", "default_policies", "exit_code", "run"]
+__all__ = ["DEFAULT_EXPERTS", "BenchRequest", "default_policies", "exit_code", "run"]
 
 # The model-based experts of the default run where the mode is observed (the yardstick joins anyway).
 DEFAULT_EXPERTS = ("jump-lq", "ism", "ism-lq")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("policies", nargs="*", metavar="POLICY",
-                        help="policies to score, as mjs-ism compare takes them (baseline name, saved agent "
-                             "path or shipped name, module:callable, LABEL=SPEC). Default: the experts "
-                             f"({', '.join(DEFAULT_EXPERTS)}; the hidden-mode ones where the mode is "
-                             "hidden) and every shipped agent")
-    parser.add_argument("--suite-version", default=None, metavar="V",
-                        help=f"suite version, one of {sorted(SUITES, key=int)} (default: the latest, "
-                             f"{latest_version()})")
-    parser.add_argument("--task", action="append", default=None, metavar="NAME",
-                        help="run only these tasks of the suite, repeatable (default: all)")
-    parser.add_argument("--seeds", type=int, default=None,
-                        help="only the first N of the suite's test seeds (default: all 20)")
-    parser.add_argument("--max-steps", type=int, default=None,
-                        help="episode length in steps (default: the env's 1000 = 10 s)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    parser.add_argument("--n-boot", type=int, default=2000,
-                        help="bootstrap resamples of the aggregate intervals (default 2000, seeded)")
-    parser.add_argument("--hindsight-cache", default=str(DEFAULT_CACHE), metavar="PATH",
-                        help=f"JSON file of hindsight costs per episode (default {DEFAULT_CACHE}); "
-                             "'none': no file")
-    parser.add_argument("--recompute-hindsight", action="store_true",
-                        help="solve every hindsight QP again and overwrite the cached costs")
-    parser.add_argument("--out", default=None,
-                        help="output folder for bench.json and the performance profile (default "
-                             "runs/bench-<UTC timestamp>); an existing one only with --force")
-    parser.add_argument("--no-plots", action="store_true", help="skip the performance-profile figure")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+@dataclass
+class BenchRequest:
+    """One ``mjs-ism bench`` run: the fields are its flags (``mjs-ism bench --help``), same defaults."""
+
+    policies: Sequence[str] = ()
+    suite_version: str | None = None
+    task: list[str] | None = None
+    seeds: int | None = None
+    max_steps: int | None = None
+    workers: int = 2
+    n_boot: int = 2000
+    hindsight_cache: str = str(DEFAULT_CACHE)
+    """A JSON file of hindsight costs per episode; ``"none"``: no file."""
+    recompute_hindsight: bool = False
+    out: str | None = None
+    no_plots: bool = False
+    no_progress: bool = False
+    force: bool = False
+    argv: Sequence[str] | None = field(default=None, compare=False)
+    """The command line as typed, recorded in bench.json."""
 
 
 def _chosen(suite: Suite, tasks: list[str] | None, seeds: int | None) -> Suite:
@@ -106,14 +99,14 @@ def _out_dir(out: str | None, force: bool) -> Path:
     return path
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run(args: BenchRequest) -> dict[str, Any]:
     """Run the suite the arguments describe; print the tables; write bench.json and the figure."""
     t0 = time.perf_counter()
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"--max-steps: expected an int >= 1, got {args.max_steps}")
     if args.workers < 1:
         raise ValueError(f"--workers: expected an int >= 1, got {args.workers}")
-    out = _out_dir(args.out, bool(getattr(args, "force", False)))
+    out = _out_dir(args.out, args.force)
     suite = _chosen(get_suite(args.suite_version), args.task, args.seeds)
     cwd_on_path()
     if args.policies:
@@ -135,7 +128,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     cache.save()
     print(console_tables(result))
     data = result.to_dict()
-    data["argv"] = getattr(args, "argv", None)
+    data["argv"] = None if args.argv is None else list(args.argv)
     out.mkdir(parents=True, exist_ok=True)
     files = [jsonio.write_json(out / "bench.json", data, force=True, name="--out")]
     if not args.no_plots:

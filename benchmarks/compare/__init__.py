@@ -19,7 +19,8 @@ The package, one job per module:
 * :mod:`~benchmarks.compare.records`: the typed results and their JSON layout;
 * :mod:`~benchmarks.compare.runner`: :func:`compare` (the worker pool);
 * :mod:`~benchmarks.compare.report`: tables, files and figures;
-* :mod:`~benchmarks.compare.cli`: the subcommand (``add_arguments``, ``run``).
+* :mod:`~benchmarks.compare.cli`: the subcommand's run (:class:`CompareRequest`, :func:`run`; its
+  arguments are parsed in :mod:`mjs_ism.commands.compare`).
 
 Run ``mjs-ism compare [POLICY ...]`` or ``python -m benchmarks.compare [POLICY ...]``; see
 ``docs/compare.md``.
@@ -28,7 +29,7 @@ Run ``mjs-ism compare [POLICY ...]`` or ``python -m benchmarks.compare [POLICY .
 from __future__ import annotations
 
 from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggregate
-from benchmarks.compare.cli import DEFAULT_BASELINES, add_arguments, exit_code, run
+from benchmarks.compare.cli import DEFAULT_BASELINES, CompareRequest, exit_code, run
 from benchmarks.compare.cli import _resolve_policies as _resolve_policies  # tests resolve the defaults
 from benchmarks.compare.records import Comparison, EpisodeRecord, GapRatios, GapSplit, PolicyResult, Stat
 from benchmarks.compare.rollouts import (
@@ -48,6 +49,7 @@ __all__ = [
     "ENV_BACKENDS",
     "EVAL_SEED0",
     "PAIRED_METRICS",
+    "CompareRequest",
     "Comparison",
     "EpisodeRecord",
     "GapRatios",
@@ -58,7 +60,6 @@ __all__ = [
     "Stat",
     "Task",
     "TaskResult",
-    "add_arguments",
     "add_cost_ratios",
     "aggregate",
     "compare",

@@ -1,7 +1,8 @@
-"""The ``compare`` subcommand: its arguments, the checks made before any work, and the run.
+"""The ``compare`` subcommand's library side: its request, the checks made before any work, and the run.
 
-``mjs-ism compare`` (and ``python -m benchmarks.compare``) call :func:`add_arguments` and
-:func:`run`; :func:`exit_code` says whether the run failed (a policy that could not be loaded or
+``mjs-ism compare`` (and ``python -m benchmarks.compare``) parse the arguments in
+:mod:`mjs_ism.commands.compare` and call :func:`run` with a :class:`CompareRequest`; :func:`exit_code`
+says whether the run failed (a policy that could not be loaded or
 whose ``predict`` raised: exit 1, after the table of the others and the files are written).
 
 Checked before any episode runs (exit 2 at once): the seeds (none negative; agents and
@@ -14,13 +15,13 @@ metric is then nan.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import inspect
 import os
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ from benchmarks.compare.report import (
     write_results_json,
 )
 from benchmarks.compare.runner import compare
-from benchmarks.compare.tasks import ENV_BACKENDS, policy_config
+from benchmarks.compare.tasks import policy_config
 from benchmarks.metrics import MetricOptions
 from benchmarks.policies import (
     PRETRAINED_DEFAULT,
@@ -47,12 +48,12 @@ from benchmarks.policies import (
     pretrained_available,
     shipped_agents,
 )
-from benchmarks.scenarios import SCENARIOS, Scenario, resolve_scenarios
+from benchmarks.scenarios import Scenario, resolve_scenarios
 from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
 from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
 
-__all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "add_arguments", "check_seeds", "exit_code", "run"]
+__all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "CompareRequest", "check_seeds", "exit_code", "run"]
 
 DEFAULT_BASELINES = ("ism", "ism-printed", "ism-lq", "jump-lq", "jump-lqg", "lqr-per-mode")
 # Added to the default run when a scenario hides the mode: the experts above need it, these estimate it
@@ -62,68 +63,37 @@ HIDDEN_MODE_BASELINES = ("ism-hidden", "ism-lq-hidden", "jump-lq-hidden")
 _TRAINABLE_KINDS = ("agent", "callable")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "policies", nargs="*", metavar="POLICY",
-        help="policies to compare: a baseline name (ism, jump-lq, ...), a saved agent (path or shipped "
-             "name such as ppo-pretrained), 'hindsight' (the information limit), or module:callable; "
-             f"LABEL=SPEC names one. Default: {', '.join(DEFAULT_BASELINES)} and {PRETRAINED_DEFAULT} "
-             "where present")
-    parser.add_argument("--reference", default="ism",
-                        help="policy the others are compared with (cost ratios, paired differences); "
-                             "added if not listed (default: ism, the corrected expert)")
-    parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
-                        help="a listed policy to report cost ratios against as well, repeatable "
-                             "(JSON key cost_ratio_vs; default: jump-lq and jump-lqg where listed)")
-    parser.add_argument("--gap", action=argparse.BooleanOptionalAction, default=False,
-                        help="split each policy's distance to hindsight into its design gap (cost / the "
-                             "scenario's causal yardstick) and the information gap (yardstick / hindsight); "
-                             "adds the yardstick and hindsight where not named (JSON keys "
-                             "ratio_to_yardstick, ratio_to_hindsight, gap_split). Off by default: hindsight "
-                             "solves one QP per episode, which roughly doubles the default run")
-    parser.add_argument("--scenario", action="append", default=None, metavar="NAME",
-                        help=f"scenario, repeatable, or 'all': {', '.join(SCENARIOS)} (default: default, "
-                             "or only the --scenario-file ones when files are given)")
-    parser.add_argument("--scenario-file", action="append", default=None, metavar="FILE.yaml",
-                        help="a scenario defined in a YAML file (name, description, env, plant, "
-                             "perturbation, perturbation_seed), repeatable; see docs/compare.md")
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="gym.make keywords for every scenario, as `mjs-ism train --env-kwargs` takes "
-                             "them (values as Python literals), e.g. x0_range=5 observe_mode=False")
-    parser.add_argument("--seeds", type=int, default=20, help="number of evaluation seeds (default 20)")
-    parser.add_argument("--seed0", type=int, default=TEST_SEED0,
-                        help=f"first evaluation seed (default {TEST_SEED0}, the test range; agents train "
-                             "below it)")
-    parser.add_argument("--allow-training-seeds", action="store_true",
-                        help="score agents and module:callable policies on training seeds (< "
-                             f"{TEST_SEED0}) anyway; refused without it")
-    parser.add_argument("--max-steps", type=int, default=None,
-                        help=f"episode length in steps (default: the env's {MAX_EPISODE_STEPS} = 10 s); "
-                             "shorter than the transient: a warning, after-transient metrics are nan")
-    parser.add_argument("--transient", type=float, default=2.0,
-                        help="initial transient T_tr in s, excluded from the steady-state metrics "
-                             "(default 2)")
-    parser.add_argument("--jump-window", type=float, default=None, metavar="SECONDS",
-                        help="window after each mode jump whose cost is cost_after_jumps (default 0.5)")
-    parser.add_argument("--band", type=float, default=0.05,
-                        help="recovery band as a fraction of |y_h| (default 0.05)")
-    parser.add_argument("--hold", type=float, default=0.2,
-                        help="time |e| must stay in the band to count as recovered, s (default 0.2)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    parser.add_argument("--env", choices=ENV_BACKENDS, default="single",
-                        help="episodes on single gym.make envs (default), or one batched MJSISMVectorEnv "
-                             "per batch: 'vector' (equal to rounding; faster with a large --batch-size) "
-                             "or 'vector-bitwise' (identical results); hindsight always runs on single envs")
-    parser.add_argument("--batch-size", type=int, default=10,
-                        help="seeds run in lockstep per predict call (default 10)")
-    parser.add_argument("--out", default=None,
-                        help="output folder (default runs/compare-<UTC timestamp>); an existing one is "
-                             "only reused with --force, which first removes the files of the previous "
-                             "comparison there (and no other file)")
-    parser.add_argument("--plot-seed", type=int, default=None,
-                        help="seed whose trajectories are plotted (default: the first)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+@dataclass
+class CompareRequest:
+    """One ``mjs-ism compare`` run: the fields are its flags (``mjs-ism compare --help``), same defaults."""
+
+    policies: Sequence[str] = ()
+    reference: str = "ism"
+    also_vs: list[str] | None = None
+    gap: bool = False
+    scenario: list[str] | None = None
+    scenario_file: list[str] | None = None
+    env_kwargs: list[str] | None = None
+    seeds: int = 20
+    seed0: int = TEST_SEED0
+    allow_training_seeds: bool = False
+    max_steps: int | None = None
+    transient: float = 2.0
+    jump_window: float | None = None
+    band: float = 0.05
+    hold: float = 0.2
+    workers: int = 2
+    env: str = "single"
+    batch_size: int = 10
+    out: str | None = None
+    plot_seed: int | None = None
+    no_plots: bool = False
+    no_progress: bool = False
+    force: bool = False
+    json: str | None = None
+    """``--json``, checked here too (an existing file must not cost a whole run)."""
+    argv: Sequence[str] | None = field(default=None, compare=False)
+    """The command line as typed, for the run's metadata."""
 
 
 def _resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[Scenario] = ()
@@ -241,7 +211,7 @@ def check_seeds(first: int, count: int, specs: Sequence[PolicySpec], allow_train
     return warnings
 
 
-def _metric_options(args: argparse.Namespace) -> MetricOptions:
+def _metric_options(args: CompareRequest) -> MetricOptions:
     kwargs: dict[str, Any] = {"transient": args.transient, "band": args.band, "hold": args.hold}
     if args.jump_window is not None:
         if "jump_window" not in {f.name for f in dataclasses.fields(MetricOptions)}:
@@ -279,7 +249,7 @@ def _with_env_kwargs(scenario: Scenario, extra: dict[str, Any]) -> Scenario:
     return dataclasses.replace(scenario, env_kwargs={**scenario.env_kwargs, **extra})
 
 
-def _scenarios(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> list[Scenario]:
+def _scenarios(args: CompareRequest, env_kwargs: dict[str, Any]) -> list[Scenario]:
     files = args.scenario_file or []
     scenarios = resolve_scenarios(args.scenario) if (args.scenario or not files) else []
     if files:
@@ -301,10 +271,10 @@ def _scenarios(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> list[Sce
     return [_with_env_kwargs(s, env_kwargs) for s in scenarios]
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Run the comparison the arguments describe; print the table; write the output folder."""
+def run(args: CompareRequest) -> dict[str, Any]:
+    """Run the comparison ``args`` describes; print the table; write the output folder."""
     t_start = time.perf_counter()
-    force = bool(getattr(args, "force", False))
+    force = bool(args.force)
     if args.seeds < 1:
         raise ValueError(f"--seeds: expected an int >= 1, got {args.seeds}")
     if args.seed0 < 0:
@@ -313,7 +283,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--max-steps: expected an int >= 1, got {args.max_steps}")
     # The outputs first: an unwritable --out or an existing --json must not cost a whole run.
     out = _out_dir(args.out, force)
-    _check_json(getattr(args, "json", None), force)
+    _check_json(args.json, force)
     options = _metric_options(args)
     scenarios = _scenarios(args, _parse_env_kwargs(args.env_kwargs))
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
@@ -323,7 +293,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for other in others:
         if other not in labels:
             raise ValueError(f"--also-vs {other!r}: expected one of the compared policies {labels}")
-    if getattr(args, "gap", False):  # added here, so a clash fails before anything runs and is counted
+    if args.gap:  # added here, so a clash fails before anything runs and is counted
         specs = gap_policies(specs, scenarios)[0]
     warnings = check_seeds(args.seed0, args.seeds, specs, args.allow_training_seeds)
     seeds = list(range(args.seed0, args.seed0 + args.seeds))
@@ -351,9 +321,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     comp = compare(specs, scenarios, seeds, ref_label, options, args.max_steps, args.workers,
                    args.batch_size, keep_traces=() if args.no_plots else (plot_seed,),
                    progress=not args.no_progress, env=args.env, also_vs=others,
-                   gap=bool(getattr(args, "gap", False)))
+                   gap=bool(args.gap))
     comp.notes.extend([*warnings, *notes])
-    meta = metadata(comp, argv=getattr(args, "argv", None))
+    meta = metadata(comp, argv=args.argv)
     print(console_table(comp, width))
     if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
         remove_previous_outputs(out)

@@ -10,7 +10,6 @@ Run ``mjs-ism throughput`` or ``python -m benchmarks.speed.throughput``.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from typing import Any
@@ -20,7 +19,7 @@ import numpy as np
 
 import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
 
-__all__ = ["add_arguments", "main", "run", "time_env"]
+__all__ = ["run", "time_env"]
 
 
 def time_env(env_id: str, steps: int, seed: int = 0, **kwargs: Any) -> float:
@@ -42,34 +41,28 @@ def time_env(env_id: str, steps: int, seed: int = 0, **kwargs: Any) -> float:
     return steps / elapsed
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--steps", type=int, default=100_000,
-                        help="env steps per timed repeat (default 100000, about 1 s)")
-    parser.add_argument("--repeats", type=int, default=7,
-                        help="alternating repeats of both envs; medians are reported (default 7)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the actions and resets")
-
-
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    if args.steps < 1 or args.repeats < 1:
-        raise ValueError(f"--steps and --repeats must be >= 1, got {args.steps} and {args.repeats}")
-    time_env("MJS-ISM-v0", 1000, args.seed)  # warm-up: imports, caches
-    time_env("Pendulum-v1", 1000, args.seed)
+def run(steps: int = 100_000, repeats: int = 7, seed: int = 0) -> dict[str, Any]:
+    """``mjs-ism throughput``: ``repeats`` alternating timings of ``steps`` steps of each env, printed;
+    the medians and every repeat's figure."""
+    if steps < 1 or repeats < 1:
+        raise ValueError(f"--steps and --repeats must be >= 1, got {steps} and {repeats}")
+    time_env("MJS-ISM-v0", 1000, seed)  # warm-up: imports, caches
+    time_env("Pendulum-v1", 1000, seed)
     mjs, pend, ratios = [], [], []
-    for r in range(args.repeats):
-        m = time_env("MJS-ISM-v0", args.steps, args.seed + r)
-        p = time_env("Pendulum-v1", args.steps, args.seed + r)
+    for r in range(repeats):
+        m = time_env("MJS-ISM-v0", steps, seed + r)
+        p = time_env("Pendulum-v1", steps, seed + r)
         mjs.append(m)
         pend.append(p)
         ratios.append(m / p)
-        print(f"repeat {r + 1}/{args.repeats}: MJS-ISM-v0 {m:,.0f} steps/s, "
+        print(f"repeat {r + 1}/{repeats}: MJS-ISM-v0 {m:,.0f} steps/s, "
               f"Pendulum-v1 {p:,.0f} steps/s, ratio {m / p:.2f}")
     result = {
         "mjs_steps_per_s": statistics.median(mjs),
         "pendulum_steps_per_s": statistics.median(pend),
         "ratio": statistics.median(ratios),
-        "steps": args.steps,
-        "repeats": args.repeats,
+        "steps": steps,
+        "repeats": repeats,
         "mjs_all": mjs,
         "pendulum_all": pend,
     }
@@ -78,18 +71,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.speed.throughput``: the same as ``mjs-ism throughput`` (no ``--json``)."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.throughput",
-                                     description=(__doc__ or "").split("\n\n")[0])
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        run(args)
-    except ValueError as exc:
-        parser.error(str(exc))
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.throughput import main
+
     raise SystemExit(main())
