@@ -20,9 +20,6 @@ seeds (the learning-curve format of training runs) and a final evaluation on the
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +32,7 @@ from agents.rollout import Rollouts, evaluate_cost, rollout
 from mjs_env._checks import as_bool, as_int
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["BCConfig", "actor_parameters", "behaviour_clone", "choose_log_std", "clone_into_ppo", "main",
+__all__ = ["BCConfig", "actor_parameters", "behaviour_clone", "choose_log_std", "clone_into_ppo",
            "make_expert", "run_bc", "warm_start_ppo"]
 
 
@@ -390,41 +387,7 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------- script
-def main(argv: list[str] | None = None) -> int:
-    """``python -m agents.bc --out DIR``: clone the expert and save the student as a loadable model."""
-    from agents.config import parse_env_kwargs
-
-    parser = argparse.ArgumentParser(prog="python -m agents.bc", description=main.__doc__)
-    parser.add_argument("--expert", default="ism", help="baseline name (default ism)")
-    parser.add_argument("--episodes", type=int, default=16, help="expert episodes (default 16)")
-    parser.add_argument("--epochs", type=int, default=30, help="epochs (default 30)")
-    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE")
-    parser.add_argument("--hyperparams", default=None, help="PPO YAML (network shape; default ours)")
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--final-eval-episodes", type=int, default=20)
-    parser.add_argument("--validation-episodes", type=int, default=0,
-                        help="student's costs on validation seeds 2000000.. (default 0: none)")
-    parser.add_argument("--frame-stack", type=int, default=1, metavar="K",
-                        help="stack the last K observations for the student (default 1: none)")
-    parser.add_argument("--force", action="store_true", help="replace an existing output folder")
-    args = parser.parse_args(argv)
-    command = " ".join(["python", "-m", "agents.bc", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        result = run_bc(BCConfig(out=args.out, expert=args.expert, episodes=args.episodes, epochs=args.epochs,
-                                 seed=args.seed, env_kwargs=parse_env_kwargs(args.env_kwargs),
-                                 hyperparams=args.hyperparams, final_eval_episodes=args.final_eval_episodes,
-                                 validation_episodes=args.validation_episodes,
-                                 frame_stack=args.frame_stack, force=args.force, command=command))
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    info = result["bc"]
-    print(f"cloned {args.expert!r}: loss {info['loss_first']:.3g} -> {info['loss_last']:.3g}; "
-          f"expert cost {info['expert_cost_mean']:.4g}; student test cost {result.get('eval_cost_mean')}")
-    print(json.dumps({k: v for k, v in result.items() if k != "bc"}, default=str)[:400])
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.bc import main
+
     raise SystemExit(main())

@@ -22,9 +22,7 @@ and ``mjs-ism compare`` load (``model.zip``, ``model_vecnormalize.pkl``, ``run.j
 
 from __future__ import annotations
 
-import argparse
 import copy
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +35,7 @@ from agents.rollout import evaluate_cost, rollout
 from mjs_env._checks import as_bool, as_int
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["DaggerConfig", "HideMode", "main", "run_dagger"]
+__all__ = ["DaggerConfig", "HideMode", "run_dagger"]
 
 
 class HideMode:
@@ -221,43 +219,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     return result
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m agents.dagger --out DIR``: DAgger a frame-stacked student of ``jump-lq``."""
-    from agents.config import parse_env_kwargs
-
-    parser = argparse.ArgumentParser(prog="python -m agents.dagger", description=main.__doc__)
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--teacher", default="jump-lq", help="memoryless mode-observing baseline")
-    parser.add_argument("--frame-stack", type=int, default=4, metavar="K", help="stack size (default 4)")
-    parser.add_argument("--episodes", type=int, default=16, help="episodes per iteration (default 16)")
-    parser.add_argument("--iterations", type=int, default=6, help="DAgger iterations (default 6)")
-    parser.add_argument("--epochs", type=int, default=30, help="epochs per fit (default 30)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="env keywords other than observe_mode")
-    parser.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="PPO hyperparameters replaced (network shape), e.g. "
-                        "'policy_kwargs=dict(net_arch=[128, 128])'")
-    parser.add_argument("--validation-episodes", type=int, default=10)
-    parser.add_argument("--final-eval-episodes", type=int, default=20)
-    parser.add_argument("--force", action="store_true", help="replace an existing output folder")
-    args = parser.parse_args(argv)
-    command = " ".join(["python", "-m", "agents.dagger", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        result = run_dagger(DaggerConfig(
-            out=args.out, teacher=args.teacher, frame_stack=args.frame_stack, episodes=args.episodes,
-            iterations=args.iterations, epochs=args.epochs, seed=args.seed,
-            env_kwargs=parse_env_kwargs(args.env_kwargs),
-            params=parse_env_kwargs(args.params) if args.params else None,
-            validation_episodes=args.validation_episodes, final_eval_episodes=args.final_eval_episodes,
-            force=args.force, command=command))
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"kept iteration {result['best_iteration']}: validation cost {result['validation_cost_mean']:.4g}; "
-          f"test cost {result['eval_cost_mean']}; {result['wall_s']:.0f} s")
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.dagger import main
+
     raise SystemExit(main())

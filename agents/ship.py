@@ -15,10 +15,7 @@ scenarios live in the benchmarks layer, above this one (docs/architecture.md).
 
 from __future__ import annotations
 
-import argparse
-import json
 import shutil
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +28,7 @@ from mjs_env.jsonio import write_json
 from mjs_env.protocol import ENV_ID
 from mjs_env.protocol import TEST_SEED0 as TEST_SEED
 
-__all__ = ["RANDOMIZATION_KEYS", "main", "ship", "task_env_kwargs"]
+__all__ = ["RANDOMIZATION_KEYS", "ship", "task_env_kwargs"]
 
 # The env keywords that randomize episodes (an agent's task is its env_kwargs without them).
 RANDOMIZATION_KEYS = ("y_h_range", "x0_range", "sigma0_range", "random_mode0", "rate_scale_range")
@@ -124,25 +121,7 @@ def _short_bc(bc: Any) -> Any:
     return {k: v for k, v in bc.items() if k != "losses"}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m agents.ship", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir")
-    parser.add_argument("name")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--reference", default="jump-lq",
-                        help="baseline scored on the same seeds ('' for none)")
-    parser.add_argument("--force", action="store_true")
-    args = parser.parse_args(argv)
-    try:
-        card = ship(args.run_dir, args.name, args.episodes, args.reference, args.force)
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    ev = card["eval"]
-    print(f"shipped {args.name}: test cost mean {ev['cost_mean']:.4g} on seeds {ev['seeds']}; "
-          f"reference {json.dumps(ev.get('reference', {}).get('cost_mean'))}")
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.ship import main
+
     raise SystemExit(main())

@@ -1,5 +1,7 @@
 """``mjs-ism train`` (also ``python -m agents.train``): train PPO, SAC or TD3 on MJS-ISM-v0.
 
+The command's arguments are parsed in :mod:`mjs_ism.commands.train`, which calls :func:`train`.
+
 Call it as ``train(TrainConfig(timesteps=..., ...))`` (or ``train(timesteps=..., ...)``): every
 field of :class:`TrainConfig` is one keyword, checked in one place (``TrainConfig.__post_init__``).
 
@@ -29,10 +31,8 @@ is refused (:mod:`agents.resume`).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,9 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ALGOS, load_hyperparams, make_action_noise, parse_env_kwargs
+from agents.config import ALGOS, load_hyperparams, make_action_noise
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
-from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
+from agents.frame_stack import check_frame_stack
 from agents.frozen_stats import frozen as _frozen
 from agents.interrupt import exit_code, save_warm_start_stop, signal_of
 from agents.resume import config_record, invocation, restore_config
@@ -66,8 +66,7 @@ from mjs_env.protocol import (
     training_seed,
 )
 
-__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "add_arguments", "evaluate_cost", "exit_code", "main",
-           "run", "train"]
+__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "evaluate_cost", "exit_code", "train"]
 
 TEST_SEED = TEST_SEED0  # first held-out test seed (alias kept for the callers of agents.train)
 EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; alias as above)
@@ -217,80 +216,6 @@ class TrainConfig:
             if value not in (False, None):
                 raise ValueError(f"init_model: starts from a saved model; expected {name} "
                                  f"{'None' if name == 'residual' else 'False'} with it, got {value!r}")
-
-
-# ---------------------------------------------------------------------------------------- arguments
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of the ``train`` subcommand (``--json`` and ``--force`` are added by the CLI)."""
-    parser.add_argument("--algo", default="ppo", help=f"algorithm: one of {ALGOS} (default ppo)")
-    parser.add_argument("--timesteps", type=int, default=None,
-                        help="total env steps (default: n_timesteps of the hyperparameter file)")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    parser.add_argument("--n-envs", type=int, default=None,
-                        help="parallel training envs (default: n_envs of the hyperparameter file)")
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="gym.make keywords, values as Python literals, e.g. x0_range=5 "
-                        "disturbance=\"'sinusoid'\"")
-    parser.add_argument("--eval-env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="keywords of the periodic and final evaluations' env (default: those of "
-                        "--env-kwargs; given alone: the default env), e.g. train on "
-                        "y_h_range='(5, 60)', evaluate on the task")
-    parser.add_argument("--hyperparams", default=None, metavar="PATH",
-                        help="rl-zoo3 YAML file or folder (default: agents/hyperparams)")
-    parser.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="override hyperparameters, e.g. n_steps=64 'policy_kwargs=dict(net_arch=[8])'")
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="output folder (default runs/<algo>-seed<seed>)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --out from its latest checkpoint")
-    parser.add_argument("--bc-warmstart", action="store_true",
-                        help="PPO only: behaviour-clone the expert into the actor before training")
-    parser.add_argument("--expert", default="ism", help="expert for --bc-warmstart (default ism)")
-    parser.add_argument("--bc-episodes", type=int, default=16, help="expert episodes for cloning")
-    parser.add_argument("--bc-epochs", type=int, default=30, help="cloning epochs")
-    parser.add_argument("--bc-value-warmup", type=int, default=0, metavar="STEPS",
-                        help="after cloning (or a --residual agent's zero start), env steps of PPO with "
-                        "the actor frozen so the critic fits first (counted in --timesteps; default 0)")
-    parser.add_argument("--residual", default=None, metavar="BASELINE",
-                        help="PPO only: learn a residual on this expert's action (e.g. jump-lq), the "
-                        "residual's mean started at 0 (agents.residual; docs/residual.md)")
-    parser.add_argument("--bc-log-std", default="auto",
-                        help="PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays "
-                        "within 25%% of the clone's), 'keep' (the YAML's log_std_init) or a float")
-    parser.add_argument("--eval-freq", type=int, default=20_000,
-                        help="env steps between validation evaluations (0: none; default 20000)")
-    parser.add_argument("--eval-episodes", type=int, default=5, help="validation episodes (default 5)")
-    parser.add_argument("--eval-seed", type=int, default=EVAL_SEED,
-                        help=f"first validation seed (default {EVAL_SEED})")
-    parser.add_argument("--final-eval-episodes", type=int, default=20,
-                        help=f"test episodes on seeds {TEST_SEED}.. after training (default 20; 0: none)")
-    parser.add_argument("--checkpoint-freq", type=int, default=50_000,
-                        help="env steps between checkpoints (default 50000)")
-    parser.add_argument("--vec-env", choices=VEC_ENVS, default="dummy",
-                        help="training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched "
-                        "agents.vec_env.MJSISMSB3VecEnv (default dummy)")
-    parser.add_argument("--frame-stack", type=int, default=1, metavar="K",
-                        help=f"stack the last K observations for the agent (1..{MAX_FRAME_STACK}; zeros "
-                        "before an episode's start; default 1: none), e.g. for observe_mode=False")
-    parser.add_argument("--init-model", default=None, metavar="PATH",
-                        help="PPO only: start from this saved PPO-format model (run folder, .zip or shipped "
-                        "name): its weights and VecNormalize statistics; --bc-log-std FLOAT sets its "
-                        "log_std, then --bc-value-warmup (not with --bc-warmstart, --residual, --resume)")
-    parser.add_argument("--freeze-obs-stats", action="store_true",
-                        help="with --init-model: keep its VecNormalize observation statistics fixed")
-    parser.add_argument("--no-progress-bar", action="store_true", help="no console progress bar")
-    parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
-
-
-def _log_std_arg(text: str) -> float | None:
-    if text == "auto":
-        return None
-    if text == "keep":
-        return float("nan")
-    try:
-        return float(text)
-    except ValueError as exc:
-        raise ValueError(f"bc_log_std: expected 'auto', 'keep' or a float, got {text!r}") from exc
 
 
 # -------------------------------------------------------------------------------------------- steps
@@ -644,46 +569,7 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     return result
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Entry point of ``mjs-ism train``."""
-    return train(TrainConfig(
-        algo=args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
-        env_kwargs=parse_env_kwargs(args.env_kwargs), hyperparams=args.hyperparams,
-        eval_env_kwargs=(None if args.eval_env_kwargs is None else parse_env_kwargs(args.eval_env_kwargs)),
-        params=parse_env_kwargs(args.params) if args.params else None, out=args.out,
-        force=getattr(args, "force", False), resume=args.resume, bc_warmstart=args.bc_warmstart,
-        expert=args.expert, bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
-        bc_value_warmup=args.bc_value_warmup, bc_log_std=_log_std_arg(args.bc_log_std),
-        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
-        final_eval_episodes=args.final_eval_episodes, checkpoint_freq=args.checkpoint_freq,
-        vec_env=args.vec_env, frame_stack=args.frame_stack, progress_bar=not args.no_progress_bar,
-        verbose=args.verbose, residual=args.residual, init_model=args.init_model,
-        freeze_obs_stats=args.freeze_obs_stats,
-        command=" ".join(getattr(args, "argv", None) or sys.argv),
-    ))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m agents.train``: the same arguments as ``mjs-ism train``."""
-    from mjs_env.jsonio import write_json
-
-    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    parser.add_argument("--json", metavar="PATH", default=None, help="also write the result to PATH")
-    parser.add_argument("--force", action="store_true", help="replace existing outputs")
-    args = parser.parse_args(argv)
-    args.argv = ["python", "-m", "agents.train", *(sys.argv[1:] if argv is None else argv)]
-    try:
-        if args.json and Path(args.json).exists() and not args.force:
-            raise FileExistsError(f"--json: {args.json} exists; pass --force to overwrite it")
-        result = run(args)
-        if args.json:
-            print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    return exit_code(result)
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.train import main
+
     raise SystemExit(main())

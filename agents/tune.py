@@ -25,10 +25,8 @@ rl-zoo3's format, read by ``mjs-ism train --hyperparams`` and by ``rl_zoo3 train
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,14 +36,14 @@ import numpy as np
 import optuna
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.config import ALGOS, load_hyperparams, parse_env_kwargs
+from agents.config import ALGOS, load_hyperparams
 from agents.envs import check_env_kwargs
 from agents.rollout import evaluate_cost
 from mjs_env._checks import as_bool, as_int, one_of, positive
 from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
 
-__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "add_arguments", "check_storage", "exit_code",
-           "run", "sample_params", "tune", "write_hyperparams"]
+__all__ = ["PRUNERS", "TuneConfig", "ValidationReporter", "check_storage", "exit_code", "sample_params",
+           "tune", "write_hyperparams"]
 
 PRUNERS = ("median", "none")
 # Spacing of the training seeds of successive trials (larger than any n_envs we use).
@@ -146,44 +144,6 @@ class TuneConfig:
     @property
     def runs_path(self) -> Path:
         return Path(self.runs_dir) if self.runs_dir is not None else Path("runs") / f"tune-{self.algo}"
-
-
-# ---------------------------------------------------------------------------------------- arguments
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of the ``tune`` subcommand (``--json`` and ``--force`` are added by the CLI)."""
-    parser.add_argument("--algo", default="ppo", help=f"algorithm: one of {ALGOS} (default ppo)")
-    parser.add_argument("--trials", type=int, default=20,
-                        help="complete + pruned trials the study should hold (default 20); a resumed "
-                        "study runs only the missing ones")
-    parser.add_argument("--timesteps", type=int, default=100_000, help="env steps per trial (default 100000)")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="sampler seed and first training seed (trial n trains from seed + 1000 n)")
-    parser.add_argument("--storage", default=None, metavar="URL",
-                        help="Optuna storage (default sqlite:///runs/tune-<algo>.db)")
-    parser.add_argument("--study-name", default=None, help="study name (default tune-<algo>)")
-    parser.add_argument("--out", default=None, metavar="PATH",
-                        help="best hyperparameters, rl-zoo3 YAML (default runs/tune-<algo>.yml)")
-    parser.add_argument("--hyperparams", default=None, metavar="PATH",
-                        help="base rl-zoo3 YAML file or folder (default agents/hyperparams)")
-    parser.add_argument("--n-envs", type=int, default=None,
-                        help="parallel training envs per trial (default: n_envs of the base YAML)")
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="gym.make keywords, values as Python literals")
-    parser.add_argument("--eval-freq", type=int, default=25_000,
-                        help="env steps between the validation scores the pruner sees (default 25000)")
-    parser.add_argument("--eval-episodes", type=int, default=10,
-                        help="validation episodes per score (default 10)")
-    parser.add_argument("--eval-seed", type=int, default=VALIDATION_SEED0,
-                        help=f"first validation seed (default {VALIDATION_SEED0})")
-    parser.add_argument("--pruner", choices=PRUNERS, default="median", help="pruner (default median)")
-    parser.add_argument("--n-startup-trials", type=int, default=5,
-                        help="trials completed before pruning starts (default 5)")
-    parser.add_argument("--n-warmup-steps", type=int, default=None,
-                        help="env steps of a trial before it may be pruned (default timesteps // 3)")
-    parser.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
-                        help="start no new trial after this wall time (default: none)")
-    parser.add_argument("--runs-dir", default=None, metavar="DIR",
-                        help="folder of the trials' run folders (default runs/tune-<algo>)")
 
 
 # ------------------------------------------------------------------------------------- search space
@@ -526,15 +486,3 @@ def exit_code(result: dict[str, Any]) -> int:
     return 130 if result.get("interrupted") else 0
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Entry point of ``mjs-ism tune``."""
-    return tune(TuneConfig(
-        algo=args.algo, trials=args.trials, timesteps=args.timesteps, seed=args.seed, storage=args.storage,
-        study_name=args.study_name, out=args.out, force=getattr(args, "force", False),
-        hyperparams=args.hyperparams, n_envs=args.n_envs, env_kwargs=parse_env_kwargs(args.env_kwargs),
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, pruner=args.pruner,
-        n_startup_trials=args.n_startup_trials, n_warmup_steps=args.n_warmup_steps, timeout=args.timeout,
-        runs_dir=args.runs_dir,
-        command=" ".join(getattr(args, "argv", None) or ["mjs-ism", *sys.argv[1:]]),
-    ))

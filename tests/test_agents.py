@@ -24,7 +24,8 @@ from agents.config import linear_schedule, load_hyperparams, parse_env_kwargs  #
 from agents.load import load_policy, pretrained_names, resolve_model_files  # noqa: E402
 from agents.rollout import evaluate_cost, rollout  # noqa: E402
 from agents.ship import task_env_kwargs  # noqa: E402
-from agents.train import TEST_SEED, main, train  # noqa: E402
+from agents.train import TEST_SEED, train  # noqa: E402
+from mjs_ism.commands.train import main  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])"}
 FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
@@ -573,8 +574,8 @@ def test_sb3_learns_on_gym_make_vec_through_the_adapter():
 # ------------------------------------------------------------------------- issue 10: one BC pipeline
 def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     from agents.bc import BCConfig, run_bc
-    from agents.bc import main as bc_main
     from agents.train import EVAL_SEED
+    from mjs_ism.commands.bc import main as bc_main
 
     out = tmp_path / "bc-cli"
     assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2", "--final-eval-episodes", "2"]) == 0

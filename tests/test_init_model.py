@@ -133,7 +133,7 @@ def test_statistics_move_without_freeze(source, tmp_path):
 def test_init_model_flag_parses():
     import argparse
 
-    from agents.train import add_arguments
+    from mjs_ism.commands.train import add_arguments
 
     parser = argparse.ArgumentParser()
     add_arguments(parser)

@@ -99,7 +99,7 @@ def test_build_card_scores_are_those_of_the_scenario_path(tiny_build):
 
 
 def test_build_records_equivalent_standalone_commands(tiny_build):
-    from agents.train import add_arguments
+    from mjs_ism.commands.train import add_arguments
 
     _, recipe, cards = tiny_build
     ppo = shlex.split(cards["ppo-pretrained"]["command"])

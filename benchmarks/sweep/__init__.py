@@ -11,12 +11,12 @@ Modules, in the order data flows through them:
   (evaluation through ``benchmarks.compare``, training through ``agents``);
 * :mod:`~benchmarks.sweep.store`: the SQLite database (one writer, resumable);
 * :mod:`~benchmarks.sweep.report`: tables, aggregate scores (:mod:`benchmarks.aggregate`), figures;
-* :mod:`~benchmarks.sweep.cli`: ``add_arguments`` and ``run`` for ``mjs_ism.cli``.
+* :mod:`~benchmarks.sweep.cli`: :class:`SweepRequest` and ``run`` for ``mjs_ism.commands.sweep``.
 """
 
 from __future__ import annotations
 
-from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG, add_arguments, run
+from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG, SweepRequest, run
 from benchmarks.sweep.config import SweepConfig, load_config, parse_config
 from benchmarks.sweep.grid import TaskSpec, expand
 from benchmarks.sweep.run import DB_NAME, run_sweep
@@ -27,8 +27,8 @@ __all__ = [
     "DEFAULT_CONFIG",
     "QUICK_CONFIG",
     "SweepConfig",
+    "SweepRequest",
     "TaskSpec",
-    "add_arguments",
     "execute_task",
     "expand",
     "load_config",

@@ -1,28 +1,27 @@
-"""``mjs-ism sweep CONFIG.yaml``: the command line of the sweep (its arguments and entry point).
+"""``mjs-ism sweep CONFIG.yaml``: the sweep's entry point (:class:`SweepRequest`, :func:`run`).
 
-``mjs_ism.cli`` adds ``--json`` and ``--force`` and calls :func:`run`; ``python -m benchmarks.sweep``
-goes through ``mjs_ism.cli`` too (``benchmarks/sweep/__main__.py``). Exit status: 0 when every task
-is done (or the run stopped at ``--max-tasks``), 1 when tasks failed, 2 for a bad config or
-arguments and for a second driver on the same database, 130 when interrupted.
+Its arguments are parsed in :mod:`mjs_ism.commands.sweep`, which calls :func:`run`; ``python -m
+benchmarks.sweep`` goes through ``mjs_ism.cli`` too (``benchmarks/sweep/__main__.py``). Exit status:
+0 when every task is done (or the run stopped at ``--max-tasks``), 1 when tasks failed, 2 for a bad
+config or arguments and for a second driver on the same database, 130 when interrupted.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from benchmarks.sweep.backends import BACKENDS
 from benchmarks.sweep.config import load_config
 from benchmarks.sweep.grid import expand
 from benchmarks.sweep.run import DB_NAME, run_sweep
 from benchmarks.sweep.store import SweepLockedError
 from mjs_env.jsonio import ResultExit
 
-__all__ = ["DEFAULT_CONFIG", "QUICK_CONFIG", "add_arguments", "run"]
+__all__ = ["DEFAULT_CONFIG", "QUICK_CONFIG", "SweepRequest", "run"]
 
 # Package data (pyproject), so that --quick works from an installed wheel too; the repository's
 # configs/ is a link to this folder, for the paths the README and docs show.
@@ -31,52 +30,26 @@ QUICK_CONFIG = CONFIG_DIR / "sweep-quick.yaml"
 DEFAULT_CONFIG = CONFIG_DIR / "sweep-default.yaml"
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``mjs-ism sweep`` (``--json`` and ``--force`` are added by the CLI)."""
-    parser.add_argument(
-        "config",
-        nargs="?",
-        default=None,
-        help=f"sweep YAML (see docs/sweep.md; the committed one is {DEFAULT_CONFIG.name})",
-    )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help=f"run the tiny smoke-test config {QUICK_CONFIG.name} (minutes) instead",
-    )
-    parser.add_argument("--out", default=None, help="output folder (default: the config's output)")
-    parser.add_argument(
-        "--backend",
-        default="local",
-        choices=BACKENDS,
-        help="local worker processes (default), ray, or serial (in this process)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="worker processes / Ray tasks in flight (default: 2 locally, the cluster's CPUs on Ray)",
-    )
-    parser.add_argument(
-        "--ray-address", default=None, help="address of a running Ray cluster (default: start a local Ray)"
-    )
-    parser.add_argument("--retry-failed", action="store_true", help="redo the tasks that failed before")
-    parser.add_argument(
-        "--max-tasks",
-        type=int,
-        default=None,
-        help="stop after this many tasks (the rest stays pending for the next run)",
-    )
-    parser.add_argument(
-        "--report-only", action="store_true", help="only (re)write the report from the database"
-    )
-    parser.add_argument(
-        "--dry-run", action="store_true", help="validate the config, list the grid, run nothing"
-    )
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+@dataclass
+class SweepRequest:
+    """One ``mjs-ism sweep`` call: the fields are its flags (``mjs-ism sweep --help``), same defaults."""
+
+    config: str | None = None
+    """The sweep YAML (or None with ``quick``)."""
+    quick: bool = False
+    out: str | None = None
+    backend: str = "local"
+    workers: int | None = None
+    ray_address: str | None = None
+    retry_failed: bool = False
+    max_tasks: int | None = None
+    report_only: bool = False
+    dry_run: bool = False
+    quiet: bool = False
+    force: bool = False
 
 
-def _resolve_config_path(args: argparse.Namespace) -> Path:
+def _resolve_config_path(args: SweepRequest) -> Path:
     if args.quick and args.config is not None:
         raise ValueError("give either CONFIG or --quick, not both")
     if args.quick:
@@ -86,7 +59,7 @@ def _resolve_config_path(args: argparse.Namespace) -> Path:
     return Path(args.config)
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run(args: SweepRequest) -> dict[str, Any]:
     """Entry point of ``mjs-ism sweep``."""
     config_path = _resolve_config_path(args)
     config = load_config(config_path)
@@ -129,7 +102,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             args.workers,
             args.ray_address,
             args.retry_failed,
-            bool(getattr(args, "force", False)),
+            args.force,
             args.max_tasks,
             quiet=args.quiet,
             config_path=_display_path(config_path),
