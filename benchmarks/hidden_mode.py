@@ -7,8 +7,6 @@ errors are scored against ``info["mode"]`` here only: the policies never see ``i
 
 from __future__ import annotations
 
-import argparse
-import ast
 from collections.abc import Sequence
 from typing import Any
 
@@ -22,7 +20,7 @@ from baselines.registry import make_baseline
 from mjs_env._checks import one_of
 from mjs_env.env import EnvConfig
 
-__all__ = ["main", "measure"]
+__all__ = ["measure", "measure_all"]
 
 FloatArray = NDArray[np.float64]
 
@@ -97,65 +95,24 @@ def measure(name: str, seeds: Sequence[int], max_steps: int = 1000,
             "mode_errors": wrong, "steps": steps, "mode_error_rate": wrong / steps if steps else float("nan")}
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m benchmarks.hidden_mode``: the hidden-mode policies against the mode-observed ones."""
-    from mjs_env.jsonio import write_json
-    from mjs_env.protocol import SEED_RANGES, check_seed_block, seed_range_of
-
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.hidden_mode", description=main.__doc__)
-    parser.add_argument("policies", nargs="*", default=list(HIDDEN_BASELINES), metavar="POLICY",
-                        help=f"hidden-mode policies (default: {', '.join(HIDDEN_BASELINES)})")
-    parser.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
-    parser.add_argument("--seed0", type=int, default=SEED_RANGES["validation"].start,
-                        help="first seed, in the validation or the test range (default: the first "
-                             "validation seed)")
-    parser.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
-    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
-                        help="a gym.make keyword for both runs, VALUE a Python literal, repeatable "
-                             "(e.g. rate_scale_range=(5,5), disturbance_amplitude=3.0)")
-    parser.add_argument("--no-output-equation", action="store_true",
-                        help="estimator without the output equation (the one-step residual alone)")
-    parser.add_argument("--no-dynamics", action="store_true",
-                        help="estimator without the one-step residual (the output equation alone)")
-    parser.add_argument("--jump-nodes", type=float, nargs="+", default=None, metavar="S",
-                        help="jump instants within a step, fractions of dt in (0, 1] "
-                             "(default 0.125 0.375 0.625 0.875; 1 alone: every step explained by its "
-                             "start mode)")
-    parser.add_argument("--json", default=None, help="write the results to this JSON file")
-    parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
-    args = parser.parse_args(argv)
-    where = seed_range_of(args.seed0)
-    if where not in ("validation", "test"):
-        parser.error(f"--seed0: expected a seed in the validation or the test range, got {args.seed0}")
-    seeds = check_seed_block(args.seed0, args.seeds, where, name="--seed0")
-    env_kwargs: dict[str, Any] = {}
-    for item in args.env:
-        key, sep, text = item.partition("=")
-        try:
-            env_kwargs[key.strip()] = ast.literal_eval(text.strip())
-        except (ValueError, SyntaxError):
-            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
-        if not sep or not key.strip():
-            parser.error(f"--env: expected KEY=VALUE with VALUE a Python literal, got {item!r}")
-        if key.strip() == "observe_mode":
-            parser.error("--env: observe_mode is set by the measurement (False, then True)")
-    estimator: dict[str, Any] = {"use_output": not args.no_output_equation,
-                                 "use_dynamics": not args.no_dynamics}
-    if args.jump_nodes is not None:
-        estimator["jump_nodes"] = tuple(args.jump_nodes)
+def measure_all(policies: Sequence[str], seeds: Sequence[int], max_steps: int = 1000,
+                env_kwargs: dict[str, Any] | None = None, estimator: dict[str, Any] | None = None,
+                where: str = "validation") -> list[dict[str, Any]]:
+    """:func:`measure` for each of ``policies`` on the same ``seeds`` (of the range ``where``), one
+    console line per policy; the results in that order."""
     results = []
-    for name in args.policies:
-        r = measure(name, seeds, args.max_steps, env_kwargs=env_kwargs, estimator=estimator)
+    for name in policies:
+        r = measure(name, seeds, max_steps, env_kwargs=env_kwargs, estimator=estimator)
         results.append(r)
-        print(f"{name} on {args.seeds} {where} seeds from {args.seed0}: "
+        print(f"{name} on {len(seeds)} {where} seeds from {seeds[0]}: "
               f"mean cost {r['mean_cost_hidden']:.4f} (mode hidden) vs {r['mean_cost_observed']:.4f} "
               f"({r['inner']}, mode observed): "
               f"ratio {r['ratio']:.4f}, worst seed {r['max_seed_ratio']:.4f}; "
               f"mode errors {r['mode_errors']}/{r['steps']} = {r['mode_error_rate']:.2e}")
-    if args.json:
-        write_json(args.json, results, force=args.force, name="--json")
-    return 0
+    return results
 
 
 if __name__ == "__main__":
+    from mjs_ism.commands.hidden_mode import main
+
     raise SystemExit(main())

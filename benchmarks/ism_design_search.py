@@ -10,7 +10,6 @@ validation cost of the grid below (docs/synthesis.md section 3.1).
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -24,11 +23,9 @@ from baselines.lmi import GuaranteedCost
 from benchmarks.compare import rollout_vector
 from benchmarks.metrics import episode_metrics
 from benchmarks.scenarios import SCENARIOS
-from mjs_env._checks import as_int
-from mjs_env.jsonio import write_json
 from mjs_env.protocol import VALIDATION_SEED0
 
-__all__ = ["GRID", "evaluate", "main", "search"]
+__all__ = ["GRID", "evaluate", "search"]
 
 # (label, synthesize keywords, ISMPolicy keywords)
 GRID: list[tuple[str, dict[str, Any], dict[str, Any]]] = [
@@ -98,19 +95,7 @@ def search(episodes: int = 20) -> list[dict[str, Any]]:
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.ism_design_search", description=__doc__)
-    parser.add_argument("--episodes", type=int, default=20, help="validation episodes per scenario")
-    parser.add_argument("--json", default=None, help="write the rows as JSON (refuses an existing file)")
-    parser.add_argument("--force", action="store_true", help="overwrite --json")
-    args = parser.parse_args(argv)
-    episodes = as_int("--episodes", args.episodes, low=1)
-    rows = search(episodes)
-    if args.json:
-        write_json(args.json, {"rows": rows, "seed0": VALIDATION_SEED0, "episodes": episodes},
-                   force=args.force, name="--json")
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.ism_design_search import main
+
     raise SystemExit(main())

@@ -11,7 +11,6 @@ ratios over the scenarios. Prints one row per candidate::
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -22,7 +21,7 @@ from baselines.registry import make_baseline
 from benchmarks.scenarios import episode_cost, get_scenario
 from mjs_env.protocol import VALIDATION_SEEDS
 
-__all__ = ["CANDIDATES", "SCENARIOS", "score"]
+__all__ = ["CANDIDATES", "SCENARIOS", "parse_base", "score", "table"]
 
 SCENARIOS = ("default", "fast-switching", "perturbed-plant", "disturbance-dominant", "disturbance-switching")
 CANDIDATES: dict[str, tuple[Any, ...]] = {
@@ -53,39 +52,42 @@ def score(options: dict[str, Any], scenarios: Sequence[str], seeds: Sequence[int
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning",
-                                     description=(__doc__ or "").split("\n")[0])
-    parser.add_argument("--seeds", type=int, default=10, help="validation seeds per scenario (default 10)")
-    parser.add_argument("--scenario", action="append", help="scenario, repeatable (default: five)")
-    parser.add_argument("--base", nargs="*", default=[], metavar="KEY=VALUE",
-                        help="options the candidates vary around (default: the shipped defaults)")
-    parser.add_argument("--param", action="append", choices=sorted(CANDIDATES),
-                        help="only these parameters, repeatable (default: all)")
-    args = parser.parse_args(argv)
+def parse_base(items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` options the candidates vary around, ``KEY`` one of :data:`CANDIDATES` (floats,
+    except the names and ``auto``)."""
     base: dict[str, Any] = {}
-    for item in args.base:
+    for item in items:
         key, _, value = item.partition("=")
         if key not in CANDIDATES or not value:
-            parser.error(f"--base: expected KEY=VALUE with KEY one of {sorted(CANDIDATES)}, got {item!r}")
+            raise ValueError(f"--base: expected KEY=VALUE with KEY one of {sorted(CANDIDATES)}, got {item!r}")
         base[key] = value if key in ("rates", *_POLICY_KEYS) or value == "auto" else float(value)
-    scenarios = args.scenario or list(SCENARIOS)
-    seeds = [VALIDATION_SEEDS.start + k for k in range(args.seeds)]
+    return base
+
+
+def table(seeds: int = 10, scenarios: Sequence[str] | None = None, base: dict[str, Any] | None = None,
+          params: Sequence[str] | None = None) -> None:
+    """Print one row per candidate of :data:`CANDIDATES` (only ``params``' when given): its cost ratio
+    to ``jump-lq`` per scenario (default :data:`SCENARIOS`) on the first ``seeds`` validation seeds,
+    and their geometric mean; ``base``: the options the candidates vary around."""
+    scenarios = list(scenarios or SCENARIOS)
+    base = dict(base or {})
+    seed_list = [VALIDATION_SEEDS.start + k for k in range(seeds)]
     baseline = {}
     for name in scenarios:
         sc = get_scenario(name)
         pol = make_baseline("jump-lq", sc.policy_config())
-        baseline[name] = float(np.mean([episode_cost(pol, sc, s) for s in seeds]))
+        baseline[name] = float(np.mean([episode_cost(pol, sc, s) for s in seed_list]))
     print("parameter      value     " + "  ".join(f"{n[:12]:>12}" for n in scenarios) + "       geomean")
     for key, values in CANDIDATES.items():
-        if args.param and key not in args.param:
+        if params and key not in params:
             continue
         for value in values:
-            r = score({**base, key: value}, scenarios, seeds, baseline)
+            r = score({**base, key: value}, scenarios, seed_list, baseline)
             print(f"{key:<14} {value!s:<9} " + "  ".join(f"{r[n]:12.4g}" for n in scenarios)
                   + f"  {r['geomean']:12.4g}", flush=True)
-    return 0
 
 
 if __name__ == "__main__":
+    from mjs_ism.commands.lqg_tuning import main
+
     raise SystemExit(main())

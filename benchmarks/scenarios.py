@@ -18,7 +18,6 @@ disturbances off (:func:`without_disturbances`).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import hashlib
@@ -53,6 +52,7 @@ __all__ = [
     "nominal_plant",
     "perturbed_plant",
     "plant_key",
+    "print_disturbance_shares",
     "resolve_scenarios",
     "without_disturbances",
 ]
@@ -497,28 +497,24 @@ def disturbance_share(scenario: Scenario, seeds: Sequence[int], policy: str = "j
             "mean_fraction": (mean - float(np.mean(cost_quiet))) / mean if len(cost) else math.nan}
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m benchmarks.scenarios SCENARIO``: the paired disturbance share of some baselines."""
+def print_disturbance_shares(scenario: str, policies: Sequence[str] = ("jump-lq", "ism-lq"), seeds: int = 20,
+                             max_steps: int | None = None) -> dict[str, dict[str, Any]]:
+    """:func:`disturbance_share` of each of ``policies`` in ``scenario`` (a name or a ``.yaml``
+    scenario file) on the first ``seeds`` validation seeds, printed, with the paired difference of
+    the first two policies' costs; the shares by policy."""
     from mjs_env.protocol import VALIDATION_SEED0
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.scenarios",
-                                     description="disturbance-induced share of baselines' cost, paired")
-    parser.add_argument("scenario", help=f"one of {', '.join(SCENARIOS)} or a scenario file (.yaml)")
-    parser.add_argument("--policies", nargs="+", default=["jump-lq", "ism-lq"])
-    parser.add_argument("--seeds", type=int, default=20, help="validation seeds from VALIDATION_SEED0")
-    parser.add_argument("--max-steps", type=int, default=None)
-    args = parser.parse_args(argv)
-    sc = (load_scenario_file(args.scenario) if args.scenario.endswith((".yaml", ".yml"))
-          else get_scenario(args.scenario))
-    seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + args.seeds))
+    sc = (load_scenario_file(scenario) if scenario.endswith((".yaml", ".yml"))
+          else get_scenario(scenario))
+    seed_list = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + seeds))
     results = {}
-    for name in args.policies:
-        r = disturbance_share(sc, seeds, name, args.max_steps)
+    for name in policies:
+        r = disturbance_share(sc, seed_list, name, max_steps)
         results[name] = r
         f = np.asarray(r["fraction"])
         print(f"{sc.name} {name}: cost {np.mean(r['cost']):.6g}, with disturbances off "
               f"{np.mean(r['cost_quiet']):.6g}, disturbance share {r['mean_fraction']:.4f} "
-              f"(per seed min {np.min(f):.4f}, max {np.max(f):.4f}; {len(seeds)} validation seeds)")
+              f"(per seed min {np.min(f):.4f}, max {np.max(f):.4f}; {len(seed_list)} validation seeds)")
     names = list(results)
     if len(names) >= 2:
         a, b = np.asarray(results[names[1]]["cost"]), np.asarray(results[names[0]]["cost"])
@@ -527,8 +523,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         d = paired_difference(a, b)
         print(f"paired {names[1]} - {names[0]}: mean {d['mean']:.4g}, 95% CI [{d['ci95'][0]:.4g}, "
               f"{d['ci95'][1]:.4g}]; ratio of means {np.mean(a) / np.mean(b):.4f}")
-    return 0
+    return results
 
 
 if __name__ == "__main__":  # pragma: no cover
+    from mjs_ism.commands.scenarios import main
+
     raise SystemExit(main())

@@ -31,11 +31,9 @@ agents/pretrained/NAME.zip jump-lq --reference jump-lq --scenario S`` scores the
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import shlex
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,7 +49,7 @@ from mjs_env._checks import as_int
 from mjs_env.jsonio import write_json
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["RANDOMIZED_ENV_KWARGS", "SHIP_SCENARIOS", "ShipRecipe", "build", "compare_command", "main",
+__all__ = ["RANDOMIZED_ENV_KWARGS", "SHIP_SCENARIOS", "ShipRecipe", "build", "compare_command", "print_card",
            "scenario_scores", "select_model", "ship_with_scores"]
 
 # The training episodes of the shipped agents. The test scenarios lie inside: y_h-10 and y_h-50 in
@@ -320,7 +318,8 @@ def build(recipe: ShipRecipe | None = None, force: bool = False, dest: Path = PR
     return cards
 
 
-def _print_card(card: dict[str, Any]) -> None:
+def print_card(card: dict[str, Any]) -> None:
+    """The card's test cost and its per-scenario scores against the reference, on the console."""
     ev = card["eval"]
     print(f"shipped {card['name']} ({card['source_model']}): test cost mean {ev['cost_mean']:.4g} on seeds "
           f"{ev['seeds']}; reference {json.dumps(ev.get('reference', {}).get('cost_mean'))}")
@@ -331,42 +330,7 @@ def _print_card(card: dict[str, Any]) -> None:
               f"({ref.get('ratio_of_means', nan):.3f}x)")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from agents.config import parse_env_kwargs
-
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.ship", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", nargs="?", help="a run folder to ship (not with --build)")
-    parser.add_argument("name", nargs="?", help="its shipped name")
-    parser.add_argument("--build", action="store_true",
-                        help="train, select and ship ppo-pretrained and bc-pretrained (ShipRecipe)")
-    parser.add_argument("--runs", default="runs/ship", help="--build: folder of the training runs")
-    parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
-                        help="--build: training episodes' gym.make keywords instead of the randomization "
-                        f"{RANDOMIZED_ENV_KWARGS} (given alone: the paper's task only)")
-    parser.add_argument("--episodes", type=int, default=20, help="test episodes per scenario of the card")
-    parser.add_argument("--reference", default="jump-lq",
-                        help="baseline scored on the same seeds ('' for none)")
-    parser.add_argument("--force", action="store_true", help="replace existing runs and shipped files")
-    args = parser.parse_args(argv)
-    command = " ".join(["python", "-m", "benchmarks.ship", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        if args.build:
-            if args.run_dir is not None:
-                parser.error("--build takes no RUN_DIR NAME")
-            recipe = ShipRecipe(runs=args.runs, test_episodes=args.episodes)
-            if args.env_kwargs is not None:
-                recipe.env_kwargs = parse_env_kwargs(args.env_kwargs)
-            for card in build(recipe, args.force, command=command).values():
-                _print_card(card)
-            return 0
-        if args.run_dir is None or args.name is None:
-            parser.error("expected RUN_DIR NAME, or --build")
-        _print_card(ship_with_scores(args.run_dir, args.name, args.episodes, args.reference, args.force))
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.benchmarks_ship import main
+
     raise SystemExit(main())

@@ -9,6 +9,11 @@ Imports inside functions count as much as top-level ones: a lazy import is still
 top-level ``if __name__ == "__main__":`` block (``python -m benchmarks.speed.throughput`` runs
 ``mjs_ism.commands.throughput.main``), are exempt from the layer rules; nothing imported as a library
 runs them.
+
+Command lines are parsed only in ``mjs_ism`` (``mjs_ism/commands/``, docs/architecture.md): the library
+modules expose functions and config dataclasses, so no module outside ``mjs_ism`` imports
+``argparse`` (outside a ``__main__`` block), and at most :data:`MAX_ADD_ARGUMENT_OUTSIDE_CLI`
+``add_argument`` calls live outside it.
 """
 
 from __future__ import annotations
@@ -21,6 +26,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism")
 HEAVY_RL = ("torch", "stable_baselines3", "sb3_contrib")
+MAX_ADD_ARGUMENT_OUTSIDE_CLI = 20
+# Parsers not moved to mjs_ism/commands yet (issue 19).
+ARGPARSE_NOT_YET_MOVED = {"benchmarks.speed.train_speed"}
 
 
 def _module_name(path: Path) -> str:
@@ -108,6 +116,35 @@ def test_no_library_module_imports_the_cli():
                        if not m.startswith("mjs_ism") and not _is_entry_point(m)
                        and any(d.startswith("mjs_ism") for d in deps))
     assert offenders == []
+
+
+def _outside_cli() -> list[str]:
+    return sorted(m for m in MODULES if m.split(".")[0] != "mjs_ism")
+
+
+def test_argparse_only_in_the_cli_package():
+    offenders = sorted(m for m in _outside_cli() if not _is_entry_point(m) and m not in ARGPARSE_NOT_YET_MOVED
+                       and "argparse" in _imports(m, MODULES[m]))
+    assert offenders == [], f"parse command lines in mjs_ism/commands, not in {offenders}"
+
+
+def _add_argument_calls(path: Path) -> int:
+    return sum(isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+               and node.func.attr == "add_argument" for node in ast.walk(ast.parse(path.read_text())))
+
+
+def test_few_add_argument_calls_outside_the_cli_package():
+    counts = {m: n for m in _outside_cli() if (n := _add_argument_calls(MODULES[m]))}
+    assert sum(counts.values()) <= MAX_ADD_ARGUMENT_OUTSIDE_CLI, counts
+
+
+def test_the_argument_checks_see_a_planted_parser(tmp_path):
+    """Anti-test: the two checks above find argparse and add_argument where they are."""
+    planted = tmp_path / "planted.py"
+    planted.write_text("import argparse\np = argparse.ArgumentParser()\np.add_argument('--x')\n"
+                       "if __name__ == '__main__':\n    import mjs_ism\n")
+    assert _imports("benchmarks.planted", planted) == {"argparse"}
+    assert _add_argument_calls(planted) == 1
 
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if m.split(".")[0] in ("mjs_env", "baselines")))

@@ -292,7 +292,8 @@ def test_exact_estimate_gives_the_mode_observed_actions_bitwise():
 
 
 def test_measure_scores_against_the_mode_observed_run(tmp_path):
-    from benchmarks.hidden_mode import main, measure
+    from benchmarks.hidden_mode import measure
+    from mjs_ism.commands.hidden_mode import main
 
     r = measure("jump-lq-hidden", SEEDS[:2], max_steps=200)
     cost_obs, _, _ = _run(make_baseline("jump-lq", _config()), SEEDS[:2], steps=200)

@@ -24,8 +24,9 @@ from agents.load import PRETRAINED_DIR, load_policy, pretrained_names  # noqa: E
 from agents.ship import task_env_kwargs  # noqa: E402
 from baselines.registry import make_baseline  # noqa: E402
 from benchmarks.scenarios import episode_cost, get_scenario  # noqa: E402
-from benchmarks.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, main, select_model  # noqa: E402
+from benchmarks.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, select_model  # noqa: E402
 from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0  # noqa: E402
+from mjs_ism.commands.benchmarks_ship import main  # noqa: E402
 
 TINY_PPO = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])",
             "learning_rate": 3e-5}

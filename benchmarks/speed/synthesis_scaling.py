@@ -19,12 +19,10 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -34,7 +32,7 @@ from baselines.ism_synthesis import synthesize  # noqa: E402
 from baselines.lmi import synthesize_controller, synthesize_observer  # noqa: E402
 from mjs_env import MJSPlant, paper_plant  # noqa: E402
 
-__all__ = ["random_stabilizable_plant", "time_grid", "time_paper"]
+__all__ = ["random_stabilizable_plant", "report", "time_grid", "time_paper"]
 
 FULL_MODES = (2, 4, 8, 16)
 FULL_STATES = (4, 8, 16, 32)
@@ -117,25 +115,16 @@ def time_grid(modes: tuple[int, ...], states: tuple[int, ...], budget_s: float =
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.synthesis_scaling",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small grid (modes 2, 4; states 4, 8)")
-    parser.add_argument("--budget", type=float, default=60.0,
-                        help="skip larger cells once one controller synthesis took longer (s)")
-    parser.add_argument("--json", default=None, help="also write the results to this path")
-    parser.add_argument("--force", action="store_true", help="overwrite the --json file")
-    args = parser.parse_args(argv)
-    if args.json and Path(args.json).exists() and not args.force:  # say so before minutes of work
-        print(f"{parser.prog}: error: --json: {args.json} exists; pass --force", file=sys.stderr)
-        return 2
+def report(quick: bool = False, budget: float = 60.0) -> dict[str, Any]:
+    """The Section 6 timing and the grid (``quick``: the small one; cells skipped past ``budget`` s),
+    printed as a table; the result ``python -m benchmarks.speed.synthesis_scaling --json`` writes."""
     paper = time_paper()
     print(f"Section 6 synthesis (observer + coupled controller, construction included): "
           f"median {paper['median_s']:.3f} s over {paper['repeats']} (min {paper['min_s']:.3f}, "
           f"max {paper['max_s']:.3f}); floor 1 s: {'met' if paper['median_s'] < 1.0 else 'MISSED'}")
-    modes, states = (QUICK_MODES, QUICK_STATES) if args.quick else (FULL_MODES, FULL_STATES)
+    modes, states = (QUICK_MODES, QUICK_STATES) if quick else (FULL_MODES, FULL_STATES)
     print("grid (coupled LMI (30) with decay 0.1, and LMI (8); Clarabel):")
-    rows = time_grid(modes, states, args.budget)
+    rows = time_grid(modes, states, budget)
     print("\n| modes \\ states | " + " | ".join(str(n) for n in states) + " |")
     print("|---|" + "---|" * len(states))
     for N in modes:
@@ -144,14 +133,10 @@ def main(argv: list[str] | None = None) -> int:
             r = next(r for r in rows if r["modes"] == N and r["states"] == n)
             cells.append("skipped" if r["skipped"] else f"{r['controller_s']:.2f}")
         print(f"| {N} | " + " | ".join(cells) + " |")
-    result = {"paper": paper, "grid": rows, "python": sys.version.split()[0], "machine": platform.machine()}
-    if args.json:
-        from mjs_env.jsonio import write_json
-
-        write_json(args.json, result, force=args.force, name="--json")
-        print(f"wrote {args.json}")
-    return 0
+    return {"paper": paper, "grid": rows, "python": sys.version.split()[0], "machine": platform.machine()}
 
 
 if __name__ == "__main__":
+    from mjs_ism.commands.synthesis_scaling import main
+
     raise SystemExit(main())

@@ -28,26 +28,27 @@ from __future__ import annotations
 import os
 import sys
 
-_THREADS_PINNED = "numpy" not in sys.modules
+# Pinned if numpy loads after the lines below; or, imported again by ``python -m``'s entry point
+# (mjs_ism.commands.vector_throughput), if the copy run as __main__ pinned them.
+_THREADS_PINNED = ("numpy" not in sys.modules
+                   or bool(getattr(sys.modules.get("__main__"), "_THREADS_PINNED", False)))
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import functools  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
 from typing import Any  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mjs_env  # noqa: E402,F401  (registers MJS-ISM-v0)
-from mjs_env.jsonio import write_json  # noqa: E402
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0  # noqa: E402
 from mjs_env.vector import MJSISMVectorEnv  # noqa: E402
 
-__all__ = ["add_arguments", "main", "profile_sections", "run", "time_bare_products", "time_batched",
+__all__ = ["profile_sections", "run", "time_bare_products", "time_batched",
            "time_pendulum", "time_single", "time_sync", "train_ppo_pair"]
 
 RATIO_N = 1024  # the batched env's size in the headline ratio to Pendulum-v1
@@ -299,50 +300,37 @@ def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes
     return out
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024],
-                        help="numbers of copies of the batched env (default 1 64 1024)")
-    parser.add_argument("--steps", type=int, default=20000,
-                        help="single-env steps per repeat; the batched env runs max(1200, "
-                             "steps / N) batched steps (default 20000)")
-    parser.add_argument("--repeats", type=int, default=3, help="alternating repeats (default 3)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the actions and resets")
-    parser.add_argument("--ppo", type=int, default=0, metavar="STEPS",
-                        help="also train PPO for STEPS env steps on both envs (default 0: skip)")
-    parser.add_argument("--ppo-bitwise", action="store_true",
-                        help="train the batched PPO run in bitwise mode (identical data)")
-    parser.add_argument("--profile", action="store_true",
-                        help="print where the batched step at N = 1024 spends its time, then stop")
-    parser.add_argument("--no-throughput", action="store_true",
-                        help="skip the throughput timings (e.g. with --ppo alone)")
-
-
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    if args.steps < 1 or args.repeats < 1 or any(n < 1 for n in args.sizes) or args.ppo < 0:
+def run(sizes: Sequence[int] = (1, 64, 1024), steps: int = 20000, repeats: int = 3, seed: int = 0,
+        ppo: int = 0, ppo_bitwise: bool = False, profile: bool = False, no_throughput: bool = False
+        ) -> dict[str, Any]:
+    """``python -m benchmarks.speed.vector_throughput``: the timings its flags ask for, printed; the
+    result its ``--json`` writes."""
+    sizes = list(sizes)
+    if steps < 1 or repeats < 1 or any(n < 1 for n in sizes) or ppo < 0:
         raise ValueError(f"--steps, --repeats and --sizes must be >= 1 and --ppo >= 0, got "
-                         f"{args.steps}, {args.repeats}, {args.sizes}, {args.ppo}")
+                         f"{steps}, {repeats}, {sizes}, {ppo}")
     result: dict[str, Any] = {"threads_pinned": _THREADS_PINNED,
                               "omp_threads": os.environ.get("OMP_NUM_THREADS"),
-                              "steps": args.steps, "repeats": args.repeats}
-    if getattr(args, "profile", False):
-        result["profile_us_per_step"] = _print_profile(args.seed)
+                              "steps": steps, "repeats": repeats}
+    if profile:
+        result["profile_us_per_step"] = _print_profile(seed)
         return result
-    if not getattr(args, "no_throughput", False):
-        _run_throughput(args, result)
-    if args.ppo:
+    if not no_throughput:
+        _run_throughput(sizes, steps, repeats, seed, result)
+    if ppo:
         print()
-        result["ppo"] = train_ppo_pair(args.ppo, seed=args.seed, bitwise=args.ppo_bitwise)
+        result["ppo"] = train_ppo_pair(ppo, seed=seed, bitwise=ppo_bitwise)
     return result
 
 
-def _run_throughput(args: argparse.Namespace, result: dict[str, Any]) -> None:
-    print(f"env-steps/s, one core (threads pinned: {_THREADS_PINNED}), {args.repeats} repeats")
-    result["throughput"] = thr = throughput(args.sizes, args.steps, args.repeats, args.seed)
+def _run_throughput(sizes: list[int], steps: int, repeats: int, seed: int, result: dict[str, Any]) -> None:
+    print(f"env-steps/s, one core (threads pinned: {_THREADS_PINNED}), {repeats} repeats")
+    result["throughput"] = thr = throughput(sizes, steps, repeats, seed)
     bare = {}
-    for n in args.sizes:
+    for n in sizes:
         for bitwise in (False, True):
             name = f"batched{n}" + ("_bitwise" if bitwise else "")
-            t_bare = min(time_bare_products(n, 2000, args.seed, bitwise) for _ in range(3))
+            t_bare = min(time_bare_products(n, 2000, seed, bitwise) for _ in range(3))
             t_step = n / thr[name]["cpu_median"]
             bare[name] = {"bare_product_s": t_bare, "step_s": t_step, "ratio": t_step / t_bare}
     result["bare_products"] = bare
@@ -364,23 +352,7 @@ def _run_throughput(args: argparse.Namespace, result: dict[str, Any]) -> None:
               "issue 10: floor 50x, goal 100x")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.vector_throughput",
-                                     description=__doc__.split("\n\n")[0])
-    add_arguments(parser)
-    parser.add_argument("--json", metavar="PATH", help="also write the result dict as JSON")
-    parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
-    args = parser.parse_args(argv)
-    if args.json and os.path.exists(args.json) and not args.force:
-        parser.error(f"--json: {args.json} exists; pass --force to overwrite it")
-    try:
-        result = run(args)
-    except ValueError as exc:
-        parser.error(str(exc))
-    if args.json:
-        write_json(args.json, result, force=args.force, name="--json")
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.vector_throughput import main
+
     raise SystemExit(main())
