@@ -136,3 +136,64 @@ def test_a_plain_folder_of_our_name_is_no_shadow(tmp_path: Path) -> None:
     (tmp_path / "agents" / "hyperparams").mkdir(parents=True)
     res = _python_m_mjs_ism(tmp_path, "--help")
     assert res.returncode == 0 and "compare" in res.stdout, res.stderr
+
+
+# ------------------------------------------------- issue 19: parsers in mjs_ism/commands, typed calls
+def _defaults(target: object) -> dict[str, object]:
+    import dataclasses
+    import inspect
+
+    if dataclasses.is_dataclass(target):
+        return {f.name: f.default for f in dataclasses.fields(target)
+                if f.default is not dataclasses.MISSING}
+    return {k: p.default for k, p in inspect.signature(target).parameters.items()  # type: ignore[arg-type]
+            if p.default is not inspect.Parameter.empty}
+
+
+@pytest.mark.parametrize(("argv", "target"), [
+    (["compare"], "benchmarks.compare.cli:CompareRequest"),
+    (["bench"], "benchmarks.bench.cli:BenchRequest"),
+    (["sweep"], "benchmarks.sweep.cli:SweepRequest"),
+    (["simulate"], "benchmarks.simulate:run"),
+    (["throughput"], "benchmarks.speed.throughput:run"),
+    (["synthesize"], "baselines.synthesize_cmd:run"),
+    (["paper", "--out", "x"], "benchmarks.paper:run"),
+])
+def test_the_library_defaults_are_the_flag_defaults(argv: list[str], target: str) -> None:
+    """A call from Python gets what the command line gets: the config's (or function's) defaults are
+    the parsed defaults of the flags named like them."""
+    import importlib
+
+    from mjs_ism.cli import build_parser
+
+    module, _, name = target.partition(":")
+    args = build_parser(only=argv[0]).parse_args(argv)
+    defaults = _defaults(getattr(importlib.import_module(module), name))
+    shared = {k: v for k, v in defaults.items() if hasattr(args, k) and k not in ("out", "json")}
+    assert len(shared) >= 3
+    for key, default in shared.items():
+        parsed = getattr(args, key)
+        if isinstance(parsed, list) or isinstance(default, tuple):
+            parsed, default = list(parsed or ()), list(default or ())  # type: ignore[call-overload]
+        assert parsed == default, key
+
+
+def test_python_m_tools_call_their_command_module() -> None:
+    """Each library module run with ``python -m`` hands its command line to ``mjs_ism.commands``."""
+    import ast
+    import importlib
+
+    root = Path(__file__).resolve().parents[1]
+    found = {}
+    not_yet = {"train_speed.py"}  # its parser moves last (issue 19)
+    for path in sorted([*root.glob("agents/*.py"), *root.glob("benchmarks/**/*.py")]):
+        if path.name == "__main__.py" or path.name in not_yet:  # __main__.py: mjs_ism.cli.main
+            continue
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+                imports = [n for n in ast.walk(node) if isinstance(n, ast.ImportFrom)]
+                assert imports and (imports[0].module or "").startswith("mjs_ism.commands."), path
+                found[path.name] = imports[0].module
+    assert len(found) >= 12, found
+    for module in found.values():
+        assert callable(importlib.import_module(module).main), module
