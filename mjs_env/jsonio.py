@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ResultExit", "dumps", "from_jsonable", "read_json", "to_jsonable", "write_json"]
+__all__ = ["STDOUT", "ResultExit", "check_json_target", "dumps", "from_jsonable", "read_json", "to_jsonable",
+           "write_json"]
 
 _INF = {"inf": math.inf, "-inf": -math.inf}
 
@@ -74,6 +75,22 @@ def write_json(path: str | Path, data: Any, force: bool = False, name: str = "pa
     tmp.write_text(dumps(data) + "\n")
     tmp.replace(p)
     return p
+
+
+STDOUT = "-"
+"""The ``--json`` value that means standard output (``mjs-ism``)."""
+
+
+def check_json_target(path: str | Path | None, force: bool, name: str = "--json") -> None:
+    """Refuse, before any work, a JSON target that is a folder or that exists without ``force``
+    (None and :data:`STDOUT` pass)."""
+    if path is None or str(path) == STDOUT:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise FileExistsError(f"{name}: {p} is a folder")
+    if p.exists() and not force:
+        raise FileExistsError(f"{name}: {p} exists; pass --force to overwrite it")
 
 
 class ResultExit(SystemExit):

@@ -39,8 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from mjs_env import jsonio
-from mjs_env.jsonio import ResultExit
-from mjs_ism.commands._common import STDOUT, check_json_target
+from mjs_env.jsonio import STDOUT, ResultExit, check_json_target
 
 __all__ = ["COMMANDS", "PACKAGES", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
 

@@ -51,6 +51,7 @@ from benchmarks.policies import (
 from benchmarks.scenarios import Scenario, resolve_scenarios
 from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
+from mjs_env.jsonio import STDOUT, check_json_target
 from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
 
 __all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "CompareRequest", "check_seeds", "exit_code", "run"]
@@ -162,14 +163,10 @@ def _out_dir(out: str | None, force: bool) -> Path:
 
 
 def _check_json(json_path: str | None, force: bool) -> None:
-    if not json_path or json_path == "-":  # "-": standard output (mjs_ism.cli)
+    if not json_path or json_path == STDOUT:  # "-": standard output (mjs_ism.cli)
         return
-    p = Path(json_path)
-    if p.is_dir():
-        raise FileExistsError(f"--json: {p} is a folder")
-    if p.exists() and not force:
-        raise FileExistsError(f"--json: {p} exists; pass --force to overwrite it")
-    _check_can_create(p, "--json")
+    check_json_target(json_path, force)
+    _check_can_create(Path(json_path), "--json")
 
 
 def check_seeds(first: int, count: int, specs: Sequence[PolicySpec], allow_training: bool = False

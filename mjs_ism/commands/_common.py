@@ -1,5 +1,6 @@
-"""What every command shares: the config built from the parsed arguments, the ``--json`` target
-check, and the ``python -m`` tools' ``--json``/``--force`` flags and their exit status 2."""
+"""What every command shares: the config built from the parsed arguments, and the ``python -m``
+tools' ``--json``/``--force`` flags, the check of the ``--json`` target before any work
+(:func:`mjs_env.jsonio.check_json_target`, which ``compare`` uses too) and their exit status 2."""
 
 from __future__ import annotations
 
@@ -8,16 +9,12 @@ import dataclasses
 import inspect
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any, TypeVar
 
-from mjs_env.jsonio import write_json
+from mjs_env.jsonio import STDOUT, check_json_target, write_json
 
 __all__ = ["ERRORS", "STDOUT", "add_output_flags", "check_json_target", "config_from", "json_tool",
            "run_tool", "write_json_result"]
-
-STDOUT = "-"
-"""The ``--json`` value that means standard output (``mjs-ism`` only)."""
 
 ERRORS = (ValueError, TypeError, OSError)
 """What a ``python -m`` tool reports as ``PROG: error: MESSAGE`` with exit status 2."""
@@ -38,17 +35,6 @@ def config_from(target: Callable[..., T], args: argparse.Namespace, **values: An
     return target(**{**given, **values})
 
 
-def check_json_target(path: str | None, force: bool) -> None:
-    """Refuse a ``--json`` that is a folder, or that exists without ``--force``, before any work."""
-    if path is None or path == STDOUT:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise FileExistsError(f"--json: {p} is a folder")
-    if p.exists() and not force:
-        raise FileExistsError(f"--json: {p} exists; pass --force to overwrite it")
-
-
 def add_output_flags(parser: argparse.ArgumentParser, json_help: str | None, force_help: str | None,
                      json_metavar: str | None = None) -> None:
     """A tool's ``--json PATH`` (when ``json_help`` is given) and ``--force`` (``force_help``)."""
@@ -67,15 +53,18 @@ def write_json_result(args: argparse.Namespace, data: Any, announce: bool = Fals
 
 
 def run_tool(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
-             body: Callable[[argparse.Namespace], int]) -> int:
+             body: Callable[[argparse.Namespace], int], usage: bool = False) -> int:
     """Parse ``argv``, check ``--json`` (when the tool has one), run ``body``; exit status 2 with
-    ``PROG: error: MESSAGE`` on one of :data:`ERRORS`."""
+    ``PROG: error: MESSAGE`` on one of :data:`ERRORS` (``usage``: after the usage line, as
+    ``parser.error`` does, raising ``SystemExit(2)``)."""
     args = parser.parse_args(argv)
     args.argv = [*parser.prog.split(), *(sys.argv[1:] if argv is None else argv)]  # as typed, for records
     try:
         check_json_target(getattr(args, "json", None), bool(getattr(args, "force", False)))
         return body(args)
     except ERRORS as exc:
+        if usage:
+            parser.error(str(exc))
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
 

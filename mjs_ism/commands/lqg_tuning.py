@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 from benchmarks import lqg_tuning
 from benchmarks.lqg_tuning import CANDIDATES, parse_base, table
+from mjs_ism.commands._common import run_tool
 
 __all__ = ["add_arguments", "main"]
 
@@ -24,10 +25,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning",
                                      description=(lqg_tuning.__doc__ or "").split("\n")[0])
     add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        base = parse_base(args.base)
-    except ValueError as exc:
-        parser.error(str(exc))
-    table(args.seeds, args.scenario, base, args.param)
-    return 0
+
+    def body(args: argparse.Namespace) -> int:
+        table(args.seeds, args.scenario, parse_base(args.base), args.param)
+        return 0
+
+    return run_tool(parser, argv, body, usage=True)

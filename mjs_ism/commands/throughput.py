@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from benchmarks.speed import throughput
-from mjs_ism.commands._common import config_from
+from mjs_ism.commands._common import config_from, run_tool
 
 __all__ = ["add_arguments", "main", "run"]
 
@@ -29,9 +29,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.throughput",
                                      description=(throughput.__doc__ or "").split("\n\n")[0])
     add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
+
+    def body(args: argparse.Namespace) -> int:
         run(args)
-    except ValueError as exc:
-        parser.error(str(exc))
-    return 0
+        return 0
+
+    return run_tool(parser, argv, body, usage=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from mjs_ism.commands._common import add_output_flags, check_json_target, config_from, write_json_result
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -38,11 +38,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_arguments(parser)
     add_output_flags(parser, "also write the result dict as JSON", "overwrite an existing --json file",
                      json_metavar="PATH")
-    args = parser.parse_args(argv)
-    try:
-        check_json_target(args.json, args.force)
-        result = config_from(vector_throughput.run, args)
-    except (ValueError, FileExistsError) as exc:
-        parser.error(str(exc))
-    write_json_result(args, result)
-    return 0
+
+    def body(args: argparse.Namespace) -> int:
+        write_json_result(args, config_from(vector_throughput.run, args))
+        return 0
+
+    return run_tool(parser, argv, body, usage=True)  # an existing --json is refused before the timings
