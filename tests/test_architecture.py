@@ -27,8 +27,6 @@ ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism")
 HEAVY_RL = ("torch", "stable_baselines3", "sb3_contrib")
 MAX_ADD_ARGUMENT_OUTSIDE_CLI = 20
-# Parsers not moved to mjs_ism/commands yet (issue 19).
-ARGPARSE_NOT_YET_MOVED = {"benchmarks.speed.train_speed"}
 
 
 def _module_name(path: Path) -> str:
@@ -123,7 +121,7 @@ def _outside_cli() -> list[str]:
 
 
 def test_argparse_only_in_the_cli_package():
-    offenders = sorted(m for m in _outside_cli() if not _is_entry_point(m) and m not in ARGPARSE_NOT_YET_MOVED
+    offenders = sorted(m for m in _outside_cli() if not _is_entry_point(m)
                        and "argparse" in _imports(m, MODULES[m]))
     assert offenders == [], f"parse command lines in mjs_ism/commands, not in {offenders}"
 
@@ -136,6 +134,7 @@ def _add_argument_calls(path: Path) -> int:
 def test_few_add_argument_calls_outside_the_cli_package():
     counts = {m: n for m in _outside_cli() if (n := _add_argument_calls(MODULES[m]))}
     assert sum(counts.values()) <= MAX_ADD_ARGUMENT_OUTSIDE_CLI, counts
+    assert counts == {}  # today none: keep it so
 
 
 def test_the_argument_checks_see_a_planted_parser(tmp_path):

@@ -185,9 +185,8 @@ def test_python_m_tools_call_their_command_module() -> None:
 
     root = Path(__file__).resolve().parents[1]
     found = {}
-    not_yet = {"train_speed.py"}  # its parser moves last (issue 19)
     for path in sorted([*root.glob("agents/*.py"), *root.glob("benchmarks/**/*.py")]):
-        if path.name == "__main__.py" or path.name in not_yet:  # __main__.py: mjs_ism.cli.main
+        if path.name == "__main__.py":  # those call mjs_ism.cli.main
             continue
         for node in ast.parse(path.read_text()).body:
             if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):

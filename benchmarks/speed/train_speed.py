@@ -11,16 +11,12 @@ jump simulator costs inside a real training loop. MJS-ISM-v0 is timed with ``Dum
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from mjs_env.protocol import ENV_ID
 
-__all__ = ["main", "measure"]
+__all__ = ["measure", "report"]
 
 
 def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_envs: int | None = None
@@ -53,41 +49,26 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str = "dummy", n_en
             "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.train_speed",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000,
-                        help="env steps per measurement (default 20000)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", default=None, metavar="PATH", help="also write the results to PATH")
-    parser.add_argument("--force", action="store_true", help="overwrite the --json file")
-    args = parser.parse_args(argv)
-    if args.steps < 1:
-        print(f"{parser.prog}: error: --steps: expected an int >= 1, got {args.steps}", file=sys.stderr)
-        return 2
-    if args.json and Path(args.json).exists() and not args.force:
-        print(f"{parser.prog}: error: --json: {args.json} exists; pass --force", file=sys.stderr)
-        return 2
+def report(steps: int = 20_000, seed: int = 0) -> dict[str, Any]:
+    """:func:`measure` on Pendulum-v1, then MJS-ISM-v0 with the dummy and the batched VecEnv, printed;
+    the rows with their speed relative to Pendulum-v1, the versions and the commit."""
+    if steps < 1:
+        raise ValueError(f"--steps: expected an int >= 1, got {steps}")
     from agents.runs import git_commit, versions
 
-    rows = [measure("Pendulum-v1", args.steps, args.seed),
-            measure(ENV_ID, args.steps, args.seed, "dummy"),
-            measure(ENV_ID, args.steps, args.seed, "batched")]
+    rows = [measure("Pendulum-v1", steps, seed),
+            measure(ENV_ID, steps, seed, "dummy"),
+            measure(ENV_ID, steps, seed, "batched")]
     ref = rows[0]["env_steps_per_s"]
-    print(f"PPO training speed, {args.steps} env steps each, hyperparameters agents/hyperparams/ppo.yml")
+    print(f"PPO training speed, {steps} env steps each, hyperparameters agents/hyperparams/ppo.yml")
     for r in rows:
         r["relative_to_pendulum"] = r["env_steps_per_s"] / ref
         print(f"  {r['env']:12s} {r['vec_env']:8s} n_envs={r['n_envs']}: {r['env_steps_per_s']:8.0f} "
               f"env steps/s ({r['relative_to_pendulum']:.2f}x Pendulum-v1)")
-    result = {"steps": args.steps, "results": rows, "versions": versions(), "commit": git_commit()}
-    if args.json:
-        from mjs_env.jsonio import write_json
-
-        print(f"wrote {write_json(args.json, result, force=args.force, name='--json')}")
-    else:
-        print(json.dumps({"results": rows})[:2000])
-    return 0
+    return {"steps": steps, "results": rows, "versions": versions(), "commit": git_commit()}
 
 
 if __name__ == "__main__":
+    from mjs_ism.commands.train_speed import main
+
     raise SystemExit(main())
