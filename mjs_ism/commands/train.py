@@ -8,10 +8,11 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from agents import train as library
 from agents.config import ALGOS, parse_env_kwargs
 from agents.envs import VEC_ENVS
 from agents.frame_stack import MAX_FRAME_STACK
-from agents.train import EVAL_SEED, TEST_SEED, TrainConfig, exit_code, train
+from agents.train import EVAL_SEED, TEST_SEED, exit_code
 from mjs_ism.commands._common import config_from, json_tool
 
 __all__ = ["add_arguments", "exit_code", "main", "run"]
@@ -92,9 +93,10 @@ def _log_std_arg(text: str) -> float | None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Entry point of ``mjs-ism train``: the flags named like a field go as they are; these convert."""
-    return train(config_from(
-        TrainConfig, args, env_kwargs=parse_env_kwargs(args.env_kwargs),
+    """Entry point of ``mjs-ism train``: the flags named like a field go as they are; these convert.
+    ``TrainConfig`` and ``train`` are looked up when the command runs (tests replace the config)."""
+    return library.train(config_from(
+        library.TrainConfig, args, env_kwargs=parse_env_kwargs(args.env_kwargs),
         eval_env_kwargs=(None if args.eval_env_kwargs is None else parse_env_kwargs(args.eval_env_kwargs)),
         params=parse_env_kwargs(args.params) if args.params else None,
         bc_log_std=_log_std_arg(args.bc_log_std), progress_bar=not args.no_progress_bar,
@@ -104,8 +106,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m agents.train``: the same arguments as ``mjs-ism train``."""
-    from agents import train as module
-
-    return json_tool("python -m agents.train", (module.__doc__ or "").splitlines()[0], add_arguments, run,
+    return json_tool("python -m agents.train", (library.__doc__ or "").splitlines()[0], add_arguments, run,
                      argv, json_help="also write the result to PATH", force_help="replace existing outputs",
                      exit_code=exit_code)
