@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 from mjs_env.jsonio import STDOUT, check_json_target, write_json
 
 __all__ = ["ERRORS", "STDOUT", "add_output_flags", "check_json_target", "config_from", "json_tool",
-           "run_tool", "write_json_result"]
+           "run_tool", "tool_parser", "write_json_result"]
 
 ERRORS = (ValueError, TypeError, OSError)
 """What a ``python -m`` tool reports as ``PROG: error: MESSAGE`` with exit status 2."""
@@ -52,6 +52,14 @@ def write_json_result(args: argparse.Namespace, data: Any, announce: bool = Fals
             print(f"wrote {path}")
 
 
+def tool_parser(prog: str, description: str | None,
+                add_arguments: Callable[[argparse.ArgumentParser], None]) -> argparse.ArgumentParser:
+    """The parser of the ``python -m`` tool ``prog``, with the tool's arguments."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    add_arguments(parser)
+    return parser
+
+
 def run_tool(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
              body: Callable[[argparse.Namespace], int], usage: bool = False) -> int:
     """Parse ``argv``, check ``--json`` (when the tool has one), run ``body``; exit status 2 with
@@ -76,8 +84,7 @@ def json_tool(prog: str, description: str | None, add_arguments: Callable[[argpa
     """``python -m MODULE``: an ``mjs-ism``-style command as a tool of its own: its arguments, then
     ``--json PATH`` and ``--force``; ``run(args)``'s result written to ``--json`` ("wrote PATH");
     the exit status ``exit_code(result)`` (default 0), or 2 on an error (:func:`run_tool`)."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
-    add_arguments(parser)
+    parser = tool_parser(prog, description, add_arguments)
     add_output_flags(parser, json_help, force_help, json_metavar)
 
     def body(args: argparse.Namespace) -> int:

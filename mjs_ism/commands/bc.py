@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from agents.bc import BCConfig, run_bc
 from agents.config import parse_env_kwargs
-from mjs_ism.commands._common import add_output_flags, config_from, run_tool
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -42,6 +42,5 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m agents.bc --out DIR``: clone the expert and save the student as a loadable model."""
-    parser = argparse.ArgumentParser(prog="python -m agents.bc", description=main.__doc__)
-    add_arguments(parser)
+    parser = tool_parser("python -m agents.bc", main.__doc__, add_arguments)
     return run_tool(parser, argv, _run)

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from agents.config import parse_env_kwargs
 from benchmarks import ship as module
 from benchmarks.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, print_card, ship_with_scores
-from mjs_ism.commands._common import add_output_flags, run_tool
+from mjs_ism.commands._common import add_output_flags, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -30,9 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.ship",
-                                     description=(module.__doc__ or "").splitlines()[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.ship", (module.__doc__ or "").splitlines()[0], add_arguments)
 
     def body(args: argparse.Namespace) -> int:
         if args.build:

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from agents.config import parse_env_kwargs
 from agents.dagger import DaggerConfig, run_dagger
-from mjs_ism.commands._common import add_output_flags, config_from, run_tool
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -42,6 +42,5 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m agents.dagger --out DIR``: DAgger a frame-stacked student of ``jump-lq``."""
-    parser = argparse.ArgumentParser(prog="python -m agents.dagger", description=main.__doc__)
-    add_arguments(parser)
+    parser = tool_parser("python -m agents.dagger", main.__doc__, add_arguments)
     return run_tool(parser, argv, _run)

@@ -11,7 +11,7 @@ from typing import Any
 from baselines.mode_estimation import HIDDEN_BASELINES
 from benchmarks.hidden_mode import measure_all
 from mjs_env.protocol import SEED_RANGES, check_seed_block, seed_range_of
-from mjs_ism.commands._common import add_output_flags, check_json_target, write_json_result
+from mjs_ism.commands._common import add_output_flags, check_json_target, tool_parser, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -40,8 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m benchmarks.hidden_mode``: the hidden-mode policies against the mode-observed ones."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.hidden_mode", description=main.__doc__)
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.hidden_mode", main.__doc__, add_arguments)
     args = parser.parse_args(argv)
     where = seed_range_of(args.seed0)
     if where not in ("validation", "test"):

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from benchmarks import ism_design_search
 from mjs_env._checks import as_int
 from mjs_env.protocol import VALIDATION_SEED0
-from mjs_ism.commands._common import add_output_flags, run_tool, write_json_result
+from mjs_ism.commands._common import add_output_flags, run_tool, tool_parser, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -27,7 +27,5 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.ism_design_search",
-                                     description=ism_design_search.__doc__)
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.ism_design_search", ism_design_search.__doc__, add_arguments)
     return run_tool(parser, argv, _run)  # an existing --json is refused before the search

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 from benchmarks import lqg_tuning
 from benchmarks.lqg_tuning import CANDIDATES, parse_base, table
-from mjs_ism.commands._common import run_tool
+from mjs_ism.commands._common import run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -22,9 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.lqg_tuning",
-                                     description=(lqg_tuning.__doc__ or "").split("\n")[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.lqg_tuning",
+                         (lqg_tuning.__doc__ or "").split("\n")[0], add_arguments)
 
     def body(args: argparse.Namespace) -> int:
         table(args.seeds, args.scenario, parse_base(args.base), args.param)

@@ -7,7 +7,7 @@ import argparse
 from collections.abc import Sequence
 
 from benchmarks.scenarios import SCENARIOS, print_disturbance_shares
-from mjs_ism.commands._common import config_from
+from mjs_ism.commands._common import config_from, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -21,8 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m benchmarks.scenarios SCENARIO``: the paired disturbance share of some baselines."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.scenarios",
-                                     description="disturbance-induced share of baselines' cost, paired")
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.scenarios",
+                         "disturbance-induced share of baselines' cost, paired", add_arguments)
     config_from(print_disturbance_shares, parser.parse_args(argv))
     return 0

@@ -7,7 +7,7 @@ import json
 from collections.abc import Sequence
 
 from agents import ship as module
-from mjs_ism.commands._common import add_output_flags, run_tool
+from mjs_ism.commands._common import add_output_flags, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]
 
@@ -30,7 +30,5 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m agents.ship",
-                                     description=(module.__doc__ or "").splitlines()[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m agents.ship", (module.__doc__ or "").splitlines()[0], add_arguments)
     return run_tool(parser, argv, _run)

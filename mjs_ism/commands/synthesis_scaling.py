@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from mjs_ism.commands._common import add_output_flags, config_from, run_tool, write_json_result
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -22,9 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     from benchmarks.speed import synthesis_scaling
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.synthesis_scaling",
-                                     description=(synthesis_scaling.__doc__ or "").splitlines()[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.speed.synthesis_scaling",
+                         (synthesis_scaling.__doc__ or "").splitlines()[0], add_arguments)
 
     def body(args: argparse.Namespace) -> int:
         write_json_result(args, config_from(synthesis_scaling.report, args), announce=True)

@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from benchmarks.speed import throughput
-from mjs_ism.commands._common import config_from, run_tool
+from mjs_ism.commands._common import config_from, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main", "run"]
 
@@ -26,9 +26,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.speed.throughput``: the same as ``mjs-ism throughput`` (no ``--json``)."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.throughput",
-                                     description=(throughput.__doc__ or "").split("\n\n")[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.speed.throughput",
+                         (throughput.__doc__ or "").split("\n\n")[0], add_arguments)
 
     def body(args: argparse.Namespace) -> int:
         run(args)

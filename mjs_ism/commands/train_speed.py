@@ -8,7 +8,7 @@ import json
 from collections.abc import Sequence
 
 from benchmarks.speed import train_speed
-from mjs_ism.commands._common import add_output_flags, config_from, run_tool, write_json_result
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -31,7 +31,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.train_speed",
-                                     description=(train_speed.__doc__ or "").splitlines()[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.speed.train_speed",
+                         (train_speed.__doc__ or "").splitlines()[0], add_arguments)
     return run_tool(parser, argv, _run)

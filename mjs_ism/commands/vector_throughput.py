@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from mjs_ism.commands._common import add_output_flags, config_from, run_tool, write_json_result
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser, write_json_result
 
 __all__ = ["add_arguments", "main"]
 
@@ -33,9 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     from benchmarks.speed import vector_throughput
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.speed.vector_throughput",
-                                     description=(vector_throughput.__doc__ or "").split("\n\n")[0])
-    add_arguments(parser)
+    parser = tool_parser("python -m benchmarks.speed.vector_throughput",
+                         (vector_throughput.__doc__ or "").split("\n\n")[0], add_arguments)
     add_output_flags(parser, "also write the result dict as JSON", "overwrite an existing --json file",
                      json_metavar="PATH")
 
