@@ -21,8 +21,6 @@ scenarios) and ships the chosen ``disturbance-dominant`` student as :data:`SHIPP
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +29,7 @@ from agents.load import PRETRAINED_DIR
 from mjs_env._checks import as_int
 
 __all__ = ["DEFAULT_RECIPES", "LINEAR_STUDENT", "SCENARIOS", "SHIPPED_NAME", "DisturbanceRecipe", "build",
-           "dagger_config", "main", "run_study", "scenario_env_kwargs", "ship_student"]
+           "dagger_config", "run_study", "scenario_env_kwargs", "ship_student"]
 
 SCENARIOS = ("disturbance-dominant", "disturbance-switching")
 SHIPPED_NAME = "dagger-lqg-dd"
@@ -190,21 +188,7 @@ def build(recipes: list[DisturbanceRecipe] | None = None, force: bool = False, s
     return {"studies": studies, "card": card}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.disturbance_agents``: :func:`build` with the defaults (replaces its runs
-    and the shipped files). It takes no options (the CLI flags live in ``mjs_ism``)."""
-    args = sys.argv[1:] if argv is None else argv
-    if args:
-        print("python -m benchmarks.disturbance_agents: takes no arguments (see the module docstring)",
-              file=sys.stderr)
-        return 2
-    out = build(force=True)
-    for study in out["studies"]:
-        print(json.dumps({"scenario": study["scenario"], "chosen_k": study["chosen_k"],
-                          "validation": {k: v["validation_cost_mean"] for k, v in study["runs"].items()}}))
-    print(f"shipped {out['card']['name']}: test cost {out['card']['eval']['cost_mean']:.4g}")
-    return 0
-
-
 if __name__ == "__main__":
+    from mjs_ism.commands.disturbance_agents import main
+
     raise SystemExit(main())

@@ -4,6 +4,16 @@ Layers, bottom to top: ``mjs_env`` (protocol, model, simulator, envs) -> ``basel
 policies) -> ``agents`` (RL on SB3/torch) -> ``benchmarks`` (compare, sweep, speed, paper) ->
 ``mjs_ism`` (the CLI, which only wires). A module may import its own layer and the layers below it.
 Imports inside functions count as much as top-level ones: a lazy import is still a dependency.
+
+``python -m`` entry points may call the CLI: a ``__main__`` module, and the imports inside a module's
+top-level ``if __name__ == "__main__":`` block (``python -m benchmarks.speed.throughput`` runs
+``mjs_ism.commands.throughput.main``), are exempt from the layer rules; nothing imported as a library
+runs them.
+
+Command lines are parsed only in ``mjs_ism`` (``mjs_ism/commands/``, docs/architecture.md): the library
+modules expose functions and config dataclasses, so no module outside ``mjs_ism`` imports
+``argparse`` (outside a ``__main__`` block), and at most :data:`MAX_ADD_ARGUMENT_OUTSIDE_CLI`
+``add_argument`` calls live outside it.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("mjs_env", "baselines", "agents", "benchmarks", "mjs_ism")
 HEAVY_RL = ("torch", "stable_baselines3", "sb3_contrib")
+MAX_ADD_ARGUMENT_OUTSIDE_CLI = 20
 
 
 def _module_name(path: Path) -> str:
@@ -29,9 +40,28 @@ def _modules() -> dict[str, Path]:
     return {_module_name(p): p for pkg in LAYERS for p in sorted((ROOT / pkg).rglob("*.py"))}
 
 
-def _imports(name: str, path: Path) -> set[str]:
-    """Absolute names of every module ``path`` imports (relative imports resolved)."""
+def _is_main_block(node: ast.stmt) -> bool:
+    """``if __name__ == "__main__":`` (either order of the comparison)."""
+    if not isinstance(node, ast.If) or not isinstance(node.test, ast.Compare) or len(node.test.ops) != 1:
+        return False
+    sides = [node.test.left, *node.test.comparators]
+    names = {s.id for s in sides if isinstance(s, ast.Name)}
+    consts = {s.value for s in sides if isinstance(s, ast.Constant)}
+    return isinstance(node.test.ops[0], ast.Eq) and names == {"__name__"} and consts == {"__main__"}
+
+
+def _library_tree(path: Path) -> ast.Module:
+    """The module as a library import sees it: without its top-level ``if __name__ == "__main__":``
+    blocks."""
     tree = ast.parse(path.read_text(), filename=str(path))
+    tree.body = [node for node in tree.body if not _is_main_block(node)]
+    return tree
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """Absolute names of every module ``path`` imports (relative imports resolved), outside its
+    ``if __name__ == "__main__":`` blocks."""
+    tree = _library_tree(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
     for node in ast.walk(tree):
@@ -84,6 +114,36 @@ def test_no_library_module_imports_the_cli():
                        if not m.startswith("mjs_ism") and not _is_entry_point(m)
                        and any(d.startswith("mjs_ism") for d in deps))
     assert offenders == []
+
+
+def _outside_cli() -> list[str]:
+    return sorted(m for m in MODULES if m.split(".")[0] != "mjs_ism")
+
+
+def test_argparse_only_in_the_cli_package():
+    offenders = sorted(m for m in _outside_cli() if not _is_entry_point(m)
+                       and "argparse" in _imports(m, MODULES[m]))
+    assert offenders == [], f"parse command lines in mjs_ism/commands, not in {offenders}"
+
+
+def _add_argument_calls(path: Path) -> int:
+    return sum(isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+               and node.func.attr == "add_argument" for node in ast.walk(ast.parse(path.read_text())))
+
+
+def test_few_add_argument_calls_outside_the_cli_package():
+    counts = {m: n for m in _outside_cli() if (n := _add_argument_calls(MODULES[m]))}
+    assert sum(counts.values()) <= MAX_ADD_ARGUMENT_OUTSIDE_CLI, counts
+    assert counts == {}  # today none: keep it so
+
+
+def test_the_argument_checks_see_a_planted_parser(tmp_path):
+    """Anti-test: the two checks above find argparse and add_argument where they are."""
+    planted = tmp_path / "planted.py"
+    planted.write_text("import argparse\np = argparse.ArgumentParser()\np.add_argument('--x')\n"
+                       "if __name__ == '__main__':\n    import mjs_ism\n")
+    assert _imports("benchmarks.planted", planted) == {"argparse"}
+    assert _add_argument_calls(planted) == 1
 
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if m.split(".")[0] in ("mjs_env", "baselines")))

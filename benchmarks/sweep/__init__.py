@@ -14,12 +14,12 @@ Modules, in the order data flows through them:
 * :mod:`~benchmarks.sweep.summary`: the report's numbers as one record (tables, aggregate scores
   with :mod:`benchmarks.aggregate`, curves); :mod:`~benchmarks.sweep.render` its text and figures;
   :mod:`~benchmarks.sweep.report` writes them;
-* :mod:`~benchmarks.sweep.cli`: ``add_arguments`` and ``run`` for ``mjs_ism.cli``.
+* :mod:`~benchmarks.sweep.cli`: :class:`SweepRequest` and ``run`` for ``mjs_ism.commands.sweep``.
 """
 
 from __future__ import annotations
 
-from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG, add_arguments, run
+from benchmarks.sweep.cli import DEFAULT_CONFIG, QUICK_CONFIG, SweepRequest, run
 from benchmarks.sweep.config import SweepConfig, load_config, parse_config
 from benchmarks.sweep.grid import TaskSpec, expand
 from benchmarks.sweep.run import DB_NAME, run_sweep
@@ -30,8 +30,8 @@ __all__ = [
     "DEFAULT_CONFIG",
     "QUICK_CONFIG",
     "SweepConfig",
+    "SweepRequest",
     "TaskSpec",
-    "add_arguments",
     "execute_task",
     "expand",
     "load_config",
