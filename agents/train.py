@@ -152,8 +152,9 @@ class TrainConfig:
     """the training reward (:mod:`agents.reward_transform`): None or ``"none"`` the env's, ``"log1p:K"``
     ``-log(1 + K step_cost)``; validation, test scores and episode returns stay the env's own cost"""
     scenario: dict[str, Any] | None = None
-    """the scenario ``env_kwargs`` come from, for the run record (``name``, ``file``, ``plant_key``);
-    set by ``mjs-ism train --scenario``/``--scenario-file``"""
+    """the scenario ``env_kwargs`` come from, for the run record (``name``, ``file``, ``plant_key``,
+    ``dynamics_key`` of its nominal plant: ``benchmarks.policies``); set by ``mjs-ism train --scenario``
+    or ``--scenario-file``"""
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)

@@ -22,6 +22,7 @@ part only affects the specs that use it.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -315,6 +316,22 @@ def build_policy(spec: PolicySpec, config: EnvConfig) -> Any:
 DYNAMICS_FIELDS = ("A", "B", "C", "C_d", "D", "D_d", "E_d", "W", "V", "Pi")
 
 
+def dynamics_key(plant: MJSPlant) -> str:
+    """sha256 (hex) of the :data:`DYNAMICS_FIELDS` of ``plant``: equal for plants that are the same
+    system, whatever their initial conditions and reference."""
+    digest = hashlib.sha256()
+    for name in DYNAMICS_FIELDS:
+        value = np.ascontiguousarray(np.asarray(getattr(plant, name), dtype=np.float64))
+        digest.update(f"{name}{value.shape}".encode())
+        digest.update(value.tobytes())
+    return digest.hexdigest()
+
+
+def _differing(a: MJSPlant, b: MJSPlant) -> list[str]:
+    return [f for f in DYNAMICS_FIELDS if np.shape(getattr(a, f)) != np.shape(getattr(b, f))
+            or not np.array_equal(getattr(a, f), getattr(b, f))]
+
+
 def off_training_plant(spec: PolicySpec, plant: MJSPlant) -> str:
     """Why a trained agent scored on ``plant`` is off its training plant, or "" (also for any other
     kind of policy, and for an agent whose record says nothing comparable).
@@ -334,12 +351,17 @@ def off_training_plant(spec: PolicySpec, plant: MJSPlant) -> str:
     if found is None:
         return ""
     record, path = found
+    scenario = (record.get("config") or {}).get("scenario") or record.get("scenario")
+    if isinstance(scenario, dict) and scenario.get("dynamics_key"):
+        if scenario["dynamics_key"] == dynamics_key(plant):
+            return ""
+        return (f"trained on scenario {scenario.get('name')!r} ({path}), scored on a plant with other "
+                f"dynamics ({plant.n_modes} modes, {plant.n_states} states): its cost here measures "
+                "transfer, not what it learned")
     env_kwargs = record.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict) or "plant" in env_kwargs:
         return ""
-    trained = paper_plant()
-    differ = [f for f in DYNAMICS_FIELDS if np.shape(getattr(trained, f)) != np.shape(getattr(plant, f))
-              or not np.array_equal(getattr(trained, f), getattr(plant, f))]
+    differ = _differing(paper_plant(), plant)
     if not differ:
         return ""
     return (f"trained on the paper plant ({path} names no other), scored on a plant whose "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,3 +167,28 @@ def test_tune_refuses_an_unusable_storage_up_front(tmp_path, capsys, storage, me
     assert cli_main(["tune", "--storage", storage, "--trials", "1", "--timesteps", "64",
                      "--out", str(tmp_path / "best.yml")]) == 2
     assert message in capsys.readouterr().err and not (tmp_path / "missing").exists()
+
+
+def test_train_on_a_scenario_with_a_reward_transform_records_both(tmp_path):
+    """``--scenario-file`` trains on the file's own plant (3 states: another observation size) and
+    ``--reward-transform`` is recorded; compare then warns when the agent is scored elsewhere."""
+    from benchmarks.policies import PolicySpec, dynamics_key, off_training_plant
+    from benchmarks.scenarios import load_scenario_file
+
+    data = Path(__file__).parent / "data" / "user-3state-unstable.yaml"
+    out = tmp_path / "run"
+    assert cli_main(["train", "--scenario-file", str(data), "--reward-transform", "log1p:1e4",
+                     "--timesteps", "128", "--out", str(out), *CLI_TINY]) == 0
+    config = json.loads((out / "run.json").read_text())["config"]
+    sc = load_scenario_file(data)
+    assert config["reward_transform"] == "log1p:10000"
+    assert config["scenario"] == {"name": sc.name, "file": str(data), "plant_key": sc.plant_key(),
+                                  "dynamics_key": dynamics_key(sc.policy_config().plant)}
+    from agents.load import load_policy
+
+    assert load_policy(out).obs_dim == sc.policy_config().obs_dim != 9  # the paper plant's is 9
+    spec = PolicySpec("mine", "agent", str(out))
+    assert off_training_plant(spec, sc.policy_config().plant) == ""
+    assert "trained on scenario" in off_training_plant(spec, __import__("mjs_env").paper_plant())
+    with pytest.raises(SystemExit):
+        cli_main(["train", "--scenario", "default", "--scenario-file", str(data), "--out", str(tmp_path / "x")])

@@ -110,10 +110,12 @@ def _scenario_env(args: argparse.Namespace) -> tuple[dict[str, Any] | None, dict
     name, path = getattr(args, "scenario", None), getattr(args, "scenario_file", None)
     if name is None and path is None:
         return env_kwargs, None
+    from benchmarks.policies import dynamics_key
     from benchmarks.scenarios import get_scenario, load_scenario_file
 
     sc = get_scenario(name) if name is not None else load_scenario_file(str(path))
-    record = {"name": sc.name, "file": None if path is None else str(path), "plant_key": sc.plant_key()}
+    record = {"name": sc.name, "file": None if path is None else str(path), "plant_key": sc.plant_key(),
+              "dynamics_key": dynamics_key(sc.policy_config().plant)}
     return {**sc.env_keywords(), **(env_kwargs or {})}, record
 
 
