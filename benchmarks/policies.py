@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import json
 import os
 import re
 import sys
@@ -47,6 +48,7 @@ __all__ = [
     "cwd_on_path",
     "known_baselines",
     "shipped_agents",
+    "shipped_task",
     "parse_policy_spec",
     "pretrained_available",
     "scored_model_note",
@@ -149,6 +151,21 @@ def shipped_agents() -> list[str]:
         return []
     # As agents.load.pretrained_names: the model zips (their VecNormalize .pkl sits next to them).
     return sorted(p.stem for p in folder.glob("*.zip") if not p.name.startswith((".", "_")))
+
+
+def shipped_task(name: str) -> str | None:
+    """The scenario a shipped agent was made for (its card's ``task``), None for a general agent
+    (trained on the default task or on randomized episodes) or one without a readable card."""
+    folder = _pretrained_dir()
+    card = None if folder is None else folder / f"{name}.json"
+    if card is None or not card.is_file():
+        return None
+    try:
+        data = json.loads(card.read_text())
+    except ValueError:
+        return None
+    task = data.get("task") if isinstance(data, dict) else None
+    return task if isinstance(task, str) and task != "default" else None
 
 
 def pretrained_available(name: str = PRETRAINED_DEFAULT) -> tuple[bool, str]:

@@ -337,24 +337,46 @@ def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.Mo
     import importlib.util
 
     import benchmarks.policies as policies
-    from benchmarks.compare import DEFAULT_BASELINES, _resolve_policies
+    from benchmarks.compare import DEFAULT_BASELINES, resolve_policies
 
     if any(importlib.util.find_spec(m) is None for m in ("torch", "stable_baselines3")):
         pytest.skip("the default run lists the shipped agents only where the RL extra is installed")
 
     monkeypatch.setattr(policies, "_pretrained_dir", lambda: tmp_path)
-    specs_, ref, notes = _resolve_policies([], "ism")
+    specs_, ref, notes = resolve_policies([], "ism")
     assert [s.label for s in specs_] == list(DEFAULT_BASELINES) and ref == "ism"
     assert any("ppo-pretrained skipped" in n for n in notes)  # absent: said so, not silently
     (tmp_path / "ppo-pretrained.zip").write_bytes(b"")
-    specs_, _, notes = _resolve_policies([], "ism")
+    specs_, _, notes = resolve_policies([], "ism")
     assert specs_[-1].label == "ppo-pretrained" and specs_[-1].kind == "agent"
     (tmp_path / "bc-pretrained.zip").write_bytes(b"")  # every other shipped agent follows it
-    specs_, _, notes = _resolve_policies([], "ism")
+    specs_, _, notes = resolve_policies([], "ism")
     assert [s.label for s in specs_[-2:]] == ["ppo-pretrained", "bc-pretrained"]
     # A reference that is not listed is added in front.
-    specs_, ref, _ = _resolve_policies(["test_compare:make_zero"], "g=test_compare:make_gain")
+    specs_, ref, _ = resolve_policies(["test_compare:make_zero"], "g=test_compare:make_gain")
     assert [s.label for s in specs_] == ["g", "test_compare:make_zero"] and ref == "g"
+    # An agent made for one scenario (its card's task) joins the default set only where it is compared.
+    (tmp_path / "dd-agent.zip").write_bytes(b"")
+    (tmp_path / "dd-agent.json").write_text('{"task": "disturbance-dominant"}')
+    assert policies.shipped_task("dd-agent") == "disturbance-dominant"
+    assert policies.shipped_task("bc-pretrained") is None  # no card: a general agent
+    from benchmarks.scenarios import get_scenario
+
+    specs_, _, notes = resolve_policies([], "ism", [get_scenario("default")])
+    assert "dd-agent" not in [s.label for s in specs_]
+    assert any("dd-agent (an agent for scenario 'disturbance-dominant')" in n for n in notes)
+    specs_, _, _ = resolve_policies([], "ism", [get_scenario("default"), get_scenario("disturbance-dominant")])
+    assert "dd-agent" in [s.label for s in specs_]
+
+
+def test_the_default_reference_is_ism_or_the_yardstick_where_every_scenario_hides_the_mode() -> None:
+    from benchmarks.compare.cli import default_reference
+    from benchmarks.scenarios import get_scenario
+
+    hidden, shown = get_scenario("mode-hidden"), get_scenario("default")
+    assert default_reference(None, [hidden]) == "jump-lqg-hidden"
+    assert default_reference(None, [hidden, shown]) == "ism" and default_reference(None, []) == "ism"
+    assert default_reference("jump-lq", [hidden]) == "jump-lq"
 
 
 def test_also_vs_ratio_agrees_with_episode_costs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -937,7 +959,7 @@ def test_console_fits_the_terminal_and_the_files_keep_the_full_width(
 def test_a_run_folder_says_which_of_its_models_is_scored(tmp_path: Path) -> None:
     # issue 20: a run folder is scored by best_model.zip when it has one; the note (printed by compare and
     # kept in results.json's notes) says so, and how to score the final model instead.
-    from benchmarks.compare.cli import _resolve_policies
+    from benchmarks.compare.cli import resolve_policies
     from benchmarks.policies import scored_model_note
 
     run = tmp_path / "run"
@@ -953,5 +975,5 @@ def test_a_run_folder_says_which_of_its_models_is_scored(tmp_path: Path) -> None
     # A zip, a baseline: nothing to say.
     assert scored_model_note(parse_policy_spec(str(run / "model.zip"))) is None
     assert scored_model_note(parse_policy_spec("jump-lq")) is None
-    _, _, notes = _resolve_policies([f"r={run}", "jump-lq"], "jump-lq")
+    _, _, notes = resolve_policies([f"r={run}", "jump-lq"], "jump-lq")
     assert notes == [note]

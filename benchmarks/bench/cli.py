@@ -28,6 +28,7 @@ from benchmarks.policies import (
     parse_policy_spec,
     pretrained_available,
     shipped_agents,
+    shipped_task,
 )
 from mjs_env import jsonio
 
@@ -71,11 +72,12 @@ def default_policies(suite: Suite) -> tuple[dict[str, list[PolicySpec]], dict[st
                                              list[str]]:
     """Per task, the default run's policies, the ones skipped there with why, and notes."""
     baselines = known_baselines()
-    agents, notes = [], []
+    agents: list[tuple[PolicySpec, str | None]] = []
+    notes: list[str] = []
     for name in shipped_agents():
         ok, why = pretrained_available(name)
         if ok:
-            agents.append(parse_policy_spec(name))
+            agents.append((parse_policy_spec(name), shipped_task(name)))  # a task agent: its task only
         else:
             notes.append(f"note: {name} skipped: {why}")
     policies: dict[str, list[PolicySpec]] = {}
@@ -85,7 +87,7 @@ def default_policies(suite: Suite) -> tuple[dict[str, list[PolicySpec]], dict[st
         names = HIDDEN_MODE_BASELINES if hidden else DEFAULT_EXPERTS
         skip = dict(task.default_skip)
         policies[task.name] = [parse_policy_spec(n) for n in names if n in baselines and n not in skip]
-        policies[task.name] += agents
+        policies[task.name] += [spec for spec, only in agents if only is None or only == task.name]
         skipped[task.name] = {n: why for n, why in skip.items() if n in names}
     return policies, skipped, notes
 

@@ -29,8 +29,7 @@ Run ``mjs-ism compare [POLICY ...]`` or ``python -m benchmarks.compare [POLICY .
 from __future__ import annotations
 
 from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggregate
-from benchmarks.compare.cli import DEFAULT_BASELINES, CompareRequest, exit_code, run
-from benchmarks.compare.cli import _resolve_policies as _resolve_policies  # tests resolve the defaults
+from benchmarks.compare.cli import DEFAULT_BASELINES, CompareRequest, exit_code, resolve_policies, run
 from benchmarks.compare.records import Comparison, EpisodeRecord, GapRatios, GapSplit, PolicyResult, Stat
 from benchmarks.compare.rollouts import (
     ObservationShapeError,
@@ -65,6 +64,7 @@ __all__ = [
     "compare",
     "exit_code",
     "forget_policy",
+    "resolve_policies",
     "rollout",
     "rollout_each",
     "rollout_vector",

@@ -48,8 +48,10 @@ from benchmarks.policies import (
     pretrained_available,
     scored_model_note,
     shipped_agents,
+    shipped_task,
 )
 from benchmarks.scenarios import Scenario, resolve_scenarios
+from benchmarks.yardsticks import yardstick_for
 from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
 from mjs_env.jsonio import STDOUT, check_json_target
@@ -70,7 +72,7 @@ class CompareRequest:
     """One ``mjs-ism compare`` run: the fields are its flags (``mjs-ism compare --help``), same defaults."""
 
     policies: Sequence[str] = ()
-    reference: str = "ism"
+    reference: str | None = None
     also_vs: list[str] | None = None
     gap: bool = False
     scenario: list[str] | None = None
@@ -98,7 +100,18 @@ class CompareRequest:
     """The command line as typed, for the run's metadata."""
 
 
-def _resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[Scenario] = ()
+def default_reference(reference: str | None, scenarios: Sequence[Scenario]) -> str:
+    """``reference`` as given, or the default: ``ism``, except where every scenario hides the mode
+    (``ism`` needs it): there the scenarios' causal yardstick (``jump-lqg-hidden``)."""
+    if reference is not None:
+        return reference
+    configs = [s.policy_config() for s in scenarios]
+    if configs and not any(c.observe_mode for c in configs):
+        return yardstick_for(configs[0])
+    return "ism"
+
+
+def resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[Scenario] = ()
                       ) -> tuple[list[PolicySpec], str, list[str]]:
     notes: list[str] = []
     if names:
@@ -118,9 +131,17 @@ def _resolve_policies(names: Sequence[str], reference: str, scenarios: Sequence[
         else:
             notes.append(f"note: {PRETRAINED_DEFAULT} skipped: {why}")
         # The other shipped agents (bc-pretrained, ...) too: the default run shows all we ship.
+        # An agent made for one scenario (its card's task) joins where that scenario is compared.
+        chosen = {s.name for s in scenarios}
         for name in shipped_agents():
-            if name != PRETRAINED_DEFAULT and pretrained_available(name)[0]:
+            if name == PRETRAINED_DEFAULT or not pretrained_available(name)[0]:
+                continue
+            task = shipped_task(name)
+            if task is None or task in chosen:
                 specs.append(parse_policy_spec(name))
+            else:
+                notes.append(f"note: {name} (an agent for scenario {task!r}) is in the default set only "
+                             f"with --scenario {task}; name it to score it here")
     labels = [s.label for s in specs]
     ref_label = reference
     if reference not in labels:
@@ -287,7 +308,8 @@ def run(args: CompareRequest) -> dict[str, Any]:
     options = _metric_options(args)
     scenarios = _scenarios(args, _parse_env_kwargs(args.env_kwargs))
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
-    specs, ref_label, notes = _resolve_policies(args.policies, args.reference, scenarios)
+    specs, ref_label, notes = resolve_policies(args.policies, default_reference(args.reference, scenarios),
+                                                scenarios)
     labels = [p.label for p in specs]
     others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq", "jump-lqg") if n in labels]
     for other in others:

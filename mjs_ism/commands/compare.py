@@ -24,9 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
              "name such as ppo-pretrained), 'hindsight' (the information limit), or module:callable; "
              f"LABEL=SPEC names one. Default: {', '.join(DEFAULT_BASELINES)} and {PRETRAINED_DEFAULT} "
              "where present")
-    parser.add_argument("--reference", default="ism",
+    parser.add_argument("--reference", default=None,
                         help="policy the others are compared with (cost ratios, paired differences); "
-                             "added if not listed (default: ism, the corrected expert)")
+                             "added if not listed (default: ism, the corrected expert; where every "
+                             "scenario hides the mode, which ism needs, the yardstick jump-lqg-hidden)")
     parser.add_argument("--also-vs", action="append", default=None, metavar="POLICY",
                         help="a listed policy to report cost ratios against as well, repeatable "
                              "(JSON key cost_ratio_vs; default: jump-lq and jump-lqg where listed)")
