@@ -205,6 +205,13 @@ def test_default_policies_per_task() -> None:
     assert set(DEFAULT_EXPERTS) <= set(labels["default"])
     assert set(HIDDEN_MODE_BASELINES) <= set(labels["mode-hidden-equal-output"])
     assert "ism" not in labels["plant-family"] and "ism" in skipped["plant-family"]
+    # A shipped agent made for one task (its card's task) is scored on that task only.
+    from benchmarks.policies import shipped_agents, shipped_task
+
+    for name in shipped_agents():
+        task = shipped_task(name)
+        if task is not None and any(name in ls for ls in labels.values()):
+            assert [t for t, ls in labels.items() if name in ls] == [task]
 
 
 # ---------------------------------------------------------------------------------- the command
