@@ -251,11 +251,12 @@ def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_
         raise AssertionError("SIGTERM was not handled")
 
     monkeypatch.setattr(tune_mod, "_validation_cost", killed)
+    before = signal.getsignal(signal.SIGTERM)
     stopped = tune(_fast(tmp_path, pruner="none", trials=1))
     assert stopped["interrupted"] and stopped["signal"] == "SIGTERM"
     assert tune_mod.exit_code(stopped) == 143
     assert [t.state for t in _study(tmp_path).trials] == [optuna.trial.TrialState.FAIL]
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone afterwards
+    assert signal.getsignal(signal.SIGTERM) is before  # our handler is gone afterwards
 
 
 def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
