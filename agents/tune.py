@@ -29,6 +29,7 @@ import datetime
 import math
 import signal
 import time
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -452,8 +453,11 @@ def check_study_config(study: Any, config: TuneConfig, url: str) -> None:
                          "settings, or choose another study name or storage")
 
 
-def claim_runs_folder(path: Path, url: str, name: str) -> None:
-    """Write :data:`STUDY_FILE` in the trials folder ``path``, or refuse a folder of another study."""
+def claim_runs_folder(path: Path, url: str, name: str, own_runs: Collection[str] = ()) -> None:
+    """Write :data:`STUDY_FILE` in the trials folder ``path``, or refuse a folder of another study.
+
+    ``own_runs``: the run folders the study's trials recorded (``user_attrs["run"]``); trial folders
+    among them are the study's own (a study begun before the folders were claimed)."""
     marker = path / STUDY_FILE
     mine = {"storage": url, "study_name": name}
     if marker.is_file():
@@ -465,7 +469,7 @@ def claim_runs_folder(path: Path, url: str, name: str) -> None:
             raise FileExistsError(f"runs_dir: {path} holds the trials of another study ({marker}: {theirs}); "
                                   "choose another runs_dir or study name")
         return
-    if path.is_dir() and any(path.glob("trial-*")):
+    if path.is_dir() and any(str(p) not in own_runs for p in path.glob("trial-*")):
         raise FileExistsError(f"runs_dir: {path} holds trial folders of an unknown study (no {STUDY_FILE}); "
                               "choose another runs_dir or study name, or remove it")
     path.mkdir(parents=True, exist_ok=True)
@@ -535,7 +539,8 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     if missing > 0:
         print(f"study {config.name!r} in {url}: {complete} complete, {pruned} pruned; running {missing} "
               f"trial(s) of {config.timesteps} steps")
-        claim_runs_folder(config.runs_path, url, config.name)
+        own = {str(t.user_attrs.get("run")) for t in study.get_trials(deepcopy=False)}
+        claim_runs_folder(config.runs_path, url, config.name, own)
         # Two drivers on one study stop at `trials` in all (each alone would run `missing` more).
         enough = optuna.study.MaxTrialsCallback(config.trials,
                                                 states=(TrialState.COMPLETE, TrialState.PRUNED))

@@ -280,6 +280,11 @@ def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
     with pytest.raises(FileExistsError, match="another study"):
         tune(_fast(tmp_path, pruner="none", trials=1, study_name="other", out=tmp_path / "b.yml"))
     assert (tmp_path / "trials" / "trial-0" / "model.zip").read_bytes() == model  # not overwritten
+    # A study begun before the folder was claimed (no study.json): its own trial folders are no reason
+    # to refuse it, and the folder is claimed now.
+    (tmp_path / "trials" / tune_mod.STUDY_FILE).unlink()
+    tune(_fast(tmp_path, pruner="none", trials=2, out=tmp_path / "c.yml"))
+    assert (tmp_path / "trials" / tune_mod.STUDY_FILE).is_file()
 
 
 def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
