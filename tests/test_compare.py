@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -977,3 +978,23 @@ def test_a_run_folder_says_which_of_its_models_is_scored(tmp_path: Path) -> None
     assert scored_model_note(parse_policy_spec("jump-lq")) is None
     _, _, notes = resolve_policies([f"r={run}", "jump-lq"], "jump-lq")
     assert notes == [note]
+
+
+def test_two_runs_cannot_write_into_one_out_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A run holds --out's lock while it works: a second one into the same folder, --force or not, is
+    refused before any work (exit 2, the holder named); a run that fails before writing leaves no folder."""
+    from benchmarks.output_lock import LOCK_NAME, OutputInUseError, OutputLock
+
+    out = tmp_path / "cmp"
+    with OutputLock(out):  # another run at work in it
+        assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero"), "--force"]) == 2
+        err = capsys.readouterr().err
+        assert "is in use by another run" in err and f"pid {os.getpid()}" in err
+        with pytest.raises(OutputInUseError):
+            OutputLock(out)
+    assert [p.name for p in out.iterdir()] == [LOCK_NAME]  # nothing written by the refused run
+    assert cli_main([*_cmp(tmp_path, "zero=test_compare:make_zero", "--reference", "zero"), "--force"]) == 0
+    assert (out / "results.json").is_file()
+    # A run that fails after taking the lock, in a folder it created, leaves nothing behind.
+    assert cli_main(_cmp(tmp_path, "no-such-policy", out="fresh")) == 2
+    assert not (tmp_path / "fresh").exists()

@@ -39,6 +39,7 @@ from benchmarks.compare.report import (
 from benchmarks.compare.runner import compare
 from benchmarks.compare.tasks import policy_config
 from benchmarks.metrics import MetricOptions
+from benchmarks.output_lock import LOCK_NAME, OutputLock
 from benchmarks.policies import (
     PRETRAINED_DEFAULT,
     PolicySpec,
@@ -305,6 +306,21 @@ def run(args: CompareRequest) -> dict[str, Any]:
     # The outputs first: an unwritable --out or an existing --json must not cost a whole run.
     out = _out_dir(args.out, force)
     _check_json(args.json, force)
+    # Held for the whole run: two runs into one --out (both with --force) would each delete the other's
+    # files. A folder this run created and wrote nothing into is removed again.
+    created = not out.exists()
+    lock = OutputLock(out)
+    try:
+        return _run_into(args, out, force, t_start)
+    finally:
+        lock.release()
+        if created and [p.name for p in out.iterdir()] == [LOCK_NAME]:
+            (out / LOCK_NAME).unlink()
+            out.rmdir()
+
+
+def _run_into(args: CompareRequest, out: Path, force: bool, t_start: float) -> dict[str, Any]:
+    """The comparison itself, into the locked folder ``out`` (:func:`run`)."""
     options = _metric_options(args)
     scenarios = _scenarios(args, _parse_env_kwargs(args.env_kwargs))
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
