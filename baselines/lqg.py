@@ -59,11 +59,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines._checks import check_dt, check_plant
+from baselines.lqg_horizon import HorizonLaw, extended_transitions, horizon_law, step_weights
 from baselines.policy import Decoded, ModelPolicy
 from baselines.riccati import LQDesign, TrackingTerms, jump_lq_tracking
 from baselines.stability import StabilityResult, jump_probabilities
 from baselines.step_model import JUMP_MODELS, WITHIN_STEP_NODES, ms_radius, transitions
-from mjs_env._checks import nonneg, one_of, positive
+from mjs_env._checks import as_int, nonneg, one_of, positive
 from mjs_env.plant import MJSPlant
 from mjs_env.protocol import MAX_EPISODE_STEPS
 from mjs_env.settings import OBSERVATIONS, EnvConfig
@@ -84,6 +85,8 @@ LQG_DEFAULTS: dict[str, Any] = {
     "q_sigma": 1e-2,      # process noise on the exosystem state
     "q_d": "auto",        # random-walk step of d; "auto": the task's (see d_step)
     "r_meas": 1e-5,       # measurement noise (the float32 rounding of the observation is ~1e-6)
+    "horizon": MAX_EPISODE_STEPS,  # steps of the episode the law is optimal for, or "infinite" (the
+                          # stationary law); baselines.lqg_horizon
 }
 
 
@@ -281,6 +284,9 @@ class LQGDesign:
     observation : str
     options : dict
         The free choices used (:data:`LQG_DEFAULTS` and ``jumps``, ``nodes``, ``at_jump``).
+    law : HorizonLaw or None
+        The episode's time-varying gains (``horizon`` steps, :mod:`baselines.lqg_horizon`), which the
+        policy applies; None for ``horizon="infinite"`` (the stationary law ``K``, ``N_w``, ``N_ff``).
     """
 
     lq: LQDesign
@@ -299,12 +305,14 @@ class LQGDesign:
     residual: float
     observation: str
     options: dict[str, Any] = field(default_factory=dict)
+    law: HorizonLaw | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         return {"lq": self.lq.to_dict(), "N_ff": self.tracking.N_ff.tolist(), "N_w": self.N_w.tolist(),
                 "L": self.L.tolist(), "ms_stable": self.ms_stable.to_dict(), "residual": self.residual,
-                "observation": self.observation, "options": dict(self.options)}
+                "observation": self.observation, "options": dict(self.options),
+                "law": None if self.law is None else self.law.to_dict()}
 
 
 def _stationary(Pm: FloatArray) -> FloatArray:
@@ -388,8 +396,10 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
     nodes : int
         Quadrature nodes in the jump time.
     **options
-        Free choices, defaults :data:`LQG_DEFAULTS`: ``xi_weight``, ``q_x``, ``q_sigma``, ``q_d``,
-        ``r_meas``.
+        Free choices, defaults :data:`LQG_DEFAULTS`: ``xi_weight``, ``r_scale``, ``q_x``, ``q_sigma``,
+        ``q_d``, ``r_meas``, and ``horizon``: the episode's length in steps, for which the law is the
+        time-varying optimum of the episode's cost (:mod:`baselines.lqg_horizon`), or ``"infinite"`` for
+        the stationary law.
 
     Raises
     ------
@@ -414,6 +424,7 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
     for key in ("q_x", "q_sigma", "q_d"):
         nonneg(key, opts[key])
     positive("r_meas", opts["r_meas"])
+    horizon = check_horizon(opts["horizon"])
     Q, R = lqg_weights(plant, h, u_max, e_scale, r_u * positive("r_scale", opts["r_scale"]),
                        opts["xi_weight"])
     lq, tracking = jump_lq_tracking(plant, h, u_max, Q=Q, R=R, jumps=jumps, nodes=nodes)
@@ -433,9 +444,24 @@ def jump_lqg(plant: MJSPlant, dt: float, u_max: float = 100.0, e_scale: float = 
         raise ValueError(f"jump_lqg: the filter's Riccati equations have no solution for "
                          f"observation={observation!r}: {exc}") from exc
     ms = _certificate(X, lq, N_w, F, Cm, L, Pm)
+    law = None
+    if horizon != "infinite":
+        A, B = extended_transitions(X.Phi, X.Gam, X.Gam_w, X.Href, X.S_w)
+        stationary = np.concatenate([lq.K, N_w, tracking.N_ff], axis=2)
+        law = horizon_law(A, B, X.w, step_weights(Q, tracking.X_bar, N_w.shape[-1]), R, int(horizon),
+                          K_after=stationary)
     return LQGDesign(lq=lq, tracking=tracking, M=M, N_w=N_w, F=F, G=G, H=H, F_jump=Fj, G_jump=Gj,
                      H_jump=Hj, Cm=Cm, L=L, ms_stable=ms, residual=residual, observation=observation,
-                     options={**opts, "jumps": jumps, "nodes": int(nodes)})
+                     options={**opts, "horizon": horizon, "jumps": jumps, "nodes": int(nodes)}, law=law)
+
+
+def check_horizon(horizon: Any) -> int | str:
+    """``horizon``: a number of steps >= 1, or ``"infinite"``."""
+    if horizon == "infinite":
+        return "infinite"
+    if isinstance(horizon, str):
+        raise ValueError(f"horizon: expected a number of steps >= 1 or 'infinite', got {horizon!r}")
+    return as_int("horizon", horizon, low=1)
 
 
 RATES = ("auto", "task", "nominal")
@@ -457,27 +483,27 @@ def expected_jumps(plant: MJSPlant, duration: float) -> float:
     return float(np.max(-np.diag(plant.Pi))) * float(duration)
 
 
-def design_plant(config: EnvConfig, rates: str = "auto", duration: float = MAX_EPISODE_STEPS * 0.01
-                 ) -> MJSPlant:
+def design_plant(config: EnvConfig, rates: str = "auto", duration: float = MAX_EPISODE_STEPS * 0.01,
+                 horizon: int | str = MAX_EPISODE_STEPS) -> MJSPlant:
     """The plant ``jump-lqg`` is designed for: its switching rates are a design choice.
 
     ``"nominal"``: the model's ``Pi``. ``"task"``: the task's mean rates (:func:`task_plant`).
-    ``"auto"`` (default): the task's rates where an episode of ``duration`` s (the env's 10 s by
-    default) expects fewer than :data:`NO_SWITCHING_JUMPS` jumps, the nominal ``Pi`` otherwise.
+    ``"auto"`` (default): the task's rates for the episode-length law (``horizon`` a number of steps);
+    for the stationary law (``horizon="infinite"``) the task's rates only where an episode of
+    ``duration`` s expects fewer than :data:`NO_SWITCHING_JUMPS` jumps, the nominal ``Pi`` otherwise.
 
-    Why not always the task's rates: the average-cost design is the best for an infinite horizon, not
-    for 10 s episodes that see a rare switch. On the validation seeds (docs/jump-lqg.md) designing for
-    the true rates costs 1.39x ``jump-lq`` on ``fast-switching`` (x5) and, on
-    ``disturbance-switching`` (x0.1), gives mode-1 gains that hedge so hard against a long stay in the
-    unstable mode 2 that the first input asks for -370 against ``u_max`` 100 (1000x ``jump-lq``);
-    the nominal design costs 1.02x and 0.21x there. Where an episode has no jump at all
-    (``disturbance-dominant``, x1e-6), the design for the task's rates is the one-mode LQG of the mode
-    the episode stays in, within 10 % of the hindsight bound, and the nominal design's hedge against
-    jumps that never come costs 25x that.
+    Why the stationary law may not take the task's rates: it is the best for an infinite horizon, not
+    for 10 s episodes. On the validation seeds (docs/jump-lqg.md) the stationary design for the true
+    rates costs 1.39x ``jump-lq`` on ``fast-switching`` (x5) and, on ``disturbance-switching`` (x0.1),
+    gives mode-1 gains that hedge so hard against a long stay in the unstable mode 2 that the first
+    input asks for -370 against ``u_max`` 100. The episode-length law has no such trade: for the task's
+    rates it is the optimum of the episode's own cost (0.83x ``jump-lq`` on ``fast-switching``).
     """
     one_of("rates", rates, RATES)
     task = task_plant(config)
-    if rates == "task" or (rates == "auto" and expected_jumps(task, duration) < NO_SWITCHING_JUMPS):
+    if rates == "task" or (rates == "auto" and horizon != "infinite"):
+        return task
+    if rates == "auto" and expected_jumps(task, duration) < NO_SWITCHING_JUMPS:
         return task
     return config.plant
 
@@ -490,7 +516,8 @@ class _LQGDecoded(Decoded):
 
 
 class LQGPolicy(ModelPolicy):
-    """``u = K_i x_bar_hat + N_w,i w_hat + N_ff,i y_h`` with the Kalman filter of :func:`jump_lqg`.
+    """``u_k = K_k,i [x_bar_hat; w_hat; y_h]`` (the episode law) or ``u = K_i x_bar_hat + N_w,i w_hat +
+    N_ff,i y_h`` (``horizon="infinite"``) with the Kalman filter of :func:`jump_lqg`.
 
     Parameters
     ----------
@@ -536,9 +563,9 @@ class LQGPolicy(ModelPolicy):
         if self.at_jump == "predict":
             self._L_jump[:, self._na:] = 0.0
 
-    # state layout per env: z_hat (n_z) | u_prev (p) | mode_prev (1)
+    # state layout per env: z_hat (n_z) | u_prev (p) | mode_prev (1) | steps since the episode start (1)
     def _state_size(self) -> int:
-        return self._nz + self._p + 1
+        return self._nz + self._p + 2
 
     def decode(self, obs: FloatArray) -> _LQGDecoded:
         base = super().decode(obs)
@@ -558,14 +585,15 @@ class LQGPolicy(ModelPolicy):
             z[:, self.plant.n_states:na] = obs.x_bar[rows, self.plant.n_states:]  # xi is measured
         state[rows, :nz] = z
         state[rows, nz: nz + self._p] = np.nan  # no previous input: the next call starts from the prior
-        state[rows, -1] = obs.mode[rows]
+        state[rows, -2] = obs.mode[rows]
+        state[rows, -1] = 0.0
 
     def _control(self, state: FloatArray, obs: Decoded) -> FloatArray:
         meas = cast(_LQGDecoded, obs).meas  # our decode() made it
         d, nz, p = self.design, self._nz, self._p
         z = state[:, :nz]
         u_prev = state[:, nz: nz + p]
-        i = state[:, -1].astype(np.int64)
+        i = state[:, -2].astype(np.int64)
         j = obs.mode
         fresh = np.isnan(u_prev[:, 0])
         moved = ~fresh
@@ -579,8 +607,14 @@ class LQGPolicy(ModelPolicy):
         innov = meas - (d.Cm[j] @ z[:, :, None])[:, :, 0]
         z = z + (L @ innov[:, :, None])[:, :, 0]
         state[:, :nz] = z
-        state[:, -1] = j
-        return (self._Kz[j] @ z[:, :, None] + d.tracking.N_ff[j] @ obs.y_h[:, :, None])[:, :, 0]
+        state[:, -2] = j
+        if d.law is None:
+            return (self._Kz[j] @ z[:, :, None] + d.tracking.N_ff[j] @ obs.y_h[:, :, None])[:, :, 0]
+        k = state[:, -1].astype(np.int64)
+        state[:, -1] += 1.0
+        K = d.law.gain(k)[np.arange(len(j)), j]  # (B, p, n_zeta)
+        zeta = np.concatenate([z, obs.y_h], axis=1)
+        return (K @ zeta[:, :, None])[:, :, 0]
 
     def _applied_input(self, state: FloatArray, u: FloatArray) -> None:
         state[:, self._nz: self._nz + self._p] = u

@@ -82,6 +82,7 @@ FloatArray = NDArray[np.float64]
 HIDDEN_BASELINES: dict[str, str] = {
     "jump-lq-hidden": "jump-lq",
     "jump-lqg-hidden": "jump-lqg",
+    "jump-lqg-stationary-hidden": "jump-lqg-stationary",
     "ism-hidden": "ism",
     "ism-lq-hidden": "ism-lq",
 }

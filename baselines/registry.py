@@ -63,6 +63,8 @@ BASELINES: dict[str, str] = {
     "jump-lqg": "the causal yardstick: jump-aware LQ with the env's own cost weights on the plant extended "
                 "with its disturbance model, Kalman filter on the disturbance states (and on x with "
                 "observation='output'), feedforward of the estimates (docs/jump-lqg.md)",
+    "jump-lqg-stationary": "the earlier jump-lqg: its stationary (infinite-horizon) law, rates 'auto' of "
+                           "that law (the yardstick of MJS-Bench v1)",
     "jump-lq-ff": "the previous jump-lq: sampled coupled Riccati with per-mode steady-state feedforward",
     "lqr-per-mode": "per-mode LQR ignoring the jumps, with steady-state feedforward",
     "printed-gains": "plain linear feedback u = -K_printed x_bar (no observer, no ISM)",
@@ -196,13 +198,14 @@ def lqg_design(config: EnvConfig, rates: str = "auto", **options: Any) -> Any:
     ``u_max``, ``e_scale``, ``r_u``, ``observation`` and the switching rates ``rates`` selects
     (:func:`baselines.lqg.design_plant`: ``"auto"``, ``"task"`` or ``"nominal"``). ``options`` go to
     :func:`baselines.lqg.jump_lqg`."""
-    from baselines.lqg import design_plant, jump_lqg
+    from baselines.lqg import LQG_DEFAULTS, check_horizon, design_plant, jump_lqg
 
     env: dict[str, Any] = {"u_max": config.u_max, "e_scale": config.e_scale, "r_u": config.r_u,
                            "observation": config.observation,
                            "disturbance_amplitude": config.disturbance_amplitude}
     key = {**options, **env, "rates": rates, "rate_scale_range": config.rate_scale_range}
-    plant = design_plant(config, rates)
+    horizon = check_horizon(options.get("horizon", LQG_DEFAULTS["horizon"]))
+    plant = design_plant(config, rates, horizon=horizon)
     return _cached("jump_lqg", config, key, lambda: jump_lqg(plant, config.dt, **env, **options))
 
 
@@ -210,6 +213,14 @@ def _make_jump_lqg(config: EnvConfig, design: dict[str, Any] | None = None, **kw
     from baselines.lqg import LQGPolicy
 
     return LQGPolicy(config, lqg_design(config, **dict(design or {})), **kw)
+
+
+def _make_jump_lqg_stationary(config: EnvConfig, design: dict[str, Any] | None = None,
+                              **kw: Any) -> ModelPolicy:
+    from baselines.lqg import LQGPolicy
+
+    return LQGPolicy(config, lqg_design(config, **{"horizon": "infinite", **dict(design or {})}),
+                     name="jump-lqg-stationary", **kw)
 
 
 def _make_jump_lq_ff(config: EnvConfig, **lq: Any) -> ModelPolicy:
@@ -250,7 +261,7 @@ def _check_paper_sizes(config: EnvConfig, K_shape: tuple[int, ...], name: str) -
 
 
 # Baselines that run on observation="output" as well (they estimate the plant state).
-_OUTPUT_OK = frozenset({"jump-lqg"})
+_OUTPUT_OK = frozenset({"jump-lqg", "jump-lqg-stationary"})
 
 _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism": _make_ism,
@@ -261,6 +272,7 @@ _FACTORIES: dict[str, Callable[..., ModelPolicy]] = {
     "ism-lq-ff": _make_ism_lq_ff,
     "jump-lq": _make_jump_lq,
     "jump-lqg": _make_jump_lqg,
+    "jump-lqg-stationary": _make_jump_lqg_stationary,
     "jump-lq-ff": _make_jump_lq_ff,
     "lqr-per-mode": _make_per_mode,
     "printed-gains": _make_printed_gains,
@@ -319,11 +331,14 @@ def _make_hidden(name: str) -> Callable[..., ModelPolicy]:
     return make
 
 
-_MODE_ESTIMATED = frozenset({"jump-lq-hidden", "jump-lqg-hidden", "ism-hidden", "ism-lq-hidden"})
+_MODE_ESTIMATED = frozenset({"jump-lq-hidden", "jump-lqg-hidden", "jump-lqg-stationary-hidden", "ism-hidden",
+                             "ism-lq-hidden"})
 BASELINES.update({
     "jump-lq-hidden": "jump-lq driven by a causal mode estimate (HMM filter: output equation, ZOH "
                       "one-step residual, Markov prior); for observe_mode=False",
     "jump-lqg-hidden": "jump-lqg driven by the same causal mode estimate; for observe_mode=False",
+    "jump-lqg-stationary-hidden": "jump-lqg-stationary driven by the same causal mode estimate (the "
+                                  "hidden-mode yardstick of MJS-Bench v1)",
     "ism-hidden": "ism driven by the same causal mode estimate; for observe_mode=False",
     "ism-lq-hidden": "ism-lq driven by the same causal mode estimate; for observe_mode=False",
 })

@@ -60,7 +60,10 @@ class DisturbanceRecipe:
     """a scenario of :data:`benchmarks.scenarios.SCENARIOS` (mode observed, unperturbed plant)"""
     frame_stacks: tuple[int, ...] = (2, 4, 8)
     """stack sizes tried; the one with the lowest validation cost is chosen"""
-    teacher: str = "jump-lqg"
+    teacher: str = "jump-lqg-stationary"
+    """the stationary law (the shipped agent's teacher, then named ``jump-lqg``): a time-invariant
+    linear teacher, which a linear frame-stacked student can match; the episode law's gains change
+    with the step, which the frames do not show"""
     episodes: int = 8
     """episodes per DAgger iteration"""
     iterations: int = 3

@@ -25,6 +25,7 @@ __all__ = ["CANDIDATES", "SCENARIOS", "parse_base", "score", "table"]
 
 SCENARIOS = ("default", "fast-switching", "perturbed-plant", "disturbance-dominant", "disturbance-switching")
 CANDIDATES: dict[str, tuple[Any, ...]] = {
+    "horizon": (1000, "infinite"),
     "r_scale": (1.0, 3.0, 10.0),
     "rates": ("auto", "task", "nominal"),
     "xi_weight": (1e-6, 1e-4, 1e-2),
@@ -60,7 +61,10 @@ def parse_base(items: Sequence[str]) -> dict[str, Any]:
         key, _, value = item.partition("=")
         if key not in CANDIDATES or not value:
             raise ValueError(f"--base: expected KEY=VALUE with KEY one of {sorted(CANDIDATES)}, got {item!r}")
-        base[key] = value if key in ("rates", *_POLICY_KEYS) or value == "auto" else float(value)
+        if key in ("rates", *_POLICY_KEYS) or value in ("auto", "infinite"):
+            base[key] = value
+        else:
+            base[key] = int(value) if key == "horizon" else float(value)
     return base
 
 

@@ -50,8 +50,8 @@ def test_with_applied_changes_what_the_filter_sees():
     action, state = policy.predict(obs[None])
     other = policy.with_applied(state, np.array([[0.25]], dtype=np.float32))
     assert state is not None and other is not None and other is not state
-    p = config.plant.n_inputs
-    nz = policy.state_size - p - 1
+    # the applied input sits after the filter state [x_bar; sigma; d] (baselines.lqg's state layout)
+    nz = config.plant.n_aug + config.plant.n_exo + config.plant.C_d.shape[2]
     assert other[0, nz] == pytest.approx(0.25 * config.u_max)
     assert state[0, nz] == pytest.approx(float(np.clip(action[0, 0], -1, 1)) * config.u_max)
     assert make_baseline("jump-lq", config).with_applied(None, action) is None
@@ -71,7 +71,8 @@ def test_dagger_from_jump_lqg_beats_zero_action(tmp_path):
     recipe = DisturbanceRecipe(scenario=SCENARIO, frame_stacks=(4,), episodes=2, iterations=1,
                                validation_episodes=1, runs=tmp_path)
     result = run_dagger(dagger_config(recipe, 4))
-    assert result["teacher"] == "jump-lqg" and result["fit"] == "lstsq" and result["task"] == SCENARIO
+    assert result["teacher"] == "jump-lqg-stationary"
+    assert result["fit"] == "lstsq" and result["task"] == SCENARIO
     kwargs, config = scenario_env_kwargs(SCENARIO), _config()
     student = load_policy(tmp_path / SCENARIO / "k4")
     costs = np.array(evaluate_cost(student, 2, VALIDATION_SEED0 + 5, kwargs))

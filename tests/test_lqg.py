@@ -172,11 +172,13 @@ def test_jump_lqg_reaches_hindsight_where_nothing_switches() -> None:
 def test_task_rates_and_output_observation() -> None:
     cfg = get_scenario("fast-switching").policy_config()
     np.testing.assert_allclose(task_plant(cfg).Pi, 5.0 * cfg.plant.Pi)
-    # "auto": the nominal rates where an episode sees jumps, the task's where it sees none.
-    assert design_plant(cfg) is cfg.plant and design_plant(get_scenario("default").policy_config()).Pi is not None
-    assert not np.allclose(lqg_design(cfg, rates="task").lq.K, lqg_design(cfg).lq.K)
+    # "auto" for the stationary law: the nominal rates where an episode sees jumps, the task's where it
+    # sees none (the episode law takes the task's rates: tests/test_lqg_horizon.py).
+    assert design_plant(cfg, horizon="infinite") is cfg.plant
+    stationary = lqg_design(cfg, horizon="infinite")
+    assert not np.allclose(lqg_design(cfg, rates="task", horizon="infinite").lq.K, stationary.lq.K)
     still = get_scenario("disturbance-dominant").policy_config()
-    np.testing.assert_allclose(design_plant(still).Pi, 1e-6 * still.plant.Pi)
+    np.testing.assert_allclose(design_plant(still, horizon="infinite").Pi, 1e-6 * still.plant.Pi)
     # observation="output": the filter estimates x from y; certified, and it tracks on default.
     sc = dataclasses.replace(get_scenario("default"), env_kwargs={"observation": "output"})
     cfg_out = sc.policy_config()
