@@ -134,7 +134,8 @@ def test_default_config_grid() -> None:
     ev = [t for t in tasks if t.kind == "eval" and "results_scenario" not in t.spec]
     # the references again on the validation episodes of the learning curves (agents.train's seeds)
     val = [t for t in tasks if t.kind == "eval" and "results_scenario" in t.spec]
-    assert sorted(t.spec["label"] for t in val) == sorted(cfg.references)
+    assert sorted(t.spec["label"] for t in val) == sorted({cfg.reference_for(r, "validation") for r in cfg.references})
+    assert cfg.references[0] == "yardstick" and cfg.reference_for("yardstick", "mode-hidden") == "jump-lqg-hidden"
     assert all(t.spec["seeds"][0] == EVAL_SEED and len(t.spec["seeds"]) == cfg.eval_episodes for t in val)
     n_batches = math.ceil(len(cfg.eval_seeds) / cfg.batch_size)
     assert len(train) == len(cfg.agents) * len(cfg.train_seeds)
@@ -164,9 +165,12 @@ def test_offpolicy_config_is_the_default_protocol_for_sac_and_td3() -> None:
     assert sorted(a.algo for a in cfg.agents) == ["sac", "td3"]
     assert all(a.start == "scratch" and a.timesteps >= 100_000 for a in cfg.agents)
     for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "eval_freq", "eval_episodes",
-                "eval_seeds", "eval_max_episode_steps", "transient", "references"):
+                "eval_seeds", "eval_max_episode_steps", "transient"):
         assert getattr(cfg, key) == getattr(default, key), key
-    assert set(cfg.references) <= set(cfg.baselines) and "default" in cfg.scenarios
+    # its report (docs/sweep-offpolicy-report.md) predates the yardstick: the default's other references
+    assert cfg.references == tuple(r for r in default.references if r != "yardstick")
+    resolved = {cfg.reference_for(r, sc) for r in cfg.references for sc in cfg.scenarios}
+    assert resolved <= set(cfg.baselines) and "default" in cfg.scenarios
     train = [t for t in expand(cfg) if t.kind == "train"]
     assert len(train) == 2 * len(default.train_seeds)
 
@@ -226,7 +230,7 @@ def test_bad_config_refused_by_cli_before_any_work(tmp_path: Path, capsys: pytes
 
 # ------------------------------------------------------------------------------------ fake runner
 def fake_cost(label: str, train_seed: int | None, scenario: str, eval_seed: int) -> float:
-    base = {"ppo": 40.0, "bc": 55.0, "ism": 50.0, "zero": 80.0}[label]
+    base = {"ppo": 40.0, "bc": 55.0, "ism": 50.0, "zero": 80.0, "jump-lqg": 45.0, "jump-lqg-hidden": 49.0}[label]
     k = 0 if train_seed is None else (1 + train_seed // 1000)
     return base * (1 + 0.1 * k) * (1.5 if scenario == "fast-switching" else 1.0) + (eval_seed - 1_000_000)
 
@@ -331,6 +335,39 @@ def test_report_aggregates_as_rliable_does(tmp_path: Path) -> None:
     ppo = {sc: data["table"][f"ppo|{sc}"]["ratio_to_ism_per_run"] for sc in scen}
     assert data["aggregate"]["ppo"]["median"]["estimate"] == pytest.approx(np.median([0.8, 1.2, 2.5]))
     assert np.median([r for sc in scen for r in ppo[sc]]) == pytest.approx(1.0)
+
+
+def test_yardstick_reference_is_each_scenarios_own(tmp_path: Path) -> None:
+    # report.references: [yardstick] divides by jump-lqg where the mode is seen and by jump-lqg-hidden
+    # where it is hidden; the aggregate's P(better) is rliable's P(run cost < reference cost), averaged
+    # over the scenarios (one reference run each), computed here by hand.
+    raw = _fake_raw(tmp_path / "s")
+    raw["evaluate"]["scenarios"] = ["default", "mode-hidden"]
+    raw["evaluate"]["baselines"] = ["jump-lqg", "jump-lqg-hidden", "ism"]
+    raw["report"]["references"] = ["yardstick", "ism"]
+    config = parse_config(raw)
+    assert dict(config.yardsticks) == {"default": "jump-lqg", "mode-hidden": "jump-lqg-hidden",
+                                       "validation": "jump-lqg"}
+    run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
+    data = json.loads((tmp_path / "s" / "report.json").read_text())
+    mean = {(p, sc): np.mean([fake_cost(p, t, sc, s) for s in config.eval_seeds])
+            for p in ("ppo", "jump-lqg", "jump-lqg-hidden") for sc in ("default", "mode-hidden")
+            for t in ((0, 1000, 2000) if p == "ppo" else (None,))}
+    ppo = {sc: [np.mean([fake_cost("ppo", t, sc, s) for s in config.eval_seeds]) for t in (0, 1000, 2000)]
+           for sc in ("default", "mode-hidden")}
+    for sc, ref in (("default", "jump-lqg"), ("mode-hidden", "jump-lqg-hidden")):
+        got = data["table"][f"ppo|{sc}"]["ratio_to_yardstick_per_run"]
+        assert got == pytest.approx([c / mean[(ref, sc)] for c in ppo[sc]], rel=1e-12)
+    # ppo's runs cost 40 x (1.1, 1.2, 1.3) + 0.5 (the mean offset of the two seeds): below jump-lqg's
+    # 45.5 for the first run only, and below jump-lqg-hidden's 49.5 for the first two
+    assert data["aggregate"]["ppo"]["prob_improvement"] == pytest.approx(np.mean([1 / 3, 2 / 3]))
+    assert data["aggregate"]["ppo"]["score"] == "cost / yardstick"
+    assert data["learning_references"].keys() == {"jump-lqg", "ism"}
+    assert "P(better)" in (tmp_path / "s" / "report.md").read_text()
+    # the yardsticks must be evaluated
+    raw["evaluate"]["baselines"] = ["jump-lqg", "ism"]
+    with pytest.raises(ValueError, match=r"report\.references\[0\]: 'yardstick'.*\['jump-lqg-hidden'\]"):
+        parse_config(raw)
 
 
 def aggregate_runner(task: dict[str, Any]) -> dict[str, Any]:

@@ -3,7 +3,8 @@
 # Sized for well under an hour on 2 cores (docs/sweep.md, "Budget"). Training seeds are spaced by
 # 1000 because PPO's n_envs training envs use seeds seed..seed+n_envs-1: seeds 0, 1, 2 would share
 # episodes. SAC and TD3 need more than this hour to converge (docs/offpolicy.md): they have their own
-# config, configs/sweep-offpolicy.yaml. The headline of earlier READMEs: configs/sweep-default-v1.yaml.
+# config, configs/sweep-offpolicy.yaml. The headlines of earlier READMEs: configs/sweep-default-v1.yaml
+# and configs/sweep-default-v2.yaml (the README's sweep table up to commit c70104a).
 name: default
 output: runs/sweep-default
 train:
@@ -68,7 +69,8 @@ train:
       bc_value_warmup: 20000
       params: {learning_rate: 3.0e-5, n_epochs: 1, batch_size: 4096, gae_lambda: 0.9}
 evaluate:
-  baselines: [ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode, zero, jump-lq-hidden]
+  baselines: [jump-lqg, jump-lqg-hidden, ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode,
+              zero, jump-lq-hidden]
   scenarios: [default, fast-switching, large-disturbance, y_h-10, y_h-50, y_h-range, random-x0,
               perturbed-plant, disturbance-dominant, disturbance-switching, mode-hidden]
   seeds: {first: 1000000, count: 20}
@@ -77,7 +79,9 @@ evaluate:
   transient: 2.0                 # s; must be shorter than an evaluation episode (10 s here)
   # scenario_files: [my-scenario.yaml]   # your own scenarios (paths relative to this file)
 report:
-  references: [ism, jump-lq]
+  # yardstick: each scenario's causal yardstick (jump-lqg, jump-lqg-hidden where the mode is hidden),
+  # as mjs-ism bench scores; the aggregate (IQM, median, P(better)) is over the scenarios against it.
+  references: [yardstick, ism, jump-lq]
   n_boot: 2000
   level: 0.95
   seed: 0

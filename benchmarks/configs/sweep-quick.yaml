@@ -20,14 +20,14 @@ train:
     - {label: sac, algo: sac, start: scratch, timesteps: 512,
        params: {learning_starts: 128, batch_size: 64, buffer_size: 10000}}
 evaluate:
-  baselines: [ism, ism-printed, jump-lq, lqr-per-mode, zero]
+  baselines: [jump-lqg, ism, ism-printed, jump-lq, lqr-per-mode, zero]
   scenarios: [default, fast-switching]
   seeds: {first: 1000000, count: 2}
   max_episode_steps: 100
   batch_size: 2
   transient: 0.5
 report:
-  references: [ism, jump-lq]
+  references: [yardstick, ism, jump-lq]
   n_boot: 200
   level: 0.95
   seed: 0

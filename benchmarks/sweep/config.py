@@ -71,6 +71,7 @@ from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SE
 __all__ = [
     "STARTS",
     "VALIDATION",
+    "YARDSTICK_REFERENCE",
     "AgentRun",
     "SweepConfig",
     "baseline_label",
@@ -82,6 +83,9 @@ STARTS = ("scratch", "bc", "dagger")
 # Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
 RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
+# report.references entry that means, in each scenario, the scenario's causal yardstick (jump-lqg, or
+# jump-lqg-hidden where the mode is hidden: benchmarks.yardsticks), as mjs-ism bench scores.
+YARDSTICK_REFERENCE = "yardstick"
 
 
 # ------------------------------------------------------------------------------------ dataclasses
@@ -201,6 +205,10 @@ class SweepConfig:
         Bootstrap resamples, confidence level and the bootstrap's seed.
     scenario_files : tuple of (str, str)
         ``(scenario name, absolute path)`` of every ``evaluate.scenario_files`` entry.
+    yardsticks : tuple of (str, str)
+        ``(scenario, baseline label)``: the causal yardstick of each evaluated scenario and of the
+        validation episodes (:data:`VALIDATION`), :func:`benchmarks.yardsticks.yardstick_for`'s rule;
+        set when ``report.references`` names ``yardstick`` (:data:`YARDSTICK_REFERENCE`).
     raw : dict
         The parsed YAML, for the record.
     """
@@ -227,7 +235,12 @@ class SweepConfig:
     level: float
     report_seed: int
     scenario_files: tuple[tuple[str, str], ...] = ()
+    yardsticks: tuple[tuple[str, str], ...] = ()
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def reference_for(self, ref: str, scenario: str) -> str:
+        """The baseline label a reference means in ``scenario``: ``yardstick`` is that scenario's."""
+        return dict(self.yardsticks)[scenario] if ref == YARDSTICK_REFERENCE else ref
 
     def policy_labels(self) -> list[str]:
         """Agent labels then baseline labels, the order of every table."""
@@ -585,8 +598,17 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     references = read_str_list(
         rp.get("references", [b for b in ("ism", "jump-lq") if b in base_labels]), "report.references"
     )
+    yardsticks: list[tuple[str, str]] = []
+    if YARDSTICK_REFERENCE in references:
+        yardsticks = _yardsticks(env_of, train_scenario)
+        missing = sorted({y for _, y in yardsticks} - set(base_labels))
+        if missing:
+            raise ValueError(
+                f"report.references[{references.index(YARDSTICK_REFERENCE)}]: 'yardstick' is each scenario's "
+                f"causal yardstick; evaluate.baselines must include {missing} (got {base_labels})"
+            )
     for i, ref in enumerate(references):
-        if ref not in base_labels:
+        if ref not in base_labels and ref != YARDSTICK_REFERENCE:
             raise ValueError(
                 f"report.references[{i}]: {ref!r} is not an evaluated baseline; expected one of "
                 f"{base_labels} (ratios are taken against a model-based policy)"
@@ -618,8 +640,23 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         level,
         report_seed,
         scenario_files=tuple((n, p) for n, p, _ in files),
+        yardsticks=tuple(yardsticks),
         raw=json.loads(json.dumps(to_jsonable(top), default=str)),
     )
+
+
+def _yardsticks(env_of: list[tuple[str, dict[str, Any]]], train_scenario: str) -> list[tuple[str, str]]:
+    """``(scenario, yardstick)`` per evaluated scenario and for the validation episodes (those of the
+    training scenario), by what the policies may read (the rule of benchmarks.yardsticks)."""
+    from benchmarks.scenarios import SCENARIOS
+    from benchmarks.yardsticks import YARDSTICK, YARDSTICK_HIDDEN
+
+    def pick(env_kwargs: dict[str, Any]) -> str:
+        return YARDSTICK if env_kwargs.get("observe_mode", True) else YARDSTICK_HIDDEN
+
+    out = [(sc, pick(kw)) for sc, kw in env_of]
+    train = SCENARIOS[train_scenario].env_kwargs if train_scenario in SCENARIOS else {}
+    return out + [(VALIDATION, pick(dict(train)))]
 
 
 def load_config(path: str | Path) -> SweepConfig:

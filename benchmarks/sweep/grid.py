@@ -168,7 +168,8 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
     # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
     if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):
         seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.eval_episodes))
-        for ref in config.references:
+        refs = dict.fromkeys(config.reference_for(r, VALIDATION) for r in config.references)
+        for ref in refs:
             target = next(b for b in config.baselines if baseline_label(b) == ref)
             spec = {
                 "label": ref,

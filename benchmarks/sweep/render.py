@@ -159,11 +159,15 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
             "",
             f"Cost ratios to `{ref}`, as rliable aggregates them: IQM of the per-run ratios pooled over "
             "the scenarios, and median over the scenarios of each scenario's mean ratio; "
-            f"{level}% stratified-bootstrap intervals (training seeds resampled within each scenario). "
-            "Lower is better; 1 = as good as the reference.",
+            f"{level}% stratified-bootstrap intervals (training seeds resampled within each scenario); "
+            "P(better): rliable's probability of improvement, the chance that a run costs less than the "
+            "reference, averaged over the scenarios. Lower is better; 1 = as good as the reference"
+            + (" (`yardstick`: each scenario's causal yardstick, `jump-lqg` or `jump-lqg-hidden`, as "
+               "`mjs-ism bench` scores)." if ref == "yardstick" else "."),
             "",
         ]
-        head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI"]
+        head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI",
+                "P(better)"]
         body = []
         for p in data.policies:
             a = data.aggregate[p]
@@ -178,6 +182,7 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
                     f"[{_fmt(ci[0], 3)}, {_fmt(ci[1], 3)}]",
                     _fmt(a["median"]["estimate"], 3),
                     f"[{_fmt(mci[0], 3)}, {_fmt(mci[1], 3)}]",
+                    _fmt(a.get("prob_improvement", math.nan), 2),
                 ]
             )
         out.append(_markdown_table(head, body))

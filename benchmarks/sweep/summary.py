@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
+from benchmarks.bench.stats import probability_of_improvement
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
 from benchmarks.sweep.grid import expand, train_key
 from benchmarks.sweep.store import SweepStore
@@ -295,6 +296,7 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
         return median_iqr([values[(p, s, sc)].get(metric, math.nan) for s in runs[(p, sc)]])
 
     def ratios(p: str, sc: str, ref: str) -> list[float]:
+        ref = config.reference_for(ref, sc)
         if not runs.get((ref, sc)):
             return []
         den = values[(ref, None, sc)]["cost"]
@@ -329,9 +331,14 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
         for p in policies:
             per_task = [ratios(p, sc, ref) for sc in config.scenarios]
             per_task = [t for t in per_task if t]
+            scored = [sc for sc in config.scenarios if ratios(p, sc, ref)]
+            costs = [[values[(p, s, sc)]["cost"] for s in runs[(p, sc)]] for sc in scored]
+            ref_costs = [[values[(config.reference_for(ref, sc), None, sc)]["cost"]] for sc in scored]
             aggregate[p] = {
                 "score": f"cost / {ref}",
-                "scenarios": [sc for sc in config.scenarios if ratios(p, sc, ref)],
+                "scenarios": scored,
+                # rliable's P(policy < reference), averaged over the scenarios (one reference run each)
+                "prob_improvement": probability_of_improvement(costs, ref_costs) if costs else math.nan,
                 "iqm": stratified_bootstrap_ci(
                     per_task, "iqm", config.n_boot, config.level, config.report_seed
                 ),
@@ -367,9 +374,9 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
 
     # the references on the validation episodes of the learning curves (same seeds and length)
     learning_refs = {
-        ref: values[(ref, None, VALIDATION)]["cost"]
-        for ref in config.references
-        if (ref, None, VALIDATION) in values
+        r: values[(r, None, VALIDATION)]["cost"]
+        for r in dict.fromkeys(config.reference_for(ref, VALIDATION) for ref in config.references)
+        if (r, None, VALIDATION) in values
     }
 
     training: dict[str, Any] = {}
