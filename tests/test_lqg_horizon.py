@@ -154,3 +154,14 @@ def test_shape_errors_are_named() -> None:
         horizon_law(A, B, w, Qe, R, 3, after[:, :, :2])
     with pytest.raises(ValueError, match="steps"):
         horizon_law(A, B, w, Qe, R, 0, after)
+
+
+def test_the_horizon_study_runs_and_its_windows_add_up(capsys: pytest.CaptureFixture[str]) -> None:
+    from benchmarks.lqg_horizon_study import study
+
+    out = study(seeds=1, long_steps=1000)
+    for row in out["jump_lq"].values():  # 10 s episodes twice: by episode_cost and by the 5 s windows
+        assert len(row["per 5 s"]) == 2
+        assert sum(row["per 5 s"]) == pytest.approx(row["10 s"], rel=1e-9)
+    assert out["jump_lqg"]["jump-lqg"] < out["jump_lqg"]["jump-lqg-stationary"]
+    assert "jump-lq for the task's rates" in capsys.readouterr().out
