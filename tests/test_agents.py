@@ -9,14 +9,15 @@ from __future__ import annotations
 import json
 import os
 import signal
+from importlib.util import find_spec
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 import mjs_env  # noqa: E402,F401
 from agents.bc import behaviour_clone, clone_into_ppo  # noqa: E402

@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from benchmarks.aggregate import (
     aggregate_iqm,
@@ -44,6 +43,8 @@ def rliable_median(scores: np.ndarray) -> float:
 
 
 def rliable_iqm(scores: np.ndarray) -> float:
+    from scipy import stats
+
     return float(stats.trim_mean(scores, proportiontocut=0.25, axis=None))
 
 
@@ -84,6 +85,8 @@ def test_agrees_with_rliable_formulas_on_random_matrices(seed: int) -> None:
 
 def test_nan_runs_are_dropped_per_task() -> None:
     # a run for which the task does not apply: task means over the remaining runs
+    from scipy import stats
+
     tasks = [[1.0, math.nan, 3.0], [10.0, 20.0, 30.0], [math.nan]]
     assert aggregate_median(tasks) == pytest.approx(np.median([2.0, 20.0]))
     assert aggregate_iqm(tasks) == pytest.approx(stats.trim_mean([1.0, 3.0, 10.0, 20.0, 30.0], 0.25))

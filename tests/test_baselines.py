@@ -5,9 +5,6 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
 
 import mjs_env
 from baselines.linear import LinearPolicy, ZeroPolicy, reference_feedforward, steady_state_maps
@@ -19,6 +16,9 @@ STEPS = 300  # 3 s episodes keep the file fast
 
 
 def _vec(seeds, **kw):
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
     venv = DummyVecEnv([lambda kw=kw: Monitor(gym.make("MJS-ISM-v0", max_episode_steps=STEPS, **kw))
                         for _ in seeds])
     venv.seed(int(seeds[0]))  # DummyVecEnv seeds env i with seed + i at the next reset
@@ -31,6 +31,8 @@ def _config(**kw):
 
 @pytest.mark.parametrize("name", sorted(BASELINES))
 def test_every_baseline_runs_through_evaluate_policy(name):
+    from stable_baselines3.common.evaluation import evaluate_policy
+
     venv = _vec([100, 101])
     policy = make_baseline(name, venv.envs[0].unwrapped.config)
     rewards, lengths = evaluate_policy(policy, venv, n_eval_episodes=2, deterministic=True,

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from importlib.util import find_spec
+
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+if find_spec("stable_baselines3") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3)", allow_module_level=True)
 
 SCENARIO = "disturbance-dominant"
 

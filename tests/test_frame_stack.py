@@ -5,13 +5,14 @@ policy against SB3's VecFrameStack, a stacked run through load_policy, evaluate_
 from __future__ import annotations
 
 import json
+from importlib.util import find_spec
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 import mjs_env  # noqa: E402,F401
 from agents.frame_stack import FrameStackPolicy, check_frame_stack, stack_episodes  # noqa: E402

@@ -7,12 +7,13 @@ from __future__ import annotations
 import json
 import math
 import pickle
+from importlib.util import find_spec
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 from agents.train import TrainConfig, _build_model, _resolve, train  # noqa: E402
 

@@ -18,16 +18,7 @@ import numpy as np
 import pytest
 
 import mjs_env  # noqa: F401  (registers MJS-ISM-v0)
-from baselines.ism_synthesis import synthesize
 from baselines.linear import reference_feedforward, steady_state_maps
-from baselines.lmi_actuator import (
-    ActuatorBoundWarning,
-    actuator_certificate,
-    bound_input,
-    check_u_max,
-    input_budget,
-    steady_offset,
-)
 from baselines.registry import ism_design, make_baseline
 from benchmarks.scenarios import get_scenario, load_scenario_file
 
@@ -47,12 +38,16 @@ def config(scenario):  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def unbounded(config):  # type: ignore[no-untyped-def]
+    from baselines.ism_synthesis import synthesize
+
     return synthesize(config.plant, dt=config.dt, **FAST)
 
 
 @pytest.fixture(scope="module")
 def bounded(config):  # type: ignore[no-untyped-def]
     """The registry's (cached) ism design and the warnings its synthesis issued."""
+    from baselines.lmi_actuator import ActuatorBoundWarning
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         design = ism_design(config, **FAST)
@@ -62,6 +57,9 @@ def bounded(config):  # type: ignore[no-untyped-def]
 def test_default_plant_design_is_unchanged() -> None:
     """The activation check fails on the Section 6 plant: the ism gains are those of u_max=None, with no
     feedforward, and the check is recorded."""
+    from baselines.ism_synthesis import synthesize
+    from baselines.lmi_actuator import ActuatorBoundWarning
+
     cfg = get_scenario("default").policy_config()
     with warnings.catch_warnings():
         warnings.simplefilter("error", ActuatorBoundWarning)
@@ -106,6 +104,8 @@ def test_user_plant_triggers_the_bound_and_the_feedforward(config, unbounded,  #
 
 
 def test_certificate_rechecked_in_numpy(config, unbounded, bounded) -> None:  # type: ignore[no-untyped-def]
+    from baselines.lmi_actuator import actuator_certificate, input_budget, steady_offset
+
     d, _ = bounded
     plant = config.plant
     rec = d.actuator
@@ -161,6 +161,9 @@ def test_bounded_ism_does_not_saturate(scenario, config, unbounded, bounded) -> 
 
 
 def test_forced_and_refused(config, unbounded) -> None:  # type: ignore[no-untyped-def]
+    from baselines.ism_synthesis import synthesize
+    from baselines.lmi_actuator import ActuatorBoundWarning, bound_input
+
     plant = config.plant
     # u_max = 8 leaves 8 - 2.5 - 2.84 - 4.2 < 0 for K x: the forced bound cannot be met, said loudly.
     with pytest.warns(ActuatorBoundWarning, match="leaves nothing"):
@@ -177,6 +180,9 @@ def test_forced_and_refused(config, unbounded) -> None:  # type: ignore[no-untyp
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
 def test_bad_u_max_is_a_value_error(scenario, bad: float) -> None:  # type: ignore[no-untyped-def]
+    from baselines.ism_synthesis import synthesize
+    from baselines.lmi_actuator import check_u_max
+
     with pytest.raises(ValueError, match="u_max: expected a finite float > 0"):
         synthesize(scenario.policy_config().plant, u_max=bad)
     with pytest.raises(ValueError, match="u_max"):
@@ -184,5 +190,7 @@ def test_bad_u_max_is_a_value_error(scenario, bad: float) -> None:  # type: igno
 
 
 def test_u_max_of_the_wrong_type_is_a_type_error() -> None:
+    from baselines.lmi_actuator import check_u_max
+
     with pytest.raises(TypeError, match="u_max"):
         check_u_max("100")

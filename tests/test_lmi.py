@@ -9,9 +9,6 @@ from hypothesis import strategies as st
 from scipy.linalg import expm
 
 from baselines.errors import SynthesisError
-from baselines.ism_synthesis import synthesize
-from baselines.lmi.controller import synthesize_controller
-from baselines.lmi.observer import synthesize_observer
 from baselines.stability import closed_loop_continuous, ms_stability_continuous
 from mjs_env import MJSPlant, ModeChain, paper_plant
 
@@ -28,6 +25,8 @@ def coupled_lyapunov_max_eig(A_cl: np.ndarray, P: np.ndarray, Pi: np.ndarray, de
 
 
 def test_default_controller_certificate(plant: MJSPlant) -> None:
+    from baselines.lmi.controller import synthesize_controller
+
     res = synthesize_controller(plant)
     assert res.recheck_ok and res.solver == "CLARABEL" and res.params["decay"] == 0.25
     assert all(m < -res.params["margin"] for m in res.margins.values())
@@ -44,6 +43,8 @@ def test_default_controller_certificate(plant: MJSPlant) -> None:
 
 def test_certified_decay_by_monte_carlo(plant: MJSPlant) -> None:
     # E[x^T P_r x](T) <= exp(-decay T) V(0): checked on exact sample paths of the jump system.
+    from baselines.lmi.controller import synthesize_controller
+
     res = synthesize_controller(plant)
     A_cl = closed_loop_continuous(plant, res.gains)
     P2 = np.linalg.inv(res.certificates["Q"])
@@ -68,6 +69,8 @@ def test_certified_decay_by_monte_carlo(plant: MJSPlant) -> None:
 
 def test_printed_form_is_not_jump_stable(plant: MJSPlant) -> None:
     # ERRATA 12: the uncoupled LMI certifies every mode alone, not the jump system.
+    from baselines.lmi.controller import synthesize_controller
+
     res = synthesize_controller(plant, form="printed", decay=0.05)
     A_cl = closed_loop_continuous(plant, res.gains)
     assert np.all(np.linalg.eigvals(A_cl).real < -0.025 + 1e-9)  # each mode decays at rate decay/2
@@ -77,6 +80,8 @@ def test_printed_form_is_not_jump_stable(plant: MJSPlant) -> None:
 
 def test_paper_decay_is_infeasible(plant: MJSPlant) -> None:
     # The paper's "+Q_i" (decay 1) is infeasible in both forms on its own plant (docs/synthesis.md).
+    from baselines.lmi.controller import synthesize_controller
+
     for form in ("printed", "coupled"):
         with pytest.raises(SynthesisError, match=rf"Theorem 3, LMI \(30\), {form}.*decay=1,.*CLARABEL: "
                                                  r"status .*infeasible.*SCS.*Try a smaller decay rate"):
@@ -84,6 +89,8 @@ def test_paper_decay_is_infeasible(plant: MJSPlant) -> None:
 
 
 def test_observer_paper_plant(plant: MJSPlant) -> None:
+    from baselines.lmi.observer import synthesize_observer
+
     res = synthesize_observer(plant, decay=1.0)
     L = res.gains
     assert L.shape == (2, 2, 5) and np.all(L[:, :, 4] == 0.0)  # ERRATA 3: the free column fixed to 0
@@ -104,6 +111,8 @@ def _scalar_plant(a: float, b: float, w: float, c: float, v: float, c_d: float) 
 def test_observer_scalar_closed_form() -> None:
     # One mode, n = q = 1: with P >= 1 the LMI holds for some L iff
     # min_l 2 w + decay + 2 l c v + l^2 c_d^2 / lam^2 < 0, i.e. decay < c^2 v^2 lam^2 / c_d^2 - 2 w.
+    from baselines.lmi.observer import synthesize_observer
+
     w, c, v, c_d, lam = 0.5, 1.0, 1.0, 1.0, 2.0
     threshold = c * c * v * v * lam * lam / (c_d * c_d) - 2 * w  # = 3
     pl = _scalar_plant(-1.0, 1.0, w, c, v, c_d)
@@ -118,6 +127,8 @@ def test_observer_scalar_closed_form() -> None:
 def test_controller_scalar_closed_form() -> None:
     # x' = a x + b u with its error integral: controllable for b != 0, so any decay is feasible and the
     # poles move left of -decay/2; with b = 0 the integrator's pole at 0 is uncontrollable: infeasible.
+    from baselines.lmi.controller import synthesize_controller
+
     pl = _scalar_plant(0.3, 1.0, -1.0, 1.0, 1.0, 1.0)
     res = synthesize_controller(pl, decay=4.0)
     assert np.all(np.linalg.eigvals(closed_loop_continuous(pl, res.gains)).real < -2.0)
@@ -188,6 +199,8 @@ def _observer_certificate(pl: MJSPlant) -> float:
 @settings(max_examples=12, deadline=None)
 @given(st.integers(1, 3), st.integers(1, 3), st.integers(0, 2**31 - 1))
 def test_random_stabilizable_systems(N: int, n: int, seed: int) -> None:
+    from baselines.ism_synthesis import synthesize
+
     pl = _random_plant(N, n, seed)
     assert _observer_certificate(pl) < 0  # the generator's claim: a certified observer exists
     # The claim (docs/synthesis.md section 6) is about feasibility of (30): the feasibility design.
@@ -201,6 +214,8 @@ def test_random_stabilizable_systems(N: int, n: int, seed: int) -> None:
 def test_theorem4_reports_beta_or_infeasibility(plant: MJSPlant) -> None:
     # Corrected Theorem 4 (ERRATA 11) is feasible on the paper plant only without decay and for zeta
     # near 100, with large gains; beta bounds ||y_d||_inf and exceeds zeta by (38).
+    from baselines.lmi.controller import synthesize_controller
+
     res = synthesize_controller(plant, decay=0.0, zeta=100.0)
     assert res.params["beta"] > 100.0 and "Theorems 3 and 4" in res.theorem
     with pytest.raises(SynthesisError, match="Theorems 3 and 4"):
@@ -208,6 +223,9 @@ def test_theorem4_reports_beta_or_infeasibility(plant: MJSPlant) -> None:
 
 
 def test_bad_input_messages(plant: MJSPlant) -> None:
+    from baselines.lmi.controller import synthesize_controller
+    from baselines.lmi.observer import synthesize_observer
+
     with pytest.raises(TypeError, match="plant: expected an mjs_env.MJSPlant, got dict"):
         synthesize_controller({})  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="form: expected 'coupled' or 'printed', got 'paper'"):
@@ -270,7 +288,7 @@ def test_printed_gains_satisfy_coupled_not_printed_lmi(plant: MJSPlant) -> None:
 def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant) -> None:
     """docs/synthesis.md 3.1: the ism design passes the numpy re-check, both mean-square tests, and its
     bound tr(G^T P G) is recomputed from the certificate (independent of the solver's tr Z)."""
-    from baselines.ism_synthesis import DESIGNS
+    from baselines.ism_synthesis import DESIGNS, synthesize
     from baselines.lmi.cost import cost_directions
 
     d = synthesize(plant, dt=0.01)
@@ -297,6 +315,7 @@ def test_guaranteed_cost_design_is_certified_and_its_bound_holds(plant: MJSPlant
 def test_lambda_columns_bound_the_certified_cost(plant: MJSPlant) -> None:
     """Note 25 (docs/controller.md): the cost-augmented (30) is feasible at the design's weights and
     infeasible at 10x the same weights (the lambda terms grow like |P|^2, the cost terms like |P|)."""
+    from baselines.lmi.controller import synthesize_controller
     from baselines.lmi.cost import GuaranteedCost
 
     ok = synthesize_controller(plant, decay=0.0, cost=GuaranteedCost(), margin=1e-3, fallback=False)
@@ -311,6 +330,8 @@ def test_lambda_columns_bound_the_certified_cost(plant: MJSPlant) -> None:
 def test_synthesis_error_carries_data_and_hints_from_it(plant: MJSPlant) -> None:
     """ISSUE 11: an SCS-only failure suggests Clarabel; the paper plant's limits are quoted only for
     the paper plant; the exception's attributes, not its text, say what was tried."""
+    from baselines.lmi.controller import synthesize_controller
+
     with pytest.raises(SynthesisError) as info:
         synthesize_controller(plant, decay=1.0, solver="SCS")
     e = info.value
@@ -338,6 +359,7 @@ def test_guaranteed_cost_design_on_other_plants(N: int, n: int, seed: int) -> No
     """The ism design on plants other than the paper's: where the design's weights are more than the
     lambda columns of (30) admit (note 25; the first two plants), synthesize() scales them down and
     says so in ``cost_scale``; the result is certified and mean-square stable either way."""
+    from baselines.ism_synthesis import synthesize
     from baselines.lmi.cost import GuaranteedCost
 
     pl = _random_plant(N, n, seed)
@@ -356,7 +378,7 @@ def test_guaranteed_cost_falls_back_loudly_where_it_has_no_certified_solution():
     it in the design's name and params; the result is still certified and mean-square stable."""
     import warnings
 
-    from baselines.ism_synthesis import SynthesisFallbackWarning
+    from baselines.ism_synthesis import SynthesisFallbackWarning, synthesize
 
     plant = paper_plant().replace(Pi=np.array([[-0.5, 0.5], [0.225, -0.225]]))
     with warnings.catch_warnings(record=True) as caught:
@@ -378,6 +400,7 @@ def test_a_plant_that_never_switches_is_refused_in_seconds_not_minutes(monkeypat
     synthesize() -- the cost scales and the feasibility fallback -- is Clarabel alone, so the refusal
     comes in seconds; SCS would take minutes to give up on each."""
     import baselines.ism_synthesis as ism_synthesis
+    from baselines.ism_synthesis import synthesize
 
     calls: list[dict] = []
     real = ism_synthesis.synthesize_controller

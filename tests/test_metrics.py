@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import stats
 
 from benchmarks.metrics import (
     METRICS,
@@ -195,6 +194,8 @@ def test_constant_error_any_size(E: float, T: float) -> None:
 
 # ------------------------------------------------------------------------------------- statistics
 def test_mean_ci_matches_student_t() -> None:
+    from scipy import stats
+
     v = np.array([1.0, 2.0, 3.0, 4.0, math.nan])
     r = mean_ci(v)
     half = stats.t.ppf(0.975, 3) * np.std(v[:4], ddof=1) / 2

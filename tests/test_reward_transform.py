@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 
 from agents.envs import make_train_env
-from agents.reward_transform import RewardTransform, TransformedReward
+
+# agents.reward_transform subclasses SB3's VecEnvWrapper: each test imports it, so collecting this file
+# loads no torch.
 
 
 def test_parse_and_the_closed_form():
+    from agents.reward_transform import RewardTransform
+
     t = RewardTransform.parse("log1p:1e4")
     assert (t.kind, t.scale, str(t)) == ("log1p", 1e4, "log1p:10000")
     assert RewardTransform.parse(None).identity and RewardTransform.parse("none").identity
@@ -21,6 +25,8 @@ def test_parse_and_the_closed_form():
 
 @pytest.mark.parametrize("text", ["log1p", "log1p:", "log1p:x", "log1p:-1", "log1p:0", "log:1e4", "sqrt:2"])
 def test_bad_transforms_are_named(text):
+    from agents.reward_transform import RewardTransform
+
     with pytest.raises(ValueError, match="reward_transform"):
         RewardTransform.parse(text)
     with pytest.raises(TypeError, match="reward_transform"):
@@ -31,6 +37,8 @@ def test_bad_transforms_are_named(text):
 def test_the_learner_sees_the_transform_and_the_monitor_the_env_reward(vec_env):
     """Same seeds and actions with and without the transform: the rewards differ exactly by it, the
     observations not at all, and the episode returns that VecMonitor/Monitor report are the env's."""
+    from agents.reward_transform import TransformedReward
+
     kw = {"max_episode_steps": 5}
     plain = make_train_env(2, 0, kw, None, vec_env=vec_env)
     shaped = make_train_env(2, 0, kw, None, vec_env=vec_env, reward_transform="log1p:1e4")

@@ -12,12 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+from importlib.util import find_spec
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 from agents.config import parse_env_kwargs  # noqa: E402
 from agents.load import PRETRAINED_DIR, load_policy, pretrained_names  # noqa: E402

@@ -19,7 +19,6 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import stats
 
 from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
@@ -63,6 +62,8 @@ def test_iqm_hand_computed() -> None:
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=40))
 def test_iqm_matches_scipy_trim_mean(values: list[float]) -> None:
+    from scipy import stats
+
     assert iqm(values) == pytest.approx(stats.trim_mean(values, 0.25), rel=1e-12, abs=1e-9)
 
 
@@ -265,6 +266,8 @@ def _fake_config(out: Path) -> Any:
 
 
 def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
+    from scipy import stats
+
     config = _fake_config(tmp_path / "s")
     res = run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
     assert res["status"] == "complete" and res["counts"]["done"] == len(expand(config))
@@ -315,6 +318,8 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
 
 
 def test_report_aggregates_as_rliable_does(tmp_path: Path) -> None:
+    from scipy import stats
+
     raw = _fake_raw(tmp_path / "s")
     scen = ("default", "fast-switching", "y_h-10")
     raw["evaluate"]["scenarios"] = list(scen)

@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import json
 import pickle
+from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 from agents.train import train  # noqa: E402
 from mjs_ism.cli import main as cli_main  # noqa: E402

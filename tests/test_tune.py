@@ -10,22 +10,28 @@ import json
 import math
 
 import numpy as np
-import optuna
 import pytest
 import yaml
 
-from agents import tune as tune_mod
 from agents.config import load_hyperparams
 from agents.train import train
-from agents.tune import TuneConfig, ValidationReporter, sample_params, tune, write_hyperparams
 from mjs_env.protocol import ENV_ID, TEST_SEED0, TRAIN_SEEDS, VALIDATION_SEED0, VALIDATION_SEEDS
 from mjs_ism.cli import main as cli_main
 
-optuna.logging.set_verbosity(optuna.logging.WARNING)
+# agents.tune imports optuna and SB3 (torch): the tests import it, so collecting this file loads neither.
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _quiet_optuna():
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
 
 
 def _fast(tmp_path, **kwargs):
     """A TuneConfig of a tiny study whose files all live under ``tmp_path``."""
+    from agents.tune import TuneConfig
+
     base = dict(algo="ppo", trials=2, timesteps=256, n_envs=2, eval_freq=128, eval_episodes=1,
                 storage=f"sqlite:///{tmp_path / 'study.db'}", out=tmp_path / "best.yml",
                 runs_dir=tmp_path / "trials", n_startup_trials=1, n_warmup_steps=0)
@@ -34,10 +40,14 @@ def _fast(tmp_path, **kwargs):
 
 
 def _study(tmp_path, name="tune-ppo"):
+    import optuna
+
     return optuna.load_study(study_name=name, storage=f"sqlite:///{tmp_path / 'study.db'}")
 
 
 def test_study_writes_a_yaml_that_train_reads_and_trains_from(tmp_path):
+    from agents.tune import tune
+
     result = tune(_fast(tmp_path))
     out = tmp_path / "best.yml"
     assert result["out"] == str(out) and out.is_file()
@@ -74,6 +84,11 @@ def test_study_writes_a_yaml_that_train_reads_and_trains_from(tmp_path):
 
 
 def test_an_interrupted_study_resumes_with_its_trials_kept(tmp_path, monkeypatch):
+    import optuna
+
+    from agents import tune as tune_mod
+    from agents.tune import tune
+
     first = tune(_fast(tmp_path, pruner="none"))
     kept = [(t.number, t.params, t.value) for t in _study(tmp_path).trials]
     assert len(kept) == 2 and first["trials_run"] == 2
@@ -104,6 +119,9 @@ def test_an_interrupted_study_resumes_with_its_trials_kept(tmp_path, monkeypatch
 
 
 def test_trials_are_scored_on_validation_seeds_and_trained_on_training_seeds(tmp_path, monkeypatch):
+    from agents import tune as tune_mod
+    from agents.tune import TuneConfig, tune
+
     seen: list[int] = []
     real = tune_mod.evaluate_cost
 
@@ -128,6 +146,11 @@ def test_trials_are_scored_on_validation_seeds_and_trained_on_training_seeds(tmp
 def test_a_trial_worse_than_the_median_is_pruned(tmp_path, monkeypatch):
     # A deterministic objective: the k-th validation score is k, so trial 1 is worse than trial 0 at
     # the same step, and the median pruner (one startup trial, no warm-up) stops it at its first report.
+    import optuna
+
+    from agents import tune as tune_mod
+    from agents.tune import tune
+
     calls = iter(range(1000))
     monkeypatch.setattr(tune_mod, "_validation_cost", lambda *args, **kwargs: float(next(calls)))
     result = tune(_fast(tmp_path, timesteps=1024, eval_freq=128))
@@ -145,6 +168,8 @@ def test_a_trial_worse_than_the_median_is_pruned(tmp_path, monkeypatch):
 
 
 def test_validation_reporter_stops_training_when_the_trial_should_be_pruned(tmp_path):
+    from agents.tune import ValidationReporter
+
     class Trial:
         def __init__(self):
             self.reports = []
@@ -168,6 +193,10 @@ def test_validation_reporter_stops_training_when_the_trial_should_be_pruned(tmp_
 
 
 def test_the_search_space_is_sensible_and_ties_the_normalization_gamma():
+    import optuna
+
+    from agents.tune import sample_params
+
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
     base = load_hyperparams("ppo").raw
     for _ in range(20):
@@ -184,6 +213,8 @@ def test_the_search_space_is_sensible_and_ties_the_normalization_gamma():
 
 
 def test_bad_inputs_give_clear_errors(tmp_path, capsys):
+    from agents.tune import TuneConfig, tune, write_hyperparams
+
     with pytest.raises(ValueError, match="trials"):
         TuneConfig(trials=0)
     with pytest.raises(ValueError, match="algo"):
@@ -245,6 +276,11 @@ def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_
     import signal
     import time
 
+    import optuna
+
+    from agents import tune as tune_mod
+    from agents.tune import tune
+
     def killed(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)  # the handler raises before this ends
@@ -260,6 +296,8 @@ def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_
 
 
 def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
+    from agents.tune import tune
+
     tune(_fast(tmp_path, pruner="none", trials=1))
     stored = _study(tmp_path).user_attrs["config"]
     assert stored["timesteps"] == 256 and stored["algo"] == "ppo" and stored["eval_episodes"] == 1
@@ -271,6 +309,9 @@ def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
 
 
 def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
+    from agents import tune as tune_mod
+    from agents.tune import TuneConfig, tune
+
     monkeypatch.chdir(tmp_path)
     assert TuneConfig(algo="ppo").runs_path == tune_mod.Path("runs") / "tune-ppo"
     assert TuneConfig(algo="ppo", study_name="wide").runs_path == tune_mod.Path("runs") / "wide"
@@ -289,6 +330,11 @@ def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
 
 def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
     """Another driver finishing a trial meanwhile counts: the study ends at ``trials`` complete."""
+    import optuna
+
+    from agents import tune as tune_mod
+    from agents.tune import tune
+
     real = tune_mod._validation_cost
     calls = []
 
