@@ -14,11 +14,21 @@ Command lines are parsed only in ``mjs_ism`` (``mjs_ism/commands/``, docs/archit
 modules expose functions and config dataclasses, so no module outside ``mjs_ism`` imports
 ``argparse`` (outside a ``__main__`` block), and at most :data:`MAX_ADD_ARGUMENT_OUTSIDE_CLI`
 ``add_argument`` calls live outside it.
+
+How imports are read: ``from pkg import name`` is an import of the submodule ``pkg.name`` when that is
+a module, else of ``pkg`` itself; ``importlib.import_module("pkg.mod")`` with a constant name is an
+import of ``pkg.mod``; a computed name is allowed only where :data:`DYNAMIC_IMPORTS` says why.
+
+Private names stay in their module: no module of the project, and no test, imports or reads another
+module's ``_name`` (a function, class or constant; private *modules* such as ``mjs_env._checks`` are
+package internals whose names are public). :data:`PRIVATE_USES_KNOWN` lists the uses that remain; the
+check fails on a new one and on a listed one that is gone, so the list only shrinks.
 """
 
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -80,12 +90,53 @@ def _imports(name: str, path: Path) -> set[str]:
             found.update(known)
             if known != subs:
                 found.add(mod)
+        elif (target := _import_module_target(node, package)) is not None:
+            found.add(target)
     return found
+
+
+def _is_import_module_call(node: ast.AST) -> bool:
+    """``importlib.import_module(...)`` or a bare ``import_module(...)``."""
+    if not isinstance(node, ast.Call):
+        return False
+    func = node.func
+    return ((isinstance(func, ast.Attribute) and func.attr == "import_module"
+             and isinstance(func.value, ast.Name) and func.value.id == "importlib")
+            or (isinstance(func, ast.Name) and func.id == "import_module"))
+
+
+def _import_module_target(node: ast.AST, package: str) -> str | None:
+    """The absolute module an ``import_module`` call with a constant name imports (``None`` when the
+    call is not one, or its name is computed)."""
+    if not _is_import_module_call(node):
+        return None
+    assert isinstance(node, ast.Call)
+    if not node.args or not isinstance(node.args[0], ast.Constant) or not isinstance(node.args[0].value, str):
+        return None
+    name = node.args[0].value
+    if name.startswith("."):
+        level = len(name) - len(name.lstrip("."))
+        base = package.split(".")
+        base = base[: len(base) - (level - 1)]
+        name = ".".join([*base, name.lstrip(".")] if name.lstrip(".") else base)
+    return name
+
+
+def _dynamic_imports(path: Path) -> list[int]:
+    """Lines of the ``import_module`` calls in ``path`` whose module name is computed."""
+    return [node.lineno for node in ast.walk(_library_tree(path))
+            if _is_import_module_call(node) and _import_module_target(node, "") is None]
 
 
 MODULES = _modules()
 _ALL_MODULES = tuple(MODULES)
-GRAPH = {name: {m for m in _imports(name, path) if m in MODULES and m != name} for name, path in MODULES.items()}
+
+
+@functools.cache
+def _graph() -> dict[str, frozenset[str]]:
+    """Every project module and the project modules it imports (parsed once, when a test first asks)."""
+    return {name: frozenset(m for m in _imports(name, path) if m in MODULES and m != name)
+            for name, path in MODULES.items()}
 
 
 def _layer(module: str) -> int:
@@ -98,19 +149,19 @@ def _is_entry_point(module: str) -> bool:
 
 def test_the_walk_sees_the_project():
     assert len(MODULES) > 40
-    assert "mjs_env.env" in GRAPH and "mjs_env.plant" in GRAPH["mjs_env.env"]
+    assert "mjs_env.env" in _graph() and "mjs_env.plant" in _graph()["mjs_env.env"]
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_point_down(module):
     if _is_entry_point(module):
         return  # ``python -m pkg`` entry points may call the CLI
-    up = sorted(m for m in GRAPH[module] if _layer(m) > _layer(module))
+    up = sorted(m for m in _graph()[module] if _layer(m) > _layer(module))
     assert not up, f"{module} imports a higher layer: {up}"
 
 
 def test_no_library_module_imports_the_cli():
-    offenders = sorted(m for m, deps in GRAPH.items()
+    offenders = sorted(m for m, deps in _graph().items()
                        if not m.startswith("mjs_ism") and not _is_entry_point(m)
                        and any(d.startswith("mjs_ism") for d in deps))
     assert offenders == []
@@ -152,7 +203,8 @@ def test_model_and_baselines_know_no_torch_or_sb3(module):
     assert heavy == [], f"{module} imports {heavy}"
 
 
-def test_no_import_cycle():
+def _cycles(graph: dict[str, frozenset[str]]) -> list[list[str]]:
+    """The import cycles of ``graph``: its strongly connected components of more than one module."""
     # Tarjan's strongly connected components; any component of more than one module is a cycle.
     index: dict[str, int] = {}
     low: dict[str, int] = {}
@@ -166,7 +218,7 @@ def test_no_import_cycle():
         counter[0] += 1
         stack.append(v)
         on_stack.add(v)
-        for w in GRAPH[v]:
+        for w in graph[v]:
             if w not in index:
                 visit(w)
                 low[v] = min(low[v], low[w])
@@ -183,22 +235,21 @@ def test_no_import_cycle():
             if len(comp) > 1:
                 cycles.append(sorted(comp))
 
-    for v in sorted(GRAPH):
+    for v in sorted(graph):
         if v not in index:
             visit(v)
-    assert cycles == []
+    return cycles
 
 
-def test_the_walk_finds_a_planted_cycle(tmp_path):
+def test_no_import_cycle():
+    assert _cycles(_graph()) == []
+
+
+def test_the_walk_finds_a_planted_cycle():
     """Anti-test: the cycle check fails on a graph that has one."""
-    global GRAPH
-    saved = GRAPH
-    try:
-        GRAPH = {**saved, "mjs_env.plant": saved["mjs_env.plant"] | {"mjs_env.env"}}
-        with pytest.raises(AssertionError):
-            test_no_import_cycle()
-    finally:
-        GRAPH = saved
+    graph = _graph()
+    planted = {**graph, "mjs_env.plant": graph["mjs_env.plant"] | {"mjs_env.env"}}
+    assert any({"mjs_env.plant", "mjs_env.env"} <= set(c) for c in _cycles(planted))
 
 
 MAX_MODULE_LINES = 700
@@ -225,3 +276,177 @@ def test_the_size_budget_fails_on_a_long_module(tmp_path):
             test_no_module_is_over_the_size_budget()
     finally:
         MODULES = saved
+
+
+def test_from_package_import_submodule_is_the_submodule(tmp_path):
+    """Anti-test: ``from pkg import sub`` (absolute or relative) is an edge to ``pkg.sub``, and
+    ``from pkg import name`` of a non-module name is an edge to ``pkg``."""
+    planted = tmp_path / "planted.py"
+    planted.write_text("from mjs_env import plant\nfrom mjs_env import paper_plant\nfrom . import tables\n")
+    assert _imports("mjs_env.planted", planted) == {"mjs_env.plant", "mjs_env", "mjs_env.tables"}
+    planted.write_text("from benchmarks.compare import rollouts, compare\n")
+    assert _imports("benchmarks.planted", planted) == {"benchmarks.compare.rollouts", "benchmarks.compare"}
+
+
+# Every ``import_module`` call whose module name is computed, and why the name cannot be a constant.
+DYNAMIC_IMPORTS = {
+    "mjs_env": "PEP 562 lazy names; each module is also imported under TYPE_CHECKING, so the walk sees it",
+    "benchmarks.bench.hindsight_cache": "digests the source of the modules in CODE_MODULES (imported anyway)",
+    "benchmarks.policies": "a user's 'module:attribute' policy spec",
+    "mjs_ism.cli": "the subcommand modules of mjs_ism.commands, named in mjs_ism.cli.COMMANDS",
+}
+
+
+def test_import_module_targets_are_followed(tmp_path):
+    """Anti-test: a constant ``import_module`` name is an edge (relative names resolved against the
+    package), a computed one is no edge and is reported by line."""
+    planted = tmp_path / "planted.py"
+    planted.write_text("import importlib\nfrom importlib import import_module\n"
+                       "def f(name):\n    importlib.import_module('agents.load')\n"
+                       "    import_module('.tasks')\n    return importlib.import_module(name)\n")
+    assert _imports("benchmarks.compare.planted", planted) == {
+        "importlib", "agents.load", "benchmarks.compare.tasks"}
+    assert _dynamic_imports(planted) == [6]
+    assert "agents.load" in _graph()["benchmarks.policies"]  # a real one: the walk sees lazy loads
+
+
+def test_computed_imports_are_the_known_ones():
+    dynamic = sorted(m for m, path in MODULES.items() if _dynamic_imports(path))
+    assert dynamic == sorted(DYNAMIC_IMPORTS), (
+        "a computed importlib.import_module name hides a dependency from these checks: import a "
+        "constant name, or add the module to DYNAMIC_IMPORTS with the reason")
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _test_modules() -> dict[str, Path]:
+    return {f"tests.{p.stem}": p for p in sorted((ROOT / "tests").glob("*.py"))}
+
+
+def _private_uses(name: str, path: Path) -> set[str]:
+    """``"target"`` for each private name of another project module that ``path`` imports or reads:
+    ``from mod import _x``, ``mod._x`` (``mod`` bound by an import), ``getattr``/``setattr``/
+    ``delattr``/``hasattr`` or ``monkeypatch.setattr`` of ``(mod, "_x")`` and of ``"mod._x"``."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    bound: dict[str, str] = {}  # local name -> project module it is bound to
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                mod = ".".join([*base[: len(base) - (node.level - 1)], *([node.module] if node.module else [])])
+            else:
+                mod = node.module or ""
+            if mod.split(".")[0] not in LAYERS or mod == name:
+                continue
+            for alias in node.names:
+                full = f"{mod}.{alias.name}"
+                if full in MODULES:
+                    bound[alias.asname or alias.name] = full
+                elif _is_private(alias.name):
+                    found.add(full)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] in LAYERS:
+                    bound[alias.asname or alias.name.split(".")[0]] = alias.name if alias.asname else \
+                        alias.name.split(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr):
+            chain, value = [node.attr], node.value
+            while isinstance(value, ast.Attribute):
+                chain.append(value.attr)
+                value = value.value
+            if isinstance(value, ast.Name) and value.id in bound:
+                found.add(".".join([bound[value.id], *reversed(chain)]))
+        elif isinstance(node, ast.Call) and node.args:
+            func = node.func
+            attr = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else ""
+            if attr not in ("getattr", "setattr", "delattr", "hasattr"):
+                continue
+            first = node.args[0]
+            if isinstance(first, ast.Constant) and isinstance(first.value, str):  # monkeypatch.setattr("m._x", v)
+                parts = first.value.split(".")
+                if parts[0] in LAYERS and any(_is_private(p) for p in parts[1:]):
+                    found.add(first.value)
+            elif (len(node.args) >= 2 and isinstance(node.args[1], ast.Constant)
+                  and isinstance(node.args[1].value, str) and _is_private(node.args[1].value)
+                  and isinstance(first, ast.Name) and first.id in bound):
+                found.add(f"{bound[first.id]}.{node.args[1].value}")
+    # a module's own private names, and those of its private modules' internals, are its own
+    return {f for f in found if f.rpartition(".")[0] != name}
+
+
+# The private names still read across modules: ``user: target``. Make each public where it is a real
+# API (and test it as one), or test through the public function that uses it; then drop it here.
+PRIVATE_USES_KNOWN = {
+    "agents.dagger: agents.bc._set_obs_stats",
+    "agents.runs: agents.load._CKPT",
+    "benchmarks.compare: benchmarks.compare.tasks._BUILT",
+    "benchmarks.compare.runner: benchmarks.compare.tasks._prototype",
+    "benchmarks.compare.runner: benchmarks.compare.tasks._scenario_of",
+    "benchmarks.sweep.tasks: benchmarks.compare._BUILT",
+    "benchmarks.sweep.tasks: benchmarks.sweep.training._train_task",
+    "tests.test_agents: agents.load._algo_of",
+    "tests.test_compare: benchmarks.policies._pretrained_dir",
+    "tests.test_draws: mjs_env.draws._Oracle",
+    "tests.test_env: mjs_env.episode._seed_pcg64",
+    "tests.test_env: mjs_env.episode._spawned_seed_words",
+    "tests.test_frame_stack: agents.dagger._hidden_columns",
+    "tests.test_init_model: agents.train._build_model",
+    "tests.test_init_model: agents.train._resolve",
+    "tests.test_riccati: baselines.riccati._coupled_lyapunov",
+    "tests.test_train_reliability: benchmarks.sweep.config._check_params",
+    "tests.test_tune: agents.tune._validation_cost",
+    "tests.test_vector_env: benchmarks.speed.vector_throughput._SECTIONS",
+}
+
+
+def test_no_private_name_is_used_across_modules():
+    files = {**MODULES, **_test_modules()}
+    uses = {f"{name}: {target}" for name, path in files.items() for target in _private_uses(name, path)}
+    new, gone = sorted(uses - PRIVATE_USES_KNOWN), sorted(PRIVATE_USES_KNOWN - uses)
+    assert new == [], f"private names read from another module (make them public or keep them home): {new}"
+    assert gone == [], f"these private uses are gone: drop them from PRIVATE_USES_KNOWN: {gone}"
+
+
+def test_the_private_check_sees_planted_uses(tmp_path):
+    """Anti-test: each form of reaching into another module's privates is found, and a module's own
+    private names and public names are not."""
+    planted = tmp_path / "planted.py"
+    planted.write_text(
+        "import agents.train\nfrom agents import tune as tm\nfrom agents.load import _algo_of, load_policy\n"
+        "from mjs_env import _checks\n"
+        "def f(monkeypatch):\n    agents.train._build_model\n    monkeypatch.setattr(tm, '_validation_cost', 1)\n"
+        "    monkeypatch.setattr('benchmarks.policies._pretrained_dir', 2)\n    getattr(tm, '_x', None)\n"
+        "    _checks.as_int\n    tm.tune\n    _own = 1\n    return _own\n")
+    assert _private_uses("tests.test_planted", planted) == {
+        "agents.load._algo_of", "agents.train._build_model", "agents.tune._validation_cost",
+        "benchmarks.policies._pretrained_dir", "agents.tune._x"}
+    planted.write_text("from agents.tune import _validation_cost\n")
+    assert _private_uses("agents.tune", planted) == set()  # its own name
+
+
+def test_light_modules_stay_light():
+    """The package ``__init__`` files load their names lazily: in a fresh interpreter, the protocol and
+    the plant load no env, simulator or SciPy; ``agents.train`` no torch; the baselines' registry no
+    cvxpy. And every public name of ``mjs_env`` still resolves."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import mjs_env.plant, mjs_env.protocol\n"
+        "assert not {'mjs_env.env', 'mjs_env.simulator', 'scipy'} & set(sys.modules), sorted(sys.modules)\n"
+        "import agents.train\n"
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
+        "import baselines.registry\n"
+        "assert 'cvxpy' not in sys.modules\n"
+        "import mjs_env\n"
+        "assert all(getattr(mjs_env, n) is not None for n in mjs_env.__all__)\n"
+        "assert 'mjs_env.env' in sys.modules\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
