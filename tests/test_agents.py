@@ -158,6 +158,7 @@ def test_off_policy_algorithms_train_and_load(algo, tmp_path):
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
 
 
+@pytest.mark.slow  # a training run with validation and a final evaluation
 def test_validation_picks_a_best_model_and_final_eval_runs_on_test_seeds(tmp_path):
     out = tmp_path / "val"
     result = train(timesteps=256, out=out, n_envs=2, params=TINY, eval_freq=128, eval_episodes=1,
@@ -269,6 +270,7 @@ def test_bad_arguments_give_clear_errors(trained_run, tmp_path, capsys):
     assert "expected one of" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # every shipped model on its card's seed and scenarios
 def test_shipped_models_reproduce_their_cards():
     names = pretrained_names()
     if not names:
@@ -362,6 +364,7 @@ def test_cli_train_with_its_default_progress_bar_and_a_crashed_run_can_be_rerun(
     assert (out / "model.zip").is_file()
 
 
+@pytest.mark.slow  # a CLI training run per vector env, worker processes included
 @pytest.mark.parametrize("vec_env", ["batched", "subproc"])
 def test_cli_train_with_batched_and_subproc_envs_and_an_evaluation(vec_env, tmp_path):
     out = tmp_path / vec_env
@@ -584,6 +587,7 @@ def test_sb3_learns_on_gym_make_vec_through_the_adapter():
 
 
 # ------------------------------------------------------------------------- issue 10: one BC pipeline
+@pytest.mark.slow  # two behaviour-cloning runs, one through the CLI
 def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     from agents.bc import BCConfig, run_bc
     from agents.train import EVAL_SEED

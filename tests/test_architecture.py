@@ -60,12 +60,20 @@ def _is_main_block(node: ast.stmt) -> bool:
     return isinstance(node.test.ops[0], ast.Eq) and names == {"__name__"} and consts == {"__main__"}
 
 
+@functools.cache
+def _parse(text: str, filename: str) -> ast.Module:
+    """The syntax tree of a file's text (parsed once per text: several checks walk every module)."""
+    return ast.parse(text, filename=filename)
+
+
+def _tree(path: Path) -> ast.Module:
+    return _parse(path.read_text(), str(path))
+
+
 def _library_tree(path: Path) -> ast.Module:
     """The module as a library import sees it: without its top-level ``if __name__ == "__main__":``
     blocks."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    tree.body = [node for node in tree.body if not _is_main_block(node)]
-    return tree
+    return ast.Module(body=[node for node in _tree(path).body if not _is_main_block(node)], type_ignores=[])
 
 
 def _imports(name: str, path: Path) -> set[str]:
@@ -179,7 +187,7 @@ def test_argparse_only_in_the_cli_package():
 
 def _add_argument_calls(path: Path) -> int:
     return sum(isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-               and node.func.attr == "add_argument" for node in ast.walk(ast.parse(path.read_text())))
+               and node.func.attr == "add_argument" for node in ast.walk(_tree(path)))
 
 
 def test_few_add_argument_calls_outside_the_cli_package():
@@ -329,7 +337,7 @@ def _private_uses(name: str, path: Path) -> set[str]:
     """``"target"`` for each private name of another project module that ``path`` imports or reads:
     ``from mod import _x``, ``mod._x`` (``mod`` bound by an import), ``getattr``/``setattr``/
     ``delattr``/``hasattr`` or ``monkeypatch.setattr`` of ``(mod, "_x")`` and of ``"mod._x"``."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+    tree = _tree(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     bound: dict[str, str] = {}  # local name -> project module it is bound to
     found: set[str] = set()

@@ -794,6 +794,7 @@ def test_jump_window_reaches_the_metrics(tmp_path: Path) -> None:
     assert results["0.1"]["cost_after_jumps_mean"] <= results["1.0"]["cost_after_jumps_mean"]
 
 
+@pytest.mark.slow  # a compare run through the CLI on a scenario file
 def test_scenario_file_runs_through_the_cli(tmp_path: Path) -> None:
     import benchmarks.scenarios as scenarios
 
@@ -911,6 +912,7 @@ def test_remove_previous_outputs_needs_a_compare_results_json(tmp_path: Path) ->
     assert (tmp_path / "summary.md").exists() and (tmp_path / "boxplots-default.png").exists()
 
 
+@pytest.mark.slow  # a default compare run on the mode-hidden scenario
 def test_mode_hidden_default_run_has_a_model_based_yardstick(tmp_path: Path) -> None:
     """``mjs-ism compare --scenario mode-hidden`` with no policy named runs the experts that estimate the
     mode; on the paper plant the output equation identifies it, so they cost what the mode-observing

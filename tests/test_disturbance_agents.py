@@ -61,6 +61,7 @@ def test_with_applied_changes_what_the_filter_sees():
     env.close()
 
 
+@pytest.mark.slow  # DAgger rounds from jump-lqg
 def test_dagger_from_jump_lqg_beats_zero_action(tmp_path):
     """A tiny budget: the linear k = 4 student of jump-lqg, least squares, far below u = 0 and within
     a few times ism-lq on two validation seeds (the full study: docs/disturbance-agents.md)."""

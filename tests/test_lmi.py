@@ -78,6 +78,7 @@ def test_printed_form_is_not_jump_stable(plant: MJSPlant) -> None:
     assert "printed" in res.theorem
 
 
+@pytest.mark.slow  # infeasible LMIs: SCS runs to its iteration limit
 def test_paper_decay_is_infeasible(plant: MJSPlant) -> None:
     # The paper's "+Q_i" (decay 1) is infeasible in both forms on its own plant (docs/synthesis.md).
     from baselines.lmi.controller import synthesize_controller
@@ -327,6 +328,7 @@ def test_lambda_columns_bound_the_certified_cost(plant: MJSPlant) -> None:
     assert all(st != "optimal" for st in info.value.statuses)
 
 
+@pytest.mark.slow  # infeasible LMIs: SCS runs to its iteration limit
 def test_synthesis_error_carries_data_and_hints_from_it(plant: MJSPlant) -> None:
     """ISSUE 11: an SCS-only failure suggests Clarabel; the paper plant's limits are quoted only for
     the paper plant; the exception's attributes, not its text, say what was tried."""

@@ -117,6 +117,7 @@ def _ordered(cmds: list[str]) -> list[str]:
     return sorted(cmds, key=lambda c: 0 if c.startswith("mjs-ism train") else 1)
 
 
+@pytest.mark.slow  # each command is a fresh interpreter (torch, SB3) and a real run: minutes in all
 @pytest.mark.parametrize("cmd", _ordered(_commands()))
 def test_readme_command_runs(cmd: str, user_folder: Path) -> None:
     pytest.importorskip("stable_baselines3")

@@ -50,6 +50,7 @@ def tiny_build(tmp_path_factory):
     return root, recipe, cards
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_build_ships_both_agents_trained_on_randomized_episodes(tiny_build):
     root, recipe, cards = tiny_build
     dest = root / "pretrained"
@@ -67,6 +68,7 @@ def test_build_ships_both_agents_trained_on_randomized_episodes(tiny_build):
     assert cards["ppo-pretrained"]["bc"]["log_std"] == -2.5 and cards["ppo-pretrained"]["timesteps"] == 512
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_build_ships_the_model_the_validation_selection_chose(tiny_build):
     root, _, cards = tiny_build
     sel = cards["ppo-pretrained"]["selection"]
@@ -89,6 +91,7 @@ def test_build_ships_the_model_the_validation_selection_chose(tiny_build):
     assert select_model(root / "runs" / "ppo", episodes=2)["chosen"] == sel["chosen"]  # deterministic
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_build_card_scores_are_those_of_the_scenario_path(tiny_build):
     root, _, cards = tiny_build
     for name, card in cards.items():
@@ -100,6 +103,7 @@ def test_build_card_scores_are_those_of_the_scenario_path(tiny_build):
             assert entry["reference"]["costs"][0] == pytest.approx(_jump_lq_cost(s, TEST_SEED0), rel=1e-9)
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_build_records_equivalent_standalone_commands(tiny_build):
     from mjs_ism.commands.train import add_arguments
 
@@ -120,6 +124,7 @@ def test_build_records_equivalent_standalone_commands(tiny_build):
     assert cards["ppo-pretrained"]["recipe"]["bc_episodes"] == 2
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_build_refuses_to_replace_shipped_models_without_force(tiny_build):
     root, recipe, _ = tiny_build
     before = (root / "pretrained" / "ppo-pretrained.zip").read_bytes()
@@ -155,6 +160,7 @@ def test_shipped_agents_were_trained_on_randomized_episodes_covering_the_test_sc
     assert task_env_kwargs(card["env_kwargs"]) == card["task_env_kwargs"] == {}
 
 
+@pytest.mark.slow  # scores the shipped PPO on its card's episodes
 def test_shipped_ppo_meets_the_floors_on_its_card_and_on_two_test_seeds_now():
     card = _shipped_card("ppo-pretrained")
     assert card["algo"] == "ppo" and card["timesteps"] > card["recipe"]["bc_value_warmup"]  # PPO-trained
@@ -170,6 +176,7 @@ def test_shipped_ppo_meets_the_floors_on_its_card_and_on_two_test_seeds_now():
         assert agent <= floor * expert, (s, agent, expert)
 
 
+@pytest.mark.slow  # builds and ships two agents (BC, PPO, validation): tens of seconds
 def test_agents_ship_scores_the_task_without_its_randomization(tiny_build, tmp_path):
     from agents.ship import ship
 
