@@ -818,6 +818,7 @@ def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypa
 
 
 # ------------------------------------------------------------------------------------ real end to end
+@pytest.mark.slow  # a sweep with real training runs
 def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
     """A slice of configs/sweep-quick.yaml with real training (PPO from scratch, BC) and evaluation."""
     pytest.importorskip("stable_baselines3")
@@ -891,6 +892,7 @@ def test_quick_config_full(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------ Ray
+@pytest.mark.slow  # starts a Ray cluster (its processes are not ours: tens of seconds)
 def test_ray_backend_matches_local(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     cfg = {"name": "ray-test", "output": str(tmp_path / "ray"), "train": {"agents": []},

@@ -119,6 +119,7 @@ def test_bad_agent_kinds_refused(agent: dict[str, Any], message: str) -> None:
         parse_config(_config([row]))
 
 
+@pytest.mark.slow  # a sweep that trains one agent of every kind
 def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     """Residual, randomized clone, hidden-mode DAgger and a hyperparameter file, trained for real (tiny
     budgets), evaluated on `default` and `mode-hidden`; the stored numbers against rollouts of our own."""

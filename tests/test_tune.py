@@ -83,6 +83,7 @@ def test_study_writes_a_yaml_that_train_reads_and_trains_from(tmp_path):
     assert run["timesteps"] >= 256 and (tmp_path / "from-tuned" / "model.zip").is_file()
 
 
+@pytest.mark.slow  # three studies of 2-3 trials, one killed and resumed
 def test_an_interrupted_study_resumes_with_its_trials_kept(tmp_path, monkeypatch):
     import optuna
 
@@ -118,6 +119,7 @@ def test_an_interrupted_study_resumes_with_its_trials_kept(tmp_path, monkeypatch
     assert again["trials_run"] == 0 and again["best_trial"] == resumed["best_trial"]
 
 
+@pytest.mark.slow  # a study whose trials train and score on two validation episodes
 def test_trials_are_scored_on_validation_seeds_and_trained_on_training_seeds(tmp_path, monkeypatch):
     from agents import tune as tune_mod
     from agents.tune import TuneConfig, tune
@@ -243,6 +245,7 @@ def test_bad_inputs_give_clear_errors(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a study through the CLI
 def test_the_command_line_runs_a_study_and_writes_json(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     rc = cli_main(["tune", "--trials", "2", "--timesteps", "256", "--n-envs", "1", "--eval-freq", "128",
