@@ -298,6 +298,7 @@ def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_
     assert signal.getsignal(signal.SIGTERM) is before  # our handler is gone afterwards
 
 
+@pytest.mark.slow  # a study, then two refused resumes
 def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
     from agents.tune import tune
 
@@ -311,6 +312,7 @@ def test_a_study_refuses_to_resume_with_other_settings(tmp_path):
     assert len(_study(tmp_path).trials) == 1  # nothing ran
 
 
+@pytest.mark.slow  # three studies, two refused
 def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
     from agents import tune as tune_mod
     from agents.tune import TuneConfig, tune
@@ -331,6 +333,7 @@ def test_each_study_has_its_own_trials_folder(tmp_path, monkeypatch):
     assert (tmp_path / "trials" / tune_mod.STUDY_FILE).is_file()
 
 
+@pytest.mark.slow  # two drivers on one study of three trials
 def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
     """Another driver finishing a trial meanwhile counts: the study ends at ``trials`` complete."""
     import optuna
