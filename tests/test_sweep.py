@@ -19,7 +19,6 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import stats
 
 from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
@@ -63,6 +62,8 @@ def test_iqm_hand_computed() -> None:
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=40))
 def test_iqm_matches_scipy_trim_mean(values: list[float]) -> None:
+    from scipy import stats
+
     assert iqm(values) == pytest.approx(stats.trim_mean(values, 0.25), rel=1e-12, abs=1e-9)
 
 
@@ -269,6 +270,8 @@ def _fake_config(out: Path) -> Any:
 
 
 def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
+    from scipy import stats
+
     config = _fake_config(tmp_path / "s")
     res = run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
     assert res["status"] == "complete" and res["counts"]["done"] == len(expand(config))
@@ -319,6 +322,8 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
 
 
 def test_report_aggregates_as_rliable_does(tmp_path: Path) -> None:
+    from scipy import stats
+
     raw = _fake_raw(tmp_path / "s")
     scen = ("default", "fast-switching", "y_h-10")
     raw["evaluate"]["scenarios"] = list(scen)
@@ -850,6 +855,7 @@ def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypa
 
 
 # ------------------------------------------------------------------------------------ real end to end
+@pytest.mark.slow  # a sweep with real training runs
 def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
     """A slice of configs/sweep-quick.yaml with real training (PPO from scratch, BC) and evaluation."""
     pytest.importorskip("stable_baselines3")
@@ -923,6 +929,7 @@ def test_quick_config_full(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------ Ray
+@pytest.mark.slow  # starts a Ray cluster (its processes are not ours: tens of seconds)
 def test_ray_backend_matches_local(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     cfg = {"name": "ray-test", "output": str(tmp_path / "ray"), "train": {"agents": []},
