@@ -22,7 +22,9 @@ One key is ours, not rl-zoo3's: ``vec_env`` (``dummy``, ``subproc`` or ``batched
 VecEnv a recipe is meant for (``agents/hyperparams/ppo-fast.yml`` says ``batched``: its 64 envs are
 stepped in one batched call, :mod:`agents.vec_env`). ``agents.train`` uses it unless its own
 ``vec_env`` is given; rl-zoo3 would pass it to the algorithm's constructor, which refuses it, so a file
-with this key is for ``mjs-ism train`` only.
+with this key is for ``mjs-ism train`` only. So is ``reward_transform`` (``"log1p:1e4"``,
+:mod:`agents.reward_transform`): the training reward the recipe is meant for, used unless
+``agents.train``'s own ``reward_transform`` is given (``agents/hyperparams/sac-log.yml``, ``td3-log.yml``).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 # Keys that rl-zoo3 consumes itself; every other key goes to the algorithm's constructor.
 _ZOO_KEYS = {"n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std",
-             "normalize_kwargs", "vec_env"}
+             "normalize_kwargs", "vec_env", "reward_transform"}
 # rl-zoo3 keys we do not implement: refuse them rather than ignore them silently.
 _UNSUPPORTED = {"env_wrapper", "frame_stack", "callback", "vec_env_wrapper"}
 
@@ -81,6 +83,9 @@ class HyperParams:
     vec_env : str or None
         The training VecEnv the file asks for (``vec_env`` key: dummy, subproc or batched); None when
         it names none (``agents.train`` then uses ``dummy``).
+    reward_transform : str or None
+        The training-reward transform the file asks for (``reward_transform`` key, e.g. ``"log1p:10000"``
+        as :class:`agents.reward_transform.RewardTransform` writes it); None when it names none.
     """
 
     algo: str
@@ -91,6 +96,7 @@ class HyperParams:
     algo_kwargs: dict[str, Any]
     raw: dict[str, Any] = field(default_factory=dict)
     vec_env: str | None = None
+    reward_transform: str | None = None
 
 
 def linear_schedule(initial: float) -> Any:
@@ -220,8 +226,16 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
     vec_env = raw.get("vec_env")
     if vec_env is not None and vec_env not in VEC_ENVS:
         raise ValueError(f"vec_env: expected one of {VEC_ENVS} in {path}, got {vec_env!r}")
+    transform = raw.get("reward_transform")
+    if transform is not None:
+        from agents.reward_transform import RewardTransform
+
+        try:
+            transform = str(RewardTransform.parse(transform))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{exc} (in {path})") from exc
     return HyperParams(algo, n_timesteps, str(raw.get("policy", "MlpPolicy")), n_envs, normalize,
-                       kwargs, raw, vec_env)
+                       kwargs, raw, vec_env, transform)
 
 
 def make_action_noise(spec: tuple[str, float] | None, n_actions: int) -> Any:

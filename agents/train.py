@@ -149,8 +149,9 @@ class TrainConfig:
     actor is tuned to those statistics, and PPO's own visits would otherwise move them"""
 
     reward_transform: str | None = None
-    """the training reward (:mod:`agents.reward_transform`): None or ``"none"`` the env's, ``"log1p:K"``
-    ``-log(1 + K step_cost)``; validation, test scores and episode returns stay the env's own cost"""
+    """the training reward (:mod:`agents.reward_transform`): ``"none"`` the env's, ``"log1p:K"``
+    ``-log(1 + K step_cost)``, None the hyperparameter file's ``reward_transform`` (else none);
+    validation, test scores and episode returns stay the env's own cost"""
     scenario: dict[str, Any] | None = None
     """the scenario ``env_kwargs`` come from, for the run record (``name``, ``file``, ``plant_key``,
     ``dynamics_key`` of its nominal plant: ``benchmarks.policies``); set by ``mjs-ism train --scenario``
@@ -252,6 +253,7 @@ class _Plan:
     frame_stack: int = 1
     residual: str | None = None  # the residual's expert (baseline name), None for a plain agent
     vec_env: str = "dummy"  # the config's, else the hyperparameter file's, else dummy
+    reward_transform: str | None = None  # the config's, else the hyperparameter file's
     stopped_by: str | None = None  # "SIGINT" or "SIGTERM" once training was interrupted
 
 
@@ -279,8 +281,9 @@ def _resolve(config: TrainConfig) -> _Plan:
         raise ValueError(f"residual: needs one gym env per copy; the hyperparameter file "
                          f"{config.hyperparams} asks for vec_env 'batched': pass vec_env 'dummy' or "
                          "'subproc'")
+    transform = config.reward_transform if config.reward_transform is not None else hp.reward_transform
     return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
-                 config.frame_stack, config.residual, vec_env)
+                 config.frame_stack, config.residual, vec_env, transform)
 
 
 def _new_record(plan: _Plan) -> dict[str, Any]:
@@ -292,6 +295,7 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
             "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
+            "reward_transform": plan.reward_transform or "none",
             "init_model": None if c.init_model is None else str(c.init_model),
             "config": config_record(c, plan.n_envs), "invocations": []}
 
@@ -349,7 +353,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     if plan.record is None:
         venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual,
-                              reward_transform=c.reward_transform)
+                              reward_transform=plan.reward_transform)
         source, init, init_stats = _init_source(plan) if c.init_model is not None else (None, None, None)
         if init is not None:
             _check_spaces(source, init, venv)
@@ -382,7 +386,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
     venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
-                          residual=plan.residual, reward_transform=plan.config.reward_transform)
+                          residual=plan.residual, reward_transform=plan.reward_transform)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     if c.freeze_obs_stats and model.get_vec_normalize_env() is not None:  # fixed as the run started
         model.get_vec_normalize_env().obs_rms = _frozen(model.get_vec_normalize_env().obs_rms)

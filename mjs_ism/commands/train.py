@@ -42,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="the same for a scenario YAML file (docs/scenarios.md)")
     parser.add_argument("--reward-transform", default=None, metavar="SPEC",
                         help="training reward: 'none' (the env's) or 'log1p:K', -log(1 + K step_cost), e.g. "
-                        "log1p:1e4 for SAC/TD3 (agents.reward_transform); scores stay the env's cost")
+                        "log1p:1e4 for SAC/TD3 (agents.reward_transform; default: the hyperparameter file's "
+                        "reward_transform, else none); scores stay the env's cost")
     parser.add_argument("--hyperparams", default=None, metavar="PATH",
                         help="rl-zoo3 YAML file or folder (default: agents/hyperparams)")
     parser.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",

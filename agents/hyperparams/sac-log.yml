@@ -1,0 +1,22 @@
+# SAC on MJS-ISM-v0 trained on a log-compressed reward, raw observations, 32 batched envs. For
+# `mjs-ism train` only (`reward_transform` and `vec_env` are our keys, not rl-zoo3's):
+#   mjs-ism train --algo sac --hyperparams agents/hyperparams/sac-log.yml --out runs/sac-log
+# Why: as agents/hyperparams/td3-log.yml (docs/offpolicy.md). One gradient step per 32 env steps:
+# 200k env steps are 6.1k gradient steps.
+MJS-ISM-v0:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  n_envs: 32
+  vec_env: batched
+  reward_transform: 'log1p:1e4'
+  normalize: False
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0)"

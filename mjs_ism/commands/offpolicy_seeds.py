@@ -1,0 +1,44 @@
+"""``python -m benchmarks.offpolicy_seeds``: its arguments; the run is
+:func:`benchmarks.offpolicy_seeds.seed_study`."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from benchmarks import offpolicy_seeds
+from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser, write_json_result
+
+__all__ = ["add_arguments", "main"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algo", required=True, choices=("ppo", "sac", "td3"))
+    parser.add_argument("--hyperparams", required=True, metavar="PATH", help="rl-zoo3 YAML file")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4],
+                        help="training seeds, one run each (default 0 1 2 3 4)")
+    parser.add_argument("--out", default="runs/offpolicy", help="folder of the runs (OUT/seed<s>)")
+    parser.add_argument("--timesteps", type=int, default=None,
+                        help="env steps per run (default: the file's n_timesteps)")
+    parser.add_argument("--eval-freq", type=int, default=20_000,
+                        help="env steps between validation evaluations (default 20000; 0: none)")
+    parser.add_argument("--eval-episodes", type=int, default=5, help="validation episodes (default 5)")
+    parser.add_argument("--test-episodes", type=int, default=20,
+                        help="test episodes per final model, seeds 1000000.. (default 20)")
+    parser.add_argument("--no-train", dest="train", action="store_false",
+                        help="score the runs already in --out")
+    add_output_flags(parser, "also write the results to PATH", "replace existing run folders and the --json file",
+                     json_metavar="PATH")
+
+
+def _run(args: argparse.Namespace) -> int:
+    result = config_from(offpolicy_seeds.seed_study, args)
+    print(offpolicy_seeds.format_table(result))
+    write_json_result(args, result, announce=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = tool_parser("python -m benchmarks.offpolicy_seeds",
+                         (offpolicy_seeds.__doc__ or "").splitlines()[0], add_arguments)
+    return run_tool(parser, argv, _run)
