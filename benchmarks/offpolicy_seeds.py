@@ -112,7 +112,7 @@ def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 1,
     by_label = {r.policy: r for r in comp.records}
     ref_test = by_label[reference].metrics["cost"].mean
     ref_val = _mean_cost(reference, range(VALIDATION_SEED0, VALIDATION_SEED0 + eval_episodes))
-    rows = []
+    rows: list[dict[str, Any]] = []
     for s in seeds:
         r = by_label[f"seed{s}"]
         result = read_run(runs[s]).get("result") or {}
@@ -121,7 +121,7 @@ def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 1,
                      "status": r.status, "wall_s": result.get("wall_s"),
                      "env_steps_per_s": result.get("env_steps_per_s"), "timesteps": result.get("timesteps"),
                      "validation": validation_ratios(runs[s], ref_val)})
-    ratios = [row["test_ratio"] for row in rows if row["test_ratio"] is not None]
+    ratios = [float(row["test_ratio"]) for row in rows if row["test_ratio"] is not None]
     return {"algo": algo, "hyperparams": str(hyperparams), "out": str(out), "runs": rows,
             "median_test_ratio": statistics.median(ratios) if ratios else None, "reference": reference,
             "reference_test_cost": ref_test, "reference_validation_cost": ref_val,

@@ -54,7 +54,7 @@ def test_seed_study_scores_the_final_models_against_jump_lq_on_the_test_seeds(tm
     ref = np.mean(evaluate_cost(jump_lq, 2, 1_000_000))
     assert result["reference_test_cost"] == pytest.approx(ref, rel=1e-9)
     ratios = []
-    for row, seed in zip(result["runs"], (0, 3)):
+    for row, seed in zip(result["runs"], (0, 3), strict=True):
         mine = np.mean(evaluate_cost(load_policy(out / f"seed{seed}" / "model.zip"), 2, 1_000_000))
         assert row["seed"] == seed and row["test_ratio"] == pytest.approx(mine / ref, rel=1e-6)
         assert row["timesteps"] == 64 and len(row["validation"]["steps"]) == 2

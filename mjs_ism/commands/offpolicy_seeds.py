@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="test episodes per final model, seeds 1000000.. (default 20)")
     parser.add_argument("--no-train", dest="train", action="store_false",
                         help="score the runs already in --out")
-    add_output_flags(parser, "also write the results to PATH", "replace existing run folders and the --json file",
-                     json_metavar="PATH")
+    add_output_flags(parser, "also write the results to PATH",
+                     "replace existing run folders and the --json file", json_metavar="PATH")
 
 
 def _run(args: argparse.Namespace) -> int:
