@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["format_table", "seed_study", "validation_ratios"]
+__all__ = ["format_table", "plot_curves", "seed_study", "validation_ratios"]
 
 
 def validation_ratios(run: Path, reference_cost: float) -> dict[str, Any]:
@@ -46,7 +46,7 @@ def _mean_cost(spec: str, seeds: Sequence[int]) -> float:
     return float(comp.records[0].metrics["cost"].mean)
 
 
-def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 1, 2, 3, 4),
+def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 1000, 2000, 3000, 4000),
                out: str | Path = "runs/offpolicy", timesteps: int | None = None,
                params: dict[str, Any] | None = None, eval_freq: int = 20_000, eval_episodes: int = 5,
                test_episodes: int = 20, reference: str = "jump-lq", train: bool = True,
@@ -150,6 +150,36 @@ def format_table(result: dict[str, Any]) -> str:
                      f"{num(row['env_steps_per_s'], '.0f'):>8}")
     lines.append(f"median test ratio to {ref}: {num(result['median_test_ratio'], '.3f')}")
     return "\n".join(lines)
+
+
+def plot_curves(studies: Sequence[dict[str, Any]], path: str | Path, force: bool = False) -> Path:
+    """The validation learning curves of ``studies`` (results of :func:`seed_study`), one panel each
+    (one line per seed, log ratio to the reference), written as a PNG to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"plot: {path} exists; pass force=True (--force) to replace it")
+    fig, axes = plt.subplots(1, len(studies), figsize=(4.5 * len(studies), 3.6), squeeze=False, sharey=True)
+    for ax, study in zip(axes[0], studies, strict=True):
+        for row in study["runs"]:
+            val = row["validation"]
+            ax.plot(np.array(val["steps"]) / 1000, val["ratios"], marker="o", ms=3,
+                    label=f"seed {row['seed']} (test {row['test_ratio']:.2f}x)")
+        ax.axhline(1.5, color="k", ls="--", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_title(f"{study['algo']} {Path(study['hyperparams']).name}", fontsize=9)
+        ax.set_xlabel("env steps (thousands)")
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel(f"validation cost / {studies[0]['reference']}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 if __name__ == "__main__":
