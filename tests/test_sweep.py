@@ -171,6 +171,22 @@ def test_offpolicy_config_is_the_default_protocol_for_sac_and_td3() -> None:
     assert len(train) == 2 * len(default.train_seeds)
 
 
+def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_files() -> None:
+    # configs/sweep-offpolicy-log.yaml: the same protocol as sweep-offpolicy.yaml, with sac-log.yml and
+    # td3-log.yml (whose reward_transform the training reads from the file) at 200k steps.
+    from agents.config import load_hyperparams
+
+    base = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy.yaml")
+    cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy-log.yaml")
+    assert sorted((a.algo, Path(a.hyperparams or "").name, a.timesteps) for a in cfg.agents) == [
+        ("sac", "sac-log.yml", 200_000), ("td3", "td3-log.yml", 200_000)]
+    for a in cfg.agents:
+        assert load_hyperparams(a.algo, a.hyperparams).reward_transform == "log1p:10000"
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "eval_freq", "eval_episodes",
+                "eval_seeds", "eval_max_episode_steps", "transient", "references", "baselines", "scenarios"):
+        assert getattr(cfg, key) == getattr(base, key), key
+
+
 def test_per_agent_expert_overrides_train_expert() -> None:
     cfg = parse_config(_base_config(**{"train.agents.1.expert": "jump-lq"}))
     experts = {t.spec["label"]: t.spec["expert"] for t in expand(cfg) if t.kind == "train"}
