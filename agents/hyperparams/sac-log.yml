@@ -2,7 +2,8 @@
 # `mjs-ism train` only (`reward_transform` and `vec_env` are our keys, not rl-zoo3's):
 #   mjs-ism train --algo sac --hyperparams agents/hyperparams/sac-log.yml --out runs/sac-log
 # Why: as agents/hyperparams/td3-log.yml (docs/offpolicy.md). One gradient step per 32 env steps:
-# 200k env steps are 6.1k gradient steps.
+# 200k env steps are 6.1k gradient steps, too few for SAC's default rate of 3e-4 (training seed 0:
+# test 3.84x jump-lq, validation still 3,460x at 60k steps); 1e-3 gave 3.04x (2.9x on validation at 60k).
 MJS-ISM-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -10,7 +11,7 @@ MJS-ISM-v0:
   vec_env: batched
   reward_transform: 'log1p:1e4'
   normalize: False
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   buffer_size: 300000
   batch_size: 256
   learning_starts: 5000

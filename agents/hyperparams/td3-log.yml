@@ -8,6 +8,9 @@
 # 32 envs stepped in one batched call, one gradient step per 32 env steps with minibatches of 1024
 # (on 1 core a 1024-minibatch step costs about as much as a 256 one): 200k env steps are 6.1k
 # gradient steps, a few minutes on a loaded 2-core machine.
+# Measured (docs/offpolicy.md; python -m benchmarks.offpolicy_seeds --algo td3 --hyperparams this file):
+# final models of training seeds 0, 1000, .., 4000 on the test seeds 1.79, 2.59, 18.3, 2.16, 121x jump-lq,
+# median 2.59x (the issue's floor of 1.5x is not met); 180-353 s a run under load 5-10 on 2 cores.
 MJS-ISM-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
