@@ -4,6 +4,9 @@
 # Why: as agents/hyperparams/td3-log.yml (docs/offpolicy.md). One gradient step per 32 env steps:
 # 200k env steps are 6.1k gradient steps, too few for SAC's default rate of 3e-4 (training seed 0:
 # test 3.84x jump-lq, validation still 3,460x at 60k steps); 1e-3 gave 3.04x (2.9x on validation at 60k).
+# Measured (docs/offpolicy.md; python -m benchmarks.offpolicy_seeds --algo sac --hyperparams this file):
+# final models of training seeds 0, 1000, 2000, 3000 on the test seeds 3.04, 1.52, 2.04, 2.30x jump-lq,
+# median 2.17x (the issue's floor of 1.5x is not met); 280-460 s a run under load 5-10 on 2 cores.
 MJS-ISM-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
