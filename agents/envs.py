@@ -96,18 +96,20 @@ def _stacked(venv: Any, frame_stack: int) -> Any:
     return venv if k == 1 else VecFrameStack(venv, k, channels_order="last")
 
 
-def _factory(env_kwargs: dict[str, Any], residual: str | None) -> Any:
-    """``gym.make`` of the env, in :class:`agents.residual.ResidualWrapper` if ``residual`` names one."""
+def _factory(env_kwargs: dict[str, Any], residual: str | None, residual_plant: Any = None) -> Any:
+    """``gym.make`` of the env, in :class:`agents.residual.ResidualWrapper` if ``residual`` names one
+    (its expert designed for ``residual_plant``, None: the env's plant)."""
     if residual is None:
         return EnvFactory(dict(env_kwargs))
     from agents.residual import ResidualEnvFactory, check_residual
 
-    return ResidualEnvFactory(check_residual(residual), dict(env_kwargs))
+    return ResidualEnvFactory(check_residual(residual), dict(env_kwargs), residual_plant)
 
 
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize: dict[str, Any] | None,
                    vec_env: str = "dummy", stats_path: Path | None = None, frame_stack: int = 1,
-                   residual: str | None = None, reward_transform: str | None = None) -> Any:
+                   residual: str | None = None, reward_transform: str | None = None,
+                   residual_plant: Any = None) -> Any:
     """The training VecEnv, its env ``i`` seeded ``seed + i`` (training seeds only).
 
     Parameters
@@ -131,6 +133,9 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         :class:`agents.reward_transform.RewardTransform` text (``"log1p:1e4"``) for the rewards the
         learner sees, applied inside ``VecNormalize`` and outside ``VecMonitor`` (whose episode returns
         stay the env's own); None or ``"none"``: the env's reward.
+    residual_plant : MJSPlant, optional
+        The model the residual's expert is designed for (None: the env's plant); e.g. the nominal plant
+        of a scenario whose env runs a perturbed one.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
@@ -147,7 +152,8 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
         venv.seed(seed)
     else:
         cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
-        venv = make_vec_env(_factory(env_kwargs, residual), n_envs=n_envs, seed=seed, vec_env_cls=cls)
+        venv = make_vec_env(_factory(env_kwargs, residual, residual_plant), n_envs=n_envs, seed=seed,
+                            vec_env_cls=cls)
     venv = _stacked(venv, frame_stack)
     from agents.reward_transform import RewardTransform, TransformedReward
 
@@ -162,23 +168,24 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any], normalize
 
 
 def make_eval_env(n_episodes: int, seed: int, env_kwargs: dict[str, Any], normalize: bool,
-                  vec_env: str = "dummy", frame_stack: int = 1, residual: str | None = None) -> Any:
+                  vec_env: str = "dummy", frame_stack: int = 1, residual: str | None = None,
+                  residual_plant: Any = None) -> Any:
     """One sub-env per episode, seeded ``seed, seed + 1, ...``; normalization frozen, rewards raw.
 
     ``vec_env`` and ``frame_stack`` are the training stack's: with ``"batched"`` a ``VecMonitor``
     layer is added so that the wrapper layers match the training stack's (see the module notes).
-    ``residual``: as in :func:`make_train_env` (the evaluated agent acts on the same residual env it
-    trains on).
+    ``residual``, ``residual_plant``: as in :func:`make_train_env` (the evaluated agent acts on the same
+    residual env it trains on).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     one_of("vec_env", vec_env, VEC_ENVS)
     if vec_env == "batched":
-        venv: Any = VecMonitor(DummyVecEnv([_factory(env_kwargs, residual)] * n_episodes))
+        venv: Any = VecMonitor(DummyVecEnv([_factory(env_kwargs, residual, residual_plant)] * n_episodes))
     else:
         from stable_baselines3.common.env_util import make_vec_env
 
-        venv = make_vec_env(_factory(env_kwargs, residual), n_envs=n_episodes, seed=seed)
+        venv = make_vec_env(_factory(env_kwargs, residual, residual_plant), n_envs=n_episodes, seed=seed)
     venv.seed(seed)
     venv = _stacked(venv, frame_stack)
     if normalize:

@@ -38,8 +38,8 @@ from numpy.typing import NDArray
 
 from mjs_env.protocol import ENV_ID
 
-__all__ = ["ResidualEnvFactory", "ResidualPolicy", "ResidualWrapper", "check_residual", "make_expert_for",
-           "zero_residual_actor"]
+__all__ = ["ResidualEnvFactory", "ResidualPolicy", "ResidualWrapper", "check_residual", "expert_config",
+           "make_expert_for", "zero_residual_actor"]
 
 
 def check_residual(name: Any) -> str:
@@ -123,18 +123,38 @@ class ResidualWrapper(gym.Wrapper):  # type: ignore[type-arg]
         return obs, float(reward), terminated, truncated, info
 
 
+def expert_config(env_kwargs: dict[str, Any], plant: Any = None) -> Any:
+    """The :class:`mjs_env.EnvConfig` an expert is designed for: that of ``gym.make(ENV_ID,
+    **env_kwargs)``, with ``plant`` in place of the env's own if given (the nominal model of an env
+    that runs a perturbed plant: the expert keeps the model, the env runs the truth)."""
+    import mjs_env  # noqa: F401  (registers the env)
+
+    kwargs = dict(env_kwargs) if plant is None else {**env_kwargs, "plant": plant}
+    env = gym.make(ENV_ID, **kwargs)
+    config = env.unwrapped.config  # type: ignore[attr-defined]
+    env.close()
+    return config
+
+
 @dataclass(frozen=True)
 class ResidualEnvFactory:
     """``ResidualEnvFactory(expert, env_kwargs)()`` is ``ResidualWrapper(gym.make(ENV_ID, **env_kwargs),
-    expert)``, in any process (it imports ``mjs_env`` itself, as :class:`agents.envs.EnvFactory`)."""
+    expert)``, in any process (it imports ``mjs_env`` itself, as :class:`agents.envs.EnvFactory`).
+
+    ``expert_plant``: the plant the expert is designed for (:func:`expert_config`); None: the env's.
+    """
 
     expert: str
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    expert_plant: Any = None
 
     def __call__(self) -> Any:
         import mjs_env  # noqa: F401  (registers the env: needed in worker processes)
 
-        return ResidualWrapper(gym.make(ENV_ID, **self.env_kwargs), self.expert)
+        expert: Any = self.expert
+        if self.expert_plant is not None:
+            expert = make_expert_for(self.expert, expert_config(self.env_kwargs, self.expert_plant))
+        return ResidualWrapper(gym.make(ENV_ID, **self.env_kwargs), expert)
 
 
 def zero_residual_actor(model: Any) -> None:

@@ -137,6 +137,10 @@ class TrainConfig:
     residual: str | None = None
     """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
     (:mod:`agents.residual`), its mean started at exactly 0"""
+    residual_plant: Any = None
+    """with ``residual``: the :class:`mjs_env.MJSPlant` the expert is designed for (None: the training
+    env's plant); the nominal model of a scenario whose env runs a perturbed plant, so the expert keeps
+    the model a deployed one would have (``mjs-ism train --scenario`` sets it)"""
     eval_env_kwargs: dict[str, Any] | None = None
     """keywords of the periodic evaluation's env (None: ``env_kwargs``); e.g. train on randomized
     episodes, score the learning curve on the task itself"""
@@ -213,9 +217,19 @@ class TrainConfig:
             if self.vec_env == "batched":
                 raise ValueError("residual: needs one gym env per copy; expected vec_env 'dummy' or "
                                  "'subproc', got 'batched'")
+            if self.residual_plant is not None:
+                from mjs_env import MJSPlant
+
+                if not isinstance(self.residual_plant, MJSPlant):
+                    raise TypeError(f"residual_plant: expected an MJSPlant or None, got "
+                                    f"{type(self.residual_plant).__name__} (a resumed run needs it passed "
+                                    "again: the record holds its text only)")
             if self.frame_stack != 1:  # the expert reads one observation, the residual k of them
                 raise ValueError(f"residual: not with frame stacking; expected frame_stack 1, got "
                                  f"{self.frame_stack!r}")
+        elif self.residual_plant is not None:
+            raise ValueError("residual_plant: the plant of a residual's expert; expected residual set "
+                             "with it")
         if self.init_model is not None:
             self._check_init_model()
         elif self.freeze_obs_stats and not self.resume:  # a resume restores it with the run's record
@@ -349,7 +363,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     if plan.record is None:
         venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual,
-                              reward_transform=c.reward_transform)
+                              reward_transform=c.reward_transform, residual_plant=c.residual_plant)
         source, init, init_stats = _init_source(plan) if c.init_model is not None else (None, None, None)
         if init is not None:
             _check_spaces(source, init, venv)
@@ -382,7 +396,8 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
     venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
-                          residual=plan.residual, reward_transform=plan.config.reward_transform)
+                          residual=plan.residual, reward_transform=plan.config.reward_transform,
+                          residual_plant=c.residual_plant)
     model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     if c.freeze_obs_stats and model.get_vec_normalize_env() is not None:  # fixed as the run started
         model.get_vec_normalize_env().obs_rms = _frozen(model.get_vec_normalize_env().obs_rms)
@@ -450,7 +465,8 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
     if c.eval_freq > 0:
         eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.eval_env_kwargs,
                                  plan.hp.normalize is not None,
-                                 plan.vec_env, frame_stack=plan.frame_stack, residual=plan.residual)
+                                 plan.vec_env, frame_stack=plan.frame_stack, residual=plan.residual,
+                                 residual_plant=c.residual_plant)
         callbacks.append(SeededEvalCallback(
             eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
             best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
@@ -486,10 +502,15 @@ def _final_eval(plan: _Plan, result: dict[str, Any]) -> None:
 
     n, out = plan.config.final_eval_episodes, plan.out
     chosen = Path(result["model_path"])
-    costs = evaluate_cost(load_policy(chosen), n, TEST_SEED0, plan.eval_env_kwargs)
+    config = None  # a residual's expert: designed for the run's residual_plant, else the run's env
+    if plan.config.residual_plant is not None:
+        from agents.residual import expert_config
+
+        config = expert_config(plan.eval_env_kwargs, plan.config.residual_plant)
+    costs = evaluate_cost(load_policy(chosen, config), n, TEST_SEED0, plan.eval_env_kwargs)
     result["eval_costs"], result["eval_cost_mean"] = costs, float(np.mean(costs))
     if chosen.name != "model.zip":
-        last = evaluate_cost(load_policy(out / "model.zip"), n, TEST_SEED0, plan.eval_env_kwargs)
+        last = evaluate_cost(load_policy(out / "model.zip", config), n, TEST_SEED0, plan.eval_env_kwargs)
         result["final_model_cost_mean"] = float(np.mean(last))
     else:
         result["final_model_cost_mean"] = result["eval_cost_mean"]
