@@ -102,3 +102,26 @@ def test_command_writes_table_json_and_figure(tmp_path: Path, capsys: pytest.Cap
     assert [lv["level"] for lv in data["levels"]] == [0.05] and data["levels"][0]["agent"] is None
     assert fig.is_file() and "| 0.05 |" in capsys.readouterr().out
     assert main(["--levels", "1.5", "--no-agents"]) == 2
+
+
+def test_train_cli_designs_a_residual_expert_on_a_perturbed_scenario_s_nominal_plant(monkeypatch) -> None:
+    from benchmarks.scenarios import get_scenario
+    from mjs_ism.commands import train as command
+
+    seen = []
+    monkeypatch.setattr(command.library, "train", lambda config: seen.append(config) or {})
+    for residual in (["--residual", "jump-lq"], []):
+        command.run(command_args(command, ["--scenario", "perturbed-plant", *residual]))
+    sc = get_scenario("perturbed-plant")
+    assert seen[0].residual_plant is sc.nominal() and seen[1].residual_plant is None
+    assert np.allclose(seen[0].env_kwargs["plant"].A, sc.env_plant().A)  # the env keeps the perturbed plant
+
+
+def command_args(command, argv):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(argv)
+    args.argv = ["mjs-ism", "train", *argv]
+    return args

@@ -103,28 +103,31 @@ def _log_std_arg(text: str) -> float | None:
         raise ValueError(f"bc_log_std: expected 'auto', 'keep' or a float, got {text!r}") from exc
 
 
-def _scenario_env(args: argparse.Namespace) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
-    """``--env-kwargs`` on top of the ``--scenario``/``--scenario-file`` env's keywords, and the record
-    of the scenario (name, file, plant key), or the ``--env-kwargs`` alone and None."""
+def _scenario_env(args: argparse.Namespace) -> tuple[dict[str, Any] | None, dict[str, Any] | None, Any]:
+    """``--env-kwargs`` on top of the ``--scenario``/``--scenario-file`` env's keywords, the record
+    of the scenario (name, file, plant key) and, where the scenario perturbs its env's plant, its
+    nominal plant (a ``--residual`` expert is designed for it); or the ``--env-kwargs`` alone and None."""
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     name, path = getattr(args, "scenario", None), getattr(args, "scenario_file", None)
     if name is None and path is None:
-        return env_kwargs, None
+        return env_kwargs, None, None
     from benchmarks.policies import dynamics_key
     from benchmarks.scenarios import get_scenario, load_scenario_file
 
     sc = get_scenario(name) if name is not None else load_scenario_file(str(path))
     record = {"name": sc.name, "file": None if path is None else str(path), "plant_key": sc.plant_key(),
               "dynamics_key": dynamics_key(sc.policy_config().plant)}
-    return {**sc.env_keywords(), **(env_kwargs or {})}, record
+    nominal = sc.nominal() if sc.perturbation > 0 else None
+    return {**sc.env_keywords(), **(env_kwargs or {})}, record, nominal
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Entry point of ``mjs-ism train``: the flags named like a field go as they are; these convert.
     ``TrainConfig`` and ``train`` are looked up when the command runs (tests replace the config)."""
-    env_kwargs, scenario = _scenario_env(args)
+    env_kwargs, scenario, nominal = _scenario_env(args)
     return library.train(config_from(
         library.TrainConfig, args, env_kwargs=env_kwargs, scenario=scenario,
+        residual_plant=nominal if args.residual is not None else None,
         eval_env_kwargs=(None if args.eval_env_kwargs is None else parse_env_kwargs(args.eval_env_kwargs)),
         params=parse_env_kwargs(args.params) if args.params else None,
         bc_log_std=_log_std_arg(args.bc_log_std), progress_bar=not args.no_progress_bar,
