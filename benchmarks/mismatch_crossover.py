@@ -57,8 +57,8 @@ class ResidualRecipe:
 
     expert: str = "jump-lq"
     """the residual's expert, designed on the nominal model"""
-    timesteps: int = 60_000
-    """PPO steps (the critic's warm-up included); docs/residual.md's validation choices fell at 40k-80k"""
+    timesteps: int = 150_000
+    """PPO steps, the critic's warm-up included (docs/mismatch.md: 60k left the expert unchanged)"""
     seed: int = 0
     params: dict[str, Any] = field(default_factory=lambda: dict(RECIPE_F))
     """PPO hyperparameters replaced (agents/hyperparams/ppo.yml otherwise)"""
