@@ -77,14 +77,19 @@ def test_tiny_crossover_trains_reuses_and_reports(tmp_path: Path) -> None:
     agent = level["agent"]
     assert agent["trained"] and agent["chosen"] in agent["validation_cost"]
     assert "model.zip" in agent["validation_cost"] and len(agent["validation_cost"]) >= 2
+    final = by["residual-jump-lq (final)"]  # the residual over its own expert, on the same seeds
+    assert final["ratio_to_expert"] == pytest.approx(final["cost_mean"] / by["jump-lq"]["cost_mean"])
     assert json.loads((Path(agent["run"]) / "run.json").read_text())["status"] == "done"
 
     again = study.run_crossover((0.2,), TINY, runs, test_episodes=2, validation_episodes=1)
     assert not again["levels"][0]["agent"]["trained"]  # a finished run is reused, not retrained
     assert again["levels"][0]["rows"][-1]["costs"] == level["rows"][-1]["costs"]
-    other = study.ResidualRecipe(**{**TINY.__dict__, "timesteps": 512})
+    record_path = Path(agent["run"]) / "run.json"  # an unfinished run in the folder is refused, untouched
+    record = json.loads(record_path.read_text())
+    record_path.write_text(json.dumps({**record, "status": "running"}))
     with pytest.raises(FileExistsError, match="force"):
-        study.run_crossover((0.2,), other, runs, test_episodes=2, validation_episodes=1)
+        study.run_crossover((0.2,), TINY, runs, test_episodes=2, validation_episodes=1)
+    assert json.loads(record_path.read_text())["status"] == "running"
 
     table = study.format_table(result["levels"])
     assert table.splitlines()[2].startswith("| 0.2 | ") and "`residual-jump-lq (final)` / jump-lqg" in table
