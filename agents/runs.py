@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from mjs_env.jsonio import read_json, to_jsonable, write_json
+from mjs_env.outputs import atomic_write
 from mjs_env.provenance import package_version, source_commit
 
 __all__ = ["RUN_FILE", "checkpoints", "git_commit", "latest_good_checkpoint", "prepare_out", "read_run",
@@ -123,11 +124,15 @@ def save_model(model: Any, path: Path) -> None:
     from agents.load import stats_path_for
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(str(path))
+
+    def save_zip(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:  # a file object: SB3 would add ".zip" to a path's own suffix
+            model.save(fh)
+
+    atomic_write(path, save_zip)
     vn = model.get_vec_normalize_env()
     if vn is not None:
-        vn.save(str(stats_path_for(path)))
+        atomic_write(stats_path_for(path), lambda tmp: vn.save(str(tmp)))
 
 
 def checkpoints(out: Path) -> list[tuple[int, Path]]:

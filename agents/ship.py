@@ -26,6 +26,7 @@ from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_
 from agents.rollout import evaluate_cost
 from agents.runs import read_run
 from mjs_env.jsonio import to_jsonable, write_json
+from mjs_env.outputs import check_file_name
 from mjs_env.protocol import ENV_ID
 from mjs_env.protocol import TEST_SEED0 as TEST_SEED
 
@@ -70,6 +71,7 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "j
         ``benchmarks.disturbance_agents``). Default: :func:`task_env_kwargs` of the run's env keywords.
         The card records them JSON-safe (a plant as its ``str``).
     """
+    check_file_name(name, "name")  # dest/NAME.zip and NAME.json
     run_dir = Path(run_dir)
     record = read_run(run_dir)
     model_path, stats = resolve_model_files(run_dir if model is None else model)

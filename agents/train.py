@@ -31,6 +31,7 @@ is refused (:mod:`agents.resume`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -583,7 +584,8 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
             # (agents.runs.prepare_out). A resume refused before it started leaves its record alone.
             record.setdefault("algo", config.algo)
             record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")
-            write_run(plan.out, record)
+            with contextlib.suppress(OSError):  # a full disk: the first error is the one to report
+                write_run(plan.out, record)
         raise
     record["result"] = result
     record["status"] = "interrupted" if interrupted else "done"

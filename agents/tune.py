@@ -47,6 +47,7 @@ from agents.interrupt import signal_of
 from agents.rollout import evaluate_cost
 from mjs_env import jsonio
 from mjs_env._checks import as_bool, as_int, one_of, positive
+from mjs_env.outputs import atomic_write, check_file_name
 from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
 from mjs_env.provenance import file_sha256
 
@@ -117,6 +118,8 @@ class TuneConfig:
         if self.storage is not None and not self.storage:
             raise ValueError("storage: expected an Optuna storage URL such as 'sqlite:///runs/tune.db', "
                              "got ''")
+        if self.study_name is not None and self.runs_dir is None:  # it names the trials' folder
+            check_file_name(self.study_name, "study_name")
         for name in ("out", "hyperparams", "runs_dir"):
             value = getattr(self, name)
             if value is not None and not isinstance(value, (str, Path)):
@@ -369,11 +372,8 @@ def write_hyperparams(path: Path, base: dict[str, Any], params: dict[str, Any], 
     if "n_timesteps" in entry:
         entry["n_timesteps"] = float(entry["n_timesteps"])
     body = yaml.safe_dump({ENV_ID: entry}, sort_keys=False, default_flow_style=False, width=200)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(f"# {line}\n" if line else "#\n" for line in header) + body)
-    tmp.replace(path)
-    return path
+    text = "".join(f"# {line}\n" if line else "#\n" for line in header) + body
+    return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def _header(config: TuneConfig, study: Any, best: Any, wall: float) -> list[str]:

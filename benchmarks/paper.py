@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 import mjs_env
 from baselines.registry import ism_design, make_baseline
 from mjs_env.jsonio import write_json
+from mjs_env.outputs import atomic_write
 
 __all__ = ["MAX_DURATION_S", "TRANSIENT_S", "run", "run_episode"]
 
@@ -165,7 +166,7 @@ def _plot(traces: dict[str, dict[str, Any]], out: Path, labels: dict[str, str] |
     def save(fig: Any, fname: str) -> None:
         fig.suptitle(FIGURES[fname])
         fig.tight_layout()
-        fig.savefig(out / fname, dpi=110)
+        atomic_write(out / fname, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
         plt.close(fig)
         written.append(fname)
 

@@ -36,6 +36,7 @@ import mjs_env
 from mjs_env import ENV_ID, EnvConfig, MJSPlant, paper_plant
 from mjs_env._checks import as_float, as_int
 from mjs_env.env import MJSISMEnv
+from mjs_env.outputs import check_file_name
 
 __all__ = [
     "ENV_FILE_KEYS",
@@ -426,6 +427,10 @@ def load_scenario_file(path: str | Path) -> Scenario:
     name = data["name"]
     if not isinstance(name, str) or not name.strip():
         raise ScenarioFileTypeError(p, "name", f"name: expected a non-empty string, got {name!r}")
+    try:  # it names the figures of compare and the rows of the reports: refused before any episode
+        check_file_name(name, "name")
+    except ValueError as exc:
+        raise ScenarioFileError(p, "name", str(exc)) from None
     if name in SCENARIOS or name == "all":
         raise ScenarioFileError(p, "name", f"name: {name!r} is a built-in scenario's name; expected "
                                            f"another (built-in: {sorted(SCENARIOS)})")

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from mjs_env.outputs import atomic_write
+
 __all__ = ["STDOUT", "ResultExit", "check_json_target", "dumps", "from_jsonable", "read_json", "to_jsonable",
            "write_json"]
 
@@ -65,16 +67,15 @@ def dumps(data: Any, indent: int | None = 2) -> str:
 def write_json(path: str | Path, data: Any, force: bool = False, name: str = "path") -> Path:
     """Write ``data`` as JSON to ``path``, atomically; an existing file is replaced only with ``force``.
 
+    A failed write raises :class:`mjs_env.outputs.OutputWriteError` naming ``path`` (no ``.tmp`` left).
+
     ``name`` is the parameter named in the error (a command passes its option, e.g. ``"--json"``).
     """
     p = Path(path)
     if p.exists() and not force:
         raise FileExistsError(f"{name}: {p} exists; pass force=True (--force) to overwrite it")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(dumps(data) + "\n")
-    tmp.replace(p)
-    return p
+    text = dumps(data) + "\n"  # before the file is touched: a value JSON cannot hold fails here
+    return atomic_write(p, lambda tmp: tmp.write_text(text))
 
 
 STDOUT = "-"

@@ -13,7 +13,9 @@ int``: the exit status once the result is written (``compare`` returns 1 when a 
 loaded). A ``run`` that must exit early with its result (``sweep`` when tasks failed) raises
 :class:`mjs_env.jsonio.ResultExit`: the result is written to ``--json`` first. Exit 2: bad arguments
 or an error raised by ``run`` (the message, no traceback). An existing ``--json`` without
-``--force`` is refused before ``run`` starts, so no work is lost to it.
+``--force`` is refused before ``run`` starts, so no work is lost to it. Exit 1 when the work ran but
+writing its output failed (:class:`mjs_env.outputs.OutputWriteError`, a full disk): the message names
+the file, the files written before it are kept, and the result still goes to ``--json`` if it can.
 
 ``--json -`` writes the JSON to standard output, alone: while ``run`` works, everything printed to
 standard output (by Python code, a C library or a worker process) goes to standard error instead, so
@@ -40,6 +42,7 @@ from typing import Any
 
 from mjs_env import jsonio
 from mjs_env.jsonio import STDOUT, ResultExit, check_json_target
+from mjs_env.outputs import OutputWriteError
 
 __all__ = ["COMMANDS", "PACKAGES", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
 
@@ -191,11 +194,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ResultExit as exc:
         _emit_json(args, exc.result)
         raise
+    except OutputWriteError as exc:  # the work ran; saving it failed: exit 1, what was saved stays
+        print(f"mjs-ism {args.command}: error: {exc}; the work ran, the files written before it are "
+              "kept", file=sys.stderr)
+        if exc.result is not None:
+            _emit_json(args, exc.result)
+        return 1
     except (ValueError, TypeError, OSError) as exc:  # FileExistsError, FileNotFoundError, permissions
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
     if not _emit_json(args, result):
-        return 2
+        return 1  # the work ran; only its --json could not be written
     exit_code = getattr(module, "exit_code", None)
     return int(exit_code(result)) if exit_code is not None else 0
 

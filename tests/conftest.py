@@ -21,3 +21,31 @@ import mjs_env  # noqa: E402
 @pytest.fixture
 def plant() -> mjs_env.MJSPlant:
     return mjs_env.paper_plant()
+
+
+@pytest.fixture
+def full_disk(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    """``full_disk(name)``: from then on every ``Path.write_text``/``write_bytes`` of ``<name>.tmp``
+    (the temporary file of :func:`mjs_env.outputs.atomic_write`) fails as on a full disk."""
+    import errno
+    from pathlib import Path
+
+    real_text, real_bytes = Path.write_text, Path.write_bytes
+
+    def arm(target: str) -> None:
+        def check(path: Path) -> None:
+            if path.name == target + ".tmp":
+                raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+        def write_text(self, *a, **k):  # type: ignore[no-untyped-def]
+            check(self)
+            return real_text(self, *a, **k)
+
+        def write_bytes(self, *a, **k):  # type: ignore[no-untyped-def]
+            check(self)
+            return real_bytes(self, *a, **k)
+
+        monkeypatch.setattr(Path, "write_text", write_text)
+        monkeypatch.setattr(Path, "write_bytes", write_bytes)
+
+    return arm

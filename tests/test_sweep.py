@@ -927,3 +927,20 @@ def test_failed_sweep_writes_its_result_to_json_stdout(
     captured = capsys.readouterr()
     assert "train/bc/seed1000" in json.loads(captured.out)["failed"]  # stdout: the JSON alone
     assert "tasks failed" in captured.err
+
+
+def test_sweep_on_a_full_disk_exits_1_and_points_at_the_database(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, full_disk: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Writing the report fails (a full disk): exit 1 naming the file, the database kept, no .tmp."""
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    path = _cli_config(tmp_path, _fake_raw(out))
+    _cli_runner(monkeypatch, fake_runner)
+    full_disk("report.md")
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"]) == 1
+    cap = capsys.readouterr()
+    assert f"could not write {out / 'report.md'}" in cap.err and "--report-only" in cap.err
+    assert json.loads(cap.out)["status"] == "complete"
+    assert (out / "sweep.db").is_file() and list(tmp_path.rglob("*.tmp")) == []

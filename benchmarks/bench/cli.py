@@ -31,6 +31,7 @@ from benchmarks.policies import (
     shipped_task,
 )
 from mjs_env import jsonio
+from mjs_env.outputs import OutputWriteError
 
 __all__ = ["DEFAULT_EXPERTS", "BenchRequest", "default_policies", "exit_code", "run"]
 
@@ -131,10 +132,15 @@ def run(args: BenchRequest) -> dict[str, Any]:
     print(console_tables(result))
     data = result.to_dict()
     data["argv"] = None if args.argv is None else list(args.argv)
-    out.mkdir(parents=True, exist_ok=True)
-    files = [jsonio.write_json(out / "bench.json", data, force=True, name="--out")]
-    if not args.no_plots:
-        files.append(profile_figure(result, out / "performance_profile.png"))
+    files: list[Path] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        files.append(jsonio.write_json(out / "bench.json", data, force=True, name="--out"))
+        if not args.no_plots:
+            files.append(profile_figure(result, out / "performance_profile.png"))
+    except OutputWriteError as exc:  # a full disk: the results still go to --json (mjs_ism.cli)
+        exc.result = {**data, "files": [str(f) for f in files]}
+        raise
     data["files"] = [str(f) for f in files]
     data["elapsed_total_s"] = time.perf_counter() - t0
     print(f"elapsed: {result.elapsed_s:.1f} s for the episodes ({data['elapsed_total_s']:.1f} s in all; "

@@ -8,6 +8,7 @@ import numpy as np
 
 from benchmarks.bench.runner import BenchResult
 from benchmarks.bench.stats import normalized_scores, performance_profile
+from mjs_env.outputs import atomic_write
 
 __all__ = ["console_tables", "profile_figure", "profile_scores"]
 
@@ -80,6 +81,6 @@ def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> P
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     return out

@@ -31,6 +31,7 @@ from benchmarks.compare.report import (
     console_table,
     console_width,
     metadata,
+    output_files,
     remove_previous_outputs,
     wrap,
     write_outputs,
@@ -56,6 +57,7 @@ from benchmarks.yardsticks import yardstick_for
 from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
 from mjs_env.jsonio import STDOUT, check_json_target
+from mjs_env.outputs import OutputWriteError
 from mjs_env.protocol import MAX_EPISODE_STEPS, SEED_RANGES, TEST_SEED0, seed_range_of
 
 __all__ = ["DEFAULT_BASELINES", "HIDDEN_MODE_BASELINES", "CompareRequest", "check_seeds", "exit_code", "run"]
@@ -363,15 +365,23 @@ def _run_into(args: CompareRequest, out: Path, force: bool, t_start: float) -> d
     comp.notes.extend([*warnings, *notes])
     meta = metadata(comp, argv=args.argv)
     print(console_table(comp, width))
-    if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
-        remove_previous_outputs(out)
-    files = write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
-    total = time.perf_counter() - t_start
-    meta["elapsed_total_s"] = total
-    n_ep = len(comp.episode_records)
-    print("\n".join(wrap(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, "
-                         f"files included); results in {out}/", width)))
-    write_results_json(out / "results.json", comp, meta)
+    try:
+        if out.is_dir():  # --force into an older output folder: no stale figure of the last run stays
+            remove_previous_outputs(out)
+        files = write_outputs(comp, out, meta, plots=not args.no_plots, plot_seed=plot_seed)
+        total = time.perf_counter() - t_start
+        meta["elapsed_total_s"] = total
+        n_ep = len(comp.episode_records)
+        print("\n".join(wrap(f"elapsed: {comp.elapsed_s:.1f} s for {n_ep} episodes ({total:.1f} s in all, "
+                             f"files included); results in {out}/", width)))
+        write_results_json(out / "results.json", comp, meta)
+    except OutputWriteError as exc:  # a full disk: the results still go to --json (mjs_ism.cli)
+        exc.result = {"results": comp.results, "meta": meta,
+                      "files": [str(f) for f in output_files(out, [s.name for s in comp.scenarios])
+                                if f.is_file()]}
+        if comp.gap_split is not None:
+            exc.result["gap_split"] = comp.gaps
+        raise
     for rec in comp.failed:
         print(f"error: policy {rec.policy!r} in scenario {rec.scenario!r} failed: {rec.reason}",
               file=sys.stderr)

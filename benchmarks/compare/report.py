@@ -38,6 +38,7 @@ import numpy as np
 from benchmarks.compare.records import Comparison, PolicyResult
 from benchmarks.metrics import METRICS, Trace
 from mjs_env.jsonio import read_json, write_json
+from mjs_env.outputs import atomic_write
 from mjs_env.provenance import file_sha256, package_version, source_commit
 
 __all__ = [
@@ -360,6 +361,10 @@ def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
+    atomic_write(path, lambda tmp: _write_csv_to(tmp, rows, fields))
+
+
+def _write_csv_to(path: Path, rows: Sequence[dict[str, Any]], fields: list[str]) -> None:
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
@@ -461,7 +466,8 @@ def write_outputs(comp: Comparison, out: Path, meta: dict[str, Any], plots: bool
     """Write every file of the output folder (creating it); return their paths."""
     out.mkdir(parents=True, exist_ok=True)
     files = [out / f for f in FIXED_FILES]
-    files[0].write_text(_markdown(comp, meta) + "\n")
+    text = _markdown(comp, meta) + "\n"
+    atomic_write(files[0], lambda tmp: tmp.write_text(text))
     _write_csv(files[1], [_flat(e) for e in comp.results])
     _write_csv(files[2], comp.episodes)
     write_results_json(files[3], comp, meta)
@@ -527,7 +533,7 @@ def plot_trajectories(runs: dict[str, Trace], path: Path, title: str) -> Path:
     ax_m.set_yticks(sorted(set((longest.mode + 1).tolist())))
     ax_m.set_xlabel("t (s)")
     fig.suptitle(title)
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     return path
 
 
@@ -552,7 +558,7 @@ def plot_boxplots(comp: Comparison, scenario: str, path: Path) -> Path:
         ax.set_title(f"{name} ({METRICS[name][0]}{note})", fontsize=9)
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
     fig.suptitle(f"{scenario}: {len(comp.seeds)} seeds")
-    fig.savefig(path, dpi=100)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
     return path
 
 
@@ -579,5 +585,5 @@ def plot_episode(trace: Trace, path: Path, title: str) -> Path:
     ax_h.legend(fontsize=8)
     ax_h.set_xlabel("t (s)")
     fig.suptitle(title)
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     return path

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.sweep.summary import HEADLINE, NEVER, SweepSummary
+from mjs_env.outputs import atomic_write
 
 __all__ = ["console_headline", "markdown", "plot_generalization", "plot_learning"]
 
@@ -306,7 +307,7 @@ def plot_learning(data: SweepSummary, path: Path) -> bool:
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     return True
 
@@ -345,6 +346,6 @@ def plot_generalization(data: SweepSummary, path: Path) -> bool:
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a point
     ax.grid(alpha=0.3, which="both", axis="y")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     return True

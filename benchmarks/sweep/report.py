@@ -13,6 +13,7 @@ from benchmarks.sweep import render
 from benchmarks.sweep.config import SweepConfig
 from benchmarks.sweep.summary import summarize
 from mjs_env.jsonio import write_json
+from mjs_env.outputs import atomic_write
 
 __all__ = ["collect", "headline_text", "write_report"]
 
@@ -39,7 +40,8 @@ def write_report(
     if render.plot_generalization(data, out / "generalization.png"):
         files["generalization"] = str(out / "generalization.png")
     md = out / "report.md"
-    md.write_text(render.markdown(data, files))
+    text = render.markdown(data, files)
+    atomic_write(md, lambda tmp: tmp.write_text(text))
     files["markdown"] = str(md)
     # the sweep's own file, rewritten each time
     js = write_json(out / "report.json", data.to_dict(), force=True)

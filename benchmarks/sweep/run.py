@@ -37,6 +37,7 @@ from benchmarks.sweep.grid import TaskSpec, config_digest, expand
 from benchmarks.sweep.store import DriverLock, SweepStore
 from benchmarks.sweep.tasks import execute_task
 from benchmarks.sweep.training import MODEL_FILES
+from mjs_env.outputs import OutputWriteError
 from mjs_env.provenance import source_commit
 
 __all__ = ["DB_NAME", "SWEEP_FILES", "run_sweep"]
@@ -293,7 +294,13 @@ def run_sweep(
     if report and status.startswith("complete"):
         from benchmarks.sweep.report import write_report
 
-        files = write_report(db, config, out, config_path)
+        try:
+            files = write_report(db, config, out, config_path)
+        except OutputWriteError as exc:  # every result is in the database: --report-only writes it later
+            exc.result = {"out": str(out), "db": str(db), "status": status, "counts": counts,
+                          "done_now": done_now, "failed_now": failed_now, "failed": failed, "report": {}}
+            exc.hint = f"the results are in {db}; rerun with --report-only once there is room"
+            raise
         _print(f"report: {', '.join(files.values())}", quiet)
     wall = time.time() - t_start
     _print(

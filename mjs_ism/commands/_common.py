@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from mjs_env.jsonio import STDOUT, check_json_target, write_json
+from mjs_env.outputs import OutputWriteError
 
 __all__ = ["ERRORS", "STDOUT", "add_output_flags", "check_json_target", "config_from", "json_tool",
            "run_tool", "tool_parser", "write_json_result"]
@@ -64,12 +65,17 @@ def run_tool(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
              body: Callable[[argparse.Namespace], int], usage: bool = False) -> int:
     """Parse ``argv``, check ``--json`` (when the tool has one), run ``body``; exit status 2 with
     ``PROG: error: MESSAGE`` on one of :data:`ERRORS` (``usage``: after the usage line, as
-    ``parser.error`` does, raising ``SystemExit(2)``)."""
+    ``parser.error`` does, raising ``SystemExit(2)``), 1 when writing an output failed after the work
+    (:class:`mjs_env.outputs.OutputWriteError`)."""
     args = parser.parse_args(argv)
     args.argv = [*parser.prog.split(), *(sys.argv[1:] if argv is None else argv)]  # as typed, for records
     try:
         check_json_target(getattr(args, "json", None), bool(getattr(args, "force", False)))
         return body(args)
+    except OutputWriteError as exc:  # the work ran, saving it failed (mjs_env.outputs)
+        print(f"{parser.prog}: error: {exc}; the work ran, the files written before it are kept",
+              file=sys.stderr)
+        return 1
     except ERRORS as exc:
         if usage:
             parser.error(str(exc))
