@@ -19,7 +19,8 @@ the file, the files written before it are kept, and the result still goes to ``-
 
 ``--json -`` writes the JSON to standard output, alone: while ``run`` works, everything printed to
 standard output (by Python code, a C library or a worker process) goes to standard error instead, so
-``mjs-ism compare ... --json - | jq`` reads valid JSON. ``mjs-ism --version`` prints the version.
+``mjs-ism compare ... --json - | jq`` reads valid JSON. ``-q/--quiet`` (every subcommand) prints
+nothing but errors, warnings and the ``--json`` output. ``mjs-ism --version`` prints the version.
 
 This module only wires them; it imports a subcommand's module (and with it the library) when that
 subcommand runs, so ``mjs-ism --help`` stays fast and a missing optional extra (the RL stack) only
@@ -34,15 +35,15 @@ import contextlib
 import importlib
 import importlib.metadata
 import importlib.util
-import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from mjs_env import jsonio
 from mjs_env.jsonio import STDOUT, ResultExit, check_json_target
 from mjs_env.outputs import OutputWriteError
+from mjs_ism.commands._common import add_quiet_flag, quiet_run, redirect_stdout
 
 __all__ = ["COMMANDS", "PACKAGES", "STDOUT", "ResultExit", "build_parser", "main", "write_json"]
 
@@ -108,28 +109,6 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-@contextlib.contextmanager
-def _stdout_to_stderr() -> Iterator[None]:
-    """Send standard output to standard error: ``sys.stdout`` and, where it is a real file, file
-    descriptor 1 too (C libraries and child processes write there)."""
-    sys.stdout.flush()
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (pytest's capsys)
-        fd = -1
-    saved = os.dup(fd) if fd >= 0 else -1
-    try:
-        if saved >= 0:
-            os.dup2(sys.stderr.fileno(), fd)
-        with contextlib.redirect_stdout(sys.stderr):
-            yield
-    finally:
-        sys.stderr.flush()
-        if saved >= 0:
-            os.dup2(saved, fd)
-            os.close(saved)
-
-
 def _emit_json(args: argparse.Namespace, result: dict[str, Any]) -> bool:
     """Write ``result`` to ``--json`` (a file, or standard output for ``-``); False on an error."""
     if not args.json:
@@ -143,7 +122,8 @@ def _emit_json(args: argparse.Namespace, result: dict[str, Any]) -> bool:
     except OSError as exc:
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return False
-    print(f"wrote {path}")
+    if not getattr(args, "quiet", False):
+        print(f"wrote {path}")
     return True
 
 
@@ -164,6 +144,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
                         "alone; the console output then goes to standard error)")
         sp.add_argument("--force", action="store_true",
                         help="overwrite outputs (the --json file, output folders) that already exist")
+        add_quiet_flag(sp)
     return parser
 
 
@@ -187,9 +168,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mjs-ism {args.command}: error: {exc}", file=sys.stderr)
         return 2
     module = importlib.import_module(command_module(args.command))
-    quiet = _stdout_to_stderr() if args.json == STDOUT else contextlib.nullcontext()
+    # --json -: the JSON alone on standard output, the console output on standard error
+    console = redirect_stdout(sys.stderr) if args.json == STDOUT else contextlib.nullcontext()
     try:
-        with quiet:
+        with console, quiet_run(args):
             result = module.run(args)
     except ResultExit as exc:
         _emit_json(args, exc.result)

@@ -525,7 +525,7 @@ def test_force_deletes_only_what_the_sweep_created(
     (runs / "ppo-seed0" / "stale.txt").write_text("left by the earlier sweep")
     capsys.readouterr()
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--force"]) == 0
-    printed = capsys.readouterr().out
+    printed = capsys.readouterr().err  # a warning: on stderr, said even with --quiet
     assert (runs / "my-run" / "model.zip").read_bytes() == b"precious"
     assert (runs / "notes.txt").read_text() == "precious" and (out / "notes.md").read_text() == "precious"
     assert not (runs / "ppo-seed0" / "stale.txt").exists()  # the sweep's folder was deleted, then remade

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import shutil
 import sqlite3
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -230,9 +231,9 @@ def run_sweep(
     wanted = {t.key for t in tasks}
     db, lock, kept = _prepare_output(out, force)
     if kept:
-        # said even with quiet: the user may expect an empty runs/ folder
+        # a warning, on stderr, so said even with --quiet: the user may expect an empty runs/ folder
         print(f"force: kept {len(kept)} entr{'y' if len(kept) == 1 else 'ies'} of {out / 'runs'}/ that this "
-              f"sweep did not create: {', '.join(kept)}", flush=True)
+              f"sweep did not create: {', '.join(kept)}", file=sys.stderr, flush=True)
     t_start = time.time()
     try:
         store = SweepStore(db, lock=lock)

@@ -5,17 +5,21 @@ tools' ``--json``/``--force`` flags, the check of the ``--json`` target before a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import inspect
+import logging
+import os
 import sys
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, TextIO, TypeVar
 
 from mjs_env.jsonio import STDOUT, check_json_target, write_json
 from mjs_env.outputs import OutputWriteError
 
-__all__ = ["ERRORS", "STDOUT", "add_output_flags", "check_json_target", "config_from", "json_tool",
-           "run_tool", "tool_parser", "write_json_result"]
+__all__ = ["ERRORS", "PROGRESS_FLAGS", "STDOUT", "add_output_flags", "add_quiet_flag", "check_json_target",
+           "config_from", "json_tool", "quiet_run", "redirect_stdout", "run_tool", "tool_parser",
+           "write_json_result"]
 
 ERRORS = (ValueError, TypeError, OSError)
 """What a ``python -m`` tool reports as ``PROG: error: MESSAGE`` with exit status 2."""
@@ -53,11 +57,71 @@ def write_json_result(args: argparse.Namespace, data: Any, announce: bool = Fals
             print(f"wrote {path}")
 
 
+PROGRESS_FLAGS = ("no_progress", "no_progress_bar")
+"""The commands' own "no progress bar" options, which ``--quiet`` sets."""
+
+
+def add_quiet_flag(parser: argparse.ArgumentParser) -> None:
+    """``-q/--quiet``: no progress bars or informational output; errors, warnings and the requested
+    ``--json`` output stay."""
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print nothing but errors and warnings (on stderr) and the --json output: "
+                        "no progress bars, no tables or summaries")
+
+
+@contextlib.contextmanager
+def redirect_stdout(target: TextIO) -> Iterator[None]:
+    """Send standard output to ``target``: ``sys.stdout`` and, where both are real files, file
+    descriptor 1 too (C libraries and child processes write there)."""
+    sys.stdout.flush()
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (pytest's capsys)
+        fd = -1
+    try:
+        target_fd = target.fileno()
+    except (AttributeError, OSError, ValueError):
+        target_fd = -1
+    saved = os.dup(fd) if fd >= 0 and target_fd >= 0 else -1
+    try:
+        if saved >= 0:
+            os.dup2(target_fd, fd)
+        with contextlib.redirect_stdout(target):
+            yield
+    finally:
+        target.flush()
+        if saved >= 0:
+            os.dup2(saved, fd)
+            os.close(saved)
+
+
+@contextlib.contextmanager
+def quiet_run(args: argparse.Namespace) -> Iterator[None]:
+    """With ``args.quiet``: the command's progress options set (:data:`PROGRESS_FLAGS`), standard
+    output discarded and library logging below WARNING (Optuna's trial lines) off while it runs.
+    Errors and warnings go to standard error as always; the ``--json`` result is written after."""
+    if not getattr(args, "quiet", False):
+        yield
+        return
+    for flag in PROGRESS_FLAGS:
+        if hasattr(args, flag):
+            setattr(args, flag, True)
+    previous = logging.root.manager.disable
+    logging.disable(logging.INFO)
+    try:
+        with open(os.devnull, "w") as sink, redirect_stdout(sink):
+            yield
+    finally:
+        logging.disable(previous)
+
+
 def tool_parser(prog: str, description: str | None,
                 add_arguments: Callable[[argparse.ArgumentParser], None]) -> argparse.ArgumentParser:
-    """The parser of the ``python -m`` tool ``prog``, with the tool's arguments."""
+    """The parser of the ``python -m`` tool ``prog``, with the tool's arguments and ``-q/--quiet``."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     add_arguments(parser)
+    if not any("--quiet" in a.option_strings for a in parser._actions):
+        add_quiet_flag(parser)
     return parser
 
 
@@ -71,7 +135,8 @@ def run_tool(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
     args.argv = [*parser.prog.split(), *(sys.argv[1:] if argv is None else argv)]  # as typed, for records
     try:
         check_json_target(getattr(args, "json", None), bool(getattr(args, "force", False)))
-        return body(args)
+        with quiet_run(args):
+            return body(args)
     except OutputWriteError as exc:  # the work ran, saving it failed (mjs_env.outputs)
         print(f"{parser.prog}: error: {exc}; the work ran, the files written before it are kept",
               file=sys.stderr)
