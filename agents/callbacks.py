@@ -11,7 +11,8 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-__all__ = ["SaveVecNormalizeCallback", "SeededEvalCallback", "Terminated", "sigterm_as_keyboard_interrupt"]
+__all__ = ["ProgressLinesCallback", "SaveVecNormalizeCallback", "SeededEvalCallback", "Terminated",
+           "sigterm_as_keyboard_interrupt"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -20,6 +21,42 @@ class Terminated(KeyboardInterrupt):
     def __init__(self, signum: int) -> None:
         super().__init__(f"signal {signum}")
         self.signum = signum
+
+
+class ProgressLinesCallback(BaseCallback):
+    """Plain progress lines of training (:class:`mjs_env.progress.ProgressLines`): the progress bar's
+    stand-in when standard error is a file or a pipe, where a bar shows nothing until the end.
+
+    Parameters
+    ----------
+    total : int
+        The run's total env steps (the lines count from the model's own step counter, so a resumed
+        run starts where it stopped).
+    every_fraction, every_s : float
+        A line every this fraction of ``total``, or every this many seconds.
+    stream : file, optional
+        Where the lines go (default ``sys.stderr``).
+    """
+
+    def __init__(self, total: int, every_fraction: float = 0.05, every_s: float = 30.0,
+                 stream: Any = None) -> None:
+        super().__init__(verbose=0)
+        self.total, self.every_fraction, self.every_s, self.stream = total, every_fraction, every_s, stream
+        self.lines: Any = None
+
+    def _on_training_start(self) -> None:
+        from mjs_env.progress import ProgressLines
+
+        self.lines = ProgressLines(self.total, "training", "steps", self.every_fraction, self.every_s,
+                                   stream=self.stream, start=min(int(self.model.num_timesteps), self.total))
+
+    def _on_step(self) -> bool:
+        self.lines.set(int(self.model.num_timesteps))
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.lines is not None:
+            self.lines.close()
 
 
 class SaveVecNormalizeCallback(BaseCallback):

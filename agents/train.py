@@ -58,6 +58,7 @@ from agents.runs import (
     write_run,
 )
 from mjs_env._checks import as_bool, as_float, as_int, one_of
+from mjs_env.progress import is_terminal
 from mjs_env.protocol import (
     ENV_ID,
     TEST_SEED0,
@@ -128,7 +129,8 @@ class TrainConfig:
     frame_stack: int = 1
     """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
     progress_bar: bool = True
-    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra)"""
+    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra) when standard error is a
+    terminal; into a file or a pipe, a plain line every 5 % or 30 s instead (steps, elapsed, rate)"""
     verbose: int = 0
     """SB3 verbosity"""
     command: str | None = None
@@ -470,11 +472,16 @@ def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[
     c = plan.config
     remaining = plan.total - int(model.num_timesteps)
     interrupted = False
+    bar = c.progress_bar
+    if bar and not is_terminal():  # a log file or a pipe: plain lines instead of a bar
+        from agents.callbacks import ProgressLinesCallback
+
+        callbacks, bar = [*callbacks, ProgressLinesCallback(plan.total)], False
     t0, steps0 = time.perf_counter(), int(model.num_timesteps)
     try:
         with sigterm_as_keyboard_interrupt():
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
-                        progress_bar=c.progress_bar, tb_log_name=c.algo)
+                        progress_bar=bar, tb_log_name=c.algo)
     except KeyboardInterrupt as exc:
         interrupted, plan.stopped_by = True, signal_of(exc)
     wall = time.perf_counter() - t0

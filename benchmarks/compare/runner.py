@@ -36,6 +36,7 @@ from benchmarks.compare.tasks import (
 from benchmarks.metrics import MetricOptions
 from benchmarks.policies import PolicySpec
 from benchmarks.scenarios import Scenario
+from mjs_env.progress import ProgressLines, is_terminal
 
 __all__ = ["Terminated", "compare", "run_tasks"]
 
@@ -235,8 +236,11 @@ class _NoBar:
 
 
 def _progress(total: int, enabled: bool, desc: str = "episode batches") -> Any:
-    if not enabled:
+    """A tqdm bar on a terminal; plain lines (every 10 % or 30 s) into a file or a pipe."""
+    if not enabled or total < 1:
         return _NoBar()
+    if not is_terminal(sys.stderr):
+        return ProgressLines(total, desc, "batches", every_fraction=0.1, every_s=30.0)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="batch", file=sys.stderr, leave=False)
