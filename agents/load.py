@@ -52,10 +52,23 @@ import yaml
 from numpy.typing import NDArray
 
 __all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "frame_stack_of",
-           "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
+           "load_model", "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
            "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+
+# SB3 2.x, loading an off-policy model trained with n-step returns: the saved model's replay buffer
+# class is the NStepReplayBuffer SB3 chose itself (n_steps in its kwargs), yet _setup_model warns that
+# n_steps "is ignored because a custom replay_buffer_class was passed". It is not ignored.
+_NSTEP_ON_LOAD = r"`n_steps=\d+` is ignored because a custom `replay_buffer_class` \(`NStepReplayBuffer`\)"
+
+
+def load_model(cls: Any, path: str | Path, **kwargs: Any) -> Any:
+    """``cls.load(path, **kwargs)`` without SB3's misleading "n_steps is ignored" warning for a model
+    that was trained with n-step returns (every other warning passes)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_NSTEP_ON_LOAD, category=UserWarning)
+        return cls.load(str(path), **kwargs)
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
 
 
@@ -433,8 +446,7 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
                           "was trained (no run.json or rl-zoo3 config.yml; its learn() never ran, e.g. a "
                           "behaviour-cloned model, which needs its statistics): using raw observations. "
                           "Pass stats=PATH or stats=None to choose", UserWarning, stacklevel=2)
-    cls = _algo_of(model_path)
-    model = cls.load(model_path, device=device)
+    model = load_model(_algo_of(model_path), model_path, device=device)
     obs_stats = load_obs_stats(stats_path) if stats_path is not None else None
     mean, var, clip_obs, eps = obs_stats if obs_stats is not None else (None, None, 10.0, 1e-8)
     policy = _with_frame_stack(SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path)),

@@ -345,7 +345,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     """``(model, training env, checkpoint resumed from or None, run record)``."""
     from stable_baselines3 import PPO, SAC, TD3
 
-    from agents.load import stats_path_for
+    from agents.load import load_model, stats_path_for
 
     c, out = plan.config, plan.out
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
@@ -379,14 +379,14 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     if checkpoint is None:
         raise FileNotFoundError(f"resume: no readable checkpoint in {out / 'checkpoints'}")
     stats = stats_path_for(checkpoint)
-    done = int(cls.load(str(checkpoint), device="cpu").num_timesteps)
+    done = int(load_model(cls, checkpoint, device="cpu").num_timesteps)
     # Fresh episodes after a resume: offset the seeds by the steps already taken, inside the
     # training range (a block of n_envs seeds that cannot reach the test seeds).
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
     venv = make_train_env(plan.n_envs, first, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
                           residual=plan.residual, reward_transform=plan.config.reward_transform)
-    model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+    model = load_model(cls, checkpoint, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     if c.freeze_obs_stats and model.get_vec_normalize_env() is not None:  # fixed as the run started
         model.get_vec_normalize_env().obs_rms = _frozen(model.get_vec_normalize_env().obs_rms)
     record = dict(plan.record)
