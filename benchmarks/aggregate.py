@@ -1,10 +1,12 @@
 """Aggregate scores over training runs and tasks, as rliable defines them: IQM, median, bootstrap CIs.
 
-A small numpy re-implementation of the aggregate estimators and interval estimates of rliable
-(Agarwal et al., 2021; ``rliable/metrics.py`` and ``rliable/library.py``). rliable 1.2.0 installs
-beside our versions but does not import: its dependency arch 7.2.0 fails on pandas 3.1
-(``TypeError: deprecate_kwarg() missing 1 required positional argument``, checked 2026-12-14), and it
-would pull pandas, statsmodels, arch and seaborn for two estimators. Scores come as one array per
+The aggregate estimators of rliable (Agarwal et al., 2021; ``rliable/metrics.py``), taken from
+rliable itself where it imports (the optional extra ``pip install mjs-ism[rliable]``, which pins
+``pandas<3``: rliable 1.2.0's dependency arch 7.2.0 fails to import on pandas 3.1, ``TypeError:
+deprecate_kwarg() missing 1 required positional argument``) and the data is rliable's case (the same
+number of runs in every task), else from the numpy definitions below, which the tests check against
+rliable's formulas; :func:`rliable_metrics` says which. The interval estimates are ``scipy.stats.bootstrap``
+(rliable's own bootstrap needs arch). Scores come as one array per
 *task* (here: per evaluation scenario), each holding one score per *run* (here: per training seed);
 NaN entries are runs for which the task does not apply and are dropped. rliable takes a
 ``(num_runs, num_tasks)`` matrix; the definitions below are rliable's on such data and extend them to
@@ -21,7 +23,8 @@ tasks with different numbers of runs (tests/test_aggregate.py checks them agains
 * :func:`stratified_bootstrap_ci` resamples the runs *within each task* independently, with
   replacement (rliable's ``StratifiedBootstrap`` without ``task_bootstrap``), recomputes the statistic
   on the resampled tasks, and reports the percentile interval. Tasks are the strata: every resample
-  keeps the number of runs of every task.
+  keeps the number of runs of every task. The resampling and the interval are
+  ``scipy.stats.bootstrap`` (one sample per task, ``paired=False``, ``method="percentile"``).
 
 References
 ----------
@@ -31,12 +34,14 @@ at the edge of the statistical precipice." NeurIPS 2021.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import stats
 
 from mjs_env._checks import as_float, as_int
 
@@ -47,6 +52,7 @@ __all__ = [
     "aggregate_median",
     "iqm",
     "median_iqr",
+    "rliable_metrics",
     "stratified_bootstrap_ci",
 ]
 
@@ -79,22 +85,56 @@ def _tasks(per_task: PerTask) -> list[FloatArray]:
     return [t for t in tasks if len(t)]
 
 
+@functools.cache
+def rliable_metrics() -> Any:
+    """``rliable.metrics`` where rliable is installed and imports (the ``rliable`` extra), else None
+    (not installed, or broken by its dependencies: arch on pandas 3 raises a TypeError on import).
+    Imported on first use: it pulls pandas, arch and seaborn."""
+    import importlib.util
+
+    if importlib.util.find_spec("rliable") is None:
+        return None
+    try:
+        from rliable import metrics
+    except Exception:  # noqa: BLE001 (any failure of an optional import means: use the fallback)
+        return None
+    return metrics
+
+
+def _rliable(name: str, tasks: list[FloatArray]) -> float | None:
+    """rliable's ``name`` on the ``(num_runs, num_tasks)`` matrix of ``tasks``, where rliable imports
+    and every task has as many runs (its case); else None (the caller's numpy definition)."""
+    metrics = rliable_metrics()
+    if metrics is None or len({len(t) for t in tasks}) != 1:
+        return None
+    return float(getattr(metrics, name)(np.stack(tasks, axis=1)))
+
+
 def aggregate_iqm(per_task: PerTask) -> float:
     """Interquartile mean of the runs of every task, pooled (rliable's ``aggregate_iqm``)."""
     tasks = _tasks(per_task)
-    return iqm(np.concatenate(tasks)) if tasks else math.nan
+    if not tasks:
+        return math.nan
+    theirs = _rliable("aggregate_iqm", tasks)
+    return theirs if theirs is not None else iqm(np.concatenate(tasks))
 
 
 def aggregate_median(per_task: PerTask) -> float:
     """Median over tasks of each task's mean over its runs (rliable's ``aggregate_median``)."""
     tasks = _tasks(per_task)
-    return float(np.median([np.mean(t) for t in tasks])) if tasks else math.nan
+    if not tasks:
+        return math.nan
+    theirs = _rliable("aggregate_median", tasks)
+    return theirs if theirs is not None else float(np.median([np.mean(t) for t in tasks]))
 
 
 def aggregate_mean(per_task: PerTask) -> float:
     """Mean of the pooled runs (rliable's ``aggregate_mean`` when every task has as many runs)."""
     tasks = _tasks(per_task)
-    return float(np.mean(np.concatenate(tasks))) if tasks else math.nan
+    if not tasks:
+        return math.nan
+    theirs = _rliable("aggregate_mean", tasks)
+    return theirs if theirs is not None else float(np.mean(np.concatenate(tasks)))
 
 
 # name -> statistic of the per-task scores
@@ -176,13 +216,20 @@ def stratified_bootstrap_ci(
             "n_boot": int(n_boot),
             "level": level,
         }
-    rng = np.random.default_rng(seed)
-    # One index matrix per task, drawn in task order: reproducible for a given seed and data shape.
-    idx = [rng.integers(0, len(t), size=(n_boot, len(t))) for t in tasks]
-    boot = np.empty(n_boot)
-    for b in range(n_boot):
-        boot[b] = fn([t[i[b]] for t, i in zip(tasks, idx, strict=True)])
-    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    # scipy resamples each sample (here: each task of 2 or more runs) independently, in task order;
+    # a task of one run is the same in every resample, so it joins the statistic as it is.
+    varying = [k for k, t in enumerate(tasks) if len(t) >= 2]
+
+    def on_resample(*resampled: FloatArray) -> float:
+        chosen = list(tasks)
+        for k, sample in zip(varying, resampled, strict=True):
+            chosen[k] = sample
+        return float(fn(chosen))
+
+    res = stats.bootstrap([tasks[k] for k in varying], on_resample, n_resamples=n_boot, vectorized=False,
+                          paired=False, confidence_level=level, method="percentile",
+                          rng=np.random.default_rng(seed))
+    lo, hi = res.confidence_interval
     return {
         "estimate": estimate,
         "ci": [float(lo), float(hi)],

@@ -359,21 +359,33 @@ def paired_difference(a: Sequence[float] | FloatArray, b: Sequence[float] | Floa
 
 def bootstrap_ratio_ci(a: Sequence[float] | FloatArray, b: Sequence[float] | FloatArray,
                        n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> list[float]:
-    """Paired percentile-bootstrap interval of ``mean(a) / mean(b)``, resampling seeds together.
+    """Paired percentile-bootstrap interval of ``mean(a) / mean(b)``, resampling seeds together
+    (``scipy.stats.bootstrap`` with ``paired=True``, ``method="percentile"``).
 
-    Deterministic: the resampling uses ``numpy.random.default_rng(seed)``.
+    Deterministic: the resampling uses ``numpy.random.default_rng(seed)``. A resample whose
+    ``mean(b)`` is 0 has no ratio and is left out of the interval.
     """
+    from scipy.stats import bootstrap
+
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     keep = np.isfinite(x) & np.isfinite(y)
     x, y = x[keep], y[keep]
     n = len(x)
     if n < 2:
         return [math.nan, math.nan]
-    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
-    den = y[idx].mean(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = x[idx].mean(axis=1) / den
-    r = r[np.isfinite(r)]
+
+    def ratio(u: FloatArray, v: FloatArray, axis: int = -1) -> FloatArray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray(np.mean(u, axis=axis) / np.mean(v, axis=axis))
+
+    with np.errstate(divide="ignore", invalid="ignore"):  # its standard error of a ratio without a value
+        res = bootstrap((x, y), ratio, n_resamples=n_boot, paired=True, vectorized=True, method="percentile",
+                        confidence_level=level, rng=np.random.default_rng(seed))
+    r = np.asarray(res.bootstrap_distribution)
+    if np.isfinite(r).all():
+        lo, hi = res.confidence_interval
+        return [float(lo), float(hi)]
+    r = r[np.isfinite(r)]  # scipy's quantiles do not skip the resamples without a ratio
     if len(r) == 0:
         return [math.nan, math.nan]
     lo, hi = np.quantile(r, [0.5 - level / 2, 0.5 + level / 2])
