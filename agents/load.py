@@ -241,7 +241,8 @@ class MissingNormalizationError(FileNotFoundError):
         where = ", ".join(str(p) for p in looked_for)
         super().__init__(f"load_policy: {model_path}: it was trained with VecNormalize (per {record}) but "
                          f"its statistics are missing (looked for {where}); on raw observations its scores "
-                         "would be wrong. Pass stats=PATH (or stats=None to override)")
+                         "would be wrong. Pass stats=PATH (or stats=None to override; on the command line "
+                         "--no-normalization-check)")
 
 
 # sb3-contrib policy modules -> (class name, memoryless?). Discrete-action algorithms are refused.
@@ -401,7 +402,8 @@ def _with_frame_stack(policy: SB3Policy, model_path: Path, frame_stack: int | st
 
 
 def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu",
-                stats: str | Path | None = "auto", frame_stack: int | str = "auto") -> Any:
+                stats: str | Path | None = "auto", frame_stack: int | str = "auto",
+                check_normalization: bool = True) -> Any:
     """Load a saved agent as a policy with the SB3 predict interface, normalization applied.
 
     Parameters
@@ -418,6 +420,10 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
         ``"auto"``: the saved ``VecNormalize`` statistics found next to the model (see the module
         notes; a model trained with normalization, or of unknown training, without them raises
         :class:`MissingNormalizationError`). A path: those statistics. None: raw observations.
+    check_normalization : bool
+        False: with ``stats="auto"``, a model said to be trained with normalization whose statistics
+        are missing is loaded on raw observations with a ``UserWarning`` instead of refused (the
+        override for a record that is wrong; ``mjs-ism compare --no-normalization-check``).
 
     Returns
     -------
@@ -438,9 +444,13 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
             raise FileNotFoundError(f"stats: no file {stats_path}")
     elif stats_path is None:
         normalized, record = trained_with_normalization(model_path)
-        if normalized:
+        if normalized and check_normalization:
             looked = [*_stats_candidates(model_path), model_path.parent / "*" / "vecnormalize.pkl"]
             raise MissingNormalizationError(model_path, looked, record)
+        if normalized:
+            warnings.warn(f"load_policy: {model_path}: trained with VecNormalize per {record}, but its "
+                          "statistics are missing; scored on raw observations as asked "
+                          "(check_normalization=False, --no-normalization-check)", UserWarning, stacklevel=2)
         if normalized is None:
             warnings.warn(f"load_policy: {model_path} has no VecNormalize statistics and nothing says how it "
                           "was trained (no run.json or rl-zoo3 config.yml; its learn() never ran, e.g. a "

@@ -72,11 +72,15 @@ class PolicySpec:
         ``"baseline"``, ``"agent"``, ``"callable"`` or ``"hindsight"``.
     target : str
         Baseline name, agent path or shipped name, ``module:attr``, or ``"hindsight"``.
+    check_normalization : bool
+        An agent only: False loads one whose VecNormalize statistics are missing on raw observations
+        (with a warning) instead of refusing it (:func:`agents.load.load_policy`).
     """
 
     label: str
     kind: str
     target: str
+    check_normalization: bool = True
 
 
 class PolicyNotApplicable(ValueError):
@@ -393,6 +397,6 @@ def _load_agent(spec: PolicySpec) -> Any:
         raise PolicyLoadError(spec.label, spec.target, ImportError(
             f"cannot import agents.load ({exc}); install the RL extra: pip install -e '.[rl]'")) from exc
     try:
-        return load.load_policy(spec.target)
+        return load.load_policy(spec.target, check_normalization=spec.check_normalization)
     except Exception as exc:  # noqa: BLE001 - whatever the loader raised, the agent cannot be scored
         raise PolicyLoadError(spec.label, spec.target, exc) from exc

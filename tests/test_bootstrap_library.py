@@ -14,7 +14,13 @@ import scipy.stats
 from scipy import stats
 
 from benchmarks import aggregate
-from benchmarks.aggregate import STATISTICS, aggregate_iqm, aggregate_mean, aggregate_median, stratified_bootstrap_ci
+from benchmarks.aggregate import (
+    STATISTICS,
+    aggregate_iqm,
+    aggregate_mean,
+    aggregate_median,
+    stratified_bootstrap_ci,
+)
 from benchmarks.metrics import bootstrap_ratio_ci
 
 

@@ -96,6 +96,8 @@ class CompareRequest:
     plot_seed: int | None = None
     no_plots: bool = False
     no_progress: bool = False
+    no_normalization_check: bool = False
+    """Agents whose VecNormalize statistics are missing are scored on raw observations, not refused."""
     force: bool = False
     json: str | None = None
     """``--json``, checked here too (an existing file must not cost a whole run)."""
@@ -328,6 +330,10 @@ def _run_into(args: CompareRequest, out: Path, force: bool, t_start: float) -> d
     cwd_on_path()  # module:callable from the current folder, as python -m would import it
     specs, ref_label, notes = resolve_policies(args.policies, default_reference(args.reference, scenarios),
                                                 scenarios)
+    if args.no_normalization_check:
+        specs = [dataclasses.replace(s, check_normalization=False) if s.kind == "agent" else s for s in specs]
+        notes.append("note: --no-normalization-check: an agent whose VecNormalize statistics are missing is "
+                     "scored on raw observations (a warning names it), not refused")
     labels = [p.label for p in specs]
     others = args.also_vs if args.also_vs is not None else [n for n in ("jump-lq", "jump-lqg") if n in labels]
     for other in others:

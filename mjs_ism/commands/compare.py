@@ -80,6 +80,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed whose trajectories are plotted (default: the first)")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-normalization-check", action="store_true",
+                        help="score an agent whose VecNormalize statistics are missing on raw "
+                             "observations (with a warning) instead of refusing it; for a model whose "
+                             "run record wrongly says it was trained with normalization")
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
