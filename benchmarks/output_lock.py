@@ -30,28 +30,43 @@ class OutputInUseError(FileExistsError):
 class OutputLock:
     """Hold ``folder``'s lock (the folder is created) until :meth:`release` or the ``with`` block ends.
 
+    Parameters
+    ----------
+    folder : path
+        The output folder.
+    flag : str
+        The option that named it, for the message.
+    path : path, optional
+        The lock file (default ``<folder>/.lock``); another lock built on this one (the sweep's
+        :class:`~benchmarks.sweep.store.DriverLock`) names its own and overrides :meth:`busy`.
+
     Raises
     ------
     OutputInUseError
         Another process (or another open of the lock in this one) holds it.
     """
 
-    def __init__(self, folder: str | Path, flag: str = "--out") -> None:
-        self.folder = Path(folder)
+    def __init__(self, folder: str | Path, flag: str = "--out", path: str | Path | None = None) -> None:
+        self.folder, self.flag = Path(folder), flag
+        self.path = self.folder / LOCK_NAME if path is None else Path(path)
         self.folder.mkdir(parents=True, exist_ok=True)
-        fh = open(self.folder / LOCK_NAME, "a+")  # noqa: SIM115 (held open while the lock is held)
+        fh = open(self.path, "a+")  # noqa: SIM115 (held open while the lock is held)
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             fh.seek(0)
             holder = fh.read().strip() or "unknown"
             fh.close()
-            raise OutputInUseError(self.folder, holder, flag) from None
+            raise self.busy(holder) from None
         fh.seek(0)
         fh.truncate()
         fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
         fh.flush()
         self._fh: Any = fh
+
+    def busy(self, holder: str) -> Exception:
+        """The error raised when ``holder`` (``pid N on HOST``, or ``"unknown"``) holds the lock."""
+        return OutputInUseError(self.folder, holder, self.flag)
 
     def release(self) -> None:
         if self._fh is not None:

@@ -944,3 +944,21 @@ def test_sweep_on_a_full_disk_exits_1_and_points_at_the_database(
     assert f"could not write {out / 'report.md'}" in cap.err and "--report-only" in cap.err
     assert json.loads(cap.out)["status"] == "complete"
     assert (out / "sweep.db").is_file() and list(tmp_path.rglob("*.tmp")) == []
+
+
+def test_driver_lock_is_the_output_lock_with_the_sweeps_error(tmp_path: Path) -> None:
+    from benchmarks.output_lock import OutputInUseError, OutputLock
+    from benchmarks.sweep.store import DriverLock
+
+    db = tmp_path / "s" / "sweep.db"
+    lock = DriverLock(db)
+    try:
+        assert isinstance(lock, OutputLock) and lock.path == tmp_path / "s" / "sweep.db.lock"
+        assert f"pid {os.getpid()}" in lock.path.read_text()
+        with pytest.raises(SweepLockedError, match="another sweep driver") as info:
+            DriverLock(db)
+        assert not isinstance(info.value, OutputInUseError) and info.value.path == db
+        OutputLock(tmp_path / "s").release()  # the folder's own lock is another file
+    finally:
+        lock.release()
+    DriverLock(db).release()  # released: free again

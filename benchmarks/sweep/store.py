@@ -19,7 +19,6 @@ Tables::
 
 from __future__ import annotations
 
-import fcntl
 import json
 import math
 import os
@@ -31,6 +30,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from benchmarks.output_lock import OutputLock
 from benchmarks.sweep.grid import TaskSpec
 from mjs_env.jsonio import from_jsonable, to_jsonable
 
@@ -111,8 +111,9 @@ class SweepLockedError(RuntimeError):
         )
 
 
-class DriverLock:
-    """The exclusive driver lock of a sweep database: ``<db>.lock``, held with ``fcntl.flock``.
+class DriverLock(OutputLock):
+    """The exclusive driver lock of a sweep database: ``<db>.lock``, held with ``fcntl.flock``
+    (:class:`benchmarks.output_lock.OutputLock` on that file, with the sweep's own error).
 
     The kernel drops the lock when its holder dies, so a killed driver never leaves a stale lock.
     Taken before anything in the output folder is touched (``--force`` deletes only under it).
@@ -125,27 +126,10 @@ class DriverLock:
 
     def __init__(self, db: str | Path) -> None:
         self.db = Path(db)
-        self.db.parent.mkdir(parents=True, exist_ok=True)
-        self.path = self.db.with_name(self.db.name + ".lock")
-        fh = open(self.path, "a+")  # noqa: SIM115 (held open while the lock is held)
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            holder = fh.read().strip() or "unknown"
-            fh.close()
-            raise SweepLockedError(self.db, holder) from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
-        fh.flush()
-        self._fh: Any = fh
+        super().__init__(self.db.parent, "sweep database", path=self.db.with_name(self.db.name + ".lock"))
 
-    def release(self) -> None:
-        if self._fh is not None:
-            fcntl.flock(self._fh.fileno(), fcntl.LOCK_UN)
-            self._fh.close()
-            self._fh = None
+    def busy(self, holder: str) -> Exception:
+        return SweepLockedError(self.db, holder)
 
 
 def _real(value: Any) -> float | None:
