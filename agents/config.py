@@ -48,6 +48,8 @@ __all__ = [
 ]
 
 ALGOS = ("ppo", "sac", "td3")
+PRUNERS = ("median", "none")
+"""The pruners of ``mjs-ism tune`` (:mod:`agents.tune`); here so that its parser needs no Optuna."""
 DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 # Keys that rl-zoo3 consumes itself; every other key goes to the algorithm's constructor.

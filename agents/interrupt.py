@@ -13,13 +13,13 @@ from __future__ import annotations
 import signal
 from typing import Any
 
-from agents.callbacks import Terminated
-
 __all__ = ["exit_code", "save_warm_start_stop", "signal_of"]
 
 
 def signal_of(exc: BaseException) -> str:
     """``"SIGTERM"`` for :class:`agents.callbacks.Terminated`, else ``"SIGINT"`` (Ctrl-C)."""
+    from agents.callbacks import Terminated  # SB3: imported once training has run, not for --help
+
     return "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
 
 

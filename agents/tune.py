@@ -40,7 +40,7 @@ from optuna.trial import TrialState
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.callbacks import Terminated, sigterm_as_keyboard_interrupt
-from agents.config import ALGOS, load_hyperparams
+from agents.config import ALGOS, PRUNERS, load_hyperparams
 from agents.envs import check_env_kwargs
 from agents.interrupt import exit_code as train_exit_code
 from agents.interrupt import signal_of
@@ -54,7 +54,6 @@ from mjs_env.provenance import file_sha256
 __all__ = ["PRUNERS", "STUDY_FILE", "TuneConfig", "ValidationReporter", "check_storage", "check_study_config",
            "claim_runs_folder", "exit_code", "sample_params", "tune", "write_hyperparams"]
 
-PRUNERS = ("median", "none")
 # Spacing of the training seeds of successive trials (larger than any n_envs we use).
 _TRIAL_SEED_STRIDE = 1000
 

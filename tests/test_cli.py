@@ -196,3 +196,23 @@ def test_python_m_tools_call_their_command_module() -> None:
     assert len(found) >= 12, found
     for module in found.values():
         assert callable(importlib.import_module(module).main), module
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_a_subcommands_help_imports_no_rl_stack(command: str) -> None:
+    """``mjs-ism tune --help`` took 10 s importing Optuna, SB3 and torch at module level."""
+    code = ("import sys, contextlib, io\nfrom mjs_ism.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+            f"    try:\n        main([{command!r}, '--help'])\n    except SystemExit:\n        pass\n"
+            "heavy = sorted(m for m in ('optuna', 'torch', 'stable_baselines3') if m in sys.modules)\n"
+            "print(heavy, len(out.getvalue()))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    heavy, size = res.stdout.rsplit("]", 1)
+    assert heavy + "]" == "[]", res.stdout
+    assert int(size) > 500  # the help was printed
+
+
+def test_train_help_mentions_tensorboard(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert "TensorBoard" in capsys.readouterr().out

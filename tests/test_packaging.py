@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -71,3 +72,22 @@ def test_the_wheel_ships_the_configs(tmp_path):
                 assert posixpath.normpath(f"benchmarks/configs/{agent['hyperparams']}") in names
     # the repository's configs/ (README, docs) is the same folder
     assert (ROOT / "configs").resolve() == (ROOT / "benchmarks" / "configs").resolve()
+    # A non-editable install of that wheel, run from another folder: the quick sweep finds its config
+    # in the installed package, and the package is the installed one (not this checkout).
+    site, elsewhere = tmp_path / "site", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    res = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-cache-dir", "-q",
+                          "--target", str(site), str(wheel)], capture_output=True, text=True, timeout=300,
+                         check=False)
+    assert res.returncode == 0, res.stderr
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    run = subprocess.run([sys.executable, "-c", "import benchmarks.sweep.cli as c, mjs_ism; "
+                          "print(mjs_ism.__file__); print(c.QUICK_CONFIG)"], cwd=elsewhere, env=env,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert run.returncode == 0, run.stderr
+    module_file, quick = run.stdout.split()
+    assert Path(module_file).is_relative_to(site) and Path(quick).is_relative_to(site)
+    dry = subprocess.run([sys.executable, "-m", "mjs_ism", "sweep", "--quick", "--dry-run"], cwd=elsewhere,
+                         env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert dry.returncode == 0, dry.stderr
+    assert "tasks:" in dry.stdout and "training runs" in dry.stdout

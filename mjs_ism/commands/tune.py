@@ -7,8 +7,8 @@ import argparse
 import sys
 from typing import Any
 
-from agents.config import ALGOS, parse_env_kwargs
-from agents.tune import PRUNERS, TuneConfig, exit_code, tune
+# agents.tune (Optuna, SB3, torch) is imported when the study runs, not for the parser: --help stays fast
+from agents.config import ALGOS, PRUNERS, parse_env_kwargs
 from mjs_env.protocol import VALIDATION_SEED0
 from mjs_ism.commands._common import config_from
 
@@ -53,8 +53,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Entry point of ``mjs-ism tune``: the flags are named like the fields of :class:`TuneConfig`."""
+    """Entry point of ``mjs-ism tune``: the flags are named like the fields of
+    :class:`agents.tune.TuneConfig`."""
+    from agents.tune import TuneConfig, tune
+
     return tune(config_from(
         TuneConfig, args, env_kwargs=parse_env_kwargs(args.env_kwargs),
         command=" ".join(getattr(args, "argv", None) or ["mjs-ism", *sys.argv[1:]]),
     ))
+
+
+def exit_code(result: dict[str, Any]) -> int:
+    """:func:`agents.tune.exit_code` of the study's result."""
+    from agents.tune import exit_code as study_exit_code
+
+    return int(study_exit_code(result))
