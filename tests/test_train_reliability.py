@@ -74,7 +74,7 @@ def test_resume_refuses_a_setting_other_than_the_recorded_one(source, tmp_path, 
 
 
 # --------------------------------------------------- 2. off-policy models without VecNormalize load
-@pytest.mark.parametrize("algo", ["SAC", "TD3"])
+@pytest.mark.parametrize("algo", ["SAC", "TD3", "DDPG", "TQC"])
 def test_an_off_policy_model_without_normalization_is_not_refused(algo, tmp_path):
     import gymnasium as gym
     import stable_baselines3
@@ -82,7 +82,11 @@ def test_an_off_policy_model_without_normalization_is_not_refused(algo, tmp_path
     import mjs_env  # noqa: F401
     from agents.load import load_policy
 
-    model = getattr(stable_baselines3, algo)("MlpPolicy", gym.make("MJS-ISM-v0", max_episode_steps=20),
+    if algo == "TQC":
+        module = pytest.importorskip("sb3_contrib")
+    else:
+        module = stable_baselines3
+    model = getattr(module, algo)("MlpPolicy", gym.make("MJS-ISM-v0", max_episode_steps=20),
                                             learning_starts=10, buffer_size=100, batch_size=8,
                                             policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
     model.learn(30)
