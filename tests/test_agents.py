@@ -340,6 +340,9 @@ def test_rl_extra_installs_what_the_default_progress_bar_needs():
 def test_cli_train_with_its_default_progress_bar_and_a_crashed_run_can_be_rerun(tmp_path, monkeypatch, capsys):
     import stable_baselines3.common.callbacks as sb3_callbacks
 
+    import agents.train
+
+    monkeypatch.setattr(agents.train, "is_terminal", lambda *a: True)  # SB3's bar, as on a terminal
     out = tmp_path / "run"
     # The crash of a fresh install without rich: SB3's ProgressBarCallback raises ImportError.
     with monkeypatch.context() as m:
