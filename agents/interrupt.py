@@ -18,7 +18,7 @@ __all__ = ["exit_code", "save_warm_start_stop", "signal_of"]
 
 def signal_of(exc: BaseException) -> str:
     """``"SIGTERM"`` for :class:`agents.callbacks.Terminated`, else ``"SIGINT"`` (Ctrl-C)."""
-    from agents.callbacks import Terminated  # SB3 loads only once a run is interrupted
+    from agents.callbacks import Terminated  # SB3 loads only once a run is interrupted, not for --help
 
     return "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
 

@@ -52,10 +52,23 @@ import yaml
 from numpy.typing import NDArray
 
 __all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "frame_stack_of",
-           "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
+           "load_model", "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
            "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+
+# SB3 2.x, loading an off-policy model trained with n-step returns: the saved model's replay buffer
+# class is the NStepReplayBuffer SB3 chose itself (n_steps in its kwargs), yet _setup_model warns that
+# n_steps "is ignored because a custom replay_buffer_class was passed". It is not ignored.
+_NSTEP_ON_LOAD = r"`n_steps=\d+` is ignored because a custom `replay_buffer_class` \(`NStepReplayBuffer`\)"
+
+
+def load_model(cls: Any, path: str | Path, **kwargs: Any) -> Any:
+    """``cls.load(path, **kwargs)`` without SB3's misleading "n_steps is ignored" warning for a model
+    that was trained with n-step returns (every other warning passes)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_NSTEP_ON_LOAD, category=UserWarning)
+        return cls.load(str(path), **kwargs)
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
 
 
@@ -228,7 +241,8 @@ class MissingNormalizationError(FileNotFoundError):
         where = ", ".join(str(p) for p in looked_for)
         super().__init__(f"load_policy: {model_path}: it was trained with VecNormalize (per {record}) but "
                          f"its statistics are missing (looked for {where}); on raw observations its scores "
-                         "would be wrong. Pass stats=PATH (or stats=None to override)")
+                         "would be wrong. Pass stats=PATH (or stats=None to override; on the command line "
+                         "--no-normalization-check)")
 
 
 # sb3-contrib policy modules -> (class name, memoryless?). Discrete-action algorithms are refused.
@@ -388,7 +402,8 @@ def _with_frame_stack(policy: SB3Policy, model_path: Path, frame_stack: int | st
 
 
 def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu",
-                stats: str | Path | None = "auto", frame_stack: int | str = "auto") -> Any:
+                stats: str | Path | None = "auto", frame_stack: int | str = "auto",
+                check_normalization: bool = True) -> Any:
     """Load a saved agent as a policy with the SB3 predict interface, normalization applied.
 
     Parameters
@@ -405,6 +420,10 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
         ``"auto"``: the saved ``VecNormalize`` statistics found next to the model (see the module
         notes; a model trained with normalization, or of unknown training, without them raises
         :class:`MissingNormalizationError`). A path: those statistics. None: raw observations.
+    check_normalization : bool
+        False: with ``stats="auto"``, a model said to be trained with normalization whose statistics
+        are missing is loaded on raw observations with a ``UserWarning`` instead of refused (the
+        override for a record that is wrong; ``mjs-ism compare --no-normalization-check``).
 
     Returns
     -------
@@ -425,16 +444,19 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
             raise FileNotFoundError(f"stats: no file {stats_path}")
     elif stats_path is None:
         normalized, record = trained_with_normalization(model_path)
-        if normalized:
+        if normalized and check_normalization:
             looked = [*_stats_candidates(model_path), model_path.parent / "*" / "vecnormalize.pkl"]
             raise MissingNormalizationError(model_path, looked, record)
+        if normalized:
+            warnings.warn(f"load_policy: {model_path}: trained with VecNormalize per {record}, but its "
+                          "statistics are missing; scored on raw observations as asked "
+                          "(check_normalization=False, --no-normalization-check)", UserWarning, stacklevel=2)
         if normalized is None:
             warnings.warn(f"load_policy: {model_path} has no VecNormalize statistics and nothing says how it "
                           "was trained (no run.json or rl-zoo3 config.yml; its learn() never ran, e.g. a "
                           "behaviour-cloned model, which needs its statistics): using raw observations. "
                           "Pass stats=PATH or stats=None to choose", UserWarning, stacklevel=2)
-    cls = _algo_of(model_path)
-    model = cls.load(model_path, device=device)
+    model = load_model(_algo_of(model_path), model_path, device=device)
     obs_stats = load_obs_stats(stats_path) if stats_path is not None else None
     mean, var, clip_obs, eps = obs_stats if obs_stats is not None else (None, None, 10.0, 1e-8)
     policy = _with_frame_stack(SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path)),

@@ -31,6 +31,7 @@ is refused (:mod:`agents.resume`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -57,6 +58,7 @@ from agents.runs import (
     write_run,
 )
 from mjs_env._checks import as_bool, as_float, as_int, one_of
+from mjs_env.progress import is_terminal
 from mjs_env.protocol import (
     ENV_ID,
     TEST_SEED0,
@@ -127,7 +129,8 @@ class TrainConfig:
     frame_stack: int = 1
     """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
     progress_bar: bool = True
-    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra)"""
+    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra) when standard error is a
+    terminal; into a file or a pipe, a plain line every 5 % or 30 s instead (steps, elapsed, rate)"""
     verbose: int = 0
     """SB3 verbosity"""
     command: str | None = None
@@ -360,7 +363,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     """``(model, training env, checkpoint resumed from or None, run record)``."""
     from stable_baselines3 import PPO, SAC, TD3
 
-    from agents.load import stats_path_for
+    from agents.load import load_model, stats_path_for
 
     c, out = plan.config, plan.out
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
@@ -394,7 +397,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     if checkpoint is None:
         raise FileNotFoundError(f"resume: no readable checkpoint in {out / 'checkpoints'}")
     stats = stats_path_for(checkpoint)
-    done = int(cls.load(str(checkpoint), device="cpu").num_timesteps)
+    done = int(load_model(cls, checkpoint, device="cpu").num_timesteps)
     # Fresh episodes after a resume: offset the seeds by the steps already taken, inside the
     # training range (a block of n_envs seeds that cannot reach the test seeds).
     first = training_seed((plan.seed + done) % (len(TRAIN_SEEDS) - plan.n_envs + 1))
@@ -402,7 +405,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
                           stats if stats.is_file() else None, frame_stack=plan.frame_stack,
                           residual=plan.residual, reward_transform=plan.reward_transform,
                           residual_plant=c.residual_plant)
-    model = cls.load(str(checkpoint), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+    model = load_model(cls, checkpoint, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     if c.freeze_obs_stats and model.get_vec_normalize_env() is not None:  # fixed as the run started
         model.get_vec_normalize_env().obs_rms = _frozen(model.get_vec_normalize_env().obs_rms)
     record = dict(plan.record)
@@ -489,11 +492,16 @@ def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[
     c = plan.config
     remaining = plan.total - int(model.num_timesteps)
     interrupted = False
+    bar = c.progress_bar
+    if bar and not is_terminal():  # a log file or a pipe: plain lines instead of a bar
+        from agents.callbacks import ProgressLinesCallback
+
+        callbacks, bar = [*callbacks, ProgressLinesCallback(plan.total)], False
     t0, steps0 = time.perf_counter(), int(model.num_timesteps)
     try:
         with sigterm_as_keyboard_interrupt():
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=reset,
-                        progress_bar=c.progress_bar, tb_log_name=c.algo)
+                        progress_bar=bar, tb_log_name=c.algo)
     except KeyboardInterrupt as exc:
         interrupted, plan.stopped_by = True, signal_of(exc)
     wall = time.perf_counter() - t0
@@ -608,7 +616,8 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
             # (agents.runs.prepare_out). A resume refused before it started leaves its record alone.
             record.setdefault("algo", config.algo)
             record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")
-            write_run(plan.out, record)
+            with contextlib.suppress(OSError):  # a full disk: the first error is the one to report
+                write_run(plan.out, record)
         raise
     record["result"] = result
     record["status"] = "interrupted" if interrupted else "done"

@@ -583,7 +583,7 @@ def test_force_deletes_only_what_the_sweep_created(
     (runs / "ppo-seed0" / "stale.txt").write_text("left by the earlier sweep")
     capsys.readouterr()
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--force"]) == 0
-    printed = capsys.readouterr().out
+    printed = capsys.readouterr().err  # a warning: on stderr, said even with --quiet
     assert (runs / "my-run" / "model.zip").read_bytes() == b"precious"
     assert (runs / "notes.txt").read_text() == "precious" and (out / "notes.md").read_text() == "precious"
     assert not (runs / "ppo-seed0" / "stale.txt").exists()  # the sweep's folder was deleted, then remade
@@ -987,3 +987,38 @@ def test_failed_sweep_writes_its_result_to_json_stdout(
     captured = capsys.readouterr()
     assert "train/bc/seed1000" in json.loads(captured.out)["failed"]  # stdout: the JSON alone
     assert "tasks failed" in captured.err
+
+
+def test_sweep_on_a_full_disk_exits_1_and_points_at_the_database(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, full_disk: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Writing the report fails (a full disk): exit 1 naming the file, the database kept, no .tmp."""
+    from mjs_ism.cli import main
+
+    out = tmp_path / "s"
+    path = _cli_config(tmp_path, _fake_raw(out))
+    _cli_runner(monkeypatch, fake_runner)
+    full_disk("report.md")
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"]) == 1
+    cap = capsys.readouterr()
+    assert f"could not write {out / 'report.md'}" in cap.err and "--report-only" in cap.err
+    assert json.loads(cap.out)["status"] == "complete"
+    assert (out / "sweep.db").is_file() and list(tmp_path.rglob("*.tmp")) == []
+
+
+def test_driver_lock_is_the_output_lock_with_the_sweeps_error(tmp_path: Path) -> None:
+    from benchmarks.output_lock import OutputInUseError, OutputLock
+    from benchmarks.sweep.store import DriverLock
+
+    db = tmp_path / "s" / "sweep.db"
+    lock = DriverLock(db)
+    try:
+        assert isinstance(lock, OutputLock) and lock.path == tmp_path / "s" / "sweep.db.lock"
+        assert f"pid {os.getpid()}" in lock.path.read_text()
+        with pytest.raises(SweepLockedError, match="another sweep driver") as info:
+            DriverLock(db)
+        assert not isinstance(info.value, OutputInUseError) and info.value.path == db
+        OutputLock(tmp_path / "s").release()  # the folder's own lock is another file
+    finally:
+        lock.release()
+    DriverLock(db).release()  # released: free again
