@@ -36,7 +36,7 @@ import numpy as np
 from mjs_env._checks import as_int
 
 __all__ = ["DEFAULT_LEVELS", "EXPERTS", "TRUE_DESIGNS", "ResidualRecipe", "format_table", "level_scenario",
-           "plot_crossover", "run_crossover", "train_residual"]
+           "plot_crossover", "run_crossover", "seed_costs", "train_residual"]
 
 DEFAULT_LEVELS = (0.05, 0.1, 0.2, 0.3)
 """perturbation levels of the study (the suite's 0.1 and 0.2 among them)"""
@@ -142,7 +142,7 @@ def _candidates(run: Path) -> list[Path]:
     return [*ckpts, run / "model.zip"]
 
 
-def _costs(policy: Any, sc: Any, seeds: list[int]) -> dict[int, float]:
+def seed_costs(policy: Any, sc: Any, seeds: list[int]) -> dict[int, float]:
     from agents.rollout import evaluate_cost
 
     costs = evaluate_cost(policy, len(seeds), seeds[0], sc.env_keywords())
@@ -204,28 +204,28 @@ def run_crossover(levels: tuple[float, ...] = DEFAULT_LEVELS, recipe: ResidualRe
         rows: list[dict[str, Any]] = []
         for name in EXPERTS:
             rows.append({"policy": name, "kind": "expert (nominal model)",
-                         "costs": _costs(make_baseline(name, nominal), sc, test)})
+                         "costs": seed_costs(make_baseline(name, nominal), sc, test)})
         for name in TRUE_DESIGNS:
             rows.append({"policy": f"{name}-true", "kind": "expert (true plant, for information)",
-                         "costs": _costs(make_baseline(name, true), sc, test)})
+                         "costs": seed_costs(make_baseline(name, true), sc, test)})
         agent: dict[str, Any] | None = None
         if train_agents:
             run, info = train_residual(level, r, runs, force)
             cands = _candidates(run)
-            validation = {str(p.relative_to(run)): float(np.mean(list(_costs(load_policy(p, nominal), sc,
+            validation = {str(p.relative_to(run)): float(np.mean(list(seed_costs(load_policy(p, nominal), sc,
                                                                                val).values())))
                           for p in cands}
             chosen = min(cands, key=lambda p: validation[str(p.relative_to(run))])
             agent = {"run": str(run), **info, "validation_cost": validation,
                      "chosen": str(chosen.relative_to(run)),
-                     "validation_yardstick_cost": float(np.mean(list(_costs(
+                     "validation_yardstick_cost": float(np.mean(list(seed_costs(
                          make_baseline(YARDSTICK, nominal), sc, val).values())))}
             label = f"residual-{r.expert}"
             rows.append({"policy": f"{label} (final)", "kind": "agent (trained on the perturbed plant)",
                          "model": str(run / "model.zip"),
-                         "costs": _costs(load_policy(run / "model.zip", nominal), sc, test)})
+                         "costs": seed_costs(load_policy(run / "model.zip", nominal), sc, test)})
             rows.append({"policy": f"{label} (val-chosen)", "kind": "agent (trained on the perturbed plant)",
-                         "model": str(chosen), "costs": _costs(load_policy(chosen, nominal), sc, test)})
+                         "model": str(chosen), "costs": seed_costs(load_policy(chosen, nominal), sc, test)})
         ref = rows[0]["costs"]
         expert = next(row["costs"] for row in rows if row["policy"] == r.expert)
         for row in rows:

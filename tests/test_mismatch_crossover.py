@@ -71,7 +71,7 @@ def test_tiny_crossover_trains_reuses_and_reports(tmp_path: Path) -> None:
         assert row["ratio"] == pytest.approx(row["cost_mean"] / level["yardstick_cost"])
         assert row["ratio_ci"][0] <= row["ratio"] <= row["ratio_ci"][1]
     sc = study.level_scenario(0.2)
-    yard = np.mean(list(study._costs(make_baseline("jump-lqg", sc.policy_config()), sc,
+    yard = np.mean(list(study.seed_costs(make_baseline("jump-lqg", sc.policy_config()), sc,
                                      [1_000_000, 1_000_001]).values()))
     assert level["yardstick_cost"] == pytest.approx(yard, rel=1e-12)
     agent = level["agent"]

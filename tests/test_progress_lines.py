@@ -61,9 +61,9 @@ def test_is_terminal_of_a_file_is_false(tmp_path: Path) -> None:
 
 
 def test_compare_into_a_log_prints_progress_lines(capsys: pytest.CaptureFixture[str]) -> None:
-    from benchmarks.compare.runner import _progress
+    from benchmarks.compare.runner import progress_bar
 
-    bar = _progress(4, True, "episode batches")  # pytest's stderr is no terminal
+    bar = progress_bar(4, True, "episode batches")  # pytest's stderr is no terminal
     for _ in range(4):
         bar.update(1)
     bar.close()

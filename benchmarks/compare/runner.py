@@ -38,7 +38,7 @@ from benchmarks.policies import PolicySpec
 from benchmarks.scenarios import Scenario
 from mjs_env.progress import ProgressLines, is_terminal
 
-__all__ = ["Terminated", "compare", "run_tasks"]
+__all__ = ["Terminated", "compare", "progress_bar", "run_tasks"]
 
 
 class Terminated(SystemExit):
@@ -214,7 +214,7 @@ def run_tasks(tasks: Sequence[Task], workers: int = 2, progress: bool = True,
         raise ValueError(f"workers: expected an int >= 1, got {workers}")
     tasks = list(tasks)
     done: list[TaskResult] = []
-    bar = _progress(len(tasks), progress, desc)
+    bar = progress_bar(len(tasks), progress, desc)
     try:
         if workers == 1 or len(tasks) <= 1:
             for task in tasks:
@@ -235,7 +235,7 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool, desc: str = "episode batches") -> Any:
+def progress_bar(total: int, enabled: bool, desc: str = "episode batches") -> Any:
     """A tqdm bar on a terminal; plain lines (every 10 % or 30 s) into a file or a pipe."""
     if not enabled or total < 1:
         return _NoBar()
