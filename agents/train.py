@@ -153,7 +153,8 @@ class TrainConfig:
     ``-log(1 + K step_cost)``; validation, test scores and episode returns stay the env's own cost"""
     scenario: dict[str, Any] | None = None
     """the scenario ``env_kwargs`` come from, for the run record (``name``, ``file``, ``plant_key``,
-    ``dynamics_key`` of its nominal plant: ``benchmarks.policies``); set by ``mjs-ism train --scenario``
+    ``dynamics_key`` of its nominal plant: ``benchmarks.policies``, ``content_key`` and ``value``, the
+    scenario itself: :meth:`mjs_env.scenario.Scenario.to_dict`); set by ``mjs-ism train --scenario``
     or ``--scenario-file``"""
 
     def __post_init__(self) -> None:

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policy import ModelPolicy, check_config
+from mjs_env.plant import plant_key
 from mjs_env.settings import EnvConfig
 
 __all__ = ["BASELINES", "design_cache_clear", "ism_design", "lqg_design", "make_baseline"]
@@ -69,7 +70,8 @@ BASELINES: dict[str, str] = {
     "zero": "u = 0",
 }
 
-_CACHE: dict[tuple[int, float, str, str], tuple[Any, Any]] = {}
+# Designs per (plant content, dt, kind, keywords): equal plants share one design, whatever their identity.
+_CACHE: dict[tuple[str, float, str, str], Any] = {}
 
 
 def design_cache_clear() -> None:
@@ -78,13 +80,10 @@ def design_cache_clear() -> None:
 
 
 def _cached(kind: str, config: EnvConfig, kwargs: dict[str, Any], make: Callable[[], Any]) -> Any:
-    key = (id(config.plant), float(config.dt), kind, repr(sorted(kwargs.items())))
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0] is config.plant:  # the plant object itself: ids can be reused
-        return hit[1]
-    design = make()
-    _CACHE[key] = (config.plant, design)
-    return design
+    key = (plant_key(config.plant), float(config.dt), kind, repr(sorted(kwargs.items())))
+    if key not in _CACHE:
+        _CACHE[key] = make()
+    return _CACHE[key]
 
 
 def ism_design(config: EnvConfig, **synthesis: Any) -> Any:

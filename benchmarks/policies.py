@@ -22,7 +22,6 @@ part only affects the specs that use it.
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import importlib.util
 import json
@@ -36,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from mjs_env import EnvConfig
-from mjs_env.plant import MJSPlant, paper_plant
+from mjs_env.plant import MJSPlant, paper_plant, plant_key
 
 __all__ = [
     "HINDSIGHT",
@@ -334,14 +333,9 @@ DYNAMICS_FIELDS = ("A", "B", "C", "C_d", "D", "D_d", "E_d", "W", "V", "Pi")
 
 
 def dynamics_key(plant: MJSPlant) -> str:
-    """sha256 (hex) of the :data:`DYNAMICS_FIELDS` of ``plant``: equal for plants that are the same
-    system, whatever their initial conditions and reference."""
-    digest = hashlib.sha256()
-    for name in DYNAMICS_FIELDS:
-        value = np.ascontiguousarray(np.asarray(getattr(plant, name), dtype=np.float64))
-        digest.update(f"{name}{value.shape}".encode())
-        digest.update(value.tobytes())
-    return digest.hexdigest()
+    """:func:`mjs_env.plant.plant_key` of the :data:`DYNAMICS_FIELDS` of ``plant``: equal for plants
+    that are the same system, whatever their initial conditions and reference."""
+    return plant_key(plant, DYNAMICS_FIELDS)
 
 
 def _differing(a: MJSPlant, b: MJSPlant) -> list[str]:

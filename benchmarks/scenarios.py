@@ -1,15 +1,12 @@
-"""Named evaluation scenarios: the paper's task and stress tests.
+"""Named evaluation scenarios: the paper's task and stress tests, and measurements on scenarios.
 
-A scenario is a set of ``gym.make("MJS-ISM-v0", ...)`` keywords plus, for the robustness test, a
-perturbed plant. The policies are always built from the *nominal* :class:`~mjs_env.EnvConfig` of the
-scenario (the env made without the plant perturbation), so a model-based policy keeps the model it
-was designed for while the env runs the true, perturbed plant: that is what makes it a robustness test.
-The same holds for the switching rates: ``fast-switching`` multiplies the env's generator by 5 through
-``rate_scale_range``, and the policies' config still carries the nominal ``Pi``.
-
-A scenario may carry its own plant (:attr:`Scenario.plant`, e.g. from a scenario file, see
-:func:`load_scenario_file` and ``docs/scenarios.md``): the env runs it and the policies are designed for
-it. :meth:`Scenario.plant_key` is a content key of that plant, for caching designs per plant.
+The value type is :class:`mjs_env.scenario.Scenario` (env keywords, own plant, perturbation; its
+scenario files are read by :func:`mjs_env.scenario.load_scenario_file`). This module names the
+built-in ones (:data:`SCENARIOS`). The policies are always built from the *nominal* config of a
+scenario (the env made without the plant perturbation), so a model-based policy keeps the model it was
+designed for while the env runs the true, perturbed plant: that is what makes ``perturbed-plant`` a
+robustness test. The same holds for the switching rates: ``fast-switching`` multiplies the env's
+generator by 5 through ``rate_scale_range``, and the policies' config still carries the nominal ``Pi``.
 
 The disturbance-dominant scenarios make the disturbances, not the mode switches, decide the cost
 (DESIGN-NOTES 7): :func:`disturbance_share` measures that, paired, against the same scenario with the
@@ -20,22 +17,25 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
-import inspect
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-import yaml
 
-import mjs_env
-from mjs_env import ENV_ID, EnvConfig, MJSPlant, paper_plant
-from mjs_env._checks import as_float, as_int
-from mjs_env.env import MJSISMEnv
+from mjs_env.plant import MJSPlant, plant_key
+from mjs_env.scenario import (
+    ENV_FILE_KEYS,
+    FILE_KEYS,
+    PLANT_FILE_KEYS,
+    Scenario,
+    ScenarioFileError,
+    ScenarioFileTypeError,
+    nominal_plant,
+    perturbed_plant,
+)
+from mjs_env.scenario import load_scenario_file as _load_file
 
 __all__ = [
     "ENV_FILE_KEYS",
@@ -56,129 +56,6 @@ __all__ = [
     "resolve_scenarios",
     "without_disturbances",
 ]
-
-
-@functools.lru_cache(maxsize=1)
-def nominal_plant() -> MJSPlant:
-    """The paper plant, one object per process: designs cached per plant object are then shared by
-    every scenario that keeps the nominal model."""
-    return paper_plant()
-
-
-def perturbed_plant(plant: MJSPlant, fraction: float, seed: int) -> MJSPlant:
-    """``A_i`` and ``B_i`` with every entry scaled by ``1 + fraction * U(-1, 1)``, drawn from ``seed``.
-
-    Multiplicative, so the structural zeros of the model stay zero. Deterministic per ``seed``.
-    """
-    if not (np.isfinite(fraction) and 0 <= fraction < 1):
-        raise ValueError(f"fraction: expected a float in [0, 1), got {fraction!r}")
-    rng = np.random.default_rng(seed)
-    A = plant.A * (1.0 + fraction * rng.uniform(-1.0, 1.0, plant.A.shape))
-    B = plant.B * (1.0 + fraction * rng.uniform(-1.0, 1.0, plant.B.shape))
-    return plant.replace(A=A, B=B)
-
-
-def plant_key(plant: MJSPlant) -> str:
-    """Content key of ``plant``: the sha256 (hex) of every field's name, shape and float64 bytes.
-
-    Two plants with equal matrices, initial conditions, reference and ``mode0`` get the same key, in
-    any process: a design cache keyed on it is shared by every scenario with that plant.
-    """
-    if not isinstance(plant, MJSPlant):
-        raise TypeError(f"plant: expected an MJSPlant, got {type(plant).__name__}")
-    digest = hashlib.sha256()
-    for f in dataclasses.fields(MJSPlant):
-        value = np.ascontiguousarray(np.asarray(getattr(plant, f.name), dtype=np.float64))
-        digest.update(f"{f.name}{value.shape}".encode())
-        digest.update(value.tobytes())
-    return digest.hexdigest()
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One evaluation setting.
-
-    Attributes
-    ----------
-    name : str
-        Identifier used by ``--scenario``.
-    description : str
-        One line for tables and docs.
-    env_kwargs : dict
-        Keywords for ``gym.make("MJS-ISM-v0", ...)``.
-    perturbation : float
-        Relative size of the seeded perturbation of ``A``, ``B`` in the env's plant (0: none).
-    perturbation_seed : int
-        Seed of that perturbation (fixed per scenario, so every run perturbs the same way).
-    plant : MJSPlant or None
-        The scenario's own (nominal) plant: the env runs it (perturbed by ``perturbation``) and the
-        policies are built for it. None: the paper plant (:func:`nominal_plant`).
-    """
-
-    name: str
-    description: str
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    perturbation: float = 0.0
-    perturbation_seed: int = 0
-    plant: MJSPlant | None = None
-
-    def __post_init__(self) -> None:
-        if "plant" in self.env_kwargs:
-            raise ValueError(f"scenario {self.name!r}: env_kwargs: 'plant' is not an env keyword here; "
-                             "pass the plant as Scenario(plant=...)")
-        if self.plant is not None and not isinstance(self.plant, MJSPlant):
-            raise TypeError(f"scenario {self.name!r}: plant: expected an MJSPlant or None, "
-                            f"got {type(self.plant).__name__}")
-
-    def nominal(self) -> MJSPlant:
-        """The plant the policies are designed for: :attr:`plant`, or the paper plant."""
-        return self.plant if self.plant is not None else nominal_plant()
-
-    def env_plant(self) -> MJSPlant | None:
-        """The plant the env runs (None: the env's default, the paper plant)."""
-        if self.perturbation == 0.0:
-            return self.plant
-        return perturbed_plant(self.nominal(), self.perturbation, self.perturbation_seed)
-
-    def env_keywords(self) -> dict[str, Any]:
-        """The ``gym.make`` keywords of this scenario's env: its env keywords and, where it has one,
-        the plant the env runs (its own or the perturbed one), e.g. to train an agent on it."""
-        kwargs = dict(self.env_kwargs)
-        plant = self.env_plant()
-        if plant is not None:
-            kwargs["plant"] = plant
-        return kwargs
-
-    def make_env(self, max_steps: int | None = None) -> gym.Env[Any, Any]:
-        """The env of this scenario (perturbed plant included), with ``max_steps`` as time limit."""
-        kwargs = self.env_keywords()
-        if max_steps is not None:
-            kwargs["max_episode_steps"] = int(max_steps)
-        mjs_env.register_envs()
-        return gym.make(ENV_ID, disable_env_checker=True, **kwargs)
-
-    def policy_config(self) -> EnvConfig:
-        """The nominal config a policy is built from: the scenario's env without the perturbation."""
-        mjs_env.register_envs()
-        env = gym.make(ENV_ID, disable_env_checker=True, plant=self.nominal(), **self.env_kwargs)
-        config: EnvConfig = env.unwrapped.config  # type: ignore[attr-defined]
-        env.close()
-        return dataclasses.replace(config)
-
-    def plant_key(self) -> str:
-        """:func:`plant_key` of the plant in :meth:`policy_config` (the nominal plant with the env
-        keywords that change it, such as ``y_h``, applied): the plant the designs are made for."""
-        return plant_key(self.policy_config().plant)
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready description; ``plant`` is None for the paper plant, else its fields as lists."""
-        plant = None
-        if self.plant is not None:
-            plant = {f.name: np.asarray(getattr(self.plant, f.name)).tolist()
-                     for f in dataclasses.fields(MJSPlant)}
-        return {"name": self.name, "description": self.description, "env_kwargs": dict(self.env_kwargs),
-                "perturbation": self.perturbation, "perturbation_seed": self.perturbation_seed,
-                "plant": plant, "plant_key": self.plant_key()}
 
 
 # Disturbance-dominant settings (DESIGN-NOTES 7): the exosystem starts 10x farther out (h = V_i sigma
@@ -247,206 +124,10 @@ def resolve_scenarios(names: list[str] | None) -> list[Scenario]:
 
 
 # ------------------------------------------------------------------------------ scenario files
-FILE_KEYS = ("name", "description", "env", "plant", "perturbation", "perturbation_seed")
-PLANT_FILE_KEYS = ("A", "B", "C", "C_d", "D", "D_d", "E_d", "W", "V", "Pi", "x0", "sigma0", "y_h")
-# gym.make keywords of MJS-ISM-v0 a file may set: the env's own parameters, except the plant (the file's
-# ``plant`` key) and rendering. The episode length is the caller's (compare's ``max_steps``).
-ENV_FILE_KEYS = tuple(k for k in inspect.signature(MJSISMEnv.__init__).parameters
-                      if k not in ("self", "plant", "render_mode"))
-_PER_MODE = ("A", "B", "C", "C_d", "D", "D_d", "E_d", "W", "V")
-_VECTORS = ("x0", "sigma0", "y_h")
-
-
-class ScenarioFileError(ValueError):
-    """A scenario file that cannot be used.
-
-    Attributes
-    ----------
-    path : str
-        The file.
-    key : str
-        The offending key (dotted: ``"plant.A"``, ``"env.dt"``), or ``""`` for the file as a whole.
-    """
-
-    def __init__(self, path: str | Path, key: str, message: str) -> None:
-        super().__init__(f"scenario file {str(path)!r}: {message}")
-        self.path = str(path)
-        self.key = key
-
-
-class ScenarioFileTypeError(ScenarioFileError, TypeError):
-    """A :class:`ScenarioFileError` for a value of the wrong type (also a ``TypeError``)."""
-
-
-def _numbers(path: Path, key: str, value: Any) -> np.ndarray:
-    """A nested list of numbers (no bools, no strings) as a rectangular float64 array."""
-    def walk(v: Any) -> None:
-        if isinstance(v, (list, tuple)):
-            for item in v:
-                walk(item)
-        elif isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ScenarioFileTypeError(path, key, f"{key}: expected numbers in nested lists, found "
-                                                   f"{v!r} ({type(v).__name__})")
-    walk(value)
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except ValueError:
-        raise ScenarioFileError(path, key, f"{key}: expected a rectangular nested list (equal lengths "
-                                           f"at every level), got {value!r}") from None
-    if not np.all(np.isfinite(arr)):
-        raise ScenarioFileError(path, key, f"{key}: every entry must be finite, got {value!r}")
-    return arr
-
-
-def _plant_from_file(path: Path, spec: Any) -> MJSPlant:
-    """The file's ``plant`` mapping over the paper plant (see docs/scenarios.md for the rules)."""
-    if not isinstance(spec, Mapping):
-        raise ScenarioFileTypeError(path, "plant", f"plant: expected a mapping of matrix names to nested "
-                                                   f"lists, got {type(spec).__name__}")
-    unknown = sorted(str(k) for k in set(spec) - set(PLANT_FILE_KEYS))
-    if unknown:
-        raise ScenarioFileError(path, f"plant.{unknown[0]}", f"plant: unknown key(s) {unknown}; expected "
-                                                             f"some of {list(PLANT_FILE_KEYS)}")
-    given = {k: _numbers(path, f"plant.{k}", v) for k, v in spec.items()}
-    for k, arr in given.items():
-        want = (2, 3) if k in _PER_MODE else (2,) if k == "Pi" else (0, 1)
-        if arr.ndim not in want:
-            what = {(2, 3): "a matrix (the same in every mode) or a list of per-mode matrices",
-                    (2,): "an (N, N) generator", (0, 1): "a vector"}[want]
-            raise ScenarioFileError(path, f"plant.{k}", f"plant.{k}: expected {what}, got an array of "
-                                                        f"shape {arr.shape}")
-    paper = nominal_plant()
-    # The number of modes: from the file (A, then Pi, then any per-mode stack), else the paper's.
-    stacks = [given[k].shape[0] for k in _PER_MODE if k in given and given[k].ndim == 3]
-    if "A" in given and given["A"].ndim == 3:
-        N = given["A"].shape[0]
-    elif "Pi" in given:
-        N = given["Pi"].shape[0]
-    elif stacks:
-        N = stacks[0]
-    else:
-        N = paper.n_modes
-    fields: dict[str, Any] = {}
-    for k in _PER_MODE:
-        if k in given:
-            arr = given[k]
-            fields[k] = np.broadcast_to(arr, (N, *arr.shape)).copy() if arr.ndim == 2 else arr
-        elif N == paper.n_modes:
-            fields[k] = getattr(paper, k)
-        else:
-            ref = getattr(paper, k)
-            if not np.all(ref == ref[0]):
-                raise ScenarioFileError(path, f"plant.{k}", f"plant.{k}: missing, and the paper plant's {k} "
-                                                            f"differs between its {paper.n_modes} modes, so "
-                                                            f"it does not extend to the file's {N} modes: "
-                                                            f"give plant.{k}")
-            fields[k] = np.broadcast_to(ref[0], (N, *ref[0].shape)).copy()
-    if "Pi" in given:
-        fields["Pi"] = given["Pi"]
-    elif N == paper.n_modes:
-        fields["Pi"] = paper.Pi
-    else:
-        raise ScenarioFileError(path, "plant.Pi", f"plant.Pi: missing; the file's plant has {N} modes, "
-                                                  f"so it needs its own ({N}, {N}) generator")
-    for k in _VECTORS:
-        fields[k] = given[k].reshape(-1) if k in given else getattr(paper, k)
-    try:
-        return MJSPlant(**fields, mode0=0)
-    except (ValueError, TypeError) as exc:
-        # MJSPlant names the field first ("C: expected shape ..."); the message says which came from
-        # the paper plant, since a mismatch is often an omitted key.
-        missing = [k for k in PLANT_FILE_KEYS if k not in given]
-        cls = ScenarioFileTypeError if isinstance(exc, TypeError) else ScenarioFileError
-        raise cls(path, "plant", f"plant: {exc} (keys not in the file come from the paper plant: "
-                                 f"{missing})") from exc
-
-
-def _env_from_file(path: Path, spec: Any, plant: MJSPlant) -> dict[str, Any]:
-    if not isinstance(spec, Mapping):
-        raise ScenarioFileTypeError(path, "env", f"env: expected a mapping of gym.make keywords, "
-                                                 f"got {type(spec).__name__}")
-    unknown = sorted(str(k) for k in set(spec) - set(ENV_FILE_KEYS))
-    if unknown:
-        hint = ""
-        if "plant" in unknown:
-            hint = " (the plant goes under the top-level key 'plant')"
-        elif "max_episode_steps" in unknown:
-            hint = " (the episode length is set by the caller, e.g. compare's max_steps)"
-        raise ScenarioFileError(path, f"env.{unknown[0]}", f"env: unknown key(s) {unknown}{hint}; "
-                                                           f"expected some of {list(ENV_FILE_KEYS)}")
-    kwargs: dict[str, Any] = {str(k): tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
-    mjs_env.register_envs()
-    # One keyword at a time first, so the error names the key; then all together.
-    for k, v in kwargs.items():
-        try:
-            gym.make(ENV_ID, disable_env_checker=True, plant=plant, **{k: v}).close()
-        except (ValueError, TypeError) as exc:
-            cls = ScenarioFileTypeError if isinstance(exc, TypeError) else ScenarioFileError
-            raise cls(path, f"env.{k}", f"env.{k}: {exc}") from exc
-    try:
-        gym.make(ENV_ID, disable_env_checker=True, plant=plant, **kwargs).close()
-    except (ValueError, TypeError) as exc:
-        cls = ScenarioFileTypeError if isinstance(exc, TypeError) else ScenarioFileError
-        raise cls(path, "env", f"env: {exc}") from exc
-    return kwargs
-
-
 def load_scenario_file(path: str | Path) -> Scenario:
-    """A :class:`Scenario` from a YAML file (format: ``docs/scenarios.md``).
-
-    Keys: ``name`` (required, not a built-in scenario's name), ``description``, ``env`` (keywords of
-    ``gym.make("MJS-ISM-v0")``, see :data:`ENV_FILE_KEYS`), ``plant`` (any of :data:`PLANT_FILE_KEYS`
-    as nested lists; the rest from the paper plant), ``perturbation`` (in [0, 1)) and
-    ``perturbation_seed`` (int >= 0).
-
-    Raises
-    ------
-    FileNotFoundError
-        No such file.
-    ScenarioFileError
-        (a ValueError) a bad value, an unknown or missing key, a wrong shape; its ``key`` attribute
-        names the key. :class:`ScenarioFileTypeError` (also a TypeError) for a value of the wrong type.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"scenario file {str(p)!r}: no such file")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioFileError(p, "", f"not valid YAML: {exc}") from exc
-    if not isinstance(data, Mapping):
-        raise ScenarioFileTypeError(p, "", f"expected a mapping with keys {list(FILE_KEYS)}, "
-                                           f"got {type(data).__name__}")
-    unknown = sorted(str(k) for k in set(data) - set(FILE_KEYS))
-    if unknown:
-        raise ScenarioFileError(p, unknown[0],
-                                f"unknown key(s) {unknown}; expected some of {list(FILE_KEYS)}")
-    if "name" not in data:
-        raise ScenarioFileError(p, "name", "name: missing; expected a scenario name (a string)")
-    name = data["name"]
-    if not isinstance(name, str) or not name.strip():
-        raise ScenarioFileTypeError(p, "name", f"name: expected a non-empty string, got {name!r}")
-    if name in SCENARIOS or name == "all":
-        raise ScenarioFileError(p, "name", f"name: {name!r} is a built-in scenario's name; expected "
-                                           f"another (built-in: {sorted(SCENARIOS)})")
-    description = data.get("description", f"scenario file {p.name}")
-    if not isinstance(description, str):
-        raise ScenarioFileTypeError(p, "description", f"description: expected a string, got {description!r}")
-    try:
-        perturbation = as_float("perturbation", data.get("perturbation", 0.0), low=0.0)
-        if not perturbation < 1.0:
-            raise ValueError(f"perturbation: expected a float in [0, 1), got {perturbation!r}")
-    except (ValueError, TypeError) as exc:
-        cls = ScenarioFileTypeError if isinstance(exc, TypeError) else ScenarioFileError
-        raise cls(p, "perturbation", str(exc)) from exc
-    try:
-        perturbation_seed = as_int("perturbation_seed", data.get("perturbation_seed", 0), low=0)
-    except (ValueError, TypeError) as exc:
-        cls = ScenarioFileTypeError if isinstance(exc, TypeError) else ScenarioFileError
-        raise cls(p, "perturbation_seed", str(exc)) from exc
-    plant = _plant_from_file(p, data["plant"]) if data.get("plant") is not None else None
-    env_kwargs = _env_from_file(p, data.get("env") or {}, plant if plant is not None else nominal_plant())
-    return Scenario(name, description, env_kwargs, perturbation, perturbation_seed, plant)
+    """:func:`mjs_env.scenario.load_scenario_file` of ``path``, refusing a built-in scenario's name
+    (and ``all``) as the file's ``name``."""
+    return _load_file(path, reserved=(*SCENARIOS, "all"))
 
 
 # --------------------------------------------------------------------- disturbance measurements

@@ -21,6 +21,8 @@ with Mismatched Disturbances", Electronics 10(9):1075, 2021.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["MJSPlant", "paper_plant", "validate_generator", "stationary_distribution"]
+__all__ = ["MJSPlant", "paper_plant", "plant_key", "validate_generator", "stationary_distribution"]
 
 # Tolerance on the row sums of a generator, relative to the largest rate in the row.
 _GENERATOR_RTOL = 1e-9
@@ -402,3 +404,21 @@ def paper_plant(
         mode0=0,
         y_h=np.array([float(y_h)]),
     )
+
+
+def plant_key(plant: MJSPlant, fields: Sequence[str] | None = None) -> str:
+    """Content key of ``plant``: the sha256 (hex) of each field's name, shape and float64 bytes.
+
+    Two plants with equal ``fields`` (default: every field, initial conditions, reference and
+    ``mode0`` included) get the same key in any process, whatever their identity: the one key of
+    "same plant", on which designs are cached and runs are matched to their training plant.
+    """
+    if not isinstance(plant, MJSPlant):
+        raise TypeError(f"plant: expected an MJSPlant, got {type(plant).__name__}")
+    names = [f.name for f in dataclasses.fields(MJSPlant)] if fields is None else list(fields)
+    digest = hashlib.sha256()
+    for name in names:
+        value = np.ascontiguousarray(np.asarray(getattr(plant, name), dtype=np.float64))
+        digest.update(f"{name}{value.shape}".encode())
+        digest.update(value.tobytes())
+    return digest.hexdigest()

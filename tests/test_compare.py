@@ -840,9 +840,21 @@ def test_designs_follow_the_scenarios_own_plant() -> None:
     faster = nominal.replace(A=nominal.A * 1.01)
     a = Scenario("plant-a", "A x 1.01", plant=faster)
     b = Scenario("plant-b", "the same plant, another object", plant=nominal.replace(A=nominal.A * 1.01))
-    assert policy_config(a).plant is policy_config(b).plant  # equal content: one design for both
+    import baselines.riccati
+    from baselines.registry import design_cache_clear, make_baseline
+
+    design_cache_clear()
+    calls = []
+    real = baselines.riccati.jump_lq_tracking
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(baselines.riccati, "jump_lq_tracking", lambda *a, **k: calls.append(1) or real(*a, **k))
+        for sc in (a, b, a):
+            make_baseline("jump-lq", policy_config(sc))
+        assert len(calls) == 1  # equal plant content, two plant objects: one design for both
+        make_baseline("jump-lq", policy_config(get_scenario("default")))
+        assert len(calls) == 2  # another plant: its own design
     np.testing.assert_array_equal(policy_config(a).plant.A, faster.A)
-    assert policy_config(a).plant is not policy_config(get_scenario("default")).plant
+    assert a.plant_key() == b.plant_key() != get_scenario("default").plant_key()
     comp = compare(specs("jump-lq"), [a, get_scenario("default")], [1_000_000], "jump-lq", max_steps=50,
                    progress=False, workers=1)
     assert all(r["status"] == "ok" for r in comp.results)

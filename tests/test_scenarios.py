@@ -116,7 +116,7 @@ def test_three_mode_plant_file(tmp_path: Path) -> None:
     assert load_scenario_file(f).plant_key() != sc.plant_key()
     assert plant_key(nominal_plant()) == get_scenario("default").plant_key()
     assert get_scenario("y_h-10").plant_key() != get_scenario("default").plant_key()
-    assert sc.as_dict()["plant"]["A"][2] == sc.plant.A[2].tolist()
+    assert sc.to_dict()["plant"]["A"][2] == sc.plant.A[2].tolist()
 
 
 def test_model_based_policy_for_a_file_plant(tmp_path: Path) -> None:

@@ -174,6 +174,7 @@ def test_train_on_a_scenario_with_a_reward_transform_records_both(tmp_path):
     ``--reward-transform`` is recorded; compare then warns when the agent is scored elsewhere."""
     from benchmarks.policies import PolicySpec, dynamics_key, off_training_plant
     from benchmarks.scenarios import load_scenario_file
+    from mjs_env.scenario import Scenario
 
     data = Path(__file__).parent / "data" / "user-3state-unstable.yaml"
     out = tmp_path / "run"
@@ -183,7 +184,9 @@ def test_train_on_a_scenario_with_a_reward_transform_records_both(tmp_path):
     sc = load_scenario_file(data)
     assert config["reward_transform"] == "log1p:10000"
     assert config["scenario"] == {"name": sc.name, "file": str(data), "plant_key": sc.plant_key(),
-                                  "dynamics_key": dynamics_key(sc.policy_config().plant)}
+                                  "dynamics_key": dynamics_key(sc.policy_config().plant),
+                                  "content_key": sc.content_key(), "value": sc.to_dict()}
+    assert Scenario.from_dict(config["scenario"]["value"]) == sc
     from agents.load import load_policy
 
     assert load_policy(out).obs_dim == sc.policy_config().obs_dim != 9  # the paper plant's is 9

@@ -4,7 +4,7 @@ The clairvoyant QP (:mod:`benchmarks.hindsight`) costs about 0.4 s per episode a
 the policies scored, so its cost per (suite version, task, seed) is computed once and kept in a JSON
 file. An entry's key is ``"<suite>/<version>/<task>/<seed>/<max_steps>/<digest>"``, where the digest
 is the sha256 of the code-relevant inputs: the content of the episode's scenario (env keywords, plant,
-perturbation: :func:`benchmarks.compare.rollouts.content_key`) and the source of the modules that
+perturbation: :meth:`mjs_env.scenario.Scenario.content_key`) and the source of the modules that
 define the QP and the env it reads (:data:`CODE_MODULES`). A change to any of them misses the cache, so
 a stale cost is never reused; ``--recompute-hindsight`` ignores the file and overwrites its entries.
 """
@@ -17,7 +17,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-from benchmarks.compare.rollouts import content_key
 from benchmarks.scenarios import Scenario
 from mjs_env import jsonio
 
@@ -70,7 +69,7 @@ class HindsightCache:
     def key(suite: str, version: str, task: str, seed: int, max_steps: int | None,
             scenario: Scenario) -> str:
         """The entry's key (see the module docstring)."""
-        digest = hashlib.sha256(f"{content_key(scenario)}/{code_digest()}".encode()).hexdigest()[:24]
+        digest = hashlib.sha256(f"{scenario.content_key()}/{code_digest()}".encode()).hexdigest()[:24]
         return f"{suite}/{version}/{task}/{int(seed)}/{max_steps}/{digest}"
 
     def get(self, key: str) -> float | None:

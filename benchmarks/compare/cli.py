@@ -51,7 +51,7 @@ from benchmarks.policies import (
     shipped_agents,
     shipped_task,
 )
-from benchmarks.scenarios import Scenario, resolve_scenarios
+from benchmarks.scenarios import Scenario, load_scenario_file, resolve_scenarios
 from benchmarks.yardsticks import yardstick_for
 from mjs_env._checks import as_bool
 from mjs_env.env import MJSISMEnv
@@ -274,17 +274,10 @@ def _with_env_kwargs(scenario: Scenario, extra: dict[str, Any]) -> Scenario:
 def _scenarios(args: CompareRequest, env_kwargs: dict[str, Any]) -> list[Scenario]:
     files = args.scenario_file or []
     scenarios = resolve_scenarios(args.scenario) if (args.scenario or not files) else []
-    if files:
-        from benchmarks import scenarios as scenario_module
-
-        load = getattr(scenario_module, "load_scenario_file", None)
-        if load is None:
-            raise ValueError("--scenario-file: this install's benchmarks.scenarios cannot load scenario "
-                             "files (no load_scenario_file)")
-        for f in files:
-            if not Path(f).is_file():
-                raise FileNotFoundError(f"--scenario-file: no such file {f!r}")
-            scenarios.append(load(f))
+    for f in files:
+        if not Path(f).is_file():
+            raise FileNotFoundError(f"--scenario-file: no such file {f!r}")
+        scenarios.append(load_scenario_file(f))
     names = [s.name for s in scenarios]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

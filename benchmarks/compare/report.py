@@ -405,7 +405,7 @@ def metadata(comp: Comparison, argv: Sequence[str] | None = None) -> dict[str, A
         "git_dirty": None if commit is None else commit.dirty,
         "reference": comp.reference,
         "seeds": {"n": len(comp.seeds), "first": comp.seeds[0], "last": comp.seeds[-1], "list": comp.seeds},
-        "scenarios": [s.as_dict() for s in comp.scenarios],
+        "scenarios": [s.to_dict() for s in comp.scenarios],
         "policies": [{"label": p.label, "kind": p.kind, "spec": p.target, **policy_files(p.kind, p.target)}
                      for p in comp.policies],
         "options": dataclasses.asdict(comp.options),

@@ -8,8 +8,6 @@ before it starts (``needs_episode_seed``, the hindsight reference).
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -22,11 +20,9 @@ from mjs_env.protocol import MAX_EPISODE_STEPS
 __all__ = [
     "ObservationShapeError",
     "PolicyError",
-    "content_key",
     "rollout",
     "rollout_each",
     "rollout_vector",
-    "scenario_key",
 ]
 
 
@@ -62,35 +58,6 @@ class ObservationShapeError(ValueError):
         self.label, self.expected, self.got = label, expected, got
 
 
-def _content(obj: Any) -> Any:
-    """A hashable, repr-stable image of ``obj``: dataclass fields, arrays by dtype, shape and bytes."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return (type(obj).__qualname__,
-                tuple((f.name, _content(getattr(obj, f.name))) for f in dataclasses.fields(obj)))
-    if isinstance(obj, np.ndarray):
-        a = np.ascontiguousarray(obj)
-        return ("ndarray", a.dtype.str, a.shape, hashlib.sha256(a.tobytes()).hexdigest())
-    if isinstance(obj, dict):
-        return ("dict", tuple(sorted((repr(k), _content(v)) for k, v in obj.items())))
-    if isinstance(obj, (list, tuple)):
-        return (type(obj).__name__, tuple(_content(v) for v in obj))
-    return repr(obj)
-
-
-def content_key(obj: Any) -> str:
-    """A digest of a dataclass's content (fields, recursively; arrays by value), not its identity.
-
-    Caches key on it: a scenario by everything it defines (so a scenario file never reuses a
-    built-in's envs or policies), a plant by its matrices (so equal plants share one design).
-    """
-    return hashlib.sha256(repr(_content(obj)).encode()).hexdigest()
-
-
-def scenario_key(scenario: Scenario) -> str:
-    """:func:`content_key` of a scenario: name, env keywords, plant, perturbation."""
-    return content_key(scenario)
-
-
 # Per-process pool of envs: making one costs tens of ms (matrix exponentials), and ``reset(seed=s)``
 # redraws everything an episode depends on, so reusing an env changes no result.
 _ENV_POOL: dict[tuple[str, int | None], list[Any]] = {}
@@ -98,7 +65,7 @@ _ENV_POOL: dict[tuple[str, int | None], list[Any]] = {}
 
 def _envs(scenario: Scenario, max_steps: int | None, n: int) -> list[Any]:
     # Keyed on the scenario's content: two scenarios may share a name (a file and a built-in).
-    pool = _ENV_POOL.setdefault((scenario_key(scenario), max_steps), [])
+    pool = _ENV_POOL.setdefault((scenario.content_key(), max_steps), [])
     while len(pool) < n:
         pool.append(scenario.make_env(max_steps))
     return pool[:n]

@@ -4,8 +4,8 @@ A :class:`Task` is picklable; :func:`run_task` builds the policy (once per proce
 batch and returns per-episode metrics as a :class:`TaskResult`. Per-process caches:
 
 * the nominal config of each scenario, keyed on the scenario's content (a scenario file named like a
-  built-in gets its own), with one plant object per distinct plant *content*: the baselines cache
-  their designs per plant object, so every scenario with the same model shares one LMI/Riccati
+  built-in gets its own); the baselines cache their designs per plant content
+  (:func:`mjs_env.plant.plant_key`), so every scenario with the same model shares one LMI/Riccati
   solution, and a scenario with its own plant gets its own design;
 * the built policies, keyed on ``(spec, scenario name)`` and checked against the scenario's content.
 """
@@ -13,7 +13,6 @@ batch and returns per-episode metrics as a :class:`TaskResult`. Per-process cach
 from __future__ import annotations
 
 import copy
-import dataclasses
 import os
 import signal
 from dataclasses import dataclass, field
@@ -22,11 +21,9 @@ from typing import Any
 from benchmarks.compare.rollouts import (
     ObservationShapeError,
     PolicyError,
-    content_key,
     rollout,
     rollout_each,
     rollout_vector,
-    scenario_key,
 )
 from benchmarks.compare.saturation import episode_saturation
 from benchmarks.metrics import MetricOptions, Trace, episode_metrics
@@ -80,7 +77,6 @@ class _NotBuilt:
 
 
 _CONFIGS: dict[str, EnvConfig] = {}
-_PLANTS: dict[str, Any] = {}
 # (spec, scenario name) -> (scenario content key, built policy or _NotBuilt). Keyed on the name so
 # that a caller may drop one entry (benchmarks.sweep does, for a trained agent it will not ask for
 # again); the content key makes a different scenario of the same name rebuild.
@@ -88,12 +84,10 @@ _BUILT: dict[tuple[PolicySpec, str], tuple[str, Any]] = {}
 
 
 def policy_config(scenario: Scenario) -> EnvConfig:
-    """The scenario's nominal config, cached; equal plants share one plant object (and design)."""
-    key = scenario_key(scenario)
+    """The scenario's nominal config, cached per scenario content."""
+    key = scenario.content_key()
     if key not in _CONFIGS:
-        config = scenario.policy_config()
-        plant = _PLANTS.setdefault(content_key(config.plant), config.plant)
-        _CONFIGS[key] = dataclasses.replace(config, plant=plant)
+        _CONFIGS[key] = scenario.policy_config()
     return _CONFIGS[key]
 
 
@@ -104,7 +98,7 @@ def forget_policy(spec: PolicySpec) -> None:
 
 
 def _prototype(spec: PolicySpec, scenario: Scenario) -> Any:
-    key, content = (spec, scenario.name), scenario_key(scenario)
+    key, content = (spec, scenario.name), scenario.content_key()
     hit = _BUILT.get(key)
     if hit is not None and hit[0] == content:
         return hit[1]

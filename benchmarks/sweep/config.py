@@ -67,6 +67,7 @@ from benchmarks.sweep.fields import (
 from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
+from mjs_env.scenario import Scenario
 
 __all__ = [
     "STARTS",
@@ -201,6 +202,9 @@ class SweepConfig:
         Bootstrap resamples, confidence level and the bootstrap's seed.
     scenario_files : tuple of (str, str)
         ``(scenario name, absolute path)`` of every ``evaluate.scenario_files`` entry.
+    file_scenarios : tuple of Scenario
+        The :class:`~mjs_env.scenario.Scenario` read from each of those files, in the same order (the
+        evaluation tasks carry it as a value: workers never read the files).
     raw : dict
         The parsed YAML, for the record.
     """
@@ -227,6 +231,7 @@ class SweepConfig:
     level: float
     report_seed: int
     scenario_files: tuple[tuple[str, str], ...] = ()
+    file_scenarios: tuple[Scenario, ...] = ()
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def policy_labels(self) -> list[str]:
@@ -236,6 +241,10 @@ class SweepConfig:
     def scenario_file(self, name: str) -> str | None:
         """The file of scenario ``name`` (None for a named scenario)."""
         return dict(self.scenario_files).get(name)
+
+    def file_scenario(self, name: str) -> Scenario | None:
+        """The scenario read from the file of scenario ``name`` (None for a named scenario)."""
+        return next((s for s in self.file_scenarios if s.name == name), None)
 
 
 def baseline_label(spec: str) -> str:
@@ -395,7 +404,8 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
     return run
 
 
-def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> list[tuple[str, str, Any]]:
+def _load_scenario_files(value: Any, base: Path | None, taken: list[str]
+                         ) -> list[tuple[str, str, Scenario]]:
     """``(name, absolute path, Scenario)`` of every ``evaluate.scenario_files`` entry."""
     where = "evaluate.scenario_files"
     paths = read_str_list(value, where)
@@ -412,16 +422,12 @@ def _load_scenario_files(value: Any, base: Path | None, taken: list[str]) -> lis
                 f"{where}[{i}]: no file {str(p)!r} (paths are relative to the config file)"
             )
         resolved.append(p)
-    from benchmarks import scenarios
+    from benchmarks.scenarios import load_scenario_file
 
-    loader = getattr(scenarios, "load_scenario_file", None)
-    if loader is None:
-        raise ValueError(f"{where}: this version of benchmarks.scenarios cannot read scenario files "
-                         "(no load_scenario_file)")
-    out: list[tuple[str, str, Any]] = []
+    out: list[tuple[str, str, Scenario]] = []
     for i, p in enumerate(resolved):
         try:
-            scenario = loader(str(p))
+            scenario = load_scenario_file(str(p))
         except (ValueError, TypeError) as exc:
             kind = TypeError if isinstance(exc, TypeError) else ValueError
             raise kind(f"{where}[{i}] ({p}): {exc}") from exc
@@ -559,7 +565,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     # The metrics after the transient need steps after it: an episode no longer than the transient
     # would give nan for every one of them, in every scenario where it happens.
     env_of = [(sc, SCENARIOS[sc].env_kwargs) for sc in scenarios]
-    env_of += [(n, dict(getattr(s, "env_kwargs", {}) or {})) for n, _, s in files]
+    env_of += [(n, s.env_kwargs) for n, _, s in files]
     for sc, env_kwargs in env_of:
         steps, dt = _episode_seconds(env_kwargs, eval_max)
         if transient >= steps * dt:
@@ -618,6 +624,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         level,
         report_seed,
         scenario_files=tuple((n, p) for n, p, _ in files),
+        file_scenarios=tuple(s for _, _, s in files),
         raw=json.loads(json.dumps(to_jsonable(top), default=str)),
     )
 

@@ -30,8 +30,9 @@ class TaskSpec:
         ``"train"`` or ``"eval"``.
     spec : dict
         What the worker needs (see :mod:`benchmarks.sweep.tasks`). An evaluation on a scenario file
-        also carries ``scenario_file`` (its absolute path) and ``scenario_digest`` (a hash of its
-        bytes, so that an edited file counts as a changed config).
+        also carries ``scenario_file`` (its absolute path, for the record) and ``scenario_value``, the
+        scenario itself (:meth:`mjs_env.scenario.Scenario.to_dict`): the worker reads no file, and an
+        edited file is a changed config.
     deps : tuple of str
         Keys of tasks that must be done first (the training run of an evaluated agent).
     """
@@ -131,9 +132,9 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
             tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))
     for sc in config.scenarios:
         common: dict[str, Any] = {"max_steps": config.eval_max_episode_steps, "transient": config.transient}
-        path = config.scenario_file(sc)
-        if path is not None:
-            common.update(scenario_file=path, scenario_digest=file_digest(path))
+        path, value = config.scenario_file(sc), config.file_scenario(sc)
+        if path is not None and value is not None:
+            common.update(scenario_file=path, scenario_value=value.to_dict())
         for a in config.agents:
             for seed in config.train_seeds:
                 for b, seeds in enumerate(batches):

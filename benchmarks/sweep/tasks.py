@@ -14,25 +14,18 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.sweep.config import file_digest
 from benchmarks.sweep.training import _train_task
+from mjs_env.scenario import Scenario
 
 __all__ = ["execute_task"]
 
 
-def _scenario(spec: dict[str, Any]) -> Any:
-    """The scenario of an evaluation: its name, or the :class:`~benchmarks.scenarios.Scenario` read
-    from its file (the worker reads it: a Ray worker gets the path, the file must be on its machine)."""
-    if spec.get("scenario_file") is None:
-        return spec["scenario"]
-    from benchmarks.scenarios import load_scenario_file  # type: ignore[attr-defined]
-
-    if file_digest(spec["scenario_file"]) != spec["scenario_digest"]:
-        raise RuntimeError(
-            f"scenario file {spec['scenario_file']} changed after the sweep was configured; rerun "
-            "the sweep (it refuses the changed config) or restore the file"
-        )
-    return load_scenario_file(spec["scenario_file"])
+def _scenario(spec: dict[str, Any]) -> str | Scenario:
+    """The scenario of an evaluation: its name, or the :class:`~mjs_env.scenario.Scenario` the task
+    carries as a value (a scenario file's, read once by the driver)."""
+    if spec.get("scenario_value") is None:
+        return str(spec["scenario"])
+    return Scenario.from_dict(spec["scenario_value"])
 
 
 def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:

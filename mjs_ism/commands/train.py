@@ -105,7 +105,8 @@ def _log_std_arg(text: str) -> float | None:
 
 def _scenario_env(args: argparse.Namespace) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """``--env-kwargs`` on top of the ``--scenario``/``--scenario-file`` env's keywords, and the record
-    of the scenario (name, file, plant key), or the ``--env-kwargs`` alone and None."""
+    of the scenario (name, file, plant keys, its content and content key), or the ``--env-kwargs``
+    alone and None."""
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     name, path = getattr(args, "scenario", None), getattr(args, "scenario_file", None)
     if name is None and path is None:
@@ -115,7 +116,8 @@ def _scenario_env(args: argparse.Namespace) -> tuple[dict[str, Any] | None, dict
 
     sc = get_scenario(name) if name is not None else load_scenario_file(str(path))
     record = {"name": sc.name, "file": None if path is None else str(path), "plant_key": sc.plant_key(),
-              "dynamics_key": dynamics_key(sc.policy_config().plant)}
+              "dynamics_key": dynamics_key(sc.policy_config().plant), "content_key": sc.content_key(),
+              "value": sc.to_dict()}
     return {**sc.env_keywords(), **(env_kwargs or {})}, record
 
 
