@@ -55,9 +55,10 @@ def _decode(name: str, value: Any) -> Any:
 
 
 def config_record(config: Any, n_envs: int) -> dict[str, Any]:
-    """Every field of ``config`` (a TrainConfig) but ``callbacks``, JSON-ready; ``n_envs`` resolved."""
+    """Every field of ``config`` (a TrainConfig) but ``callbacks`` and the derived ones (``start``),
+    JSON-ready; ``n_envs`` resolved."""
     fields = {f.name: _encode(f.name, getattr(config, f.name)) for f in dataclasses.fields(config)
-              if f.name != "callbacks"}
+              if f.name != "callbacks" and f.init}
     fields["n_envs"] = int(n_envs)
     return fields
 
@@ -88,7 +89,7 @@ def restore_config(config: Any, record: dict[str, Any], out: Path) -> Any:
     changes: dict[str, Any] = {}
     for f in dataclasses.fields(config):
         name = f.name
-        if name in FREE or name in _NOT_RESTORED or name not in recorded:
+        if name in FREE or name in _NOT_RESTORED or name not in recorded or not f.init:
             continue
         rec = recorded[name]
         if name == "expert" and rec is None:

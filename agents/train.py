@@ -56,6 +56,16 @@ from agents.runs import (
     versions,
     write_run,
 )
+from agents.start import (
+    START_KEYWORDS,
+    Clone,
+    FromModel,
+    Residual,
+    Scratch,
+    Start,
+    start_of,
+    start_to_dict,
+)
 from mjs_env._checks import as_bool, as_float, as_int, one_of
 from mjs_env.protocol import (
     ENV_ID,
@@ -156,6 +166,10 @@ class TrainConfig:
     ``dynamics_key`` of its nominal plant: ``benchmarks.policies``, ``content_key`` and ``value``, the
     scenario itself: :meth:`mjs_env.scenario.Scenario.to_dict`); set by ``mjs-ism train --scenario``
     or ``--scenario-file``"""
+    start: Start = field(init=False, repr=False, compare=False, default_factory=Scratch)
+    """how the run starts, derived from the start keywords above (``bc_warmstart``, ``residual``,
+    ``init_model``, ``freeze_obs_stats``, ``resume``, ``expert``, ``bc_*``) by :func:`agents.start.start_of`,
+    which refuses the combinations no run can carry out"""
 
     def __post_init__(self) -> None:
         one_of("algo", self.algo, ALGOS)
@@ -200,40 +214,7 @@ class TrainConfig:
             raise TypeError(f"command: expected a str or None, got {self.command!r}")
         if self.callbacks is not None and not isinstance(self.callbacks, (list, tuple)):
             raise TypeError(f"callbacks: expected a list of SB3 callbacks or None, got {self.callbacks!r}")
-        if self.bc_warmstart and self.algo != "ppo":
-            raise ValueError(f"bc_warmstart: only implemented for ppo, got algo {self.algo!r}")
-        if self.residual is not None:
-            from agents.residual import check_residual
-
-            check_residual(self.residual)
-            if self.algo != "ppo":
-                raise ValueError(f"residual: only implemented for ppo, got algo {self.algo!r}")
-            if self.bc_warmstart:
-                raise ValueError("residual: a residual agent starts from its expert itself; expected "
-                                 "bc_warmstart False, got True")
-            if self.vec_env == "batched":
-                raise ValueError("residual: needs one gym env per copy; expected vec_env 'dummy' or "
-                                 "'subproc', got 'batched'")
-            if self.frame_stack != 1:  # the expert reads one observation, the residual k of them
-                raise ValueError(f"residual: not with frame stacking; expected frame_stack 1, got "
-                                 f"{self.frame_stack!r}")
-        if self.init_model is not None:
-            self._check_init_model()
-        elif self.freeze_obs_stats and not self.resume:  # a resume restores it with the run's record
-            raise ValueError("freeze_obs_stats: keeps init_model's statistics; expected init_model set "
-                             "with it, got None")
-
-    def _check_init_model(self) -> None:
-        if not isinstance(self.init_model, (str, Path)):
-            raise TypeError(f"init_model: expected a path, a shipped name or None, got {self.init_model!r}")
-        if self.algo != "ppo":
-            raise ValueError(f"init_model: only implemented for ppo, got algo {self.algo!r}")
-        # Each of these starts the actor some other way (or from the run's own checkpoint).
-        for name, value in (("bc_warmstart", self.bc_warmstart), ("resume", self.resume),
-                            ("residual", self.residual)):
-            if value not in (False, None):
-                raise ValueError(f"init_model: starts from a saved model; expected {name} "
-                                 f"{'None' if name == 'residual' else 'False'} with it, got {value!r}")
+        self.start = start_of(**{name: getattr(self, name) for name in START_KEYWORDS})
 
 
 # -------------------------------------------------------------------------------------------- steps
@@ -294,7 +275,7 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
             "init_model": None if c.init_model is None else str(c.init_model),
-            "config": config_record(c, plan.n_envs), "invocations": []}
+            "start": start_to_dict(c.start), "config": config_record(c, plan.n_envs), "invocations": []}
 
 
 def _init_source(plan: _Plan) -> tuple[Any, Path, Path | None]:
@@ -351,7 +332,8 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
         venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual,
                               reward_transform=c.reward_transform)
-        source, init, init_stats = _init_source(plan) if c.init_model is not None else (None, None, None)
+        source, init, init_stats = (_init_source(plan) if isinstance(c.start, FromModel)
+                                    else (None, None, None))
         if init is not None:
             _check_spaces(source, init, venv)
         if init_stats is not None:  # the source's statistics on the same env, trained on as a fresh run's
@@ -570,8 +552,9 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         t0 = time.perf_counter()
         try:  # Ctrl-C or SIGTERM here: the model saved as it stands (agents.interrupt)
             with sigterm_as_keyboard_interrupt():
-                warmed = checkpoint is None and (_warm_start(plan, model, record) if config.bc_warmstart else
-                                                 (plan.residual is not None or config.init_model is not None)
+                start = config.start
+                warmed = checkpoint is None and (_warm_start(plan, model, record) if isinstance(start, Clone)
+                                                 else isinstance(start, (Residual, FromModel))
                                                  and _value_warmup(plan, model))
         except KeyboardInterrupt as exc:
             return save_warm_start_stop(plan, model, venv, record, exc, time.perf_counter() - t0)

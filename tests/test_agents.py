@@ -418,7 +418,8 @@ def test_train_config_names_the_field():
     # Every keyword of train() is a field of TrainConfig, one docstring line each.
     import dataclasses
 
-    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.init]
+    assert [f.name for f in dataclasses.fields(TrainConfig) if not f.init] == ["start"]  # derived
     assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
                      "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
                      "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",

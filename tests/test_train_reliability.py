@@ -181,6 +181,7 @@ def test_train_on_a_scenario_with_a_reward_transform_records_both(tmp_path):
     assert cli_main(["train", "--scenario-file", str(data), "--reward-transform", "log1p:1e4",
                      "--timesteps", "128", "--out", str(out), *CLI_TINY]) == 0
     config = json.loads((out / "run.json").read_text())["config"]
+    assert json.loads((out / "run.json").read_text())["start"] == {"kind": "scratch"}
     sc = load_scenario_file(data)
     assert config["reward_transform"] == "log1p:10000"
     assert config["scenario"] == {"name": sc.name, "file": str(data), "plant_key": sc.plant_key(),

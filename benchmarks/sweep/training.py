@@ -110,12 +110,16 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
 def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     """One training run into ``out`` (imitation alone when ``timesteps`` is 0; PPO from a DAgger
     student, trained first into a sibling folder, for ``start: dagger`` with PPO steps)."""
-    init_model = None
-    if spec["start"] == "dagger":
+    from agents.start import Dagger, FromModel, train_fields
+    from benchmarks.sweep.starts import spec_start
+
+    start = spec_start(spec)
+    if isinstance(start, Dagger):
         if spec["timesteps"] == 0:
             return _dagger_only(spec, out)
         _dagger_only(spec, out.parent / "dagger")
-        init_model = out.parent / "dagger" / "model.zip"
+        start = FromModel(str(out.parent / "dagger" / "model.zip"), start.freeze_obs_stats,
+                          start.value_warmup, start.log_std)
     elif spec["timesteps"] == 0:
         return _bc_only(spec, out)
     from agents.train import TrainConfig, train
@@ -130,16 +134,8 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         hyperparams=_hyperparams(spec),
         params=spec["params"] or None,
         out=out,
-        bc_warmstart=spec["start"] == "bc",
-        bc_value_warmup=spec.get("bc_value_warmup", 0),
-        bc_log_std=spec.get("bc_log_std"),
+        **train_fields(start),
         frame_stack=spec.get("frame_stack", 1),
-        residual=spec.get("residual"),
-        init_model=init_model,
-        freeze_obs_stats=spec.get("freeze_obs_stats", False),
-        expert=spec["expert"],
-        bc_episodes=spec["bc_episodes"],
-        bc_epochs=spec["bc_epochs"],
         eval_freq=spec["eval_freq"],
         eval_episodes=spec["eval_episodes"],
         final_eval_episodes=0,
