@@ -1,4 +1,5 @@
-"""Seeded, lock-step rollouts of any policy with the project's predict interface."""
+"""Seeded, lock-step rollouts of any policy with the project's predict interface, as the training side
+reads them (:func:`mjs_env.rollout.run_episodes` runs the episodes)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjs_env.protocol import ENV_ID
+from mjs_env.rollout import run_episodes
 
 __all__ = ["ENV_ID", "Rollouts", "evaluate_cost", "rollout"]
 
@@ -58,44 +60,11 @@ def rollout(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any] 
     deterministic : bool
         Passed to ``predict``.
     """
-    import gymnasium as gym
-
-    import mjs_env  # noqa: F401  (registers the env)
-
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
         raise ValueError(f"n_episodes: expected an int >= 1, got {n_episodes!r}")
-    envs = [gym.make(ENV_ID, **(env_kwargs or {})) for _ in range(n_episodes)]
-    obs = np.stack([env.reset(seed=int(seed) + k)[0] for k, env in enumerate(envs)])
-    cost = np.zeros(n_episodes)
-    active = np.ones(n_episodes, dtype=bool)
-    state, start = None, np.ones(n_episodes, dtype=bool)
-    obs_log: list[NDArray[np.float32]] = []
-    act_log: list[NDArray[np.float32]] = []
-    ep_log: list[NDArray[np.int64]] = []
-    while active.any():
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=deterministic)
-        action = np.asarray(action, dtype=np.float32).reshape(n_episodes, -1)
-        start = np.zeros(n_episodes, dtype=bool)
-        rows = np.flatnonzero(active)
-        if record:
-            obs_log.append(obs[rows].copy())
-            act_log.append(action[rows].copy())
-            ep_log.append(rows.copy())
-        for k in rows:
-            o, r, term, trunc, _ = envs[k].step(action[k])
-            cost[k] -= float(r)
-            obs[k] = o
-            if term or trunc:
-                active[k] = False
-    for env in envs:
-        env.close()
-    if not record:
-        dim = obs.shape[1]
-        return Rollouts(np.zeros((0, dim), np.float32), np.zeros((0, 0), np.float32),
-                        np.zeros(0, np.int64), cost)
-    ep = np.concatenate(ep_log)
-    order = np.argsort(ep, kind="stable")  # episode after episode, time order kept within each
-    return Rollouts(np.concatenate(obs_log)[order], np.concatenate(act_log)[order], ep[order], cost)
+    done = run_episodes(policy, range(int(seed), int(seed) + int(n_episodes)), dict(env_kwargs or {}),
+                        deterministic=deterministic, record=record)
+    return Rollouts(done.obs, done.actions, done.episode, done.costs)
 
 
 def evaluate_cost(policy: Any, n_episodes: int, seed: int,

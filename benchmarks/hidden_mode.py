@@ -18,6 +18,7 @@ import mjs_env
 from baselines.mode_estimation import HIDDEN_BASELINES
 from baselines.registry import make_baseline
 from mjs_env._checks import one_of
+from mjs_env.rollout import StepView, run_episodes
 from mjs_env.settings import EnvConfig
 
 __all__ = ["measure", "measure_all"]
@@ -29,29 +30,16 @@ def _episodes(policy: Any, seeds: Sequence[int], max_steps: int, env_kwargs: dic
               record_mode: bool) -> tuple[FloatArray, int, int]:
     """Lockstep episodes of ``policy``: per-seed costs (-return), and mode errors / steps scored against
     ``info["mode"]`` (the scoring only: the policy never sees ``info``)."""
-    mjs_env.register_envs()
-    envs = [gym.make(mjs_env.ENV_ID, disable_env_checker=True, max_episode_steps=max_steps, **env_kwargs)
-            for _ in seeds]
-    first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds, strict=True)]
-    obs = np.stack([o for o, _ in first])
-    true_mode = np.array([info["mode"] for _, info in first])
-    B = len(seeds)
-    cost, active, start = np.zeros(B), np.ones(B, dtype=bool), np.ones(B, dtype=bool)
-    state, wrong, steps = None, 0, 0
-    while active.any():
-        action, state = policy.predict(obs, state, episode_start=start)
-        start[:] = False
-        if record_mode:
-            wrong += int(np.sum((policy.last_mode_hat != true_mode)[active]))
-            steps += int(active.sum())
-        for b in np.flatnonzero(active):
-            obs[b], reward, terminated, truncated, info = envs[b].step(action[b])
-            cost[b] -= float(reward)
-            true_mode[b] = info["mode"]
-            active[b] = not (terminated or truncated)
-    for env in envs:
-        env.close()
-    return cost, wrong, steps
+    counts = [0, 0]
+
+    def score(step: StepView) -> None:
+        true_mode = np.array([info["mode"] for info in step.infos])
+        counts[0] += int(np.sum((step.policy.last_mode_hat != true_mode)[step.active]))
+        counts[1] += int(step.active.sum())
+
+    done = run_episodes(policy, seeds, {**env_kwargs, "max_episode_steps": max_steps},
+                        observe=score if record_mode else None)
+    return done.costs, counts[0], counts[1]
 
 
 def measure(name: str, seeds: Sequence[int], max_steps: int = 1000,

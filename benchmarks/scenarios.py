@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from mjs_env.plant import MJSPlant, plant_key
+from mjs_env.rollout import run_episodes
 from mjs_env.scenario import (
     ENV_FILE_KEYS,
     FILE_KEYS,
@@ -144,17 +145,8 @@ def without_disturbances(scenario: Scenario) -> Scenario:
 
 def episode_cost(policy: Any, scenario: Scenario, seed: int, max_steps: int | None = None) -> float:
     """Cost (``-return``) of one seeded episode of ``policy`` (an SB3-style predictor) in ``scenario``."""
-    env = scenario.make_env(max_steps)
-    obs, _ = env.reset(seed=int(seed))
-    cost, done, state, start = 0.0, False, None, True
-    while not done:
-        action, state = policy.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
-        start = False
-        obs, reward, terminated, truncated, _ = env.step(action)
-        cost -= float(reward)
-        done = terminated or truncated
-    env.close()
-    return cost
+    done = run_episodes(policy, [int(seed)], make_env=lambda: scenario.make_env(max_steps))
+    return float(done.costs[0])
 
 
 def disturbance_share(scenario: Scenario, seeds: Sequence[int], policy: str = "jump-lq",
