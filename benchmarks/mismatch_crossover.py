@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from mjs_env._checks import as_int
+from mjs_env.outputs import save_png
 
 __all__ = ["DEFAULT_LEVELS", "EXPERTS", "TRUE_DESIGNS", "ResidualRecipe", "format_table", "level_scenario",
            "plot_crossover", "run_crossover", "seed_costs", "train_residual"]
@@ -291,9 +292,7 @@ def plot_crossover(result: dict[str, Any], path: str | Path) -> Path:
     ax.set_title("Mismatch crossover, 20 test seeds")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120)
+    p = save_png(fig, path, dpi=120)
     plt.close(fig)
     return p
 

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from mjs_env.outputs import save_png
+
 __all__ = ["format_table", "plot_curves", "seed_study", "validation_ratios"]
 
 
@@ -176,8 +178,7 @@ def plot_curves(studies: Sequence[dict[str, Any]], path: str | Path, force: bool
         ax.legend(fontsize=7)
     axes[0][0].set_ylabel(f"validation cost / {studies[0]['reference']}")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     plt.close(fig)
     return path
 

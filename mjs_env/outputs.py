@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["OutputWriteError", "atomic_write", "check_file_name"]
+__all__ = ["OutputWriteError", "atomic_write", "check_file_name", "save_png"]
 
 
 class OutputWriteError(OSError):
@@ -71,6 +71,11 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     return p
+
+
+def save_png(figure: Any, path: str | Path, dpi: int = 110) -> Path:
+    """``figure.savefig`` (a matplotlib figure) as PNG at ``path`` through :func:`atomic_write`."""
+    return atomic_write(path, lambda tmp: figure.savefig(tmp, dpi=dpi, format="png"))
 
 
 _RESERVED = {".", ".."}
