@@ -431,7 +431,7 @@ def test_train_config_names_the_field():
                      "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
                      "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
                      "final_eval_episodes", "checkpoint_freq", "vec_env", "frame_stack", "progress_bar", "verbose",
-                     "command", "callbacks", "residual", "eval_env_kwargs", "init_model",
+                     "command", "callbacks", "residual", "residual_plant", "eval_env_kwargs", "init_model",
                      "freeze_obs_stats", "reward_transform", "scenario"]
 
 

@@ -156,7 +156,7 @@ def test_sweep_evaluation_tasks_carry_the_scenario_value(tmp_path: Path) -> None
 
     from benchmarks.sweep.config import parse_config
     from benchmarks.sweep.grid import expand
-    from benchmarks.sweep.tasks import _scenario
+    from benchmarks.sweep.tasks import scenario_of_spec
 
     f = tmp_path / "mine.yaml"
     f.write_text("name: mine\nenv:\n  y_h: 15.0\n")
@@ -169,6 +169,6 @@ def test_sweep_evaluation_tasks_carry_the_scenario_value(tmp_path: Path) -> None
     assert evals and all(t.spec["scenario_value"] == load_scenario_file(f).to_dict() for t in evals)
     assert all("scenario_digest" not in t.spec for t in evals)
     f.unlink()
-    got = _scenario(json.loads(evals[0].spec_json()))
+    got = scenario_of_spec(json.loads(evals[0].spec_json()))
     assert isinstance(got, Scenario) and got.name == "mine" and got.policy_config().plant.y_h[0] == 15.0
-    assert _scenario({"scenario": "default"}) == "default"
+    assert scenario_of_spec({"scenario": "default"}) == "default"

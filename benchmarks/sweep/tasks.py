@@ -17,10 +17,10 @@ from typing import Any
 from benchmarks.sweep.training import _train_task
 from mjs_env.scenario import Scenario
 
-__all__ = ["execute_task"]
+__all__ = ["execute_task", "scenario_of_spec"]
 
 
-def _scenario(spec: dict[str, Any]) -> str | Scenario:
+def scenario_of_spec(spec: dict[str, Any]) -> str | Scenario:
     """The scenario of an evaluation: its name, or the :class:`~mjs_env.scenario.Scenario` the task
     carries as a value (a scenario file's, read once by the driver)."""
     if spec.get("scenario_value") is None:
@@ -51,7 +51,7 @@ def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
             policy = PolicySpec(spec["label"], parsed.kind, parsed.target)
         task = Task(
             policy,
-            _scenario(spec),
+            scenario_of_spec(spec),
             tuple(int(s) for s in spec["seeds"]),
             spec["max_steps"],
             MetricOptions(transient=float(spec["transient"])),
