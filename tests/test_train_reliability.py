@@ -118,9 +118,16 @@ def test_an_interrupted_run_exits_128_plus_the_signal_with_its_checkpoint(tmp_pa
             super().__init__(**{"callbacks": [KillAt()], **kwargs})
 
     monkeypatch.setattr(train_module, "TrainConfig", Killed)
+    # A process started in the background of a non-interactive shell (nohup, `cmd &`) inherits SIGINT
+    # ignored, and Python then installs no KeyboardInterrupt handler: give it the one a terminal gives.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     out = tmp_path / "run"
-    assert cli_main(["train", "--timesteps", "100000", "--out", str(out), "--checkpoint-freq", "10000",
-                     *CLI_TINY]) == code
+    try:
+        code_seen = cli_main(["train", "--timesteps", "100000", "--out", str(out), "--checkpoint-freq", "10000",
+                              *CLI_TINY])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert code_seen == code
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "interrupted" and record["result"]["signal"] == signame
     assert (out / "checkpoints" / f"rl_model_{record['result']['timesteps']}_steps.zip").is_file()
