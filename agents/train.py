@@ -43,7 +43,7 @@ import numpy as np
 
 from agents.config import ALGOS, load_hyperparams, make_action_noise
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
-from agents.frame_stack import check_frame_stack
+from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
 from agents.frozen_stats import frozen as _frozen
 from agents.interrupt import exit_code, save_warm_start_stop, signal_of
 from agents.resume import config_record, invocation, restore_config
@@ -86,95 +86,146 @@ EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; ali
 
 
 # ------------------------------------------------------------------------------------------- config
+def _flag(help: str, **argparse: Any) -> dict[str, Any]:
+    """A field's metadata as ``mjs-ism train``'s option (:mod:`mjs_ism.config_flags`): its help text and
+    ``add_argument`` keywords beyond those the field's type and default give."""
+    return {"help": help, "argparse": argparse} if argparse else {"help": help}
+
+
+def _not_a_flag(reason: str) -> dict[str, Any]:
+    return {"not_a_flag": reason}
+
+
 @dataclass
 class TrainConfig:
-    """One training run; every field is a keyword of :func:`train` (checked in ``__post_init__``)."""
+    """One training run; every field is a keyword of :func:`train` (checked in ``__post_init__``).
 
-    algo: str = "ppo"
+    The fields are ``mjs-ism train``'s options in this order (their metadata: the help text), or say
+    why they are none (``not_a_flag``)."""
+
+    algo: str = field(default="ppo", metadata=_flag(f"algorithm: one of {ALGOS} (default ppo)"))
     """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
-    timesteps: int | None = None
+    timesteps: int | None = field(default=None, metadata=_flag(
+        "total env steps (default: n_timesteps of the hyperparameter file)"))
     """total env steps, summed over the envs (None: ``n_timesteps`` of the hyperparameter file)"""
-    seed: int = 0
+    seed: int = field(default=0, metadata=_flag("training seed (default 0)"))
     """seed of the algorithm and of the first training env (env i gets seed + i; training seeds only)"""
-    n_envs: int | None = None
+    n_envs: int | None = field(default=None, metadata=_flag(
+        "parallel training envs (default: n_envs of the hyperparameter file)"))
     """parallel training envs (None: ``n_envs`` of the hyperparameter file)"""
-    env_kwargs: dict[str, Any] | None = None
+    env_kwargs: dict[str, Any] | None = field(default=None, metadata=_flag(
+        "gym.make keywords, values as Python literals, e.g. x0_range=5 disturbance=\"'sinusoid'\"",
+        nargs="*", metavar="KEY=VALUE"))
     """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords (bool keywords take bools only)"""
-    hyperparams: str | Path | None = None
-    """rl-zoo3 YAML file, or folder holding ``<algo>.yml`` (None: ``agents/hyperparams``)"""
-    params: dict[str, Any] | None = None
-    """entries replacing those of the hyperparameter file (same format), e.g. ``{"n_steps": 64}``"""
-    out: str | Path | None = None
-    """output folder (None: ``runs/<algo>-seed<seed>``)"""
-    force: bool = False
-    """replace an existing run folder in ``out`` (never a folder without ``run.json``)"""
-    resume: bool = False
-    """continue the run in ``out`` from its latest readable checkpoint"""
-    bc_warmstart: bool = False
-    """PPO only: behaviour-clone ``expert`` into the actor before training"""
-    expert: Any = "ism"
-    """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
-    bc_episodes: int = 16
-    """expert episodes for cloning (training seeds ``seed ..``)"""
-    bc_epochs: int = 30
-    """cloning epochs"""
-    bc_value_warmup: int = 0
-    """after cloning (or the residual's zero start), env steps of PPO with the actor frozen so the critic
-    fits first (part of timesteps)"""
-    bc_log_std: float | None = None
-    """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
-    eval_freq: int = 20_000
-    """env steps between validation evaluations (0: none)"""
-    eval_episodes: int = 5
-    """validation episodes per evaluation"""
-    eval_seed: int = VALIDATION_SEED0
-    """first validation seed (the block must lie in the validation range)"""
-    final_eval_episodes: int = 20
-    """test episodes on seeds 1_000_000.. after training (0: none)"""
-    checkpoint_freq: int = 50_000
-    """env steps between checkpoints"""
-    vec_env: str | None = None
-    """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv); None:
-    the hyperparameter file's ``vec_env`` (``ppo-fast.yml``: batched), else dummy"""
-    frame_stack: int = 1
-    """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
-    progress_bar: bool = True
-    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra) when standard error is a
-    terminal; into a file or a pipe, a plain line every 5 % or 30 s instead (steps, elapsed, rate)"""
-    verbose: int = 0
-    """SB3 verbosity"""
-    command: str | None = None
-    """the command line, for the run record"""
-    callbacks: list[Any] | None = field(default=None, repr=False)
-    """extra SB3 callbacks, run after ours (checkpoints, validation)"""
-    residual: str | None = None
-    """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
-    (:mod:`agents.residual`), its mean started at exactly 0"""
-    residual_plant: Any = None
-    """with ``residual``: the :class:`mjs_env.MJSPlant` the expert is designed for (None: the training
-    env's plant); the nominal model of a scenario whose env runs a perturbed plant, so the expert keeps
-    the model a deployed one would have (``mjs-ism train --scenario`` sets it)"""
-    eval_env_kwargs: dict[str, Any] | None = None
+    eval_env_kwargs: dict[str, Any] | None = field(default=None, metadata=_flag(
+        "keywords of the periodic and final evaluations' env (default: those of --env-kwargs; given alone: "
+        "the default env), e.g. train on y_h_range='(5, 60)', evaluate on the task",
+        nargs="*", metavar="KEY=VALUE"))
     """keywords of the periodic evaluation's env (None: ``env_kwargs``); e.g. train on randomized
     episodes, score the learning curve on the task itself"""
-    init_model: str | Path | None = None
-    """PPO only: start from this saved PPO-format model (a run folder, a ``.zip`` or a shipped name, as
-    :func:`agents.load.load_policy` finds it): its policy weights and its ``VecNormalize`` statistics;
-    ``bc_log_std`` a float sets its log_std (None or NaN keep the model's), then ``bc_value_warmup``"""
-    freeze_obs_stats: bool = False
-    """with ``init_model``: keep its observation statistics fixed (the reward's still adapt); a started
-    actor is tuned to those statistics, and PPO's own visits would otherwise move them"""
-
-    reward_transform: str | None = None
-    """the training reward (:mod:`agents.reward_transform`): ``"none"`` the env's, ``"log1p:K"``
-    ``-log(1 + K step_cost)``, None the hyperparameter file's ``reward_transform`` (else none);
-    validation, test scores and episode returns stay the env's own cost"""
-    scenario: dict[str, Any] | None = None
+    scenario: dict[str, Any] | None = field(default=None, metadata=_not_a_flag(
+        "the record of --scenario NAME or --scenario-file PATH, which the command turns into it"))
     """the scenario ``env_kwargs`` come from, for the run record (``name``, ``file``, ``plant_key``,
     ``dynamics_key`` of its nominal plant: ``benchmarks.policies``, ``content_key`` and ``value``, the
     scenario itself: :meth:`mjs_env.scenario.Scenario.to_dict`); set by ``mjs-ism train --scenario``
     or ``--scenario-file``"""
-    start: Start = field(init=False, repr=False, compare=False, default_factory=Scratch)
+    reward_transform: str | None = field(default=None, metadata=_flag(
+        "training reward: 'none' (the env's) or 'log1p:K', -log(1 + K step_cost), e.g. log1p:1e4 for SAC/TD3 "
+        "(agents.reward_transform; default: the hyperparameter file's reward_transform, else none); scores "
+        "stay the env's cost", metavar="SPEC"))
+    """the training reward (:mod:`agents.reward_transform`): ``"none"`` the env's, ``"log1p:K"``
+    ``-log(1 + K step_cost)``, None the hyperparameter file's ``reward_transform`` (else none);
+    validation, test scores and episode returns stay the env's own cost"""
+    hyperparams: str | Path | None = field(default=None, metadata=_flag(
+        "rl-zoo3 YAML file or folder (default: agents/hyperparams)", metavar="PATH"))
+    """rl-zoo3 YAML file, or folder holding ``<algo>.yml`` (None: ``agents/hyperparams``)"""
+    params: dict[str, Any] | None = field(default=None, metadata=_flag(
+        "override hyperparameters, e.g. n_steps=64 'policy_kwargs=dict(net_arch=[8])'",
+        nargs="*", metavar="KEY=VALUE"))
+    """entries replacing those of the hyperparameter file (same format), e.g. ``{"n_steps": 64}``"""
+    out: str | Path | None = field(default=None, metadata=_flag(
+        "output folder (default runs/<algo>-seed<seed>): run.json, models, checkpoints, TensorBoard logs in "
+        "DIR/tb (tensorboard --logdir DIR)", metavar="DIR"))
+    """output folder (None: ``runs/<algo>-seed<seed>``)"""
+    force: bool = field(default=False, metadata=_not_a_flag("the CLI's --force, beside --json"))
+    """replace an existing run folder in ``out`` (never a folder without ``run.json``)"""
+    resume: bool = field(default=False, metadata=_flag(
+        "continue the run in --out from its latest checkpoint"))
+    """continue the run in ``out`` from its latest readable checkpoint"""
+    bc_warmstart: bool = field(default=False, metadata=_flag(
+        "PPO only: behaviour-clone the expert into the actor before training"))
+    """PPO only: behaviour-clone ``expert`` into the actor before training"""
+    expert: Any = field(default="ism", metadata=_flag("expert for --bc-warmstart (default ism)"))
+    """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
+    bc_episodes: int = field(default=16, metadata=_flag("expert episodes for cloning"))
+    """expert episodes for cloning (training seeds ``seed ..``)"""
+    bc_epochs: int = field(default=30, metadata=_flag("cloning epochs"))
+    """cloning epochs"""
+    bc_value_warmup: int = field(default=0, metadata=_flag(
+        "after cloning (or a --residual agent's zero start), env steps of PPO with the actor frozen so the "
+        "critic fits first (counted in --timesteps; default 0)", metavar="STEPS"))
+    """after cloning (or the residual's zero start), env steps of PPO with the actor frozen so the critic
+    fits first (part of timesteps)"""
+    residual: str | None = field(default=None, metadata=_flag(
+        "PPO only: learn a residual on this expert's action (e.g. jump-lq), the residual's mean started at 0 "
+        "(agents.residual; docs/residual.md)", metavar="BASELINE"))
+    """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
+    (:mod:`agents.residual`), its mean started at exactly 0"""
+    residual_plant: Any = field(default=None, metadata=_not_a_flag(
+        "the nominal plant of --scenario/--scenario-file, which the command passes with --residual"))
+    """with ``residual``: the :class:`mjs_env.MJSPlant` the expert is designed for (None: the training
+    env's plant); the nominal model of a scenario whose env runs a perturbed plant, so the expert keeps
+    the model a deployed one would have (``mjs-ism train --scenario`` sets it)"""
+    bc_log_std: float | None = field(default=None, metadata=_flag(
+        "PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays within 25%% of the "
+        "clone's), 'keep' (the YAML's log_std_init) or a float", type=str, default="auto"))
+    """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
+    eval_freq: int = field(default=20_000, metadata=_flag(
+        "env steps between validation evaluations (0: none; default 20000)"))
+    """env steps between validation evaluations (0: none)"""
+    eval_episodes: int = field(default=5, metadata=_flag("validation episodes (default 5)"))
+    """validation episodes per evaluation"""
+    eval_seed: int = field(default=VALIDATION_SEED0, metadata=_flag(
+        f"first validation seed (default {VALIDATION_SEED0})"))
+    """first validation seed (the block must lie in the validation range)"""
+    final_eval_episodes: int = field(default=20, metadata=_flag(
+        f"test episodes on seeds {TEST_SEED0}.. after training (default 20; 0: none)"))
+    """test episodes on seeds 1_000_000.. after training (0: none)"""
+    checkpoint_freq: int = field(default=50_000, metadata=_flag(
+        "env steps between checkpoints (default 50000)"))
+    """env steps between checkpoints"""
+    vec_env: str | None = field(default=None, metadata=_flag(
+        "training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched agents.vec_env.MJSISMSB3VecEnv "
+        "(default: the hyperparameter file's vec_env, else dummy)", choices=VEC_ENVS))
+    """training VecEnv: dummy (DummyVecEnv), subproc (SubprocVecEnv) or batched (MJSISMSB3VecEnv); None:
+    the hyperparameter file's ``vec_env`` (``ppo-fast.yml``: batched), else dummy"""
+    frame_stack: int = field(default=1, metadata=_flag(
+        f"stack the last K observations for the agent (1..{MAX_FRAME_STACK}; zeros before an episode's "
+        "start; default 1: none), e.g. for observe_mode=False", metavar="K"))
+    """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
+    init_model: str | Path | None = field(default=None, metadata=_flag(
+        "PPO only: start from this saved PPO-format model (run folder, .zip or shipped name): its weights "
+        "and VecNormalize statistics; --bc-log-std FLOAT sets its log_std, then --bc-value-warmup (not "
+        "with --bc-warmstart, --residual, --resume)", metavar="PATH"))
+    """PPO only: start from this saved PPO-format model (a run folder, a ``.zip`` or a shipped name, as
+    :func:`agents.load.load_policy` finds it): its policy weights and its ``VecNormalize`` statistics;
+    ``bc_log_std`` a float sets its log_std (None or NaN keep the model's), then ``bc_value_warmup``"""
+    freeze_obs_stats: bool = field(default=False, metadata=_flag(
+        "with --init-model: keep its VecNormalize observation statistics fixed"))
+    """with ``init_model``: keep its observation statistics fixed (the reward's still adapt); a started
+    actor is tuned to those statistics, and PPO's own visits would otherwise move them"""
+    progress_bar: bool = field(default=True, metadata=_flag("no console progress bar"))
+    """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra) when standard error is a
+    terminal; into a file or a pipe, a plain line every 5 % or 30 s instead (steps, elapsed, rate)"""
+    verbose: int = field(default=0, metadata=_flag("SB3 verbosity (default 0)"))
+    """SB3 verbosity"""
+    command: str | None = field(default=None, metadata=_not_a_flag("the command line itself, recorded"))
+    """the command line, for the run record"""
+    callbacks: list[Any] | None = field(default=None, repr=False, metadata=_not_a_flag(
+        "SB3 callback objects, from Python only"))
+    """extra SB3 callbacks, run after ours (checkpoints, validation)"""
+    start: Start = field(init=False, repr=False, compare=False, default_factory=Scratch,
+                         metadata=_not_a_flag("derived from the start options (--bc-warmstart, ...)"))
     """how the run starts, derived from the start keywords above (``bc_warmstart``, ``residual``,
     ``init_model``, ``freeze_obs_stats``, ``resume``, ``expert``, ``bc_*``) by :func:`agents.start.start_of`,
     which refuses the combinations no run can carry out"""

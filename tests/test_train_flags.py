@@ -43,15 +43,19 @@ def test_train_flags_are_todays_set() -> None:
 
 
 def test_every_field_is_a_flag_or_says_why_not() -> None:
+    from mjs_ism.config_flags import config_values, flag_of
+
     parser = _parser()
-    dests = {a.dest for a in parser._actions}
+    flags = _flags(parser)
+    defaults = config_values(TrainConfig, parser.parse_args([]))
     for f in dataclasses.fields(TrainConfig):
         if "not_a_flag" in f.metadata:
             assert f.metadata["not_a_flag"].strip(), f"{f.name}: the reason it is not a flag is empty"
             continue
         assert "help" in f.metadata, f"{f.name}: no help text and not marked as not a flag"
-        dest = f.metadata.get("dest", f.name)
-        assert dest in dests, f"{f.name}: no option of mjs-ism train sets it (expected dest {dest!r})"
+        spelling = flag_of(f)
+        assert spelling in flags, f"{f.name}: no option of mjs-ism train sets it (expected {spelling})"
+        assert f.name in defaults, f"{f.name}: the parsed arguments do not carry it back"
 
 
 def test_a_new_field_adds_its_flag() -> None:
