@@ -21,7 +21,7 @@ states, driven by the observations and the input applied) labels a student's epi
 alongside it on the same observations, step by step, its filter told the input the *student* applied
 (:meth:`baselines.policy.ModelPolicy.with_applied`): the teacher's causal estimate along the
 student's own trajectory, from the observation and the applied input only, never ``info``
-(:class:`TeacherAlongside`). A memoryless teacher labels each visited state afterwards, as before.
+(:class:`TeacherAlongside`). A memoryless teacher labels each visited state afterwards.
 
 :func:`run_dagger` with a :class:`DaggerConfig` writes a run folder that :func:`agents.load.load_policy`
 and ``mjs-ism compare`` load (``model.zip``, ``model_vecnormalize.pkl``, ``run.json`` with

@@ -27,8 +27,7 @@ from agents.rollout import evaluate_cost
 from agents.runs import read_run
 from mjs_env.jsonio import to_jsonable, write_json
 from mjs_env.outputs import check_file_name
-from mjs_env.protocol import ENV_ID
-from mjs_env.protocol import TEST_SEED0 as TEST_SEED
+from mjs_env.protocol import ENV_ID, TEST_SEED0
 
 __all__ = ["RANDOMIZATION_KEYS", "ship", "task_env_kwargs"]
 
@@ -86,7 +85,7 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "j
     task = task_env_kwargs(env_kwargs) if task is None else dict(task)
     task_json = json.loads(json.dumps(to_jsonable(task), default=str))
     frame_stack = int(record.get("frame_stack", 1))  # the card carries it (agents.load.frame_stack_of)
-    costs = evaluate_cost(load_policy(target, frame_stack=frame_stack), episodes, TEST_SEED, task)
+    costs = evaluate_cost(load_policy(target, frame_stack=frame_stack), episodes, TEST_SEED0, task)
     card: dict[str, Any] = {
         "name": name, "algo": record.get("algo"), "env_id": ENV_ID, "env_kwargs": env_kwargs,
         "randomized": any(k in env_kwargs for k in RANDOMIZATION_KEYS), "task_env_kwargs": task_json,
@@ -96,14 +95,14 @@ def ship(run_dir: str | Path, name: str, episodes: int = 20, reference: str = "j
         "bc": _short_bc(record.get("bc") or (record.get("result") or {}).get("bc")),
         "dagger": _short_dagger(record),
         "versions": record.get("versions"), "commit": record.get("commit"),
-        "eval": {"seeds": [TEST_SEED, TEST_SEED + episodes - 1], "env_kwargs": task_json, "costs": costs,
+        "eval": {"seeds": [TEST_SEED0, TEST_SEED0 + episodes - 1], "env_kwargs": task_json, "costs": costs,
                  "cost_mean": float(np.mean(costs)), "cost_median": float(np.median(costs))},
     }
     if reference:
         try:
             from agents.bc import make_expert
 
-            ref = evaluate_cost(make_expert(reference, task), episodes, TEST_SEED, task)
+            ref = evaluate_cost(make_expert(reference, task), episodes, TEST_SEED0, task)
             card["eval"]["reference"] = {"name": reference, "costs": ref, "cost_mean": float(np.mean(ref)),
                                          "ratio_of_means": float(np.mean(costs) / np.mean(ref)),
                                          "wins": int(np.sum(np.array(costs) < np.array(ref)))}

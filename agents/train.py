@@ -78,10 +78,7 @@ from mjs_env.protocol import (
     training_seed,
 )
 
-__all__ = ["EVAL_SEED", "TEST_SEED", "TrainConfig", "evaluate_cost", "exit_code", "train"]
-
-TEST_SEED = TEST_SEED0  # first held-out test seed (alias kept for the callers of agents.train)
-EVAL_SEED = VALIDATION_SEED0  # first validation seed (best-model selection; alias as above)
+__all__ = ["TrainConfig", "exit_code", "train"]
 
 
 

@@ -156,7 +156,7 @@ class MJSISMSB3VecEnv(VecEnv):
         if method_name in _STATEFUL:
             raise ValueError(f"env_method({method_name!r}): the copies' episodes live in the batched "
                              "arrays; use the VecEnv's own reset/step")
-        method = getattr(self.venv._env, method_name)
+        method = getattr(self.venv.single_env, method_name)
         return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None

@@ -220,7 +220,7 @@ def synthesize(
         for factor in _COST_SCALES:
             try:
                 # Clarabel alone unless told otherwise: SCS takes a minute or more to declare a scale
-                # infeasible (issue 21: bound the work), and Clarabel certifies the paper plant's design.
+                # infeasible (the work has to stay bounded), and Clarabel certifies the paper plant's design.
                 used = {"fallback": False, **kwargs, "cost": cost.scaled(factor)}
                 controller = synthesize_controller(plant, **used)
             except SynthesisError as exc:

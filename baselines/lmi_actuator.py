@@ -1,4 +1,4 @@
-"""Actuator bound in the LMI synthesis of the ISM nominal control (issue 18, DESIGN-NOTES 11).
+"""Actuator bound in the LMI synthesis of the ISM nominal control (DESIGN-NOTES 11).
 
 The LMIs (30) of the paper, with or without the guaranteed-cost columns, do not look at ``u_max``: a
 design can be certified and still ask for inputs far beyond the actuator (on a 3-state user plant the

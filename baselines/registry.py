@@ -318,7 +318,7 @@ def make_baseline(name: str, config: EnvConfig, **kwargs: Any) -> ModelPolicy:
     return _FACTORIES[name](config, **kwargs)
 
 
-# ---------------------------------------------------------------- hidden-mode track (issue 13)
+# ------------------------------------------------------------------------- hidden-mode track
 # Policies for observe_mode=False: a causal mode estimate (baselines.mode_estimation) drives a
 # mode-observing baseline. They read the state, not the mode, so make_baseline checks only the former.
 def _make_hidden(name: str) -> Callable[..., ModelPolicy]:

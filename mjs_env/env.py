@@ -205,7 +205,7 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         tables = step_tables(settings)
         self.tables = tables
         self.config = dataclasses.replace(settings.config, disturbance_amplitude=self.disturbance.amplitude)
-        # The settings as attributes, as before (baselines and scripts read env.unwrapped.dt etc.).
+        # The settings as attributes too: baselines and scripts read env.unwrapped.dt etc.
         self.plant, self.dt, self.u_max = settings.plant, settings.dt, settings.u_max
         self.obs_scale, self.e_scale, self.r_u = settings.obs_scale, settings.e_scale, settings.r_u
         self.c_max, self.divergence_bound = settings.c_max, settings.divergence_bound

@@ -145,7 +145,6 @@ class MJSISMVectorEnv(VectorEnv):  # type: ignore[type-arg]
         # spaces; the copies are stepped from those, the public API both envs are built on.
         env = MJSISMEnv(**kwargs)
         self.single_env = env
-        self._env = env  # the former name (agents.vec_env reads it); prefer single_env
         settings, tables = env.settings, env.tables
         self.settings, self.tables = settings, tables
         self.config = env.config

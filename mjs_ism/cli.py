@@ -66,10 +66,6 @@ def command_module(name: str) -> str:
     return f"mjs_ism.commands.{name.replace('-', '_')}"
 
 
-# Kept for callers not yet on mjs_env.jsonio (agents.train); the library should import jsonio itself.
-_jsonable = jsonio.to_jsonable
-
-
 def write_json(path: str | Path, data: dict[str, Any], force: bool = False) -> Path:
     """Write ``data`` with :func:`mjs_env.jsonio.write_json`, the error naming ``--json``."""
     return jsonio.write_json(path, data, force=force, name="--json")

@@ -25,7 +25,8 @@ from agents.config import linear_schedule, load_hyperparams, parse_env_kwargs  #
 from agents.load import load_policy, pretrained_names, resolve_model_files  # noqa: E402
 from agents.rollout import evaluate_cost, rollout  # noqa: E402
 from agents.ship import task_env_kwargs  # noqa: E402
-from agents.train import TEST_SEED, train  # noqa: E402
+from agents.train import train  # noqa: E402
+from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0  # noqa: E402
 from mjs_ism.commands.train import main  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])"}
@@ -64,7 +65,7 @@ def trained_run(tmp_path_factory):
 
 def _test_obs(n: int = 6) -> np.ndarray:
     env = gym.make("MJS-ISM-v0", x0_range=10.0)
-    obs = [env.reset(seed=TEST_SEED + k)[0] for k in range(n)]
+    obs = [env.reset(seed=TEST_SEED0 + k)[0] for k in range(n)]
     return np.stack(obs)
 
 
@@ -104,9 +105,9 @@ def test_train_writes_a_loadable_model_with_its_normalization(trained_run):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    venv = make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED)
+    venv = make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED0)
     returns, _ = evaluate_policy(policy, venv, n_eval_episodes=1, return_episode_rewards=True)
-    costs = evaluate_cost(policy, 1, TEST_SEED)
+    costs = evaluate_cost(policy, 1, TEST_SEED0)
     assert 0 < costs[0] <= 2000
     assert -returns[0] == pytest.approx(costs[0], rel=1e-5)
 
@@ -168,7 +169,7 @@ def test_validation_picks_a_best_model_and_final_eval_runs_on_test_seeds(tmp_pat
     with np.load(out / "eval" / "evaluations.npz") as data:
         assert data["timesteps"].tolist() == [128, 256]
     # eval_costs are the test-seed costs of the chosen model, reproducible with evaluate_cost.
-    again = evaluate_cost(load_policy(out), 2, TEST_SEED)
+    again = evaluate_cost(load_policy(out), 2, TEST_SEED0)
     np.testing.assert_allclose(result["eval_costs"], again, rtol=1e-9)
     assert result["eval_cost_mean"] == pytest.approx(np.mean(again))
 
@@ -187,7 +188,7 @@ def test_behaviour_cloning_lowers_the_loss_and_tracks_better_than_zero(tmp_path)
     assert info["loss_last"] < 0.05 * info["loss_first"]
     _save(model, tmp_path / "bc" / "model.zip")
     student = load_policy(tmp_path / "bc")
-    seeds = dict(n_episodes=3, seed=TEST_SEED)
+    seeds = dict(n_episodes=3, seed=TEST_SEED0)
     cost_student = np.mean(evaluate_cost(student, **seeds))
     cost_expert = np.mean(evaluate_cost(LinearExpert(), **seeds))
     cost_zero = np.mean(evaluate_cost(ZeroExpert(), **seeds))
@@ -288,7 +289,7 @@ def test_shipped_models_reproduce_their_cards():
             from benchmarks.disturbance_agents import scenario_env_kwargs
 
             task = scenario_env_kwargs(card["task"])
-        cost = evaluate_cost(policy, 1, TEST_SEED, task)[0]
+        cost = evaluate_cost(policy, 1, TEST_SEED0, task)[0]
         # abs: a float32 network's output changes in its last bits with the batch size (the card scores
         # 20 episodes at once), which moves a cost of ~3e-5 (dagger-lqg-dd) by ~2e-10.
         assert cost == pytest.approx(card["eval"]["costs"][0], rel=1e-6, abs=1e-9)
@@ -300,7 +301,7 @@ def test_shipped_models_reproduce_their_cards():
             kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in entry["env_kwargs"].items()}
             if get_scenario(scenario).env_plant() is not None:
                 kwargs["plant"] = get_scenario(scenario).env_plant()
-            cost = evaluate_cost(policy, 1, TEST_SEED, kwargs)[0]
+            cost = evaluate_cost(policy, 1, TEST_SEED0, kwargs)[0]
             assert cost == pytest.approx(entry["costs"][0], rel=1e-6, abs=1e-9), (name, scenario)
             assert len(entry["costs"]) == len(entry["reference"]["costs"]) == 20
             ratio = np.mean(entry["costs"]) / np.mean(entry["reference"]["costs"])
@@ -378,9 +379,8 @@ def test_cli_train_with_batched_and_subproc_envs_and_an_evaluation(vec_env, tmp_
         # Validation episodes are those of gym.make whatever the training VecEnv: the best
         # evaluation's costs equal evaluate_cost on the same seeds with the best model saved then.
         best = -data["results"][int(np.argmax(data["results"].mean(axis=1)))]
-    from agents.train import EVAL_SEED
 
-    again = evaluate_cost(load_policy(out / "best_model.zip"), 2, EVAL_SEED)
+    again = evaluate_cost(load_policy(out / "best_model.zip"), 2, VALIDATION_SEED0)
     np.testing.assert_allclose(best, again, rtol=1e-5)
     assert load_policy(out).model.num_timesteps == 256
     assert json.loads((out / "run.json").read_text())["vec_env"] == vec_env
@@ -554,9 +554,9 @@ def test_recurrent_ppo_threads_its_state_through_the_rollout(tmp_path):
     model.save(tmp_path / "rppo.zip")
     policy = load_policy(tmp_path / "rppo.zip", stats=None)
     assert policy.stateful
-    returns, _ = evaluate_policy(model, make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED),
+    returns, _ = evaluate_policy(model, make_vec_env("MJS-ISM-v0", n_envs=1, seed=TEST_SEED0),
                                  n_eval_episodes=1, return_episode_rewards=True)
-    assert evaluate_cost(policy, 1, TEST_SEED)[0] == pytest.approx(-returns[0], rel=1e-5)
+    assert evaluate_cost(policy, 1, TEST_SEED0)[0] == pytest.approx(-returns[0], rel=1e-5)
 
 
 # ------------------------------------------------------------ issue 11: SB3 on Gymnasium's make_vec env
@@ -594,7 +594,6 @@ def test_sb3_learns_on_gym_make_vec_through_the_adapter():
 @pytest.mark.slow  # two behaviour-cloning runs, one through the CLI
 def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     from agents.bc import BCConfig, run_bc
-    from agents.train import EVAL_SEED
     from mjs_ism.commands.bc import main as bc_main
 
     out = tmp_path / "bc-cli"
@@ -602,7 +601,7 @@ def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     record = json.loads((out / "run.json").read_text())
     assert record["algo"] == "bc" and record["status"] == "done" and record["command"].startswith("python -m agents.bc")
     assert len(record["bc"]["losses"]) == 3  # the loss before any update, then one per epoch
-    np.testing.assert_allclose(record["result"]["eval_costs"], evaluate_cost(load_policy(out), 2, TEST_SEED),
+    np.testing.assert_allclose(record["result"]["eval_costs"], evaluate_cost(load_policy(out), 2, TEST_SEED0),
                                rtol=1e-9)
     assert bc_main(["--out", str(out), "--episodes", "2", "--epochs", "2"]) == 2  # a done run needs --force
     assert "--force" in capsys.readouterr().err
@@ -614,7 +613,7 @@ def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     assert result["eval_cost_mean"] is None
     with np.load(out2 / "eval" / "evaluations.npz") as data:
         assert data["timesteps"].tolist() == [0]
-        np.testing.assert_allclose(-data["results"][0], evaluate_cost(load_policy(out2), 2, EVAL_SEED), rtol=1e-9)
+        np.testing.assert_allclose(-data["results"][0], evaluate_cost(load_policy(out2), 2, VALIDATION_SEED0), rtol=1e-9)
     for name in ("model.zip", "model_vecnormalize.pkl", "run.json"):
         assert (out2 / name).is_file()
     with pytest.raises(ValueError, match=r"^seed: seeds 999999..1000000 must lie in the training range"):

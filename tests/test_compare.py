@@ -454,13 +454,11 @@ def test_package_keeps_every_public_name_and_imports_no_cli() -> None:
     import ast
 
     import benchmarks.compare as pkg
-    from mjs_env.protocol import TEST_SEED0
 
-    for name in ["DEFAULT_BASELINES", "ENV_BACKENDS", "EVAL_SEED0", "Comparison", "PolicyError",
+    for name in ["DEFAULT_BASELINES", "ENV_BACKENDS", "Comparison", "PolicyError",
                  "CompareRequest", "add_cost_ratios", "aggregate", "compare", "rollout", "rollout_vector",
                  "run", "Task", "run_task"]:
         assert hasattr(pkg, name), name
-    assert pkg.EVAL_SEED0 == TEST_SEED0 == 1_000_000
     root = Path(__file__).resolve().parents[1]
     library = [*sorted((root / "benchmarks" / "compare").glob("*.py")),
                root / "benchmarks" / "simulate.py", root / "benchmarks" / "policies.py",

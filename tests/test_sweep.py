@@ -123,7 +123,7 @@ def _base_config(**changes: Any) -> dict[str, Any]:
 
 
 def test_default_config_grid() -> None:
-    from mjs_env.protocol import VALIDATION_SEED0 as EVAL_SEED
+    from mjs_env.protocol import VALIDATION_SEED0
 
     cfg = load_config(DEFAULT_CONFIG)
     labels = [a.label for a in cfg.agents]
@@ -137,7 +137,7 @@ def test_default_config_grid() -> None:
     val = [t for t in tasks if t.kind == "eval" and "results_scenario" in t.spec]
     assert sorted(t.spec["label"] for t in val) == sorted({cfg.reference_for(r, "validation") for r in cfg.references})
     assert cfg.references[0] == "yardstick" and cfg.reference_for("yardstick", "mode-hidden") == "jump-lqg-hidden"
-    assert all(t.spec["seeds"][0] == EVAL_SEED and len(t.spec["seeds"]) == cfg.eval_episodes for t in val)
+    assert all(t.spec["seeds"][0] == VALIDATION_SEED0 and len(t.spec["seeds"]) == cfg.eval_episodes for t in val)
     n_batches = math.ceil(len(cfg.eval_seeds) / cfg.batch_size)
     assert len(train) == len(cfg.agents) * len(cfg.train_seeds)
     assert len(ev) == len(cfg.scenarios) * n_batches * (len(cfg.agents) * len(cfg.train_seeds) + len(cfg.baselines))
@@ -326,7 +326,7 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
     lc = data["learning_curves"]["ppo"]
     assert lc["timesteps"] == [0, 100, 200]
     assert lc["median"][1] == pytest.approx(np.median([100.0 / (2 + s / 1000) for s in (0, 1000, 2000)]))
-    # the learning-curve reference line: ism on the validation episodes (agents.train.EVAL_SEED..)
+    # the learning-curve reference line: ism on the validation episodes (mjs_env.protocol.VALIDATION_SEED0..)
     val = con.execute("SELECT AVG(value), MIN(eval_seed) FROM results WHERE policy = 'ism' AND "
                       "scenario = 'validation' AND metric = 'cost'").fetchone()
     assert val[1] == 2_000_000 and data["learning_references"]["ism"] == pytest.approx(val[0])

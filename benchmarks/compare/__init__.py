@@ -41,12 +41,10 @@ from benchmarks.compare.rollouts import (
 from benchmarks.compare.runner import compare, run_tasks
 from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
 from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
-from mjs_env.protocol import TEST_SEED0
 
 __all__ = [
     "DEFAULT_BASELINES",
     "ENV_BACKENDS",
-    "EVAL_SEED0",
     "PAIRED_METRICS",
     "CompareRequest",
     "Comparison",
@@ -72,6 +70,3 @@ __all__ = [
     "run_task",
     "run_tasks",
 ]
-
-# The first test seed under its old name (mjs_env.protocol.TEST_SEED0 is the one definition).
-EVAL_SEED0 = TEST_SEED0

@@ -83,7 +83,7 @@ def _diff(header: str, name: str) -> Column:
 
 def _cost_columns() -> list[Column]:
     cols = [_num("cost t<Ttr", "cost_transient")]
-    # Where each policy loses: the cost in the windows after mode jumps and the rest (issue 12).
+    # Where each policy loses: the cost in the windows after mode jumps and the rest.
     if "cost_after_jumps" in METRICS:
         cols.append(_num("cost jumps", "cost_after_jumps"))
     if "cost_rest" in METRICS:

@@ -3,7 +3,7 @@
 Compares env-steps/s of the batched env at N = 1, 64, 1024 copies (its default batched mode and its
 ``bitwise`` mode) with the single env (``gym.make``), with ``SyncVectorEnv`` of 8 single envs and with
 Gymnasium's ``Pendulum-v1`` (``gym.make``, single env), all in one process, and prints the ratio of
-the default batched env at N = 1024 to ``Pendulum-v1`` (the figure of issue 10: floor 50, goal 100).
+the default batched env at N = 1024 to ``Pendulum-v1`` (the figure we hold it to: floor 50, goal 100).
 Every variant runs the same workload: random actions drawn before the timed loop, the registered
 1000-step horizon, autoresets (or resets) inside the loop; the batched env runs at least 1200 batched
 steps, so every copy's episode ends and autoresets at least once. The variants alternate over the repeats
@@ -349,7 +349,7 @@ def _run_throughput(sizes: list[int], steps: int, repeats: int, seed: int, resul
         r = thr["ratio_vs_pendulum"]
         print(f"\nbatched env, N = {RATIO_N}, over Pendulum-v1 (same process, per CPU s, median of "
               f"{len(r['all'])} repeats): {r['median']:.1f}x (wall clock {r['wall_median']:.1f}x); "
-              "issue 10: floor 50x, goal 100x")
+              "floor 50x, goal 100x")
 
 
 if __name__ == "__main__":
