@@ -277,7 +277,7 @@ class BCConfig:
     """entries replacing those of the hyperparameter file"""
     validation_episodes: int = 0
     """if > 0: the student's costs on validation seeds 2_000_000.. as step 0 of ``eval/evaluations.npz``"""
-    final_eval_episodes: int = 20
+    test_episodes: int = 20
     """test episodes on seeds 1_000_000.. after cloning (0: none)"""
     force: bool = False
     """replace an existing run folder in ``out``"""
@@ -309,11 +309,11 @@ class BCConfig:
         if self.params is not None and not isinstance(self.params, dict):
             raise TypeError(f"params: expected a dict or None, got {self.params!r}")
         self.validation_episodes = as_int("validation_episodes", self.validation_episodes, 0)
-        self.final_eval_episodes = as_int("final_eval_episodes", self.final_eval_episodes, 0)
+        self.test_episodes = as_int("test_episodes", self.test_episodes, 0)
         if self.validation_episodes:
             check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
-        if self.final_eval_episodes:
-            check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
+        if self.test_episodes:
+            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
         as_bool("force", self.force)
 
 
@@ -326,7 +326,7 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
         ``kind ("behaviour-cloning"), algo ("bc"), timesteps (0), seed, wall_s`` (cloning and saving),
         ``env_steps_per_s`` (None), ``bc`` (:func:`clone_into_ppo`'s info without the per-epoch
         losses, which are in the run record), ``model_path``, ``validation_costs`` (or None),
-        ``eval_cost_mean`` / ``eval_costs`` on the test seeds (None when ``final_eval_episodes`` is 0).
+        ``eval_cost_mean`` / ``eval_costs`` on the test seeds (None when ``test_episodes`` is 0).
     """
     import torch
     from stable_baselines3 import PPO
@@ -366,7 +366,7 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
                                   "bc": {k: v for k, v in info.items() if k != "losses"},
                                   "model_path": str(out / "model.zip"), "validation_costs": None,
                                   "eval_cost_mean": None, "eval_costs": None}
-        if c.validation_episodes > 0 or c.final_eval_episodes > 0:
+        if c.validation_episodes > 0 or c.test_episodes > 0:
             student = load_policy(out / "model.zip")
         if c.validation_episodes > 0:
             costs = evaluate_cost(student, c.validation_episodes, VALIDATION_SEED0, score_kwargs)
@@ -374,8 +374,8 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
             np.savez(out / "eval" / "evaluations.npz", timesteps=np.array([0]), results=-np.array([costs]),
                      ep_lengths=np.zeros((1, len(costs)), dtype=np.int64))
             result["validation_costs"] = costs
-        if c.final_eval_episodes > 0:
-            costs = evaluate_cost(student, c.final_eval_episodes, TEST_SEED0, score_kwargs)
+        if c.test_episodes > 0:
+            costs = evaluate_cost(student, c.test_episodes, TEST_SEED0, score_kwargs)
             result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
     except BaseException as exc:
         record.update(status="crashed", error=f"{type(exc).__name__}: {exc}")

@@ -174,7 +174,7 @@ class DaggerConfig:
     """entries replacing those of the hyperparameter file"""
     validation_episodes: int = 10
     """validation episodes (seeds 2_000_000..) scored after each fit, to keep the best iteration"""
-    final_eval_episodes: int = 20
+    test_episodes: int = 20
     """test episodes on seeds 1_000_000.. for the kept model (0: none)"""
     force: bool = False
     """replace an existing run folder"""
@@ -191,12 +191,12 @@ class DaggerConfig:
             raise TypeError(f"teacher: expected a baseline name, got {self.teacher!r}")
         self.frame_stack = check_frame_stack(self.frame_stack)
         for name, low in (("episodes", 1), ("iterations", 0), ("epochs", 1), ("seed", 0),
-                          ("validation_episodes", 1), ("final_eval_episodes", 0)):
+                          ("validation_episodes", 1), ("test_episodes", 0)):
             setattr(self, name, as_int(name, getattr(self, name), low))
         check_seed_block(self.seed, self.episodes * (self.iterations + 1), "training", "seed")
         check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
-        if self.final_eval_episodes:
-            check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
+        if self.test_episodes:
+            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
         as_bool("hide_mode", self.hide_mode)
         as_bool("mode_gated", self.mode_gated)
         if self.mode_gated and self.hide_mode:
@@ -231,7 +231,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     dict
         ``kind ("dagger"), algo ("bc"), frame_stack, iterations`` (per iteration: samples, training
         loss, validation cost mean), ``best_iteration``, ``validation_cost_mean``, ``model_path``,
-        ``eval_cost_mean`` / ``eval_costs`` on the test seeds (None when ``final_eval_episodes`` is 0),
+        ``eval_cost_mean`` / ``eval_costs`` on the test seeds (None when ``test_episodes`` is 0),
         ``wall_s``.
     """
     import gymnasium as gym
@@ -338,8 +338,8 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
                                   "best_iteration": best[1], "validation_cost_mean": best[0],
                                   "model_path": str(out / "model.zip"), "eval_cost_mean": None,
                                   "eval_costs": None, "env_steps_per_s": None}
-        if c.final_eval_episodes > 0:
-            costs = evaluate_cost(load_policy(out / "model.zip"), c.final_eval_episodes, TEST_SEED0,
+        if c.test_episodes > 0:
+            costs = evaluate_cost(load_policy(out / "model.zip"), c.test_episodes, TEST_SEED0,
                                   student_kwargs)
             result["eval_cost_mean"], result["eval_costs"] = float(np.mean(costs)), costs
         result["wall_s"] = time.perf_counter() - t0

@@ -35,7 +35,7 @@ _NOT_RESTORED = ("init_model",)
 # Top-level keys of records written before "config" (field -> key).
 _LEGACY = {"algo": "algo", "seed": "seed", "n_envs": "n_envs", "env_kwargs": "env_kwargs",
            "eval_env_kwargs": "eval_env_kwargs", "hyperparams": "hyperparams_file", "params": "params",
-           "eval_seed": "eval_seed", "bc_warmstart": "bc_warmstart", "vec_env": "vec_env",
+           "validation_seed": "eval_seed", "bc_warmstart": "bc_warmstart", "vec_env": "vec_env",
            "frame_stack": "frame_stack", "residual": "residual"}
 
 
@@ -70,9 +70,15 @@ def invocation(config: Any, commit: str | None) -> dict[str, Any]:
             "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 
 
+# Keys of a record's "config" spelled as the fields were named in mjs-ism 0.1.0 before 2026-12-21
+# (CHANGELOG.md): the record's key -> the field.
+_RECORD_KEYS = {"eval_freq": "validation_freq", "eval_episodes": "validation_episodes",
+                "eval_seed": "validation_seed", "final_eval_episodes": "test_episodes"}
+
+
 def _recorded(record: dict[str, Any]) -> dict[str, Any]:
     if isinstance(record.get("config"), dict):
-        return dict(record["config"])
+        return {_RECORD_KEYS.get(key, key): value for key, value in record["config"].items()}
     return {name: record[key] for name, key in _LEGACY.items() if key in record}
 
 
@@ -100,7 +106,8 @@ def restore_config(config: Any, record: dict[str, Any], out: Path) -> Any:
         if given == _encode(name, getattr(defaults, name)):
             changes[name] = _decode(name, rec)
             continue
+        flag = f.metadata.get("flag", f"--{name.replace('_', '-')}")
         raise ValueError(f"resume: {out} is a run with {name} {_decode(name, rec)!r}, got {name} "
-                         f"{getattr(config, name)!r} (--{name.replace('_', '-')}); a resumed run keeps the "
+                         f"{getattr(config, name)!r} ({flag}); a resumed run keeps the "
                          f"settings in its record: leave {name} out, or start a new run")
     return dataclasses.replace(config, **changes) if changes else config

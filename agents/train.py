@@ -7,10 +7,11 @@ field of :class:`TrainConfig` is one keyword, checked in one place (``TrainConfi
 
 Seeds (:mod:`mjs_env.protocol`). The ``n_envs`` training envs are seeded ``seed, seed + 1, ...``,
 all inside the training range ``[0, 1_000_000)``; a resumed run draws fresh episodes with
-``training_seed`` (wrapped into that range). The final evaluation written to ``--json`` runs the
-chosen model on the *test* seeds ``1_000_000 .. 1_000_000 + final_eval_episodes - 1`` shared with
-``mjs-ism compare``. The periodic evaluation that picks the best model uses *validation* seeds from
-2_000_000 up (``eval_seed``), so that choosing the best model never looks at the test episodes.
+``training_seed`` (wrapped into that range). The final evaluation written to ``--json`` (its keys
+``eval_*``) runs the chosen model on the *test* seeds ``1_000_000 .. 1_000_000 + test_episodes - 1``
+shared with ``mjs-ism compare``. The periodic evaluation that picks the best model uses *validation*
+seeds from 2_000_000 up (``validation_seed``), so that choosing the best model never looks at the
+test episodes.
 
 Output folder (``out``; an existing non-empty folder is only replaced with ``force``, except a run
 that crashed before saving any model, see :mod:`agents.runs`)::
@@ -83,10 +84,16 @@ __all__ = ["TrainConfig", "exit_code", "train"]
 
 
 # ------------------------------------------------------------------------------------------- config
-def _flag(help: str, **argparse: Any) -> dict[str, Any]:
-    """A field's metadata as ``mjs-ism train``'s option (:mod:`mjs_ism.config_flags`): its help text and
-    ``add_argument`` keywords beyond those the field's type and default give."""
-    return {"help": help, "argparse": argparse} if argparse else {"help": help}
+def _flag(help: str, flag: str | None = None, **argparse: Any) -> dict[str, Any]:
+    """A field's metadata as ``mjs-ism train``'s option (:mod:`mjs_ism.config_flags`): its help text, its
+    spelling where it is not the field's name, and ``add_argument`` keywords beyond those the field's
+    type and default give."""
+    out: dict[str, Any] = {"help": help}
+    if flag is not None:
+        out["flag"] = flag
+    if argparse:
+        out["argparse"] = argparse
+    return out
 
 
 def _not_a_flag(reason: str) -> dict[str, Any]:
@@ -177,16 +184,18 @@ class TrainConfig:
         "PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays within 25%% of the "
         "clone's), 'keep' (the YAML's log_std_init) or a float", type=str, default="auto"))
     """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
-    eval_freq: int = field(default=20_000, metadata=_flag(
-        "env steps between validation evaluations (0: none; default 20000)"))
+    validation_freq: int = field(default=20_000, metadata=_flag(
+        "env steps between validation evaluations (0: none; default 20000)", flag="--eval-freq"))
     """env steps between validation evaluations (0: none)"""
-    eval_episodes: int = field(default=5, metadata=_flag("validation episodes (default 5)"))
+    validation_episodes: int = field(default=5, metadata=_flag("validation episodes (default 5)",
+                                                                      flag="--eval-episodes"))
     """validation episodes per evaluation"""
-    eval_seed: int = field(default=VALIDATION_SEED0, metadata=_flag(
-        f"first validation seed (default {VALIDATION_SEED0})"))
+    validation_seed: int = field(default=VALIDATION_SEED0, metadata=_flag(
+        f"first validation seed (default {VALIDATION_SEED0})", flag="--eval-seed"))
     """first validation seed (the block must lie in the validation range)"""
-    final_eval_episodes: int = field(default=20, metadata=_flag(
-        f"test episodes on seeds {TEST_SEED0}.. after training (default 20; 0: none)"))
+    test_episodes: int = field(default=20, metadata=_flag(
+        f"test episodes on seeds {TEST_SEED0}.. after training (default 20; 0: none)",
+        flag="--final-eval-episodes"))
     """test episodes on seeds 1_000_000.. after training (0: none)"""
     checkpoint_freq: int = field(default=50_000, metadata=_flag(
         "env steps between checkpoints (default 50000)"))
@@ -253,13 +262,13 @@ class TrainConfig:
             raise TypeError(f"out: expected a path or None, got {self.out!r}")
         for name in ("force", "resume", "bc_warmstart", "progress_bar", "freeze_obs_stats"):
             as_bool(name, getattr(self, name))
-        for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0), ("eval_freq", 0),
-                          ("eval_episodes", 1), ("eval_seed", 0), ("final_eval_episodes", 0),
-                          ("checkpoint_freq", 1), ("verbose", 0)):
+        for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0),
+                          ("validation_freq", 0), ("validation_episodes", 1), ("validation_seed", 0),
+                          ("test_episodes", 0), ("checkpoint_freq", 1), ("verbose", 0)):
             setattr(self, name, as_int(name, getattr(self, name), low))
-        check_seed_block(self.eval_seed, self.eval_episodes, "validation", "eval_seed")
-        if self.final_eval_episodes:
-            check_seed_block(TEST_SEED0, self.final_eval_episodes, "test", "final_eval_episodes")
+        check_seed_block(self.validation_seed, self.validation_episodes, "validation", "validation_seed")
+        if self.test_episodes:
+            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
         keep = isinstance(self.bc_log_std, float) and math.isnan(self.bc_log_std)  # NaN: keep the YAML's
         if self.bc_log_std is not None and not keep:
             self.bc_log_std = as_float("bc_log_std", self.bc_log_std)
@@ -340,7 +349,7 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "hyperparams_file": str(c.hyperparams) if c.hyperparams is not None else None,
             "params": c.params or {}, "hyperparams": plan.hp.raw, "command": c.command,
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
-            "eval_seed": c.eval_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
+            "eval_seed": c.validation_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
             "reward_transform": plan.reward_transform or "none",
             "init_model": None if c.init_model is None else str(c.init_model),
@@ -500,13 +509,14 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
     c, out, n = plan.config, plan.out, plan.n_envs
     callbacks: list[Any] = [CheckpointCallback(max(c.checkpoint_freq // n, 1), str(out / "checkpoints"),
                                                name_prefix="rl_model", save_vecnormalize=True)]
-    if c.eval_freq > 0:
-        eval_env = make_eval_env(c.eval_episodes, c.eval_seed, plan.eval_env_kwargs,
+    if c.validation_freq > 0:
+        eval_env = make_eval_env(c.validation_episodes, c.validation_seed, plan.eval_env_kwargs,
                                  plan.hp.normalize is not None,
                                  plan.vec_env, frame_stack=plan.frame_stack, residual=plan.residual,
                                  residual_plant=c.residual_plant)
         callbacks.append(SeededEvalCallback(
-            eval_env, seed=c.eval_seed, n_eval_episodes=c.eval_episodes, eval_freq=max(c.eval_freq // n, 1),
+            eval_env, seed=c.validation_seed, n_eval_episodes=c.validation_episodes,
+            eval_freq=max(c.validation_freq // n, 1),
             best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
             callback_on_new_best=SaveVecNormalizeCallback(out / "best_model_vecnormalize.pkl")))
         if resumed:
@@ -539,11 +549,11 @@ def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[
     return interrupted, wall, (int(model.num_timesteps) - steps0) / max(wall, 1e-9)
 
 
-def _final_eval(plan: _Plan, result: dict[str, Any]) -> None:
+def _test_scores(plan: _Plan, result: dict[str, Any]) -> None:
     """Test-seed costs of the chosen model (and of the last one) into ``result``."""
     from agents.load import load_policy
 
-    n, out = plan.config.final_eval_episodes, plan.out
+    n, out = plan.config.test_episodes, plan.out
     chosen = Path(result["model_path"])
     config = None  # a residual's expert: designed for the run's residual_plant, else the run's env
     if plan.config.residual_plant is not None:
@@ -573,8 +583,8 @@ def _save_and_score(plan: _Plan, model: Any, venv: Any, interrupted: bool, wall:
                               "eval_cost_mean": None, "eval_costs": None, "final_model_cost_mean": None,
                               "out": str(out), "interrupted": interrupted, "wall_s": wall,
                               "signal": plan.stopped_by}
-    if plan.config.final_eval_episodes > 0 and not interrupted:
-        _final_eval(plan, result)
+    if plan.config.test_episodes > 0 and not interrupted:
+        _test_scores(plan, result)
     return result
 
 
@@ -583,7 +593,7 @@ def _print_summary(config: TrainConfig, result: dict[str, Any]) -> None:
     print(f"{config.algo} {state}: {result['timesteps']} steps in {result['wall_s']:.0f} s "
           f"({result['env_steps_per_s']:.0f} env steps/s); model {result['model_path']}")
     if result["eval_cost_mean"] is not None:
-        print(f"test cost on seeds {TEST_SEED0}..{TEST_SEED0 + config.final_eval_episodes - 1}: "
+        print(f"test cost on seeds {TEST_SEED0}..{TEST_SEED0 + config.test_episodes - 1}: "
               f"mean {result['eval_cost_mean']:.4g} (last model {result['final_model_cost_mean']:.4g})")
 
 
@@ -601,7 +611,7 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     -------
     dict
         ``algo, timesteps, seed, model_path, env_steps_per_s, eval_cost_mean`` (on the test seeds
-        ``1_000_000..``; None when ``final_eval_episodes`` is 0), plus ``eval_costs``,
+        ``1_000_000..``; None when ``test_episodes`` is 0), plus ``eval_costs``,
         ``final_model_cost_mean``, ``out``, ``interrupted``, ``wall_s``.
     """
     import torch

@@ -321,7 +321,7 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
         result = train(TrainConfig(
             algo=config.algo, timesteps=config.timesteps, seed=seed, n_envs=n_envs,
             env_kwargs=config.env_kwargs, hyperparams=config.hyperparams, params=params, out=out, force=True,
-            eval_freq=0, final_eval_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
+            validation_freq=0, test_episodes=0, checkpoint_freq=max(config.timesteps, 1), progress_bar=False,
             command=config.command, callbacks=[reporter]))
         trial.set_user_attr("wall_s", result["wall_s"])
         if result["interrupted"]:  # Optuna records the trial as failed and re-raises

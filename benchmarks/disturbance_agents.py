@@ -120,7 +120,7 @@ def dagger_config(recipe: DisturbanceRecipe, k: int, force: bool = False) -> Any
                         mode_gated=r.mode_gated, seed=r.seed,
                         env_kwargs=scenario_env_kwargs(r.scenario), hide_mode=False, task=r.scenario,
                         params=dict(r.params), validation_episodes=r.validation_episodes,
-                        final_eval_episodes=0, force=force, command=r.command(k))
+                        test_episodes=0, force=force, command=r.command(k))
 
 
 def run_study(recipe: DisturbanceRecipe | None = None, force: bool = False) -> dict[str, Any]:

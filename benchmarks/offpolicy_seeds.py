@@ -104,8 +104,8 @@ def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 10
     if train:
         for s in seeds:
             train_run(algo=algo, hyperparams=hyperparams, seed=s, timesteps=timesteps, params=params,
-                      out=runs[s], eval_freq=eval_freq, eval_episodes=eval_episodes,
-                      final_eval_episodes=0, progress_bar=False, force=force,
+                      out=runs[s], validation_freq=eval_freq, validation_episodes=eval_episodes,
+                      test_episodes=0, progress_bar=False, force=force,
                       command=f"benchmarks.offpolicy_seeds seed {s}")
     specs = [parse_policy_spec(f"seed{s}={runs[s] / 'model.zip'}") for s in seeds]
     specs.append(parse_policy_spec(reference))

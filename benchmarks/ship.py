@@ -292,14 +292,14 @@ def build(recipe: ShipRecipe | None = None, force: bool = False, dest: Path = PR
     runs, cmds = Path(r.runs), r.commands()
     built_by = command or "python -m benchmarks.ship --build"
     run_bc(BCConfig(out=runs / "bc", expert=r.expert, episodes=r.bc_episodes, epochs=r.bc_epochs,
-                    seed=r.seed, env_kwargs=dict(r.env_kwargs), final_eval_episodes=0, force=force,
+                    seed=r.seed, env_kwargs=dict(r.env_kwargs), test_episodes=0, force=force,
                     command=cmds["bc"]))
     train(TrainConfig(algo="ppo", timesteps=r.timesteps, seed=r.seed, n_envs=r.n_envs,
                       env_kwargs=dict(r.env_kwargs), params=dict(r.ppo_params), out=runs / "ppo", force=force,
                       bc_warmstart=True, expert=r.expert, bc_episodes=r.bc_episodes, bc_epochs=r.bc_epochs,
-                      bc_value_warmup=r.bc_value_warmup, bc_log_std=r.bc_log_std, eval_freq=r.eval_freq,
-                      eval_episodes=r.eval_episodes,
-                      final_eval_episodes=0, checkpoint_freq=r.checkpoint_freq, progress_bar=False,
+                      bc_value_warmup=r.bc_value_warmup, bc_log_std=r.bc_log_std, validation_freq=r.eval_freq,
+                      validation_episodes=r.eval_episodes,
+                      test_episodes=0, checkpoint_freq=r.checkpoint_freq, progress_bar=False,
                       command=cmds["ppo"]))
     selection = select_model(runs / "ppo", r.scenarios, r.select_episodes)
     # The clone's validation scores too, so the card says what PPO did to it.

@@ -11,7 +11,7 @@ that defines the dataclass needs no ``argparse``):
     options, by the CLI's ``--force``, or only from Python).
 ``flag``
     The spelling (default ``--`` and the name with dashes; ``--no-NAME`` for a bool field whose
-    default is True, which the option then turns off).
+    default is True, which the option then turns off); the metavar follows the spelling.
 ``dest``
     The ``Namespace`` attribute (default the field's name; ``no_NAME`` for a ``--no-NAME`` option).
 ``argparse``
@@ -103,6 +103,8 @@ def add_config_arguments(parser: argparse.ArgumentParser, config: type,
             if hint in (int, float):
                 kwargs["type"] = hint
             kwargs["default"] = None if f.default is dataclasses.MISSING else f.default
+            if "flag" in f.metadata:  # argparse's metavar comes from the spelling, not the field's name
+                kwargs["metavar"] = spelling.lstrip("-").replace("-", "_").upper()
         kwargs.update(f.metadata.get("argparse", {}))
         parser.add_argument(spelling, **kwargs)
     if own:

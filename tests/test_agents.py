@@ -30,7 +30,7 @@ from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0  # noqa: E402
 from mjs_ism.commands.train import main  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8])"}
-FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
+FAST = dict(n_envs=2, params=TINY, validation_freq=0, test_episodes=0, progress_bar=False,
             checkpoint_freq=10_000)
 
 # The paper's printed state-feedback gains (Section 6), applied as u = -K_i x_bar (stable that way):
@@ -150,8 +150,8 @@ def test_sigterm_leaves_a_checkpoint_that_resumes(tmp_path):
 def test_off_policy_algorithms_train_and_load(algo, tmp_path):
     params = {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32,
               "policy_kwargs": "dict(net_arch=[8])"}
-    result = train(algo=algo, timesteps=120, out=tmp_path / algo, n_envs=1, params=params, eval_freq=0,
-                   final_eval_episodes=0, progress_bar=False)
+    result = train(algo=algo, timesteps=120, out=tmp_path / algo, n_envs=1, params=params, validation_freq=0,
+                   test_episodes=0, progress_bar=False)
     assert result["timesteps"] == 120
     policy = load_policy(tmp_path / algo)
     assert type(policy.model).__name__ == algo.upper()
@@ -162,8 +162,8 @@ def test_off_policy_algorithms_train_and_load(algo, tmp_path):
 @pytest.mark.slow  # a training run with validation and a final evaluation
 def test_validation_picks_a_best_model_and_final_eval_runs_on_test_seeds(tmp_path):
     out = tmp_path / "val"
-    result = train(timesteps=256, out=out, n_envs=2, params=TINY, eval_freq=128, eval_episodes=1,
-                   final_eval_episodes=2, progress_bar=False)
+    result = train(timesteps=256, out=out, n_envs=2, params=TINY, validation_freq=128, validation_episodes=1,
+                   test_episodes=2, progress_bar=False)
     assert Path(result["model_path"]) == out / "best_model.zip"
     assert (out / "best_model_vecnormalize.pkl").is_file()
     with np.load(out / "eval" / "evaluations.npz") as data:
@@ -418,8 +418,8 @@ def test_train_config_names_the_field():
         TrainConfig(n_envs=3.0)
     with pytest.raises(TypeError, match=r"^progress_bar: expected a bool"):
         TrainConfig(progress_bar="False")
-    with pytest.raises(ValueError, match=r"^eval_seed: seeds 1000000..1000004 must lie in the validation"):
-        TrainConfig(eval_seed=1_000_000)
+    with pytest.raises(ValueError, match=r"^validation_seed: seeds 1000000..1000004 must lie in the validation"):
+        TrainConfig(validation_seed=1_000_000)
     with pytest.raises(ValueError, match=r"^vec_env: expected one of"):
         TrainConfig(vec_env="ray")
     # Every keyword of train() is a field of TrainConfig, one docstring line each.
@@ -427,12 +427,12 @@ def test_train_config_names_the_field():
 
     names = [f.name for f in dataclasses.fields(TrainConfig) if f.init]
     assert [f.name for f in dataclasses.fields(TrainConfig) if not f.init] == ["start"]  # derived
-    assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "hyperparams", "params", "out",
-                     "force", "resume", "bc_warmstart", "expert", "bc_episodes", "bc_epochs",
-                     "bc_value_warmup", "bc_log_std", "eval_freq", "eval_episodes", "eval_seed",
-                     "final_eval_episodes", "checkpoint_freq", "vec_env", "frame_stack", "progress_bar", "verbose",
-                     "command", "callbacks", "residual", "residual_plant", "eval_env_kwargs", "init_model",
-                     "freeze_obs_stats", "reward_transform", "scenario"]
+    assert names == ["algo", "timesteps", "seed", "n_envs", "env_kwargs", "eval_env_kwargs", "scenario",
+                     "reward_transform", "hyperparams", "params", "out", "force", "resume", "bc_warmstart",
+                     "expert", "bc_episodes", "bc_epochs", "bc_value_warmup", "residual", "residual_plant",
+                     "bc_log_std", "validation_freq", "validation_episodes", "validation_seed",
+                     "test_episodes", "checkpoint_freq", "vec_env", "frame_stack", "init_model",
+                     "freeze_obs_stats", "progress_bar", "verbose", "command", "callbacks"]
 
 
 # ------------------------------------------------------------------ issue 11: loading never scores wrong
@@ -608,7 +608,7 @@ def test_bc_cli_and_run_bc_write_one_kind_of_run(tmp_path, capsys):
     # The sweep's BC-only run: the same pipeline, plus a step-0 learning-curve point on validation seeds.
     out2 = tmp_path / "bc-sweep"
     result = run_bc(BCConfig(out=out2, episodes=2, epochs=2, params={"policy_kwargs": "dict(net_arch=[8])"},
-                             validation_episodes=2, final_eval_episodes=0))
+                             validation_episodes=2, test_episodes=0))
     assert result["algo"] == "bc" and result["timesteps"] == 0 and "losses" not in result["bc"]
     assert result["eval_cost_mean"] is None
     with np.load(out2 / "eval" / "evaluations.npz") as data:
@@ -675,7 +675,7 @@ def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     assert load_policy(tmp_path / "fast").model.n_epochs == hp.algo_kwargs["n_epochs"]
     # The config's vec_env wins over the file's, and so does the file's key given in params.
     train(hyperparams=FAST_YML, n_envs=2, timesteps=128, params={**tiny, "vec_env": "dummy"}, out=tmp_path / "d",
-          eval_freq=0, final_eval_episodes=0, progress_bar=False)
+          validation_freq=0, test_episodes=0, progress_bar=False)
     assert json.loads((tmp_path / "d" / "run.json").read_text())["vec_env"] == "dummy"
     with pytest.raises(ValueError, match=r"vec_env: expected one of"):
         load_hyperparams("ppo", FAST_YML, overrides={"vec_env": "ray"})

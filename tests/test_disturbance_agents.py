@@ -91,7 +91,7 @@ def test_fit_lstsq_needs_a_linear_actor(tmp_path):
 
     with pytest.raises(ValueError, match="linear actor"):
         run_dagger(DaggerConfig(out=tmp_path / "x", fit="lstsq", episodes=1, iterations=0,
-                                validation_episodes=1, final_eval_episodes=0))
+                                validation_episodes=1, test_episodes=0))
     with pytest.raises(ValueError, match="fit"):
         DaggerConfig(out=tmp_path / "y", fit="sgd")
 

@@ -106,8 +106,8 @@ def test_predict_rebuilds_the_training_stack_along_episodes():
 @pytest.fixture(scope="module")
 def stacked_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fs") / "run"
-    train(timesteps=128, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=3, eval_freq=0,
-          final_eval_episodes=0, progress_bar=False, out=out)
+    train(timesteps=128, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=3, validation_freq=0,
+          test_episodes=0, progress_bar=False, out=out)
     return out
 
 
@@ -194,7 +194,7 @@ def test_dagger_run_loads_as_a_stacked_policy(tmp_path):
     short = {"max_episode_steps": 30}
     result = run_dagger(DaggerConfig(out=tmp_path / "d", frame_stack=2, episodes=2, iterations=1, epochs=2,
                                      env_kwargs=short, params={"policy_kwargs": "dict(net_arch=[8])"},
-                                     validation_episodes=2, final_eval_episodes=0))
+                                     validation_episodes=2, test_episodes=0))
     assert [h["iteration"] for h in result["iterations"]] == [0, 1]
     assert result["iterations"][1]["n_samples"] == 4 * 30  # the student's visited states were added
     best = min(result["iterations"], key=lambda h: h["validation_cost_mean"])
@@ -207,7 +207,7 @@ def test_dagger_run_loads_as_a_stacked_policy(tmp_path):
         DaggerConfig(out=tmp_path / "e", env_kwargs={"observe_mode": False})
     # A teacher with memory (ism-lq's observer) runs alongside the student (agents.dagger.TeacherAlongside).
     stateful = run_dagger(DaggerConfig(out=tmp_path / "f", teacher="ism-lq", episodes=1, iterations=1, epochs=1,
-                                       env_kwargs=short, validation_episodes=1, final_eval_episodes=0))
+                                       env_kwargs=short, validation_episodes=1, test_episodes=0))
     assert stateful["iterations"][1]["n_samples"] == 2 * 30
 
 

@@ -25,14 +25,14 @@ HIDDEN = {"observe_mode": False, "max_episode_steps": 40}
 def source(tmp_path_factory):
     """A tiny stacked (k = 2) mode-hidden PPO run, the model the others start from."""
     out = tmp_path_factory.mktemp("init") / "source"
-    train(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, eval_freq=0,
-          final_eval_episodes=0, progress_bar=False, out=out)
+    train(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, validation_freq=0,
+          test_episodes=0, progress_bar=False, out=out)
     return out
 
 
 def _config(source, tmp_path, **kwargs):
-    base = dict(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, eval_freq=0,
-                final_eval_episodes=0, progress_bar=False, out=tmp_path / "run", init_model=source / "model.zip")
+    base = dict(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, validation_freq=0,
+                test_episodes=0, progress_bar=False, out=tmp_path / "run", init_model=source / "model.zip")
     return TrainConfig(**{**base, **kwargs})
 
 

@@ -23,7 +23,7 @@ def stripped_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from agents.train import train
 
     out = tmp_path_factory.mktemp("norm") / "run"
-    train(timesteps=64, out=out, n_envs=1, params=TINY, eval_freq=0, final_eval_episodes=0,
+    train(timesteps=64, out=out, n_envs=1, params=TINY, validation_freq=0, test_episodes=0,
           progress_bar=False, checkpoint_freq=10_000)
     assert json.loads((out / "run.json").read_text())["hyperparams"]["normalize"]
     (out / "model_vecnormalize.pkl").unlink()

@@ -25,7 +25,7 @@ def test_the_files_transform_is_recorded_and_the_configs_overrides_it(tmp_path):
     from agents.train import train
 
     hp = DEFAULT_HYPERPARAMS_DIR / "td3-log.yml"
-    common = dict(algo="td3", hyperparams=hp, params=TINY, timesteps=64, eval_freq=0, final_eval_episodes=0,
+    common = dict(algo="td3", hyperparams=hp, params=TINY, timesteps=64, validation_freq=0, test_episodes=0,
                   progress_bar=False)
     train(out=tmp_path / "a", **common)
     train(out=tmp_path / "b", reward_transform="none", **common)

@@ -77,7 +77,7 @@ def test_train_into_a_log_prints_progress_lines(tmp_path: Path, capfd: pytest.Ca
     pytest.importorskip("stable_baselines3")
     from agents.train import train
 
-    train(timesteps=256, out=tmp_path / "run", n_envs=1, eval_freq=0, final_eval_episodes=0,
+    train(timesteps=256, out=tmp_path / "run", n_envs=1, validation_freq=0, test_episodes=0,
           params={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
           checkpoint_freq=10_000, progress_bar=True)
     err = capfd.readouterr().err
@@ -91,7 +91,7 @@ def test_no_progress_bar_means_no_lines(tmp_path: Path, capfd: pytest.CaptureFix
     pytest.importorskip("stable_baselines3")
     from agents.train import train
 
-    train(timesteps=64, out=tmp_path / "run", n_envs=1, eval_freq=0, final_eval_episodes=0,
+    train(timesteps=64, out=tmp_path / "run", n_envs=1, validation_freq=0, test_episodes=0,
           params={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
           checkpoint_freq=10_000, progress_bar=False)
     assert "training: " not in capfd.readouterr().err

@@ -31,7 +31,7 @@ from baselines.registry import make_baseline  # noqa: E402
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": "dict(net_arch=[8], log_std_init=-3.0)"}
-FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
+FAST = dict(n_envs=2, params=TINY, validation_freq=0, test_episodes=0, progress_bar=False,
             checkpoint_freq=10_000)
 
 
@@ -166,7 +166,7 @@ def test_bad_inputs_give_clear_errors(tmp_path: Path) -> None:
 def residual_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "res"
     result = train(timesteps=512, seed=5, out=out, residual="jump-lq", bc_value_warmup=128,
-                   **{**FAST, "eval_freq": 256, "eval_episodes": 2, "final_eval_episodes": 2})
+                   **{**FAST, "validation_freq": 256, "validation_episodes": 2, "test_episodes": 2})
     return out, result
 
 

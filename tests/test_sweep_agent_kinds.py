@@ -245,8 +245,8 @@ def test_train_scores_on_eval_env_kwargs(tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.setattr(train_mod, "make_eval_env", eval_env)
     monkeypatch.setattr(train_mod, "make_train_env", train_env)
     monkeypatch.setattr(train_mod, "evaluate_cost", cost)
-    result = train(TrainConfig(timesteps=128, n_envs=2, params=TINY_PPO, out=tmp_path / "r", eval_freq=64,
-                               eval_episodes=1, final_eval_episodes=1, checkpoint_freq=10**9,
+    result = train(TrainConfig(timesteps=128, n_envs=2, params=TINY_PPO, out=tmp_path / "r", validation_freq=64,
+                               validation_episodes=1, test_episodes=1, checkpoint_freq=10**9,
                                progress_bar=False, env_kwargs={"y_h": 10.0, "max_episode_steps": 50},
                                eval_env_kwargs={"max_episode_steps": 50}))
     assert seen == {"train": {"y_h": 10.0, "max_episode_steps": 50}, "periodic": {"max_episode_steps": 50},

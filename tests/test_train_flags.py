@@ -80,3 +80,19 @@ def test_train_help_is_unchanged() -> None:
     out = subprocess.run([sys.executable, "-m", "mjs_ism", "train", "--help"], capture_output=True, text=True,
                          env=env, check=True).stdout
     assert out == (Path(__file__).parent / "data" / "train_help.txt").read_text()
+
+
+def test_a_record_with_the_earlier_key_names_restores_and_names_the_flag(tmp_path: Path) -> None:
+    """run.json files written while the fields were ``eval_freq``, ``eval_episodes``, ``eval_seed`` and
+    ``final_eval_episodes`` (CHANGELOG.md) resume with those settings; a clash names the flag."""
+    import pytest
+
+    from agents.resume import restore_config
+
+    record = {"config": {"eval_freq": 640, "eval_episodes": 3, "eval_seed": 2_000_100,
+                         "final_eval_episodes": 4}}
+    restored = restore_config(TrainConfig(resume=True), record, tmp_path)
+    assert (restored.validation_freq, restored.validation_episodes, restored.validation_seed,
+            restored.test_episodes) == (640, 3, 2_000_100, 4)
+    with pytest.raises(ValueError, match=r"validation_freq 640, got validation_freq 100 \(--eval-freq\)"):
+        restore_config(TrainConfig(resume=True, validation_freq=100), record, tmp_path)

@@ -19,7 +19,7 @@ from agents.train import train  # noqa: E402
 from mjs_ism.cli import main as cli_main  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"}
-FAST = dict(n_envs=2, params=TINY, eval_freq=0, final_eval_episodes=0, progress_bar=False,
+FAST = dict(n_envs=2, params=TINY, validation_freq=0, test_episodes=0, progress_bar=False,
             checkpoint_freq=10_000)
 CLI_TINY = ["--n-envs", "2", "--params", "n_steps=64", "batch_size=64", "n_epochs=1",
             "policy_kwargs=dict(net_arch=[8])", "--eval-freq", "0", "--final-eval-episodes", "0",
@@ -44,7 +44,7 @@ def test_resume_of_a_frozen_run_keeps_the_statistics_fixed(source, tmp_path):
     train(timesteps=128, out=out, init_model=source / "model.zip", freeze_obs_stats=True, **FAST)
     record = json.loads((out / "run.json").read_text())
     assert record["config"]["freeze_obs_stats"] is True and record["config"]["checkpoint_freq"] == 10_000
-    assert {"bc_value_warmup", "expert", "eval_freq", "checkpoint_freq"} <= set(record["config"])
+    assert {"bc_value_warmup", "expert", "validation_freq", "checkpoint_freq"} <= set(record["config"])
     # Resumed with and without the flag: both keep the source's observation statistics.
     train(timesteps=256, out=out, resume=True, freeze_obs_stats=True, **FAST)
     assert cli_main(["train", "--resume", "--timesteps", "384", "--out", str(out), "--no-progress-bar"]) == 0

@@ -78,8 +78,8 @@ def test_study_writes_a_yaml_that_train_reads_and_trains_from(tmp_path):
     assert hp.algo_kwargs["policy_kwargs"]["log_std_init"] == pytest.approx(best.params["log_std_init"])
     assert hp.normalize is not None and hp.normalize["gamma"] == best.params["gamma"]
 
-    run = train(algo="ppo", hyperparams=out, timesteps=256, out=tmp_path / "from-tuned", eval_freq=0,
-                final_eval_episodes=0, progress_bar=False)
+    run = train(algo="ppo", hyperparams=out, timesteps=256, out=tmp_path / "from-tuned", validation_freq=0,
+                test_episodes=0, progress_bar=False)
     assert run["timesteps"] >= 256 and (tmp_path / "from-tuned" / "model.zip").is_file()
 
 
@@ -185,7 +185,7 @@ def test_validation_reporter_stops_training_when_the_trial_should_be_pruned(tmp_
     trial = Trial()
     reporter = ValidationReporter(trial, eval_freq=128, n_episodes=1, seed=VALIDATION_SEED0, env_kwargs={})
     result = train(algo="ppo", timesteps=2048, n_envs=2, params={"n_steps": 64, "batch_size": 64},
-                   out=tmp_path / "run", eval_freq=0, final_eval_episodes=0, progress_bar=False,
+                   out=tmp_path / "run", validation_freq=0, test_episodes=0, progress_bar=False,
                    callbacks=[reporter])
     assert reporter.pruned and [s for s, _ in trial.reports] == [128, 256]
     assert 256 <= result["timesteps"] < 2048

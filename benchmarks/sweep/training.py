@@ -68,7 +68,7 @@ def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         out=out, teacher=spec["expert"], frame_stack=spec.get("frame_stack", 1),
         episodes=spec["bc_episodes"], iterations=spec["dagger_iterations"], epochs=spec["bc_epochs"],
         seed=spec["seed"], env_kwargs=env_kwargs, hyperparams=_hyperparams(spec),
-        params=spec["params"] or None, validation_episodes=spec["eval_episodes"], final_eval_episodes=0,
+        params=spec["params"] or None, validation_episodes=spec["eval_episodes"], test_episodes=0,
         command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
     ))
     costs = evaluate_cost(load_policy(out / "model.zip"), spec["eval_episodes"], VALIDATION_SEED0,
@@ -101,7 +101,7 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         params=spec["params"] or None,
         frame_stack=spec.get("frame_stack", 1),
         validation_episodes=spec["eval_episodes"],
-        final_eval_episodes=0,
+        test_episodes=0,
         command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
     ))
     return {k: result[k] for k in ("algo", "timesteps", "seed", "wall_s", "env_steps_per_s", "bc")}
@@ -136,9 +136,9 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         out=out,
         **train_fields(start),
         frame_stack=spec.get("frame_stack", 1),
-        eval_freq=spec["eval_freq"],
-        eval_episodes=spec["eval_episodes"],
-        final_eval_episodes=0,
+        validation_freq=spec["eval_freq"],
+        validation_episodes=spec["eval_episodes"],
+        test_episodes=0,
         checkpoint_freq=NO_CHECKPOINTS,
         progress_bar=False,
         verbose=0,

@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE")
     parser.add_argument("--hyperparams", default=None, help="PPO YAML (network shape; default ours)")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--final-eval-episodes", type=int, default=20)
+    parser.add_argument("--final-eval-episodes", type=int, default=20, dest="test_episodes",
+                        metavar="FINAL_EVAL_EPISODES")
     parser.add_argument("--validation-episodes", type=int, default=0,
                         help="student's costs on validation seeds 2000000.. (default 0: none)")
     parser.add_argument("--frame-stack", type=int, default=1, metavar="K",

@@ -41,7 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "teacher is designed for the env's plant), e.g. disturbance-dominant; --env-kwargs "
                         "go on top")
     parser.add_argument("--validation-episodes", type=int, default=10)
-    parser.add_argument("--final-eval-episodes", type=int, default=20)
+    parser.add_argument("--final-eval-episodes", type=int, default=20, dest="test_episodes",
+                        metavar="FINAL_EVAL_EPISODES")
     add_output_flags(parser, None, "replace an existing output folder")
 
 
