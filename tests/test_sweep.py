@@ -137,8 +137,8 @@ def test_default_config_grid() -> None:
     val = [t for t in tasks if t.kind == "eval" and "results_scenario" in t.spec]
     assert sorted(t.spec["label"] for t in val) == sorted({cfg.reference_for(r, "validation") for r in cfg.references})
     assert cfg.references[0] == "yardstick" and cfg.reference_for("yardstick", "mode-hidden") == "jump-lqg-hidden"
-    assert all(t.spec["seeds"][0] == VALIDATION_SEED0 and len(t.spec["seeds"]) == cfg.eval_episodes for t in val)
-    n_batches = math.ceil(len(cfg.eval_seeds) / cfg.batch_size)
+    assert all(t.spec["seeds"][0] == VALIDATION_SEED0 and len(t.spec["seeds"]) == cfg.validation_episodes for t in val)
+    n_batches = math.ceil(len(cfg.test_seeds) / cfg.batch_size)
     assert len(train) == len(cfg.agents) * len(cfg.train_seeds)
     assert len(ev) == len(cfg.scenarios) * n_batches * (len(cfg.agents) * len(cfg.train_seeds) + len(cfg.baselines))
     assert len({t.key for t in tasks}) == len(tasks)  # keys unique
@@ -153,7 +153,7 @@ def test_default_config_grid() -> None:
     per_run: dict[tuple[Any, ...], list[int]] = {}
     for t in ev:
         per_run.setdefault((t.spec["label"], t.spec["train_seed"], t.spec["scenario"]), []).extend(t.spec["seeds"])
-    assert all(sorted(s) == sorted(cfg.eval_seeds) for s in per_run.values())
+    assert all(sorted(s) == sorted(cfg.test_seeds) for s in per_run.values())
     bc = next(t for t in train if t.spec["label"] == "bc-lq+ppo")
     assert bc.spec["start"] == "bc" and bc.spec["timesteps"] > 0
 
@@ -165,8 +165,8 @@ def test_offpolicy_config_is_the_default_protocol_for_sac_and_td3() -> None:
     cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy.yaml")
     assert sorted(a.algo for a in cfg.agents) == ["sac", "td3"]
     assert all(a.start == "scratch" and a.timesteps >= 100_000 for a in cfg.agents)
-    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "eval_freq", "eval_episodes",
-                "eval_seeds", "eval_max_episode_steps", "transient"):
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "validation_freq",
+                "validation_episodes", "test_seeds", "test_max_episode_steps", "transient"):
         assert getattr(cfg, key) == getattr(default, key), key
     # its report (docs/sweep-offpolicy-report.md) predates the yardstick: the default's other references
     assert cfg.references == tuple(r for r in default.references if r != "yardstick")
@@ -187,8 +187,8 @@ def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_file
         ("sac", "sac-log.yml", 200_000), ("td3", "td3-log.yml", 200_000)]
     for a in cfg.agents:
         assert load_hyperparams(a.algo, a.hyperparams).reward_transform == "log1p:10000"
-    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "eval_freq", "eval_episodes",
-                "eval_seeds", "eval_max_episode_steps", "transient", "references", "baselines", "scenarios"):
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "validation_freq",
+                "validation_episodes", "test_seeds", "test_max_episode_steps", "transient", "references", "baselines", "scenarios"):
         assert getattr(cfg, key) == getattr(base, key), key
 
 
@@ -201,8 +201,8 @@ def test_per_agent_expert_overrides_train_expert() -> None:
 def test_quick_config_grid_is_tiny() -> None:
     cfg = load_config(QUICK_CONFIG)
     assert all(a.timesteps <= 1024 for a in cfg.agents)
-    assert cfg.eval_max_episode_steps is not None and cfg.eval_max_episode_steps <= 200
-    assert len(cfg.eval_seeds) == 2
+    assert cfg.test_max_episode_steps is not None and cfg.test_max_episode_steps <= 200
+    assert len(cfg.test_seeds) == 2
 
 
 @pytest.mark.parametrize(
@@ -302,7 +302,7 @@ def test_report_agrees_with_raw_results(tmp_path: Path) -> None:
 
     for sc in ("default", "fast-switching"):
         ism = per_seed("ism", sc, "cost", False)[None]
-        assert ism == pytest.approx(np.mean([fake_cost("ism", None, sc, s) for s in config.eval_seeds]))
+        assert ism == pytest.approx(np.mean([fake_cost("ism", None, sc, s) for s in config.test_seeds]))
         for p in ("ppo", "bc"):
             e = data["table"][f"{p}|{sc}"]
             cost = per_seed(p, sc, "cost", False)
@@ -371,10 +371,10 @@ def test_yardstick_reference_is_each_scenarios_own(tmp_path: Path) -> None:
                                        "validation": "jump-lqg"}
     run_sweep(config, backend="serial", runner=fake_runner, quiet=True)
     data = json.loads((tmp_path / "s" / "report.json").read_text())
-    mean = {(p, sc): np.mean([fake_cost(p, t, sc, s) for s in config.eval_seeds])
+    mean = {(p, sc): np.mean([fake_cost(p, t, sc, s) for s in config.test_seeds])
             for p in ("ppo", "jump-lqg", "jump-lqg-hidden") for sc in ("default", "mode-hidden")
             for t in ((0, 1000, 2000) if p == "ppo" else (None,))}
-    ppo = {sc: [np.mean([fake_cost("ppo", t, sc, s) for s in config.eval_seeds]) for t in (0, 1000, 2000)]
+    ppo = {sc: [np.mean([fake_cost("ppo", t, sc, s) for s in config.test_seeds]) for t in (0, 1000, 2000)]
            for sc in ("default", "mode-hidden")}
     for sc, ref in (("default", "jump-lqg"), ("mode-hidden", "jump-lqg-hidden")):
         got = data["table"][f"ppo|{sc}"]["ratio_to_yardstick_per_run"]
@@ -715,7 +715,7 @@ def test_seed_ranges_come_from_the_protocol() -> None:
     from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0
 
     cfg = parse_config(_base_config(**{"evaluate.seeds": {"count": 3}}))
-    assert cfg.eval_seeds == (TEST_SEED0, TEST_SEED0 + 1, TEST_SEED0 + 2)
+    assert cfg.test_seeds == (TEST_SEED0, TEST_SEED0 + 1, TEST_SEED0 + 2)
     val = [t for t in expand(cfg) if t.spec.get("results_scenario") == "validation"]
     assert val and all(t.spec["seeds"][0] == VALIDATION_SEED0 for t in val)
     with pytest.raises(ValueError, match=rf"train\.seeds: expected seeds below {TEST_SEED0}"):
@@ -902,10 +902,10 @@ def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
 
     # The stored costs are those of independent rollouts: the final PPO model and the ISM expert.
     mjs_env.register_envs()
-    seed = config.eval_seeds[0]
+    seed = config.test_seeds[0]
 
     def episode_cost(policy: Any) -> float:
-        env = gym.make("MJS-ISM-v0", max_episode_steps=config.eval_max_episode_steps)
+        env = gym.make("MJS-ISM-v0", max_episode_steps=config.test_max_episode_steps)
         obs, _ = env.reset(seed=seed)
         state, start, total, done = None, np.ones(1, dtype=bool), 0.0, False
         while not done:

@@ -39,7 +39,7 @@ def test_default_config_has_every_agent_kind_of_the_frontier() -> None:
     by = {a.label: a for a in cfg.agents}
     assert by["ppo-tuned"].hyperparams == str(TUNED.resolve())
     fast = by["ppo-fast"]  # issue 20: the fast recipe on its batched env, in the time-to-quality table
-    assert fast.hyperparams == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast.eval_freq == 100_000
+    assert fast.hyperparams == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast.validation_freq == 100_000
     assert by["residual-lq"].residual == "jump-lq" and by["residual-lq"].bc_value_warmup == 20_000
     assert by["bc-lq+ppo-rand"].randomize and by["bc-lq-rand"].randomize
     hidden = by["dagger-hidden"]
@@ -183,7 +183,7 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     run = json.loads((out / "runs" / "bcr-seed0" / "run.json").read_text())
     assert set(RANDOMIZED_ENV_KWARGS) <= set(run["env_kwargs"])
     bcr = load_policy(out / "runs" / "bcr-seed0" / "model.zip")
-    want = float(np.mean(evaluate_cost(bcr, config.eval_episodes, VALIDATION_SEED0,
+    want = float(np.mean(evaluate_cost(bcr, config.validation_episodes, VALIDATION_SEED0,
                                        {"max_episode_steps": config.train_max_episode_steps})))
     assert data["learning_curves"]["bcr"]["median"][0] == pytest.approx(want, rel=1e-6)
 

@@ -110,8 +110,9 @@ class AgentRun:
         Hyperparameter overrides, in the format of ``agents/hyperparams/<algo>.yml``.
     n_envs : int or None
         Parallel training envs (None: the hyperparameter file's).
-    eval_freq : int or None
-        Periodic-evaluation interval of this run, env steps (None: ``train.eval_freq``).
+    validation_freq : int or None
+        Periodic-evaluation interval of this run, env steps, on the validation seeds (YAML
+        ``eval_freq``; None: ``train.eval_freq``).
     expert : str or None
         Baseline this run's ``bc``/``dagger`` start imitates (None: ``train.expert``).
     hyperparams : str or None
@@ -147,7 +148,7 @@ class AgentRun:
     timesteps: int
     params: dict[str, Any] = field(default_factory=dict)
     n_envs: int | None = None
-    eval_freq: int | None = None
+    validation_freq: int | None = None
     expert: str | None = None
     hyperparams: str | None = None
     randomize: bool = False
@@ -178,9 +179,10 @@ class SweepConfig:
         Training seeds; every agent run is repeated for each.
     train_max_episode_steps : int or None
         Training episode length (None: the env's default).
-    eval_freq, eval_episodes : int
-        Periodic evaluation during training (learning curves): every ``eval_freq`` env steps, on
-        ``eval_episodes`` fixed validation seeds (0 disables it).
+    validation_freq, validation_episodes : int
+        Periodic evaluation during training (learning curves): every ``validation_freq`` env steps, on
+        ``validation_episodes`` fixed validation seeds (0 disables it; YAML ``train.eval_freq``,
+        ``train.eval_episodes``).
     expert : str
         Baseline the ``bc`` start imitates.
     bc_episodes, bc_epochs : int
@@ -192,10 +194,11 @@ class SweepConfig:
     scenarios : tuple of str
         Evaluation scenarios: the named ones (:data:`benchmarks.scenarios.SCENARIOS`), then those of
         ``scenario_files``.
-    eval_seeds : tuple of int
-        Held-out evaluation seeds, shared by every policy and scenario (paired comparison).
-    eval_max_episode_steps : int or None
-        Evaluation episode length (None: the env's default).
+    test_seeds : tuple of int
+        Held-out test seeds, shared by every policy and scenario (paired comparison; YAML
+        ``evaluate.seeds``).
+    test_max_episode_steps : int or None
+        Test episode length (YAML ``evaluate.max_episode_steps``; None: the env's default).
     batch_size : int
         Evaluation seeds per task (run in lockstep, one predict call per step).
     transient : float
@@ -222,16 +225,16 @@ class SweepConfig:
     train_scenario: str
     train_seeds: tuple[int, ...]
     train_max_episode_steps: int | None
-    eval_freq: int
-    eval_episodes: int
+    validation_freq: int
+    validation_episodes: int
     expert: str
     bc_episodes: int
     bc_epochs: int
     agents: tuple[AgentRun, ...]
     baselines: tuple[str, ...]
     scenarios: tuple[str, ...]
-    eval_seeds: tuple[int, ...]
-    eval_max_episode_steps: int | None
+    test_seeds: tuple[int, ...]
+    test_max_episode_steps: int | None
     batch_size: int
     transient: float
     references: tuple[str, ...]
@@ -398,7 +401,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
         label, algo, start, timesteps,
         params=read_mapping(d.get("params"), f"{path}.params"),
         n_envs=read_int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True),
-        eval_freq=read_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
+        validation_freq=read_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
         expert=None if d.get("expert") is None else read_str(d["expert"], f"{path}.expert"),
         hyperparams=_hyperparams_path(d.get("hyperparams"), f"{path}.hyperparams", base),
         randomize=as_bool(f"{path}.randomize", d.get("randomize", False)),
@@ -526,8 +529,8 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             f"got {max(train_seeds)}"
         )
     train_max = read_int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
-    eval_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
-    eval_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
+    validation_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
+    validation_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
     expert = read_str(tr.get("expert", "ism"), "train.expert")
     bc_episodes = read_int(tr.get("bc_episodes", 16), "train.bc_episodes", 1)
     bc_epochs = read_int(tr.get("bc_epochs", 30), "train.bc_epochs", 1)
@@ -560,19 +563,19 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     files = _load_scenario_files(ev.get("scenario_files", []), base, [*SCENARIOS])
     if not scenarios and not files:
         raise ValueError("evaluate.scenarios: expected at least one scenario")
-    eval_seeds = read_seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
-    if min(eval_seeds) < TEST_SEED0:
+    test_seeds = read_seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
+    if min(test_seeds) < TEST_SEED0:
         raise ValueError(
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
-            f"got {min(eval_seeds)}"
+            f"got {min(test_seeds)}"
         )
-    if max(eval_seeds) >= TEST_SEEDS.stop:
+    if max(test_seeds) >= TEST_SEEDS.stop:
         # Past the test range lie the validation seeds that chose the agents' best checkpoints.
         raise ValueError(
             f"evaluate.seeds: expected test seeds below {TEST_SEEDS.stop} (the validation seeds start "
-            f"there), got {max(eval_seeds)}"
+            f"there), got {max(test_seeds)}"
         )
-    eval_max = read_int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
+    test_max = read_int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
     batch_size = read_int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
     transient = read_float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
     # The metrics after the transient need steps after it: an episode no longer than the transient
@@ -580,9 +583,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     env_of = [(sc, SCENARIOS[sc].env_kwargs) for sc in scenarios]
     env_of += [(n, s.env_kwargs) for n, _, s in files]
     for sc, env_kwargs in env_of:
-        steps, dt = _episode_seconds(env_kwargs, eval_max)
+        steps, dt = _episode_seconds(env_kwargs, test_max)
         if transient >= steps * dt:
-            src = "evaluate.max_episode_steps" if eval_max is not None else "the env's time limit"
+            src = "evaluate.max_episode_steps" if test_max is not None else "the env's time limit"
             raise ValueError(
                 f"evaluate.transient: expected less than an evaluation episode, {steps} steps ({src}) x "
                 f"dt {dt:g} s = {steps * dt:g} s in scenario {sc!r}, got {transient:g} s; shorten the "
@@ -629,16 +632,16 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         train_scenario,
         tuple(train_seeds),
         train_max,
-        eval_freq,
-        eval_episodes,
+        validation_freq,
+        validation_episodes,
         expert,
         bc_episodes,
         bc_epochs,
         tuple(agents),
         tuple(baselines),
         tuple(scenarios) + tuple(n for n, _, _ in files),
-        tuple(eval_seeds),
-        eval_max,
+        tuple(test_seeds),
+        test_max,
         batch_size,
         transient,
         tuple(references),

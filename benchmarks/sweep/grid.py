@@ -102,8 +102,8 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
     if config.train_max_episode_steps is not None:
         train_env_kwargs["max_episode_steps"] = config.train_max_episode_steps
     batches = [
-        list(config.eval_seeds[i : i + config.batch_size])
-        for i in range(0, len(config.eval_seeds), config.batch_size)
+        list(config.test_seeds[i : i + config.batch_size])
+        for i in range(0, len(config.test_seeds), config.batch_size)
     ]
     for a in config.agents:
         env_kwargs, eval_env_kwargs = _training_envs(a, train_env_kwargs)
@@ -120,8 +120,8 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                 "expert": config.expert if a.expert is None else a.expert,
                 "bc_episodes": config.bc_episodes if a.bc_episodes is None else a.bc_episodes,
                 "bc_epochs": config.bc_epochs if a.bc_epochs is None else a.bc_epochs,
-                "eval_freq": config.eval_freq if a.eval_freq is None else a.eval_freq,
-                "eval_episodes": config.eval_episodes,
+                "eval_freq": config.validation_freq if a.validation_freq is None else a.validation_freq,
+                "eval_episodes": config.validation_episodes,
                 "run_dir": run_dir_name(a.label, seed),
             }
             # The keys of the newer agent kinds only where they are used: the specs (and keys, and
@@ -131,7 +131,7 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                 spec["eval_env_kwargs"] = eval_env_kwargs
             tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))
     for sc in config.scenarios:
-        common: dict[str, Any] = {"max_steps": config.eval_max_episode_steps, "transient": config.transient}
+        common: dict[str, Any] = {"max_steps": config.test_max_episode_steps, "transient": config.transient}
         path, value = config.scenario_file(sc), config.file_scenario(sc)
         if path is not None and value is not None:
             common.update(scenario_file=path, scenario_value=value.to_dict())
@@ -168,7 +168,7 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
     # The references on the validation seeds and episode length of the training runs' periodic
     # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
     if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):
-        seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.eval_episodes))
+        seeds = list(range(VALIDATION_SEED0, VALIDATION_SEED0 + config.validation_episodes))
         refs = dict.fromkeys(config.reference_for(r, VALIDATION) for r in config.references)
         for ref in refs:
             target = next(b for b in config.baselines if baseline_label(b) == ref)

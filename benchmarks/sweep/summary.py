@@ -268,7 +268,7 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
     agents = [a.label for a in config.agents]
     baselines = [baseline_label(b) for b in config.baselines]
     policies = agents + baselines
-    expected = sorted(config.eval_seeds)
+    expected = sorted(config.test_seeds)
 
     # which runs a policy has (per scenario), complete on every evaluation seed
     na: dict[tuple[str, str], str] = {}
