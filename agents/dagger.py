@@ -1,4 +1,4 @@
-"""DAgger: a frame-stacked student taught by a model-based teacher that knows what one observation
+"""DAgger: a frame-stacked student taught by a model-based expert that knows what one observation
 does not show (the mode on ``mode-hidden``; the disturbance states on the disturbance tasks).
 
 Plain behaviour cloning on ``mode-hidden`` episodes (``python -m agents.bc --env-kwargs
@@ -7,21 +7,21 @@ and then drifts off them: a small error takes the student where it has no data, 
 validation episodes diverge (``docs/hidden-mode-agents.md``). DAgger (Ross, Gordon and Bagnell 2011)
 labels the states the *student* visits with the expert's action and refits on all data so far.
 
-Hidden mode (``hide_mode=True``, the default): the teacher is ``jump-lq`` run on the mode-observed
+Hidden mode (``hide_mode=True``, the default): the expert is ``jump-lq`` run on the mode-observed
 env, a memoryless policy, so labelling a visited state needs only that state: the episodes run in
 ``gym.make("MJS-ISM-v0", observe_mode=True, **env_kwargs)`` and the student sees the observation with
 the one-hot mode entries removed, which is exactly the observation of ``observe_mode=False`` (same
-seeds, same episodes: a test checks it). The teacher's knowledge of the mode is used for labels only,
+seeds, same episodes: a test checks it). The expert's knowledge of the mode is used for labels only,
 at training time; the shipped student acts on ``mode-hidden`` observations alone.
 
-Hidden disturbance (``hide_mode=False``): student and teacher see the same observation, the env's
-own (``env_kwargs`` as given, e.g. a scenario's plant); what the student lacks is the teacher's
-*memory*. A teacher with a state between steps (``jump-lqg``: a Kalman filter on the disturbance
+Hidden disturbance (``hide_mode=False``): student and expert see the same observation, the env's
+own (``env_kwargs`` as given, e.g. a scenario's plant); what the student lacks is the expert's
+*memory*. An expert with a state between steps (``jump-lqg``: a Kalman filter on the disturbance
 states, driven by the observations and the input applied) labels a student's episode by running
 alongside it on the same observations, step by step, its filter told the input the *student* applied
-(:meth:`baselines.policy.ModelPolicy.with_applied`): the teacher's causal estimate along the
+(:meth:`baselines.policy.ModelPolicy.with_applied`): the expert's causal estimate along the
 student's own trajectory, from the observation and the applied input only, never ``info``
-(:class:`TeacherAlongside`). A memoryless teacher labels each visited state afterwards.
+(:class:`ExpertAlongside`). A memoryless expert labels each visited state afterwards.
 
 :func:`run_dagger` with a :class:`DaggerConfig` writes a run folder that :func:`agents.load.load_policy`
 and ``mjs-ism compare`` load (``model.zip``, ``model_vecnormalize.pkl``, ``run.json`` with
@@ -44,7 +44,7 @@ from agents.rollout import evaluate_cost, rollout
 from mjs_env._checks import as_bool, as_int, nonneg, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["FITS", "DaggerConfig", "HideMode", "TeacherAlongside", "fit_linear_actor", "run_dagger"]
+__all__ = ["FITS", "DaggerConfig", "HideMode", "ExpertAlongside", "fit_linear_actor", "run_dagger"]
 
 FITS = ("adam", "lstsq")
 
@@ -61,36 +61,36 @@ class HideMode:
         return self.policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-class TeacherAlongside:
-    """The student acting, the teacher labelling each step on the student's own trajectory.
+class ExpertAlongside:
+    """The student acting, the expert labelling each step on the student's own trajectory.
 
     ``predict`` returns the student's action (on the observation's ``keep`` columns) and logs the
-    teacher's action for the same full observation; the teacher's state is then told the student's
+    expert's action for the same full observation; the expert's state is then told the student's
     action (:meth:`baselines.policy.ModelPolicy.with_applied`), so its filter runs on what the env
-    applied. The carried state is the pair ``(student state, teacher state)``; ``episode_start``
+    applied. The carried state is the pair ``(student state, expert state)``; ``episode_start``
     resets both. :meth:`labels` aligns the log with a :class:`agents.rollout.Rollouts` of it.
     """
 
     stateful = True
 
-    def __init__(self, student: Any, teacher: Any, keep: NDArray[np.int64]) -> None:
-        self.student, self.teacher, self.keep = student, teacher, np.asarray(keep)
+    def __init__(self, student: Any, expert: Any, keep: NDArray[np.int64]) -> None:
+        self.student, self.expert, self.keep = student, expert, np.asarray(keep)
         self.log: list[NDArray[np.float32]] = []
 
     def predict(self, observation: NDArray[Any], state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[NDArray[np.float32], Any]:
         obs = np.asarray(observation)
         s_state, t_state = (None, None) if state is None else state
-        label, t_state = self.teacher.predict(obs, state=t_state, episode_start=episode_start)
+        label, t_state = self.expert.predict(obs, state=t_state, episode_start=episode_start)
         action, s_state = self.student.predict(obs[..., self.keep], state=s_state,
                                                episode_start=episode_start, deterministic=deterministic)
         action = np.asarray(action, dtype=np.float32)
-        t_state = self.teacher.with_applied(t_state, action) if t_state is not None else None
+        t_state = self.expert.with_applied(t_state, action) if t_state is not None else None
         self.log.append(np.asarray(label, dtype=np.float32).reshape(len(obs), -1).copy())
         return action, (s_state, t_state)
 
     def labels(self, data: Any) -> NDArray[np.float32]:
-        """The teacher's actions for the rows of ``data`` (a rollout of this object, episode after
+        """The expert's actions for the rows of ``data`` (a rollout of this object, episode after
         episode; episode ``e`` ran from the first call, so its row ``t`` is call ``t``'s row ``e``)."""
         out = []
         for e in np.unique(data.episode):
@@ -103,7 +103,7 @@ def fit_linear_actor(policy: Any, obs: NDArray[Any], actions: NDArray[Any], ridg
     """Set a *linear* actor's mean action (no hidden layer: ``net_arch`` with ``pi=[]``) to the least-
     squares fit of ``actions`` (clipped to [-1, 1]) on ``obs`` (as the network sees them), exactly.
 
-    A linear teacher (``jump-lqg``: a linear law on a linear filter's state) is matched best by a
+    A linear expert (``jump-lqg``: a linear law on a linear filter's state) is matched best by a
     linear student, and its fit is one least-squares problem, not an optimisation Adam may leave
     half done on ill-conditioned inputs. ``ridge`` (relative to the mean squared input) only keeps
     constant columns (the zero padding, an unvarying mode) from making the normal equations
@@ -137,13 +137,13 @@ class DaggerConfig:
 
     out: str | Path
     """output folder (an existing run folder is replaced only with ``force``)"""
-    teacher: str = "jump-lq"
+    expert: str = "jump-lq"
     """mode-observing ``baselines.registry`` policy that labels the states (memoryless, such as
     ``jump-lq``, or with a filter, such as ``jump-lqg``, run alongside the student)"""
     frame_stack: int = 4
     """observations stacked for the student"""
     episodes: int = 16
-    """episodes per iteration (the first from the teacher, then from the student)"""
+    """episodes per iteration (the first from the expert, then from the student)"""
     iterations: int = 6
     """DAgger iterations after the initial cloning"""
     epochs: int = 30
@@ -158,10 +158,10 @@ class DaggerConfig:
     """first training seed; iteration i uses seeds ``seed + i * episodes ..``"""
     env_kwargs: dict[str, Any] | None = None
     """env keywords; with ``hide_mode`` besides ``observe_mode`` (forced False for the student, True
-    for the teacher); they may hold a ``plant`` object (a scenario's, recorded as its ``str``)"""
+    for the expert); they may hold a ``plant`` object (a scenario's, recorded as its ``str``)"""
     hide_mode: bool = True
     """the student sees the observation without the mode (the hidden-mode track); False: the env's
-    own observation, the same as the teacher's (the disturbance tasks)"""
+    own observation, the same as the expert's (the disturbance tasks)"""
     mode_gated: bool = False
     """the actor sees :class:`agents.features.ModeGatedFeatures` (per-mode copies of the stacked
     observation, gated by the newest frame's mode): with a linear actor, a per-mode linear student
@@ -187,8 +187,8 @@ class DaggerConfig:
 
         if not isinstance(self.out, (str, Path)):
             raise TypeError(f"out: expected a path, got {self.out!r}")
-        if not isinstance(self.teacher, str):
-            raise TypeError(f"teacher: expected a baseline name, got {self.teacher!r}")
+        if not isinstance(self.expert, str):
+            raise TypeError(f"expert: expected a baseline name, got {self.expert!r}")
         self.frame_stack = check_frame_stack(self.frame_stack)
         for name, low in (("episodes", 1), ("iterations", 0), ("epochs", 1), ("seed", 0),
                           ("validation_episodes", 1), ("test_episodes", 0)):
@@ -208,7 +208,7 @@ class DaggerConfig:
         kwargs = dict(self.env_kwargs or {})
         if self.hide_mode and "observe_mode" in kwargs:
             raise ValueError("env_kwargs: observe_mode is set by DAgger (False for the student, True for "
-                             "the teacher); leave it out")
+                             "the expert); leave it out")
         self.env_kwargs = check_env_kwargs(kwargs)
         if self.params is not None and not isinstance(self.params, dict):
             raise TypeError(f"params: expected a dict or None, got {self.params!r}")
@@ -224,7 +224,7 @@ def _hidden_columns(config: Any, hide_mode: bool = True) -> NDArray[np.int64]:
 
 
 def run_dagger(config: DaggerConfig) -> dict[str, Any]:
-    """Clone the teacher, then ``iterations`` rounds of DAgger; save the best-on-validation student.
+    """Clone the expert, then ``iterations`` rounds of DAgger; save the best-on-validation student.
 
     Returns
     -------
@@ -253,19 +253,19 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     c, out, k = config, Path(config.out), config.frame_stack
     if c.hide_mode:
         student_kwargs = {**(c.env_kwargs or {}), "observe_mode": False}
-        teacher_kwargs = {**(c.env_kwargs or {}), "observe_mode": True}
+        expert_kwargs = {**(c.env_kwargs or {}), "observe_mode": True}
     else:
-        student_kwargs = teacher_kwargs = dict(c.env_kwargs or {})
-    env = gym.make(ENV_ID, **teacher_kwargs)
+        student_kwargs = expert_kwargs = dict(c.env_kwargs or {})
+    env = gym.make(ENV_ID, **expert_kwargs)
     env_config = env.unwrapped.config  # type: ignore[attr-defined]
     env.close()
-    teacher = make_baseline(c.teacher, env_config)
+    expert = make_baseline(c.expert, env_config)
     keep = _hidden_columns(env_config, c.hide_mode)
     hp = load_hyperparams("ppo", c.hyperparams, overrides=c.params)
     prepare_out(out, c.force, resume=False)
     record: dict[str, Any] = {"algo": "bc", "kind": "dagger", "command": c.command, "seed": c.seed,
-                              "env_id": ENV_ID, "env_kwargs": student_kwargs, "expert": c.teacher,
-                              "teacher_env_kwargs": teacher_kwargs, "hide_mode": c.hide_mode, "task": c.task,
+                              "env_id": ENV_ID, "env_kwargs": student_kwargs, "expert": c.expert,
+                              "teacher_env_kwargs": expert_kwargs, "hide_mode": c.hide_mode, "task": c.task,
                               "fit": c.fit, "ridge": c.ridge, "mode_gated": c.mode_gated, "frame_stack": k,
                               "hyperparams": hp.raw,
                               "params": c.params or {}, "versions": versions(), "commit": git_commit(),
@@ -291,14 +291,14 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
             inner = SB3Policy(model, rms.mean, rms.var, vec_normalize.clip_obs, vec_normalize.epsilon)
             return FrameStackPolicy(inner, k, len(keep))
 
-        data = rollout(teacher, c.episodes, c.seed, teacher_kwargs)
-        stateful = teacher.predict(data.obs[:1])[1] is not None
-        if stateful and not hasattr(teacher, "with_applied"):
-            raise ValueError(f"teacher: {c.teacher!r} keeps a state between steps but cannot be told the "
+        data = rollout(expert, c.episodes, c.seed, expert_kwargs)
+        stateful = expert.predict(data.obs[:1])[1] is not None
+        if stateful and not hasattr(expert, "with_applied"):
+            raise ValueError(f"expert: {c.expert!r} keeps a state between steps but cannot be told the "
                              "input applied (with_applied); DAgger cannot run it alongside the student")
         obs_all = [stack_episodes(data.obs[:, keep], data.episode, k)]
         act_all = [data.actions]
-        # The normalization is fixed by the teacher's data (what the student should see near the
+        # The normalization is fixed by the expert's data (what the student should see near the
         # expert's states); later, wilder states are clipped like any VecNormalize input.
         _set_obs_stats(vec_normalize, obs_all[0])
         history: list[dict[str, Any]] = []
@@ -306,13 +306,13 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         for it in range(c.iterations + 1):
             if it > 0:
                 seed = c.seed + it * c.episodes
-                if stateful:  # the teacher's filter runs on the student's trajectory (module notes)
-                    alongside = TeacherAlongside(student(), teacher, keep)
-                    visited = rollout(alongside, c.episodes, seed, teacher_kwargs)
+                if stateful:  # the expert's filter runs on the student's trajectory (module notes)
+                    alongside = ExpertAlongside(student(), expert, keep)
+                    visited = rollout(alongside, c.episodes, seed, expert_kwargs)
                     labels = alongside.labels(visited)
                 else:
-                    visited = rollout(HideMode(student(), keep), c.episodes, seed, teacher_kwargs)
-                    labels, _ = teacher.predict(visited.obs)
+                    visited = rollout(HideMode(student(), keep), c.episodes, seed, expert_kwargs)
+                    labels, _ = expert.predict(visited.obs)
                 obs_all.append(stack_episodes(visited.obs[:, keep], visited.episode, k))
                 act_all.append(np.asarray(labels, dtype=np.float32).reshape(len(visited.obs), -1))
             obs = np.concatenate(obs_all)
@@ -333,7 +333,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         save_model(model, out / "model.zip")
         venv.close()
         result: dict[str, Any] = {"kind": "dagger", "algo": "bc", "timesteps": 0, "seed": c.seed,
-                                  "frame_stack": k, "teacher": c.teacher, "task": c.task, "fit": c.fit,
+                                  "frame_stack": k, "teacher": c.expert, "task": c.task, "fit": c.fit,
                                   "iterations": history,
                                   "best_iteration": best[1], "validation_cost_mean": best[0],
                                   "model_path": str(out / "model.zip"), "eval_cost_mean": None,

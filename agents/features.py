@@ -1,4 +1,4 @@
-"""Features extractors for students of mode-dependent linear teachers.
+"""Features extractors for students of mode-dependent linear experts.
 
 :class:`ModeGatedFeatures` makes a linear actor a *per-mode* linear one: ``jump-lqg`` acts with the
 gains of the mode it sees, ``u = K_i x_hat + N_w,i w_hat + N_ff,i y_h``, which no single linear map of

@@ -134,7 +134,7 @@ class ModelPolicy:
     def with_applied(self, state: FloatArray | None, action: NDArray[Any]) -> FloatArray | None:
         """``state`` (as ``predict`` returned it) told that the env applied ``action`` instead of the
         policy's own: a copy whose remembered input is ``clip(action, -1, 1) * u_max``, exactly what
-        the env applies. For a teacher run alongside another policy (DAgger with ``jump-lqg``: its
+        the env applies. For an expert run alongside another policy (DAgger with ``jump-lqg``: its
         filter must see the input that was applied). Memoryless policies: ``state`` as given."""
         if self._state_size() == 0 or state is None:
             return state

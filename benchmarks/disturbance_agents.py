@@ -115,7 +115,7 @@ def dagger_config(recipe: DisturbanceRecipe, k: int, force: bool = False) -> Any
     from agents.dagger import DaggerConfig
 
     r = recipe
-    return DaggerConfig(out=r.run_dir(k), teacher=r.teacher, frame_stack=k, episodes=r.episodes,
+    return DaggerConfig(out=r.run_dir(k), expert=r.teacher, frame_stack=k, episodes=r.episodes,
                         iterations=r.iterations, epochs=r.epochs, fit=r.fit, ridge=r.ridge,
                         mode_gated=r.mode_gated, seed=r.seed,
                         env_kwargs=scenario_env_kwargs(r.scenario), hide_mode=False, task=r.scenario,

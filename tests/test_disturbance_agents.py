@@ -23,7 +23,7 @@ def test_teacher_alongside_itself_labels_its_own_actions():
     """Run alongside a copy of itself (its own actions applied), jump-lqg's labels are its actions,
     step for step: the log is aligned with the rollout rows and with_applied feeds the filter the
     input the env applied."""
-    from agents.dagger import TeacherAlongside
+    from agents.dagger import ExpertAlongside
     from agents.rollout import rollout
     from baselines.registry import make_baseline
     from benchmarks.disturbance_agents import scenario_env_kwargs
@@ -31,7 +31,7 @@ def test_teacher_alongside_itself_labels_its_own_actions():
     config, kwargs = _config(), scenario_env_kwargs(SCENARIO)
     teacher = make_baseline("jump-lqg", config)
     keep = np.arange(config.obs_dim)
-    alongside = TeacherAlongside(make_baseline("jump-lqg", config), teacher, keep)
+    alongside = ExpertAlongside(make_baseline("jump-lqg", config), teacher, keep)
     data = rollout(alongside, 2, 7, {**kwargs, "max_episode_steps": 60})
     own = rollout(teacher, 2, 7, {**kwargs, "max_episode_steps": 60})
     assert np.array_equal(data.obs, own.obs)

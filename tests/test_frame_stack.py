@@ -205,8 +205,8 @@ def test_dagger_run_loads_as_a_stacked_policy(tmp_path):
     assert np.mean(costs) == pytest.approx(best["validation_cost_mean"], rel=1e-6)
     with pytest.raises(ValueError, match="observe_mode"):
         DaggerConfig(out=tmp_path / "e", env_kwargs={"observe_mode": False})
-    # A teacher with memory (ism-lq's observer) runs alongside the student (agents.dagger.TeacherAlongside).
-    stateful = run_dagger(DaggerConfig(out=tmp_path / "f", teacher="ism-lq", episodes=1, iterations=1, epochs=1,
+    # A teacher with memory (ism-lq's observer) runs alongside the student (agents.dagger.ExpertAlongside).
+    stateful = run_dagger(DaggerConfig(out=tmp_path / "f", expert="ism-lq", episodes=1, iterations=1, epochs=1,
                                        env_kwargs=short, validation_episodes=1, test_episodes=0))
     assert stateful["iterations"][1]["n_samples"] == 2 * 30
 

@@ -65,7 +65,7 @@ def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
 
     env_kwargs = {k: v for k, v in spec["env_kwargs"].items() if k != "observe_mode"}
     result = run_dagger(DaggerConfig(
-        out=out, teacher=spec["expert"], frame_stack=spec.get("frame_stack", 1),
+        out=out, expert=spec["expert"], frame_stack=spec.get("frame_stack", 1),
         episodes=spec["bc_episodes"], iterations=spec["dagger_iterations"], epochs=spec["bc_epochs"],
         seed=spec["seed"], env_kwargs=env_kwargs, hyperparams=_hyperparams(spec),
         params=spec["params"] or None, validation_episodes=spec["eval_episodes"], test_episodes=0,

@@ -15,7 +15,7 @@ __all__ = ["add_arguments", "main"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--teacher", default="jump-lq",
+    parser.add_argument("--teacher", dest="expert", metavar="TEACHER", default="jump-lq",
                         help="mode-observing baseline (default jump-lq); one with memory, such as jump-lqg, "
                         "runs alongside the student and is told its applied input")
     parser.add_argument("--frame-stack", type=int, default=4, metavar="K", help="stack size (default 4)")
