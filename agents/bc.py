@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.rollout import Rollouts, evaluate_cost, rollout
+from agents.evaluation import Rollouts, evaluate_cost, rollout
 from mjs_env._checks import as_bool, as_int
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
@@ -331,8 +331,8 @@ def run_bc(config: BCConfig) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
-    from agents.config import load_hyperparams
     from agents.envs import make_train_env
+    from agents.hyperparameters import load_hyperparams
     from agents.load import load_policy
     from agents.runs import git_commit, prepare_out, save_model, versions, write_run
 

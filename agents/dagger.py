@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.rollout import evaluate_cost, rollout
+from agents.evaluation import evaluate_cost, rollout
 from mjs_env._checks import as_bool, as_int, nonneg, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
@@ -68,7 +68,7 @@ class ExpertAlongside:
     expert's action for the same full observation; the expert's state is then told the student's
     action (:meth:`baselines.policy.ModelPolicy.with_applied`), so its filter runs on what the env
     applied. The carried state is the pair ``(student state, expert state)``; ``episode_start``
-    resets both. :meth:`labels` aligns the log with a :class:`agents.rollout.Rollouts` of it.
+    resets both. :meth:`labels` aligns the log with a :class:`agents.evaluation.Rollouts` of it.
     """
 
     stateful = True
@@ -240,9 +240,9 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
 
     import mjs_env  # noqa: F401
     from agents.bc import _set_obs_stats, behaviour_clone
-    from agents.config import load_hyperparams
     from agents.envs import make_train_env
     from agents.frame_stack import FrameStackPolicy, stack_episodes
+    from agents.hyperparameters import load_hyperparams
     from agents.load import SB3Policy, load_policy
     from agents.runs import git_commit, prepare_out, save_model, versions, write_run
     from baselines.registry import make_baseline

@@ -11,7 +11,7 @@ One rule everywhere, SB3's ``VecFrameStack`` on a flat observation (``channels_o
   (``VecNormalize(VecFrameStack(env, k))``), so the saved statistics are those of the stacked
   observation (``k * obs_dim`` means and variances) and the zero padding is normalized like any value.
   (rl-zoo3 stacks *after* normalizing; its ``frame_stack`` YAML key stays refused by
-  :mod:`agents.config` for that reason.)
+  :mod:`agents.hyperparameters` for that reason.)
 
 Training wraps the vector env with ``VecFrameStack`` (:func:`agents.envs.make_train_env`);
 behaviour cloning stacks recorded episodes with :func:`stack_episodes`; a loaded model is wrapped in
@@ -40,7 +40,7 @@ def check_frame_stack(value: Any, name: str = "frame_stack") -> int:
 
 
 def stack_episodes(obs: NDArray[Any], episode: NDArray[Any], k: int) -> NDArray[np.float32]:
-    """Stacked observations of recorded episodes (``agents.rollout.Rollouts`` layout).
+    """Stacked observations of recorded episodes (``agents.evaluation.Rollouts`` layout).
 
     Parameters
     ----------

@@ -27,7 +27,7 @@ and no record) loads on raw observations with a warning. ``stats=PATH`` / ``stat
 explicitly. Models saved by
 sb3-contrib load with the matching class when ``sb3_contrib`` is importable (``RecurrentPPO``'s
 hidden state is threaded through ``predict``'s ``state`` / ``episode_start``, as
-:func:`agents.rollout.rollout` and ``benchmarks.compare`` pass them); without it, or for an
+:func:`agents.evaluation.rollout` and ``benchmarks.compare`` pass them); without it, or for an
 algorithm whose actions are not continuous, they are refused with the reason.
 
 Frame-stacked agents (trained with ``frame_stack`` k > 1, :mod:`agents.frame_stack`) load as a
@@ -154,7 +154,7 @@ _ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.Or
 
 
 def _normalizes(value: Any, extra: Any = None) -> bool:
-    from agents.config import parse_normalize
+    from agents.hyperparameters import parse_normalize
 
     kwargs = parse_normalize(value, extra)
     return kwargs is not None and bool(kwargs.get("norm_obs", True))

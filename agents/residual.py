@@ -187,7 +187,7 @@ class ResidualPolicy:
     Notes
     -----
     ``predict`` returns ``clip(expert + residual, -1, 1)`` and the expert's state (the residual is a
-    memoryless MLP), so a caller that threads ``state`` and ``episode_start`` (``agents.rollout``,
+    memoryless MLP), so a caller that threads ``state`` and ``episode_start`` (``agents.evaluation``,
     SB3's ``evaluate_policy``, ``mjs-ism compare``) runs the expert exactly as the wrapper did in
     training.
     """

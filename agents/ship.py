@@ -6,7 +6,7 @@ scores: the episode costs on the held-out test seeds ``1_000_000 .. 1_000_000 + 
 task the agent was trained for without its randomization (:func:`task_env_kwargs`; for the shipped
 agents, the paper's task), recomputed here from the copied files, next to the reference's
 (``jump-lq``) costs on the same seeds (paired), so the card can be checked by rerunning
-:func:`agents.rollout.evaluate_cost` on ``load_policy(NAME)``.
+:func:`agents.evaluation.evaluate_cost` on ``load_policy(NAME)``.
 
 The shipped agents themselves are made by ``python -m benchmarks.ship --build`` (training on randomized
 episodes, the model chosen on validation seeds of the test scenarios, cards with per-scenario scores):
@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluation import evaluate_cost
 from agents.load import PRETRAINED_DIR, load_policy, resolve_model_files, stats_path_for
-from agents.rollout import evaluate_cost
 from agents.runs import read_run
 from mjs_env.jsonio import to_jsonable, write_json
 from mjs_env.outputs import check_file_name

@@ -42,13 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ALGOS, load_hyperparams, make_action_noise
 from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
+from agents.evaluation import evaluate_cost
 from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
 from agents.frozen_stats import frozen as _frozen
+from agents.hyperparameters import ALGOS, load_hyperparams, make_action_noise
 from agents.interrupt import exit_code, save_warm_start_stop, signal_of
 from agents.resume import config_record, invocation, restore_config
-from agents.rollout import evaluate_cost
 from agents.runs import (
     git_commit,
     latest_good_checkpoint,

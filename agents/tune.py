@@ -40,11 +40,11 @@ from optuna.trial import TrialState
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.callbacks import Terminated, sigterm_as_keyboard_interrupt
-from agents.config import ALGOS, PRUNERS, load_hyperparams
 from agents.envs import check_env_kwargs
+from agents.evaluation import evaluate_cost
+from agents.hyperparameters import ALGOS, PRUNERS, load_hyperparams
 from agents.interrupt import exit_code as train_exit_code
 from agents.interrupt import signal_of
-from agents.rollout import evaluate_cost
 from mjs_env import jsonio
 from mjs_env._checks import as_bool, as_int, one_of, positive
 from mjs_env.outputs import atomic_write, check_file_name
@@ -233,7 +233,7 @@ def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]
     normalize = base.get("normalize")
     if isinstance(normalize, str) and "gamma" in normalize:
         # The return that VecNormalize scales rewards by is discounted with the agent's gamma.
-        from agents.config import parse_normalize
+        from agents.hyperparameters import parse_normalize
 
         kwargs = parse_normalize(normalize) or {}
         kwargs["gamma"] = gamma

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from baselines.errors import SynthesisError
 from baselines.lmi.controller import COUPLED_DECAY_DEFAULT, synthesize_controller
 from baselines.lmi.cost import GuaranteedCost
-from baselines.lmi.observer import synthesize_observer
+from baselines.lmi.observer_gains import synthesize_observer
 from baselines.lmi.solve import MISSING, LMIResult
 from baselines.stability import (
     StabilityResult,

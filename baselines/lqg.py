@@ -58,7 +58,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines._checks import check_dt, check_plant
+from baselines._plant_checks import check_dt, check_plant
 from baselines.lqg_horizon import HorizonLaw, extended_transitions, horizon_law, step_weights
 from baselines.policy import Decoded, ModelPolicy
 from baselines.riccati import LQDesign, TrackingTerms, jump_lq_tracking

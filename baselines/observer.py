@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from baselines._checks import check_dt
+from baselines._plant_checks import check_dt
 from mjs_env._checks import as_bool
 from mjs_env.plant import MJSPlant
 

@@ -106,7 +106,7 @@ def ism_design(config: EnvConfig, **synthesis: Any) -> Any:
 
 def _observer_gains(config: EnvConfig, synthesis: dict[str, Any]) -> np.ndarray:
     from baselines.ism_synthesis import DEFAULT_DESIGN, DESIGNS
-    from baselines.lmi.observer import synthesize_observer
+    from baselines.lmi.observer_gains import synthesize_observer
 
     kw = {"decay": DESIGNS[DEFAULT_DESIGN]["observer_decay"], **synthesis}  # the ism observer by default
     res = _cached("observer", config, kw, lambda: synthesize_observer(config.plant, **kw))

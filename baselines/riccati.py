@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm, solve_discrete_are
 
-from baselines._checks import as_gain_stack, check_dt, check_plant
+from baselines._plant_checks import as_gain_stack, check_dt, check_plant
 from baselines.stability import (
     StabilityResult,
     jump_probabilities,

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import block_diag, expm
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
 
-from baselines._checks import as_gain_stack, as_generator, as_square_stack, check_dt, check_plant
+from baselines._plant_checks import as_gain_stack, as_generator, as_square_stack, check_dt, check_plant
 from mjs_env.plant import MJSPlant
 
 FloatArray = NDArray[np.float64]

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs
 
-from baselines._checks import check_dt, check_plant
+from baselines._plant_checks import check_dt, check_plant
 from baselines.stability import DENSE_LIMIT, StabilityResult, jump_probabilities
 from mjs_env._checks import as_int, one_of
 from mjs_env.plant import MJSPlant

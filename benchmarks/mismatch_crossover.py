@@ -145,7 +145,7 @@ def _candidates(run: Path) -> list[Path]:
 
 
 def seed_costs(policy: Any, sc: Any, seeds: list[int]) -> dict[int, float]:
-    from agents.rollout import evaluate_cost
+    from agents.evaluation import evaluate_cost
 
     costs = evaluate_cost(policy, len(seeds), seeds[0], sc.env_keywords())
     return dict(zip(seeds, (float(c) for c in costs), strict=True))

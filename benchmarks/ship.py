@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluation import evaluate_cost
 from agents.load import PRETRAINED_DIR, load_policy
-from agents.rollout import evaluate_cost
 from agents.runs import read_run
 from agents.ship import ship, task_env_kwargs
 from mjs_env._checks import as_int

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from benchmarks.compare.rollouts import rollout, rollout_each
+from benchmarks.compare.traces import rollout, rollout_each
 from benchmarks.metrics import METRICS, MetricOptions, episode_metrics
 from benchmarks.policies import build_policy, cwd_on_path, parse_policy_spec
 from benchmarks.scenarios import Scenario, get_scenario

@@ -21,9 +21,9 @@ if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find
 
 import mjs_env  # noqa: E402,F401
 from agents.bc import behaviour_clone, clone_into_ppo  # noqa: E402
-from agents.config import linear_schedule, load_hyperparams, parse_env_kwargs  # noqa: E402
+from agents.evaluation import evaluate_cost, rollout  # noqa: E402
+from agents.hyperparameters import linear_schedule, load_hyperparams, parse_env_kwargs  # noqa: E402
 from agents.load import load_policy, pretrained_names, resolve_model_files  # noqa: E402
-from agents.rollout import evaluate_cost, rollout  # noqa: E402
 from agents.ship import task_env_kwargs  # noqa: E402
 from agents.train import train  # noqa: E402
 from mjs_env.protocol import TEST_SEED0, VALIDATION_SEED0  # noqa: E402

@@ -292,8 +292,8 @@ def test_from_package_import_submodule_is_the_submodule(tmp_path):
     planted = tmp_path / "planted.py"
     planted.write_text("from mjs_env import plant\nfrom mjs_env import paper_plant\nfrom . import tables\n")
     assert _imports("mjs_env.planted", planted) == {"mjs_env.plant", "mjs_env", "mjs_env.tables"}
-    planted.write_text("from benchmarks.compare import rollouts, compare\n")
-    assert _imports("benchmarks.planted", planted) == {"benchmarks.compare.rollouts", "benchmarks.compare"}
+    planted.write_text("from benchmarks.compare import traces, compare\n")
+    assert _imports("benchmarks.planted", planted) == {"benchmarks.compare.traces", "benchmarks.compare"}
 
 
 # Every ``import_module`` call whose module name is computed, and why the name cannot be a constant.
@@ -395,8 +395,8 @@ PRIVATE_USES_KNOWN = {
     "benchmarks.compare: benchmarks.compare.tasks._BUILT",
     "benchmarks.compare.runner: benchmarks.compare.tasks._prototype",
     "benchmarks.compare.runner: benchmarks.compare.tasks._scenario_of",
-    "benchmarks.sweep.tasks: benchmarks.compare._BUILT",
-    "benchmarks.sweep.tasks: benchmarks.sweep.training._train_task",
+    "benchmarks.sweep.worker: benchmarks.compare._BUILT",
+    "benchmarks.sweep.worker: benchmarks.sweep.training._train_task",
     "tests.test_agents: agents.load._algo_of",
     "tests.test_compare: benchmarks.policies._pretrained_dir",
     "tests.test_draws: mjs_env.draws._Oracle",

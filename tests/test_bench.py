@@ -11,7 +11,7 @@ import pytest
 
 from benchmarks.aggregate import aggregate_iqm, aggregate_median, stratified_bootstrap_ci
 from benchmarks.bench.hindsight_cache import HindsightCache
-from benchmarks.bench.runner import run_suite
+from benchmarks.bench.scoring import run_suite
 from benchmarks.bench.stats import (
     aggregate_policy,
     normalized_scores,
@@ -178,7 +178,7 @@ def test_tiny_run_json_and_ratios(tmp_path) -> None:
 
 
 def test_yardstick_that_does_not_apply_is_a_task_status(monkeypatch: pytest.MonkeyPatch) -> None:
-    import benchmarks.bench.runner as runner
+    import benchmarks.bench.scoring as runner
 
     suite = Suite("MJS-Bench", "1", (get_suite("1").task("output-feedback"),), (TEST_SEED0,))
     # jump-lqg estimates the state and runs on observation="output" ...

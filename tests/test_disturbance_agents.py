@@ -24,7 +24,7 @@ def test_teacher_alongside_itself_labels_its_own_actions():
     step for step: the log is aligned with the rollout rows and with_applied feeds the filter the
     input the env applied."""
     from agents.dagger import ExpertAlongside
-    from agents.rollout import rollout
+    from agents.evaluation import rollout
     from baselines.registry import make_baseline
     from benchmarks.disturbance_agents import scenario_env_kwargs
 
@@ -66,8 +66,8 @@ def test_dagger_from_jump_lqg_beats_zero_action(tmp_path):
     """A tiny budget: the linear k = 4 student of jump-lqg, least squares, far below u = 0 and within
     a few times ism-lq on two validation seeds (the full study: docs/disturbance-agents.md)."""
     from agents.dagger import run_dagger
+    from agents.evaluation import evaluate_cost
     from agents.load import load_policy
-    from agents.rollout import evaluate_cost
     from baselines.registry import make_baseline
     from benchmarks.disturbance_agents import DisturbanceRecipe, dagger_config, scenario_env_kwargs
     from mjs_env.protocol import VALIDATION_SEED0

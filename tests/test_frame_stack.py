@@ -15,9 +15,9 @@ if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find
     pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 import mjs_env  # noqa: E402,F401
+from agents.evaluation import evaluate_cost  # noqa: E402
 from agents.frame_stack import FrameStackPolicy, check_frame_stack, stack_episodes  # noqa: E402
 from agents.load import load_policy  # noqa: E402
-from agents.rollout import evaluate_cost  # noqa: E402
 from agents.train import TrainConfig, train  # noqa: E402
 from mjs_env.protocol import ENV_ID, VALIDATION_SEED0  # noqa: E402
 

@@ -147,8 +147,8 @@ def test_init_model_flag_parses():
 def test_shipped_ppo_hidden_is_ppo_from_dagger_hidden_within_its_floor():
     """``ppo-hidden`` (docs/hidden-mode-agents.md): PPO-trained from ``dagger-hidden`` on mode-hidden with K = 4;
     on its card's 20 test seeds within 1.05x ``jump-lq-hidden``, and on two test seeds recomputed now."""
+    from agents.evaluation import evaluate_cost
     from agents.load import PRETRAINED_DIR, load_policy, pretrained_names
-    from agents.rollout import evaluate_cost
     from mjs_env.protocol import TEST_SEED0
 
     if "ppo-hidden" not in pretrained_names():

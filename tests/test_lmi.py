@@ -90,7 +90,7 @@ def test_paper_decay_is_infeasible(plant: MJSPlant) -> None:
 
 
 def test_observer_paper_plant(plant: MJSPlant) -> None:
-    from baselines.lmi.observer import synthesize_observer
+    from baselines.lmi.observer_gains import synthesize_observer
 
     res = synthesize_observer(plant, decay=1.0)
     L = res.gains
@@ -112,7 +112,7 @@ def _scalar_plant(a: float, b: float, w: float, c: float, v: float, c_d: float) 
 def test_observer_scalar_closed_form() -> None:
     # One mode, n = q = 1: with P >= 1 the LMI holds for some L iff
     # min_l 2 w + decay + 2 l c v + l^2 c_d^2 / lam^2 < 0, i.e. decay < c^2 v^2 lam^2 / c_d^2 - 2 w.
-    from baselines.lmi.observer import synthesize_observer
+    from baselines.lmi.observer_gains import synthesize_observer
 
     w, c, v, c_d, lam = 0.5, 1.0, 1.0, 1.0, 2.0
     threshold = c * c * v * v * lam * lam / (c_d * c_d) - 2 * w  # = 3
@@ -225,7 +225,7 @@ def test_theorem4_reports_beta_or_infeasibility(plant: MJSPlant) -> None:
 
 def test_bad_input_messages(plant: MJSPlant) -> None:
     from baselines.lmi.controller import synthesize_controller
-    from baselines.lmi.observer import synthesize_observer
+    from baselines.lmi.observer_gains import synthesize_observer
 
     with pytest.raises(TypeError, match="plant: expected an mjs_env.MJSPlant, got dict"):
         synthesize_controller({})  # type: ignore[arg-type]

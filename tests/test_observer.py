@@ -171,7 +171,7 @@ def test_designed_rate_between_jumps_and_continuity_at_jumps(gains):
     if gains == "placed":
         L = placed_gains(plant, (-3.0, -4.0))
     else:  # the gains the `ism` baseline uses (Theorem 1, lambda_1 = 0.8)
-        from baselines.lmi.observer import synthesize_observer
+        from baselines.lmi.observer_gains import synthesize_observer
 
         L = synthesize_observer(plant).gains
     ob, sigs, truth, modes = _env_run(L, reinit=True)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from agents.config import DEFAULT_HYPERPARAMS_DIR, load_hyperparams
+from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR, load_hyperparams
 
 TINY = {"n_envs": 2, "learning_starts": 20, "batch_size": 16, "buffer_size": 500}
 
@@ -36,9 +36,9 @@ def test_the_files_transform_is_recorded_and_the_configs_overrides_it(tmp_path):
 
 def test_seed_study_scores_the_final_models_against_jump_lq_on_the_test_seeds(tmp_path, capsys):
     """The ratios are the final models' mean test cost over jump-lq's on the same seeds, computed here
-    independently with agents.rollout; the median is the median of the seeds'."""
+    independently with agents.evaluation; the median is the median of the seeds'."""
+    from agents.evaluation import evaluate_cost
     from agents.load import load_policy
-    from agents.rollout import evaluate_cost
     from baselines.registry import make_baseline
     from benchmarks.offpolicy_seeds import format_table, seed_study
     from mjs_env import paper_plant  # noqa: F401  (the env's registration)

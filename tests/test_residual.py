@@ -18,6 +18,7 @@ if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find
     pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 import mjs_env  # noqa: E402,F401
+from agents.evaluation import evaluate_cost  # noqa: E402
 from agents.load import load_policy  # noqa: E402
 from agents.residual import (  # noqa: E402
     ResidualEnvFactory,
@@ -25,7 +26,6 @@ from agents.residual import (  # noqa: E402
     ResidualWrapper,
     check_residual,
 )
-from agents.rollout import evaluate_cost  # noqa: E402
 from agents.train import TrainConfig, train  # noqa: E402
 from baselines.registry import make_baseline  # noqa: E402
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0  # noqa: E402

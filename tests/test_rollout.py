@@ -59,7 +59,7 @@ def test_lockstep_episodes_equal_one_at_a_time_bit_for_bit(name: str, scenario: 
 
 
 def test_training_side_rollouts_are_the_same_episodes() -> None:
-    from agents.rollout import evaluate_cost, rollout
+    from agents.evaluation import evaluate_cost, rollout
 
     sc = get_scenario("default")
     kwargs = {"max_episode_steps": STEPS}

@@ -156,7 +156,7 @@ def test_sweep_evaluation_tasks_carry_the_scenario_value(tmp_path: Path) -> None
 
     from benchmarks.sweep.config import parse_config
     from benchmarks.sweep.grid import expand
-    from benchmarks.sweep.tasks import scenario_of_spec
+    from benchmarks.sweep.worker import scenario_of_spec
 
     f = tmp_path / "mine.yaml"
     f.write_text("name: mine\nenv:\n  y_h: 15.0\n")

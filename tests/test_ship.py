@@ -20,7 +20,7 @@ import pytest
 if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
     pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
-from agents.config import parse_env_kwargs  # noqa: E402
+from agents.hyperparameters import parse_env_kwargs  # noqa: E402
 from agents.load import PRETRAINED_DIR, load_policy, pretrained_names  # noqa: E402
 from agents.ship import task_env_kwargs  # noqa: E402
 from baselines.registry import make_baseline  # noqa: E402

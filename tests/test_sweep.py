@@ -24,7 +24,7 @@ from benchmarks.aggregate import iqm, median_iqr, stratified_bootstrap_ci
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
 from benchmarks.sweep.config import load_config, parse_config
 from benchmarks.sweep.grid import expand
-from benchmarks.sweep.report import collect, headline_text, write_report
+from benchmarks.sweep.report_files import collect, headline_text, write_report
 from benchmarks.sweep.store import SweepLockedError, SweepStore
 from benchmarks.sweep.summary import TIME_TO_QUALITY_FACTOR, time_to_quality
 
@@ -179,7 +179,7 @@ def test_offpolicy_config_is_the_default_protocol_for_sac_and_td3() -> None:
 def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_files() -> None:
     # configs/sweep-offpolicy-log.yaml: the same protocol as sweep-offpolicy.yaml, with sac-log.yml and
     # td3-log.yml (whose reward_transform the training reads from the file) at 200k steps.
-    from agents.config import load_hyperparams
+    from agents.hyperparameters import load_hyperparams
 
     base = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy.yaml")
     cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy-log.yaml")

@@ -124,8 +124,8 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     """Residual, randomized clone, hidden-mode DAgger and a hyperparameter file, trained for real (tiny
     budgets), evaluated on `default` and `mode-hidden`; the stored numbers against rollouts of our own."""
     pytest.importorskip("stable_baselines3")
+    from agents.evaluation import evaluate_cost
     from agents.load import load_policy
-    from agents.rollout import evaluate_cost
     from benchmarks.ship import RANDOMIZED_ENV_KWARGS
     from mjs_env.protocol import VALIDATION_SEED0
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from agents.config import load_hyperparams
+from agents.hyperparameters import load_hyperparams
 from agents.train import train
 from mjs_env.protocol import ENV_ID, TEST_SEED0, TRAIN_SEEDS, VALIDATION_SEED0, VALIDATION_SEEDS
 from mjs_ism.cli import main as cli_main
@@ -262,7 +262,7 @@ def test_the_command_line_runs_a_study_and_writes_json(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("name", ["ppo-tuned.yml", "ppo-tuned-lin.yml"])
 def test_the_shipped_tuned_files_load_and_say_where_they_come_from(name):
-    from agents.config import DEFAULT_HYPERPARAMS_DIR
+    from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR
 
     path = DEFAULT_HYPERPARAMS_DIR / name
     hp = load_hyperparams("ppo", path)

@@ -1,7 +1,7 @@
 """LMI synthesis of the disturbance observer (Theorem 1) and the nominal controller (Theorems 3, 4).
 
 :mod:`baselines.lmi.solve` holds the plumbing (the solve with its fallback, the margins and the numpy
-re-check), :mod:`baselines.lmi.observer` LMI (8), :mod:`baselines.lmi.controller` LMIs (30), (37),
+re-check), :mod:`baselines.lmi.observer_gains` LMI (8), :mod:`baselines.lmi.controller` LMIs (30), (37),
 (38) and the certificate search for given gains, :mod:`baselines.lmi.cost` the guaranteed-cost
 objective. The package itself imports none of them: import each from its module.
 

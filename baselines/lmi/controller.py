@@ -14,7 +14,7 @@ import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines._checks import as_gain_stack, check_plant
+from baselines._plant_checks import as_gain_stack, check_plant
 from baselines.errors import SynthesisError
 from baselines.lmi.cost import GuaranteedCost, cost_directions
 from baselines.lmi.solve import (

@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.bench.hindsight_cache import DEFAULT_CACHE, HindsightCache
-from benchmarks.bench.report import console_tables, profile_figure
-from benchmarks.bench.runner import run_suite
+from benchmarks.bench.scoring import run_suite
 from benchmarks.bench.suite import Suite, get_suite
+from benchmarks.bench.tables import console_tables, profile_figure
 from benchmarks.compare.cli import HIDDEN_MODE_BASELINES
 from benchmarks.policies import (
     PolicySpec,

@@ -10,7 +10,7 @@ train on seeds below that, so they are never scored on an episode they trained o
 
 The package, one job per module:
 
-* :mod:`~benchmarks.compare.rollouts`: episodes of one policy on a batch of seeds (single envs in
+* :mod:`~benchmarks.compare.traces`: episodes of one policy on a batch of seeds (single envs in
   lockstep, the batched env, or one at a time for the hindsight reference);
 * :mod:`~benchmarks.compare.tasks`: picklable worker tasks and their per-process caches;
 * :mod:`~benchmarks.compare.aggregation`: summaries over seeds and paired differences;
@@ -31,16 +31,16 @@ from __future__ import annotations
 from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggregate
 from benchmarks.compare.cli import DEFAULT_BASELINES, CompareRequest, exit_code, resolve_policies, run
 from benchmarks.compare.records import Comparison, EpisodeRecord, GapRatios, GapSplit, PolicyResult, Stat
-from benchmarks.compare.rollouts import (
+from benchmarks.compare.runner import compare, run_tasks
+from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
+from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
+from benchmarks.compare.traces import (
     ObservationShapeError,
     PolicyError,
     rollout,
     rollout_each,
     rollout_vector,
 )
-from benchmarks.compare.runner import compare, run_tasks
-from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
-from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
 
 __all__ = [
     "DEFAULT_BASELINES",

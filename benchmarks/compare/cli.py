@@ -249,8 +249,8 @@ def _metric_options(args: CompareRequest) -> MetricOptions:
 def _parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
     if not items:
         return {}
-    # One parser for train and compare: the same KEY=VALUE syntax (agents.config needs no torch).
-    from agents.config import parse_env_kwargs
+    # One parser for train and compare: the same KEY=VALUE syntax (agents.hyperparameters needs no torch).
+    from agents.hyperparameters import parse_env_kwargs
 
     kwargs = parse_env_kwargs(items)
     if "max_episode_steps" in kwargs:

@@ -18,14 +18,14 @@ import signal
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmarks.compare.rollouts import (
+from benchmarks.compare.saturation import episode_saturation
+from benchmarks.compare.traces import (
     ObservationShapeError,
     PolicyError,
     rollout,
     rollout_each,
     rollout_vector,
 )
-from benchmarks.compare.saturation import episode_saturation
 from benchmarks.metrics import MetricOptions, Trace, episode_metrics
 from benchmarks.policies import PolicyLoadError, PolicyNotApplicable, PolicySpec, build_policy
 from benchmarks.scenarios import Scenario, get_scenario

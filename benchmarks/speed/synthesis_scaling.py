@@ -1,7 +1,7 @@
 """Synthesis time: the Section 6 problem, then a grid of modes x state size on random jump systems.
 
 Times are wall-clock seconds of :func:`baselines.lmi.controller.synthesize_controller` (coupled LMI (30),
-Clarabel) and :func:`baselines.lmi.observer.synthesize_observer` (LMI (8)), problem construction and the
+Clarabel) and :func:`baselines.lmi.observer_gains.synthesize_observer` (LMI (8)), problem construction and the
 numpy re-check included, on random jump systems that are mean-square stabilizable by construction
 (:func:`random_stabilizable_plant`). The Section 6 figure is the full
 :func:`baselines.ism_synthesis.synthesize` (observer + controller), median of several repeats, after
@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from baselines.errors import SynthesisError  # noqa: E402
 from baselines.ism_synthesis import synthesize  # noqa: E402
 from baselines.lmi.controller import synthesize_controller  # noqa: E402
-from baselines.lmi.observer import synthesize_observer  # noqa: E402
+from baselines.lmi.observer_gains import synthesize_observer  # noqa: E402
 from mjs_env import MJSPlant, paper_plant  # noqa: E402
 
 __all__ = ["random_stabilizable_plant", "report", "time_grid", "time_paper"]

@@ -42,8 +42,8 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy
     from stable_baselines3.common.vec_env import VecNormalize
 
     import mjs_env  # noqa: F401
-    from agents.config import load_hyperparams
     from agents.envs import make_train_env
+    from agents.hyperparameters import load_hyperparams
 
     torch.set_num_threads(1)
     hp = load_hyperparams("ppo", hyperparams)
@@ -73,7 +73,7 @@ def recipe_speeds(steps: int, seed: int = 0, recipes: tuple[str | Path, ...] = R
     the VecEnv its file asks for (``vec_env``, else dummy) with its own ``n_envs``. Rows as
     :func:`measure`'s, plus ``relative_to_first`` (steps/s over the first recipe's).
     """
-    from agents.config import DEFAULT_HYPERPARAMS_DIR
+    from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR
 
     rows = []
     for recipe in recipes:

@@ -84,7 +84,7 @@ def run(args: SweepRequest) -> dict[str, Any]:
             print("note: stable_baselines3 is not installed: the agents' params were not checked")
         return {"tasks": [t.key for t in tasks], "out": str(out)}
     if args.report_only:
-        from benchmarks.sweep.report import write_report
+        from benchmarks.sweep.report_files import write_report
 
         db = out / DB_NAME
         if not db.is_file():
@@ -115,7 +115,7 @@ def run(args: SweepRequest) -> dict[str, Any]:
     finally:
         signal.signal(signal.SIGTERM, previous)
     if result["status"].startswith("complete") and not args.quiet:
-        from benchmarks.sweep.report import headline_text
+        from benchmarks.sweep.report_files import headline_text
 
         print(headline_text(out / DB_NAME, config))
     if result["failed"]:

@@ -99,7 +99,7 @@ class AgentRun:
     label : str
         Name in tables and folders (letters, digits, ``_ . + -``).
     algo : str
-        ``ppo``, ``sac`` or ``td3`` (:data:`agents.config.ALGOS`).
+        ``ppo``, ``sac`` or ``td3`` (:data:`agents.hyperparameters.ALGOS`).
     start : str
         ``scratch`` (random initialization), ``bc`` (behaviour cloning from ``train.expert`` first;
         PPO only) or ``dagger`` (a DAgger student of the expert, :mod:`agents.dagger`, then PPO
@@ -270,7 +270,7 @@ def baseline_label(spec: str) -> str:
 
 
 def _known_algos() -> tuple[str, ...]:
-    from agents.config import ALGOS  # numpy and yaml only: no torch at import
+    from agents.hyperparameters import ALGOS  # numpy and yaml only: no torch at import
 
     return tuple(ALGOS)
 
@@ -278,7 +278,7 @@ def _known_algos() -> tuple[str, ...]:
 def _check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str | None = None) -> None:
     """Refuse hyperparameters that ``algo`` does not take, before any training starts.
 
-    The overrides go through ``agents.config.load_hyperparams`` (as in training), which splits off
+    The overrides go through ``agents.hyperparameters.load_hyperparams`` (as in training), which splits off
     rl-zoo3's own keys and checks their values; what remains is passed to the SB3 constructor, so
     each remaining key must be one of its parameters. Needs torch and SB3 (imported here, lazily);
     without them no agent can train, and the check is left to the run.
@@ -295,7 +295,7 @@ def _check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str
     try:
         import stable_baselines3
 
-        from agents.config import load_hyperparams
+        from agents.hyperparameters import load_hyperparams
     except ImportError:  # the RL extra is missing: no training can run, the check is moot
         return
     try:

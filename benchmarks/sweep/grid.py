@@ -29,7 +29,7 @@ class TaskSpec:
     kind : str
         ``"train"`` or ``"eval"``.
     spec : dict
-        What the worker needs (see :mod:`benchmarks.sweep.tasks`). An evaluation on a scenario file
+        What the worker needs (see :mod:`benchmarks.sweep.worker`). An evaluation on a scenario file
         also carries ``scenario_file`` (its absolute path, for the record) and ``scenario_value``, the
         scenario itself (:meth:`mjs_env.scenario.Scenario.to_dict`): the worker reads no file, and an
         edited file is a changed config.

@@ -8,7 +8,7 @@ driver (this process) keeps the only connection that writes the SQLite database
 (:mod:`benchmarks.sweep.store`) and commits each task as it finishes, so a killed sweep loses only
 its running tasks, and rerunning the same command skips what is done and redoes what was interrupted.
 Tasks run on worker processes (``--backend local``, default) or on Ray (``--backend ray``,
-:mod:`benchmarks.sweep.backends`). At the end the report (:mod:`benchmarks.sweep.report`) is written
+:mod:`benchmarks.sweep.backends`). At the end the report (:mod:`benchmarks.sweep.report_files`) is written
 next to the database.
 
 Output folder (``output`` in the config, or ``--out``)::
@@ -36,8 +36,8 @@ from benchmarks.sweep.backends import Backend, make_backend
 from benchmarks.sweep.config import SweepConfig
 from benchmarks.sweep.grid import TaskSpec, config_digest, expand
 from benchmarks.sweep.store import DriverLock, SweepStore
-from benchmarks.sweep.tasks import execute_task
 from benchmarks.sweep.training import MODEL_FILES
+from benchmarks.sweep.worker import execute_task
 from mjs_env.outputs import OutputWriteError
 from mjs_env.provenance import source_commit
 
@@ -293,7 +293,7 @@ def run_sweep(
         store.close()
     files: dict[str, str] = {}
     if report and status.startswith("complete"):
-        from benchmarks.sweep.report import write_report
+        from benchmarks.sweep.report_files import write_report
 
         try:
             files = write_report(db, config, out, config_path)

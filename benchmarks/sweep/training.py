@@ -59,8 +59,8 @@ def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     import numpy as np
 
     from agents.dagger import DaggerConfig, run_dagger
+    from agents.evaluation import evaluate_cost
     from agents.load import load_policy
-    from agents.rollout import evaluate_cost
     from mjs_env.protocol import VALIDATION_SEED0
 
     env_kwargs = {k: v for k, v in spec["env_kwargs"].items() if k != "observe_mode"}

@@ -8,7 +8,7 @@ import json
 from collections.abc import Sequence
 
 from agents.bc import BCConfig, run_bc
-from agents.config import parse_env_kwargs
+from agents.hyperparameters import parse_env_kwargs
 from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]

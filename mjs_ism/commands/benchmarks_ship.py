@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from agents.config import parse_env_kwargs
+from agents.hyperparameters import parse_env_kwargs
 from benchmarks import ship as module
 from benchmarks.ship import RANDOMIZED_ENV_KWARGS, ShipRecipe, build, print_card, ship_with_scores
 from mjs_ism.commands._common import add_output_flags, run_tool, tool_parser

@@ -6,8 +6,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from agents.config import parse_env_kwargs
 from agents.dagger import FITS, DaggerConfig, run_dagger
+from agents.hyperparameters import parse_env_kwargs
 from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser
 
 __all__ = ["add_arguments", "main"]

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _run(args: argparse.Namespace) -> int:
     if args.plot and Path(args.plot).exists() and not args.force:  # before minutes of training
         raise FileExistsError(f"--plot: {args.plot} exists; pass --force to replace it")
-    from agents.config import parse_env_kwargs
+    from agents.hyperparameters import parse_env_kwargs
 
     params = parse_env_kwargs(args.params) if args.params else None
     result = config_from(offpolicy_seeds.seed_study, args, params=params)

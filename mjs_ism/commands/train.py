@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from agents import train as library
-from agents.config import parse_env_kwargs
+from agents.hyperparameters import parse_env_kwargs
 from agents.train import TrainConfig, exit_code
 from mjs_ism.commands._common import json_tool
 from mjs_ism.config_flags import add_config_arguments, config_values

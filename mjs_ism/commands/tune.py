@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 # agents.tune (Optuna, SB3, torch) is imported when the study runs, not for the parser: --help stays fast
-from agents.config import ALGOS, PRUNERS, parse_env_kwargs
+from agents.hyperparameters import ALGOS, PRUNERS, parse_env_kwargs
 from mjs_env.protocol import VALIDATION_SEED0
 from mjs_ism.commands._common import config_from
 

@@ -8,7 +8,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from baselines._checks import check_plant
+from baselines._plant_checks import check_plant
 from baselines.errors import SynthesisError
 from baselines.lmi.solve import (
     LMI,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench.runner import BenchResult
+from benchmarks.bench.scoring import BenchResult
 from benchmarks.bench.stats import normalized_scores, performance_profile
 from mjs_env.outputs import atomic_write
 
