@@ -7,7 +7,7 @@ One job per module:
   profiles, the per-policy aggregate (IQM and median from :mod:`benchmarks.aggregate`);
 * :mod:`~benchmarks.bench.hindsight_cache`: the file cache of hindsight costs;
 * :mod:`~benchmarks.bench.scoring`: :func:`run_suite`;
-* :mod:`~benchmarks.bench.tables`: console tables and the performance-profile figure;
+* :mod:`~benchmarks.bench.suite_report`: console tables and the performance-profile figure;
 * :mod:`~benchmarks.bench.cli`: the subcommand's run (:class:`BenchRequest`, :func:`run`; its arguments
   are parsed in :mod:`mjs_ism.commands.bench`).
 

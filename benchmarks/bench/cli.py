@@ -19,7 +19,7 @@ from typing import Any
 from benchmarks.bench.hindsight_cache import DEFAULT_CACHE, HindsightCache
 from benchmarks.bench.scoring import run_suite
 from benchmarks.bench.suite import Suite, get_suite
-from benchmarks.bench.tables import console_tables, profile_figure
+from benchmarks.bench.suite_report import console_tables, profile_figure
 from benchmarks.compare.cli import HIDDEN_MODE_BASELINES
 from benchmarks.policies import (
     PolicySpec,
