@@ -5,8 +5,8 @@ is one keyword, checked in ``TuneConfig.__post_init__``.
 
 A trial is a normal training run (:func:`agents.train.train`, its folder ``runs_dir/trial-<n>``)
 with the sampled hyperparameters passed as ``params`` overrides of the base YAML. While it trains, a
-callback scores the current policy on the *validation* seeds ``eval_seed .. eval_seed +
-eval_episodes - 1`` (from 2_000_000, :mod:`mjs_env.protocol`) every ``eval_freq`` env steps and
+callback scores the current policy on the *validation* seeds ``validation_seed .. validation_seed +
+validation_episodes - 1`` (from 2_000_000, :mod:`mjs_env.protocol`) every ``validation_freq`` env steps and
 reports the mean episode cost to Optuna, whose pruner may stop the trial there. The trial's value
 is the mean validation cost of its *final* model (``model.zip``, not the best checkpoint), so the
 search optimizes what a from-scratch run delivers. Test seeds are never looked at. Trial ``n``
@@ -85,11 +85,11 @@ class TuneConfig:
     """parallel training envs of every trial (None: ``n_envs`` of the base YAML)"""
     env_kwargs: dict[str, Any] | None = None
     """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords, for training and validation"""
-    eval_freq: int = 25_000
+    validation_freq: int = 25_000
     """env steps between the validation scores reported to the pruner"""
-    eval_episodes: int = 10
-    """validation episodes per score (seeds ``eval_seed ..``)"""
-    eval_seed: int = VALIDATION_SEED0
+    validation_episodes: int = 10
+    """validation episodes per score (seeds ``validation_seed ..``)"""
+    validation_seed: int = VALIDATION_SEED0
     """first validation seed (the block must lie in the validation range)"""
     pruner: str = "median"
     """``"median"`` (Optuna's MedianPruner) or ``"none"``"""
@@ -127,10 +127,10 @@ class TuneConfig:
         if self.n_envs is not None:
             self.n_envs = as_int("n_envs", self.n_envs, 1)
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
-        self.eval_freq = as_int("eval_freq", self.eval_freq, 1)
-        self.eval_episodes = as_int("eval_episodes", self.eval_episodes, 1)
-        self.eval_seed = as_int("eval_seed", self.eval_seed, 0)
-        check_seed_block(self.eval_seed, self.eval_episodes, "validation", "eval_seed")
+        self.validation_freq = as_int("validation_freq", self.validation_freq, 1)
+        self.validation_episodes = as_int("validation_episodes", self.validation_episodes, 1)
+        self.validation_seed = as_int("validation_seed", self.validation_seed, 0)
+        check_seed_block(self.validation_seed, self.validation_episodes, "validation", "validation_seed")
         one_of("pruner", self.pruner, PRUNERS)
         self.n_startup_trials = as_int("n_startup_trials", self.n_startup_trials, 0)
         if self.n_warmup_steps is None:
@@ -165,7 +165,9 @@ class TuneConfig:
                 "env_kwargs": {k: repr(v) for k, v in sorted((self.env_kwargs or {}).items())},
                 "hyperparams": None if hp is None else str(hp),
                 "hyperparams_sha256": file_sha256(hp) if hp is not None and hp.is_file() else None,
-                "eval_freq": self.eval_freq, "eval_episodes": self.eval_episodes, "eval_seed": self.eval_seed}
+                # the study's stored keys, as every study has them:
+                "eval_freq": self.validation_freq, "eval_episodes": self.validation_episodes,
+                "eval_seed": self.validation_seed}
 
 
 # ------------------------------------------------------------------------------------- search space
@@ -243,14 +245,14 @@ def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]
 
 # --------------------------------------------------------------------------------------- the trials
 class ValidationReporter(BaseCallback):
-    """SB3 callback: every ``eval_freq`` env steps, the current policy's mean cost on the validation
+    """SB3 callback: every ``validation_freq`` env steps, the current policy's mean cost on the validation
     seeds goes to the Optuna trial; when its pruner says so, training stops and ``pruned`` is True.
 
     Parameters
     ----------
     trial : optuna.Trial
         Receives ``report(cost, step)``; ``should_prune()`` decides.
-    eval_freq : int
+    validation_freq : int
         Env steps (summed over the training envs) between reports.
     n_episodes, seed : int
         Validation episodes on seeds ``seed .. seed + n_episodes - 1`` (inside the validation range).
@@ -258,23 +260,23 @@ class ValidationReporter(BaseCallback):
         The env's keywords.
     """
 
-    def __init__(self, trial: Any, eval_freq: int, n_episodes: int, seed: int,
+    def __init__(self, trial: Any, validation_freq: int, n_episodes: int, seed: int,
                  env_kwargs: dict[str, Any]) -> None:
         super().__init__(verbose=0)
         check_seed_block(seed, n_episodes, "validation", "seed")
-        self.trial, self.eval_freq, self.n_episodes = trial, eval_freq, n_episodes
+        self.trial, self.validation_freq, self.n_episodes = trial, validation_freq, n_episodes
         self.seed, self.env_kwargs = seed, env_kwargs
-        self.next_eval = eval_freq
+        self.next_eval = validation_freq
         self.pruned = False
         self.reports: list[tuple[int, float]] = []
 
     def _on_step(self) -> bool:
         if self.num_timesteps < self.next_eval:
             return True
-        # Reported at the milestone (a multiple of eval_freq), not at num_timesteps (a multiple of
+        # Reported at the milestone (a multiple of validation_freq), not at num_timesteps (a multiple of
         # n_envs past it), so that the pruner compares trials at the same steps whatever their n_envs.
-        step = self.num_timesteps - self.num_timesteps % self.eval_freq
-        self.next_eval = step + self.eval_freq
+        step = self.num_timesteps - self.num_timesteps % self.validation_freq
+        self.next_eval = step + self.validation_freq
         cost = _validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
         self.reports.append((step, cost))
         self.trial.report(cost, step)
@@ -296,7 +298,7 @@ def _current_policy(model: Any) -> Any:
 
 def _validation_cost(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any]) -> float:
     """Mean episode cost on the validation seeds ``seed ..``; +inf for a policy that diverged."""
-    check_seed_block(seed, n_episodes, "validation", "eval_seed")
+    check_seed_block(seed, n_episodes, "validation", "seed")
     cost = float(np.mean(evaluate_cost(policy, n_episodes, seed, env_kwargs)))
     return cost if math.isfinite(cost) else math.inf
 
@@ -312,8 +314,8 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
     def objective(trial: optuna.Trial) -> float:
         params = sample_params(trial, config.algo, base)
         seed = _trial_seed(config, trial.number, n_envs)
-        reporter = ValidationReporter(trial, config.eval_freq, config.eval_episodes, config.eval_seed,
-                                       dict(config.env_kwargs or {}))
+        reporter = ValidationReporter(trial, config.validation_freq, config.validation_episodes,
+                                      config.validation_seed, dict(config.env_kwargs or {}))
         out = config.runs_path / f"trial-{trial.number}"
         trial.set_user_attr("params", params)
         trial.set_user_attr("seed", seed)
@@ -330,8 +332,8 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
             raise KeyboardInterrupt(f"trial {trial.number} interrupted")
         if reporter.pruned:
             raise optuna.TrialPruned(f"pruned at step {reporter.reports[-1][0]}")
-        return _validation_cost(load_policy(out / "model.zip"), config.eval_episodes, config.eval_seed,
-                                dict(config.env_kwargs or {}))
+        return _validation_cost(load_policy(out / "model.zip"), config.validation_episodes,
+                                config.validation_seed, dict(config.env_kwargs or {}))
 
     return objective
 
@@ -377,7 +379,7 @@ def write_hyperparams(path: Path, base: dict[str, Any], params: dict[str, Any], 
 
 def _header(config: TuneConfig, study: Any, best: Any, wall: float) -> list[str]:
     complete, pruned, failed = _finished(study)
-    first = config.eval_seed
+    first = config.validation_seed
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return [
         f"{config.algo.upper()} on {ENV_ID}, tuned by `mjs-ism tune` (Optuna TPE, agents/tune.py); "
@@ -387,7 +389,7 @@ def _header(config: TuneConfig, study: Any, best: Any, wall: float) -> list[str]
         f"study {config.name!r}: {complete} trials complete, {pruned} pruned, {failed} failed "
         f"({config.pruner} pruner), {config.timesteps} env steps per trial, sampler seed {config.seed}",
         f"best: trial {best.number}, mean cost {best.value:.6g} of its final model on the "
-        f"{config.eval_episodes} validation seeds {first}..{first + config.eval_episodes - 1}",
+        f"{config.validation_episodes} validation seeds {first}..{first + config.validation_episodes - 1}",
         f"wall time of this call {wall:.0f} s; written {date}",
         f"command: {config.command or '(library call)'}",
         "n_timesteps is the per-trial budget the values were tuned at; train longer with --timesteps.",
@@ -570,7 +572,8 @@ def tune(config: TuneConfig | None = None, **kwargs: Any) -> dict[str, Any]:
             "trials_failed": failed, "trials_run": max(missing, 0), "best_trial": best.number,
             "best_value": best.value, "best_params": params, "best_seed": best.user_attrs.get("seed"),
             "timesteps": config.timesteps,
-            "eval_seeds": [config.eval_seed, config.eval_seed + config.eval_episodes - 1], "wall_s": wall}
+            "eval_seeds": [config.validation_seed, config.validation_seed + config.validation_episodes - 1],
+            "wall_s": wall}
 
 
 def exit_code(result: dict[str, Any]) -> int:

@@ -32,7 +32,7 @@ def _fast(tmp_path, **kwargs):
     """A TuneConfig of a tiny study whose files all live under ``tmp_path``."""
     from agents.tune import TuneConfig
 
-    base = dict(algo="ppo", trials=2, timesteps=256, n_envs=2, eval_freq=128, eval_episodes=1,
+    base = dict(algo="ppo", trials=2, timesteps=256, n_envs=2, validation_freq=128, validation_episodes=1,
                 storage=f"sqlite:///{tmp_path / 'study.db'}", out=tmp_path / "best.yml",
                 runs_dir=tmp_path / "trials", n_startup_trials=1, n_warmup_steps=0)
     base.update(kwargs)
@@ -132,17 +132,17 @@ def test_trials_are_scored_on_validation_seeds_and_trained_on_training_seeds(tmp
         return real(policy, n_episodes, seed, env_kwargs)
 
     monkeypatch.setattr(tune_mod, "evaluate_cost", spy)
-    tune(_fast(tmp_path, eval_episodes=2, pruner="none"))
+    tune(_fast(tmp_path, validation_episodes=2, pruner="none"))
     # Every intermediate report and every final score: the validation block, never a test seed.
     assert seen and set(seen) == {VALIDATION_SEED0, VALIDATION_SEED0 + 1}
     assert all(s in VALIDATION_SEEDS for s in seen)
     seeds = [t.user_attrs["seed"] for t in _study(tmp_path).trials]
     assert seeds == [0, 1000] and all(s in TRAIN_SEEDS for s in seeds)
 
-    with pytest.raises(ValueError, match="eval_seed"):
-        TuneConfig(eval_seed=TEST_SEED0)  # a block in the test range is refused
-    with pytest.raises(ValueError, match="eval_seed"):
-        TuneConfig(eval_seed=VALIDATION_SEEDS.stop - 1, eval_episodes=2)  # one spilling out of it too
+    with pytest.raises(ValueError, match="validation_seed"):
+        TuneConfig(validation_seed=TEST_SEED0)  # a block in the test range is refused
+    with pytest.raises(ValueError, match="validation_seed"):
+        TuneConfig(validation_seed=VALIDATION_SEEDS.stop - 1, validation_episodes=2)  # one spilling out of it too
 
 
 def test_a_trial_worse_than_the_median_is_pruned(tmp_path, monkeypatch):
@@ -155,7 +155,7 @@ def test_a_trial_worse_than_the_median_is_pruned(tmp_path, monkeypatch):
 
     calls = iter(range(1000))
     monkeypatch.setattr(tune_mod, "_validation_cost", lambda *args, **kwargs: float(next(calls)))
-    result = tune(_fast(tmp_path, timesteps=1024, eval_freq=128))
+    result = tune(_fast(tmp_path, timesteps=1024, validation_freq=128))
     trials = _study(tmp_path).trials
     assert [t.state for t in trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED]
     assert result["trials_complete"] == 1 and result["trials_pruned"] == 1 and result["best_trial"] == 0
@@ -183,7 +183,7 @@ def test_validation_reporter_stops_training_when_the_trial_should_be_pruned(tmp_
             return len(self.reports) >= 2
 
     trial = Trial()
-    reporter = ValidationReporter(trial, eval_freq=128, n_episodes=1, seed=VALIDATION_SEED0, env_kwargs={})
+    reporter = ValidationReporter(trial, validation_freq=128, n_episodes=1, seed=VALIDATION_SEED0, env_kwargs={})
     result = train(algo="ppo", timesteps=2048, n_envs=2, params={"n_steps": 64, "batch_size": 64},
                    out=tmp_path / "run", validation_freq=0, test_episodes=0, progress_bar=False,
                    callbacks=[reporter])
@@ -191,7 +191,7 @@ def test_validation_reporter_stops_training_when_the_trial_should_be_pruned(tmp_
     assert 256 <= result["timesteps"] < 2048
     assert all(np.isfinite(v) and v > 0 for _, v in trial.reports)
     with pytest.raises(ValueError, match="seed"):
-        ValidationReporter(trial, eval_freq=128, n_episodes=1, seed=TEST_SEED0, env_kwargs={})
+        ValidationReporter(trial, validation_freq=128, n_episodes=1, seed=TEST_SEED0, env_kwargs={})
 
 
 def test_the_search_space_is_sensible_and_ties_the_normalization_gamma():

@@ -35,11 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="parallel training envs per trial (default: n_envs of the base YAML)")
     parser.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE",
                         help="gym.make keywords, values as Python literals")
-    parser.add_argument("--eval-freq", type=int, default=25_000,
+    parser.add_argument("--eval-freq", type=int, default=25_000, dest="validation_freq", metavar="EVAL_FREQ",
                         help="env steps between the validation scores the pruner sees (default 25000)")
-    parser.add_argument("--eval-episodes", type=int, default=10,
+    parser.add_argument("--eval-episodes", type=int, default=10, dest="validation_episodes",
+                        metavar="EVAL_EPISODES",
                         help="validation episodes per score (default 10)")
-    parser.add_argument("--eval-seed", type=int, default=VALIDATION_SEED0,
+    parser.add_argument("--eval-seed", type=int, default=VALIDATION_SEED0, dest="validation_seed",
+                        metavar="EVAL_SEED",
                         help=f"first validation seed (default {VALIDATION_SEED0})")
     parser.add_argument("--pruner", choices=PRUNERS, default="median", help="pruner (default median)")
     parser.add_argument("--n-startup-trials", type=int, default=5,
