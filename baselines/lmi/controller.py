@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -205,9 +206,8 @@ def synthesize_controller(
         hints = [f"a smaller decay rate{limits}", "other lambdas"]
         if cost is not None:
             hints.append("cost=None (feasibility only)")
-    values, used, status, margins, elapsed = solve(
-        lmis, variables, objective, solver, margin, theorem, hints, extra, fallback
-    )
+    solution = solve(lmis, variables, objective, solver, margin, theorem, hints, extra, fallback)
+    values = solution.values
     Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
     T2 = np.stack([values[f"T2_{i + 1}"] for i in range(N)])
     K = np.linalg.solve(Qs, np.transpose(T2, (0, 2, 1))).transpose(0, 2, 1)  # T Q^-1, Q symmetric
@@ -224,19 +224,9 @@ def synthesize_controller(
             theorem,
             f"the certificate passed its re-check but the second-moment test finds the loop mean-square "
             f"unstable (abscissa {ms.abscissa_or_radius:.3g}): a numerical failure",
-            [(used, status, "")], solver_hints(hints, [used]),
+            [(solution.solver, solution.status, "")], solver_hints(hints, [solution.solver]),
         )
-    return LMIResult(
-        gains=K,
-        certificates={"Q": Qs, "T2": T2, "P2": P2},
-        solver=used,
-        status=status,
-        solve_time_s=elapsed,
-        margins=margins,
-        recheck_ok=True,
-        theorem=theorem,
-        params=params,
-    )
+    return solution.result(K, {"Q": Qs, "T2": T2, "P2": P2}, theorem, params)
 
 
 def certify_gains(
@@ -279,13 +269,12 @@ def certify_gains(
     variables.update({f"T2_{i + 1}": Kg[i] @ Q[f"Q_{i + 1}"] for i in range(N)})
     lmis = _controller_lmis(plant, form == "coupled", decay, (lams[0], lams[1], lams[2]))
     theorem = f"Theorem 3, LMI (30), {form} form, decay={decay:g}, for the given gains K"
-    values, used, status, margins, elapsed = solve(
+    solution = solve(
         lmis, variables, 0, solver, margin, theorem, ["a smaller decay rate", "the other form"], (), fallback
     )
-    Qs = np.stack([values[f"Q_{i + 1}"] for i in range(N)])
-    return LMIResult(gains=Kg, certificates={"Q": Qs, "P2": np.linalg.inv(Qs)}, solver=used, status=status,
-                     solve_time_s=elapsed, margins=margins, recheck_ok=True, theorem=theorem,
-                     params={"form": form, "decay": decay, "lambdas": list(lams), "margin": margin})
+    Qs = np.stack([solution.values[f"Q_{i + 1}"] for i in range(N)])
+    return solution.result(Kg, {"Q": Qs, "P2": np.linalg.inv(Qs)}, theorem,
+                           {"form": form, "decay": decay, "lambdas": list(lams), "margin": margin})
 
 
 def _controller_lmis(plant: MJSPlant, coupled: bool, decay: float, lambdas: tuple[float, float, float],
@@ -412,5 +401,4 @@ def _theorem4_grid(
             (), ["a smaller decay rate", "other lambdas", "a given zeta/beta"],
         )
     params = dict(best.params, zeta_search="logspace grid of 7 values, best beta kept")
-    return LMIResult(best.gains, best.certificates, best.solver, best.status, time.perf_counter() - t0,
-                     best.margins, best.recheck_ok, best.theorem, params)
+    return dataclasses.replace(best, solve_time_s=time.perf_counter() - t0, params=params)

@@ -107,9 +107,8 @@ def synthesize_observer(
     theorem = f"Theorem 1, LMI (8) with ERRATA 3, 4 (lam1={lam1:g}, decay={decay:g})"
     hints = ["a smaller decay rate", "a larger lam1"]
     objective = sum(cp.trace(P[f"P1_{i + 1}"]) for i in range(N))  # keeps P bounded, well conditioned
-    values, used, status, margins, elapsed = solve(
-        lmis, variables, objective, solver, margin, theorem, hints, (), fallback
-    )
+    solution = solve(lmis, variables, objective, solver, margin, theorem, hints, (), fallback)
+    values = solution.values
     P1 = np.stack([values[f"P1_{i + 1}"] for i in range(N)])
     # L_i enters (7) and (8) only through L_i C_bar_i and L_i C_bar_di. Replace the solver's L by the
     # minimum-norm gain with the same two products: the certificate is unchanged (re-checked below) and
@@ -127,15 +126,7 @@ def synthesize_observer(
     if bad:
         worst = ", ".join(f"{k}: {m:.3g}" for k, m in bad.items())
         raise SynthesisError(theorem, "the minimum-norm gain failed the numpy re-check",
-                             [(used, "recheck failed", f"{worst} >= -{margin:g}")], hints)
-    return LMIResult(
-        gains=L,
-        certificates={"P1": P1, "T1": T1s},
-        solver=used,
-        status=status,
-        solve_time_s=elapsed,
-        margins=margins,
-        recheck_ok=True,
-        theorem=theorem,
-        params={"lam1": lam1, "decay": decay, "margin": margin, "free_columns": "integral columns set to 0"},
-    )
+                             [(solution.solver, "recheck failed", f"{worst} >= -{margin:g}")], hints)
+    return solution.result(L, {"P1": P1, "T1": T1s}, theorem,
+                           {"lam1": lam1, "decay": decay, "margin": margin,
+                            "free_columns": "integral columns set to 0"}, margins)

@@ -11,7 +11,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import cvxpy as cp
 import numpy as np
@@ -28,6 +28,7 @@ __all__ = [
     "MISSING",
     "Builder",
     "LMIResult",
+    "Solution",
     "at_least_identity",
     "check_common",
     "is_paper_plant",
@@ -109,6 +110,22 @@ class LMIResult:
 
 
 
+class Solution(NamedTuple):
+    """What :func:`solve` accepted: the numpy values, the solver and its status, the margins, the time."""
+
+    values: dict[str, Any]
+    solver: str
+    status: str
+    margins: dict[str, float]
+    solve_time_s: float
+
+    def result(self, gains: FloatArray, certificates: dict[str, FloatArray], theorem: str,
+               params: dict[str, Any], margins: dict[str, float] | None = None) -> LMIResult:
+        """The :class:`LMIResult` of these gains and certificates (``margins``: a later re-check's)."""
+        return LMIResult(gains, certificates, self.solver, self.status, self.solve_time_s,
+                         self.margins if margins is None else margins, True, theorem, params)
+
+
 @dataclass(frozen=True)
 class LMI:
     """One matrix inequality ``build(v) < 0`` (sense -1) or ``> 0`` (sense +1)."""
@@ -165,8 +182,8 @@ def solve(
     hints: Sequence[str],
     extra: Sequence[Any] = (),
     fallback: bool = True,
-) -> tuple[dict[str, Any], str, str, dict[str, float], float]:
-    """Solve with ``solver`` then the fallback; return numpy values, solver, status, margins, time.
+) -> Solution:
+    """Solve with ``solver`` then the fallback; return the numpy values, solver, status, margins, time.
 
     Raises :class:`SynthesisError` with one ``(solver, status, detail)`` entry per try and ``hints``
     followed by every supported solver not tried (so an SCS-only run suggests Clarabel and vice versa).
@@ -204,7 +221,7 @@ def solve(
             worst = ", ".join(f"{k}: {m:.3g}" for k, m in bad.items())
             report.append((name, "recheck failed", f"status {status!r}; {worst} >= -{margin:g}"))
             continue
-        return values, name, status, margins, time.perf_counter() - t0
+        return Solution(values, name, status, margins, time.perf_counter() - t0)
     raise SynthesisError(theorem, "no certified solution", report, solver_hints(hints, tries))
 
 
