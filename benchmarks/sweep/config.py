@@ -520,11 +520,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     algos = _known_algos()
     agents = [_parse_agent(a, f"train.agents[{i}]", algos, base) for i, a in enumerate(agents_raw)]
     train_seeds = read_seeds(tr.get("seeds", [0]), "train.seeds")
-    if max(train_seeds) >= TRAIN_SEEDS.stop:
-        raise ValueError(
-            f"train.seeds: expected seeds below {TRAIN_SEEDS.stop} (the evaluation seeds start there), "
-            f"got {max(train_seeds)}"
-        )
+    _check_below(train_seeds, "train.seeds", "seeds", TRAIN_SEEDS.stop, "the evaluation seeds start there")
     train_max = read_int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
     eval_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
     eval_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
@@ -566,12 +562,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
             f"got {min(eval_seeds)}"
         )
-    if max(eval_seeds) >= TEST_SEEDS.stop:
-        # Past the test range lie the validation seeds that chose the agents' best checkpoints.
-        raise ValueError(
-            f"evaluate.seeds: expected test seeds below {TEST_SEEDS.stop} (the validation seeds start "
-            f"there), got {max(eval_seeds)}"
-        )
+    # Past the test range lie the validation seeds that chose the agents' best checkpoints.
+    _check_below(eval_seeds, "evaluate.seeds", "test seeds", TEST_SEEDS.stop,
+                 "the validation seeds start there")
     eval_max = read_int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
     batch_size = read_int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
     transient = read_float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
@@ -664,6 +657,12 @@ def _yardsticks(env_of: list[tuple[str, dict[str, Any]]], train_scenario: str) -
     out = [(sc, pick(kw)) for sc, kw in env_of]
     train = SCENARIOS[train_scenario].env_kwargs if train_scenario in SCENARIOS else {}
     return out + [(VALIDATION, pick(dict(train)))]
+
+
+def _check_below(seeds: list[int], path: str, what: str, stop: int, why: str) -> None:
+    """A ValueError unless every seed is below ``stop`` (``why``: what starts there)."""
+    if max(seeds) >= stop:
+        raise ValueError(f"{path}: expected {what} below {stop} ({why}), got {max(seeds)}")
 
 
 def load_config(path: str | Path) -> SweepConfig:
