@@ -73,9 +73,8 @@ class _Timer:
         return n / self.wall, n / max(self.cpu, 1e-9)
 
 
-def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> tuple[float, float]:
-    """Env-steps/s (wall, CPU) of ``MJSISMVectorEnv(num_envs=n)`` over ``steps`` batched steps."""
-    env = MJSISMVectorEnv(num_envs=n, bitwise=bitwise)
+def _time_vector(env: Any, n: int, steps: int, seed: int) -> tuple[float, float]:
+    """Env-steps/s (wall, CPU) of a vector env of ``n`` copies over ``steps`` steps of random actions."""
     actions = _actions(steps, n, seed)
     env.reset(seed=seed)
     step = env.step
@@ -83,6 +82,11 @@ def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> tu
         for k in range(steps):
             step(actions[k])
     return timer.rates(n * steps)
+
+
+def time_batched(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> tuple[float, float]:
+    """Env-steps/s (wall, CPU) of ``MJSISMVectorEnv(num_envs=n)`` over ``steps`` batched steps."""
+    return _time_vector(MJSISMVectorEnv(num_envs=n, bitwise=bitwise), n, steps, seed)
 
 
 def time_single(steps: int, seed: int = 0, env_id: str = "MJS-ISM-v0") -> tuple[float, float]:
@@ -109,14 +113,8 @@ def time_pendulum(steps: int, seed: int = 0) -> tuple[float, float]:
 
 def time_sync(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
     """Env-steps/s (wall, CPU) of ``SyncVectorEnv`` of ``n`` single envs (next-step autoreset)."""
-    env = gym.vector.SyncVectorEnv([lambda: gym.make("MJS-ISM-v0") for _ in range(n)])
-    actions = _actions(steps, n, seed)
-    env.reset(seed=seed)
-    step = env.step
-    with _Timer() as timer:
-        for k in range(steps):
-            step(actions[k])
-    return timer.rates(n * steps)
+    return _time_vector(gym.vector.SyncVectorEnv([lambda: gym.make("MJS-ISM-v0") for _ in range(n)]),
+                        n, steps, seed)
 
 
 def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False) -> float:
