@@ -75,6 +75,16 @@ def _large_exosystem_plant() -> MJSPlant:
     return base.replace(sigma0=DISTURBANCE_SIGMA0_SCALE * base.sigma0)
 
 
+def _disturbance_scenario(name: str, switching: str, rate_scale: float, note: str = "") -> Scenario:
+    """The large exosystem, ``|d| <= DISTURBANCE_AMPLITUDE`` and the env's rates times ``rate_scale``."""
+    return Scenario(name,
+                    f"{switching} (rates x {rate_scale:g}), sigma(0) x {DISTURBANCE_SIGMA0_SCALE:g}, "
+                    f"|d| <= {DISTURBANCE_AMPLITUDE:g}{note}",
+                    {"disturbance_amplitude": DISTURBANCE_AMPLITUDE,
+                     "rate_scale_range": (rate_scale, rate_scale)},
+                    plant=_large_exosystem_plant())
+
+
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("default", "the paper's task: y_h = 30, piecewise-constant |d| <= 1, Pi as printed"),
     Scenario("fast-switching", "switching rates Pi x 5 in the env (policies keep the nominal Pi)",
@@ -90,18 +100,9 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("perturbed-plant", "env's A_i, B_i scaled entrywise by 1 + 0.05 U(-1, 1) (seed 2021); "
              "policies keep the nominal model", perturbation=0.05, perturbation_seed=2021),
     Scenario("mode-hidden", "mode not observed (observe_mode=False)", {"observe_mode": False}),
-    Scenario("disturbance-dominant",
-             f"no switching (rates x {NO_SWITCHING_RATE_SCALE:g}), sigma(0) x {DISTURBANCE_SIGMA0_SCALE:g}, "
-             f"|d| <= {DISTURBANCE_AMPLITUDE:g}: the disturbances decide the cost",
-             {"disturbance_amplitude": DISTURBANCE_AMPLITUDE,
-              "rate_scale_range": (NO_SWITCHING_RATE_SCALE, NO_SWITCHING_RATE_SCALE)},
-             plant=_large_exosystem_plant()),
-    Scenario("disturbance-switching",
-             f"slow switching (rates x {SLOW_SWITCHING_RATE_SCALE:g}), sigma(0) x "
-             f"{DISTURBANCE_SIGMA0_SCALE:g}, |d| <= {DISTURBANCE_AMPLITUDE:g}",
-             {"disturbance_amplitude": DISTURBANCE_AMPLITUDE,
-              "rate_scale_range": (SLOW_SWITCHING_RATE_SCALE, SLOW_SWITCHING_RATE_SCALE)},
-             plant=_large_exosystem_plant()),
+    _disturbance_scenario("disturbance-dominant", "no switching", NO_SWITCHING_RATE_SCALE,
+                          ": the disturbances decide the cost"),
+    _disturbance_scenario("disturbance-switching", "slow switching", SLOW_SWITCHING_RATE_SCALE),
 )}
 
 
