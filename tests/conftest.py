@@ -24,6 +24,29 @@ def plant() -> mjs_env.MJSPlant:
 
 
 @pytest.fixture
+def exact_paths():  # type: ignore[no-untyped-def]
+    """``exact_paths(A_cl, Pi, x0, mode0, T, n_paths, rng)``: the states ``x(T)`` (n_paths, n) and modes
+    ``r(T)`` (n_paths,) of sample paths of ``x' = A_cl[r(t)] x``, propagated exactly (``expm``) over each
+    holding interval of the mode chain."""
+    import numpy as np
+    from scipy.linalg import expm
+
+    def run(A_cl, Pi, x0, mode0, T, n_paths, rng):  # type: ignore[no-untyped-def]
+        states, modes = np.empty((n_paths, len(x0))), np.empty(n_paths, dtype=np.int64)
+        for k in range(n_paths):
+            chain = mjs_env.ModeChain(Pi, rng, mode0)
+            x, t = np.array(x0, dtype=np.float64), 0.0
+            while chain.next_time < T:
+                x = expm(A_cl[chain.mode] * (chain.next_time - t)) @ x
+                t = chain.next_time
+                chain.jump()
+            states[k], modes[k] = expm(A_cl[chain.mode] * (T - t)) @ x, chain.mode
+        return states, modes
+
+    return run
+
+
+@pytest.fixture
 def full_disk(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
     """``full_disk(name)``: from then on every ``Path.write_text``/``write_bytes`` of ``<name>.tmp``
     (the temporary file of :func:`mjs_env.outputs.atomic_write`) fails as on a full disk."""

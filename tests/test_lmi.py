@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.linalg import expm
 
 from baselines.errors import SynthesisError
 from baselines.stability import closed_loop_continuous, ms_stability_continuous
-from mjs_env import MJSPlant, ModeChain, paper_plant
+from mjs_env import MJSPlant, paper_plant
 
 
 def coupled_lyapunov_max_eig(A_cl: np.ndarray, P: np.ndarray, Pi: np.ndarray, decay: float) -> float:
@@ -41,7 +40,7 @@ def test_default_controller_certificate(plant: MJSPlant) -> None:
     assert res.params["ms_abscissa"] == pytest.approx(ms.abscissa_or_radius)
 
 
-def test_certified_decay_by_monte_carlo(plant: MJSPlant) -> None:
+def test_certified_decay_by_monte_carlo(plant: MJSPlant, exact_paths) -> None:
     # E[x^T P_r x](T) <= exp(-decay T) V(0): checked on exact sample paths of the jump system.
     from baselines.lmi.controller import synthesize_controller
 
@@ -50,17 +49,8 @@ def test_certified_decay_by_monte_carlo(plant: MJSPlant) -> None:
     P2 = np.linalg.inv(res.certificates["Q"])
     x0 = np.array([20.0, -20.0, 40.0, -20.0, 0.0])
     T, n_paths = 6.0, 200
-    rng = np.random.default_rng(11)
-    V = np.empty(n_paths)
-    for k in range(n_paths):
-        chain = ModeChain(plant.Pi, rng, 0)
-        x, t = x0.copy(), 0.0
-        while chain.next_time < T:
-            x = expm(A_cl[chain.mode] * (chain.next_time - t)) @ x
-            t = chain.next_time
-            chain.jump()
-        x = expm(A_cl[chain.mode] * (T - t)) @ x
-        V[k] = x @ P2[chain.mode] @ x
+    xT, rT = exact_paths(A_cl, plant.Pi, x0, 0, T, n_paths, np.random.default_rng(11))
+    V = np.einsum("ki,kij,kj->k", xT, P2[rT], xT)
     bound = np.exp(-0.25 * T) * (x0 @ P2[0] @ x0)
     assert V.mean() < bound + 4 * V.std(ddof=1) / np.sqrt(n_paths)
     # Anti-test: the open loop (K = 0) breaks the same bound (mode 2 is unstable).

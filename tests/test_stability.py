@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -21,20 +23,11 @@ from baselines.stability import (
 from mjs_env import JumpSimulator, MJSPlant, ModeChain
 
 
-def mc_second_moment_continuous(A_cl: np.ndarray, Pi: np.ndarray, x0: np.ndarray, mode0: int, T: float,
-                                n_paths: int, seed: int) -> tuple[float, float]:
+def mc_second_moment_continuous(exact_paths: Any, A_cl: np.ndarray, Pi: np.ndarray, x0: np.ndarray,
+                                mode0: int, T: float, n_paths: int, seed: int) -> tuple[float, float]:
     """Monte Carlo mean and standard error of |x(T)|^2 for x' = A_r x, exact per holding interval."""
-    rng = np.random.default_rng(seed)
-    vals = np.empty(n_paths)
-    for k in range(n_paths):
-        chain = ModeChain(Pi, rng, mode0)
-        x, t = x0.copy(), 0.0
-        while chain.next_time < T:
-            x = expm(A_cl[chain.mode] * (chain.next_time - t)) @ x
-            t = chain.next_time
-            chain.jump()
-        x = expm(A_cl[chain.mode] * (T - t)) @ x
-        vals[k] = x @ x
+    xT, _ = exact_paths(A_cl, Pi, x0, mode0, T, n_paths, np.random.default_rng(seed))
+    vals = np.sum(xT * xT, axis=1)
     return float(vals.mean()), float(vals.std(ddof=1) / np.sqrt(n_paths))
 
 
@@ -65,7 +58,7 @@ def test_scalar_closed_form() -> None:
     assert s.abscissa_or_radius == pytest.approx(0.81, abs=1e-12) and s.stable
 
 
-def test_stable_in_every_mode_yet_ms_unstable() -> None:
+def test_stable_in_every_mode_yet_ms_unstable(exact_paths) -> None:
     # The classic counterexample (Costa et al. 2013, Example 3.x style): each mode is Hurwitz but fast
     # switching between the two non-normal modes makes the second moment grow.
     A = np.array([[[-1.0, 10.0], [0.0, -1.0]], [[-1.0, 0.0], [10.0, -1.0]]])
@@ -73,7 +66,7 @@ def test_stable_in_every_mode_yet_ms_unstable() -> None:
     assert np.all(np.linalg.eigvals(A).real < 0)
     r = ms_stability_continuous(A, Pi)
     assert not r.stable
-    m, se = mc_second_moment_continuous(A, Pi, np.array([1.0, 1.0]), 0, 2.0, 300, seed=1)
+    m, se = mc_second_moment_continuous(exact_paths, A, Pi, np.array([1.0, 1.0]), 0, 2.0, 300, seed=1)
     assert m > 50.0  # grows from |x0|^2 = 2
 
 
@@ -88,14 +81,14 @@ def test_printed_gains_sign_errata13(plant: MJSPlant) -> None:
     assert ms_stability_sampled(closed_loop_sampled(plant, 0.01, PRINTED_SIGN * PRINTED_K), P).stable
 
 
-def test_generator_matches_monte_carlo(plant: MJSPlant) -> None:
+def test_generator_matches_monte_carlo(plant: MJSPlant, exact_paths) -> None:
     # The second-moment ODE predicts E|x(T)|^2; exact Monte Carlo must agree within 4 standard errors.
     A_cl = closed_loop_continuous(plant, PRINTED_SIGN * PRINTED_K)
     G = second_moment_generator(A_cl, plant.Pi)
     x0 = np.array([1.0, -1.0, 2.0, -1.0, 0.5])
     T = 1.5
     pred = predicted_second_moment(G, x0, 0, 2, T)
-    m, se = mc_second_moment_continuous(A_cl, plant.Pi, x0, 0, T, 400, seed=3)
+    m, se = mc_second_moment_continuous(exact_paths, A_cl, plant.Pi, x0, 0, T, 400, seed=3)
     assert abs(m - pred) < 4 * se + 1e-9 * pred, (m, se, pred)
     # Anti-test: the uncoupled prediction (Pi ignored) is far outside those error bars.
     G0 = second_moment_generator(A_cl, np.zeros((2, 2)))
