@@ -563,14 +563,20 @@ def _cli_runner(monkeypatch: pytest.MonkeyPatch, runner: Any) -> None:
     monkeypatch.setattr(sweep_cli, "run_sweep", functools.partial(run_sweep, runner=runner))
 
 
+def _fake_cli_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, runner: Any = None) -> tuple[Path, str]:
+    """The fake sweep's config written under ``tmp_path`` and ``mjs-ism sweep`` running ``runner``
+    (default :func:`fake_runner`): its output folder and the config's path."""
+    out = tmp_path / "s"
+    _cli_runner(monkeypatch, fake_runner if runner is None else runner)
+    return out, _cli_config(tmp_path, _fake_raw(out))
+
+
 def test_force_deletes_only_what_the_sweep_created(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     assert main(["sweep", path, "--backend", "serial", "--quiet"]) == 0
     runs = out / "runs"
     made = sorted(p.name for p in runs.iterdir())
@@ -599,9 +605,7 @@ def test_second_driver_gets_the_message_alone(
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--max-tasks", "2"]) == 0
     capsys.readouterr()
     with SweepStore(out / "sweep.db"):  # another driver holds the lock
@@ -628,9 +632,7 @@ def test_sweep_exits_1_when_tasks_failed(
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, failing_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch, failing_runner)
     js = tmp_path / "result.json"
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", path, "--backend", "serial", "--quiet", "--json", str(js)])
@@ -979,8 +981,7 @@ def test_failed_sweep_writes_its_result_to_json_stdout(
 ) -> None:
     from mjs_ism.cli import main
 
-    path = _cli_config(tmp_path, _fake_raw(tmp_path / "s"))
-    _cli_runner(monkeypatch, failing_runner)
+    _, path = _fake_cli_sweep(tmp_path, monkeypatch, failing_runner)
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"])
     assert exit_info.value.code == 1
@@ -995,9 +996,7 @@ def test_sweep_on_a_full_disk_exits_1_and_points_at_the_database(
     """Writing the report fails (a full disk): exit 1 naming the file, the database kept, no .tmp."""
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     full_disk("report.md")
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"]) == 1
     cap = capsys.readouterr()
