@@ -47,6 +47,27 @@ def exact_paths():  # type: ignore[no-untyped-def]
 
 
 @pytest.fixture
+def serial_sweep():  # type: ignore[no-untyped-def]
+    """``serial_sweep(raw)``: the sweep of the config mapping ``raw`` run to completion in this process:
+    its parsed config, output folder and ``report.json``."""
+    import json
+    from pathlib import Path
+
+    from benchmarks.sweep import run_sweep
+    from benchmarks.sweep.config import parse_config
+
+    def run(raw):  # type: ignore[no-untyped-def]
+        config = parse_config(raw)
+        # serial: no worker start-up (torch import) in the test; the local pool runs in the kill test
+        res = run_sweep(config, backend="serial", quiet=True)
+        assert res["status"] == "complete", res
+        out = Path(raw["output"])
+        return config, out, json.loads((out / "report.json").read_text())
+
+    return run
+
+
+@pytest.fixture
 def full_disk(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
     """``full_disk(name)``: from then on every ``Path.write_text``/``write_bytes`` of ``<name>.tmp``
     (the temporary file of :func:`mjs_env.outputs.atomic_write`) fails as on a full disk."""

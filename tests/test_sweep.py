@@ -874,7 +874,7 @@ def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypa
 
 # ------------------------------------------------------------------------------------ real end to end
 @pytest.mark.slow  # a sweep with real training runs
-def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
+def test_quick_sweep_end_to_end_real_training(tmp_path: Path, serial_sweep: Any) -> None:
     """A slice of configs/sweep-quick.yaml with real training (PPO from scratch, BC) and evaluation."""
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
@@ -888,12 +888,7 @@ def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
     cfg["evaluate"]["baselines"] = ["ism", "zero"]
     cfg["evaluate"]["scenarios"] = ["default"]
     cfg["report"]["references"] = ["ism"]
-    config = parse_config(cfg)
-    # serial: no worker start-up (torch import) in the test; the local pool runs in the kill test
-    res = run_sweep(config, backend="serial", quiet=True)
-    assert res["status"] == "complete", res
-    out = tmp_path / "q"
-    data = json.loads((out / "report.json").read_text())
+    config, out, data = serial_sweep(cfg)
     for label in ("ppo", "bc"):
         for seed in config.train_seeds:
             run_dir = out / "runs" / f"{label}-seed{seed}"

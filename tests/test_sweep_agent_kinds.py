@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
+from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG
 from benchmarks.sweep.config import load_config, parse_config
 from benchmarks.sweep.grid import expand
 
@@ -120,7 +120,7 @@ def test_bad_agent_kinds_refused(agent: dict[str, Any], message: str) -> None:
 
 
 @pytest.mark.slow  # a sweep that trains one agent of every kind
-def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
+def test_tiny_sweep_of_every_agent_kind(tmp_path: Path, serial_sweep: Any) -> None:
     """Residual, randomized clone, hidden-mode DAgger and a hyperparameter file, trained for real (tiny
     budgets), evaluated on `default` and `mode-hidden`; the stored numbers against rollouts of our own."""
     pytest.importorskip("stable_baselines3")
@@ -148,11 +148,7 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path) -> None:
     cfg = _config(agents, baselines=["jump-lq", "jump-lq-hidden"], scenarios=["default", "mode-hidden"])
     cfg["output"] = str(tmp_path / "s")
     cfg["report"]["references"] = ["jump-lq"]
-    config = parse_config(cfg)
-    res = run_sweep(config, backend="serial", quiet=True)
-    assert res["status"] == "complete", res
-    out = tmp_path / "s"
-    data = json.loads((out / "report.json").read_text())
+    config, out, data = serial_sweep(cfg)
     table = data["table"]
 
     # the hidden-mode student runs where the mode is hidden only; the others only where it is seen

@@ -49,6 +49,13 @@ def _hyperparams(spec: dict[str, Any]) -> str | None:
     return str(path)
 
 
+def _run_keywords(spec: dict[str, Any]) -> dict[str, Any]:
+    """The keywords that the DAgger, BC and training configs take alike from a task's spec."""
+    return {"seed": spec["seed"], "hyperparams": _hyperparams(spec), "params": spec["params"] or None,
+            "frame_stack": spec.get("frame_stack", 1),
+            "command": f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})"}
+
+
 def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     """A DAgger student (``start: dagger``, :func:`agents.dagger.run_dagger`), saved like a final model.
 
@@ -65,11 +72,10 @@ def _dagger_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
 
     env_kwargs = {k: v for k, v in spec["env_kwargs"].items() if k != "observe_mode"}
     result = run_dagger(DaggerConfig(
-        out=out, teacher=spec["expert"], frame_stack=spec.get("frame_stack", 1),
+        out=out, teacher=spec["expert"],
         episodes=spec["bc_episodes"], iterations=spec["dagger_iterations"], epochs=spec["bc_epochs"],
-        seed=spec["seed"], env_kwargs=env_kwargs, hyperparams=_hyperparams(spec),
-        params=spec["params"] or None, validation_episodes=spec["eval_episodes"], final_eval_episodes=0,
-        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+        env_kwargs=env_kwargs, validation_episodes=spec["eval_episodes"], final_eval_episodes=0,
+        **_run_keywords(spec),
     ))
     costs = evaluate_cost(load_policy(out / "model.zip"), spec["eval_episodes"], VALIDATION_SEED0,
                           spec["env_kwargs"])
@@ -94,15 +100,11 @@ def _bc_only(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         expert=spec["expert"],
         episodes=spec["bc_episodes"],
         epochs=spec["bc_epochs"],
-        seed=spec["seed"],
         env_kwargs=dict(spec["env_kwargs"]),
         validation_env_kwargs=spec.get("eval_env_kwargs"),
-        hyperparams=_hyperparams(spec),
-        params=spec["params"] or None,
-        frame_stack=spec.get("frame_stack", 1),
         validation_episodes=spec["eval_episodes"],
         final_eval_episodes=0,
-        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
+        **_run_keywords(spec),
     ))
     return {k: result[k] for k in ("algo", "timesteps", "seed", "wall_s", "env_steps_per_s", "bc")}
 
@@ -127,22 +129,18 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     summary = train(TrainConfig(
         algo=spec["algo"],
         timesteps=spec["timesteps"],
-        seed=spec["seed"],
         n_envs=spec["n_envs"],
         env_kwargs=dict(spec["env_kwargs"]),
         eval_env_kwargs=spec.get("eval_env_kwargs"),
-        hyperparams=_hyperparams(spec),
-        params=spec["params"] or None,
         out=out,
         **train_fields(start),
-        frame_stack=spec.get("frame_stack", 1),
+        **_run_keywords(spec),
         eval_freq=spec["eval_freq"],
         eval_episodes=spec["eval_episodes"],
         final_eval_episodes=0,
         checkpoint_freq=NO_CHECKPOINTS,
         progress_bar=False,
         verbose=0,
-        command=f"mjs-ism sweep ({spec['label']}, seed {spec['seed']})",
     ))
     if summary.get("interrupted"):
         raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
