@@ -19,20 +19,21 @@ from agents.train import TrainConfig, _build_model, _resolve, train  # noqa: E40
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"}
 HIDDEN = {"observe_mode": False, "max_episode_steps": 40}
+# A tiny stacked (k = 2) mode-hidden PPO run: the source model and the runs that start from it.
+TINY_RUN = dict(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, eval_freq=0,
+                final_eval_episodes=0, progress_bar=False)
 
 
 @pytest.fixture(scope="module")
 def source(tmp_path_factory):
-    """A tiny stacked (k = 2) mode-hidden PPO run, the model the others start from."""
+    """The model the others start from."""
     out = tmp_path_factory.mktemp("init") / "source"
-    train(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, eval_freq=0,
-          final_eval_episodes=0, progress_bar=False, out=out)
+    train(**TINY_RUN, out=out)
     return out
 
 
 def _config(source, tmp_path, **kwargs):
-    base = dict(timesteps=256, n_envs=2, params=TINY, env_kwargs=HIDDEN, frame_stack=2, eval_freq=0,
-                final_eval_episodes=0, progress_bar=False, out=tmp_path / "run", init_model=source / "model.zip")
+    base = dict(TINY_RUN, out=tmp_path / "run", init_model=source / "model.zip")
     return TrainConfig(**{**base, **kwargs})
 
 
