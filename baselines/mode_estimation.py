@@ -382,21 +382,10 @@ class HiddenModePolicy(ModelPolicy):
         """The inner policy's disturbance estimate of the last call (None if it has none)."""
         return getattr(self.inner_policy, "last_h_hat", None)
 
-    def predict(
-        self,
-        observation: NDArray[Any],
-        state: NDArray[Any] | tuple[NDArray[Any], ...] | None = None,
-        episode_start: NDArray[Any] | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], FloatArray]:
-        """Action for one observation (obs_dim,) or a batch (n_envs, obs_dim), SB3 style.
-
-        ``state`` is ``(n_envs, state_size)`` as returned by the previous call (None starts every env
-        afresh); ``episode_start`` (n_envs,) resets the rows where it is True. Returns the normalized
-        action, float32, and the new state.
-        """
-        del deterministic
-        obs, single, st, starts = self._predict_inputs(observation, state, episode_start, self.state_size)
+    def _act(self, obs: FloatArray, st: FloatArray, starts: NDArray[np.bool_]
+             ) -> tuple[NDArray[np.float32], FloatArray]:
+        """The estimator's mode for the inner policy, then the inner policy's action: ``st`` holds the
+        estimator's state, then the inner policy's (updated in place and returned)."""
         B = obs.shape[0]
         est = st[:, : self._k_est]
         if np.any(starts):
@@ -416,8 +405,6 @@ class HiddenModePolicy(ModelPolicy):
         if self._k_inner:
             st[:, self._k_est :] = new_inner
         self.last_mode_hat, self.last_probabilities = mode_hat, alpha
-        if single:
-            return action[0], st
         return action, st
 
 

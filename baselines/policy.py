@@ -187,6 +187,15 @@ class ModelPolicy:
         """
         del deterministic
         obs, single, st, starts = self._predict_inputs(observation, state, episode_start, self._state_size())
+        action, out_state = self._act(obs, st, starts)
+        if single:
+            return action[0], out_state
+        return action, out_state
+
+    def _act(self, obs: FloatArray, st: FloatArray, starts: NDArray[np.bool_]
+             ) -> tuple[NDArray[np.float32], FloatArray | None]:
+        """Normalized actions (n_envs, p) for a checked batch (see :meth:`_predict_inputs`) and the new
+        state (None for memoryless policies); ``st`` is updated in place."""
         data = self.decode(obs)
         k = st.shape[1]
         if k and np.any(starts):
@@ -196,10 +205,7 @@ class ModelPolicy:
         if k:
             # Exactly what the env applies: clip(a, -1, 1) * u_max of the float32 action.
             self._applied_input(st, np.clip(action.astype(np.float64), -1.0, 1.0) * self.u_max)
-        out_state = st if k else None
-        if single:
-            return action[0], out_state
-        return action, out_state
+        return action, st if k else None
 
     def _predict_inputs(self, observation: Any, state: Any, episode_start: Any, k: int
                         ) -> tuple[FloatArray, bool, FloatArray, NDArray[np.bool_]]:
