@@ -17,10 +17,7 @@ resampled within each task); this module adds what the suite needs beside them:
   task's runs with normalized score ``<= tau``, averaged over the tasks (the pooled fraction when every
   task has as many runs).
 
-References
-----------
-R. Agarwal, M. Schwarzer, P. S. Castro, A. Courville, M. G. Bellemare. "Deep reinforcement learning
-at the edge of the statistical precipice." NeurIPS 2021.
+The reference (Agarwal et al., NeurIPS 2021) is cited in full in :mod:`benchmarks.aggregate`.
 """
 
 from __future__ import annotations
