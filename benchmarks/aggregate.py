@@ -41,7 +41,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from mjs_env._checks import as_float, as_int
 
@@ -225,6 +224,8 @@ def stratified_bootstrap_ci(
         for k, sample in zip(varying, resampled, strict=True):
             chosen[k] = sample
         return float(fn(chosen))
+
+    from scipy import stats  # scipy.stats takes ~1 s to import: only where the bootstrap runs
 
     res = stats.bootstrap([tasks[k] for k in varying], on_resample, n_resamples=n_boot, vectorized=False,
                           paired=False, confidence_level=level, method="percentile",

@@ -458,3 +458,33 @@ def test_light_modules_stay_light():
     )
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+# Modules that cost a second or more to import: no test module may load them at collection, so that
+# `pytest -k ...` or one test file starts in seconds (the tests that need them import them inside).
+HEAVY_AT_COLLECTION = ("torch", "stable_baselines3", "sb3_contrib", "cvxpy", "optuna", "scipy.stats",
+                       "numba", "ray", "matplotlib.pyplot")
+
+
+def _heavy_after(args: list[str]) -> list[str]:
+    import subprocess
+    import sys
+
+    code = ("import sys, pytest\n"
+            f"code = pytest.main(['--collect-only', '-q', '-p', 'no:cacheprovider', *{args!r}])\n"
+            f"print('HEAVY', sorted(m for m in {HEAVY_AT_COLLECTION!r} if m in sys.modules), code)\n")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    last = run.stdout.strip().splitlines()[-1]
+    assert last.startswith("HEAVY") and last.endswith(" 0"), run.stdout[-2000:] + run.stderr[-2000:]
+    return ast.literal_eval(last[len("HEAVY "):-2])
+
+
+@pytest.mark.slow
+def test_collecting_the_tests_imports_no_heavy_module():
+    assert _heavy_after(["tests"]) == []
+
+
+@pytest.mark.slow
+def test_the_collection_check_sees_a_planted_heavy_import(tmp_path):
+    (tmp_path / "test_planted_heavy.py").write_text("import scipy.stats\n\n\ndef test_x():\n    pass\n")
+    assert _heavy_after([str(tmp_path)]) == ["scipy.stats"]

@@ -10,8 +10,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-import scipy.stats
-from scipy import stats
 
 from benchmarks import aggregate
 from benchmarks.aggregate import (
@@ -22,6 +20,14 @@ from benchmarks.aggregate import (
     stratified_bootstrap_ci,
 )
 from benchmarks.metrics import bootstrap_ratio_ci
+
+
+@pytest.fixture
+def stats() -> Any:
+    """scipy.stats, imported by the tests that use it rather than at collection (about 1 s)."""
+    import scipy.stats
+
+    return scipy.stats
 
 
 # --- the hand-written procedures, kept here as the reference the library calls must reproduce ---
@@ -58,16 +64,15 @@ def test_ratio_interval_equals_the_hand_written_one(seed: int) -> None:
                                _reference_ratio(x, y, 700, 0.9, seed), rtol=1e-12)
 
 
-def test_the_intervals_are_scipys(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_intervals_are_scipys(monkeypatch: pytest.MonkeyPatch, stats: Any) -> None:
     calls: list[dict[str, Any]] = []
-    real = scipy.stats.bootstrap
+    real = stats.bootstrap
 
     def spy(*args: Any, **kwargs: Any) -> Any:
         calls.append(kwargs)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(scipy.stats, "bootstrap", spy)
-    monkeypatch.setattr(aggregate.stats, "bootstrap", spy)
+    monkeypatch.setattr(stats, "bootstrap", spy)  # looked up where the intervals are computed
     bootstrap_ratio_ci([1.0, 2.0, 3.0], [2.0, 2.0, 2.5], n_boot=50)
     stratified_bootstrap_ci([[1.0, 2.0], [3.0, 4.0, 5.0]], "iqm", n_boot=50)
     assert [(c["paired"], c["method"]) for c in calls] == [(True, "percentile"), (False, "percentile")]
@@ -96,7 +101,7 @@ def _fake_rliable() -> tuple[Any, list[tuple[str, tuple[int, ...]]]]:
                                                              "aggregate_mean")}), seen
 
 
-def test_rliable_serves_where_it_imports(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_rliable_serves_where_it_imports(monkeypatch: pytest.MonkeyPatch, stats: Any) -> None:
     fake, seen = _fake_rliable()
     monkeypatch.setattr(aggregate, "rliable_metrics", lambda: fake)
     per_task = [SCORES[:, j] for j in range(3)]
@@ -108,7 +113,7 @@ def test_rliable_serves_where_it_imports(monkeypatch: pytest.MonkeyPatch) -> Non
     assert seen == []
 
 
-def test_the_fallback_serves_without_rliable(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_fallback_serves_without_rliable(monkeypatch: pytest.MonkeyPatch, stats: Any) -> None:
     monkeypatch.setattr(aggregate, "rliable_metrics", lambda: None)
     per_task = [SCORES[:, j] for j in range(3)]
     assert aggregate_iqm(per_task) == pytest.approx(stats.trim_mean(SCORES, 0.25, axis=None), rel=1e-12)

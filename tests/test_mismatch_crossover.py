@@ -8,13 +8,14 @@ numbers come from ``python -m benchmarks.mismatch_crossover`` (docs/mismatch.md)
 from __future__ import annotations
 
 import json
+from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torch")
+if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
 import mjs_env  # noqa: E402,F401
 from agents.residual import ResidualEnvFactory, expert_config  # noqa: E402

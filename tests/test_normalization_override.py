@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 import warnings
+from importlib.util import find_spec
 from pathlib import Path
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
+if find_spec("stable_baselines3") is None:  # find_spec: collection does not import torch
+    pytest.skip("needs the rl extra (stable_baselines3)", allow_module_level=True)
 
 from agents.load import MissingNormalizationError, load_policy  # noqa: E402
 from mjs_ism.cli import build_parser, main  # noqa: E402
