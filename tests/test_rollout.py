@@ -77,5 +77,5 @@ def test_bad_arguments_are_named() -> None:
     policy = make_baseline("zero", get_scenario("default").policy_config())
     with pytest.raises(ValueError, match="seeds: expected at least one seed"):
         run_episodes(policy, [])
-    with pytest.raises(ValueError, match="give either env_kwargs or make_env"):
+    with pytest.raises(ValueError, match="give one of env_kwargs, make_env and envs"):
         run_episodes(policy, [1], {}, make_env=lambda: None)

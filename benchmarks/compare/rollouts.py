@@ -16,6 +16,7 @@ import numpy as np
 from benchmarks.metrics import Trace
 from benchmarks.scenarios import Scenario
 from mjs_env.protocol import MAX_EPISODE_STEPS
+from mjs_env.rollout import END_NONFINITE, END_TERMINATED, END_TRUNCATED, Episodes, StepView, run_episodes
 
 __all__ = [
     "ObservationShapeError",
@@ -71,29 +72,75 @@ def _envs(scenario: Scenario, max_steps: int | None, n: int) -> list[Any]:
     return pool[:n]
 
 
-def _check_obs_shape(policy: Any, obs: np.ndarray, label: str) -> None:
-    pol_space = getattr(policy, "observation_space", None)
-    if pol_space is not None and getattr(pol_space, "shape", None) not in (None, obs.shape[1:]):
-        raise ObservationShapeError(label, tuple(pol_space.shape), tuple(obs.shape[1:]))
+class _Checked:
+    """The policy under test as the runner calls it: its observation shape checked on the first call,
+    what ``predict`` raises named (:class:`PolicyError`), its actions checked for shape ``(B, p)``,
+    and its ``last_h_hat`` of each call kept, one entry per step (None where it has none)."""
+
+    def __init__(self, policy: Any, label: str, p: int) -> None:
+        self.policy, self.label, self.p = policy, label, p
+        self.h_hat: list[tuple[np.ndarray, np.ndarray | None]] = []  # (rows acting, last_h_hat (B, .))
+        self._first = True
+        self._h_hat: Any = None
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        B = observation.shape[0]
+        if self._first:
+            space, got = getattr(self.policy, "observation_space", None), observation.shape[1:]
+            if space is not None and getattr(space, "shape", None) not in (None, got):
+                raise ObservationShapeError(self.label, tuple(space.shape), tuple(got))
+            self._first = False
+        try:
+            action, state = self.policy.predict(observation, state=state, episode_start=episode_start,
+                                                deterministic=deterministic)
+        except Exception as exc:  # noqa: BLE001 - re-raised with the policy named; compare reports it
+            raise PolicyError(self.label, exc) from exc
+        a = np.asarray(action, dtype=np.float64)
+        if a.size != B * self.p:
+            raise ValueError(f"policy {self.label!r}: expected actions of shape ({B}, {self.p}) for a batch "
+                             f"of {B} observations, got shape {np.shape(action)}")
+        self._h_hat = getattr(self.policy, "last_h_hat", None)
+        return a.reshape(B, self.p).astype(np.float32), state
+
+    def keep_h_hat(self, step: StepView) -> None:
+        """``observe`` callback: this step's ``last_h_hat`` (B, .), or None when absent or malformed."""
+        hh, B = self._h_hat, len(step.active)
+        if hh is not None:
+            hh = np.asarray(hh, dtype=np.float64)
+            hh = hh.reshape(B, -1) if hh.size and hh.size % B == 0 else None  # ignore a malformed one
+        self.h_hat.append((step.active, hh))
+
+    def h_hat_of(self, row: int) -> np.ndarray | None:
+        """Row ``row``'s estimates at each observation it acted on, or None unless every step had one."""
+        acted = [hh for active, hh in self.h_hat if active[row]]
+        rows = [hh[row] for hh in acted if hh is not None]
+        return np.array(rows, dtype=np.float64) if rows and len(rows) == len(acted) else None
 
 
-def _act(policy: Any, obs: np.ndarray, state: Any, start: np.ndarray, p: int, label: str
-         ) -> tuple[np.ndarray, Any, np.ndarray | None]:
-    """One batched ``predict``: actions ``(B, p)`` float32, the new state, ``last_h_hat`` ``(B, .)``."""
-    B = obs.shape[0]
-    try:
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-    except Exception as exc:  # noqa: BLE001 - re-raised with the policy named; compare reports it
-        raise PolicyError(label, exc) from exc
-    a = np.asarray(action, dtype=np.float64)
-    if a.size != B * p:
-        raise ValueError(f"policy {label!r}: expected actions of shape ({B}, {p}) for a batch of {B} "
-                         f"observations, got shape {np.shape(action)}")
-    hh = getattr(policy, "last_h_hat", None)
-    if hh is not None:
-        hh = np.asarray(hh, dtype=np.float64)
-        hh = hh.reshape(B, -1) if hh.size and hh.size % B == 0 else None  # ignore a malformed one
-    return a.reshape(B, p).astype(np.float32), state, hh
+_TRACE_KEYS = ("t", "e", "y", "y_h", "u", "mode", "jumps", "h")
+_REASONS = {END_TRUNCATED: "time limit", END_TERMINATED: "diverged", END_NONFINITE: "non-finite action"}
+
+
+def _traces(done: Episodes, checked: _Checked, unwrapped: Any) -> list[Trace]:
+    """The comparison's traces of the runner's episodes (a non-finite action is charged the env's
+    divergence penalty, as a diverging state is)."""
+    dt, u_max, penalty = float(unwrapped.dt), float(unwrapped.u_max), float(unwrapped.divergence_penalty)
+    traces = []
+    for j, H in enumerate(done.history):
+        end = done.ends[j]
+        traces.append(Trace(t=H["t"], e=H["e"], y=H["y"], y_h=H["y_h"], u=H["u"], mode=H["mode"],
+                            jumps=H["jumps"], reward=done.rewards[j], dt=dt, u_max=u_max, h=H.get("h"),
+                            h_hat=checked.h_hat_of(j), diverged=end != END_TRUNCATED,
+                            penalty=penalty if end == END_NONFINITE else 0.0, reason=_REASONS[end]))
+    return traces
+
+
+def _run(policy: Any, seeds: Sequence[int], envs: Any, p: int, label: str) -> tuple[Episodes, _Checked]:
+    checked = _Checked(policy, label, p)
+    done = run_episodes(checked, seeds, envs=envs, record_info=_TRACE_KEYS, stop_on_nonfinite=True,
+                        observe=checked.keep_h_hat)
+    return done, checked
 
 
 def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
@@ -104,47 +151,10 @@ def rollout(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: in
     diverging state is); the other episodes go on. Finished episodes keep receiving their last
     observation, and their actions are ignored.
     """
-    B = len(seeds)
-    envs = _envs(scenario, max_steps, B)
-    first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds, strict=True)]
-    obs = np.stack([o for o, _ in first])
-    infos: list[list[dict[str, Any]]] = [[i] for _, i in first]
-    rewards: list[list[float]] = [[] for _ in range(B)]
-    h_hat: list[list[Any]] = [[] for _ in range(B)]
-    diverged = [False] * B
-    reason = ["time limit"] * B
-    penalty = [0.0] * B
-    active = np.ones(B, dtype=bool)
-    start = np.ones(B, dtype=bool)
+    envs = _envs(scenario, max_steps, len(seeds))
     p = int(np.prod(envs[0].action_space.shape or (1,)))
-    unwrapped: Any = envs[0].unwrapped
-    _check_obs_shape(policy, obs, label)
-    state = None
-    while active.any():
-        a, state, hh = _act(policy, obs, state, start, p, label)
-        start = np.zeros(B, dtype=bool)
-        for i in np.flatnonzero(active):
-            if hh is not None:
-                h_hat[i].append(hh[i])
-            if not np.all(np.isfinite(a[i])):
-                diverged[i], reason[i], active[i] = True, "non-finite action", False
-                penalty[i] = float(unwrapped.divergence_penalty)
-                continue
-            o, r, terminated, truncated, info = envs[i].step(a[i])
-            obs[i] = o
-            rewards[i].append(float(r))
-            infos[i].append(info)
-            if terminated:
-                diverged[i], reason[i] = True, "diverged"
-            if terminated or truncated:
-                active[i] = False
-    dt, u_max = float(unwrapped.dt), float(unwrapped.u_max)
-    return [Trace.from_infos(infos[i], rewards[i], dt, u_max, h_hat=h_hat[i] or None,
-                             diverged=diverged[i], penalty=penalty[i], reason=reason[i])
-            for i in range(B)]
-
-
-_TRACE_KEYS = ("t", "e", "y", "y_h", "u", "mode", "jumps", "h")
+    done, checked = _run(policy, seeds, envs, p, label)
+    return _traces(done, checked, envs[0].unwrapped)
 
 
 def rollout_vector(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
@@ -157,68 +167,18 @@ def rollout_vector(policy: Any, scenario: Scenario, seeds: Sequence[int], max_st
     """
     from mjs_env.vector import MJSISMVectorEnv
 
-    B = len(seeds)
     kwargs = dict(scenario.env_kwargs)
     plant = scenario.env_plant()
     if plant is not None:
         kwargs["plant"] = plant
     horizon = int(max_steps) if max_steps is not None else MAX_EPISODE_STEPS
-    env = MJSISMVectorEnv(num_envs=B, max_episode_steps=horizon, bitwise=bitwise, **kwargs)
-    obs, info = env.reset(seed=[int(s) for s in seeds])
-    hist = {k: [np.array(info[k])] for k in _TRACE_KEYS if k in info}
-    rewards: list[np.ndarray] = []
-    h_hats: list[np.ndarray | None] = []
-    n_steps = np.zeros(B, dtype=np.int64)  # env steps of each episode
-    n_hat = np.zeros(B, dtype=np.int64)  # predict calls while active (as rollout records last_h_hat)
-    diverged = np.zeros(B, dtype=bool)
-    reason = ["time limit"] * B
-    penalty = np.zeros(B)
-    active = np.ones(B, dtype=bool)
-    start = np.ones(B, dtype=bool)
-    p = int(np.prod(env.single_action_space.shape or (1,)))
-    _check_obs_shape(policy, obs, label)
-    state = None
-    while active.any():
-        a, state, hh = _act(policy, obs, state, start, p, label)
-        start = np.zeros(B, dtype=bool)
-        h_hats.append(hh)
-        n_hat[active] += 1
-        bad = active & ~np.all(np.isfinite(a), axis=1)
-        for i in np.flatnonzero(bad):
-            reason[i] = "non-finite action"
-        diverged |= bad
-        penalty[bad] = env.divergence_penalty
-        active &= ~bad
-        a[~active] = 0.0  # finished or failed copies: any finite action, the results are ignored
-        obs, r, terminated, truncated, info = env.step(a)
-        rewards.append(np.array(r, dtype=np.float64))
-        for k in hist:
-            hist[k].append(np.array(info[k]))
-        n_steps[active] += 1
-        for i in np.flatnonzero(active & terminated):
-            reason[i] = "diverged"
-        diverged |= active & terminated
-        active &= ~(terminated | truncated)
-    env.close()
-    H = {k: np.stack(v) for k, v in hist.items()}
-    R = np.stack(rewards)
-
-    def col(key: str, j: int, n: int) -> np.ndarray:
-        return H[key][: n + 1, j].reshape(n + 1, -1).astype(np.float64)
-
-    traces = []
-    for j in range(B):
-        n, m = int(n_steps[j]), int(n_hat[j])
-        rows = [hh[j] for hh in h_hats[:m] if hh is not None]
-        h_hat = np.array(rows, dtype=np.float64) if len(rows) == m and m else None
-        traces.append(Trace(t=H["t"][: n + 1, j].astype(np.float64), e=col("e", j, n), y=col("y", j, n),
-                            y_h=col("y_h", j, n), u=col("u", j, n),
-                            mode=H["mode"][: n + 1, j].astype(np.int64),
-                            jumps=H["jumps"][: n + 1, j].astype(np.int64), reward=R[:n, j],
-                            dt=float(env.dt), u_max=float(env.u_max),
-                            h=col("h", j, n) if "h" in H else None, h_hat=h_hat,
-                            diverged=bool(diverged[j]), penalty=float(penalty[j]), reason=reason[j]))
-    return traces
+    env = MJSISMVectorEnv(num_envs=len(seeds), max_episode_steps=horizon, bitwise=bitwise, **kwargs)
+    try:
+        p = int(np.prod(env.single_action_space.shape or (1,)))
+        done, checked = _run(policy, seeds, env, p, label)
+        return _traces(done, checked, env)
+    finally:
+        env.close()
 
 
 def rollout_each(policy: Any, scenario: Scenario, seeds: Sequence[int], max_steps: int | None = None,
