@@ -18,25 +18,16 @@ import numpy as np
 from baselines.registry import make_baseline
 from benchmarks.scenarios import episode_cost, get_scenario
 from mjs_env.protocol import VALIDATION_SEED0
+from mjs_env.rollout import run_episodes
 
 __all__ = ["study", "window_costs"]
 
 
 def window_costs(policy: Any, scenario: Any, seed: int, steps: int, window: int = 500) -> list[float]:
     """Cost of each ``window``-step window of one seeded episode of ``steps`` steps."""
-    env = scenario.make_env(steps)
-    obs, _ = env.reset(seed=int(seed))
-    state, start, costs = None, True, []
-    while True:
-        action, state = policy.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
-        start = False
-        obs, reward, terminated, truncated, _ = env.step(action)
-        costs.append(-float(reward))
-        if terminated or truncated:
-            break
-    env.close()
-    c = np.asarray(costs)
-    return [float(c[k:k + window].sum()) for k in range(0, len(c), window)]
+    done = run_episodes(policy, [int(seed)], make_env=lambda: scenario.make_env(steps))
+    costs = -done.rewards[0]
+    return [float(costs[k:k + window].sum()) for k in range(0, len(costs), window)]
 
 
 def study(seeds: int = 4, long_steps: int = 6000, scenario: str = "fast-switching") -> dict[str, Any]:

@@ -32,6 +32,7 @@ import mjs_env
 from baselines.registry import ism_design, make_baseline
 from mjs_env.jsonio import write_json
 from mjs_env.outputs import atomic_write
+from mjs_env.rollout import END_TERMINATED, StepView, run_episodes
 
 __all__ = ["MAX_DURATION_S", "TRANSIENT_S", "run", "run_episode"]
 
@@ -60,35 +61,29 @@ def run_episode(name: str, seed: int, steps: int, env_kwargs: dict[str, Any]) ->
     env = gym.make("MJS-ISM-v0", max_episode_steps=steps, **env_kwargs)
     unwrapped: Any = env.unwrapped
     policy: Any = make_baseline(name, unwrapped.config)
-    obs, info = env.reset(seed=seed)
-    rec: dict[str, list[Any]] = {k: [] for k in ("t", "mode", "x", "y", "y_h", "h", "h_hat", "s", "u", "e")}
-    rewards: list[float] = []
-    state = None
-    diverged_at = None
-    for k in range(steps + 1):
-        rec["t"].append(info["t"])
-        rec["mode"].append(info["mode"])
-        rec["x"].append(np.array(info["x_bar"][:-1]))
-        rec["y"].append(float(info["y"][0]))
-        rec["y_h"].append(float(info["y_h"][0]))
-        rec["e"].append(float(info["e"][0]))
-        rec["h"].append(float(info["h"][0]))
-        if k == steps or diverged_at is not None:
-            rec["h_hat"].append(rec["h_hat"][-1] if rec["h_hat"] else 0.0)
-            rec["s"].append(rec["s"][-1] if rec["s"] else 0.0)
-            rec["u"].append(rec["u"][-1] if rec["u"] else 0.0)
-            break
-        action, state = policy.predict(obs, state, episode_start=np.array([k == 0]))
-        rec["h_hat"].append(float(policy.last_h_hat[0, 0]))
-        rec["s"].append(float(policy.last_s[0, 0]))
-        obs, reward, terminated, truncated, info = env.step(action)
-        rec["u"].append(float(info["u"][0]))
-        rewards.append(float(reward))
-        if terminated:
-            diverged_at = float(info["t"])
-    out: dict[str, Any] = {key: np.array(v) for key, v in rec.items()}
-    out["rewards"] = np.array(rewards)
-    out["diverged_at"] = diverged_at
+    h_hat: list[float] = []
+    s: list[float] = []
+
+    def keep(step: StepView) -> None:  # the policy's estimate and sliding variable at each observation
+        h_hat.append(float(step.policy.last_h_hat[0, 0]))
+        s.append(float(step.policy.last_s[0, 0]))
+
+    try:
+        done = run_episodes(policy, [seed], envs=[env], observe=keep,
+                            record_info=("t", "mode", "x_bar", "y", "y_h", "e", "h", "u"))
+    finally:
+        env.close()
+    H = done.history[0]
+
+    def last_repeated(v: list[float]) -> FloatArray:
+        return np.array([*v, v[-1] if v else 0.0])
+
+    out: dict[str, Any] = {"t": H["t"], "mode": H["mode"], "x": H["x_bar"][:, :-1],
+                           "y": H["y"][:, 0], "y_h": H["y_h"][:, 0], "h": H["h"][:, 0],
+                           "h_hat": last_repeated(h_hat), "s": last_repeated(s),
+                           "u": last_repeated(H["u"][1:, 0].tolist()), "e": H["e"][:, 0]}
+    out["rewards"] = done.rewards[0]
+    out["diverged_at"] = float(H["t"][-1]) if done.ends[0] == END_TERMINATED else None
     out["policy"] = policy
     return out
 
