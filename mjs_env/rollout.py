@@ -227,34 +227,64 @@ class _Options:
     observe: Callable[[StepView], None] | None
 
 
+class _Lockstep:
+    """What the two paths share: each row's cost, length, end and whether it still runs, the policy's
+    state and ``episode_start``, and the step's ``predict`` with what follows it before the env step."""
+
+    def __init__(self, seeds: tuple[int, ...], o: _Options) -> None:
+        B = len(seeds)
+        self.seeds, self.o, self.B = seeds, o, B
+        self.cost = np.zeros(B)
+        self.lengths = np.zeros(B, dtype=np.int64)
+        self.ends = [END_TRUNCATED] * B
+        self.active = np.ones(B, dtype=bool)
+        self.state: Any = None
+        self.start = np.ones(B, dtype=bool)
+
+    def act(self, policy: Policy, obs: NDArray[Any], infos: Sequence[Mapping[str, Any]]
+            ) -> NDArray[np.float32]:
+        """One batched ``predict``, the ``observe`` call (with a copy of a list of ``infos``: the caller
+        updates its list in place) and the log; a non-finite row ends here when ``stop_on_nonfinite``.
+        Returns the actions ``(B, p)`` (step only the rows still active)."""
+        o = self.o
+        action, self.state = policy.predict(obs, state=self.state, episode_start=self.start,
+                                            deterministic=o.deterministic)
+        action = np.asarray(action, dtype=np.float32).reshape(self.B, -1)
+        self.start = np.zeros(self.B, dtype=bool)
+        if o.observe is not None:
+            o.observe(StepView(policy, self.active.copy(), list(infos) if isinstance(infos, list) else infos,
+                               action))
+        o.log.add(obs, action, np.flatnonzero(self.active))
+        if o.stop_on_nonfinite:
+            bad = self.active & _nonfinite(action)
+            for k in np.flatnonzero(bad):
+                self.ends[k] = END_NONFINITE
+            self.active &= ~bad
+        return action
+
+    def finish(self, k: int, terminated: bool) -> None:
+        self.ends[k] = END_TERMINATED if terminated else END_TRUNCATED
+        self.active[k] = False
+
+    def episodes(self, rewards: tuple[NDArray[np.float64], ...], history: tuple[dict[str, NDArray[Any]], ...],
+                 obs_dim: int) -> Episodes:
+        return Episodes(self.seeds, self.cost, self.lengths, tuple(self.ends), rewards, history,
+                        *self.o.log.arrays(obs_dim))
+
+
 def _run_single(policy: Policy, seeds: tuple[int, ...], envs: list[Any], o: _Options) -> Episodes:
     """One single env per seed."""
-    B = len(seeds)
+    run = _Lockstep(seeds, o)
     first = [env.reset(seed=s) for env, s in zip(envs, seeds, strict=True)]
     obs = np.stack([ob for ob, _ in first])
     infos = [info for _, info in first]
     keys = [k for k in o.record_info if k in infos[0]]
     hist: list[dict[str, list[Any]]] = [{k: [info[k]] for k in keys} for info in infos]
-    rewards: list[list[float]] = [[] for _ in range(B)]
-    cost = np.zeros(B)
-    lengths = np.zeros(B, dtype=np.int64)
-    ends = [END_TRUNCATED] * B
-    active = np.ones(B, dtype=bool)
-    state, start = None, np.ones(B, dtype=bool)
-    while active.any():
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=o.deterministic)
-        action = np.asarray(action, dtype=np.float32).reshape(B, -1)
-        start = np.zeros(B, dtype=bool)
-        rows = np.flatnonzero(active)
-        if o.observe is not None:
-            o.observe(StepView(policy, active.copy(), list(infos), action))
-        o.log.add(obs, action, rows)
-        if o.stop_on_nonfinite:
-            bad = rows[_nonfinite(action[rows])]
-            for k in bad:
-                ends[k], active[k] = END_NONFINITE, False
-            rows = np.flatnonzero(active)
-        for k in rows:
+    rewards: list[list[float]] = [[] for _ in seeds]
+    cost, lengths = run.cost, run.lengths
+    while run.active.any():
+        action = run.act(policy, obs, infos)
+        for k in np.flatnonzero(run.active):
             ob, r, terminated, truncated, infos[k] = envs[k].step(action[k])
             cost[k] -= float(r)
             rewards[k].append(float(r))
@@ -263,36 +293,21 @@ def _run_single(policy: Policy, seeds: tuple[int, ...], envs: list[Any], o: _Opt
             for key in keys:
                 hist[k][key].append(infos[k][key])
             if terminated or truncated:
-                ends[k], active[k] = (END_TERMINATED if terminated else END_TRUNCATED), False
+                run.finish(int(k), terminated)
     history = tuple({key: np.array(v) for key, v in h.items()} for h in hist)
-    return Episodes(seeds, cost, lengths, tuple(ends), tuple(np.array(r, dtype=np.float64) for r in rewards),
-                    history, *o.log.arrays(obs.shape[1]))
+    return run.episodes(tuple(np.array(r, dtype=np.float64) for r in rewards), history, obs.shape[1])
 
 
 def _run_batched(policy: Policy, seeds: tuple[int, ...], env: Any, o: _Options) -> Episodes:
     """One batched env whose copy ``k`` runs seed ``seeds[k]``."""
-    B = len(seeds)
+    run = _Lockstep(seeds, o)
+    B, active = run.B, run.active
     obs, info = env.reset(seed=list(seeds))
     keys = [k for k in o.record_info if k in info]
     hist: dict[str, list[NDArray[Any]]] = {k: [np.array(info[k])] for k in keys}
     step_rewards: list[NDArray[np.float64]] = []
-    cost = np.zeros(B)
-    lengths = np.zeros(B, dtype=np.int64)
-    ends = [END_TRUNCATED] * B
-    active = np.ones(B, dtype=bool)
-    state, start = None, np.ones(B, dtype=bool)
     while active.any():
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=o.deterministic)
-        action = np.asarray(action, dtype=np.float32).reshape(B, -1)
-        start = np.zeros(B, dtype=bool)
-        if o.observe is not None:
-            o.observe(StepView(policy, active.copy(), _RowInfos(info, B), action))
-        o.log.add(obs, action, np.flatnonzero(active))
-        if o.stop_on_nonfinite:
-            bad = active & _nonfinite(action)
-            for k in np.flatnonzero(bad):
-                ends[k] = END_NONFINITE
-            active &= ~bad
+        action = run.act(policy, obs, _RowInfos(info, B))
         applied = action.copy()
         applied[~active] = 0.0  # finished copies: any finite action, their results are not read
         obs, r, terminated, truncated, info = env.step(applied)
@@ -300,14 +315,12 @@ def _run_batched(policy: Policy, seeds: tuple[int, ...], env: Any, o: _Options) 
         step_rewards.append(r)
         for key in keys:
             hist[key].append(np.array(info[key]))
-        cost[active] -= r[active]
-        lengths[active] += 1
+        run.cost[active] -= r[active]
+        run.lengths[active] += 1
         for k in np.flatnonzero(active & (terminated | truncated)):
-            ends[k] = END_TERMINATED if terminated[k] else END_TRUNCATED
-        active &= ~(terminated | truncated)
+            run.finish(int(k), bool(terminated[k]))
     H = {key: np.stack(v) for key, v in hist.items()}
     R = np.stack(step_rewards)
-    n = lengths.tolist()
+    n = run.lengths.tolist()
     history = tuple({key: H[key][: n[k] + 1, k] for key in keys} for k in range(B))
-    return Episodes(seeds, cost, lengths, tuple(ends), tuple(R[: n[k], k] for k in range(B)), history,
-                    *o.log.arrays(obs.shape[1]))
+    return run.episodes(tuple(R[: n[k], k] for k in range(B)), history, obs.shape[1])
