@@ -40,6 +40,7 @@ from mjs_env.plant import MJSPlant, paper_plant, plant_key
 __all__ = [
     "HINDSIGHT",
     "PRETRAINED_DEFAULT",
+    "PolicyFailure",
     "PolicyLoadError",
     "PolicyNotApplicable",
     "PolicySpec",
@@ -98,22 +99,36 @@ class PolicyNotApplicable(ValueError):
         self.label, self.reason = label, reason
 
 
-class PolicyLoadError(RuntimeError):
-    """A saved agent could not be loaded (a failure: the comparison exits non-zero).
+class PolicyFailure(RuntimeError):
+    """A policy's own code raised (loading it, or its ``predict``): the message names the policy.
 
     Attributes
     ----------
     label : str
         The policy's label.
+    cause : BaseException
+        What the policy's code raised (also ``__cause__``).
+    """
+
+    def __init__(self, label: str, doing: str, cause: BaseException) -> None:
+        super().__init__(f"policy {label!r}: {doing}{type(cause).__name__}: {cause}")
+        self.label, self.cause = label, cause
+
+
+class PolicyLoadError(PolicyFailure):
+    """A saved agent could not be loaded (a failure: the comparison exits non-zero).
+
+    Attributes
+    ----------
+    label, cause : str, BaseException
+        As :class:`PolicyFailure`.
     target : str
         The path or shipped name that was loaded.
-    cause : BaseException
-        What the loader raised (also ``__cause__``).
     """
 
     def __init__(self, label: str, target: str, cause: BaseException) -> None:
-        super().__init__(f"policy {label!r}: cannot load {target!r}: {type(cause).__name__}: {cause}")
-        self.label, self.target, self.cause = label, target, cause
+        super().__init__(label, f"cannot load {target!r}: ", cause)
+        self.target = target
 
 
 def cwd_on_path() -> None:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.metrics import Trace
+from benchmarks.policies import PolicyFailure
 from benchmarks.scenarios import Scenario
 from mjs_env.protocol import MAX_EPISODE_STEPS
 from mjs_env.rollout import END_NONFINITE, END_TERMINATED, END_TRUNCATED, Episodes, StepView, run_episodes
@@ -27,20 +28,12 @@ __all__ = [
 ]
 
 
-class PolicyError(RuntimeError):
-    """A policy's ``predict`` raised: the comparison reports that policy as "error" and goes on.
-
-    Attributes
-    ----------
-    label : str
-        The policy's label.
-    cause : BaseException
-        What ``predict`` raised (also ``__cause__``).
-    """
+class PolicyError(PolicyFailure):
+    """A policy's ``predict`` raised: the comparison reports that policy as "error" and goes on
+    (``label`` and ``cause`` as :class:`~benchmarks.policies.PolicyFailure`)."""
 
     def __init__(self, label: str, cause: BaseException) -> None:
-        super().__init__(f"policy {label!r}: predict raised {type(cause).__name__}: {cause}")
-        self.label, self.cause = label, cause
+        super().__init__(label, "predict raised ", cause)
 
 
 class ObservationShapeError(ValueError):
