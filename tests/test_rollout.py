@@ -79,3 +79,100 @@ def test_bad_arguments_are_named() -> None:
         run_episodes(policy, [])
     with pytest.raises(ValueError, match="give one of env_kwargs, make_env and envs"):
         run_episodes(policy, [1], {}, make_env=lambda: None)
+
+
+def _reference_episode(policy: Any, seed: int, env_kwargs: dict[str, Any], keys: tuple[str, ...]
+                       ) -> tuple[list[float], dict[str, list[Any]], str]:
+    """Rewards, the ``info[key]`` history and the end of one episode, the textbook way (a non-finite
+    action ends it unstepped)."""
+    mjs_env.register_envs()
+    env = gym.make(mjs_env.ENV_ID, **env_kwargs)
+    obs, info = env.reset(seed=seed)
+    rewards, hist, state, start = [], {k: [info[k]] for k in keys}, None, True
+    while True:
+        action, state = policy.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
+        start, action = False, np.asarray(action).reshape(-1)
+        if not np.all(np.isfinite(action)):
+            end = "non-finite action"
+            break
+        obs, reward, terminated, truncated, info = env.step(action)
+        rewards.append(float(reward))
+        for k in keys:
+            hist[k].append(info[k])
+        if terminated or truncated:
+            end = "terminated" if terminated else "truncated"
+            break
+    env.close()
+    return rewards, hist, end
+
+
+class _Push:
+    """Full input, NaN from the ``nan_at``-th call of an episode on (per row, counted in ``state``)."""
+
+    def __init__(self, nan_at: dict[int, int]) -> None:
+        self.nan_at = nan_at
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        obs = np.atleast_2d(obs)
+        count = np.zeros(len(obs), dtype=int) if state is None else np.asarray(state)
+        count = np.where(np.asarray(episode_start, dtype=bool), 0, count) + 1
+        a = np.ones((len(obs), 1), dtype=np.float32)
+        for row, at in self.nan_at.items():
+            if row < len(obs) and count[row] >= at:
+                a[row] = np.nan
+        return a, count
+
+
+def test_single_and_batched_envs_give_the_textbook_episodes() -> None:
+    from mjs_env.rollout import END_NONFINITE, END_TERMINATED, END_TRUNCATED
+    from mjs_env.vector import MJSISMVectorEnv
+
+    keys = ("t", "mode", "e", "u")
+    kwargs = {"max_episode_steps": 400}
+    # row 0 diverges under full input, row 1 sends NaN at its 7th step, row 2 too late to matter
+    nan_at = {1: 7, 2: 10_000}
+    refs = []
+    for row, seed in enumerate(SEEDS):
+        refs.append(_reference_episode(_Push({0: nan_at[row]} if row in nan_at else {}), seed, kwargs, keys))
+    assert [end for _, _, end in refs] == ["terminated", "non-finite action", "terminated"]
+    single = run_episodes(_Push(nan_at), SEEDS, kwargs, record_info=keys, stop_on_nonfinite=True)
+    env = MJSISMVectorEnv(num_envs=3, max_episode_steps=400, bitwise=True)
+    batched = run_episodes(_Push(nan_at), SEEDS, envs=env, record_info=keys, stop_on_nonfinite=True)
+    env.step(np.zeros((3, 1), np.float32))  # the runner left the caller's env open
+    env.close()
+    for done in (single, batched):
+        assert done.ends == (END_TERMINATED, END_NONFINITE, END_TERMINATED) and END_TRUNCATED == "truncated"
+        for row, (rewards, hist, _) in enumerate(refs):
+            assert done.rewards[row].tolist() == rewards
+            assert done.lengths[row] == len(rewards) and done.costs[row] == -sum(rewards)
+            for k in keys:
+                assert np.array_equal(done.history[row][k], np.array(hist[k])), (row, k)
+    short = run_episodes(_Push({}), SEEDS[:1], {"max_episode_steps": 50}, record_info=("t", "no-such-key"))
+    assert short.ends == ("truncated",) and list(short.history[0]) == ["t"] and short.history[0]["t"].shape == (51,)
+
+
+def test_the_batched_env_shows_each_row_its_info() -> None:
+    from mjs_env.vector import MJSISMVectorEnv
+
+    policy = make_baseline("jump-lq", get_scenario("default").policy_config())
+    single: list[list[int]] = []
+    batched: list[list[int]] = []
+    run_episodes(policy, SEEDS, {"max_episode_steps": 60},
+                 observe=lambda v: single.append([int(i["mode"]) for i in v.infos]))
+    env = MJSISMVectorEnv(num_envs=3, max_episode_steps=60, bitwise=True)
+    run_episodes(policy, SEEDS, envs=env, observe=lambda v: batched.append([int(i["mode"]) for i in v.infos]))
+    assert single == batched and len(single) == 60
+
+
+def test_bad_envs_are_named() -> None:
+    from mjs_env.registration import make
+    from mjs_env.vector import MJSISMVectorEnv
+
+    policy = make_baseline("zero", get_scenario("default").policy_config())
+    with pytest.raises(ValueError, match=r"envs: expected a batched env of 2 copies .* got num_envs=3"):
+        run_episodes(policy, [1, 2], envs=MJSISMVectorEnv(num_envs=3))
+    with pytest.raises(ValueError, match=r"envs: expected one env per seed \(2\), got 1"):
+        run_episodes(policy, [1, 2], envs=[make()])
+    with pytest.raises(ValueError, match="got make_env and envs"):
+        run_episodes(policy, [1], make_env=make, envs=[make()])
