@@ -1,11 +1,10 @@
 """The outputs of every episode-scoring path on a few seeds, as flat named arrays, and their digests.
 
 ``tests/data/runner_golden.json`` holds the digest (dtype, shape, SHA-256 of the bytes, and the sum
-for a reader) of each array as the hand-written episode loops gave them before they moved onto
-:func:`mjs_env.rollout.run_episodes`; ``tests/test_runner_golden.py`` checks that the runner
-reproduces every array bit for bit (equal digests: same dtype, shape and bytes). Regenerate the file
-(only when the env's numerics change on purpose) with ``python tests/runner_golden.py`` from the
-repository root.
+for a reader) of each array, recorded from each path's own episode loop; ``tests/test_runner_golden.py``
+checks that the paths, all on :func:`mjs_env.rollout.run_episodes`, reproduce every array bit for
+bit (equal digests: same dtype, shape and bytes). Regenerate the file (only when the env's numerics
+change on purpose) with ``python tests/runner_golden.py`` from the repository root.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Every scoring path gives, bit for bit, the episodes its own loop gave before it used the one runner.
+"""Every scoring path reproduces, bit for bit, the episodes recorded from its own episode loop.
 
-The digests in ``tests/data/runner_golden.json`` (see :mod:`runner_golden`) were recorded from the
-hand-written loops of compare (single envs and the batched env), the paper's figures, the
-``jump-lqg`` horizon study, the hidden-mode study, ``episode_cost`` and the training side's rollouts.
+The digests in ``tests/data/runner_golden.json`` (see :mod:`runner_golden`) hold the episodes of
+compare (single envs and the batched env), the paper's figures, the ``jump-lqg`` horizon study, the
+hidden-mode study, ``episode_cost`` and the training side's rollouts, as each path's own loop ran them.
 """
 
 from __future__ import annotations
