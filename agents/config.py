@@ -35,9 +35,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from agents.envs import VEC_ENVS
+from mjs_env.yamlio import read_yaml
 
 __all__ = [
     "ALGOS",
@@ -187,11 +187,9 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
     if algo not in ALGOS:
         raise ValueError(f"algo: expected one of {ALGOS}, got {algo!r}")
     path = _hyperparams_file(source, algo)
-    with open(path) as fh:
-        try:
-            data = yaml.safe_load(fh)
-        except yaml.YAMLError as exc:  # the file and line, not a traceback
-            raise ValueError(yaml_error(path, exc)) from exc
+    # the file and line of a syntax error, not a traceback
+    data = read_yaml(path, lambda f: FileNotFoundError(f"hyperparameters: no file {f}"),
+                     lambda f, exc: ValueError(yaml_error(f, exc)))
     if not isinstance(data, dict) or env_id not in data:
         keys = list(data) if isinstance(data, dict) else []
         raise ValueError(f"hyperparameters: {path} has no entry {env_id!r} (found {keys})")

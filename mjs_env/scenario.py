@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from mjs_env._checks import as_float, as_int
 from mjs_env.env import MJSISMEnv
@@ -36,6 +35,7 @@ from mjs_env.outputs import check_file_name
 from mjs_env.plant import MJSPlant, paper_plant, plant_key
 from mjs_env.registration import make
 from mjs_env.settings import EnvConfig
+from mjs_env.yamlio import read_yaml
 
 __all__ = [
     "ENV_FILE_KEYS",
@@ -432,12 +432,8 @@ def load_scenario_file(path: str | Path, reserved: Collection[str] = ()) -> Scen
         names the key. :class:`ScenarioFileTypeError` (also a TypeError) for a value of the wrong type.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"scenario file {str(p)!r}: no such file")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioFileError(p, "", f"not valid YAML: {exc}") from exc
+    data = read_yaml(p, lambda f: FileNotFoundError(f"scenario file {str(f)!r}: no such file"),
+                     lambda f, exc: ScenarioFileError(f, "", f"not valid YAML: {exc}"))
     if not isinstance(data, Mapping):
         raise ScenarioFileTypeError(p, "", f"expected a mapping with keys {list(FILE_KEYS)}, "
                                            f"got {type(data).__name__}")

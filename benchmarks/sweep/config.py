@@ -51,8 +51,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from benchmarks.sweep.fields import (
     LABEL_CHARS,
     check_fields,
@@ -68,6 +66,7 @@ from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 from mjs_env.scenario import Scenario
+from mjs_env.yamlio import read_yaml
 
 __all__ = [
     "STARTS",
@@ -668,12 +667,8 @@ def _check_below(seeds: list[int], path: str, what: str, stop: int, why: str) ->
 def load_config(path: str | Path) -> SweepConfig:
     """Read and validate a sweep YAML file (FileNotFoundError, ValueError, TypeError)."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"sweep config: no file {str(p)!r}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"sweep config {p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, lambda f: FileNotFoundError(f"sweep config: no file {str(f)!r}"),
+                     lambda f, exc: ValueError(f"sweep config {f}: not valid YAML: {exc}"))
     return parse_config(data, p.resolve().parent)
 
 
