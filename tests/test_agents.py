@@ -673,7 +673,11 @@ def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     record = json.loads((tmp_path / "fast" / "run.json").read_text())
     assert record["result"]["timesteps"] == 256 and record["vec_env"] == "batched"
     assert record["config"]["vec_env"] is None  # the file's choice, found again on resume
-    assert load_policy(tmp_path / "fast").model.n_epochs == hp.algo_kwargs["n_epochs"]
+    model = load_policy(tmp_path / "fast").model
+    assert model.n_epochs == hp.algo_kwargs["n_epochs"]
+    # its Adam is the fused one (the same update in one kernel per step: docs/agents.md, "Fast PPO"),
+    # also once saved and loaded
+    assert model.policy.optimizer.defaults["fused"] is True
     # The config's vec_env wins over the file's, and so does the file's key given in params.
     train(hyperparams=FAST_YML, n_envs=2, timesteps=128, params={**tiny, "vec_env": "dummy"}, out=tmp_path / "d",
           eval_freq=0, final_eval_episodes=0, progress_bar=False)

@@ -24,4 +24,4 @@ MJS-ISM-v0:
   ent_coef: 6.994312984712314e-07
   vf_coef: 0.6417109677248211
   max_grad_norm: 2.0
-  policy_kwargs: dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), log_std_init=-0.14609242971301195)
+  policy_kwargs: dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), log_std_init=-0.14609242971301195, optimizer_kwargs=dict(fused=True))
