@@ -563,14 +563,20 @@ def _cli_runner(monkeypatch: pytest.MonkeyPatch, runner: Any) -> None:
     monkeypatch.setattr(sweep_cli, "run_sweep", functools.partial(run_sweep, runner=runner))
 
 
+def _fake_cli_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, runner: Any = None) -> tuple[Path, str]:
+    """The fake sweep's config written under ``tmp_path`` and ``mjs-ism sweep`` running ``runner``
+    (default :func:`fake_runner`): its output folder and the config's path."""
+    out = tmp_path / "s"
+    _cli_runner(monkeypatch, fake_runner if runner is None else runner)
+    return out, _cli_config(tmp_path, _fake_raw(out))
+
+
 def test_force_deletes_only_what_the_sweep_created(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     assert main(["sweep", path, "--backend", "serial", "--quiet"]) == 0
     runs = out / "runs"
     made = sorted(p.name for p in runs.iterdir())
@@ -599,9 +605,7 @@ def test_second_driver_gets_the_message_alone(
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--max-tasks", "2"]) == 0
     capsys.readouterr()
     with SweepStore(out / "sweep.db"):  # another driver holds the lock
@@ -628,9 +632,7 @@ def test_sweep_exits_1_when_tasks_failed(
 ) -> None:
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, failing_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch, failing_runner)
     js = tmp_path / "result.json"
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", path, "--backend", "serial", "--quiet", "--json", str(js)])
@@ -872,7 +874,7 @@ def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypa
 
 # ------------------------------------------------------------------------------------ real end to end
 @pytest.mark.slow  # a sweep with real training runs
-def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
+def test_quick_sweep_end_to_end_real_training(tmp_path: Path, serial_sweep: Any) -> None:
     """A slice of configs/sweep-quick.yaml with real training (PPO from scratch, BC) and evaluation."""
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
@@ -886,12 +888,7 @@ def test_quick_sweep_end_to_end_real_training(tmp_path: Path) -> None:
     cfg["evaluate"]["baselines"] = ["ism", "zero"]
     cfg["evaluate"]["scenarios"] = ["default"]
     cfg["report"]["references"] = ["ism"]
-    config = parse_config(cfg)
-    # serial: no worker start-up (torch import) in the test; the local pool runs in the kill test
-    res = run_sweep(config, backend="serial", quiet=True)
-    assert res["status"] == "complete", res
-    out = tmp_path / "q"
-    data = json.loads((out / "report.json").read_text())
+    config, out, data = serial_sweep(cfg)
     for label in ("ppo", "bc"):
         for seed in config.train_seeds:
             run_dir = out / "runs" / f"{label}-seed{seed}"
@@ -979,8 +976,7 @@ def test_failed_sweep_writes_its_result_to_json_stdout(
 ) -> None:
     from mjs_ism.cli import main
 
-    path = _cli_config(tmp_path, _fake_raw(tmp_path / "s"))
-    _cli_runner(monkeypatch, failing_runner)
+    _, path = _fake_cli_sweep(tmp_path, monkeypatch, failing_runner)
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"])
     assert exit_info.value.code == 1
@@ -995,9 +991,7 @@ def test_sweep_on_a_full_disk_exits_1_and_points_at_the_database(
     """Writing the report fails (a full disk): exit 1 naming the file, the database kept, no .tmp."""
     from mjs_ism.cli import main
 
-    out = tmp_path / "s"
-    path = _cli_config(tmp_path, _fake_raw(out))
-    _cli_runner(monkeypatch, fake_runner)
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
     full_disk("report.md")
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", "-"]) == 1
     cap = capsys.readouterr()

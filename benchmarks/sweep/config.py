@@ -51,8 +51,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from benchmarks.sweep.fields import (
     LABEL_CHARS,
     check_fields,
@@ -68,6 +66,7 @@ from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 from mjs_env.scenario import Scenario
+from mjs_env.yamlio import read_yaml
 
 __all__ = [
     "STARTS",
@@ -523,11 +522,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     algos = _known_algos()
     agents = [_parse_agent(a, f"train.agents[{i}]", algos, base) for i, a in enumerate(agents_raw)]
     train_seeds = read_seeds(tr.get("seeds", [0]), "train.seeds")
-    if max(train_seeds) >= TRAIN_SEEDS.stop:
-        raise ValueError(
-            f"train.seeds: expected seeds below {TRAIN_SEEDS.stop} (the evaluation seeds start there), "
-            f"got {max(train_seeds)}"
-        )
+    _check_below(train_seeds, "train.seeds", "seeds", TRAIN_SEEDS.stop, "the evaluation seeds start there")
     train_max = read_int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
     validation_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
     validation_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
@@ -569,12 +564,9 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
             f"got {min(test_seeds)}"
         )
-    if max(test_seeds) >= TEST_SEEDS.stop:
-        # Past the test range lie the validation seeds that chose the agents' best checkpoints.
-        raise ValueError(
-            f"evaluate.seeds: expected test seeds below {TEST_SEEDS.stop} (the validation seeds start "
-            f"there), got {max(test_seeds)}"
-        )
+    # Past the test range lie the validation seeds that chose the agents' best checkpoints.
+    _check_below(test_seeds, "evaluate.seeds", "test seeds", TEST_SEEDS.stop,
+                 "the validation seeds start there")
     test_max = read_int(ev.get("max_episode_steps"), "evaluate.max_episode_steps", 1, allow_none=True)
     batch_size = read_int(ev.get("batch_size", 10), "evaluate.batch_size", 1)
     transient = read_float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
@@ -669,15 +661,17 @@ def _yardsticks(env_of: list[tuple[str, dict[str, Any]]], train_scenario: str) -
     return out + [(VALIDATION, pick(dict(train)))]
 
 
+def _check_below(seeds: list[int], path: str, what: str, stop: int, why: str) -> None:
+    """A ValueError unless every seed is below ``stop`` (``why``: what starts there)."""
+    if max(seeds) >= stop:
+        raise ValueError(f"{path}: expected {what} below {stop} ({why}), got {max(seeds)}")
+
+
 def load_config(path: str | Path) -> SweepConfig:
     """Read and validate a sweep YAML file (FileNotFoundError, ValueError, TypeError)."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"sweep config: no file {str(p)!r}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"sweep config {p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, lambda f: FileNotFoundError(f"sweep config: no file {str(f)!r}"),
+                     lambda f, exc: ValueError(f"sweep config {f}: not valid YAML: {exc}"))
     return parse_config(data, p.resolve().parent)
 
 
