@@ -70,6 +70,7 @@ def test_the_value_is_the_expected_cost_and_the_gains_are_optimal(seed: int, ste
             assert _expected_cost(A, B, w, Qe, R, K, zeta0, mode0) > J * (1 - 1e-12)
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_far_from_the_end_the_law_is_the_stationary_design() -> None:
     # The stationary design is solved by other means (Newton on the coupled Riccati equations, coupled
     # Sylvester and tracking equations); the first gains of a long horizon converge to [K, N_w, N_ff].

@@ -60,6 +60,7 @@ def test_residual_expert_keeps_the_nominal_model_on_a_perturbed_env() -> None:
         TrainConfig(residual="jump-lq", residual_plant="paper plant")
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_tiny_crossover_trains_reuses_and_reports(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     result = study.run_crossover((0.2,), TINY, runs, test_episodes=2, validation_episodes=1)

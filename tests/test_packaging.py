@@ -30,6 +30,7 @@ def test_citation_cites_the_project_and_the_paper():
     assert [a["family-names"] for a in paper["authors"]] == ["Shen", "Zhang", "Yi"]
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_the_wheel_ships_the_configs(tmp_path):
     """``mjs-ism sweep --quick`` and the scenario files work from a non-editable install."""
     import shutil

@@ -55,7 +55,8 @@ def test_the_python_m_tools_have_it_too() -> None:
             [*(["--out", "x"] if module is dagger else []), "-q"]).quiet is True
 
 
-@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("command", [pytest.param(c, marks=pytest.mark.slow) if c == "tune" else c
+                                     for c in sorted(COMMANDS)])  # tune: an Optuna study, 7 s
 def test_a_quiet_run_prints_only_the_json(command: str, tmp_path: Path, capfd: pytest.CaptureFixture[str]
                                           ) -> None:
     if command in ("train", "tune"):

@@ -45,6 +45,7 @@ def _study(tmp_path, name="tune-ppo"):
     return optuna.load_study(study_name=name, storage=f"sqlite:///{tmp_path / 'study.db'}")
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_study_writes_a_yaml_that_train_reads_and_trains_from(tmp_path):
     from agents.tune import tune
 
