@@ -1,4 +1,4 @@
-# Fast PPO on MJS-ISM-v0 (issue 20): 1M steps on 64 batched envs, 96 s of one core measured (over the 60 s floor). For `mjs-ism train` only:
+# Fast PPO on MJS-ISM-v0: 1M steps on 64 batched envs, about 80 s of one core measured (over the 60 s floor). For `mjs-ism train` only:
 #   mjs-ism train --hyperparams agents/hyperparams/ppo-fast.yml --eval-freq 0 --out runs/ppo-fast
 # `vec_env: batched` is ours, not rl-zoo3's: the 64 copies are stepped in one batched call
 # (agents.vec_env.MJSISMSB3VecEnv); rl-zoo3 would hand the key to PPO, which refuses it.
@@ -6,8 +6,10 @@
 # the minibatch scaled up: 64 envs x 128 steps = 8,192 transitions per update, minibatches of 1,024 (8 per
 # epoch), 10 epochs, 1M env steps. Chosen on validation seeds 2,000,000..2,000,019 (seed 0, final model)
 # among the short probes of docs/agents.md ("Fast PPO"), before any test score of this file.
-# Test seeds, training seeds 0, 1000, .., 4000 x 1M steps, final models: median 1.47x jump-lq [IQR 1.43, 1.70]
-# (ppo-tuned-lin.yml: 1.64x at 300k steps on 8 envs); 96 s wall, 95 s CPU for seed 0 at load 1-2 (docs/agents.md).
+# Test seeds, training seeds 0, 1000, .., 4000 x 1M steps, final models: median 1.47x jump-lq [IQR 1.40, 1.69]
+# (ppo-tuned-lin.yml: 1.64x at 300k steps on 8 envs); 89.6 s wall, 80 s of learn, idle (docs/agents.md, "Fast PPO").
+# The Adam is the fused one (torch >= 2.4; the same update in fewer kernels); `--params "policy_kwargs=..."`
+# without optimizer_kwargs gives the file of 2026-12-20 (the same ratios to within 0.03).
 MJS-ISM-v0:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
