@@ -33,7 +33,7 @@ from mjs_env._checks import as_bool, as_int
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
 __all__ = ["BCConfig", "actor_parameters", "behaviour_clone", "choose_log_std", "clone_into_ppo",
-           "make_expert", "run_bc", "warm_start_ppo"]
+           "make_expert", "run_bc", "set_obs_stats", "warm_start_ppo"]
 
 
 def make_expert(expert: Any, env_kwargs: dict[str, Any] | None = None) -> Any:
@@ -137,7 +137,7 @@ def behaviour_clone(policy: Any, obs: NDArray[Any], actions: NDArray[Any], epoch
     return losses
 
 
-def _set_obs_stats(vec_normalize: Any, obs: NDArray[Any]) -> None:
+def set_obs_stats(vec_normalize: Any, obs: NDArray[Any]) -> None:
     """Make ``vec_normalize``'s observation statistics those of ``obs`` (count = number of samples)."""
     rms = vec_normalize.obs_rms
     rms.mean = obs.mean(axis=0).astype(np.float64)
@@ -220,7 +220,7 @@ def clone_into_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
     if obs.shape[1] != int(np.prod(model.observation_space.shape)):
         raise ValueError(f"frame_stack: {frame_stack} stacked observations have {obs.shape[1]} entries, the "
                          f"model takes {model.observation_space.shape}")
-    _set_obs_stats(vec_normalize, obs)
+    set_obs_stats(vec_normalize, obs)
     obs_n = vec_normalize.normalize_obs(obs)
     losses = behaviour_clone(model.policy, obs_n, data.actions, epochs=epochs, seed=seed)
     info: dict[str, Any] = {"expert": expert if isinstance(expert, str) else type(expert).__name__,

@@ -239,7 +239,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     from stable_baselines3 import PPO
 
     import mjs_env  # noqa: F401
-    from agents.bc import _set_obs_stats, behaviour_clone
+    from agents.bc import behaviour_clone, set_obs_stats
     from agents.envs import make_train_env
     from agents.frame_stack import FrameStackPolicy, stack_episodes
     from agents.hyperparameters import load_hyperparams
@@ -300,7 +300,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
         act_all = [data.actions]
         # The normalization is fixed by the expert's data (what the student should see near the
         # expert's states); later, wilder states are clipped like any VecNormalize input.
-        _set_obs_stats(vec_normalize, obs_all[0])
+        set_obs_stats(vec_normalize, obs_all[0])
         history: list[dict[str, Any]] = []
         best: tuple[float, int, Any] = (float("inf"), -1, None)
         for it in range(c.iterations + 1):

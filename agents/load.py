@@ -51,9 +51,9 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-__all__ = ["PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats", "frame_stack_of",
-           "load_model", "load_policy", "pretrained_names", "residual_of", "resolve_model_files",
-           "trained_with_normalization", "training_record"]
+__all__ = ["CHECKPOINT_STEM", "PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats",
+           "frame_stack_of", "load_model", "load_policy", "pretrained_names", "residual_of",
+           "resolve_model_files", "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
@@ -69,7 +69,10 @@ def load_model(cls: Any, path: str | Path, **kwargs: Any) -> Any:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=_NSTEP_ON_LOAD, category=UserWarning)
         return cls.load(str(path), **kwargs)
-_CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
+
+
+CHECKPOINT_STEM = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
+"""The stem of an SB3 ``CheckpointCallback`` file, ``<prefix>_<steps>_steps`` (groups: prefix, steps)."""
 
 
 def pretrained_names() -> list[str]:
@@ -79,7 +82,7 @@ def pretrained_names() -> list[str]:
 
 def stats_path_for(model_path: Path) -> Path:
     """Where the ``VecNormalize`` statistics of ``model_path`` live (they may not exist)."""
-    m = _CKPT.match(model_path.stem)
+    m = CHECKPOINT_STEM.match(model_path.stem)
     if m:
         return model_path.with_name(f"{m['prefix']}_vecnormalize_{m['steps']}_steps.pkl")
     return model_path.with_name(f"{model_path.stem}_vecnormalize.pkl")

@@ -137,11 +137,11 @@ def save_model(model: Any, path: Path) -> None:
 
 def checkpoints(out: Path) -> list[tuple[int, Path]]:
     """``(steps, path)`` of the checkpoints ``out/checkpoints/rl_model_<N>_steps.zip``, newest first."""
-    from agents.load import _CKPT
+    from agents.load import CHECKPOINT_STEM
 
     found = []
     for p in (Path(out) / "checkpoints").glob("*.zip"):
-        m = _CKPT.match(p.stem)
+        m = CHECKPOINT_STEM.match(p.stem)
         if m:
             found.append((int(m["steps"]), p))
     return sorted(found, reverse=True)

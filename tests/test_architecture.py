@@ -390,11 +390,7 @@ def _private_uses(name: str, path: Path) -> set[str]:
 # The private names still read across modules: ``user: target``. Make each public where it is a real
 # API (and test it as one), or test through the public function that uses it; then drop it here.
 PRIVATE_USES_KNOWN = {
-    "agents.dagger: agents.bc._set_obs_stats",
-    "agents.runs: agents.load._CKPT",
     "benchmarks.compare: benchmarks.compare.tasks._BUILT",
-    "benchmarks.compare.runner: benchmarks.compare.tasks._prototype",
-    "benchmarks.compare.runner: benchmarks.compare.tasks._scenario_of",
     "benchmarks.sweep.worker: benchmarks.compare._BUILT",
     "benchmarks.sweep.worker: benchmarks.sweep.training._train_task",
     "tests.test_agents: agents.load._algo_of",

@@ -28,10 +28,10 @@ from benchmarks.compare.tasks import (
     ENV_BACKENDS,
     Task,
     TaskResult,
-    _prototype,
-    _scenario_of,
     init_worker,
+    prototype,
     run_task,
+    scenario_of,
 )
 from benchmarks.metrics import MetricOptions
 from benchmarks.policies import PolicySpec
@@ -83,7 +83,7 @@ def _run_pool(tasks: list[Task], workers: int, bar: Any, prebuild: bool = True) 
         # the workers, so torch stays out of this process).
         for task in tasks:
             if task.policy.kind != "agent":
-                _prototype(task.policy, _scenario_of(task))
+                prototype(task.policy, scenario_of(task))
     # fork is cheap (no re-import); but never fork a process whose torch threads have started.
     method = "fork" if sys.platform == "linux" and "torch" not in sys.modules else "spawn"
     ctx = multiprocessing.get_context(method)

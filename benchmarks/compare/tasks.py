@@ -31,7 +31,8 @@ from benchmarks.policies import PolicyLoadError, PolicyNotApplicable, PolicySpec
 from benchmarks.scenarios import Scenario, get_scenario
 from mjs_env import EnvConfig
 
-__all__ = ["ENV_BACKENDS", "Task", "TaskResult", "forget_policy", "policy_config", "run_task"]
+__all__ = ["ENV_BACKENDS", "Task", "TaskResult", "forget_policy", "policy_config", "prototype", "run_task",
+           "scenario_of"]
 
 ENV_BACKENDS = ("single", "vector", "vector-bitwise")
 
@@ -97,7 +98,9 @@ def forget_policy(spec: PolicySpec) -> None:
         del _BUILT[key]
 
 
-def _prototype(spec: PolicySpec, scenario: Scenario) -> Any:
+def prototype(spec: PolicySpec, scenario: Scenario) -> Any:
+    """The policy ``spec`` built for ``scenario``, once per process and plant (a ``_NotBuilt`` holds the
+    status and reason where it does not apply or fails to build); batches run on copies of it."""
     key, content = (spec, scenario.name), scenario.content_key()
     hit = _BUILT.get(key)
     if hit is not None and hit[0] == content:
@@ -126,7 +129,8 @@ def _fresh(policy: Any) -> Any:
         return policy
 
 
-def _scenario_of(task: Task) -> Scenario:
+def scenario_of(task: Task) -> Scenario:
+    """The task's scenario as a value (a name is looked up in :data:`benchmarks.scenarios.SCENARIOS`)."""
     return get_scenario(task.scenario) if isinstance(task.scenario, str) else task.scenario
 
 
@@ -136,9 +140,9 @@ def run_task(task: Task) -> TaskResult:
     Each episode's metrics are those of :func:`benchmarks.metrics.episode_metrics` plus the time at the
     actuator limit after the transient (:func:`benchmarks.compare.saturation.episode_saturation`).
     """
-    scenario = _scenario_of(task)
+    scenario = scenario_of(task)
     label, name = task.policy.label, scenario.name
-    proto = _prototype(task.policy, scenario)
+    proto = prototype(task.policy, scenario)
     if isinstance(proto, _NotBuilt):
         return TaskResult(label, name, task.seeds, proto.status, proto.reason)
     try:
