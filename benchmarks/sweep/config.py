@@ -28,6 +28,8 @@ A sweep config is a YAML file (see ``configs/sweep-default.yaml`` and ``docs/swe
       transient: 2.0                  # s; must be shorter than an evaluation episode
       scenario_files: []              # scenario YAML files (paths relative to this file), evaluated
                                       # like the named scenarios
+      suite: null                     # or "1": the tasks of MJS-Bench v1 are the scenarios
+      run_skipped: []                 # with a suite: baselines run even where a task skips them
     report:
       references: [ism, jump-lq]
       n_boot: 2000
@@ -62,6 +64,7 @@ from benchmarks.sweep.fields import (
     read_str,
     read_str_list,
 )
+from benchmarks.sweep.scenario_sources import VALIDATION, SuiteEvaluation, load_scenario_files, parse_suite
 from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
@@ -82,7 +85,6 @@ __all__ = [
 STARTS = ("scratch", "bc", "dagger")
 # Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
 RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
-VALIDATION = "validation"  # results-scenario name of the references' runs on the validation seeds
 # report.references entry that means, in each scenario, the scenario's causal yardstick (jump-lqg, or
 # jump-lqg-hidden where the mode is hidden: benchmarks.yardsticks), as mjs-ism bench scores.
 YARDSTICK_REFERENCE = "yardstick"
@@ -215,6 +217,9 @@ class SweepConfig:
     file_scenarios : tuple of Scenario
         The :class:`~mjs_env.scenario.Scenario` read from each of those files, in the same order (the
         evaluation tasks carry it as a value: workers never read the files).
+    suite : SuiteEvaluation or None
+        ``evaluate.suite``: the MJS-Bench version whose tasks are :attr:`scenarios`, and the baselines
+        its tasks leave out (:mod:`benchmarks.sweep.scenario_sources`); None without one.
     raw : dict
         The parsed YAML, for the record.
     """
@@ -243,6 +248,7 @@ class SweepConfig:
     scenario_files: tuple[tuple[str, str], ...] = ()
     yardsticks: tuple[tuple[str, str], ...] = ()
     file_scenarios: tuple[Scenario, ...] = ()
+    suite: SuiteEvaluation | None = None
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def reference_for(self, ref: str, scenario: str) -> str:
@@ -419,44 +425,6 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
     return run
 
 
-def _load_scenario_files(value: Any, base: Path | None, taken: list[str]
-                         ) -> list[tuple[str, str, Scenario]]:
-    """``(name, absolute path, Scenario)`` of every ``evaluate.scenario_files`` entry."""
-    where = "evaluate.scenario_files"
-    paths = read_str_list(value, where)
-    if not paths:
-        return []
-    resolved: list[Path] = []
-    for i, text in enumerate(paths):
-        p = Path(text).expanduser()
-        if not p.is_absolute():
-            p = (base if base is not None else Path.cwd()) / p
-        p = p.resolve()
-        if not p.is_file():
-            raise FileNotFoundError(
-                f"{where}[{i}]: no file {str(p)!r} (paths are relative to the config file)"
-            )
-        resolved.append(p)
-    from benchmarks.scenarios import load_scenario_file
-
-    out: list[tuple[str, str, Scenario]] = []
-    for i, p in enumerate(resolved):
-        try:
-            scenario = load_scenario_file(str(p))
-        except (ValueError, TypeError) as exc:
-            kind = TypeError if isinstance(exc, TypeError) else ValueError
-            raise kind(f"{where}[{i}] ({p}): {exc}") from exc
-        name = read_label(scenario.name, f"{where}[{i}]: scenario name")
-        if name == VALIDATION or name in taken:
-            raise ValueError(
-                f"{where}[{i}]: scenario name {name!r} ({p}) is already taken (by a named scenario, "
-                f"an earlier file, or the reserved {VALIDATION!r}); rename it in the file"
-            )
-        taken.append(name)
-        out.append((name, str(p), scenario))
-    return out
-
-
 def _episode_seconds(env_kwargs: Mapping[str, Any], max_steps: int | None) -> tuple[int, float]:
     """``(steps, dt)`` of an evaluation episode: the time limit and the control interval."""
     from mjs_env import MJSISMEnv
@@ -533,7 +501,8 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     ev = read_mapping(top.get("evaluate"), "evaluate")
     check_fields(
         ev,
-        {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient", "scenario_files"},
+        {"baselines", "scenarios", "seeds", "max_episode_steps", "batch_size", "transient", "scenario_files",
+         "suite", "run_skipped"},
         "evaluate",
     )
     baselines = read_str_list(ev.get("baselines", []), "evaluate.baselines")
@@ -548,17 +517,24 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
             parse_policy_spec(spec)
         except (ValueError, TypeError, FileNotFoundError) as exc:
             raise ValueError(f"{where}: unknown policy {spec!r}: {exc}") from exc
+    suite = parse_suite(ev, [baseline_label(b) for b in baselines])
     files_given = bool(ev.get("scenario_files"))
-    scenarios = read_str_list(ev.get("scenarios", [] if files_given else ["default"]), "evaluate.scenarios")
-    for i, sc in enumerate(scenarios):
-        if sc not in SCENARIOS:
-            raise ValueError(
-                f"evaluate.scenarios[{i}]: unknown scenario {sc!r}; expected one of {sorted(SCENARIOS)}"
-            )
-    files = _load_scenario_files(ev.get("scenario_files", []), base, [*SCENARIOS])
+    files: list[tuple[str, str, Scenario]] = []
+    if suite is not None:  # the suite's tasks (parse_suite refuses files beside them)
+        scenarios = list(suite.tasks)
+    else:
+        scenarios = read_str_list(ev.get("scenarios", [] if files_given else ["default"]),
+                                  "evaluate.scenarios")
+        for i, sc in enumerate(scenarios):
+            if sc not in SCENARIOS:
+                raise ValueError(
+                    f"evaluate.scenarios[{i}]: unknown scenario {sc!r}; expected one of {sorted(SCENARIOS)}"
+                )
+        files = load_scenario_files(ev.get("scenario_files", []), base, [*SCENARIOS])
     if not scenarios and not files:
         raise ValueError("evaluate.scenarios: expected at least one scenario")
-    test_seeds = read_seeds(ev.get("seeds", {"first": TEST_SEED0, "count": 10}), "evaluate.seeds")
+    default_seeds = {"first": TEST_SEED0, "count": 10} if suite is None else list(suite.suite().seeds)
+    test_seeds = read_seeds(ev.get("seeds", default_seeds), "evaluate.seeds")
     if min(test_seeds) < TEST_SEED0:
         raise ValueError(
             f"evaluate.seeds: expected held-out seeds >= {TEST_SEED0} (agents train below it), "
@@ -572,7 +548,8 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     transient = read_float(ev.get("transient", 2.0), "evaluate.transient", 0.0)
     # The metrics after the transient need steps after it: an episode no longer than the transient
     # would give nan for every one of them, in every scenario where it happens.
-    env_of = [(sc, SCENARIOS[sc].env_kwargs) for sc in scenarios]
+    env_of = [(sc, (SCENARIOS[sc] if suite is None else suite.task(sc).scenario).env_kwargs)
+              for sc in scenarios]
     env_of += [(n, s.env_kwargs) for n, _, s in files]
     for sc, env_kwargs in env_of:
         steps, dt = _episode_seconds(env_kwargs, test_max)
@@ -596,9 +573,15 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     rp = read_mapping(top.get("report"), "report")
     check_fields(rp, {"references", "n_boot", "level", "seed"}, "report")
     base_labels = [baseline_label(b) for b in baselines]
+    default_refs = [b for b in ("ism", "jump-lq") if b in base_labels]
     references = read_str_list(
-        rp.get("references", [b for b in ("ism", "jump-lq") if b in base_labels]), "report.references"
+        rp.get("references", default_refs if suite is None else [YARDSTICK_REFERENCE, *default_refs]),
+        "report.references",
     )
+    if suite is not None and references[:1] != [YARDSTICK_REFERENCE]:
+        # the suite's aggregate is the ratio to each task's yardstick, as mjs-ism bench scores it
+        raise ValueError(f"report.references: with evaluate.suite the first reference scores the suite's "
+                         f"aggregate and must be {YARDSTICK_REFERENCE!r}, got {references}")
     yardsticks: list[tuple[str, str]] = []
     if YARDSTICK_REFERENCE in references:
         yardsticks = _yardsticks(env_of, train_scenario)
@@ -643,6 +626,7 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         scenario_files=tuple((n, p) for n, p, _ in files),
         yardsticks=tuple(yardsticks),
         file_scenarios=tuple(s for _, _, s in files),
+        suite=suite,
         raw=json.loads(json.dumps(to_jsonable(top), default=str)),
     )
 

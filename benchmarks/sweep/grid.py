@@ -25,14 +25,17 @@ class TaskSpec:
     Attributes
     ----------
     key : str
-        Unique, stable name: ``train/<label>/seed<s>`` or ``eval/<label>/<seed or ->/<scenario>/<batch>``.
+        Unique, stable name: ``train/<label>/seed<s>`` or ``eval/<label>/<seed or ->/<scenario>/<batch>``
+        (``b<i>``, or ``s<evaluation seed>`` for a suite task with a plant per seed).
     kind : str
         ``"train"`` or ``"eval"``.
     spec : dict
         What the worker needs (see :mod:`benchmarks.sweep.worker`). An evaluation on a scenario file
         also carries ``scenario_file`` (its absolute path, for the record) and ``scenario_value``, the
         scenario itself (:meth:`mjs_env.scenario.Scenario.to_dict`): the worker reads no file, and an
-        edited file is a changed config.
+        edited file is a changed config. A suite task that is not a built-in scenario carries its
+        ``scenario_value`` too (for a plant per seed, the seed's scenario, ``<task>@<seed>``), while
+        ``scenario`` is the task's name, under which the results are stored.
     deps : tuple of str
         Keys of tasks that must be done first (the training run of an evaluated agent).
     """
@@ -87,13 +90,38 @@ def run_dir_name(label: str, seed: int) -> str:
     return f"{label}-seed{seed}"
 
 
+def _chunks(config: SweepConfig, scenario: str, batches: list[list[int]]
+            ) -> list[tuple[str, list[int], dict[str, Any]]]:
+    """``(key suffix, seeds, extra spec entries)`` of the evaluation tasks of one scenario per policy run.
+
+    Batches of ``batch_size`` seeds (suffix ``b<i>``), except for a suite task whose plant is drawn per
+    seed: one task per seed (suffix ``s<seed>``) carrying that seed's scenario, so that its designs are
+    made for its plant. A suite task that is not the built-in scenario of its name carries its scenario
+    as a value, as a scenario file does.
+    """
+    suite = config.suite
+    if suite is None:
+        return [(f"b{b}", seeds, {}) for b, seeds in enumerate(batches)]
+    if suite.task(scenario).per_seed:
+        out = []
+        for s in config.test_seeds:
+            value = suite.scenario_value(scenario, s)
+            out.append((f"s{s}", [s], {"scenario_value": None if value is None else value.to_dict()}))
+        return out
+    value = suite.scenario_value(scenario)
+    extra = {} if value is None else {"scenario_value": value.to_dict()}
+    return [(f"b{b}", seeds, extra) for b, seeds in enumerate(batches)]
+
+
 def expand(config: SweepConfig) -> list[TaskSpec]:
     """The grid: one training task per (agent run, training seed), then one evaluation task per
     (policy, training seed for agents, scenario, batch of evaluation seeds), then the references on
     the validation episodes of the learning curves (if any agent has them).
 
     Evaluation tasks of an agent depend on its training task. Keys are stable, so a rerun of the
-    same config finds the tasks it has already done.
+    same config finds the tasks it has already done. With ``evaluate.suite`` the scenarios are the
+    suite's tasks (:func:`_chunks`: a plant per seed gives one task per seed), and the baselines a task
+    leaves out get no task there.
     """
     from benchmarks.scenarios import SCENARIOS
 
@@ -135,9 +163,10 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
         path, value = config.scenario_file(sc), config.file_scenario(sc)
         if path is not None and value is not None:
             common.update(scenario_file=path, scenario_value=value.to_dict())
+        chunks = _chunks(config, sc, batches)
         for a in config.agents:
             for seed in config.train_seeds:
-                for b, seeds in enumerate(batches):
+                for suffix, seeds, extra in chunks:
                     spec = {
                         "label": a.label,
                         "policy_kind": "agent",
@@ -146,15 +175,19 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                         "scenario": sc,
                         "seeds": seeds,
                         **common,
+                        **extra,
                     }
                     tasks.append(
                         TaskSpec(
-                            f"eval/{a.label}/seed{seed}/{sc}/b{b}", "eval", spec, (train_key(a.label, seed),)
+                            f"eval/{a.label}/seed{seed}/{sc}/{suffix}", "eval", spec,
+                            (train_key(a.label, seed),),
                         )
                     )
         for spec_text in config.baselines:
             label = baseline_label(spec_text)
-            for b, seeds in enumerate(batches):
+            if config.suite is not None and config.suite.skip_reason(label, sc) is not None:
+                continue  # left out of this suite task (the summary says why)
+            for suffix, seeds, extra in chunks:
                 spec = {
                     "label": label,
                     "policy_kind": "baseline",
@@ -163,8 +196,9 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
                     "scenario": sc,
                     "seeds": seeds,
                     **common,
+                    **extra,
                 }
-                tasks.append(TaskSpec(f"eval/{label}/-/{sc}/b{b}", "eval", spec))
+                tasks.append(TaskSpec(f"eval/{label}/-/{sc}/{suffix}", "eval", spec))
     # The references on the validation seeds and episode length of the training runs' periodic
     # evaluations: the horizontal lines of the learning-curve figure, on the same episodes as the curves.
     if any(t.kind == "train" and t.spec["timesteps"] > 0 and t.spec["eval_freq"] > 0 for t in tasks):

@@ -73,6 +73,70 @@ def _ttq_title(data: SweepSummary) -> str:
     return f"validation cost <= {q['factor']:g} x {q['reference']}"
 
 
+def _level(data: SweepSummary) -> int:
+    """The aggregate intervals' confidence level, in percent."""
+    return int(round(100 * next(iter(data.aggregate.values()))["iqm"]["level"]))
+
+
+def _aggregate_rows(data: SweepSummary) -> tuple[list[str], list[list[str]]]:
+    """The aggregate table: per policy, the scenarios (tasks) and runs it pools, IQM, median, P(better)."""
+    level = _level(data)
+    what = "tasks" if data.suite is not None else "scenarios"
+    head = ["policy", what, "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI", "P(better)"]
+    body = []
+    for p in data.policies:
+        a = data.aggregate[p]
+        ci = a["iqm"]["ci"]
+        mci = a["median"]["ci"]
+        body.append(
+            [
+                p,
+                str(len(a["scenarios"])),
+                str(sum(a["iqm"]["n_runs"])),
+                _fmt(a["iqm"]["estimate"], 3),
+                f"[{_fmt(ci[0], 3)}, {_fmt(ci[1], 3)}]",
+                _fmt(a["median"]["estimate"], 3),
+                f"[{_fmt(mci[0], 3)}, {_fmt(mci[1], 3)}]",
+                _fmt(a.get("prob_improvement", math.nan), 2),
+            ]
+        )
+    return head, body
+
+
+def _suite_title(data: SweepSummary) -> str:
+    suite = data.suite or {}
+    n, total = len(suite.get("tasks", [])), len(suite.get("all_tasks", []))
+    of = f"{n} tasks" if n == total else f"{n} of its {total} tasks"
+    return f"{suite.get('name')} v{suite.get('version')} ({of}): cost / yardstick"
+
+
+def _suite_section(data: SweepSummary) -> list[str]:
+    """The headline of a sweep on a suite: the suite's aggregate and what it leaves out."""
+    suite = data.suite or {}
+    level = _level(data)
+    per_seed = suite.get("per_seed_tasks", [])
+    out = [
+        f"## Headline: {_suite_title(data)}",
+        "",
+        "The suite's aggregate, as `mjs-ism bench` scores it (docs/bench.md): per task, each episode's "
+        "cost over the task's causal yardstick's (`jump-lqg`, `jump-lqg-hidden` where the mode is "
+        "hidden) on the same evaluation seed; a run is one episode (of one training seed, for an agent). "
+        "IQM of the runs pooled over the tasks, median over the tasks of each task's mean ratio, "
+        f"{level}% stratified-bootstrap intervals (runs resampled within each task), P(better): the chance "
+        "that a run costs less than the yardstick on the task, averaged over the tasks. Lower is better; "
+        f"1 = the yardstick. Tasks with a plant per seed: {', '.join(per_seed) or 'none'} (each seed its "
+        "own plant and designs).",
+        "",
+        _markdown_table(*_aggregate_rows(data)),
+    ]
+    skipped = [f"`{p}` on `{t}` ({why})" for t, by in suite.get("skipped", {}).items()
+               for p, why in by.items()]
+    if skipped:
+        out += ["", "Left out as the suite's default run leaves them out (`evaluate.run_skipped` runs them): "
+                + "; ".join(skipped) + "."]
+    return out
+
+
 def _markdown_table(head: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in body]
@@ -95,6 +159,9 @@ def console_headline(data: SweepSummary) -> str:
         f"scenario {sc!r}: median [IQR] over training seeds of the mean over {len(data.eval_seeds)} "
         f"evaluation seeds\n" + _plain_table(head, body)
     )
+    if data.suite is not None and data.aggregate:
+        text += f"\n\n{_suite_title(data)}, per episode (IQM, median over tasks, P(better)):\n"
+        text += _plain_table(*_aggregate_rows(data))
     q = data.time_to_quality
     if q["status"] == "ok" and q["agents"]:
         title = f"\ntime to quality ({_ttq_title(data)}; wall time pro rata):\n"
@@ -124,9 +191,11 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
     )
     if data.incomplete:
         out.append(f"Incomplete (left out of the tables): {', '.join(data.incomplete)}.")
+    if data.suite is not None and data.aggregate:
+        out += [""] + _suite_section(data)
     out += [
         "",
-        f"## Headline: scenario `{sc0}`",
+        f"## Headline: scenario `{sc0}`" if data.suite is None else f"## Scenario `{sc0}`",
         "",
         "Median [interquartile range] over training seeds of each run's mean over the evaluation seeds; "
         "baselines are single runs. Final models, never the best on evaluation seeds. Cost = -return "
@@ -151,9 +220,9 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
         body = [[p, str(e["n_runs"]), _fmt_stat(e["cost"], 4)] + [_fmt_stat(e[r], 4) for r in h["references"]]
                 for p, e in h["rows"].items()]
         out.append(_markdown_table(head, body))
-    if data.aggregate:
+    if data.aggregate and data.suite is None:
         ref = data.references[0]
-        level = int(round(100 * next(iter(data.aggregate.values()))["iqm"]["level"]))
+        level = _level(data)
         out += [
             "",
             f"## Aggregate over scenarios: cost / {ref}",
@@ -167,26 +236,7 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
                "`mjs-ism bench` scores)." if ref == "yardstick" else "."),
             "",
         ]
-        head = ["policy", "scenarios", "runs", "IQM", f"IQM {level}% CI", "median", f"median {level}% CI",
-                "P(better)"]
-        body = []
-        for p in data.policies:
-            a = data.aggregate[p]
-            ci = a["iqm"]["ci"]
-            mci = a["median"]["ci"]
-            body.append(
-                [
-                    p,
-                    str(len(a["scenarios"])),
-                    str(sum(a["iqm"]["n_runs"])),
-                    _fmt(a["iqm"]["estimate"], 3),
-                    f"[{_fmt(ci[0], 3)}, {_fmt(ci[1], 3)}]",
-                    _fmt(a["median"]["estimate"], 3),
-                    f"[{_fmt(mci[0], 3)}, {_fmt(mci[1], 3)}]",
-                    _fmt(a.get("prob_improvement", math.nan), 2),
-                ]
-            )
-        out.append(_markdown_table(head, body))
+        out.append(_markdown_table(*_aggregate_rows(data)))
     if len(data.scenarios) > 1 and data.references:
         ref = data.references[0]
         out += [
@@ -203,7 +253,8 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
             row = [p]
             for sc in data.scenarios:
                 e = data.table[f"{p}|{sc}"]
-                row.append("n/a" if e["status"] == "n/a" else _fmt_stat(e[f"ratio_to_{ref}"], 3))
+                row.append(e["status"] if e["status"] in ("n/a", "skipped")
+                           else _fmt_stat(e[f"ratio_to_{ref}"], 3))
             body.append(row)
         out.append(_markdown_table(head, body))
         out += ["", "Episode cost per scenario (median over training seeds):", ""]
@@ -212,7 +263,7 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
             row = [p]
             for sc in data.scenarios:
                 e = data.table[f"{p}|{sc}"]
-                row.append("n/a" if e["status"] == "n/a" else _fmt(e["cost"]["median"]))
+                row.append(e["status"] if e["status"] in ("n/a", "skipped") else _fmt(e["cost"]["median"]))
             body.append(row)
         out.append(_markdown_table(head, body))
         if "generalization" in files:

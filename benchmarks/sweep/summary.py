@@ -18,6 +18,9 @@ Statistics (also in ``docs/sweep.md``):
   the interquartile mean (IQM) of the per-run ratios to the first reference pooled over the
   scenarios, and the median over scenarios of each scenario's mean ratio, with percentile intervals
   from the stratified bootstrap (training seeds resampled within each scenario).
+* With ``evaluate.suite`` the aggregate is the suite's instead (:func:`_suite_aggregate`): over its
+  tasks against each task's yardstick, with one run per *episode* (paired with the yardstick's cost on
+  the same evaluation seed), as ``mjs-ism bench`` scores; for a baseline it is bench's to the last bit.
 * Time to quality, per training run: the first point of its learning curve (validation seeds) whose
   mean cost is at most ``TIME_TO_QUALITY_FACTOR`` times ``TIME_TO_QUALITY_REFERENCE``'s cost on the same
   validation episodes; env steps = that point's timesteps; wall time = the training task's wall time
@@ -191,7 +194,8 @@ class SweepSummary:
         values, the ratios to each reference (median, IQR, per run), status and reason.
     aggregate : dict
         Per policy: the IQM and the median of the ratios to the first reference, with bootstrap
-        intervals, and the scenarios they pool.
+        intervals, P(better), and the scenarios they pool (with a suite, over its tasks and per
+        episode, as ``mjs-ism bench`` scores: :func:`_suite_aggregate`).
     learning_curves : dict
         Per agent: the evaluation steps every training seed reached, median and quartiles of the
         validation cost there, and the per-seed curves.
@@ -215,7 +219,11 @@ class SweepSummary:
     config : dict
         The sweep's configuration as read.
     config_path : str or None
-        The configuration file, when known (then ``report.json`` carries it last).
+        The configuration file, when known (then ``report.json`` carries it).
+    suite : dict or None
+        With ``evaluate.suite``: the suite's name, version, evaluated tasks, the tasks with a plant per
+        seed and the baselines each task left out (:meth:`SuiteEvaluation.to_dict`); then
+        :attr:`aggregate` is the suite's (:func:`_suite_aggregate`).
     """
 
     name: str
@@ -241,13 +249,15 @@ class SweepSummary:
     invocations: list[dict[str, Any]]
     config: dict[str, Any]
     config_path: str | None = None
+    suite: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The record as ``report.json`` holds it: one key per attribute, in this order, with
-        ``config_path`` only where it is known."""
+        ``config_path`` and ``suite`` only where they are known."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        if self.config_path is None:
-            del out["config_path"]
+        for key in ("config_path", "suite"):
+            if out[key] is None:
+                del out[key]
         return out
 
 
@@ -278,6 +288,9 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
         r = by_key.get(t.key)
         if r is not None and r["status"] == "done" and (r["result"] or {}).get("status") == "n/a":
             na[(t.spec["label"], t.spec["scenario"])] = (r["result"] or {}).get("reason", "")
+    # the baselines a suite task leaves out (no task was made for them there)
+    skipped = {(p, sc): why for p in baselines for sc in config.scenarios
+               if config.suite is not None and (why := config.suite.skip_reason(p, sc)) is not None}
     runs: dict[tuple[str, str], list[int | None]] = {}
     incomplete: list[str] = []
     for sc in config.scenarios:
@@ -287,7 +300,7 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
             for s in tseeds:
                 if seeds_of.get((p, s, sc)) == expected:
                     have.append(s)
-                elif (p, sc) not in na:
+                elif (p, sc) not in na and (p, sc) not in skipped:
                     who = p if s is None else f"{p} (training seed {s})"
                     incomplete.append(f"{who} on {sc}")
             runs[(p, sc)] = have
@@ -311,8 +324,8 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
                 "kind": "agent" if p in agents else "baseline",
                 "n_runs": len(runs[(p, sc)]),
                 "train_seeds": runs[(p, sc)],
-                "status": "n/a" if (p, sc) in na else "ok",
-                "reason": na.get((p, sc), ""),
+                "status": "n/a" if (p, sc) in na else "skipped" if (p, sc) in skipped else "ok",
+                "reason": na.get((p, sc), skipped.get((p, sc), "")),
             }
             for metric, _ in HEADLINE:
                 entry[metric] = stat(p, sc, metric)
@@ -326,7 +339,9 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
             table[f"{p}|{sc}"] = entry
 
     aggregate: dict[str, Any] = {}
-    if config.references:
+    if config.suite is not None:
+        aggregate = _suite_aggregate(config, policies, runs, _episode_costs(results), expected)
+    elif config.references:
         ref = config.references[0]
         for p in policies:
             per_task = [ratios(p, sc, ref) for sc in config.scenarios]
@@ -449,7 +464,66 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
         invocations=invocations,
         config=config.raw,
         config_path=config_path,
+        suite=None if config.suite is None else config.suite.to_dict(),
     )
+
+
+def _episode_costs(results: list[dict[str, Any]]) -> dict[RunKey, dict[int, float]]:
+    """Per run and scenario, each evaluation episode's cost (NaN where the store holds NULL)."""
+    out: dict[RunKey, dict[int, float]] = defaultdict(dict)
+    for r in results:
+        if r["metric"] == "cost":
+            v = r["value"]
+            out[(r["policy"], r["train_seed"], r["scenario"])][int(r["eval_seed"])] = (
+                math.nan if v is None else float(v))
+    return out
+
+
+def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[str, str], list[int | None]],
+                     costs: dict[RunKey, dict[int, float]], seeds: list[int]) -> dict[str, Any]:
+    """The suite's aggregate per policy, as :func:`benchmarks.bench.scoring.run_suite` computes it.
+
+    Tasks = the suite's tasks; a run = one episode (one evaluation seed, of one training seed for an
+    agent), scored by its cost over the task's yardstick's cost on the same evaluation seed
+    (:func:`benchmarks.bench.stats.normalized_scores`). IQM of the pooled runs, median of the per-task
+    means, stratified-bootstrap intervals (``report.n_boot``, ``level``, ``seed``) and P(better) per
+    task over every pair of a policy run and a yardstick run. A task enters where the policy and the
+    yardstick ran on every seed and every yardstick cost is a finite float > 0 (where it is not, the
+    suite reports "yardstick n/a" and leaves the task out too). For a baseline (one run per episode)
+    this is exactly ``mjs-ism bench``'s aggregate on the same seeds and episode length.
+    """
+    from benchmarks.bench.stats import normalized_scores
+
+    out: dict[str, Any] = {}
+    for p in policies:
+        names: list[str] = []
+        per_task: list[Any] = []
+        policy_costs: list[list[float]] = []
+        yard_costs: list[list[float]] = []
+        for sc in config.scenarios:
+            yard = config.reference_for(config.references[0], sc)
+            if not runs.get((yard, sc)) or not runs.get((p, sc)):
+                continue
+            y = [costs[(yard, None, sc)][s] for s in seeds]
+            if not all(math.isfinite(v) and v > 0 for v in y):
+                continue
+            c = [costs[(p, t, sc)][s] for t in runs[(p, sc)] for s in seeds]
+            tiled = y * len(runs[(p, sc)])
+            names.append(sc)
+            per_task.append(normalized_scores(c, tiled))
+            policy_costs.append(c)
+            yard_costs.append(tiled)
+        out[p] = {
+            "score": f"cost / {config.references[0]}",
+            "scenarios": names,
+            "runs": "episodes",
+            "prob_improvement": (probability_of_improvement(policy_costs, yard_costs) if names
+                                 else math.nan),
+            "iqm": stratified_bootstrap_ci(per_task, "iqm", config.n_boot, config.level, config.report_seed),
+            "median": stratified_bootstrap_ci(per_task, "median", config.n_boot, config.level,
+                                              config.report_seed),
+        }
+    return out
 
 
 def _task_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:

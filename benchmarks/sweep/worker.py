@@ -79,7 +79,8 @@ def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
             # worker's lifetime.
             from benchmarks import compare
 
-            getattr(compare, "_BUILT", {}).pop((policy, spec["scenario"]), None)
+            name = spec["scenario"] if spec.get("scenario_value") is None else spec["scenario_value"]["name"]
+            getattr(compare, "_BUILT", {}).pop((policy, name), None)
 
 
 def execute_task(task: dict[str, Any]) -> dict[str, Any]:
