@@ -99,6 +99,7 @@ def test_tiny_crossover_trains_reuses_and_reports(tmp_path: Path) -> None:
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_command_writes_table_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from mjs_ism.commands.mismatch_crossover import main
 

@@ -34,6 +34,7 @@ def test_the_files_transform_is_recorded_and_the_configs_overrides_it(tmp_path):
     assert not (tmp_path / "a" / "model_vecnormalize.pkl").exists()  # normalize: False
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_seed_study_scores_the_final_models_against_jump_lq_on_the_test_seeds(tmp_path, capsys):
     """The ratios are the final models' mean test cost over jump-lq's on the same seeds, computed here
     independently with agents.evaluation; the median is the median of the seeds'."""

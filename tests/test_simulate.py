@@ -76,6 +76,7 @@ def test_negative_seed_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFi
     assert "--seed: expected an int >= 0" in err and not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_module_entry_point_runs_without_the_cli(tmp_path: Path) -> None:
     import os
     import subprocess

@@ -527,6 +527,7 @@ def test_changed_config_and_second_driver_refused(tmp_path: Path) -> None:
         run_sweep(config, out=tmp_path / "other", backend="serial", runner=fake_runner, quiet=True)
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_failed_training_blocks_its_evaluations(tmp_path: Path) -> None:
     config = _fake_config(tmp_path / "s")
     res = run_sweep(config, backend="serial", runner=failing_runner, quiet=True)
@@ -627,6 +628,7 @@ def test_second_driver_gets_the_message_alone(
         pytest.fail("the second lock was granted")
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_sweep_exits_1_when_tasks_failed(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -804,6 +806,7 @@ def _sleepy_config(tmp_path: Path, out: Path) -> dict[str, Any]:
             "report": {"references": ["slow"], "n_boot": 50}}
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_killed_sweep_resumes_without_redoing_or_losing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(tmp_path))
     out = tmp_path / "s"

@@ -408,6 +408,7 @@ def test_piecewise_draws_are_those_of_uniform_and_exponential(dim: int, hold: fl
         PiecewiseConstant(amplitude=1e308).reset(np.random.default_rng(0), 1, dt)
 
 
+@pytest.mark.slow  # over the fast tier's budget; .ci/run runs it
 def test_many_copies_keep_the_seed_to_episode_mapping_and_the_one_hot(kernels: str) -> None:
     # More copies than one block of the chunk writes (64) and non-contiguous masked resets: modes,
     # jump counts and disturbances equal the single envs' exactly (default batched mode), the rest
