@@ -66,6 +66,18 @@ def test_suite_config_file_has_the_default_agents() -> None:
     assert cfg.scenarios == tuple(t.name for t in SUITE.tasks)
 
 
+def test_small_suite_config_file_parses_and_expands() -> None:
+    cfg = load_config(DEFAULT_CONFIG.parent / "sweep-suite-small.yaml")
+    assert cfg.suite is not None and cfg.suite.version == "1" and cfg.test_seeds == SUITE.seeds
+    assert [a.label for a in cfg.agents] == ["ppo-fast", "bc-lq", "bc-lq-rand"]
+    assert cfg.train_seeds == (0, 1000, 2000) and cfg.references[0] == "yardstick"
+    tasks = expand(cfg)
+    assert sum(t.kind == "train" for t in tasks) == 9
+    # plant-family: one task per (policy run, seed); ism is left out there, as in the suite's default run
+    family = [t for t in tasks if "/plant-family/" in t.key]
+    assert len(family) == (len(cfg.baselines) - 1 + 9) * len(SUITE.seeds)
+
+
 @pytest.mark.parametrize(
     ("evaluate", "error", "message"),
     [
