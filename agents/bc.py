@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.evaluation import Rollouts, evaluate_cost, rollout
-from mjs_env._checks import as_bool, as_int
+from agents.runs import StudentRunFields
+from mjs_env._checks import as_int
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
 __all__ = ["BCConfig", "actor_parameters", "behaviour_clone", "choose_log_std", "clone_into_ppo",
@@ -256,11 +257,13 @@ def warm_start_ppo(model: Any, expert: Any = "ism", n_episodes: int = 16, epochs
 
 # ----------------------------------------------------------------------------------------- pipeline
 @dataclass
-class BCConfig:
-    """One behaviour-cloning run (``python -m agents.bc``, the sweep's ``start: bc, timesteps: 0``)."""
+class BCConfig(StudentRunFields):
+    """One behaviour-cloning run (``python -m agents.bc``, the sweep's ``start: bc, timesteps: 0``).
 
-    out: str | Path
-    """output folder (an existing run folder is replaced only with ``force``)"""
+    Besides the fields below, those of :class:`agents.runs.StudentRunFields` (keyword-only): ``out``,
+    ``hyperparams``, ``params``, ``test_episodes`` (test episodes after cloning), ``force``, ``command``.
+    """
+
     expert: Any = "ism"
     """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
     episodes: int = 16
@@ -271,18 +274,8 @@ class BCConfig:
     """seed of the expert episodes, the network's initialization and the minibatch order"""
     env_kwargs: dict[str, Any] | None = None
     """``gym.make("MJS-ISM-v0", **env_kwargs)`` keywords"""
-    hyperparams: str | Path | None = None
-    """PPO rl-zoo3 YAML (file or folder) giving the network and normalization (None: ours)"""
-    params: dict[str, Any] | None = None
-    """entries replacing those of the hyperparameter file"""
     validation_episodes: int = 0
     """if > 0: the student's costs on validation seeds 2_000_000.. as step 0 of ``eval/evaluations.npz``"""
-    test_episodes: int = 20
-    """test episodes on seeds 1_000_000.. after cloning (0: none)"""
-    force: bool = False
-    """replace an existing run folder in ``out``"""
-    command: str | None = None
-    """the command line, for the run record"""
     frame_stack: int = 1
     """observations stacked for the student (:mod:`agents.frame_stack`; 1: none)"""
     validation_env_kwargs: dict[str, Any] | None = None
@@ -292,10 +285,8 @@ class BCConfig:
         from agents.envs import check_env_kwargs
         from agents.frame_stack import check_frame_stack
 
+        self.check_run_fields()
         self.frame_stack = check_frame_stack(self.frame_stack)
-
-        if not isinstance(self.out, (str, Path)):
-            raise TypeError(f"out: expected a path, got {self.out!r}")
         if not isinstance(self.expert, str) and not hasattr(self.expert, "predict"):
             raise TypeError(f"expert: expected a baseline name or a policy with predict(), "
                             f"got {self.expert!r}")
@@ -306,15 +297,9 @@ class BCConfig:
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
         if self.validation_env_kwargs is not None:
             self.validation_env_kwargs = check_env_kwargs(self.validation_env_kwargs)
-        if self.params is not None and not isinstance(self.params, dict):
-            raise TypeError(f"params: expected a dict or None, got {self.params!r}")
         self.validation_episodes = as_int("validation_episodes", self.validation_episodes, 0)
-        self.test_episodes = as_int("test_episodes", self.test_episodes, 0)
         if self.validation_episodes:
             check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
-        if self.test_episodes:
-            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
-        as_bool("force", self.force)
 
 
 def run_bc(config: BCConfig) -> dict[str, Any]:

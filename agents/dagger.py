@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.evaluation import evaluate_cost, rollout
+from agents.runs import StudentRunFields
 from mjs_env._checks import as_bool, as_int, nonneg, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
@@ -132,11 +133,14 @@ def fit_linear_actor(policy: Any, obs: NDArray[Any], actions: NDArray[Any], ridg
 
 
 @dataclass
-class DaggerConfig:
-    """One DAgger run (``python -m agents.dagger``)."""
+class DaggerConfig(StudentRunFields):
+    """One DAgger run (``python -m agents.dagger``).
 
-    out: str | Path
-    """output folder (an existing run folder is replaced only with ``force``)"""
+    Besides the fields below, those of :class:`agents.runs.StudentRunFields` (keyword-only): ``out``,
+    ``hyperparams``, ``params``, ``test_episodes`` (test episodes for the kept model), ``force``,
+    ``command``.
+    """
+
     expert: str = "jump-lq"
     """mode-observing ``baselines.registry`` policy that labels the states (memoryless, such as
     ``jump-lq``, or with a filter, such as ``jump-lqg``, run alongside the student)"""
@@ -168,35 +172,22 @@ class DaggerConfig:
     (``jump-lqg``'s gains are the mode's); needs the mode in the student's observation"""
     task: str | None = None
     """name of the task the env keywords make (a scenario's name), for the run record"""
-    hyperparams: str | Path | None = None
-    """PPO rl-zoo3 YAML giving the network and normalization (None: ours)"""
-    params: dict[str, Any] | None = None
-    """entries replacing those of the hyperparameter file"""
     validation_episodes: int = 10
     """validation episodes (seeds 2_000_000..) scored after each fit, to keep the best iteration"""
-    test_episodes: int = 20
-    """test episodes on seeds 1_000_000.. for the kept model (0: none)"""
-    force: bool = False
-    """replace an existing run folder"""
-    command: str | None = None
-    """the command line, for the run record"""
 
     def __post_init__(self) -> None:
         from agents.envs import check_env_kwargs
         from agents.frame_stack import check_frame_stack
 
-        if not isinstance(self.out, (str, Path)):
-            raise TypeError(f"out: expected a path, got {self.out!r}")
+        self.check_run_fields()
         if not isinstance(self.expert, str):
             raise TypeError(f"expert: expected a baseline name, got {self.expert!r}")
         self.frame_stack = check_frame_stack(self.frame_stack)
         for name, low in (("episodes", 1), ("iterations", 0), ("epochs", 1), ("seed", 0),
-                          ("validation_episodes", 1), ("test_episodes", 0)):
+                          ("validation_episodes", 1)):
             setattr(self, name, as_int(name, getattr(self, name), low))
         check_seed_block(self.seed, self.episodes * (self.iterations + 1), "training", "seed")
         check_seed_block(VALIDATION_SEED0, self.validation_episodes, "validation", "validation_episodes")
-        if self.test_episodes:
-            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
         as_bool("hide_mode", self.hide_mode)
         as_bool("mode_gated", self.mode_gated)
         if self.mode_gated and self.hide_mode:
@@ -210,9 +201,6 @@ class DaggerConfig:
             raise ValueError("env_kwargs: observe_mode is set by DAgger (False for the student, True for "
                              "the expert); leave it out")
         self.env_kwargs = check_env_kwargs(kwargs)
-        if self.params is not None and not isinstance(self.params, dict):
-            raise TypeError(f"params: expected a dict or None, got {self.params!r}")
-        as_bool("force", self.force)
 
 
 def _hidden_columns(config: Any, hide_mode: bool = True) -> NDArray[np.int64]:

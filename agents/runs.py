@@ -20,21 +20,57 @@ import platform
 import shutil
 import warnings
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mjs_env._checks import as_bool, as_int
 from mjs_env.jsonio import read_json, to_jsonable, write_json
 from mjs_env.outputs import atomic_write
+from mjs_env.protocol import TEST_SEED0, check_seed_block
 from mjs_env.provenance import package_version, source_commit
 
-__all__ = ["RUN_FILE", "checkpoints", "git_commit", "latest_good_checkpoint", "prepare_out", "read_run",
-           "readable_checkpoint", "save_model", "versions", "write_run"]
+__all__ = ["RUN_FILE", "StudentRunFields", "checkpoints", "git_commit", "latest_good_checkpoint",
+           "prepare_out", "read_run", "readable_checkpoint", "save_model", "versions", "write_run"]
 
 RUN_FILE = "run.json"
 # Files whose presence makes a folder worth keeping: a model or a checkpoint.
 _MODEL_GLOBS = ("*.zip", "checkpoints/*.zip")
+
+
+@dataclass(kw_only=True)
+class StudentRunFields:
+    """The fields that a cloning pipeline's run shares with the others (:class:`agents.bc.BCConfig`,
+    :class:`agents.dagger.DaggerConfig`): where the run folder goes, the student's network, its test.
+
+    Keyword-only, so that each pipeline's own fields keep their order before them.
+    """
+
+    out: str | Path
+    """output folder (an existing run folder is replaced only with ``force``)"""
+    hyperparams: str | Path | None = None
+    """PPO rl-zoo3 YAML (file or folder) giving the network and normalization (None: ours)"""
+    params: dict[str, Any] | None = None
+    """entries replacing those of the hyperparameter file"""
+    test_episodes: int = 20
+    """test episodes on seeds 1_000_000.. for the saved model (0: none)"""
+    force: bool = False
+    """replace an existing run folder in ``out``"""
+    command: str | None = None
+    """the command line, for the run record"""
+
+    def check_run_fields(self) -> None:
+        """Check (and normalize) the shared fields; TypeError/ValueError naming the bad one."""
+        if not isinstance(self.out, (str, Path)):
+            raise TypeError(f"out: expected a path, got {self.out!r}")
+        if self.params is not None and not isinstance(self.params, dict):
+            raise TypeError(f"params: expected a dict or None, got {self.params!r}")
+        self.test_episodes = as_int("test_episodes", self.test_episodes, 0)
+        if self.test_episodes:
+            check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")
+        as_bool("force", self.force)
 
 
 def versions() -> dict[str, str | None]:

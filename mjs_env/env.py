@@ -13,7 +13,6 @@ it shares with the single env the public pieces both are built on, and nothing e
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from math import hypot
 from typing import Any, SupportsFloat
@@ -193,18 +192,20 @@ class MJSISMEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 f"render_mode: expected None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        # The disturbance first: an object passed as ``disturbance`` brings its own amplitude.
+        self.disturbance = make_disturbance(disturbance, disturbance_amplitude)
         settings = validate_settings(
             plant=plant, dt=dt, u_max=u_max, y_h=y_h, observation=observation,
             observe_mode=observe_mode, obs_scale=obs_scale, e_scale=e_scale, r_u=r_u, c_max=c_max,
             divergence_bound=divergence_bound, divergence_penalty=divergence_penalty,
             x0_range=x0_range, sigma0_range=sigma0_range, random_mode0=random_mode0,
-            y_h_range=y_h_range, rate_scale_range=rate_scale_range)
+            y_h_range=y_h_range, rate_scale_range=rate_scale_range,
+            disturbance_amplitude=self.disturbance.amplitude)
         self.settings = settings
-        self.disturbance = make_disturbance(disturbance, disturbance_amplitude)
         self.render_mode = render_mode
         tables = step_tables(settings)
         self.tables = tables
-        self.config = dataclasses.replace(settings.config, disturbance_amplitude=self.disturbance.amplitude)
+        self.config = settings.config
         # The settings as attributes too: baselines and scripts read env.unwrapped.dt etc.
         self.plant, self.dt, self.u_max = settings.plant, settings.dt, settings.u_max
         self.obs_scale, self.e_scale, self.r_u = settings.obs_scale, settings.e_scale, settings.r_u

@@ -7,7 +7,7 @@ model-based policy reads.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -112,23 +112,16 @@ class EnvConfig:
         return out
 
 
-@dataclass(frozen=True)
-class EnvSettings:
+@dataclass(frozen=True, kw_only=True)
+class EnvSettings(EnvConfig):
     """Every keyword of ``MJS-ISM-v0`` that shapes an episode, validated (see :func:`validate_settings`).
 
-    The attributes are the keywords of :class:`~mjs_env.env.MJSISMEnv` of the same names, as floats,
-    bools and pairs; ``plant`` already carries a ``y_h`` keyword as its reference. ``disturbance`` and
-    ``render_mode`` are not here: the env holds the disturbance object and renders.
+    The attributes are those of :class:`EnvConfig` and the env's other keywords of the same names, as
+    floats, bools and pairs; ``plant`` already carries a ``y_h`` keyword as its reference and
+    ``disturbance_amplitude`` is the env's disturbance's own. The disturbance object and
+    ``render_mode`` are not here: the env holds the one and renders.
     """
 
-    plant: MJSPlant
-    dt: float
-    u_max: float
-    obs_scale: float
-    observation: str
-    observe_mode: bool
-    e_scale: float
-    r_u: float
     c_max: float
     divergence_bound: float
     divergence_penalty: float
@@ -136,13 +129,11 @@ class EnvSettings:
     sigma0_range: float
     random_mode0: bool
     y_h_range: tuple[float, float] | None
-    rate_scale_range: tuple[float, float] | None
 
     @property
     def config(self) -> EnvConfig:
-        """The :class:`EnvConfig` a model-based policy reads."""
-        return EnvConfig(self.plant, self.dt, self.u_max, self.obs_scale, self.observation,
-                         self.observe_mode, self.e_scale, self.r_u, self.rate_scale_range)
+        """The :class:`EnvConfig` a model-based policy reads (the fields it shares with the settings)."""
+        return EnvConfig(**{f.name: getattr(self, f.name) for f in fields(EnvConfig)})
 
     @property
     def randomized_start(self) -> bool:
@@ -169,6 +160,7 @@ def validate_settings(
     random_mode0: bool = False,
     y_h_range: tuple[float, float] | None = None,
     rate_scale_range: tuple[float, float] | None = None,
+    disturbance_amplitude: float = 1.0,
 ) -> EnvSettings:
     """Check the keywords of :class:`~mjs_env.env.MJSISMEnv` (those of the same names) and bundle them.
 
@@ -216,5 +208,6 @@ def validate_settings(
         random_mode0=_checks.as_bool("random_mode0", random_mode0),
         y_h_range=_checks.as_pair("y_h_range", y_h_range),
         rate_scale_range=scales,
+        disturbance_amplitude=_checks.nonneg("disturbance_amplitude", disturbance_amplitude),
     )
 
