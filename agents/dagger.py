@@ -45,7 +45,8 @@ from agents.runs import StudentRunFields
 from mjs_env._checks import as_bool, as_int, nonneg, one_of
 from mjs_env.protocol import ENV_ID, TEST_SEED0, VALIDATION_SEED0, check_seed_block
 
-__all__ = ["FITS", "DaggerConfig", "HideMode", "ExpertAlongside", "fit_linear_actor", "run_dagger"]
+__all__ = ["DaggerConfig", "ExpertAlongside", "fit_linear_actor", "FITS", "HideMode", "run_dagger",
+           "student_columns"]
 
 FITS = ("adam", "lstsq")
 
@@ -203,7 +204,7 @@ class DaggerConfig(StudentRunFields):
         self.env_kwargs = check_env_kwargs(kwargs)
 
 
-def _hidden_columns(config: Any, hide_mode: bool = True) -> NDArray[np.int64]:
+def student_columns(config: Any, hide_mode: bool = True) -> NDArray[np.int64]:
     """The observation columns the student sees: all but the mode's (``hide_mode``), or all."""
     if not hide_mode:
         return np.arange(config.obs_dim, dtype=np.int64)
@@ -248,7 +249,7 @@ def run_dagger(config: DaggerConfig) -> dict[str, Any]:
     env_config = env.unwrapped.config  # type: ignore[attr-defined]
     env.close()
     expert = make_baseline(c.expert, env_config)
-    keep = _hidden_columns(env_config, c.hide_mode)
+    keep = student_columns(env_config, c.hide_mode)
     hp = load_hyperparams("ppo", c.hyperparams, overrides=c.params)
     prepare_out(out, c.force, resume=False)
     record: dict[str, Any] = {"algo": "bc", "kind": "dagger", "command": c.command, "seed": c.seed,

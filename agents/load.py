@@ -51,9 +51,9 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-__all__ = ["CHECKPOINT_STEM", "PRETRAINED_DIR", "MissingNormalizationError", "SB3Policy", "find_stats",
-           "frame_stack_of", "load_model", "load_policy", "pretrained_names", "residual_of",
-           "resolve_model_files", "trained_with_normalization", "training_record"]
+__all__ = ["algo_of", "CHECKPOINT_STEM", "find_stats", "frame_stack_of", "load_model", "load_policy",
+           "MissingNormalizationError", "PRETRAINED_DIR", "pretrained_names", "residual_of",
+           "resolve_model_files", "SB3Policy", "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
@@ -253,7 +253,7 @@ _CONTRIB = (("sb3_contrib.common.recurrent", "RecurrentPPO"), ("sb3_contrib.tqc"
             ("sb3_contrib.ars", "ARS"), ("sb3_contrib.crossq", "CrossQ"), ("sb3_contrib.trpo", "TRPO"))
 
 
-def _algo_of(model_path: Path) -> Any:
+def algo_of(model_path: Path) -> Any:
     """The SB3 (or sb3-contrib) class that saved ``model_path``, read from the zip's metadata."""
     from stable_baselines3 import PPO, SAC, TD3
 
@@ -459,7 +459,7 @@ def load_policy(path_or_name: str | Path, config: Any = None, device: str = "cpu
                           "was trained (no run.json or rl-zoo3 config.yml; its learn() never ran, e.g. a "
                           "behaviour-cloned model, which needs its statistics): using raw observations. "
                           "Pass stats=PATH or stats=None to choose", UserWarning, stacklevel=2)
-    model = load_model(_algo_of(model_path), model_path, device=device)
+    model = load_model(algo_of(model_path), model_path, device=device)
     obs_stats = load_obs_stats(stats_path) if stats_path is not None else None
     mean, var, clip_obs, eps = obs_stats if obs_stats is not None else (None, None, 10.0, 1e-8)
     policy = _with_frame_stack(SB3Policy(model, mean, var, clip_obs, eps, source=str(model_path)),

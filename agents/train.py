@@ -79,7 +79,7 @@ from mjs_env.protocol import (
     training_seed,
 )
 
-__all__ = ["TrainConfig", "exit_code", "train"]
+__all__ = ["build_model", "exit_code", "resolve_plan", "train", "TrainConfig", "TrainPlan"]
 
 
 
@@ -294,7 +294,7 @@ class TrainConfig:
 
 # -------------------------------------------------------------------------------------------- steps
 @dataclass
-class _Plan:
+class TrainPlan:
     """What a run needs once the config is resolved against the hyperparameters and a resumed record."""
 
     config: TrainConfig
@@ -313,7 +313,7 @@ class _Plan:
     stopped_by: str | None = None  # "SIGINT" or "SIGTERM" once training was interrupted
 
 
-def _resolve(config: TrainConfig) -> _Plan:
+def resolve_plan(config: TrainConfig) -> TrainPlan:
     """Read the hyperparameters (and, on resume, the run's record); check everything before any work."""
     out = Path(config.out) if config.out is not None else Path("runs") / f"{config.algo}-seed{config.seed}"
     record = None
@@ -338,11 +338,11 @@ def _resolve(config: TrainConfig) -> _Plan:
                          f"{config.hyperparams} asks for vec_env 'batched': pass vec_env 'dummy' or "
                          "'subproc'")
     transform = config.reward_transform if config.reward_transform is not None else hp.reward_transform
-    return _Plan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
+    return TrainPlan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
                  config.frame_stack, config.residual, vec_env, transform)
 
 
-def _new_record(plan: _Plan) -> dict[str, Any]:
+def _new_record(plan: TrainPlan) -> dict[str, Any]:
     c = plan.config
     return {"algo": c.algo, "seed": plan.seed, "n_envs": plan.n_envs, "env_id": ENV_ID,
             "env_kwargs": plan.env_kwargs, "eval_env_kwargs": plan.eval_env_kwargs,
@@ -356,7 +356,7 @@ def _new_record(plan: _Plan) -> dict[str, Any]:
             "start": start_to_dict(c.start), "config": config_record(c, plan.n_envs), "invocations": []}
 
 
-def _init_source(plan: _Plan) -> tuple[Any, Path, Path | None]:
+def _init_source(plan: TrainPlan) -> tuple[Any, Path, Path | None]:
     """``(model, zip, statistics or None)`` of ``init_model``, checked against the run's frame stack and
     normalization."""
     from stable_baselines3 import PPO
@@ -398,7 +398,7 @@ def _load_init(model: Any, source: Any, model_path: Path, log_std: float | None)
             model.policy.log_std.fill_(log_std)
 
 
-def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
+def build_model(plan: TrainPlan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     """``(model, training env, checkpoint resumed from or None, run record)``."""
     from stable_baselines3 import PPO, SAC, TD3
 
@@ -454,7 +454,7 @@ def _build_model(plan: _Plan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     return model, venv, checkpoint, record
 
 
-def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
+def _warm_start(plan: TrainPlan, model: Any, record: dict[str, Any]) -> bool:
     """Behaviour cloning into PPO's actor (and the critic's warm-up); True if PPO steps were taken."""
     from agents.bc import warm_start_ppo
 
@@ -468,7 +468,7 @@ def _warm_start(plan: _Plan, model: Any, record: dict[str, Any]) -> bool:
     return _value_warmup(plan, model)
 
 
-def _value_warmup(plan: _Plan, model: Any) -> bool:
+def _value_warmup(plan: TrainPlan, model: Any) -> bool:
     """``bc_value_warmup`` PPO steps with the actor frozen; True if any were taken."""
     from agents.bc import actor_parameters
 
@@ -501,7 +501,7 @@ def _continue_eval_log(callback: Any, path: Path, upto: int) -> None:
         callback.best_mean_reward = float(np.max(np.mean(callback.evaluations_results, axis=1)))
 
 
-def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
+def _callbacks(plan: TrainPlan, model: Any, resumed: bool) -> list[Any]:
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     from agents.callbacks import SaveVecNormalizeCallback, SeededEvalCallback
@@ -524,7 +524,7 @@ def _callbacks(plan: _Plan, model: Any, resumed: bool) -> list[Any]:
     return callbacks + list(c.callbacks or [])
 
 
-def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[bool, float, float]:
+def _learn(plan: TrainPlan, model: Any, callbacks: list[Any], reset: bool) -> tuple[bool, float, float]:
     """``(interrupted, wall seconds, env steps/s)``; Ctrl-C and SIGTERM stop it cleanly."""
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -549,7 +549,7 @@ def _learn(plan: _Plan, model: Any, callbacks: list[Any], reset: bool) -> tuple[
     return interrupted, wall, (int(model.num_timesteps) - steps0) / max(wall, 1e-9)
 
 
-def _test_scores(plan: _Plan, result: dict[str, Any]) -> None:
+def _test_scores(plan: TrainPlan, result: dict[str, Any]) -> None:
     """Test-seed costs of the chosen model (and of the last one) into ``result``."""
     from agents.load import load_policy
 
@@ -569,7 +569,7 @@ def _test_scores(plan: _Plan, result: dict[str, Any]) -> None:
         result["final_model_cost_mean"] = result["eval_cost_mean"]
 
 
-def _save_and_score(plan: _Plan, model: Any, venv: Any, interrupted: bool, wall: float, sps: float
+def _save_and_score(plan: TrainPlan, model: Any, venv: Any, interrupted: bool, wall: float, sps: float
                     ) -> dict[str, Any]:
     """Save the last model (and a checkpoint at its step), pick the chosen one, score it; the result."""
     out = plan.out
@@ -623,13 +623,13 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
     elif kwargs:
         config = dataclasses.replace(config, **kwargs)
     torch.set_num_threads(1)
-    plan = _resolve(config)
+    plan = resolve_plan(config)
     config = plan.config  # on resume, with the recorded fields restored
     prepare_out(plan.out, config.force, config.resume)
     record: dict[str, Any] = plan.record or {}
     started = False
     try:
-        model, venv, checkpoint, record = _build_model(plan)
+        model, venv, checkpoint, record = build_model(plan)
         record["timesteps"] = plan.total
         record["invocations"] = [*record.get("invocations", []), invocation(config, git_commit())]
         if plan.total - int(model.num_timesteps) <= 0:

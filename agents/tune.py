@@ -51,8 +51,9 @@ from mjs_env.outputs import atomic_write, check_file_name
 from mjs_env.protocol import ENV_ID, TRAIN_SEEDS, VALIDATION_SEED0, check_seed_block, training_seed
 from mjs_env.provenance import file_sha256
 
-__all__ = ["PRUNERS", "STUDY_FILE", "TuneConfig", "ValidationReporter", "check_storage", "check_study_config",
-           "claim_runs_folder", "exit_code", "sample_params", "tune", "write_hyperparams"]
+__all__ = ["check_storage", "check_study_config", "claim_runs_folder", "exit_code", "PRUNERS",
+           "sample_params", "STUDY_FILE", "tune", "TuneConfig", "validation_cost", "ValidationReporter",
+           "write_hyperparams"]
 
 # Spacing of the training seeds of successive trials (larger than any n_envs we use).
 _TRIAL_SEED_STRIDE = 1000
@@ -277,7 +278,7 @@ class ValidationReporter(BaseCallback):
         # n_envs past it), so that the pruner compares trials at the same steps whatever their n_envs.
         step = self.num_timesteps - self.num_timesteps % self.validation_freq
         self.next_eval = step + self.validation_freq
-        cost = _validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
+        cost = validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
         self.reports.append((step, cost))
         self.trial.report(cost, step)
         if self.trial.should_prune():
@@ -296,7 +297,7 @@ def _current_policy(model: Any) -> Any:
     return SB3Policy(model, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs, vn.epsilon)
 
 
-def _validation_cost(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any]) -> float:
+def validation_cost(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any]) -> float:
     """Mean episode cost on the validation seeds ``seed ..``; +inf for a policy that diverged."""
     check_seed_block(seed, n_episodes, "validation", "seed")
     cost = float(np.mean(evaluate_cost(policy, n_episodes, seed, env_kwargs)))
@@ -332,7 +333,7 @@ def _objective(config: TuneConfig, base: dict[str, Any], n_envs: int) -> Any:
             raise KeyboardInterrupt(f"trial {trial.number} interrupted")
         if reporter.pruned:
             raise optuna.TrialPruned(f"pruned at step {reporter.reports[-1][0]}")
-        return _validation_cost(load_policy(out / "model.zip"), config.validation_episodes,
+        return validation_cost(load_policy(out / "model.zip"), config.validation_episodes,
                                 config.validation_seed, dict(config.env_kwargs or {}))
 
     return objective

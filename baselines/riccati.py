@@ -76,9 +76,9 @@ from mjs_env.plant import MJSPlant
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["JUMP_MODELS", "LQDesign", "StepModel", "TrackingTerms", "affine_terms", "default_weights",
-           "jump_lq", "jump_lq_tracking", "ms_stability_model", "per_mode_lqr", "step_model",
-           "tracking_terms", "zoh_reference"]
+__all__ = ["affine_terms", "coupled_lyapunov", "default_weights", "jump_lq", "jump_lq_tracking",
+           "JUMP_MODELS", "LQDesign", "ms_stability_model", "per_mode_lqr", "step_model", "StepModel",
+           "tracking_terms", "TrackingTerms", "zoh_reference"]
 
 # Default weights, per second of the env's reward -dt*((e/10)^2 + 0.01 (u/u_max)^2) (docs/synthesis.md):
 # the error weight is the reward's 1/10^2 on e = D_i (x - x_ss,i); the integral, which the reward does not
@@ -244,7 +244,7 @@ def _riccati_map(A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, Pm:
     return 0.5 * (new + np.transpose(new, (0, 2, 1))), K
 
 
-def _coupled_lyapunov(Phi: FloatArray, S: FloatArray, Pm: FloatArray) -> FloatArray:
+def coupled_lyapunov(Phi: FloatArray, S: FloatArray, Pm: FloatArray) -> FloatArray:
     """Solve ``P_i = S_i + Phi_i^T (sum_j p_ij P_j) Phi_i`` exactly as one linear system."""
     N, n, _ = Phi.shape
     m = n * n
@@ -323,7 +323,7 @@ def jump_lq(
     while res > tol and it < max_iter:
         Phi = A + B @ K
         S = Qw + np.transpose(K, (0, 2, 1)) @ Rw[None] @ K
-        P = _coupled_lyapunov(Phi, S, Pm)
+        P = coupled_lyapunov(Phi, S, Pm)
         K = _gains(A, B, np.einsum("ij,jab->iab", Pm, P), Rw)
         res = _residual(A, B, Qw, Rw, Pm, P)
         it += 1

@@ -37,22 +37,9 @@ import numpy as np
 from mjs_env import EnvConfig
 from mjs_env.plant import MJSPlant, paper_plant, plant_key
 
-__all__ = [
-    "HINDSIGHT",
-    "PRETRAINED_DEFAULT",
-    "PolicyFailure",
-    "PolicyLoadError",
-    "PolicyNotApplicable",
-    "PolicySpec",
-    "build_policy",
-    "cwd_on_path",
-    "known_baselines",
-    "shipped_agents",
-    "shipped_task",
-    "parse_policy_spec",
-    "pretrained_available",
-    "scored_model_note",
-]
+__all__ = ["build_policy", "cwd_on_path", "HINDSIGHT", "known_baselines", "parse_policy_spec",
+           "PolicyFailure", "PolicyLoadError", "PolicyNotApplicable", "PolicySpec", "pretrained_available",
+           "PRETRAINED_DEFAULT", "pretrained_dir", "scored_model_note", "shipped_agents", "shipped_task"]
 
 PRETRAINED_DEFAULT = "ppo-pretrained"
 HINDSIGHT = "hindsight"
@@ -152,7 +139,7 @@ def known_baselines() -> dict[str, str]:
     return dict(registry.BASELINES)
 
 
-def _pretrained_dir() -> Path | None:
+def pretrained_dir() -> Path | None:
     try:
         spec = importlib.util.find_spec("agents")
     except (ImportError, ValueError):
@@ -164,7 +151,7 @@ def _pretrained_dir() -> Path | None:
 
 def shipped_agents() -> list[str]:
     """Names of the agents shipped under ``agents/pretrained/``."""
-    folder = _pretrained_dir()
+    folder = pretrained_dir()
     if folder is None or not folder.is_dir():
         return []
     # As agents.load.pretrained_names: the model zips (their VecNormalize .pkl sits next to them).
@@ -174,7 +161,7 @@ def shipped_agents() -> list[str]:
 def shipped_task(name: str) -> str | None:
     """The scenario a shipped agent was made for (its card's ``task``), None for a general agent
     (trained on the default task or on randomized episodes) or one without a readable card."""
-    folder = _pretrained_dir()
+    folder = pretrained_dir()
     card = None if folder is None else folder / f"{name}.json"
     if card is None or not card.is_file():
         return None

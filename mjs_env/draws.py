@@ -34,8 +34,8 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PairDraws", "ZigguratTables", "bulk_applies", "bulk_draws_available", "draw_pairs",
-           "ziggurat_tables"]
+__all__ = ["bulk_applies", "bulk_draws_available", "draw_pairs", "Oracle", "PairDraws", "ziggurat_tables",
+           "ZigguratTables"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -90,7 +90,7 @@ class PairDraws:
         _rewind(rng, 2 * (n - pairs))  # fast-path pairs: one output per draw
 
 
-class _Oracle:
+class Oracle:
     """A Generator whose next raw output can be set: NumPy's own functions of one chosen output."""
 
     def __init__(self) -> None:
@@ -116,7 +116,7 @@ class _Oracle:
 
 
 def _read_tables() -> ZigguratTables | None:
-    oracle = _Oracle()
+    oracle = Oracle()
     ke = np.zeros(256, dtype=np.uint64)
     we = np.zeros(256)
     for layer in range(256):

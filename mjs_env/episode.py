@@ -17,7 +17,7 @@ from mjs_env.plant import MJSPlant, validate_generator
 from mjs_env.settings import EnvSettings
 from mjs_env.simulator import JumpSimulator
 
-__all__ = ["EpisodeStarts", "draw_episode_starts"]
+__all__ = ["draw_episode_starts", "EpisodeStarts", "seed_pcg64", "spawned_seed_words"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -79,7 +79,7 @@ _PCG64_MULT = 0x2360ED051FC65DA44385DF649FCCF645
 _BATCH_SEEDING = 16  # from this many episodes on, hashing them together is cheaper (~0.3 ms a call)
 
 
-def _spawned_seed_words(entropy: Sequence[int], children: Sequence[int]) -> NDArray[np.uint64]:
+def spawned_seed_words(entropy: Sequence[int], children: Sequence[int]) -> NDArray[np.uint64]:
     """``SeedSequence(e).spawn(3)[c].generate_state(4, np.uint64)`` for every ``e`` and ``c``, batched.
 
     Returns shape (K, C, 4). Valid for entropies below 2**64 (two 32-bit words, padded to the pool
@@ -123,7 +123,7 @@ def _spawned_seed_words(entropy: Sequence[int], children: Sequence[int]) -> NDAr
     return np.asarray(w[..., 0::2] | (w[..., 1::2] << np.uint64(32)), dtype=np.uint64)
 
 
-def _seed_pcg64(rng: np.random.Generator, words: Sequence[int]) -> None:
+def seed_pcg64(rng: np.random.Generator, words: Sequence[int]) -> None:
     """Give ``rng`` (PCG64) the state ``PCG64(seed_seq)`` starts from, ``words`` its generate_state."""
     s = (words[0] << 64) | words[1]
     inc = ((((words[2] << 64) | words[3]) << 1) | 1) & _M128
@@ -186,10 +186,10 @@ def draw_episode_starts(
             chain_rngs = [_pcg64_generator() for _ in range(K)]
             dist_rngs = [_pcg64_generator() for _ in range(K)]
         children = (0, 1, 2) if randomized else (1, 2)
-        words = _spawned_seed_words(entropy, children).tolist()
+        words = spawned_seed_words(entropy, children).tolist()
         for k in range(K):
-            _seed_pcg64(chain_rngs[k], words[k][-2])
-            _seed_pcg64(dist_rngs[k], words[k][-1])
+            seed_pcg64(chain_rngs[k], words[k][-2])
+            seed_pcg64(dist_rngs[k], words[k][-1])
         if randomized:
             scratch = _pcg64_generator()  # the start draws are used here only: one generator will do
             init_rngs = [scratch] * K
@@ -221,7 +221,7 @@ def draw_episode_starts(
     for k in range(K):
         init = init_rngs[k]
         if hashed:
-            _seed_pcg64(init, words[k][0])
+            seed_pcg64(init, words[k][0])
         x0[k] = plant.x0 + init.uniform(-settings.x0_range, settings.x0_range, n)
         sigma0[k] = plant.sigma0 + init.uniform(-settings.sigma0_range, settings.sigma0_range, q)
         if settings.y_h_range is not None:

@@ -529,16 +529,16 @@ def _fake_zip(path: Path, module: str) -> Path:
 def test_sb3_contrib_models_load_or_are_refused_with_the_reason(tmp_path):
     import importlib.util
 
-    from agents.load import _algo_of
+    from agents.load import algo_of
 
     with pytest.raises(ValueError, match="discrete actions"):
-        _algo_of(_fake_zip(tmp_path / "q.zip", "sb3_contrib.qrdqn.policies"))
+        algo_of(_fake_zip(tmp_path / "q.zip", "sb3_contrib.qrdqn.policies"))
     recurrent = _fake_zip(tmp_path / "r.zip", "sb3_contrib.common.recurrent.policies")
     if importlib.util.find_spec("sb3_contrib") is None:
         with pytest.raises(ValueError, match="install sb3-contrib"):
-            _algo_of(recurrent)
+            algo_of(recurrent)
     else:
-        assert _algo_of(recurrent).__name__ == "RecurrentPPO"
+        assert algo_of(recurrent).__name__ == "RecurrentPPO"
 
 
 def test_recurrent_ppo_threads_its_state_through_the_rollout(tmp_path):

@@ -21,8 +21,8 @@ import of ``pkg.mod``; a computed name is allowed only where :data:`DYNAMIC_IMPO
 
 Private names stay in their module: no module of the project, and no test, imports or reads another
 module's ``_name`` (a function, class or constant; private *modules* such as ``mjs_env._checks`` are
-package internals whose names are public). :data:`PRIVATE_USES_KNOWN` lists the uses that remain; the
-check fails on a new one and on a listed one that is gone, so the list only shrinks.
+package internals whose names are public). A test reaches a module's pieces through its public names
+(monkeypatching included), so a private name can be renamed without reading the tests.
 """
 
 from __future__ import annotations
@@ -387,33 +387,10 @@ def _private_uses(name: str, path: Path) -> set[str]:
     return {f for f in found if f.rpartition(".")[0] != name}
 
 
-# The private names still read across modules: ``user: target``. Make each public where it is a real
-# API (and test it as one), or test through the public function that uses it; then drop it here.
-PRIVATE_USES_KNOWN = {
-    "benchmarks.compare: benchmarks.compare.tasks._BUILT",
-    "benchmarks.sweep.worker: benchmarks.compare._BUILT",
-    "benchmarks.sweep.worker: benchmarks.sweep.training._train_task",
-    "tests.test_agents: agents.load._algo_of",
-    "tests.test_compare: benchmarks.policies._pretrained_dir",
-    "tests.test_draws: mjs_env.draws._Oracle",
-    "tests.test_env: mjs_env.episode._seed_pcg64",
-    "tests.test_env: mjs_env.episode._spawned_seed_words",
-    "tests.test_frame_stack: agents.dagger._hidden_columns",
-    "tests.test_init_model: agents.train._build_model",
-    "tests.test_init_model: agents.train._resolve",
-    "tests.test_riccati: baselines.riccati._coupled_lyapunov",
-    "tests.test_train_reliability: benchmarks.sweep.config._check_params",
-    "tests.test_tune: agents.tune._validation_cost",
-    "tests.test_vector_env: benchmarks.speed.vector_throughput._SECTIONS",
-}
-
-
 def test_no_private_name_is_used_across_modules():
     files = {**MODULES, **_test_modules()}
-    uses = {f"{name}: {target}" for name, path in files.items() for target in _private_uses(name, path)}
-    new, gone = sorted(uses - PRIVATE_USES_KNOWN), sorted(PRIVATE_USES_KNOWN - uses)
-    assert new == [], f"private names read from another module (make them public or keep them home): {new}"
-    assert gone == [], f"these private uses are gone: drop them from PRIVATE_USES_KNOWN: {gone}"
+    uses = sorted(f"{name}: {target}" for name, path in files.items() for target in _private_uses(name, path))
+    assert uses == [], f"private names read from another module (make them public or keep them home): {uses}"
 
 
 def test_the_private_check_sees_planted_uses(tmp_path):

@@ -343,7 +343,7 @@ def test_default_policy_set_and_reference(tmp_path: Path, monkeypatch: pytest.Mo
     if any(importlib.util.find_spec(m) is None for m in ("torch", "stable_baselines3")):
         pytest.skip("the default run lists the shipped agents only where the RL extra is installed")
 
-    monkeypatch.setattr(policies, "_pretrained_dir", lambda: tmp_path)
+    monkeypatch.setattr(policies, "pretrained_dir", lambda: tmp_path)
     specs_, ref, notes = resolve_policies([], "ism")
     assert [s.label for s in specs_] == list(DEFAULT_BASELINES) and ref == "ism"
     assert any("ppo-pretrained skipped" in n for n in notes)  # absent: said so, not silently

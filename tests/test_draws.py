@@ -31,7 +31,7 @@ def test_tables_are_read_off_numpy_and_reproduce_it() -> None:
     assert 0.95 < float(np.sum(tables.ke.astype(np.float64))) / (256 * 2.0**53) < 0.995
     # Every fast-path draw is r * we[layer]: against standard_exponential on a generator set to
     # output a chosen raw value (the oracle), for values off the bisection's points.
-    oracle = draws._Oracle()
+    oracle = draws.Oracle()
     rng = np.random.default_rng(5)
     for layer in rng.integers(0, 256, 40).tolist():
         r = int(rng.integers(1, max(2, int(tables.ke[layer]))))

@@ -409,18 +409,18 @@ def test_draw_episode_starts_reproduces_the_reference_draws_for_any_batch(kwargs
 
 
 def test_batched_seed_hash_is_numpys_seed_sequence() -> None:
-    from mjs_env.episode import _seed_pcg64, _spawned_seed_words
+    from mjs_env.episode import seed_pcg64, spawned_seed_words
 
     entropy = [0, 1, 2**32 - 1, 2**32, 2**63 - 1, 2**64 - 1, *np.random.default_rng(3).integers(0, 2**63, 30)]
-    words = _spawned_seed_words([int(e) for e in entropy], (0, 1, 2))
+    words = spawned_seed_words([int(e) for e in entropy], (0, 1, 2))
     g = np.random.default_rng(0)
     for k, e in enumerate(entropy):
         for c, child in enumerate(np.random.SeedSequence(int(e)).spawn(3)):
             assert np.array_equal(words[k, c], child.generate_state(4, np.uint64)), (e, c)
-            _seed_pcg64(g, words[k, c].tolist())
+            seed_pcg64(g, words[k, c].tolist())
             assert g.bit_generator.state == np.random.PCG64(child).state
     # The anti-test: a different spawn key gives other words.
-    assert not np.array_equal(_spawned_seed_words([5], (3,))[0, 0],
+    assert not np.array_equal(spawned_seed_words([5], (3,))[0, 0],
                               np.random.SeedSequence(5).spawn(3)[2].generate_state(4, np.uint64))
 
 

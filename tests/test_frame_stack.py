@@ -168,10 +168,10 @@ def test_bad_frame_stack_on_the_command_line_and_at_load(stacked_run, capsys):
 def test_mode_hidden_observation_is_the_observed_one_without_the_mode():
     """What agents.dagger relies on: same seed and actions give observe_mode=False's observation as
     observe_mode=True's with the one-hot mode removed."""
-    from agents.dagger import HideMode, _hidden_columns
+    from agents.dagger import HideMode, student_columns
 
     full, hidden = gym.make(ENV_ID, max_episode_steps=60), gym.make(ENV_ID, **{**HIDDEN, "max_episode_steps": 60})
-    keep = _hidden_columns(full.unwrapped.config)
+    keep = student_columns(full.unwrapped.config)
     assert keep.tolist() == list(range(7))
     o1, _ = full.reset(seed=VALIDATION_SEED0 + 3)
     o0, _ = hidden.reset(seed=VALIDATION_SEED0 + 3)

@@ -15,7 +15,7 @@ import pytest
 if find_spec("stable_baselines3") is None or find_spec("torch") is None:  # find_spec: collection does not import torch
     pytest.skip("needs the rl extra (stable_baselines3, torch)", allow_module_level=True)
 
-from agents.train import TrainConfig, _build_model, _resolve, train  # noqa: E402
+from agents.train import TrainConfig, build_model, resolve_plan, train  # noqa: E402
 
 TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"}
 HIDDEN = {"observe_mode": False, "max_episode_steps": 40}
@@ -45,7 +45,7 @@ def _stats(path):
 def test_loaded_weights_and_statistics_equal_the_source_before_learning(source, tmp_path):
     from stable_baselines3 import PPO
 
-    model, venv, checkpoint, record = _build_model(_resolve(_config(source, tmp_path, bc_log_std=-2.5)))
+    model, venv, checkpoint, record = build_model(resolve_plan(_config(source, tmp_path, bc_log_std=-2.5)))
     theirs = PPO.load(source / "model.zip", device="cpu").policy.state_dict()
     ours = model.policy.state_dict()
     assert checkpoint is None and set(ours) == set(theirs)
@@ -67,19 +67,19 @@ def test_log_std_none_or_nan_keeps_the_sources(source, tmp_path):
 
     theirs = PPO.load(source / "model.zip", device="cpu").policy.log_std.tolist()
     for keep in (None, math.nan):
-        model, venv, _, _ = _build_model(_resolve(_config(source, tmp_path, bc_log_std=keep)))
+        model, venv, _, _ = build_model(resolve_plan(_config(source, tmp_path, bc_log_std=keep)))
         assert model.policy.log_std.tolist() == theirs
         venv.close()
 
 
 def test_mismatched_frame_stack_or_observation_is_refused(source, tmp_path):
     with pytest.raises(ValueError, match=r"frame_stack 2 .*the run has frame_stack 3"):
-        _build_model(_resolve(_config(source, tmp_path, frame_stack=3)))
+        build_model(resolve_plan(_config(source, tmp_path, frame_stack=3)))
     observed = {"observe_mode": True, "max_episode_steps": 40}  # 9 entries a step, the source saw 7
     with pytest.raises(ValueError, match=r"observation_space of shape \(14,\), the training env \(18,\)"):
-        _build_model(_resolve(_config(source, tmp_path, env_kwargs=observed)))
+        build_model(resolve_plan(_config(source, tmp_path, env_kwargs=observed)))
     with pytest.raises(ValueError, match="network differs"):
-        _build_model(_resolve(_config(source, tmp_path, params={**TINY, "policy_kwargs": "dict(net_arch=[4])"})))
+        build_model(resolve_plan(_config(source, tmp_path, params={**TINY, "policy_kwargs": "dict(net_arch=[4])"})))
 
 
 @pytest.mark.parametrize(("field", "value"), [("bc_warmstart", True), ("resume", True), ("residual", "jump-lq")])

@@ -45,14 +45,14 @@ def test_jump_lq_solves_coupled_equations(plant: MJSPlant) -> None:
     assert d.ms_stable.stable and d.ms_stable.kind == "sampled"
     # Optimality: any perturbation of the gains raises the expected cost from every mode (cost matrices
     # from the coupled Lyapunov equation of the perturbed loop).
-    from baselines.riccati import _coupled_lyapunov
+    from baselines.riccati import coupled_lyapunov
 
     Pm = jump_probabilities(plant.Pi, DT)
     rng = np.random.default_rng(0)
     for _ in range(3):
         K = d.K + 0.05 * rng.normal(size=d.K.shape)
         S = d.Q + np.transpose(K, (0, 2, 1)) @ d.R[None] @ K
-        PK = _coupled_lyapunov(A + B @ K, S, Pm)
+        PK = coupled_lyapunov(A + B @ K, S, Pm)
         for i in range(2):
             assert np.linalg.eigvalsh(PK[i] - d.P[i]).min() > -1e-8 * np.linalg.norm(d.P[i])
 

@@ -163,12 +163,12 @@ def test_a_malformed_hyperparameter_file_is_exit_2_naming_file_and_line(tmp_path
 
 
 def test_a_sweep_with_a_malformed_hyperparameter_file_is_a_value_error(tmp_path):
-    from benchmarks.sweep.config import _check_params
+    from benchmarks.sweep.config import check_params
 
     bad = tmp_path / "ppo.yml"
     bad.write_text(BAD_YAML)
     with pytest.raises(ValueError, match=r"agents\[0\]: hyperparameters: .*ppo.yml, line 4, column 1"):
-        _check_params("ppo", {}, "agents[0]", str(bad))
+        check_params("ppo", {}, "agents[0]", str(bad))
 
 
 @pytest.mark.parametrize(("storage", "message"), [

@@ -96,19 +96,19 @@ def test_an_interrupted_study_resumes_with_its_trials_kept(tmp_path, monkeypatch
     assert len(kept) == 2 and first["trials_run"] == 2
 
     # A kill during the next trial: Ctrl-C/SIGTERM reaches the training loop as KeyboardInterrupt.
-    real = tune_mod._validation_cost
+    real = tune_mod.validation_cost
 
     def killed(*args, **kwargs):
         raise KeyboardInterrupt("signal 15")
 
-    monkeypatch.setattr(tune_mod, "_validation_cost", killed)
+    monkeypatch.setattr(tune_mod, "validation_cost", killed)
     stopped = tune(_fast(tmp_path, pruner="none", trials=3, out=tmp_path / "second.yml"))
     assert stopped["interrupted"] and stopped["out"] is None and not (tmp_path / "second.yml").exists()
     states = [t.state for t in _study(tmp_path).trials]
     assert states == [optuna.trial.TrialState.COMPLETE] * 2 + [optuna.trial.TrialState.FAIL]
 
     # The same command again: the two finished trials are loaded, one more runs, the study has 3.
-    monkeypatch.setattr(tune_mod, "_validation_cost", real)
+    monkeypatch.setattr(tune_mod, "validation_cost", real)
     resumed = tune(_fast(tmp_path, pruner="none", trials=3, out=tmp_path / "second.yml"))
     trials = _study(tmp_path).trials
     done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
@@ -155,7 +155,7 @@ def test_a_trial_worse_than_the_median_is_pruned(tmp_path, monkeypatch):
     from agents.tune import tune
 
     calls = iter(range(1000))
-    monkeypatch.setattr(tune_mod, "_validation_cost", lambda *args, **kwargs: float(next(calls)))
+    monkeypatch.setattr(tune_mod, "validation_cost", lambda *args, **kwargs: float(next(calls)))
     result = tune(_fast(tmp_path, timesteps=1024, validation_freq=128))
     trials = _study(tmp_path).trials
     assert [t.state for t in trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED]
@@ -290,7 +290,7 @@ def test_sigterm_in_a_trials_final_validation_fails_the_trial_and_exits_143(tmp_
         time.sleep(5)  # the handler raises before this ends
         raise AssertionError("SIGTERM was not handled")
 
-    monkeypatch.setattr(tune_mod, "_validation_cost", killed)
+    monkeypatch.setattr(tune_mod, "validation_cost", killed)
     before = signal.getsignal(signal.SIGTERM)
     stopped = tune(_fast(tmp_path, pruner="none", trials=1))
     assert stopped["interrupted"] and stopped["signal"] == "SIGTERM"
@@ -342,7 +342,7 @@ def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
     from agents import tune as tune_mod
     from agents.tune import tune
 
-    real = tune_mod._validation_cost
+    real = tune_mod.validation_cost
     calls = []
 
     def with_a_second_driver(*args, **kwargs):
@@ -351,7 +351,7 @@ def test_two_drivers_stop_at_the_trials_asked_in_all(tmp_path, monkeypatch):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(tune_mod, "_validation_cost", with_a_second_driver)
+    monkeypatch.setattr(tune_mod, "validation_cost", with_a_second_driver)
     result = tune(_fast(tmp_path, pruner="none", trials=3))
     assert result["trials_complete"] == 3 and len(_study(tmp_path).trials) == 3  # without the callback: 4
     assert sorted(p.name for p in (tmp_path / "trials").glob("trial-*")) == ["trial-0", "trial-2"]

@@ -442,13 +442,13 @@ def test_many_copies_keep_the_seed_to_episode_mapping_and_the_one_hot(kernels: s
 
 
 def test_benchmark_profile_times_the_step_parts_on_the_instance_only() -> None:
-    from benchmarks.speed.vector_throughput import _SECTIONS, profile_sections
+    from benchmarks.speed.vector_throughput import SECTIONS, profile_sections
 
     out = profile_sections(n=8, steps=40)
-    assert set(out) == {"step", *_SECTIONS}
-    assert out["step"] > 0 and all(0.0 <= out[name] <= out["step"] for name in _SECTIONS)
+    assert set(out) == {"step", *SECTIONS}
+    assert out["step"] > 0 and all(0.0 <= out[name] <= out["step"] for name in SECTIONS)
     assert out["_product"] > 0  # called every step
-    assert all("timed" not in getattr(MJSISMVectorEnv, name).__qualname__ for name in _SECTIONS)
+    assert all("timed" not in getattr(MJSISMVectorEnv, name).__qualname__ for name in SECTIONS)
 
 
 def test_the_kernels_are_ready_before_the_first_step() -> None:

@@ -32,7 +32,6 @@ from benchmarks.compare.aggregation import PAIRED_METRICS, add_cost_ratios, aggr
 from benchmarks.compare.cli import DEFAULT_BASELINES, CompareRequest, exit_code, resolve_policies, run
 from benchmarks.compare.records import Comparison, EpisodeRecord, GapRatios, GapSplit, PolicyResult, Stat
 from benchmarks.compare.runner import compare, run_tasks
-from benchmarks.compare.tasks import _BUILT as _BUILT  # benchmarks.sweep drops trained agents from it
 from benchmarks.compare.tasks import ENV_BACKENDS, Task, TaskResult, forget_policy, run_task
 from benchmarks.compare.traces import (
     ObservationShapeError,

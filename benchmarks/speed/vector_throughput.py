@@ -48,8 +48,8 @@ import mjs_env  # noqa: E402,F401  (registers MJS-ISM-v0)
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0  # noqa: E402
 from mjs_env.vector import MJSISMVectorEnv  # noqa: E402
 
-__all__ = ["profile_sections", "run", "time_bare_products", "time_batched",
-           "time_pendulum", "time_single", "time_sync", "train_ppo_pair"]
+__all__ = ["profile_sections", "run", "SECTIONS", "time_bare_products", "time_batched", "time_pendulum",
+           "time_single", "time_sync", "train_ppo_pair"]
 
 RATIO_N = 1024  # the batched env's size in the headline ratio to Pendulum-v1
 
@@ -150,19 +150,19 @@ def time_bare_products(n: int, steps: int, seed: int = 0, bitwise: bool = False)
 # inside _advance, which also takes the jumps; _write_chunks inside _reset_rows) count in both. The
 # compiled kernels (mjs_env._kernels) stage u and d in _stage_compiled and form the cost and the
 # observations in _score_compiled; without them _stage_numpy and _score_numpy run.
-_SECTIONS = ("_check_actions", "_stage_compiled", "_stage_numpy", "_advance", "_product",
+SECTIONS = ("_check_actions", "_stage_compiled", "_stage_numpy", "_advance", "_product",
              "_score_compiled", "_score_numpy", "_diverged", "_reset_rows", "_write_chunks", "_build")
 
 
 def profile_sections(n: int = RATIO_N, steps: int = int(1.2 * MAX_EPISODE_STEPS), seed: int = 0
                      ) -> dict[str, float]:
-    """Microseconds per batched step spent in each of the step's parts (:data:`_SECTIONS`), and
+    """Microseconds per batched step spent in each of the step's parts (:data:`SECTIONS`), and
     ``"step"`` for the whole step, over ``steps`` steps of random actions at ``n`` copies."""
     env = MJSISMVectorEnv(num_envs=n)
     actions = _actions(steps, n, seed)
     env.reset(seed=seed)
-    spent = dict.fromkeys(_SECTIONS, 0.0)
-    for name in _SECTIONS:
+    spent = dict.fromkeys(SECTIONS, 0.0)
+    for name in SECTIONS:
         method = getattr(env, name)
 
         def timed(*args: Any, _method: Callable[..., Any] = method, _name: str = name, **kw: Any) -> Any:

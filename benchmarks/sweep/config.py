@@ -71,16 +71,8 @@ from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SE
 from mjs_env.scenario import Scenario
 from mjs_env.yamlio import read_yaml
 
-__all__ = [
-    "STARTS",
-    "VALIDATION",
-    "YARDSTICK_REFERENCE",
-    "AgentRun",
-    "SweepConfig",
-    "baseline_label",
-    "load_config",
-    "parse_config",
-]
+__all__ = ["AgentRun", "baseline_label", "check_params", "load_config", "parse_config", "STARTS",
+           "SweepConfig", "VALIDATION", "YARDSTICK_REFERENCE"]
 
 STARTS = ("scratch", "bc", "dagger")
 # Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
@@ -280,7 +272,7 @@ def _known_algos() -> tuple[str, ...]:
     return tuple(ALGOS)
 
 
-def _check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str | None = None) -> None:
+def check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str | None = None) -> None:
     """Refuse hyperparameters that ``algo`` does not take, before any training starts.
 
     The overrides go through ``agents.hyperparameters.load_hyperparams`` (as in training), which splits off
@@ -421,7 +413,7 @@ def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None
         freeze_obs_stats=as_bool(f"{path}.freeze_obs_stats", d.get("freeze_obs_stats", False)),
     )
     _check_start(run, d, path)
-    _check_params(algo, run.params, f"{path}.params", run.hyperparams)
+    check_params(algo, run.params, f"{path}.params", run.hyperparams)
     return run
 
 

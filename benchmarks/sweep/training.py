@@ -2,7 +2,7 @@
 
 These functions call the agents package (``agents.train.train``, ``agents.bc.clone_into_ppo``);
 they are kept together here so that a change of the agents API touches one module of the sweep.
-:func:`_train_task` runs in a private temporary folder and returns the files to keep as bytes (the
+:func:`train_task` runs in a private temporary folder and returns the files to keep as bytes (the
 driver writes them, :mod:`benchmarks.sweep.run`).
 """
 
@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["KEPT_FILES", "MODEL_FILES", "NO_CHECKPOINTS"]
+__all__ = ["KEPT_FILES", "MODEL_FILES", "NO_CHECKPOINTS", "train_task"]
 
 # Files of a training run that the sweep keeps (checkpoints and TensorBoard logs stay in the worker).
 KEPT_FILES = ("model.zip", "model_vecnormalize.pkl", "eval/evaluations.npz", "run.json")
@@ -147,7 +147,7 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
     return dict(summary)
 
 
-def _train_task(spec: dict[str, Any]) -> dict[str, Any]:
+def train_task(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one training task in a private temporary folder; return its kept files as bytes."""
     tmp = Path(tempfile.mkdtemp(prefix="mjs-sweep-train-"))
     out = tmp / "run"

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.sweep.training import _train_task
+from benchmarks.sweep.training import train_task
 from mjs_env.scenario import Scenario
 
 __all__ = ["execute_task", "scenario_of_spec"]
@@ -77,16 +77,16 @@ def _eval_task(spec: dict[str, Any], payload: dict[str, Any]) -> dict[str, Any]:
             # compare caches built policies per process; a trained agent (a fresh temporary path per
             # task) is never asked for again, so its network is dropped rather than kept for the
             # worker's lifetime.
-            from benchmarks import compare
+            from benchmarks.compare import forget_policy
 
-            name = spec["scenario"] if spec.get("scenario_value") is None else spec["scenario_value"]["name"]
-            getattr(compare, "_BUILT", {}).pop((policy, name), None)
+            if policy is not None:
+                forget_policy(policy)
 
 
 def execute_task(task: dict[str, Any]) -> dict[str, Any]:
     """The worker entry point: run the ``train`` or ``eval`` task described by ``task``."""
     if task["kind"] == "train":
-        return _train_task(task["spec"])
+        return train_task(task["spec"])
     if task["kind"] == "eval":
         return _eval_task(task["spec"], task.get("payload") or {})
     raise ValueError(f"task kind: expected 'train' or 'eval', got {task['kind']!r}")
