@@ -51,8 +51,8 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-__all__ = ["algo_of", "CHECKPOINT_STEM", "find_stats", "frame_stack_of", "load_model", "load_policy",
-           "MissingNormalizationError", "PRETRAINED_DIR", "pretrained_names", "residual_of",
+__all__ = ["algo_of", "CHECKPOINT_STEM", "current_policy", "find_stats", "frame_stack_of", "load_model",
+           "load_policy", "MissingNormalizationError", "PRETRAINED_DIR", "pretrained_names", "residual_of",
            "resolve_model_files", "SB3Policy", "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -339,6 +339,32 @@ class SB3Policy:
 
     def __repr__(self) -> str:
         return f"SB3Policy({type(self.model).__name__}, source={self.source!r})"
+
+
+def current_policy(model: Any, frame_stack: int = 1, residual_expert: Any = None) -> Any:
+    """The model being trained behind the project's ``predict`` interface, as it acts in its envs now.
+
+    Its training env's current ``VecNormalize`` observation statistics (copied), then the env stack's
+    other layers on the policy's side: a frame stack of ``frame_stack`` observations
+    (:class:`agents.frame_stack.FrameStackPolicy`) and a residual on ``residual_expert`` (an expert
+    policy object: :class:`agents.residual.ResidualPolicy`), so that episodes of the plain env score it
+    as the training stack would (:class:`agents.callbacks.ValidationCallback`, ``mjs-ism tune``).
+    """
+    from agents.frame_stack import FrameStackPolicy, check_frame_stack
+
+    k = check_frame_stack(frame_stack)
+    if k > 1 and residual_expert is not None:
+        raise ValueError(f"frame_stack: a residual agent acts on single observations, got frame_stack {k}")
+    vn = model.get_vec_normalize_env()
+    policy: Any = (SB3Policy(model) if vn is None or not vn.norm_obs else
+                   SB3Policy(model, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs, vn.epsilon))
+    if k > 1:
+        policy = FrameStackPolicy(policy, k, policy.obs_dim // k)
+    if residual_expert is not None:
+        from agents.residual import ResidualPolicy
+
+        policy = ResidualPolicy(residual_expert, policy)
+    return policy
 
 
 def load_obs_stats(stats_path: Path) -> tuple[NDArray[Any], NDArray[Any], float, float] | None:

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.envs import VEC_ENVS, check_env_kwargs, make_eval_env, make_train_env
+from agents.envs import VEC_ENVS, check_env_kwargs, make_train_env
 from agents.evaluation import evaluate_cost
 from agents.frame_stack import MAX_FRAME_STACK, check_frame_stack
 from agents.frozen_stats import frozen as _frozen
@@ -504,20 +504,27 @@ def _continue_eval_log(callback: Any, path: Path, upto: int) -> None:
 def _callbacks(plan: TrainPlan, model: Any, resumed: bool) -> list[Any]:
     from stable_baselines3.common.callbacks import CheckpointCallback
 
-    from agents.callbacks import SaveVecNormalizeCallback, SeededEvalCallback
+    from agents.callbacks import SaveVecNormalizeCallback, ValidationCallback
+    from agents.load import current_policy
 
     c, out, n = plan.config, plan.out, plan.n_envs
     callbacks: list[Any] = [CheckpointCallback(max(c.checkpoint_freq // n, 1), str(out / "checkpoints"),
                                                name_prefix="rl_model", save_vecnormalize=True)]
     if c.validation_freq > 0:
-        eval_env = make_eval_env(c.validation_episodes, c.validation_seed, plan.eval_env_kwargs,
-                                 plan.hp.normalize is not None,
-                                 plan.vec_env, frame_stack=plan.frame_stack, residual=plan.residual,
-                                 residual_plant=c.residual_plant)
-        callbacks.append(SeededEvalCallback(
-            eval_env, seed=c.validation_seed, n_eval_episodes=c.validation_episodes,
-            eval_freq=max(c.validation_freq // n, 1),
-            best_model_save_path=str(out), log_path=str(out / "eval"), deterministic=True, verbose=0,
+        expert = None  # a residual's expert, as the training envs' wrapper builds it
+        if plan.residual is not None:
+            from agents.residual import expert_config, make_expert_for
+
+            expert = make_expert_for(plan.residual, expert_config(plan.eval_env_kwargs, c.residual_plant))
+        k = plan.frame_stack
+
+        def policy_of(model: Any) -> Any:
+            return current_policy(model, k, expert)
+
+        seeds = range(c.validation_seed, c.validation_seed + c.validation_episodes)
+        callbacks.append(ValidationCallback(
+            policy_of, seeds, plan.eval_env_kwargs, eval_freq=max(c.validation_freq // n, 1),
+            best_model_save_path=out, log_path=out / "eval",
             callback_on_new_best=SaveVecNormalizeCallback(out / "best_model_vecnormalize.pkl")))
         if resumed:
             _continue_eval_log(callbacks[-1], out / "eval" / "evaluations.npz", int(model.num_timesteps))

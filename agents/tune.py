@@ -45,6 +45,7 @@ from agents.evaluation import evaluate_cost
 from agents.hyperparameters import ALGOS, PRUNERS, load_hyperparams
 from agents.interrupt import exit_code as train_exit_code
 from agents.interrupt import signal_of
+from agents.load import current_policy
 from mjs_env import jsonio
 from mjs_env._checks import as_bool, as_int, one_of, positive
 from mjs_env.outputs import atomic_write, check_file_name
@@ -278,23 +279,13 @@ class ValidationReporter(BaseCallback):
         # n_envs past it), so that the pruner compares trials at the same steps whatever their n_envs.
         step = self.num_timesteps - self.num_timesteps % self.validation_freq
         self.next_eval = step + self.validation_freq
-        cost = validation_cost(_current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
+        cost = validation_cost(current_policy(self.model), self.n_episodes, self.seed, self.env_kwargs)
         self.reports.append((step, cost))
         self.trial.report(cost, step)
         if self.trial.should_prune():
             self.pruned = True
             return False  # SB3 stops learn(); train() saves the run as usual
         return True
-
-
-def _current_policy(model: Any) -> Any:
-    """The model being trained behind the project's predict interface (its current obs statistics)."""
-    from agents.load import SB3Policy
-
-    vn = model.get_vec_normalize_env()
-    if vn is None or not vn.norm_obs:
-        return SB3Policy(model)
-    return SB3Policy(model, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs, vn.epsilon)
 
 
 def validation_cost(policy: Any, n_episodes: int, seed: int, env_kwargs: dict[str, Any]) -> float:

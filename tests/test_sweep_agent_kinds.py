@@ -219,16 +219,17 @@ def test_tiny_sweep_of_every_agent_kind(tmp_path: Path, serial_sweep: Any) -> No
 def test_train_scores_on_eval_env_kwargs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """agents.train: training envs on env_kwargs, the periodic and final evaluations on eval_env_kwargs."""
     pytest.importorskip("stable_baselines3")
+    import agents.callbacks as callbacks_mod
     import agents.train as train_mod
     from agents.train import TrainConfig, train
 
     seen: dict[str, Any] = {}
-    real_eval_env, real_cost = train_mod.make_eval_env, train_mod.evaluate_cost
+    real_episodes, real_cost = callbacks_mod.run_episodes, train_mod.evaluate_cost
     real_train_env = train_mod.make_train_env
 
-    def eval_env(n: int, seed: int, env_kwargs: dict[str, Any], *a: Any, **k: Any) -> Any:
+    def episodes(policy: Any, seeds: Any, env_kwargs: dict[str, Any], *a: Any, **k: Any) -> Any:
         seen["periodic"] = dict(env_kwargs)
-        return real_eval_env(n, seed, env_kwargs, *a, **k)
+        return real_episodes(policy, seeds, env_kwargs, *a, **k)
 
     def train_env(n: int, seed: int, env_kwargs: dict[str, Any], *a: Any, **k: Any) -> Any:
         seen["train"] = dict(env_kwargs)
@@ -238,7 +239,7 @@ def test_train_scores_on_eval_env_kwargs(tmp_path: Path, monkeypatch: pytest.Mon
         seen["final"] = dict(env_kwargs)
         return real_cost(policy, n, seed, env_kwargs, *a, **k)
 
-    monkeypatch.setattr(train_mod, "make_eval_env", eval_env)
+    monkeypatch.setattr(callbacks_mod, "run_episodes", episodes)
     monkeypatch.setattr(train_mod, "make_train_env", train_env)
     monkeypatch.setattr(train_mod, "evaluate_cost", cost)
     result = train(TrainConfig(timesteps=128, n_envs=2, params=TINY_PPO, out=tmp_path / "r", validation_freq=64,
