@@ -61,7 +61,7 @@ def test_suite_config_takes_the_suites_tasks_and_seeds() -> None:
 def test_suite_config_file_has_the_default_agents() -> None:
     cfg, default = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml"), load_config(DEFAULT_CONFIG)
     assert cfg.agents == default.agents and cfg.train_seeds == default.train_seeds
-    assert cfg.baselines == (*default.baselines, "hindsight") and cfg.references == ("yardstick", "ism", "jump-lq")
+    assert cfg.baselines == default.baselines and cfg.references == ("yardstick", "ism", "jump-lq")
     assert cfg.suite is not None and cfg.suite.version == "1" and cfg.test_seeds == SUITE.seeds
     assert cfg.scenarios == tuple(t.name for t in SUITE.tasks)
 

@@ -72,11 +72,8 @@ train:
       params: {learning_rate: 3.0e-5, n_epochs: 1, batch_size: 4096, gae_lambda: 0.9}
 evaluate:
   suite: "1"                     # MJS-Bench v1 (benchmarks.bench.suite.SUITES): its tasks and test seeds
-  # sweep-default.yaml's baselines and the clairvoyant bound `hindsight` (benchmarks.hindsight: the QP of
-  # each episode knowing its jumps and disturbance): its cost / yardstick is 1 / (yardstick / hindsight),
-  # the information gap of each task that mjs-ism bench reports
   baselines: [jump-lqg, jump-lqg-hidden, ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode,
-              zero, jump-lq-hidden, hindsight]
+              zero, jump-lq-hidden]
   max_episode_steps: null
   batch_size: 10
   transient: 2.0                 # s; must be shorter than an evaluation episode (10 s here)
