@@ -5,8 +5,8 @@
 # is evaluated seed by seed (each seed its own plant and designs) and reported as one task; ism is left
 # out of plant-family as the suite's default run leaves it out (minutes per plant; evaluate.run_skipped
 # runs it). The report's headline is the suite's aggregate (docs/sweep.md, "The suite as the evaluation").
-# Not run in full yet: its training is sweep-default.yaml's (docs/sweep.md, "Budget"); `--dry-run` lists
-# 2,638 tasks: 55 training runs and 2,583 evaluations, 1,280 of them plant-family's one-seed tasks.
+# Its training is sweep-default.yaml's: 2,638 tasks, 55 training runs and 2,583 evaluations, 1,280 of them
+# plant-family's one-seed tasks; 63.7 min on 2 cores (2026-12-21, the README's "The training study").
 name: suite
 output: runs/sweep-suite
 train:
