@@ -339,7 +339,7 @@ def resolve_plan(config: TrainConfig) -> TrainPlan:
                          "'subproc'")
     transform = config.reward_transform if config.reward_transform is not None else hp.reward_transform
     return TrainPlan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
-                 config.frame_stack, config.residual, vec_env, transform)
+                     config.frame_stack, config.residual, vec_env, transform)
 
 
 def _new_record(plan: TrainPlan) -> dict[str, Any]:
