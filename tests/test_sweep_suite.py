@@ -61,7 +61,9 @@ def test_suite_config_takes_the_suites_tasks_and_seeds() -> None:
 def test_suite_config_file_has_the_default_agents() -> None:
     cfg, default = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml"), load_config(DEFAULT_CONFIG)
     assert cfg.agents == default.agents and cfg.train_seeds == default.train_seeds
-    assert cfg.baselines == default.baselines and cfg.references == ("yardstick", "ism", "jump-lq")
+    # the default sweep's baselines, and the clairvoyant bound of each task's episodes
+    assert [b for b in cfg.baselines if b != "hindsight"] == list(default.baselines)
+    assert "hindsight" in cfg.baselines and cfg.references == ("yardstick", "ism", "jump-lq")
     assert cfg.suite is not None and cfg.suite.version == "1" and cfg.test_seeds == SUITE.seeds
     assert cfg.scenarios == tuple(t.name for t in SUITE.tasks)
 
@@ -278,3 +280,38 @@ def test_suite_sweep_equals_run_suite_on_the_same_episodes(tmp_path: Path) -> No
     # not a tautology: the policies differ, and zero is far from the yardstick
     assert got["jump-lqg"].iqm == pytest.approx(1.0) and got["zero"].iqm > 1.5
     assert math.isfinite(got["jump-lq"].iqm) and got["jump-lq"].iqm != got["zero"].iqm
+
+
+def test_suite_sweep_runs_hindsight_as_bench_does(tmp_path: Path) -> None:
+    """``hindsight`` among the baselines: the sweep stores the clairvoyant QP's cost of each episode,
+    the very cost ``run_suite`` computes for its hindsight bound (a plant per seed included), and no
+    causal policy's episode costs less; the report gives it a row of ratios below 1."""
+    from benchmarks.bench.hindsight_cache import HindsightCache
+    from benchmarks.bench.scoring import run_suite
+
+    names, steps = ["default", "plant-family"], 60
+    raw = _suite_raw(tmp_path / "s", scenarios=names, baselines=["jump-lqg", "hindsight", "zero"],
+                     max_episode_steps=steps, transient=0.2)
+    raw["train"]["agents"] = []
+    raw["report"]["references"] = ["yardstick"]
+    config = parse_config(raw)
+    assert run_sweep(config, backend="serial", quiet=True)["status"] == "complete"
+    con = sqlite3.connect(tmp_path / "s" / "sweep.db")
+
+    def stored(policy: str, task: str) -> list[float]:
+        got = dict(con.execute("SELECT eval_seed, value FROM results WHERE policy = ? AND scenario = ? "
+                               "AND metric = 'cost'", (policy, task)).fetchall())
+        return [got[s] for s in SEEDS]
+
+    bench = run_suite(config.suite.suite(), {}, {}, seeds=SEEDS, max_steps=steps,  # type: ignore[union-attr]
+                      workers=1, progress=False, cache=HindsightCache(None), n_boot=50)
+    for score in bench.tasks:
+        if score.task not in names:
+            continue
+        hindsight = stored("hindsight", score.task)
+        assert hindsight == score.hindsight_costs  # exact: the same QP on the same episodes
+        for policy in ("jump-lqg", "zero"):
+            assert all(h < c for h, c in zip(hindsight, stored(policy, score.task), strict=True))
+    data = json.loads((tmp_path / "s" / "report.json").read_text())
+    assert data["aggregate"]["hindsight"]["scenarios"] == names
+    assert 0 < data["aggregate"]["hindsight"]["median"]["estimate"] < 1

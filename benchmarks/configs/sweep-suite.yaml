@@ -72,7 +72,7 @@ train:
       params: {learning_rate: 3.0e-5, n_epochs: 1, batch_size: 4096, gae_lambda: 0.9}
 evaluate:
   suite: "1"                     # MJS-Bench v1 (benchmarks.bench.suite.SUITES): its tasks and test seeds
-  baselines: [jump-lqg, jump-lqg-hidden, ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode,
+  baselines: [jump-lqg, jump-lqg-hidden, hindsight, ism, ism-feasibility, ism-printed, ism-lq, jump-lq, lqr-per-mode,
               zero, jump-lq-hidden]
   max_episode_steps: null
   batch_size: 10
