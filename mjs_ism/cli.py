@@ -123,6 +123,15 @@ def _emit_json(args: argparse.Namespace, result: dict[str, Any]) -> bool:
     return True
 
 
+FORCE_HELP = {
+    "": "overwrite outputs (the --json file, output folders) that already exist",
+    # a sweep's folder is resumed, never overwritten: starting it over is --restart, asked for apart
+    "sweep": "overwrite the --json file if it exists (the sweep's folder is resumed; --restart starts "
+             "it over)",
+}
+"""``--force``'s help per subcommand (``""``: the others')."""
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjs-ism",
@@ -138,8 +147,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         sp.add_argument("--json", metavar="PATH", default=None,
                         help="also write the machine-readable result to PATH ('-': standard output, "
                         "alone; the console output then goes to standard error)")
-        sp.add_argument("--force", action="store_true",
-                        help="overwrite outputs (the --json file, output folders) that already exist")
+        sp.add_argument("--force", action="store_true", help=FORCE_HELP.get(name, FORCE_HELP[""]))
         add_quiet_flag(sp)
     return parser
 

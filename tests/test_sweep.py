@@ -572,7 +572,7 @@ def _fake_cli_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, runner: Any
     return out, _cli_config(tmp_path, _fake_raw(out))
 
 
-def test_force_deletes_only_what_the_sweep_created(
+def test_restart_deletes_only_what_the_sweep_created(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from mjs_ism.cli import main
@@ -589,7 +589,7 @@ def test_force_deletes_only_what_the_sweep_created(
     (out / "notes.md").write_text("precious")
     (runs / "ppo-seed0" / "stale.txt").write_text("left by the earlier sweep")
     capsys.readouterr()
-    assert main(["sweep", path, "--backend", "serial", "--quiet", "--force"]) == 0
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--restart"]) == 0
     printed = capsys.readouterr().err  # a warning: on stderr, said even with --quiet
     assert (runs / "my-run" / "model.zip").read_bytes() == b"precious"
     assert (runs / "notes.txt").read_text() == "precious" and (out / "notes.md").read_text() == "precious"
@@ -601,6 +601,41 @@ def test_force_deletes_only_what_the_sweep_created(
         assert len(store.invocations()) == 1  # a new database: the first one was deleted
 
 
+def test_force_overwrites_the_json_and_resumes_the_sweep(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--force`` is the CLI's "overwrite the --json file": on a sweep it resumes the folder, deleting
+    nothing (starting over is ``--restart``, asked for apart)."""
+    from mjs_ism.cli import build_parser, main
+
+    out, path = _fake_cli_sweep(tmp_path, monkeypatch)
+    summary = tmp_path / "summary.json"
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--max-tasks", "2",
+                 "--json", str(summary)]) == 0
+    first = json.loads(summary.read_text())
+    made = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    capsys.readouterr()
+    # without --force the existing --json file is refused before anything runs
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", str(summary)]) == 2
+    assert "--force" in capsys.readouterr().err and json.loads(summary.read_text()) == first
+    assert main(["sweep", path, "--backend", "serial", "--quiet", "--json", str(summary), "--force"]) == 0
+    second = json.loads(summary.read_text())
+    assert second["status"] == "complete" and second["kept"] == []
+    with SweepStore(out / "sweep.db", lock=False) as store:
+        assert store.counts()["done"] == len(expand(_fake_config(out)))
+        assert len(store.invocations()) == 2  # the same database, resumed
+    # the run folders of the first invocation are untouched
+    assert {n: t for n, t in ((p.name, p.stat().st_mtime_ns) for p in (out / "runs").iterdir())
+            if n in made} == made
+    assert len(second["done_now"]) == len(expand(_fake_config(out))) - 2
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        build_parser("sweep").parse_args(["sweep", "--help"])
+    helps = " ".join(capsys.readouterr().out.split())
+    assert "--force overwrite the --json file if it exists (the sweep's folder is resumed; --restart" in helps
+    assert "--restart start the sweep over" in helps
+
+
 def test_second_driver_gets_the_message_alone(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -610,12 +645,12 @@ def test_second_driver_gets_the_message_alone(
     assert main(["sweep", path, "--backend", "serial", "--quiet", "--max-tasks", "2"]) == 0
     capsys.readouterr()
     with SweepStore(out / "sweep.db"):  # another driver holds the lock
-        for extra in ([], ["--force"]):
+        for extra in ([], ["--restart"]):
             assert main(["sweep", path, "--backend", "serial", "--quiet", *extra]) == 2
             err = capsys.readouterr().err
             assert err.startswith("mjs-ism sweep: error: ") and "another sweep driver is running" in err
             assert "Traceback" not in err and len(err.strip().splitlines()) == 1
-    # --force did not delete the database from under the running driver
+    # --restart did not delete the database from under the running driver
     with SweepStore(out / "sweep.db", lock=False) as store:
         assert store.counts()["done"] == 2
     try:

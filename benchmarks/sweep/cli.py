@@ -46,7 +46,9 @@ class SweepRequest:
     report_only: bool = False
     dry_run: bool = False
     quiet: bool = False
+    restart: bool = False
     force: bool = False
+    """Overwrite an existing ``--json`` file (the CLI's; it never restarts the sweep: ``restart`` does)."""
 
 
 def _resolve_config_path(args: SweepRequest) -> Path:
@@ -102,7 +104,7 @@ def run(args: SweepRequest) -> dict[str, Any]:
             args.workers,
             args.ray_address,
             args.retry_failed,
-            args.force,
+            args.restart,
             args.max_tasks,
             quiet=args.quiet,
             config_path=_display_path(config_path),

@@ -124,18 +124,18 @@ def _recorded_run_dirs(db: Path) -> list[str] | None:
         return None
 
 
-def _prepare_output(out: Path, force: bool) -> tuple[Path, DriverLock, list[str]]:
-    """Check the output folder, take the driver lock, and with ``force`` delete what the sweep made.
+def _prepare_output(out: Path, restart: bool) -> tuple[Path, DriverLock, list[str]]:
+    """Check the output folder, take the driver lock, and with ``restart`` delete what the sweep made.
 
     Returns
     -------
     db : Path
         The database.
     lock : DriverLock
-        The driver lock, held (taken before anything is deleted: ``force`` never pulls the database
+        The driver lock, held (taken before anything is deleted: ``restart`` never pulls the database
         from under a running driver).
     kept : list of str
-        With ``force``: the entries of ``runs/`` that the store does not record (not created by this
+        With ``restart``: the entries of ``runs/`` that the store does not record (not created by this
         sweep), left in place. Empty otherwise.
     """
     db = out / DB_NAME
@@ -148,7 +148,7 @@ def _prepare_output(out: Path, force: bool) -> tuple[Path, DriverLock, list[str]
         )
     lock = DriverLock(db)  # creates the folder
     kept: list[str] = []
-    if force and db.exists():
+    if restart and db.exists():
         try:
             # Only a sweep folder (it holds sweep.db) is wiped, and only what the sweep wrote in it: its
             # own files, and the run folders (and their unfinished .partial copies) its store records.
@@ -184,7 +184,7 @@ def run_sweep(
     workers: int | None = 2,
     address: str | None = None,
     retry_failed: bool = False,
-    force: bool = False,
+    restart: bool = False,
     max_tasks: int | None = None,
     report: bool = True,
     quiet: bool = False,
@@ -203,9 +203,10 @@ def run_sweep(
         See :func:`benchmarks.sweep.backends.make_backend`.
     retry_failed : bool
         Also redo the tasks that failed in an earlier run (and those blocked by them).
-    force : bool
-        Start over: delete the sweep's database, report and the run folders its database records
-        first (entries of ``runs/`` it did not create are kept and listed in ``kept``).
+    restart : bool
+        Start over (``mjs-ism sweep --restart``): delete the sweep's database, report and the run
+        folders its database records first (entries of ``runs/`` it did not create are kept and
+        listed in ``kept``).
     max_tasks : int, optional
         Stop after this many tasks finished in this invocation (the rest stays pending).
     report : bool
@@ -229,11 +230,12 @@ def run_sweep(
     out = Path(config.output if out is None else out)
     tasks: list[TaskSpec] = expand(config)
     wanted = {t.key for t in tasks}
-    db, lock, kept = _prepare_output(out, force)
+    db, lock, kept = _prepare_output(out, restart)
     if kept:
         # a warning, on stderr, so said even with --quiet: the user may expect an empty runs/ folder
-        print(f"force: kept {len(kept)} entr{'y' if len(kept) == 1 else 'ies'} of {out / 'runs'}/ that this "
-              f"sweep did not create: {', '.join(kept)}", file=sys.stderr, flush=True)
+        entries = f"{len(kept)} entr{'y' if len(kept) == 1 else 'ies'}"
+        print(f"restart: kept {entries} of {out / 'runs'}/ that this sweep did not create: "
+              f"{', '.join(kept)}", file=sys.stderr, flush=True)
     t_start = time.time()
     try:
         store = SweepStore(db, lock=lock)

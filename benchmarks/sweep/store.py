@@ -116,7 +116,7 @@ class DriverLock(OutputLock):
     (:class:`benchmarks.output_lock.OutputLock` on that file, with the sweep's own error).
 
     The kernel drops the lock when its holder dies, so a killed driver never leaves a stale lock.
-    Taken before anything in the output folder is touched (``--force`` deletes only under it).
+    Taken before anything in the output folder is touched (``--restart`` deletes only under it).
 
     Raises
     ------
@@ -231,7 +231,7 @@ class SweepStore:
                     raise ValueError(
                         f"{self.path}: task {t.key!r} exists with a different spec (the config changed: "
                         f"stored {row['spec']}, now {t.spec_json()}); use a new output folder or pass "
-                        "force=True (--force) to start this sweep over"
+                        "--restart (run_sweep(restart=True)) to start this sweep over"
                     )
         return new
 
@@ -277,7 +277,7 @@ class SweepStore:
 
     def run_dirs(self) -> list[str]:
         """The folders under ``runs/`` that belong to this sweep: one per training task it holds (done
-        or not, of this config or an earlier one), the only ones ``--force`` deletes."""
+        or not, of this config or an earlier one), the only ones ``--restart`` deletes."""
         names = {json.loads(r["spec"]).get("run_dir") for r in
                  self.conn.execute("SELECT spec FROM tasks WHERE kind = 'train'")}
         return sorted(n for n in names if isinstance(n, str) and n)

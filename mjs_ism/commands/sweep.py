@@ -15,7 +15,8 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``mjs-ism sweep`` (``--json`` and ``--force`` are added by :mod:`mjs_ism.cli`)."""
+    """Arguments of ``mjs-ism sweep`` (``--json`` and ``--force``, which overwrites the
+    ``--json`` file only, are added by :mod:`mjs_ism.cli`)."""
     parser.add_argument(
         "config",
         nargs="?",
@@ -55,6 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--dry-run", action="store_true", help="validate the config, list the grid, run nothing"
+    )
+    parser.add_argument(
+        "--restart",
+        action="store_true",
+        help="start the sweep over: delete its database, report and the run folders it made "
+        "(--force only overwrites the --json file)",
     )
 
 
