@@ -84,13 +84,20 @@ __all__ = ["build_model", "exit_code", "resolve_plan", "train", "TrainConfig", "
 
 
 # ------------------------------------------------------------------------------------------- config
-def _flag(help: str, flag: str | None = None, **argparse: Any) -> dict[str, Any]:
+def _flag(help: str, flag: str | None = None, low: int | None = None, sweep: str | None = None,
+          **argparse: Any) -> dict[str, Any]:
     """A field's metadata as ``mjs-ism train``'s option (:mod:`mjs_ism.config_flags`): its help text, its
     spelling where it is not the field's name, and ``add_argument`` keywords beyond those the field's
-    type and default give."""
+    type and default give; ``low``: an int field's lower bound (checked in ``__post_init__`` and by the
+    sweep); ``sweep``: the field's role as a key of a sweep's agent rows
+    (:mod:`benchmarks.sweep.agent_rows`: ``"spec"``, ``"train"`` or ``"extra"``)."""
     out: dict[str, Any] = {"help": help}
     if flag is not None:
         out["flag"] = flag
+    if low is not None:
+        out["low"] = low
+    if sweep is not None:
+        out["sweep"] = sweep
     if argparse:
         out["argparse"] = argparse
     return out
@@ -107,15 +114,15 @@ class TrainConfig:
     The fields are ``mjs-ism train``'s options in this order (their metadata: the help text), or say
     why they are none (``not_a_flag``)."""
 
-    algo: str = field(default="ppo", metadata=_flag(f"algorithm: one of {ALGOS} (default ppo)"))
+    algo: str = field(default="ppo", metadata=_flag(f"algorithm: one of {ALGOS} (default ppo)", sweep="spec"))
     """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
     timesteps: int | None = field(default=None, metadata=_flag(
-        "total env steps (default: n_timesteps of the hyperparameter file)"))
+        "total env steps (default: n_timesteps of the hyperparameter file)", low=1, sweep="spec"))
     """total env steps, summed over the envs (None: ``n_timesteps`` of the hyperparameter file)"""
-    seed: int = field(default=0, metadata=_flag("training seed (default 0)"))
+    seed: int = field(default=0, metadata=_flag("training seed (default 0)", low=0))
     """seed of the algorithm and of the first training env (env i gets seed + i; training seeds only)"""
     n_envs: int | None = field(default=None, metadata=_flag(
-        "parallel training envs (default: n_envs of the hyperparameter file)"))
+        "parallel training envs (default: n_envs of the hyperparameter file)", low=1, sweep="spec"))
     """parallel training envs (None: ``n_envs`` of the hyperparameter file)"""
     env_kwargs: dict[str, Any] | None = field(default=None, metadata=_flag(
         "gym.make keywords, values as Python literals, e.g. x0_range=5 disturbance=\"'sinusoid'\"",
@@ -141,10 +148,10 @@ class TrainConfig:
     ``-log(1 + K step_cost)``, None the hyperparameter file's ``reward_transform`` (else none);
     validation, test scores and episode returns stay the env's own cost"""
     hyperparams: str | Path | None = field(default=None, metadata=_flag(
-        "rl-zoo3 YAML file or folder (default: agents/hyperparams)", metavar="PATH"))
+        "rl-zoo3 YAML file or folder (default: agents/hyperparams)", sweep="extra", metavar="PATH"))
     """rl-zoo3 YAML file, or folder holding ``<algo>.yml`` (None: ``agents/hyperparams``)"""
     params: dict[str, Any] | None = field(default=None, metadata=_flag(
-        "override hyperparameters, e.g. n_steps=64 'policy_kwargs=dict(net_arch=[8])'",
+        "override hyperparameters, e.g. n_steps=64 'policy_kwargs=dict(net_arch=[8])'", sweep="spec",
         nargs="*", metavar="KEY=VALUE"))
     """entries replacing those of the hyperparameter file (same format), e.g. ``{"n_steps": 64}``"""
     out: str | Path | None = field(default=None, metadata=_flag(
@@ -159,20 +166,21 @@ class TrainConfig:
     bc_warmstart: bool = field(default=False, metadata=_flag(
         "PPO only: behaviour-clone the expert into the actor before training"))
     """PPO only: behaviour-clone ``expert`` into the actor before training"""
-    expert: Any = field(default="ism", metadata=_flag("expert for --bc-warmstart (default ism)"))
+    expert: Any = field(default="ism", metadata=_flag("expert for --bc-warmstart (default ism)",
+                                                      sweep="train"))
     """expert to clone: a ``baselines.registry`` name or an object with ``predict``"""
-    bc_episodes: int = field(default=16, metadata=_flag("expert episodes for cloning"))
+    bc_episodes: int = field(default=16, metadata=_flag("expert episodes for cloning", low=1, sweep="train"))
     """expert episodes for cloning (training seeds ``seed ..``)"""
-    bc_epochs: int = field(default=30, metadata=_flag("cloning epochs"))
+    bc_epochs: int = field(default=30, metadata=_flag("cloning epochs", low=1, sweep="train"))
     """cloning epochs"""
     bc_value_warmup: int = field(default=0, metadata=_flag(
         "after cloning (or a --residual agent's zero start), env steps of PPO with the actor frozen so the "
-        "critic fits first (counted in --timesteps; default 0)", metavar="STEPS"))
+        "critic fits first (counted in --timesteps; default 0)", low=0, sweep="extra", metavar="STEPS"))
     """after cloning (or the residual's zero start), env steps of PPO with the actor frozen so the critic
     fits first (part of timesteps)"""
     residual: str | None = field(default=None, metadata=_flag(
         "PPO only: learn a residual on this expert's action (e.g. jump-lq), the residual's mean started at 0 "
-        "(agents.residual; docs/residual.md)", metavar="BASELINE"))
+        "(agents.residual; docs/residual.md)", sweep="extra", metavar="BASELINE"))
     """PPO only: a baseline name (e.g. ``"jump-lq"``); the agent learns a residual on that expert's action
     (:mod:`agents.residual`), its mean started at exactly 0"""
     residual_plant: Any = field(default=None, metadata=_not_a_flag(
@@ -182,23 +190,24 @@ class TrainConfig:
     the model a deployed one would have (``mjs-ism train --scenario`` sets it)"""
     bc_log_std: float | None = field(default=None, metadata=_flag(
         "PPO's log_std after cloning: 'auto' (largest whose stochastic cost stays within 25%% of the "
-        "clone's), 'keep' (the YAML's log_std_init) or a float", type=str, default="auto"))
+        "clone's), 'keep' (the YAML's log_std_init) or a float", sweep="extra", type=str, default="auto"))
     """PPO's log_std after cloning: None chooses it (``agents.bc.choose_log_std``), NaN keeps the YAML's"""
     validation_freq: int = field(default=20_000, metadata=_flag(
-        "env steps between validation evaluations (0: none; default 20000)", flag="--eval-freq"))
+        "env steps between validation evaluations (0: none; default 20000)", flag="--eval-freq", low=0,
+        sweep="train"))
     """env steps between validation evaluations (0: none)"""
     validation_episodes: int = field(default=5, metadata=_flag("validation episodes (default 5)",
-                                                                      flag="--eval-episodes"))
+                                                                      flag="--eval-episodes", low=1))
     """validation episodes per evaluation"""
     validation_seed: int = field(default=VALIDATION_SEED0, metadata=_flag(
-        f"first validation seed (default {VALIDATION_SEED0})", flag="--eval-seed"))
+        f"first validation seed (default {VALIDATION_SEED0})", flag="--eval-seed", low=0))
     """first validation seed (the block must lie in the validation range)"""
     test_episodes: int = field(default=20, metadata=_flag(
         f"test episodes on seeds {TEST_SEED0}.. after training (default 20; 0: none)",
-        flag="--final-eval-episodes"))
+        flag="--final-eval-episodes", low=0))
     """test episodes on seeds 1_000_000.. after training (0: none)"""
     checkpoint_freq: int = field(default=50_000, metadata=_flag(
-        "env steps between checkpoints (default 50000)"))
+        "env steps between checkpoints (default 50000)", low=1))
     """env steps between checkpoints"""
     vec_env: str | None = field(default=None, metadata=_flag(
         "training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched agents.vec_env.MJSISMSB3VecEnv "
@@ -207,7 +216,7 @@ class TrainConfig:
     the hyperparameter file's ``vec_env`` (``ppo-fast.yml``: batched), else dummy"""
     frame_stack: int = field(default=1, metadata=_flag(
         f"stack the last K observations for the agent (1..{MAX_FRAME_STACK}; zeros before an episode's "
-        "start; default 1: none), e.g. for observe_mode=False", metavar="K"))
+        "start; default 1: none), e.g. for observe_mode=False", sweep="extra", metavar="K"))
     """observations stacked for the agent (``VecFrameStack``, :mod:`agents.frame_stack`; 1: none)"""
     init_model: str | Path | None = field(default=None, metadata=_flag(
         "PPO only: start from this saved PPO-format model (run folder, .zip or shipped name): its weights "
@@ -217,13 +226,13 @@ class TrainConfig:
     :func:`agents.load.load_policy` finds it): its policy weights and its ``VecNormalize`` statistics;
     ``bc_log_std`` a float sets its log_std (None or NaN keep the model's), then ``bc_value_warmup``"""
     freeze_obs_stats: bool = field(default=False, metadata=_flag(
-        "with --init-model: keep its VecNormalize observation statistics fixed"))
+        "with --init-model: keep its VecNormalize observation statistics fixed", sweep="extra"))
     """with ``init_model``: keep its observation statistics fixed (the reward's still adapt); a started
     actor is tuned to those statistics, and PPO's own visits would otherwise move them"""
     progress_bar: bool = field(default=True, metadata=_flag("no console progress bar"))
     """SB3's console progress bar (needs rich and tqdm, in the ``rl`` extra) when standard error is a
     terminal; into a file or a pipe, a plain line every 5 % or 30 s instead (steps, elapsed, rate)"""
-    verbose: int = field(default=0, metadata=_flag("SB3 verbosity (default 0)"))
+    verbose: int = field(default=0, metadata=_flag("SB3 verbosity (default 0)", low=0))
     """SB3 verbosity"""
     command: str | None = field(default=None, metadata=_not_a_flag("the command line itself, recorded"))
     """the command line, for the run record"""
@@ -245,12 +254,10 @@ class TrainConfig:
         if self.scenario is not None and not isinstance(self.scenario, dict):
             raise TypeError(f"scenario: expected a dict (name, file, plant_key) or None, "
                             f"got {self.scenario!r}")
-        # Ints are stored as Python ints (a numpy int is accepted, then converted).
-        if self.timesteps is not None:
-            self.timesteps = as_int("timesteps", self.timesteps, 1)
-        self.seed = as_int("seed", self.seed, 0)
-        if self.n_envs is not None:
-            self.n_envs = as_int("n_envs", self.n_envs, 1)
+        # Ints are stored as Python ints (a numpy int is accepted, then converted); bounds: metadata "low".
+        for f in dataclasses.fields(self):
+            if "low" in f.metadata and getattr(self, f.name) is not None:
+                setattr(self, f.name, as_int(f.name, getattr(self, f.name), f.metadata["low"]))
         self.env_kwargs = check_env_kwargs(self.env_kwargs)
         if self.eval_env_kwargs is not None:
             self.eval_env_kwargs = check_env_kwargs(self.eval_env_kwargs)
@@ -262,10 +269,6 @@ class TrainConfig:
             raise TypeError(f"out: expected a path or None, got {self.out!r}")
         for name in ("force", "resume", "bc_warmstart", "progress_bar", "freeze_obs_stats"):
             as_bool(name, getattr(self, name))
-        for name, low in (("bc_episodes", 1), ("bc_epochs", 1), ("bc_value_warmup", 0),
-                          ("validation_freq", 0), ("validation_episodes", 1), ("validation_seed", 0),
-                          ("test_episodes", 0), ("checkpoint_freq", 1), ("verbose", 0)):
-            setattr(self, name, as_int(name, getattr(self, name), low))
         check_seed_block(self.validation_seed, self.validation_episodes, "validation", "validation_seed")
         if self.test_episodes:
             check_seed_block(TEST_SEED0, self.test_episodes, "test", "test_episodes")

@@ -183,10 +183,10 @@ def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_file
 
     base = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy.yaml")
     cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy-log.yaml")
-    assert sorted((a.algo, Path(a.hyperparams or "").name, a.timesteps) for a in cfg.agents) == [
+    assert sorted((a.algo, Path(a.train["hyperparams"] or "").name, a.timesteps) for a in cfg.agents) == [
         ("sac", "sac-log.yml", 200_000), ("td3", "td3-log.yml", 200_000)]
     for a in cfg.agents:
-        assert load_hyperparams(a.algo, a.hyperparams).reward_transform == "log1p:10000"
+        assert load_hyperparams(a.algo, a.train["hyperparams"]).reward_transform == "log1p:10000"
     for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "validation_freq",
                 "validation_episodes", "test_seeds", "test_max_episode_steps", "transient", "references", "baselines", "scenarios"):
         assert getattr(cfg, key) == getattr(base, key), key

@@ -37,15 +37,18 @@ def _train_specs(cfg: dict[str, Any], base: Path | None = None) -> dict[str, dic
 def test_default_config_has_every_agent_kind_of_the_frontier() -> None:
     cfg = load_config(DEFAULT_CONFIG)
     by = {a.label: a for a in cfg.agents}
-    assert by["ppo-tuned"].hyperparams == str(TUNED.resolve())
-    fast = by["ppo-fast"]  # issue 20: the fast recipe on its batched env, in the time-to-quality table
-    assert fast.hyperparams == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast.validation_freq == 100_000
-    assert by["residual-lq"].residual == "jump-lq" and by["residual-lq"].bc_value_warmup == 20_000
+    assert by["ppo-tuned"].train["hyperparams"] == str(TUNED.resolve())
+    fast = by["ppo-fast"].train  # the fast recipe on its batched env, in the time-to-quality table
+    assert fast["hyperparams"] == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast["eval_freq"] == 100_000
+    assert by["ppo"].train["eval_freq"] == cfg.validation_freq == 10_000  # the train section's
+    residual = by["residual-lq"].train
+    assert residual["residual"] == "jump-lq" and residual["bc_value_warmup"] == 20_000
     assert by["bc-lq+ppo-rand"].randomize and by["bc-lq-rand"].randomize
     hidden = by["dagger-hidden"]
-    assert hidden.start == "dagger" and not hidden.observe_mode and hidden.frame_stack == 4
+    assert hidden.start == "dagger" and not hidden.observe_mode and hidden.train["frame_stack"] == 4
     ppo_hidden = by["dagger+ppo-hidden"]  # the recipe of the shipped ppo-hidden
-    assert ppo_hidden.freeze_obs_stats and ppo_hidden.timesteps == 150_000 and ppo_hidden.bc_log_std == -2.0
+    assert ppo_hidden.train["freeze_obs_stats"] and ppo_hidden.timesteps == 150_000
+    assert ppo_hidden.train["bc_log_std"] == -2.0 and ppo_hidden.dagger_iterations == 6
     assert "mode-hidden" in cfg.scenarios and "jump-lq-hidden" in cfg.baselines
     assert not any(a.algo in ("sac", "td3") for a in cfg.agents)  # their own config (docs/offpolicy.md)
     specs = {t.spec["label"]: t.spec for t in expand(cfg) if t.kind == "train"}

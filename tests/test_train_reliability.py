@@ -163,7 +163,7 @@ def test_a_malformed_hyperparameter_file_is_exit_2_naming_file_and_line(tmp_path
 
 
 def test_a_sweep_with_a_malformed_hyperparameter_file_is_a_value_error(tmp_path):
-    from benchmarks.sweep.config import check_params
+    from benchmarks.sweep.agent_rows import check_params
 
     bad = tmp_path / "ppo.yml"
     bad.write_text(BAD_YAML)

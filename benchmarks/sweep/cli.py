@@ -82,7 +82,8 @@ def run(args: SweepRequest) -> dict[str, Any]:
         )
         for t in tasks:
             print(f"  {t.key}" + (f"  (after {', '.join(t.deps)})" if t.deps else ""))
-        if any(a.params for a in config.agents) and importlib.util.find_spec("stable_baselines3") is None:
+        unchecked = importlib.util.find_spec("stable_baselines3") is None
+        if unchecked and any(a.train["params"] for a in config.agents):
             print("note: stable_baselines3 is not installed: the agents' params were not checked")
         return {"tasks": [t.key for t in tasks], "out": str(out)}
     if args.report_only:

@@ -53,6 +53,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from benchmarks.sweep.agent_rows import (
+    TRAIN_SECTION_DEFAULTS,
+    AgentRun,
+    parse_agent,
+    read_train_key,
+    train_keys,
+)
 from benchmarks.sweep.fields import (
     LABEL_CHARS,
     check_fields,
@@ -65,97 +72,20 @@ from benchmarks.sweep.fields import (
     read_str_list,
 )
 from benchmarks.sweep.scenario_sources import VALIDATION, SuiteEvaluation, load_scenario_files, parse_suite
-from mjs_env._checks import as_bool, as_float
 from mjs_env.jsonio import to_jsonable
 from mjs_env.protocol import MAX_EPISODE_STEPS, TEST_SEED0, TEST_SEEDS, TRAIN_SEEDS
 from mjs_env.scenario import Scenario
 from mjs_env.yamlio import read_yaml
 
-__all__ = ["AgentRun", "baseline_label", "check_params", "load_config", "parse_config", "STARTS",
+__all__ = ["baseline_label", "load_config", "parse_config",
            "SweepConfig", "VALIDATION", "YARDSTICK_REFERENCE"]
 
-STARTS = ("scratch", "bc", "dagger")
-# Keyword arguments of the SB3 constructor that the training code sets itself: not hyperparameters.
-RESERVED_PARAMS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 # report.references entry that means, in each scenario, the scenario's causal yardstick (jump-lqg, or
 # jump-lqg-hidden where the mode is hidden: benchmarks.yardsticks), as mjs-ism bench scores.
 YARDSTICK_REFERENCE = "yardstick"
 
 
 # ------------------------------------------------------------------------------------ dataclasses
-@dataclass(frozen=True)
-class AgentRun:
-    """One row of ``train.agents``: an algorithm, how it starts, and its budget.
-
-    Attributes
-    ----------
-    label : str
-        Name in tables and folders (letters, digits, ``_ . + -``).
-    algo : str
-        ``ppo``, ``sac`` or ``td3`` (:data:`agents.hyperparameters.ALGOS`).
-    start : str
-        ``scratch`` (random initialization), ``bc`` (behaviour cloning from ``train.expert`` first;
-        PPO only) or ``dagger`` (a DAgger student of the expert, :mod:`agents.dagger`, then PPO
-        from it if ``timesteps`` > 0; ``observe_mode: false``).
-    timesteps : int
-        RL env steps after the start; 0 means imitation only (``start: bc`` or ``dagger``).
-    params : dict
-        Hyperparameter overrides, in the format of ``agents/hyperparams/<algo>.yml``.
-    n_envs : int or None
-        Parallel training envs (None: the hyperparameter file's).
-    validation_freq : int or None
-        Periodic-evaluation interval of this run, env steps, on the validation seeds (YAML
-        ``eval_freq``; None: ``train.eval_freq``).
-    expert : str or None
-        Baseline this run's ``bc``/``dagger`` start imitates (None: ``train.expert``).
-    hyperparams : str or None
-        rl-zoo3 YAML of the run (absolute path; None: ``agents/hyperparams``); ``params`` go on top.
-    randomize : bool
-        Train on randomized episodes (:data:`benchmarks.ship.RANDOMIZED_ENV_KWARGS` on top of the
-        training scenario); the learning curve stays on the training scenario itself.
-    observe_mode : bool
-        False: the run's envs hide the mode (training, learning curve); such an agent is evaluated
-        on the scenarios that hide it (``mode-hidden``) and is n/a on the others.
-    frame_stack : int
-        Observations stacked for the policy (1: none).
-    residual : str or None
-        PPO only, ``start: scratch``: a baseline the agent learns a residual on (:mod:`agents.residual`).
-    bc_episodes, bc_epochs : int or None
-        Imitation data and epochs of this run (None: ``train.bc_episodes`` / ``train.bc_epochs``;
-        for ``dagger``: episodes per iteration and epochs per fit).
-    bc_value_warmup : int
-        Env steps with the actor frozen while the critic fits the clone (``start: bc``) or the
-        residual's expert (``residual``) before PPO.
-    bc_log_std : float or None
-        PPO's log_std after cloning (None: chosen on the cloning data, ``agents.bc.choose_log_std``).
-    dagger_iterations : int
-        DAgger rounds after the first cloning (``start: dagger``).
-    freeze_obs_stats : bool
-        ``start: dagger`` with PPO steps: PPO keeps the student's observation statistics
-        (``agents.train.TrainConfig.freeze_obs_stats``).
-    """
-
-    label: str
-    algo: str
-    start: str
-    timesteps: int
-    params: dict[str, Any] = field(default_factory=dict)
-    n_envs: int | None = None
-    validation_freq: int | None = None
-    expert: str | None = None
-    hyperparams: str | None = None
-    randomize: bool = False
-    observe_mode: bool = True
-    frame_stack: int = 1
-    residual: str | None = None
-    bc_episodes: int | None = None
-    bc_epochs: int | None = None
-    bc_value_warmup: int = 0
-    bc_log_std: float | None = None
-    dagger_iterations: int = 6
-    freeze_obs_stats: bool = False
-
-
 @dataclass(frozen=True)
 class SweepConfig:
     """A validated sweep configuration (see the module docstring for the YAML form).
@@ -272,151 +202,6 @@ def _known_algos() -> tuple[str, ...]:
     return tuple(ALGOS)
 
 
-def check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str | None = None) -> None:
-    """Refuse hyperparameters that ``algo`` does not take, before any training starts.
-
-    The overrides go through ``agents.hyperparameters.load_hyperparams`` (as in training), which splits off
-    rl-zoo3's own keys and checks their values; what remains is passed to the SB3 constructor, so
-    each remaining key must be one of its parameters. Needs torch and SB3 (imported here, lazily);
-    without them no agent can train, and the check is left to the run.
-    """
-    if not params and hyperparams is None:
-        return
-    for key in RESERVED_PARAMS:
-        if key in params:
-            raise ValueError(f"{path}.{key}: set by the sweep (training seeds, envs, device), "
-                             "not a hyperparameter; remove it")
-    if "n_timesteps" in params:  # rl-zoo3's budget key would be silently overridden by timesteps
-        raise ValueError(f"{path}.n_timesteps: the budget of a sweep's agent is its timesteps key, "
-                         "not a hyperparameter; remove it")
-    try:
-        import stable_baselines3
-
-        from agents.hyperparameters import load_hyperparams
-    except ImportError:  # the RL extra is missing: no training can run, the check is moot
-        return
-    try:
-        hp = load_hyperparams(algo, hyperparams, overrides=params)
-    except (ValueError, TypeError) as exc:
-        raise (TypeError if isinstance(exc, TypeError) else ValueError)(f"{path}: {exc}") from exc
-    cls = getattr(stable_baselines3, algo.upper())
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", *RESERVED_PARAMS}
-    unknown = sorted(k for k in hp.algo_kwargs if k not in accepted and k in params)
-    if unknown:
-        raise ValueError(
-            f"{path}: unknown hyperparameter(s) {unknown} for {algo} ({cls.__name__} takes "
-            f"{sorted(accepted)}, plus rl-zoo3's n_timesteps, policy, n_envs, normalize, noise_type, "
-            "noise_std)"
-        )
-
-
-_AGENT_KEYS = {"label", "algo", "start", "timesteps", "params", "n_envs", "eval_freq", "expert",
-               "hyperparams", "randomize", "observe_mode", "frame_stack", "residual", "bc_episodes",
-               "bc_epochs", "bc_value_warmup", "bc_log_std", "dagger_iterations", "freeze_obs_stats"}
-
-
-def _hyperparams_path(value: Any, path: str, base: Path | None) -> str | None:
-    """An agent's ``hyperparams`` file, relative to the config's folder, as an absolute path."""
-    if value is None:
-        return None
-    p = Path(read_str(value, path))
-    if not p.is_absolute():
-        p = (base or Path.cwd()) / p
-    if not p.is_file():
-        raise FileNotFoundError(f"{path}: no file {str(p)!r} (paths are relative to the config file)")
-    return str(p.resolve())
-
-
-def _frame_stack(value: Any, path: str) -> int:
-    """The stack size as training checks it (one validator: :func:`agents.frame_stack.check_frame_stack`)."""
-    from agents.frame_stack import check_frame_stack  # numpy only: no torch at import
-
-    return check_frame_stack(value, path)
-
-
-def _check_start(run: AgentRun, d: Mapping[str, Any], path: str) -> None:
-    """The combinations of start, algorithm, budget and agent keys that a run can carry out."""
-    if run.start in ("bc", "dagger") and run.algo != "ppo":
-        what = "bc warm start" if run.start == "bc" else "dagger start"
-        raise ValueError(f"{path}.start: the {what} is implemented for ppo only, got algo {run.algo!r}")
-    if run.timesteps == 0 and run.start == "scratch":
-        raise ValueError(f"{path}.timesteps: 0 is only meaningful with start: bc or dagger (imitation "
-                         "only); got start 'scratch'")
-    if run.start == "dagger":
-        if run.observe_mode:
-            raise ValueError(f"{path}.observe_mode: DAgger trains a student that does not see the mode; "
-                             "expected observe_mode: false")
-    if run.expert is not None and run.start == "scratch":
-        raise ValueError(f"{path}.expert: only meaningful with start: bc or dagger, got start 'scratch'")
-    for key in ("bc_episodes", "bc_epochs"):
-        if key in d and run.start == "scratch":
-            raise ValueError(f"{path}.{key}: only meaningful with start: bc or dagger, got start 'scratch'")
-    if "dagger_iterations" in d and run.start != "dagger":
-        raise ValueError(f"{path}.dagger_iterations: only meaningful with start: dagger, got start "
-                         f"{run.start!r}")
-    imitated_then_ppo = run.start in ("bc", "dagger") and run.timesteps > 0
-    if "bc_log_std" in d and not imitated_then_ppo:
-        raise ValueError(f"{path}.bc_log_std: PPO's log_std after cloning; only meaningful with start: bc "
-                         "or dagger and timesteps > 0")
-    if run.bc_value_warmup and not (imitated_then_ppo or (run.timesteps > 0 and run.residual)):
-        raise ValueError(f"{path}.bc_value_warmup: the critic's warm-up before PPO; only meaningful with "
-                         "timesteps > 0 and start: bc or dagger, or a residual")
-    if run.freeze_obs_stats and not (run.start == "dagger" and run.timesteps > 0):
-        raise ValueError(f"{path}.freeze_obs_stats: keeps the DAgger student's statistics during PPO; "
-                         "only meaningful with start: dagger and timesteps > 0")
-    if run.bc_value_warmup >= max(run.timesteps, 1):
-        raise ValueError(f"{path}.bc_value_warmup: expected fewer steps than timesteps "
-                         f"({run.timesteps}), got {run.bc_value_warmup}")
-    if run.residual is not None:
-        if run.algo != "ppo" or run.start != "scratch":
-            raise ValueError(f"{path}.residual: a residual agent is a PPO agent that starts from its "
-                             f"expert itself; expected algo ppo and start scratch, got {run.algo!r} "
-                             f"and {run.start!r}")
-        if run.frame_stack != 1:
-            raise ValueError(f"{path}.residual: not with frame stacking; expected frame_stack 1, got "
-                             f"{run.frame_stack}")
-    if run.start == "dagger" and run.randomize:
-        raise ValueError(f"{path}.randomize: not implemented for a dagger start")
-
-
-def _parse_agent(data: Any, path: str, algos: tuple[str, ...], base: Path | None = None) -> AgentRun:
-    d = read_mapping(data, path)
-    check_fields(d, _AGENT_KEYS, path)
-    algo = read_str(d.get("algo"), f"{path}.algo").lower()
-    if algo not in algos:
-        raise ValueError(f"{path}.algo: unknown algorithm {algo!r}; expected one of {list(algos)}")
-    start = read_str(d.get("start", "scratch"), f"{path}.start")
-    if start not in STARTS:
-        raise ValueError(f"{path}.start: expected one of {list(STARTS)}, got {start!r}")
-    if "timesteps" not in d:
-        raise ValueError(f"{path}.timesteps: missing (env steps of RL training, an int >= 0)")
-    timesteps = read_int(d["timesteps"], f"{path}.timesteps", 0)
-    default_label = f"{'bc+' if start == 'bc' and timesteps else ''}{algo}"
-    label = read_label(d.get("label", default_label), f"{path}.label")
-    log_std = d.get("bc_log_std")
-    run = AgentRun(
-        label, algo, start, timesteps,
-        params=read_mapping(d.get("params"), f"{path}.params"),
-        n_envs=read_int(d.get("n_envs"), f"{path}.n_envs", 1, allow_none=True),
-        validation_freq=read_int(d.get("eval_freq"), f"{path}.eval_freq", 0, allow_none=True),
-        expert=None if d.get("expert") is None else read_str(d["expert"], f"{path}.expert"),
-        hyperparams=_hyperparams_path(d.get("hyperparams"), f"{path}.hyperparams", base),
-        randomize=as_bool(f"{path}.randomize", d.get("randomize", False)),
-        observe_mode=as_bool(f"{path}.observe_mode", d.get("observe_mode", True)),
-        frame_stack=_frame_stack(d.get("frame_stack", 1), f"{path}.frame_stack"),
-        residual=None if d.get("residual") is None else read_str(d["residual"], f"{path}.residual"),
-        bc_episodes=read_int(d.get("bc_episodes"), f"{path}.bc_episodes", 1, allow_none=True),
-        bc_epochs=read_int(d.get("bc_epochs"), f"{path}.bc_epochs", 1, allow_none=True),
-        bc_value_warmup=read_int(d.get("bc_value_warmup", 0), f"{path}.bc_value_warmup", 0),
-        bc_log_std=None if log_std is None else as_float(f"{path}.bc_log_std", log_std),
-        dagger_iterations=read_int(d.get("dagger_iterations", 6), f"{path}.dagger_iterations", 0),
-        freeze_obs_stats=as_bool(f"{path}.freeze_obs_stats", d.get("freeze_obs_stats", False)),
-    )
-    _check_start(run, d, path)
-    check_params(algo, run.params, f"{path}.params", run.hyperparams)
-    return run
-
-
 def _episode_seconds(env_kwargs: Mapping[str, Any], max_steps: int | None) -> tuple[int, float]:
     """``(steps, dt)`` of an evaluation episode: the time limit and the control interval."""
     from mjs_env import MJSISMEnv
@@ -452,21 +237,12 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     output = Path(read_str(top.get("output", f"runs/sweep-{name}"), "output"))
 
     tr = read_mapping(top.get("train"), "train")
-    check_fields(
-        tr,
-        {
-            "scenario",
-            "seeds",
-            "max_episode_steps",
-            "eval_freq",
-            "eval_episodes",
-            "expert",
-            "bc_episodes",
-            "bc_epochs",
-            "agents",
-        },
-        "train",
-    )
+    # The section's training keys are the agent rows' keys of role "train" (their defaults there).
+    section_keys = [k for k in train_keys() if k.role == "train"]
+    check_fields(tr, {"scenario", "seeds", "max_episode_steps", "eval_episodes", "agents",
+                      *(k.key for k in section_keys)}, "train")
+    section = {k.key: read_train_key(k, tr.get(k.key, TRAIN_SECTION_DEFAULTS.get(k.key, k.default)),
+                                     f"train.{k.key}") for k in section_keys}
     train_scenario = read_str(tr.get("scenario", "default"), "train.scenario")
     if train_scenario not in SCENARIOS:
         raise ValueError(
@@ -480,15 +256,11 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
     if not isinstance(agents_raw, (list, tuple)):
         raise TypeError(f"train.agents: expected a list of mappings, got {agents_raw!r}")
     algos = _known_algos()
-    agents = [_parse_agent(a, f"train.agents[{i}]", algos, base) for i, a in enumerate(agents_raw)]
+    agents = [parse_agent(a, f"train.agents[{i}]", algos, section, base) for i, a in enumerate(agents_raw)]
     train_seeds = read_seeds(tr.get("seeds", [0]), "train.seeds")
     _check_below(train_seeds, "train.seeds", "seeds", TRAIN_SEEDS.stop, "the evaluation seeds start there")
     train_max = read_int(tr.get("max_episode_steps"), "train.max_episode_steps", 1, allow_none=True)
-    validation_freq = read_int(tr.get("eval_freq", 10_000), "train.eval_freq", 0)
     validation_episodes = read_int(tr.get("eval_episodes", 5), "train.eval_episodes", 1)
-    expert = read_str(tr.get("expert", "ism"), "train.expert")
-    bc_episodes = read_int(tr.get("bc_episodes", 16), "train.bc_episodes", 1)
-    bc_epochs = read_int(tr.get("bc_epochs", 30), "train.bc_epochs", 1)
 
     ev = read_mapping(top.get("evaluate"), "evaluate")
     check_fields(
@@ -498,12 +270,13 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         "evaluate",
     )
     baselines = read_str_list(ev.get("baselines", []), "evaluate.baselines")
-    needs_expert = any(a.start in ("bc", "dagger") and a.expert is None for a in agents)
+    needs_expert = any(a.start in ("bc", "dagger") and "expert" not in a.given for a in agents)
     checks = [(f"evaluate.baselines[{i}]", b) for i, b in enumerate(baselines)]
-    checks += [("train.expert", expert)] if needs_expert else []
-    checks += [(f"train.agents[{i}].expert", a.expert) for i, a in enumerate(agents) if a.expert is not None]
-    checks += [(f"train.agents[{i}].residual", a.residual) for i, a in enumerate(agents)
-               if a.residual is not None]
+    checks += [("train.expert", section["expert"])] if needs_expert else []
+    checks += [(f"train.agents[{i}].expert", a.train["expert"]) for i, a in enumerate(agents)
+               if "expert" in a.given]
+    checks += [(f"train.agents[{i}].residual", a.train["residual"]) for i, a in enumerate(agents)
+               if a.train["residual"] is not None]
     for where, spec in checks:
         try:
             parse_policy_spec(spec)
@@ -599,11 +372,11 @@ def parse_config(data: Any, base: Path | None = None) -> SweepConfig:
         train_scenario,
         tuple(train_seeds),
         train_max,
-        validation_freq,
+        section["eval_freq"],
         validation_episodes,
-        expert,
-        bc_episodes,
-        bc_epochs,
+        section["expert"],
+        section["bc_episodes"],
+        section["bc_epochs"],
         tuple(agents),
         tuple(baselines),
         tuple(scenarios) + tuple(n for n, _, _ in files),

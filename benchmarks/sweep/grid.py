@@ -12,7 +12,8 @@ import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from benchmarks.sweep.config import VALIDATION, AgentRun, SweepConfig, baseline_label, file_digest
+from benchmarks.sweep.agent_rows import AgentRun, train_keys
+from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label, file_digest
 from mjs_env.protocol import VALIDATION_SEED0
 
 __all__ = ["TaskSpec", "config_digest", "expand", "run_dir_name", "train_key"]
@@ -68,16 +69,20 @@ def _training_envs(a: AgentRun, task: dict[str, Any]) -> tuple[dict[str, Any], d
     return {**env, **randomized}, env
 
 
-def _extra_keys(a: AgentRun) -> dict[str, Any]:
-    """The spec entries of the agent keys that differ from their defaults."""
+def _train_spec(a: AgentRun) -> dict[str, Any]:
+    """The spec entries of the agent's training keys: those of role ``spec`` and ``train``, and those of
+    role ``extra`` that differ from their defaults (with the hyperparameter file's digest), so that the
+    specs (and keys, and the digest of the grid) of the agents of an older config stay as they were;
+    ``dagger_iterations`` for a DAgger start."""
     out: dict[str, Any] = {}
-    if a.hyperparams is not None:
-        out.update(hyperparams=a.hyperparams, hyperparams_digest=file_digest(a.hyperparams))
-    defaults = AgentRun(a.label, a.algo, a.start, a.timesteps)
-    for key in ("frame_stack", "residual", "bc_value_warmup", "bc_log_std", "dagger_iterations",
-                "freeze_obs_stats"):
-        if getattr(a, key) != getattr(defaults, key) or (key == "dagger_iterations" and a.start == "dagger"):
-            out[key] = getattr(a, key)
+    for k in train_keys():
+        value = a.train[k.key]
+        if k.role != "extra" or value != k.default:
+            out[k.key] = value
+    if a.train["hyperparams"] is not None:
+        out["hyperparams_digest"] = file_digest(a.train["hyperparams"])
+    if a.start == "dagger":
+        out["dagger_iterations"] = a.dagger_iterations
     return out
 
 
@@ -138,23 +143,13 @@ def expand(config: SweepConfig) -> list[TaskSpec]:
         for seed in config.train_seeds:
             spec = {
                 "label": a.label,
-                "algo": a.algo,
                 "start": a.start,
-                "timesteps": a.timesteps,
                 "seed": seed,
-                "params": a.params,
-                "n_envs": a.n_envs,
                 "env_kwargs": env_kwargs,
-                "expert": config.expert if a.expert is None else a.expert,
-                "bc_episodes": config.bc_episodes if a.bc_episodes is None else a.bc_episodes,
-                "bc_epochs": config.bc_epochs if a.bc_epochs is None else a.bc_epochs,
-                "eval_freq": config.validation_freq if a.validation_freq is None else a.validation_freq,
                 "eval_episodes": config.validation_episodes,
                 "run_dir": run_dir_name(a.label, seed),
+                **_train_spec(a),
             }
-            # The keys of the newer agent kinds only where they are used: the specs (and keys, and
-            # the digest of the grid) of the agents of an older config stay as they were.
-            spec.update(_extra_keys(a))
             if eval_env_kwargs is not None:
                 spec["eval_env_kwargs"] = eval_env_kwargs
             tasks.append(TaskSpec(train_key(a.label, seed), "train", spec))

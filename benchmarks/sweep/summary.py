@@ -41,6 +41,7 @@ import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
 from benchmarks.bench.stats import probability_of_improvement
+from benchmarks.sweep.agent_rows import AgentRun
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
 from benchmarks.sweep.grid import expand, train_key
 from benchmarks.sweep.store import SweepStore
@@ -403,7 +404,7 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
             "algo": a.algo,
             "start": a.start,
             "timesteps": a.timesteps,
-            "variant": _variant(a, config.train_scenario, config.expert),
+            "variant": _variant(a, config.train_scenario),
             "runs_done": len(done),
             "runs_failed": sum(r is not None and r["status"] == "failed" for r in recs),
             "wall_s": median_iqr([r["wall_s"] for r in done]),
@@ -563,19 +564,19 @@ def _timing(rows: list[dict[str, Any]], invocations: list[dict[str, Any]]) -> di
     }
 
 
-def _variant(a: Any, scenario: str, expert: str) -> str:
+def _variant(a: AgentRun, scenario: str) -> str:
     """What a training run is besides its algorithm and start: episodes, observation, expert, file."""
     parts = [f"{scenario}, randomized" if a.randomize else scenario]
     if not a.observe_mode:
         parts.append("mode hidden")
-    if a.frame_stack != 1:
-        parts.append(f"frame stack {a.frame_stack}")
+    if a.train["frame_stack"] != 1:
+        parts.append(f"frame stack {a.train['frame_stack']}")
     if a.start in ("bc", "dagger"):
-        parts.append(f"expert {a.expert or expert}")
-    if a.residual is not None:
-        parts.append(f"residual on {a.residual}")
-    if a.hyperparams is not None:
-        parts.append(Path(a.hyperparams).name)
+        parts.append(f"expert {a.train['expert']}")
+    if a.train["residual"] is not None:
+        parts.append(f"residual on {a.train['residual']}")
+    if a.train["hyperparams"] is not None:
+        parts.append(Path(a.train["hyperparams"]).name)
     return "; ".join(parts)
 
 
