@@ -20,6 +20,12 @@ tasks with different numbers of runs (tests/test_aggregate.py checks them agains
   differ, 0.758 against 0.692).
 * ``"mean"`` is the mean of the pooled scores; with the same number of runs in every task (rliable's
   case) it equals rliable's ``aggregate_mean``, the mean of the per-task means.
+* :func:`clustered_bootstrap_ci` is the interval for runs that come in clusters shared by the tasks:
+  an agent's training seeds, each a model that plays every task, on episodes that are the same
+  evaluation seeds for every model. A resample draws the training seeds with replacement (one draw for
+  every task), then each task's episodes with replacement (one draw for every training seed); so the
+  interval holds the spread between training seeds, which the stratified bootstrap of the pooled
+  episodes leaves out (it treats 5 seeds x 20 episodes as 100 independent runs).
 * :func:`stratified_bootstrap_ci` resamples the runs *within each task* independently, with
   replacement (rliable's ``StratifiedBootstrap`` without ``task_bootstrap``), recomputes the statistic
   on the resampled tasks, and reports the percentile interval. Tasks are the strata: every resample
@@ -49,6 +55,7 @@ __all__ = [
     "aggregate_iqm",
     "aggregate_mean",
     "aggregate_median",
+    "clustered_bootstrap_ci",
     "iqm",
     "median_iqr",
     "rliable_metrics",
@@ -183,16 +190,7 @@ def stratified_bootstrap_ci(
         quantiles of the bootstrap distribution; [nan, nan] when no task has 2 or more runs, since
         then every resample equals the data), ``n_runs`` per task, ``n_boot``, ``level``.
     """
-    if isinstance(statistic, str):
-        if statistic not in STATISTICS:
-            raise ValueError(
-                f"statistic: expected one of {sorted(STATISTICS)} or a callable, got {statistic!r}"
-            )
-        fn = STATISTICS[statistic]
-    elif callable(statistic):
-        fn = statistic
-    else:
-        raise TypeError(f"statistic: expected a name or a callable, got {type(statistic).__name__}")
+    fn = _statistic(statistic)
     n_boot = as_int("n_boot", n_boot, low=1)
     if as_float("level", level, low=0.0, strict_low=True) >= 1:
         raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
@@ -238,3 +236,79 @@ def stratified_bootstrap_ci(
         "n_boot": int(n_boot),
         "level": level,
     }
+
+
+def clustered_bootstrap_ci(
+    per_task: Sequence[ArrayLike],
+    statistic: str | Callable[[PerTask], float] = "iqm",
+    n_boot: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Point estimate and two-stage (clusters, then runs) bootstrap percentile interval of ``statistic``.
+
+    Parameters
+    ----------
+    per_task : sequence of array_like
+        One 2-d array per task, shaped ``(clusters, runs)``: row ``i`` the scores of cluster ``i`` (a
+        training seed's model, the same clusters in the same order in every task), column ``j`` run
+        ``j`` (an evaluation seed, the same for every cluster). NaNs are runs where the task does not
+        apply and are dropped by the statistic.
+    statistic, n_boot, level, seed
+        As :func:`stratified_bootstrap_ci`.
+
+    Returns
+    -------
+    dict
+        As :func:`stratified_bootstrap_ci` (``estimate``: the statistic of the flattened per-task
+        scores, the same as the pooled runs give), plus ``n_clusters``. The interval is [nan, nan] with
+        one cluster and one run per task.
+
+    Raises
+    ------
+    ValueError
+        A task that is not 2-d, or tasks with different numbers of clusters.
+    """
+    fn = _statistic(statistic)
+    n_boot = as_int("n_boot", n_boot, low=1)
+    if as_float("level", level, low=0.0, strict_low=True) >= 1:
+        raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
+    arrays = [np.asarray(t, dtype=np.float64) for t in per_task]
+    for k, a in enumerate(arrays):
+        if a.ndim != 2:
+            raise ValueError(f"per_task[{k}]: expected a 2-d array (clusters, runs), got shape {a.shape}")
+    if len({a.shape[0] for a in arrays}) > 1:
+        raise ValueError(f"per_task: expected the same clusters in every task, got "
+                         f"{[a.shape[0] for a in arrays]} rows")
+    out: dict[str, Any] = {"estimate": math.nan, "ci": [math.nan, math.nan],
+                           "n_runs": [int(np.isfinite(a).sum()) for a in arrays],
+                           "n_clusters": int(arrays[0].shape[0]) if arrays else 0,
+                           "n_boot": int(n_boot), "level": level}
+    if not arrays or not any(np.isfinite(a).any() for a in arrays):
+        return out
+    out["estimate"] = float(fn([a.reshape(-1) for a in arrays]))
+    n_clusters = arrays[0].shape[0]
+    if n_clusters < 2 and max(a.shape[1] for a in arrays) < 2:
+        return out
+    rng = np.random.default_rng(seed)
+    draws = np.empty(n_boot)
+    for b in range(n_boot):
+        rows = rng.integers(0, n_clusters, n_clusters)
+        draws[b] = fn([a[rows][:, rng.integers(0, a.shape[1], a.shape[1])].reshape(-1) for a in arrays])
+    draws = draws[np.isfinite(draws)]
+    if len(draws):
+        lo, hi = np.quantile(draws, [(1 - level) / 2, (1 + level) / 2])
+        out["ci"] = [float(lo), float(hi)]
+    return out
+
+
+def _statistic(statistic: str | Callable[[PerTask], float]) -> Callable[[PerTask], float]:
+    if isinstance(statistic, str):
+        if statistic not in STATISTICS:
+            raise ValueError(
+                f"statistic: expected one of {sorted(STATISTICS)} or a callable, got {statistic!r}"
+            )
+        return STATISTICS[statistic]
+    if callable(statistic):
+        return statistic
+    raise TypeError(f"statistic: expected a name or a callable, got {type(statistic).__name__}")

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+from benchmarks.aggregate import clustered_bootstrap_ci, stratified_bootstrap_ci
 from benchmarks.bench.suite import get_suite
 from benchmarks.sweep import DEFAULT_CONFIG, QUICK_CONFIG, run_sweep
 from benchmarks.sweep.config import load_config, parse_config
@@ -209,6 +210,19 @@ def test_summary_merges_the_plant_family_seeds_and_scores_the_suite(tmp_path: Pa
         assert a["iqm"]["estimate"] == pytest.approx(stats.trim_mean(pooled, 0.25), rel=1e-12)
         assert a["median"]["estimate"] == pytest.approx(np.median([np.mean(ratios[sc]) for sc in tasks]),
                                                         rel=1e-12)
+        # the intervals: an agent's over its training seeds, then the episodes; a baseline's over episodes
+        blocks = [np.reshape(ratios[sc], (len(runs), len(SEEDS))) for sc in tasks]
+        if p == "ppo":
+            assert a["runs"] == "episodes; intervals: training seeds, then episodes"
+            for stat in ("iqm", "median"):
+                assert a[stat]["ci"] == clustered_bootstrap_ci(blocks, stat, 200, 0.95, 0)["ci"]
+            # wider than the pooled episodes' interval: its two seeds cost 1.5x and 2x the base
+            lo, hi = stratified_bootstrap_ci([b.reshape(-1) for b in blocks], "iqm", 200, 0.95, 0)["ci"]
+            assert a["iqm"]["ci"][1] - a["iqm"]["ci"][0] > 1.5 * (hi - lo)
+        else:
+            assert a["runs"] == "episodes"
+            assert a["iqm"]["ci"] == stratified_bootstrap_ci([b.reshape(-1) for b in blocks], "iqm", 200,
+                                                             0.95, 0)["ci"]
     # P(better), ppo on default: runs 45 x (1, 1.1) and 60 x (1, 1.1) against 20 and 30: never better;
     # zero: never; the yardstick against itself: ties, 1/2
     assert data["aggregate"]["ppo"]["prob_improvement"] == 0.0

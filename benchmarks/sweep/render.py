@@ -122,7 +122,9 @@ def _suite_section(data: SweepSummary) -> list[str]:
         "cost over the task's causal yardstick's (`jump-lqg`, `jump-lqg-hidden` where the mode is "
         "hidden) on the same evaluation seed; a run is one episode (of one training seed, for an agent). "
         "IQM of the runs pooled over the tasks, median over the tasks of each task's mean ratio, "
-        f"{level}% stratified-bootstrap intervals (runs resampled within each task), P(better): the chance "
+        f"{level}% stratified-bootstrap intervals (runs resampled within each task; for an agent of several "
+        "training seeds, its training seeds resampled first, one draw for every task, then each task's "
+        "episodes), P(better): the chance "
         "that a run costs less than the yardstick on the task, averaged over the tasks. Lower is better; "
         f"1 = the yardstick. Tasks with a plant per seed: {', '.join(per_seed) or 'none'} (each seed its "
         "own plant and designs).",

@@ -21,6 +21,9 @@ Statistics (also in ``docs/sweep.md``):
 * With ``evaluate.suite`` the aggregate is the suite's instead (:func:`_suite_aggregate`): over its
   tasks against each task's yardstick, with one run per *episode* (paired with the yardstick's cost on
   the same evaluation seed), as ``mjs-ism bench`` scores; for a baseline it is bench's to the last bit.
+  An agent trained on several seeds has its intervals from the two-stage bootstrap (training seeds,
+  then episodes: :func:`benchmarks.aggregate.clustered_bootstrap_ci`), so that they hold the spread
+  between its training seeds; its estimates are those of the pooled episodes.
 * Time to quality, per training run: the first point of its learning curve (validation seeds) whose
   mean cost is at most ``TIME_TO_QUALITY_FACTOR`` times ``TIME_TO_QUALITY_REFERENCE``'s cost on the same
   validation episodes; env steps = that point's timesteps; wall time = the training task's wall time
@@ -491,8 +494,12 @@ def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[
     task over every pair of a policy run and a yardstick run. A task enters where the policy and the
     yardstick ran on every seed and every yardstick cost is a finite float > 0 (where it is not, the
     suite reports "yardstick n/a" and leaves the task out too). For a baseline (one run per episode)
-    this is exactly ``mjs-ism bench``'s aggregate on the same seeds and episode length.
+    this is exactly ``mjs-ism bench``'s aggregate on the same seeds and episode length. For an agent
+    with two or more training seeds, the same in every task, the intervals are the two-stage
+    bootstrap's (:func:`benchmarks.aggregate.clustered_bootstrap_ci`: a training seed's model plays
+    every task, an evaluation seed is the same episode for every model).
     """
+    from benchmarks.aggregate import clustered_bootstrap_ci
     from benchmarks.bench.stats import normalized_scores
 
     out: dict[str, Any] = {}
@@ -501,6 +508,7 @@ def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[
         per_task: list[Any] = []
         policy_costs: list[list[float]] = []
         yard_costs: list[list[float]] = []
+        trained: set[tuple[int | None, ...]] = set()
         for sc in config.scenarios:
             yard = config.reference_for(config.references[0], sc)
             if not runs.get((yard, sc)) or not runs.get((p, sc)):
@@ -510,19 +518,30 @@ def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[
                 continue
             c = [costs[(p, t, sc)][s] for t in runs[(p, sc)] for s in seeds]
             tiled = y * len(runs[(p, sc)])
+            trained.add(tuple(runs[(p, sc)]))
             names.append(sc)
             per_task.append(normalized_scores(c, tiled))
             policy_costs.append(c)
             yard_costs.append(tiled)
+        seeds_of_runs = next(iter(trained)) if len(trained) == 1 else ()
+        clustered = len(seeds_of_runs) >= 2 and None not in seeds_of_runs
+        if clustered:  # per task: (training seeds, evaluation seeds), the order of the pooled runs
+            blocks = [np.reshape(v, (len(seeds_of_runs), len(seeds))) for v in per_task]
+            iqm_ci = clustered_bootstrap_ci(blocks, "iqm", config.n_boot, config.level, config.report_seed)
+            median_ci = clustered_bootstrap_ci(blocks, "median", config.n_boot, config.level,
+                                               config.report_seed)
+        else:
+            iqm_ci = stratified_bootstrap_ci(per_task, "iqm", config.n_boot, config.level, config.report_seed)
+            median_ci = stratified_bootstrap_ci(per_task, "median", config.n_boot, config.level,
+                                                config.report_seed)
         out[p] = {
             "score": f"cost / {config.references[0]}",
             "scenarios": names,
-            "runs": "episodes",
+            "runs": "episodes" + ("; intervals: training seeds, then episodes" if clustered else ""),
             "prob_improvement": (probability_of_improvement(policy_costs, yard_costs) if names
                                  else math.nan),
-            "iqm": stratified_bootstrap_ci(per_task, "iqm", config.n_boot, config.level, config.report_seed),
-            "median": stratified_bootstrap_ci(per_task, "median", config.n_boot, config.level,
-                                              config.report_seed),
+            "iqm": iqm_ci,
+            "median": median_ci,
         }
     return out
 
