@@ -25,6 +25,9 @@ stepped in one batched call, :mod:`agents.vec_env`). ``agents.train`` uses it un
 with this key is for ``mjs-ism train`` only. So is ``reward_transform`` (``"log1p:1e4"``,
 :mod:`agents.reward_transform`): the training reward the recipe is meant for, used unless
 ``agents.train``'s own ``reward_transform`` is given (``agents/hyperparams/sac-log.yml``, ``td3-log.yml``).
+And ``expert_warmup`` (``"jump-lq:5000:0.1"``: expert, env steps, noise std; SAC and TD3 only): the
+first env steps act with that baseline plus Gaussian noise instead of uniformly at random, and
+learning starts after them (:mod:`agents.expert_warmup`).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ __all__ = [
     "linear_schedule",
     "load_hyperparams",
     "parse_env_kwargs",
+    "parse_expert_warmup",
     "parse_normalize",
 ]
 
@@ -56,7 +60,7 @@ DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 # Keys that rl-zoo3 consumes itself; every other key goes to the algorithm's constructor.
 _ZOO_KEYS = {"n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std",
-             "normalize_kwargs", "vec_env", "reward_transform"}
+             "normalize_kwargs", "vec_env", "reward_transform", "expert_warmup"}
 # rl-zoo3 keys we do not implement: refuse them rather than ignore them silently.
 _UNSUPPORTED = {"env_wrapper", "frame_stack", "callback", "vec_env_wrapper"}
 
@@ -88,6 +92,8 @@ class HyperParams:
     reward_transform : str or None
         The training-reward transform the file asks for (``reward_transform`` key, e.g. ``"log1p:10000"``
         as :class:`agents.reward_transform.RewardTransform` writes it); None when it names none.
+    expert_warmup : tuple of (str, int, float) or None
+        ``(expert, steps, noise std)`` of the ``expert_warmup`` key (:func:`parse_expert_warmup`).
     """
 
     algo: str
@@ -99,6 +105,34 @@ class HyperParams:
     raw: dict[str, Any] = field(default_factory=dict)
     vec_env: str | None = None
     reward_transform: str | None = None
+    expert_warmup: tuple[str, int, float] | None = None
+
+
+def parse_expert_warmup(value: Any, algo: str, where: str = "expert_warmup") -> tuple[str, int, float] | None:
+    """``(expert, steps, noise std)`` of an ``expert_warmup`` spec ``"NAME:STEPS"`` or
+    ``"NAME:STEPS:NOISE"`` (noise 0.1 when left out); None for None or ``"none"``.
+
+    Raises
+    ------
+    ValueError
+        A malformed spec, steps < 1, a negative noise, or an algorithm without a replay buffer.
+    """
+    if value is None or value == "none":
+        return None
+    parts = str(value).split(":") if isinstance(value, str) else []
+    try:
+        if len(parts) not in (2, 3) or not parts[0]:
+            raise ValueError
+        steps = int(parts[1])
+        noise = float(parts[2]) if len(parts) == 3 else 0.1
+    except ValueError:
+        raise ValueError(f"{where}: expected 'EXPERT:STEPS' or 'EXPERT:STEPS:NOISE' (e.g. "
+                         f"'jump-lq:5000:0.1'), got {value!r}") from None
+    if steps < 1 or not noise >= 0:
+        raise ValueError(f"{where}: expected steps >= 1 and a noise std >= 0, got {value!r}")
+    if algo not in ("sac", "td3"):
+        raise ValueError(f"{where}: fills a replay buffer; expected algo sac or td3, got {algo!r}")
+    return parts[0], steps, noise
 
 
 def linear_schedule(initial: float) -> Any:
@@ -234,8 +268,9 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
             transform = str(RewardTransform.parse(transform))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{exc} (in {path})") from exc
+    warmup = parse_expert_warmup(raw.get("expert_warmup"), algo, f"expert_warmup (in {path})")
     return HyperParams(algo, n_timesteps, str(raw.get("policy", "MlpPolicy")), n_envs, normalize,
-                       kwargs, raw, vec_env, transform)
+                       kwargs, raw, vec_env, transform, warmup)
 
 
 def make_action_noise(spec: tuple[str, float] | None, n_actions: int) -> Any:

@@ -354,7 +354,7 @@ def _new_record(plan: TrainPlan) -> dict[str, Any]:
             "versions": versions(), "commit": git_commit(), "test_seed": TEST_SEED0,
             "eval_seed": c.validation_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
-            "reward_transform": plan.reward_transform or "none",
+            "reward_transform": plan.reward_transform or "none", "expert_warmup": plan.hp.expert_warmup,
             "init_model": None if c.init_model is None else str(c.init_model),
             "start": start_to_dict(c.start), "config": config_record(c, plan.n_envs), "invocations": []}
 
@@ -513,6 +513,13 @@ def _callbacks(plan: TrainPlan, model: Any, resumed: bool) -> list[Any]:
     c, out, n = plan.config, plan.out, plan.n_envs
     callbacks: list[Any] = [CheckpointCallback(max(c.checkpoint_freq // n, 1), str(out / "checkpoints"),
                                                name_prefix="rl_model", save_vecnormalize=True)]
+    if plan.hp.expert_warmup is not None:  # the nominal model's expert acts for the first steps
+        from agents.expert_warmup import ExpertWarmup
+        from agents.residual import expert_config, make_expert_for
+
+        name, steps, noise = plan.hp.expert_warmup
+        expert = make_expert_for(name, expert_config(plan.env_kwargs, c.residual_plant))
+        callbacks.insert(0, ExpertWarmup(expert, steps, noise, seed=plan.seed))
     if c.validation_freq > 0:
         expert = None  # a residual's expert, as the training envs' wrapper builds it
         if plan.residual is not None:

@@ -88,3 +88,49 @@ def test_only_for_off_policy_models_and_valid_arguments(tmp_path: Path) -> None:
         train(TrainConfig(algo="ppo", timesteps=64, n_envs=2, env_kwargs=dict(ENV), params={"n_steps": 32,
                           "batch_size": 32}, out=tmp_path / "ppo", validation_freq=0, test_episodes=0,
                           progress_bar=False, callbacks=[ExpertWarmup(expert, 10)]))
+
+
+def test_the_hyperparameter_key_runs_the_warmup_and_is_recorded(tmp_path: Path) -> None:
+    """``expert_warmup: 'NAME:STEPS:NOISE'`` in a hyperparameter file (here as a ``params`` override, as
+    ``mjs-ism train --params`` gives it) runs the same warm-up, on the nominal model, and run.json says so."""
+    import json
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Grab(BaseCallback):  # type: ignore[misc]
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_training_end(self) -> None:
+            self.buffer = self.model.replay_buffer
+
+    grab = Grab()
+    train(TrainConfig(algo="td3", timesteps=96, n_envs=N_ENVS, seed=0, env_kwargs=dict(ENV),
+                      hyperparams=str(ROOT / "agents" / "hyperparams" / "td3-log.yml"),
+                      params={"batch_size": 16, "buffer_size": 200, "expert_warmup": f"jump-lqg:{WARM}:0"},
+                      out=tmp_path / "run", validation_freq=0, test_episodes=0, checkpoint_freq=10**9,
+                      progress_bar=False, callbacks=[grab]))
+    rows, buf = WARM // N_ENVS, grab.buffer
+    fresh = make_expert_for("jump-lqg", expert_config(ENV))
+    expert = _expert_replay(fresh, buf.observations[:rows, 1], buf.dones[:rows, 1])
+    np.testing.assert_allclose(buf.actions[:rows, 1], np.clip(expert, -1, 1), rtol=0, atol=1e-6)
+    record = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert record["expert_warmup"] == ["jump-lqg", WARM, 0.0]
+
+
+@pytest.mark.parametrize("spec, algo, message", [
+    ("jump-lq", "td3", r"expected 'EXPERT:STEPS' or 'EXPERT:STEPS:NOISE'"),
+    ("jump-lq:many", "sac", r"expected 'EXPERT:STEPS'"),
+    ("jump-lq:0", "td3", r"expected steps >= 1 and a noise std >= 0, got 'jump-lq:0'"),
+    ("jump-lq:10:-1", "td3", r"noise std >= 0"),
+    ("jump-lq:10", "ppo", r"fills a replay buffer; expected algo sac or td3, got 'ppo'"),
+])
+def test_bad_expert_warmup_specs(spec: str, algo: str, message: str) -> None:
+    from agents.hyperparameters import load_hyperparams, parse_expert_warmup
+
+    with pytest.raises(ValueError, match=message):
+        parse_expert_warmup(spec, algo)
+    assert parse_expert_warmup("jump-lq:10", "sac") == ("jump-lq", 10, 0.1)
+    assert parse_expert_warmup("none", "ppo") is None
+    with pytest.raises(ValueError, match=r"expert_warmup \(in .*td3-log\.yml\)"):
+        load_hyperparams("td3", ROOT / "agents" / "hyperparams" / "td3-log.yml", overrides={"expert_warmup": "x"})
