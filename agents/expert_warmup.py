@@ -69,6 +69,10 @@ class ExpertWarmup(BaseCallback):  # type: ignore[misc]
             return
         self._original = model._sample_action
         model._sample_action = self._sample  # type: ignore[method-assign]
+        # A save during the warm-up (a checkpoint, a best model) leaves both instance attributes out.
+        excluded = model._excluded_save_params
+        model._excluded_save_params = (  # type: ignore[method-assign]
+            lambda: [*excluded(), "_sample_action", "_excluded_save_params"])
         model.learning_starts = self.steps
         self._starts = np.ones(model.n_envs, dtype=bool)
 
@@ -95,7 +99,8 @@ class ExpertWarmup(BaseCallback):  # type: ignore[misc]
         return True
 
     def _on_training_end(self) -> None:
-        if self._original is not None:  # the instance attribute goes: the class's method again
+        if self._original is not None:  # the instance attributes go: the class's methods again
             delattr(self.model, "_sample_action")
+            delattr(self.model, "_excluded_save_params")
             self._original = None
             self._starts = None

@@ -46,7 +46,7 @@ def test_the_warmup_transitions_are_the_experts(tmp_path: Path) -> None:
     model, rows = warm.model, WARM // N_ENVS
     buf = model.replay_buffer
     assert model.learning_starts == WARM and warm.expert_steps == WARM
-    assert "_sample_action" not in vars(model)  # SB3's own sampling after the warm-up
+    assert not {"_sample_action", "_excluded_save_params"} & set(vars(model))  # SB3's own after it
     # the first episode of env i is the expert's episode on training seed i, observation for observation
     # (the batched training env and a single env agree to float32 rounding)
     ref = rollout(make_expert_for("jump-lqg", expert_config(ENV)), N_ENVS, 0, ENV)
@@ -134,3 +134,20 @@ def test_bad_expert_warmup_specs(spec: str, algo: str, message: str) -> None:
     assert parse_expert_warmup("none", "ppo") is None
     with pytest.raises(ValueError, match=r"expert_warmup \(in .*td3-log\.yml\)"):
         load_hyperparams("td3", ROOT / "agents" / "hyperparams" / "td3-log.yml", overrides={"expert_warmup": "x"})
+
+
+def test_a_model_saved_during_the_warmup_loads(tmp_path: Path) -> None:
+    """A validation inside the warm-up saves a best model (and the final save comes before its end):
+    the patched sampling is left out of the file, which loads as a plain TD3."""
+    from stable_baselines3 import TD3
+
+    warm = ExpertWarmup(make_expert_for("jump-lq", expert_config(ENV)), steps=10_000)
+    train(TrainConfig(algo="td3", timesteps=64, n_envs=2, seed=0, env_kwargs=dict(ENV),
+                      hyperparams=str(ROOT / "agents" / "hyperparams" / "td3-log.yml"),
+                      params={"batch_size": 16, "buffer_size": 200}, out=tmp_path / "run", validation_freq=32,
+                      validation_episodes=1, test_episodes=0, checkpoint_freq=32, progress_bar=False,
+                      callbacks=[warm]))
+    for name in ("best_model.zip", "model.zip"):
+        model = TD3.load(tmp_path / "run" / name, device="cpu")
+        assert "_sample_action" not in vars(model)
+    assert warm.expert_steps == 64 and not {"_sample_action", "_excluded_save_params"} & set(vars(warm.model))

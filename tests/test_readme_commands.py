@@ -44,6 +44,9 @@ BUDGETS: dict[str, list[str]] = {
     "python -m benchmarks.speed.vector_throughput": ["--sizes", "4", "--steps", "40", "--repeats", "1"],
     "python -m benchmarks.speed.train_speed": ["--steps", "256"],
     "python -m benchmarks.speed.synthesis_scaling": ["--quick", "--budget", "1"],
+    # one seed of a few hundred steps on 2 of the file's 32 envs (all of them its expert warm-up)
+    "python -m benchmarks.offpolicy_seeds": ["--seeds", "0", "--timesteps", "256", "--params", "n_envs=2",
+                                             "--eval-freq", "128", "--eval-episodes", "1", "--test-episodes", "1"],
 }
 
 MYPKG = '''import numpy as np
