@@ -33,6 +33,7 @@ def test_estimate_is_the_pooled_statistic_and_the_interval_contains_it() -> None
     assert clustered_bootstrap_ci(data, "iqm", n_boot=300, seed=2)["ci"] != out["ci"]
 
 
+@pytest.mark.slow  # 300 bootstraps of 200 resamples: ~10 s; .ci/run runs it
 def test_coverage_on_a_hierarchical_model() -> None:
     """150 replications, 95 % intervals of the mean (the model's mean is mu = 1). Expected coverage:
     about 0.84 for the two-stage bootstrap (5 clusters: the bootstrap variance is 4/5 of the sample's,
