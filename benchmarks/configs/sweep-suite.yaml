@@ -5,8 +5,9 @@
 # is evaluated seed by seed (each seed its own plant and designs) and reported as one task; ism is left
 # out of plant-family as the suite's default run leaves it out (minutes per plant; evaluate.run_skipped
 # runs it). The report's headline is the suite's aggregate (docs/sweep.md, "The suite as the evaluation").
-# Its training is sweep-default.yaml's: 2,638 tasks, 55 training runs and 2,583 evaluations, 1,280 of them
-# plant-family's one-seed tasks; 63.7 min on 2 cores (2026-12-21, the README's "The training study").
+# Its training is sweep-default.yaml's: 2,678 tasks, 55 training runs and 2,623 evaluations, 1,300 of
+# them plant-family's one-seed tasks; 87 min on a loaded 2-core machine (2026-12-21; 63.7 min idle
+# without hindsight), the README's "The training study", report in docs/sweep-suite-report.md.
 name: suite
 output: runs/sweep-suite
 train:
