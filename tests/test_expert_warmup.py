@@ -5,17 +5,23 @@ replay of the expert over the stored observations (a stateful expert, across an 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+from agents.evaluation import rollout
+from agents.residual import expert_config, make_expert_for
+from agents.train import TrainConfig, train
 
-from agents.evaluation import rollout  # noqa: E402
-from agents.expert_warmup import ExpertWarmup  # noqa: E402
-from agents.residual import expert_config, make_expert_for  # noqa: E402
-from agents.train import TrainConfig, train  # noqa: E402
+if TYPE_CHECKING:
+    from agents.expert_warmup import ExpertWarmup
+
+
+@pytest.fixture(autouse=True)
+def _sb3() -> None:
+    """SB3 (and torch) only when a test runs, not at collection."""
+    pytest.importorskip("stable_baselines3")
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = {"max_episode_steps": 12}  # 20 warm-up steps per env cross an episode's end
@@ -23,6 +29,8 @@ N_ENVS, WARM = 4, 80
 
 
 def _train(tmp_path: Path, noise: float, expert: str = "jump-lqg") -> ExpertWarmup:
+    from agents.expert_warmup import ExpertWarmup
+
     warm = ExpertWarmup(make_expert_for(expert, expert_config(ENV)), steps=WARM, noise_std=noise, seed=3)
     train(TrainConfig(algo="td3", timesteps=96, n_envs=N_ENVS, seed=0, env_kwargs=dict(ENV),
                       hyperparams=str(ROOT / "agents" / "hyperparams" / "td3-log.yml"),
@@ -77,6 +85,8 @@ def test_the_noise_has_its_standard_deviation(tmp_path: Path) -> None:
 
 
 def test_only_for_off_policy_models_and_valid_arguments(tmp_path: Path) -> None:
+    from agents.expert_warmup import ExpertWarmup
+
     expert = make_expert_for("jump-lq", expert_config(ENV))
     with pytest.raises(TypeError, match="expert: expected an object with predict"):
         ExpertWarmup(object(), 10)
@@ -140,6 +150,8 @@ def test_a_model_saved_during_the_warmup_loads(tmp_path: Path) -> None:
     """A validation inside the warm-up saves a best model (and the final save comes before its end):
     the patched sampling is left out of the file, which loads as a plain TD3."""
     from stable_baselines3 import TD3
+
+    from agents.expert_warmup import ExpertWarmup
 
     warm = ExpertWarmup(make_expert_for("jump-lq", expert_config(ENV)), steps=10_000)
     train(TrainConfig(algo="td3", timesteps=64, n_envs=2, seed=0, env_kwargs=dict(ENV),
