@@ -191,9 +191,7 @@ def stratified_bootstrap_ci(
         then every resample equals the data), ``n_runs`` per task, ``n_boot``, ``level``.
     """
     fn = _statistic(statistic)
-    n_boot = as_int("n_boot", n_boot, low=1)
-    if as_float("level", level, low=0.0, strict_low=True) >= 1:
-        raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
+    n_boot = _checked_resamples(n_boot, level)
     tasks = _tasks(per_task)
     n_runs = [int(len(t)) for t in tasks]
     if not tasks:
@@ -270,9 +268,7 @@ def clustered_bootstrap_ci(
         A task that is not 2-d, or tasks with different numbers of clusters.
     """
     fn = _statistic(statistic)
-    n_boot = as_int("n_boot", n_boot, low=1)
-    if as_float("level", level, low=0.0, strict_low=True) >= 1:
-        raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
+    n_boot = _checked_resamples(n_boot, level)
     arrays = [np.asarray(t, dtype=np.float64) for t in per_task]
     for k, a in enumerate(arrays):
         if a.ndim != 2:
@@ -300,6 +296,14 @@ def clustered_bootstrap_ci(
         lo, hi = np.quantile(draws, [(1 - level) / 2, (1 + level) / 2])
         out["ci"] = [float(lo), float(hi)]
     return out
+
+
+def _checked_resamples(n_boot: int, level: float) -> int:
+    """``n_boot`` as an int >= 1, after checking ``level`` in (0, 1) (the one check of both bootstraps)."""
+    n_boot = as_int("n_boot", n_boot, low=1)
+    if as_float("level", level, low=0.0, strict_low=True) >= 1:
+        raise ValueError(f"level: expected a float in (0, 1), got {level!r}")
+    return n_boot
 
 
 def _statistic(statistic: str | Callable[[PerTask], float]) -> Callable[[PerTask], float]:
