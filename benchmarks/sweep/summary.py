@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
+from benchmarks.aggregate import clustered_bootstrap_ci, median_iqr, stratified_bootstrap_ci
 from benchmarks.bench.stats import probability_of_improvement
 from benchmarks.sweep.agent_rows import AgentRun
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
@@ -499,7 +499,6 @@ def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[
     bootstrap's (:func:`benchmarks.aggregate.clustered_bootstrap_ci`: a training seed's model plays
     every task, an evaluation seed is the same episode for every model).
     """
-    from benchmarks.aggregate import clustered_bootstrap_ci
     from benchmarks.bench.stats import normalized_scores
 
     out: dict[str, Any] = {}
