@@ -6,7 +6,7 @@
 # out of plant-family as the suite's default run leaves it out (minutes per plant; evaluate.run_skipped
 # runs it). The report's headline is the suite's aggregate (docs/sweep.md, "The suite as the evaluation").
 # Its training is sweep-default.yaml's: 2,678 tasks, 55 training runs and 2,623 evaluations, 1,300 of
-# them plant-family's one-seed tasks; 87 min on a loaded 2-core machine (2026-12-21; 63.7 min idle
+# them plant-family's one-seed tasks; 87 min on a loaded 2-core machine (2026-12-21; 63.7 min at 9dd9fef,
 # without hindsight), the README's "The training study", report in docs/sweep-suite-report.md.
 name: suite
 output: runs/sweep-suite
