@@ -294,6 +294,28 @@ def test_suite_sweep_equals_run_suite_on_the_same_episodes(tmp_path: Path) -> No
     # not a tautology: the policies differ, and zero is far from the yardstick
     assert got["jump-lqg"].iqm == pytest.approx(1.0) and got["zero"].iqm > 1.5
     assert math.isfinite(got["jump-lq"].iqm) and got["jump-lq"].iqm != got["zero"].iqm
+    # the performance profiles are bench's (its figure's scores) on the report's tau grid
+    from benchmarks.bench.stats import performance_profile
+    from benchmarks.bench.suite_report import profile_scores
+
+    prof = data["suite_profiles"]
+    taus = np.asarray(prof["tau"])
+    assert len(taus) == 120 and np.all(np.diff(taus) > 0) and taus[0] <= 0.5 and taus[-1] >= 2.0
+    theirs = profile_scores(bench)
+    for p in ("jump-lq", "zero"):
+        assert prof["policies"][p]["tasks"] == names
+        np.testing.assert_allclose(prof["policies"][p]["fraction"], performance_profile(theirs[p], taus),
+                                   rtol=0, atol=1e-15)
+    yard = prof["policies"]["jump-lqg"]["fraction"]  # the yardstick against itself: 0 below 1, 1 from 1
+    assert all(f == (1.0 if t >= 1.0 else 0.0) for t, f in zip(taus, yard, strict=True))
+    assert prof["policies"]["zero"]["fraction"][0] == 0.0 and prof["policies"]["zero"]["fraction"][-1] == 1.0
+    # without hindsight among the baselines the task table has the yardstick and n/a for the bound
+    for score in bench.tasks:
+        row = data["suite_tasks"][score.task]
+        assert row["yardstick"] == score.yardstick and row["hindsight_cost"] is None
+        assert row["yardstick_cost"] == pytest.approx(score.yardstick_cost, rel=1e-12)
+    assert "## The tasks: yardstick and hindsight bound" in (tmp_path / "s" / "report.md").read_text()
+    assert (tmp_path / "s" / "performance_profile.png").stat().st_size > 10_000
 
 
 def test_suite_sweep_runs_hindsight_as_bench_does(tmp_path: Path) -> None:
@@ -329,3 +351,17 @@ def test_suite_sweep_runs_hindsight_as_bench_does(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "s" / "report.json").read_text())
     assert data["aggregate"]["hindsight"]["scenarios"] == names
     assert 0 < data["aggregate"]["hindsight"]["median"]["estimate"] < 1
+    # the task table: bench's yardstick, hindsight and their ratio (its yardstick/hindsight column)
+    for score in bench.tasks:
+        if score.task not in names:
+            continue
+        row = data["suite_tasks"][score.task]
+        assert row["status"] == "ok" and row["yardstick"] == score.yardstick == "jump-lqg"
+        assert row["hindsight_cost"] == pytest.approx(score.hindsight_cost, rel=1e-12)
+        assert row["yardstick_cost"] == pytest.approx(np.mean(stored("jump-lqg", score.task)), rel=1e-12)
+        assert score.yardstick_cost is not None and score.hindsight_cost is not None
+        assert row["yardstick_over_hindsight"] == pytest.approx(score.yardstick_cost / score.hindsight_cost,
+                                                                rel=1e-9)
+        assert row["yardstick_over_hindsight"] > 1  # the clairvoyant bound is below the causal yardstick
+    md = (tmp_path / "s" / "report.md").read_text()
+    assert f"| `default` | `jump-lqg` | {data['suite_tasks']['default']['yardstick_cost']:.4g} |" in md

@@ -139,6 +139,20 @@ def _suite_section(data: SweepSummary) -> list[str]:
     return out
 
 
+def _suite_tasks_section(data: SweepSummary) -> list[str]:
+    """Per task: the yardstick, the hindsight bound and the room between them, as bench prints it."""
+    head = ["task", "yardstick", "yardstick cost", "hindsight cost", "yardstick / hindsight"]
+    body = [[f"`{task}`", f"`{t['yardstick']}`", _fmt(t["yardstick_cost"]), _fmt(t["hindsight_cost"]),
+             _fmt(t["yardstick_over_hindsight"], 3)] for task, t in data.suite_tasks.items()]
+    return ["## The tasks: yardstick and hindsight bound", "",
+            "Mean cost over the evaluation seeds of each task's causal yardstick and of `hindsight` (the "
+            "clairvoyant bound: the optimal inputs of the episode with its modes and disturbance known in "
+            "advance; n/a where the sweep does not run it). Their ratio bounds how far below the "
+            "yardstick any policy can go on the task: the room for learning, of which a causal policy "
+            "can reach only part.", "",
+            _markdown_table(head, body)]
+
+
 def _markdown_table(head: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in body]
@@ -195,6 +209,12 @@ def markdown(data: SweepSummary, files: dict[str, str]) -> str:
         out.append(f"Incomplete (left out of the tables): {', '.join(data.incomplete)}.")
     if data.suite is not None and data.aggregate:
         out += [""] + _suite_section(data)
+        if "performance_profile" in files:
+            out += ["", f"![performance profiles]({Path(files['performance_profile']).name})", "",
+                    "*Performance profiles: per policy, the fraction of runs (episodes) whose cost / the "
+                    "task's yardstick's is at most tau, averaged over the tasks it ran (bench's "
+                    "`performance_profile.png`); a curve to the left of another is better.*"]
+        out += [""] + _suite_tasks_section(data)
     out += [
         "",
         f"## Headline: scenario `{sc0}`" if data.suite is None else f"## Scenario `{sc0}`",
@@ -364,6 +384,39 @@ def plot_learning(data: SweepSummary, path: Path) -> bool:
     ax.set_title(f"learning curves on '{sc}' (band: interquartile range over seeds)")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
     ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    plt.close(fig)
+    return True
+
+
+def plot_profiles(data: SweepSummary, path: Path) -> bool:
+    """The suite's performance profiles (:attr:`SweepSummary.suite_profiles`), saved to ``path``; False
+    without a suite."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    prof = data.suite_profiles
+    if not prof or not prof["policies"]:
+        return False
+    taus = np.asarray(prof["tau"])
+    n = len(prof["policies"])
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for i, (p, c) in enumerate(prof["policies"].items()):
+        style = "-" if p in data.agents else "--"  # agents solid, baselines dashed
+        ax.step(taus, c["fraction"], where="post", ls=style, lw=1.2,
+                color=plt.get_cmap("tab10" if n <= 10 else "tab20")(i % 20),
+                label=f"{p} ({len(c['tasks'])} tasks)")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$\tau$ (cost / yardstick cost, per episode)")
+    ax.set_ylabel(r"fraction of runs with ratio $\leq \tau$")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(f"{_suite_title(data)}: performance profiles (agents solid, baselines dashed)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
+    ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)

@@ -37,6 +37,8 @@ def write_report(
     files: dict[str, str] = {}
     if render.plot_learning(data, out / "learning_curves.png"):
         files["learning_curves"] = str(out / "learning_curves.png")
+    if render.plot_profiles(data, out / "performance_profile.png"):
+        files["performance_profile"] = str(out / "performance_profile.png")
     if render.plot_generalization(data, out / "generalization.png"):
         files["generalization"] = str(out / "generalization.png")
     md = out / "report.md"

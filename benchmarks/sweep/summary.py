@@ -18,9 +18,10 @@ Statistics (also in ``docs/sweep.md``):
   the interquartile mean (IQM) of the per-run ratios to the first reference pooled over the
   scenarios, and the median over scenarios of each scenario's mean ratio, with percentile intervals
   from the stratified bootstrap (training seeds resampled within each scenario).
-* With ``evaluate.suite`` the aggregate is the suite's instead (:func:`_suite_aggregate`): over its
-  tasks against each task's yardstick, with one run per *episode* (paired with the yardstick's cost on
-  the same evaluation seed), as ``mjs-ism bench`` scores; for a baseline it is bench's to the last bit.
+* With ``evaluate.suite`` the aggregate is the suite's instead
+  (:func:`benchmarks.sweep.suite_scores.suite_aggregate`): over its tasks against each task's
+  yardstick, with one run per *episode* (paired with the yardstick's cost on the same evaluation
+  seed), as ``mjs-ism bench`` scores; for a baseline it is bench's to the last bit.
   An agent trained on several seeds has its intervals from the two-stage bootstrap (training seeds,
   then episodes: :func:`benchmarks.aggregate.clustered_bootstrap_ci`), so that they hold the spread
   between its training seeds; its estimates are those of the pooled episodes.
@@ -36,18 +37,21 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchmarks.aggregate import clustered_bootstrap_ci, median_iqr, stratified_bootstrap_ci
+from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
 from benchmarks.bench.stats import probability_of_improvement
 from benchmarks.sweep.agent_rows import AgentRun
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
 from benchmarks.sweep.grid import expand, train_key
 from benchmarks.sweep.store import SweepStore
+from benchmarks.sweep.suite_scores import episode_costs, suite_aggregate
+from benchmarks.sweep.suite_scores import suite_profiles as profiles_of_suite
+from benchmarks.sweep.suite_scores import suite_tasks as tasks_of_suite
 
 __all__ = [
     "ALL_EPISODES",
@@ -199,7 +203,7 @@ class SweepSummary:
     aggregate : dict
         Per policy: the IQM and the median of the ratios to the first reference, with bootstrap
         intervals, P(better), and the scenarios they pool (with a suite, over its tasks and per
-        episode, as ``mjs-ism bench`` scores: :func:`_suite_aggregate`).
+        episode, as ``mjs-ism bench`` scores: :func:`benchmarks.sweep.suite_scores.suite_aggregate`).
     learning_curves : dict
         Per agent: the evaluation steps every training seed reached, median and quartiles of the
         validation cost there, and the per-seed curves.
@@ -227,7 +231,13 @@ class SweepSummary:
     suite : dict or None
         With ``evaluate.suite``: the suite's name, version, evaluated tasks, the tasks with a plant per
         seed and the baselines each task left out (:meth:`SuiteEvaluation.to_dict`); then
-        :attr:`aggregate` is the suite's (:func:`_suite_aggregate`).
+        :attr:`aggregate` is the suite's (:func:`benchmarks.sweep.suite_scores.suite_aggregate`).
+    suite_tasks : dict
+        With a suite, per task: its yardstick, the yardstick's and the hindsight bound's mean cost and
+        their ratio (:func:`benchmarks.sweep.suite_scores.suite_tasks`); empty without one.
+    suite_profiles : dict
+        With a suite: the performance profiles of every policy on one tau grid
+        (:func:`benchmarks.sweep.suite_scores.suite_profiles`); empty without one.
     """
 
     name: str
@@ -254,13 +264,15 @@ class SweepSummary:
     config: dict[str, Any]
     config_path: str | None = None
     suite: dict[str, Any] | None = None
+    suite_tasks: dict[str, Any] = field(default_factory=dict)
+    suite_profiles: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The record as ``report.json`` holds it: one key per attribute, in this order, with
-        ``config_path`` and ``suite`` only where they are known."""
+        ``config_path`` and the suite's records only where they are known."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        for key in ("config_path", "suite"):
-            if out[key] is None:
+        for key in ("config_path", "suite", "suite_tasks", "suite_profiles"):
+            if out[key] is None or out[key] == {}:
                 del out[key]
         return out
 
@@ -343,8 +355,13 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
             table[f"{p}|{sc}"] = entry
 
     aggregate: dict[str, Any] = {}
+    suite_tasks: dict[str, Any] = {}
+    suite_profiles: dict[str, Any] = {}
     if config.suite is not None:
-        aggregate = _suite_aggregate(config, policies, runs, _episode_costs(results), expected)
+        per_episode = episode_costs(results)
+        aggregate = suite_aggregate(config, policies, runs, per_episode, expected)
+        suite_tasks = tasks_of_suite(config, runs, per_episode, expected)
+        suite_profiles = profiles_of_suite(config, policies, runs, per_episode, expected)
     elif config.references:
         ref = config.references[0]
         for p in policies:
@@ -469,80 +486,9 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
         config=config.raw,
         config_path=config_path,
         suite=None if config.suite is None else config.suite.to_dict(),
+        suite_tasks=suite_tasks,
+        suite_profiles=suite_profiles,
     )
-
-
-def _episode_costs(results: list[dict[str, Any]]) -> dict[RunKey, dict[int, float]]:
-    """Per run and scenario, each evaluation episode's cost (NaN where the store holds NULL)."""
-    out: dict[RunKey, dict[int, float]] = defaultdict(dict)
-    for r in results:
-        if r["metric"] == "cost":
-            v = r["value"]
-            out[(r["policy"], r["train_seed"], r["scenario"])][int(r["eval_seed"])] = (
-                math.nan if v is None else float(v))
-    return out
-
-
-def _suite_aggregate(config: SweepConfig, policies: list[str], runs: dict[tuple[str, str], list[int | None]],
-                     costs: dict[RunKey, dict[int, float]], seeds: list[int]) -> dict[str, Any]:
-    """The suite's aggregate per policy, as :func:`benchmarks.bench.scoring.run_suite` computes it.
-
-    Tasks = the suite's tasks; a run = one episode (one evaluation seed, of one training seed for an
-    agent), scored by its cost over the task's yardstick's cost on the same evaluation seed
-    (:func:`benchmarks.bench.stats.normalized_scores`). IQM of the pooled runs, median of the per-task
-    means, stratified-bootstrap intervals (``report.n_boot``, ``level``, ``seed``) and P(better) per
-    task over every pair of a policy run and a yardstick run. A task enters where the policy and the
-    yardstick ran on every seed and every yardstick cost is a finite float > 0 (where it is not, the
-    suite reports "yardstick n/a" and leaves the task out too). For a baseline (one run per episode)
-    this is exactly ``mjs-ism bench``'s aggregate on the same seeds and episode length. For an agent
-    with two or more training seeds, the same in every task, the intervals are the two-stage
-    bootstrap's (:func:`benchmarks.aggregate.clustered_bootstrap_ci`: a training seed's model plays
-    every task, an evaluation seed is the same episode for every model).
-    """
-    from benchmarks.bench.stats import normalized_scores
-
-    out: dict[str, Any] = {}
-    for p in policies:
-        names: list[str] = []
-        per_task: list[Any] = []
-        policy_costs: list[list[float]] = []
-        yard_costs: list[list[float]] = []
-        trained: set[tuple[int | None, ...]] = set()
-        for sc in config.scenarios:
-            yard = config.reference_for(config.references[0], sc)
-            if not runs.get((yard, sc)) or not runs.get((p, sc)):
-                continue
-            y = [costs[(yard, None, sc)][s] for s in seeds]
-            if not all(math.isfinite(v) and v > 0 for v in y):
-                continue
-            c = [costs[(p, t, sc)][s] for t in runs[(p, sc)] for s in seeds]
-            tiled = y * len(runs[(p, sc)])
-            trained.add(tuple(runs[(p, sc)]))
-            names.append(sc)
-            per_task.append(normalized_scores(c, tiled))
-            policy_costs.append(c)
-            yard_costs.append(tiled)
-        seeds_of_runs = next(iter(trained)) if len(trained) == 1 else ()
-        clustered = len(seeds_of_runs) >= 2 and None not in seeds_of_runs
-        if clustered:  # per task: (training seeds, evaluation seeds), the order of the pooled runs
-            blocks = [np.reshape(v, (len(seeds_of_runs), len(seeds))) for v in per_task]
-            iqm_ci = clustered_bootstrap_ci(blocks, "iqm", config.n_boot, config.level, config.report_seed)
-            median_ci = clustered_bootstrap_ci(blocks, "median", config.n_boot, config.level,
-                                               config.report_seed)
-        else:
-            iqm_ci = stratified_bootstrap_ci(per_task, "iqm", config.n_boot, config.level, config.report_seed)
-            median_ci = stratified_bootstrap_ci(per_task, "median", config.n_boot, config.level,
-                                                config.report_seed)
-        out[p] = {
-            "score": f"cost / {config.references[0]}",
-            "scenarios": names,
-            "runs": "episodes" + ("; intervals: training seeds, then episodes" if clustered else ""),
-            "prob_improvement": (probability_of_improvement(policy_costs, yard_costs) if names
-                                 else math.nan),
-            "iqm": iqm_ci,
-            "median": median_ci,
-        }
-    return out
 
 
 def _task_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
