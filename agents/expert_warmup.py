@@ -63,10 +63,13 @@ class ExpertWarmup(BaseCallback):  # type: ignore[misc]
 
         model = self.model
         if not isinstance(model, OffPolicyAlgorithm):
-            raise TypeError(f"ExpertWarmup: an off-policy model (SAC, TD3) expected, got "
+            raise TypeError(f"ExpertWarmup: an off-policy model (SAC, TD3, TQC) expected, got "
                             f"{type(model).__name__}")
         if model.num_timesteps >= self.steps:  # a resumed run past its warm-up
             return
+        if "_sample_action" in vars(model):  # two warm-ups would each restore the other's sampling
+            raise ValueError("ExpertWarmup: the model already has a warm-up callback (the hyperparameter "
+                             "file's expert_warmup and one passed in callbacks?); give one of them")
         self._original = model._sample_action
         model._sample_action = self._sample  # type: ignore[method-assign]
         # A save during the warm-up (a checkpoint, a best model) leaves both instance attributes out.

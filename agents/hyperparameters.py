@@ -44,6 +44,7 @@ from mjs_env.yamlio import read_yaml
 
 __all__ = [
     "ALGOS",
+    "OFF_POLICY",
     "DEFAULT_HYPERPARAMS_DIR",
     "HyperParams",
     "linear_schedule",
@@ -53,7 +54,11 @@ __all__ = [
     "parse_normalize",
 ]
 
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "tqc")
+"""The algorithms of ``mjs-ism train``: SB3's PPO, SAC, TD3 and sb3-contrib's TQC (truncated quantile
+critics: SAC with a distributional critic whose highest quantiles are dropped, against overestimation)."""
+OFF_POLICY = ("sac", "td3", "tqc")
+"""The algorithms of :data:`ALGOS` with a replay buffer."""
 PRUNERS = ("median", "none")
 """The pruners of ``mjs-ism tune`` (:mod:`agents.tune`); here so that its parser needs no Optuna."""
 DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -72,7 +77,7 @@ class HyperParams:
     Attributes
     ----------
     algo : str
-        ``"ppo"``, ``"sac"`` or ``"td3"``.
+        One of :data:`ALGOS`.
     n_timesteps : int
         Default training budget (env steps, summed over the parallel envs).
     policy : str
@@ -130,8 +135,8 @@ def parse_expert_warmup(value: Any, algo: str, where: str = "expert_warmup") -> 
                          f"'jump-lq:5000:0.1'), got {value!r}") from None
     if steps < 1 or not noise >= 0:
         raise ValueError(f"{where}: expected steps >= 1 and a noise std >= 0, got {value!r}")
-    if algo not in ("sac", "td3"):
-        raise ValueError(f"{where}: fills a replay buffer; expected algo sac or td3, got {algo!r}")
+    if algo not in OFF_POLICY:
+        raise ValueError(f"{where}: fills a replay buffer; expected algo one of {OFF_POLICY}, got {algo!r}")
     return parts[0], steps, noise
 
 

@@ -51,9 +51,9 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-__all__ = ["algo_of", "CHECKPOINT_STEM", "current_policy", "find_stats", "frame_stack_of", "load_model",
-           "load_policy", "MissingNormalizationError", "PRETRAINED_DIR", "pretrained_names", "residual_of",
-           "resolve_model_files", "SB3Policy", "trained_with_normalization", "training_record"]
+__all__ = ["algo_of", "algorithm_class", "CHECKPOINT_STEM", "current_policy", "find_stats", "frame_stack_of",
+           "load_model", "load_policy", "MissingNormalizationError", "PRETRAINED_DIR", "pretrained_names",
+           "residual_of", "resolve_model_files", "SB3Policy", "trained_with_normalization", "training_record"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
@@ -251,6 +251,23 @@ class MissingNormalizationError(FileNotFoundError):
 # sb3-contrib policy modules -> (class name, memoryless?). Discrete-action algorithms are refused.
 _CONTRIB = (("sb3_contrib.common.recurrent", "RecurrentPPO"), ("sb3_contrib.tqc", "TQC"),
             ("sb3_contrib.ars", "ARS"), ("sb3_contrib.crossq", "CrossQ"), ("sb3_contrib.trpo", "TRPO"))
+
+
+def algorithm_class(algo: str) -> Any:
+    """The class that trains ``algo`` (one of :data:`agents.hyperparameters.ALGOS`): SB3's PPO, SAC or
+    TD3, or sb3-contrib's TQC."""
+    from stable_baselines3 import PPO, SAC, TD3
+
+    from agents.hyperparameters import ALGOS
+
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
+    classes = {"ppo": PPO, "sac": SAC, "td3": TD3}
+    if algo not in classes:
+        raise ValueError(f"algo: expected one of {ALGOS}, got {algo!r}")
+    return classes[algo]
 
 
 def algo_of(model_path: Path) -> Any:

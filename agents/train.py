@@ -115,7 +115,7 @@ class TrainConfig:
     why they are none (``not_a_flag``)."""
 
     algo: str = field(default="ppo", metadata=_flag(f"algorithm: one of {ALGOS} (default ppo)", sweep="spec"))
-    """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
+    """algorithm: one of ``ALGOS`` (ppo, sac, td3, tqc)"""
     timesteps: int | None = field(default=None, metadata=_flag(
         "total env steps (default: n_timesteps of the hyperparameter file)", low=1, sweep="spec"))
     """total env steps, summed over the envs (None: ``n_timesteps`` of the hyperparameter file)"""
@@ -403,12 +403,10 @@ def _load_init(model: Any, source: Any, model_path: Path, log_std: float | None)
 
 def build_model(plan: TrainPlan) -> tuple[Any, Any, Path | None, dict[str, Any]]:
     """``(model, training env, checkpoint resumed from or None, run record)``."""
-    from stable_baselines3 import PPO, SAC, TD3
-
-    from agents.load import load_model, stats_path_for
+    from agents.load import algorithm_class, load_model, stats_path_for
 
     c, out = plan.config, plan.out
-    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[c.algo]
+    cls: Any = algorithm_class(c.algo)
     if plan.record is None:
         venv = make_train_env(plan.n_envs, plan.seed, plan.env_kwargs, plan.hp.normalize, plan.vec_env,
                               frame_stack=plan.frame_stack, residual=plan.residual,

@@ -66,7 +66,7 @@ class TuneConfig:
     """One study; every field is a keyword of :func:`tune` (checked in ``__post_init__``)."""
 
     algo: str = "ppo"
-    """algorithm: one of ``ALGOS`` (ppo, sac, td3)"""
+    """algorithm: one of ``ALGOS`` (ppo, sac, td3, tqc)"""
     trials: int = 20
     """complete + pruned trials the study should hold (a resumed study runs only the missing ones)"""
     timesteps: int = 100_000
@@ -185,7 +185,7 @@ def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]
     trial : optuna.Trial
         Asked for every value (``suggest_*``), so the study records the sampled space.
     algo : str
-        ``"ppo"``, ``"sac"`` or ``"td3"``.
+        One of :data:`agents.hyperparameters.ALGOS`.
     base : dict
         The base YAML entry (its ``normalize`` is kept, with its ``gamma`` set to the sampled one).
 
@@ -215,7 +215,7 @@ def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]
             "policy_kwargs": f"dict(net_arch=dict(pi={_net(width)}, vf={_net(width)}), "
                              f"log_std_init={log_std!r})",
         }
-    else:  # sac, td3: off-policy
+    else:  # sac, td3, tqc: off-policy
         gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995])
         width = trial.suggest_categorical("net_width", [64, 128, 256])
         params = {
@@ -227,7 +227,7 @@ def sample_params(trial: Any, algo: str, base: dict[str, Any]) -> dict[str, Any]
             "learning_starts": trial.suggest_categorical("learning_starts", [1000, 5000, 10000]),
         }
         params["gradient_steps"] = params["train_freq"]
-        if algo == "sac":
+        if algo in ("sac", "tqc"):  # TQC: SAC's actor and entropy, a quantile critic
             log_std = trial.suggest_float("log_std_init", -4.0, -1.0)
             params["policy_kwargs"] = f"dict(net_arch={_net(width)}, log_std_init={log_std!r})"
         else:

@@ -58,7 +58,7 @@ def seed_study(algo: str, hyperparams: str | Path, seeds: Sequence[int] = (0, 10
     Parameters
     ----------
     algo : str
-        ``ppo``, ``sac`` or ``td3``.
+        One of :data:`agents.hyperparameters.ALGOS`.
     hyperparams : str or Path
         The rl-zoo3 YAML file (its ``reward_transform``, ``n_envs``, ``vec_env`` are used).
     seeds : sequence of int

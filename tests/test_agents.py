@@ -146,10 +146,12 @@ def test_sigterm_leaves_a_checkpoint_that_resumes(tmp_path):
     assert resumed["timesteps"] == n + 128 and not resumed["interrupted"]
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "tqc"])
 def test_off_policy_algorithms_train_and_load(algo, tmp_path):
     params = {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32,
               "policy_kwargs": "dict(net_arch=[8])"}
+    if algo == "tqc":  # its file's warm-up on the expert, shortened: gradient steps from step 50
+        params.update(expert_warmup="jump-lq:50:0.1", n_envs=1, policy_kwargs="dict(net_arch=[8], n_quantiles=5)")
     result = train(algo=algo, timesteps=120, out=tmp_path / algo, n_envs=1, params=params, validation_freq=0,
                    test_episodes=0, progress_bar=False)
     assert result["timesteps"] == 120
@@ -224,6 +226,10 @@ def test_hyperparameter_files_parse():
         assert hp.n_timesteps > 0 and hp.policy == "MlpPolicy" and hp.normalize["norm_obs"] is True
         assert isinstance(hp.algo_kwargs["policy_kwargs"], dict)
     assert load_hyperparams("td3").algo_kwargs["action_noise"] == ("normal", 0.1)
+    tqc = load_hyperparams("tqc")  # sb3-contrib's TQC on the expert warm-up and the log reward
+    assert tqc.expert_warmup == ("jump-lq", 5000, 0.1) and tqc.reward_transform == "log1p:10000"
+    assert tqc.normalize is None and tqc.algo_kwargs["top_quantiles_to_drop_per_net"] == 2
+    assert tqc.algo_kwargs["policy_kwargs"]["n_quantiles"] == 25
     hp = load_hyperparams("ppo", overrides={"learning_rate": "lin_1e-3", "n_envs": 3})
     assert hp.n_envs == 3 and hp.algo_kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
     with pytest.raises(ValueError, match="not supported"):

@@ -28,13 +28,15 @@ ENV = {"max_episode_steps": 12}  # 20 warm-up steps per env cross an episode's e
 N_ENVS, WARM = 4, 80
 
 
-def _train(tmp_path: Path, noise: float, expert: str = "jump-lqg") -> ExpertWarmup:
+def _train(tmp_path: Path, noise: float, expert: str = "jump-lqg", algo: str = "td3") -> ExpertWarmup:
     from agents.expert_warmup import ExpertWarmup
 
     warm = ExpertWarmup(make_expert_for(expert, expert_config(ENV)), steps=WARM, noise_std=noise, seed=3)
-    train(TrainConfig(algo="td3", timesteps=96, n_envs=N_ENVS, seed=0, env_kwargs=dict(ENV),
-                      hyperparams=str(ROOT / "agents" / "hyperparams" / "td3-log.yml"),
-                      params={"batch_size": 16, "buffer_size": 200}, out=tmp_path / "run", validation_freq=0,
+    hyperparams = {"td3": "td3-log.yml", "tqc": "tqc.yml"}[algo]
+    train(TrainConfig(algo=algo, timesteps=96, n_envs=N_ENVS, seed=0, env_kwargs=dict(ENV),
+                      hyperparams=str(ROOT / "agents" / "hyperparams" / hyperparams),
+                      params={"batch_size": 16, "buffer_size": 200, "expert_warmup": "none"},
+                      out=tmp_path / "run", validation_freq=0,
                       test_episodes=0, checkpoint_freq=10**9, progress_bar=False, callbacks=[warm]))
     return warm
 
@@ -49,8 +51,9 @@ def _expert_replay(expert: Any, obs: np.ndarray, dones: np.ndarray) -> np.ndarra
     return np.array(out)
 
 
-def test_the_warmup_transitions_are_the_experts(tmp_path: Path) -> None:
-    warm = _train(tmp_path, noise=0.0)
+@pytest.mark.parametrize("algo", ["td3", "tqc"])
+def test_the_warmup_transitions_are_the_experts(tmp_path: Path, algo: str) -> None:
+    warm = _train(tmp_path, noise=0.0, algo=algo)
     model, rows = warm.model, WARM // N_ENVS
     buf = model.replay_buffer
     assert model.learning_starts == WARM and warm.expert_steps == WARM
@@ -66,7 +69,7 @@ def test_the_warmup_transitions_are_the_experts(tmp_path: Path) -> None:
     for i in range(N_ENVS):
         expert = _expert_replay(fresh, buf.observations[:rows, i], buf.dones[:rows, i])
         np.testing.assert_allclose(buf.actions[:rows, i], np.clip(expert, -1, 1), rtol=0, atol=1e-6)
-    # after it, the agent's own actions (TD3 with its noise): not the expert's
+    # after it, the agent's own actions (TD3 with its noise, TQC's sampled ones): not the expert's
     after = _expert_replay(fresh, buf.observations[:rows + 4, 0], buf.dones[:rows + 4, 0])[rows:]
     assert np.abs(buf.actions[rows:rows + 4, 0] - after).max() > 1e-3
 
@@ -97,6 +100,11 @@ def test_only_for_off_policy_models_and_valid_arguments(tmp_path: Path) -> None:
     with pytest.raises(TypeError, match="ExpertWarmup: an off-policy model"):
         train(TrainConfig(algo="ppo", timesteps=64, n_envs=2, env_kwargs=dict(ENV), params={"n_steps": 32,
                           "batch_size": 32}, out=tmp_path / "ppo", validation_freq=0, test_episodes=0,
+                          progress_bar=False, callbacks=[ExpertWarmup(expert, 10)]))
+    # the file's warm-up (tqc.yml has one) and another passed in: refused, not one undoing the other
+    with pytest.raises(ValueError, match="already has a warm-up callback"):
+        train(TrainConfig(algo="tqc", timesteps=32, n_envs=2, env_kwargs=dict(ENV), out=tmp_path / "tqc",
+                          params={"batch_size": 16, "buffer_size": 200}, validation_freq=0, test_episodes=0,
                           progress_bar=False, callbacks=[ExpertWarmup(expert, 10)]))
 
 
@@ -133,7 +141,7 @@ def test_the_hyperparameter_key_runs_the_warmup_and_is_recorded(tmp_path: Path) 
     ("jump-lq:many", "sac", r"expected 'EXPERT:STEPS'"),
     ("jump-lq:0", "td3", r"expected steps >= 1 and a noise std >= 0, got 'jump-lq:0'"),
     ("jump-lq:10:-1", "td3", r"noise std >= 0"),
-    ("jump-lq:10", "ppo", r"fills a replay buffer; expected algo sac or td3, got 'ppo'"),
+    ("jump-lq:10", "ppo", r"fills a replay buffer; expected algo one of \('sac', 'td3', 'tqc'\), got 'ppo'"),
 ])
 def test_bad_expert_warmup_specs(spec: str, algo: str, message: str) -> None:
     from agents.hyperparameters import load_hyperparams, parse_expert_warmup

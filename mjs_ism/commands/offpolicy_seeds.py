@@ -7,6 +7,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from agents.hyperparameters import ALGOS
 from benchmarks import offpolicy_seeds
 from mjs_ism.commands._common import add_output_flags, config_from, run_tool, tool_parser, write_json_result
 
@@ -14,7 +15,7 @@ __all__ = ["add_arguments", "main"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algo", required=True, choices=("ppo", "sac", "td3"))
+    parser.add_argument("--algo", required=True, choices=ALGOS)
     parser.add_argument("--hyperparams", required=True, metavar="PATH", help="rl-zoo3 YAML file")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1000, 2000, 3000, 4000],
                         help="training seeds, one run each (default 0 1000 2000 3000 4000: their n_envs "
