@@ -192,6 +192,26 @@ def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_file
         assert getattr(cfg, key) == getattr(base, key), key
 
 
+def test_offpolicy_suite_config_is_the_suite_protocol_for_the_expert_warmup_files() -> None:
+    # configs/sweep-offpolicy-suite.yaml: SAC, TD3 and TQC with their expert warm-up files at 200k steps,
+    # on the suite sweep's training seeds and test seeds, scored against each task's yardstick.
+    from agents.hyperparameters import load_hyperparams
+
+    suite = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml")
+    cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy-suite.yaml")
+    assert sorted((a.algo, Path(a.train["hyperparams"] or "").name, a.timesteps) for a in cfg.agents) == [
+        ("sac", "sac-expert.yml", 200_000), ("td3", "td3-expert.yml", 200_000), ("tqc", "tqc.yml", 200_000)]
+    for a in cfg.agents:
+        hp = load_hyperparams(a.algo, a.train["hyperparams"])
+        assert hp.expert_warmup == ("jump-lq", 5000, 0.1) and hp.reward_transform == "log1p:10000"
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "validation_episodes", "test_seeds",
+                "test_max_episode_steps", "transient", "scenarios"):
+        assert getattr(cfg, key) == getattr(suite, key), key
+    assert cfg.suite is not None and cfg.references == ("yardstick", "jump-lq")
+    assert {"jump-lqg", "jump-lqg-hidden", "hindsight", "jump-lq"} <= set(cfg.baselines)
+    assert sum(t.kind == "train" for t in expand(cfg)) == 15
+
+
 def test_per_agent_expert_overrides_train_expert() -> None:
     cfg = parse_config(_base_config(**{"train.agents.1.expert": "jump-lq"}))
     experts = {t.spec["label"]: t.spec["expert"] for t in expand(cfg) if t.kind == "train"}
@@ -703,6 +723,12 @@ def test_unknown_hyperparameter_fails_dry_run(tmp_path: Path, capsys: pytest.Cap
     assert parse_config(_base_config(**{"train.agents.3.params": {"tau": 0.01, "learning_starts": 10}}))
     with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params: unknown hyperparameter\(s\) \['tau'\]"):
         parse_config(_base_config(**{"train.agents.0.params": {"tau": 0.01}}))
+    # sb3-contrib's TQC: its own keys pass, SAC's unknown ones are named with TQC's list
+    from benchmarks.sweep.agent_rows import check_params
+
+    check_params("tqc", {"top_quantiles_to_drop_per_net": 3, "tau": 0.01}, "row.params", None)
+    with pytest.raises(ValueError, match=r"row\.params: unknown hyperparameter\(s\) \['n_stepz'\] for tqc \(TQC"):
+        check_params("tqc", {"n_stepz": 3}, "row.params", None)
     # keys the sweep sets itself, and values the loader refuses, name the key too
     with pytest.raises(ValueError, match=r"train\.agents\[0\]\.params\.seed: set by the sweep"):
         parse_config(_base_config(**{"train.agents.0.params": {"seed": 3}}))

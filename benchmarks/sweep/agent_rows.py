@@ -213,16 +213,17 @@ def check_params(algo: str, params: dict[str, Any], path: str, hyperparams: str 
         raise ValueError(f"{path}.n_timesteps: the budget of a sweep's agent is its timesteps key, "
                          "not a hyperparameter; remove it")
     try:
-        import stable_baselines3
+        import stable_baselines3  # noqa: F401  # the RL extra, or no check
 
         from agents.hyperparameters import load_hyperparams
+        from agents.load import algorithm_class
     except ImportError:  # the RL extra is missing: no training can run, the check is moot
         return
     try:
         hp = load_hyperparams(algo, hyperparams, overrides=params)
     except (ValueError, TypeError) as exc:
         raise (TypeError if isinstance(exc, TypeError) else ValueError)(f"{path}: {exc}") from exc
-    cls = getattr(stable_baselines3, algo.upper())
+    cls = algorithm_class(algo)
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", *RESERVED_PARAMS}
     unknown = sorted(k for k in hp.algo_kwargs if k not in accepted and k in params)
     if unknown:
