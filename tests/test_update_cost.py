@@ -1,0 +1,81 @@
+"""``benchmarks.speed.update_cost``: the policy variants it times are the same network with another
+activation, its bare update is PPO's (it moves the weights, and the loss it descends falls), and the
+command writes every row."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(autouse=True)
+def _sb3() -> None:
+    pytest.importorskip("stable_baselines3")
+
+
+def _policy():  # type: ignore[no-untyped-def]
+    from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR
+    from agents.train import TrainConfig, build_model, resolve_plan
+
+    plan = resolve_plan(TrainConfig(algo="ppo", hyperparams=DEFAULT_HYPERPARAMS_DIR / "ppo-fast.yml",
+                                    params={"n_envs": 2, "batch_size": 256}, out="unused", validation_freq=0, test_episodes=0))
+    model, _, _, _ = build_model(plan)
+    return model.policy
+
+
+def test_the_variants_are_the_same_network_with_another_activation() -> None:
+    import torch
+
+    from benchmarks.speed.update_cost import _with_activation
+
+    policy = _policy()
+    for act in (torch.nn.ReLU, torch.nn.Identity):
+        twin = _with_activation(policy, act)
+        assert not any(isinstance(m, torch.nn.Tanh) for m in twin.modules())
+        assert sum(isinstance(m, act) for m in twin.modules()) == sum(
+            isinstance(m, torch.nn.Tanh) for m in policy.modules()) == 4  # 2 layers of actor and critic
+        assert [p.shape for p in twin.parameters()] == [p.shape for p in policy.parameters()]
+        assert twin.optimizer.defaults["fused"] is True  # the file's fused Adam, as timed in SB3's loop
+
+
+def test_the_bare_update_descends_ppos_loss() -> None:
+    import torch
+
+    from benchmarks.speed.update_cost import _network_step
+
+    policy = _policy()
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.randn(256, policy.observation_space.shape[0], generator=gen)
+    actions = torch.randn(256, 1, generator=gen)
+    with torch.no_grad():
+        _, old_log_prob, _ = policy.evaluate_actions(obs, actions)
+    advantages, returns = torch.randn(256, generator=gen), torch.randn(256, generator=gen)
+
+    def value_loss() -> float:
+        with torch.no_grad():
+            values, _, _ = policy.evaluate_actions(obs, actions)
+        return float(((returns - values.flatten()) ** 2).mean())
+
+    before, weights = value_loss(), [p.detach().clone() for p in policy.parameters()]
+    step = _network_step(policy, obs, actions, advantages, old_log_prob, returns)
+    for _ in range(30):
+        step()
+    assert all(not torch.equal(w, p) for w, p in zip(weights, policy.parameters(), strict=True))
+    assert value_loss() < 0.9 * before  # the critic fits the returns: the update is a real descent
+
+
+@pytest.mark.slow  # a rollout of 8,192 steps and the file's whole update
+def test_command_writes_every_row(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mjs_ism.commands.update_cost import main
+
+    assert main(["--repeats", "1", "--json", str(tmp_path / "u.json")]) == 0
+    data = json.loads((tmp_path / "u.json").read_text())
+    ms = data["ms_per_minibatch"]
+    assert list(ms) == ["sb3 train", "network (tanh)", "network (ReLU)", "network (Identity)",
+                        "tanh of (1024, 32)"]
+    assert all(np.isfinite(v) and v > 0 for v in ms.values()) and data["minibatches"] == 80
+    assert "network (Identity)" in capsys.readouterr().out
+    assert main(["--repeats", "0"]) == 2  # a bad count: the parser's error, not a traceback
