@@ -16,7 +16,10 @@ def _sb3() -> None:
     pytest.importorskip("stable_baselines3")
 
 
-def _policy():  # type: ignore[no-untyped-def]
+@pytest.fixture(scope="module")
+def policy():  # type: ignore[no-untyped-def]
+    """The ppo-fast.yml policy (2 envs), built once: the tests time nothing and change only copies."""
+    pytest.importorskip("stable_baselines3")
     from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR
     from agents.train import TrainConfig, build_model, resolve_plan
 
@@ -26,12 +29,11 @@ def _policy():  # type: ignore[no-untyped-def]
     return model.policy
 
 
-def test_the_variants_are_the_same_network_with_another_activation() -> None:
+def test_the_variants_are_the_same_network_with_another_activation(policy) -> None:  # type: ignore[no-untyped-def]
     import torch
 
     from benchmarks.speed.update_cost import _with_activation
 
-    policy = _policy()
     for act in (torch.nn.ReLU, torch.nn.Identity):
         twin = _with_activation(policy, act)
         assert not any(isinstance(m, torch.nn.Tanh) for m in twin.modules())
@@ -39,14 +41,15 @@ def test_the_variants_are_the_same_network_with_another_activation() -> None:
             isinstance(m, torch.nn.Tanh) for m in policy.modules()) == 4  # 2 layers of actor and critic
         assert [p.shape for p in twin.parameters()] == [p.shape for p in policy.parameters()]
         assert twin.optimizer.defaults["fused"] is True  # the file's fused Adam, as timed in SB3's loop
+        assert twin.optimizer.param_groups[0]["lr"] == policy.optimizer.param_groups[0]["lr"] == 5e-4
 
 
-def test_the_bare_update_descends_ppos_loss() -> None:
+def test_the_bare_update_descends_ppos_loss(policy) -> None:  # type: ignore[no-untyped-def]
     import torch
 
-    from benchmarks.speed.update_cost import _network_step
+    from benchmarks.speed.update_cost import _network_step, _with_activation
 
-    policy = _policy()
+    policy = _with_activation(policy, torch.nn.Tanh)  # a fresh copy of the same network
     gen = torch.Generator().manual_seed(0)
     obs = torch.randn(256, policy.observation_space.shape[0], generator=gen)
     actions = torch.randn(256, 1, generator=gen)

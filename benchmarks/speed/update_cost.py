@@ -60,8 +60,12 @@ def _network_step(policy: Any, obs: Any, actions: Any, advantages: Any, old_log_
 
 def _with_activation(policy: Any, activation: type) -> Any:
     """A fresh policy of ``policy``'s class and constructor arguments (its fused Adam included) with
-    ``activation`` between the layers instead of ``tanh``."""
-    return type(policy)(**{**policy._get_constructor_parameters(), "activation_fn": activation})
+    ``activation`` between the layers instead of ``tanh``, and ``policy``'s learning rate (SB3's saved
+    constructor arguments hold a schedule of 0: the algorithm sets the rate before each update)."""
+    twin = type(policy)(**{**policy._get_constructor_parameters(), "activation_fn": activation})
+    for group in twin.optimizer.param_groups:
+        group["lr"] = policy.optimizer.param_groups[0]["lr"]
+    return twin
 
 
 def measure_update(repeats: int = 200, seed: int = 0) -> dict[str, Any]:
