@@ -4,8 +4,9 @@
 # 0.1 (`expert_warmup`, agents.expert_warmup), 200k env steps. For `mjs-ism train` only:
 #   mjs-ism train --algo tqc --out runs/tqc
 # Chosen on validation seeds: one probe on SAC's worst training seed (4000) before any test score of TQC
-# (docs/offpolicy.md, "TQC"). Measured there on the test seeds: python -m benchmarks.offpolicy_seeds --algo tqc
-# --hyperparams agents/hyperparams/tqc.yml.
+# (docs/offpolicy.md, "TQC"). Measured there (python -m benchmarks.offpolicy_seeds --algo tqc --hyperparams
+# this file): final models of training seeds 0, 1000, .., 4000 at 200k steps on the test seeds, median
+# 1.099x jump-lq (1.076-1.131x; sac-expert.yml 1.143x); 285-517 s a run on a loaded 2-core machine.
 MJS-ISM-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
