@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # builds the 64-env model of ppo-fast.yml: the tier of the benchmarks' tests
+
 
 @pytest.fixture(autouse=True)
 def _sb3() -> None:
@@ -70,7 +72,6 @@ def test_the_bare_update_descends_ppos_loss(policy) -> None:  # type: ignore[no-
     assert value_loss() < 0.9 * before  # the critic fits the returns: the update is a real descent
 
 
-@pytest.mark.slow  # a rollout of 8,192 steps and the file's whole update
 def test_command_writes_every_row(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from mjs_ism.commands.update_cost import main
 
