@@ -10,7 +10,7 @@ from benchmarks.bench.scoring import BenchResult
 from benchmarks.bench.stats import normalized_scores, performance_profile
 from mjs_env.outputs import atomic_write
 
-__all__ = ["console_tables", "profile_figure", "profile_scores"]
+__all__ = ["console_tables", "draw_profiles", "profile_figure", "profile_scores"]
 
 
 def _g(v: float | None, digits: int = 4) -> str:
@@ -54,29 +54,28 @@ def profile_scores(result: BenchResult) -> dict[str, list[np.ndarray]]:
     return out
 
 
-def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> Path:
-    """Performance profiles: fraction of runs with cost / yardstick cost <= tau, tau on a log axis."""
+def draw_profiles(curves: list[tuple[str, np.ndarray, np.ndarray, str]], title: str, xlabel: str,
+                  path: str | Path, figsize: tuple[float, float] = (7, 4.5)) -> Path:
+    """Draw performance profiles as steps on a log tau axis and save them to ``path`` (PNG).
+
+    ``curves``: ``(label, taus, fraction of runs with ratio <= tau, line style)`` per policy.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scores = profile_scores(result)
-    finite = np.concatenate([np.concatenate(v) for v in scores.values()]) if scores else np.array([1.0])
-    finite = finite[np.isfinite(finite) & (finite > 0)]
-    lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.1, 10.0)
-    taus = np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for policy, per_task in scores.items():
-        ax.step(taus, performance_profile(per_task, taus), where="post",
-                label=f"{policy} ({len(per_task)} tasks)")
+    fig, ax = plt.subplots(figsize=figsize)
+    cmap = plt.get_cmap("tab10" if len(curves) <= 10 else "tab20")  # tab20: no colour twice up to 20
+    for i, (label, taus, fractions, style) in enumerate(curves):
+        ax.step(taus, fractions, where="post", ls=style, lw=1.2, color=cmap(i % 20), label=label)
     ax.axvline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xscale("log")
-    ax.set_xlabel(r"$\tau$ (cost / yardstick cost, per seed)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(r"fraction of runs with ratio $\leq \tau$")
     ax.set_ylim(0, 1.02)
-    ax.set_title(f"{result.suite.name} v{result.suite.version}: performance profiles")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     out = Path(path)
@@ -84,3 +83,16 @@ def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> P
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     return out
+
+
+def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> Path:
+    """Performance profiles: fraction of runs with cost / yardstick cost <= tau, tau on a log axis."""
+    scores = profile_scores(result)
+    finite = np.concatenate([np.concatenate(v) for v in scores.values()]) if scores else np.array([1.0])
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.1, 10.0)
+    taus = np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
+    curves = [(f"{policy} ({len(per_task)} tasks)", taus, performance_profile(per_task, taus), "-")
+              for policy, per_task in scores.items()]
+    return draw_profiles(curves, f"{result.suite.name} v{result.suite.version}: performance profiles",
+                         r"$\tau$ (cost / yardstick cost, per seed)", path, figsize=(9, 4.5))

@@ -392,34 +392,17 @@ def plot_learning(data: SweepSummary, path: Path) -> bool:
 
 def plot_profiles(data: SweepSummary, path: Path) -> bool:
     """The suite's performance profiles (:attr:`SweepSummary.suite_profiles`), saved to ``path``; False
-    without a suite."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    without a suite. Agents solid, baselines dashed."""
+    from benchmarks.bench.suite_report import draw_profiles
 
     prof = data.suite_profiles
     if not prof or not prof["policies"]:
         return False
     taus = np.asarray(prof["tau"])
-    n = len(prof["policies"])
-    fig, ax = plt.subplots(figsize=(9, 4.8))
-    for i, (p, c) in enumerate(prof["policies"].items()):
-        style = "-" if p in data.agents else "--"  # agents solid, baselines dashed
-        ax.step(taus, c["fraction"], where="post", ls=style, lw=1.2,
-                color=plt.get_cmap("tab10" if n <= 10 else "tab20")(i % 20),
-                label=f"{p} ({len(c['tasks'])} tasks)")
-    ax.axvline(1.0, color="k", lw=0.8, ls=":")
-    ax.set_xscale("log")
-    ax.set_xlabel(r"$\tau$ (cost / yardstick cost, per episode)")
-    ax.set_ylabel(r"fraction of runs with ratio $\leq \tau$")
-    ax.set_ylim(0, 1.02)
-    ax.set_title(f"{_suite_title(data)}: performance profiles (agents solid, baselines dashed)", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: never hides a curve
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    plt.close(fig)
+    curves = [(f"{p} ({len(c['tasks'])} tasks)", taus, np.asarray(c["fraction"]),
+               "-" if p in data.agents else "--") for p, c in prof["policies"].items()]
+    draw_profiles(curves, f"{_suite_title(data)}: performance profiles (agents solid, baselines dashed)",
+                  r"$\tau$ (cost / yardstick cost, per episode)", path, figsize=(9, 4.8))
     return True
 
 

@@ -21,12 +21,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    result = config_from(update_cost.measure_update, args)
-    write_json_result(args, result, announce=True)
+    write_json_result(args, config_from(update_cost.measure_update, args), announce=True)
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = tool_parser("python -m benchmarks.speed.update_cost",
-                         (update_cost.__doc__ or "").splitlines()[0], add_arguments)
-    return run_tool(parser, argv, _run)
+    doc = (update_cost.__doc__ or "").splitlines()[0]
+    return run_tool(tool_parser("python -m benchmarks.speed.update_cost", doc, add_arguments), argv, _run)
