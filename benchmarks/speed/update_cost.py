@@ -4,8 +4,8 @@
 of 1,024, the ``[32, 32]`` tanh actor and critic, the fused Adam), collects one rollout, and times per
 minibatch, in this process, torch on one thread:
 
-* ``sb3 train``: SB3's ``PPO.train()`` over the rollout (its 10 epochs x 8 minibatches), divided by
-  the number of minibatches: everything the update does;
+* ``sb3 train``: SB3's ``PPO.train()`` over the rollout (its 10 epochs x 8 minibatches; the second
+  call, the first allocating), divided by the number of minibatches: everything the update does;
 * ``network``: the policy's own share of it: ``evaluate_actions`` on 1,024 samples, PPO's clipped loss,
   ``backward``, gradient clipping and the optimizer step, in a bare loop;
 * the same with the network's activations swapped for ``Identity`` and ``ReLU`` (a throwaway copy of
@@ -93,6 +93,7 @@ def measure_update(repeats: int = 200, seed: int = 0) -> dict[str, Any]:
     callback.init_callback(model)
     model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
     n_minibatches = model.n_epochs * (model.n_envs * model.n_steps // model.batch_size)
+    model.train()  # the first update allocates (Adam's state): timed is the second, on the same rollout
     t0 = time.perf_counter()
     model.train()
     sb3 = (time.perf_counter() - t0) / n_minibatches
