@@ -34,10 +34,10 @@ def policy():  # type: ignore[no-untyped-def]
 def test_the_variants_are_the_same_network_with_another_activation(policy) -> None:  # type: ignore[no-untyped-def]
     import torch
 
-    from benchmarks.speed.update_cost import _with_activation
+    from benchmarks.speed.update_cost import with_activation
 
     for act in (torch.nn.ReLU, torch.nn.Identity):
-        twin = _with_activation(policy, act)
+        twin = with_activation(policy, act)
         assert not any(isinstance(m, torch.nn.Tanh) for m in twin.modules())
         assert sum(isinstance(m, act) for m in twin.modules()) == sum(
             isinstance(m, torch.nn.Tanh) for m in policy.modules()) == 4  # 2 layers of actor and critic
@@ -49,9 +49,9 @@ def test_the_variants_are_the_same_network_with_another_activation(policy) -> No
 def test_the_bare_update_descends_ppos_loss(policy) -> None:  # type: ignore[no-untyped-def]
     import torch
 
-    from benchmarks.speed.update_cost import _network_step, _with_activation
+    from benchmarks.speed.update_cost import network_step, with_activation
 
-    policy = _with_activation(policy, torch.nn.Tanh)  # a fresh copy of the same network
+    policy = with_activation(policy, torch.nn.Tanh)  # a fresh copy of the same network
     gen = torch.Generator().manual_seed(0)
     obs = torch.randn(256, policy.observation_space.shape[0], generator=gen)
     actions = torch.randn(256, 1, generator=gen)
@@ -65,7 +65,7 @@ def test_the_bare_update_descends_ppos_loss(policy) -> None:  # type: ignore[no-
         return float(((returns - values.flatten()) ** 2).mean())
 
     before, weights = value_loss(), [p.detach().clone() for p in policy.parameters()]
-    step = _network_step(policy, obs, actions, advantages, old_log_prob, returns)
+    step = network_step(policy, obs, actions, advantages, old_log_prob, returns)
     for _ in range(30):
         step()
     assert all(not torch.equal(w, p) for w, p in zip(weights, policy.parameters(), strict=True))

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["BATCH", "measure_update", "report"]
+__all__ = ["BATCH", "measure_update", "network_step", "report", "with_activation"]
 
 BATCH = 1024
 
@@ -39,7 +39,7 @@ def _per_call(fn: Callable[[], Any], repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def _network_step(policy: Any, obs: Any, actions: Any, advantages: Any, old_log_prob: Any, returns: Any,
+def network_step(policy: Any, obs: Any, actions: Any, advantages: Any, old_log_prob: Any, returns: Any,
                   clip: float = 0.3, vf_coef: float = 0.64, max_grad_norm: float = 2.0) -> Callable[[], None]:
     """One minibatch update of PPO's loss on ``policy``, without SB3's loop around it."""
     import torch
@@ -58,7 +58,7 @@ def _network_step(policy: Any, obs: Any, actions: Any, advantages: Any, old_log_
     return step
 
 
-def _with_activation(policy: Any, activation: type) -> Any:
+def with_activation(policy: Any, activation: type) -> Any:
     """A fresh policy of ``policy``'s class and constructor arguments (its fused Adam included) with
     ``activation`` between the layers instead of ``tanh``, and ``policy``'s learning rate (SB3's saved
     constructor arguments hold a schedule of 0: the algorithm sets the rate before each update)."""
@@ -99,9 +99,9 @@ def measure_update(repeats: int = 200, seed: int = 0) -> dict[str, Any]:
     sb3 = (time.perf_counter() - t0) / n_minibatches
     data = next(model.rollout_buffer.get(BATCH))
     args = (data.observations, data.actions, data.advantages, data.old_log_prob, data.returns)
-    rows = {"sb3 train": sb3, "network (tanh)": _per_call(_network_step(model.policy, *args), repeats)}
+    rows = {"sb3 train": sb3, "network (tanh)": _per_call(network_step(model.policy, *args), repeats)}
     for name, act in (("network (ReLU)", torch.nn.ReLU), ("network (Identity)", torch.nn.Identity)):
-        rows[name] = _per_call(_network_step(_with_activation(model.policy, act), *args), repeats)
+        rows[name] = _per_call(network_step(with_activation(model.policy, act), *args), repeats)
     x = torch.randn(BATCH, 32)
     rows["tanh of (1024, 32)"] = _per_call(lambda: torch.tanh(x), 10 * repeats)
     result = {"batch": BATCH, "minibatches": n_minibatches, "repeats": repeats, "torch": torch.__version__,
