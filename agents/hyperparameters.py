@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from agents.envs import VEC_ENVS
+from mjs_env._checks import as_int
 from mjs_env.yamlio import read_yaml
 
 __all__ = [
@@ -65,7 +66,7 @@ DEFAULT_HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 # Keys that rl-zoo3 consumes itself; every other key goes to the algorithm's constructor.
 _ZOO_KEYS = {"n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std",
-             "normalize_kwargs", "vec_env", "reward_transform", "expert_warmup"}
+             "normalize_kwargs", "vec_env", "reward_transform", "expert_warmup", "torch_threads"}
 # rl-zoo3 keys we do not implement: refuse them rather than ignore them silently.
 _UNSUPPORTED = {"env_wrapper", "frame_stack", "callback", "vec_env_wrapper"}
 
@@ -99,6 +100,9 @@ class HyperParams:
         as :class:`agents.reward_transform.RewardTransform` writes it); None when it names none.
     expert_warmup : tuple of (str, int, float) or None
         ``(expert, steps, noise std)`` of the ``expert_warmup`` key (:func:`parse_expert_warmup`).
+    torch_threads : int or None
+        torch's intra-op threads for the run (``torch_threads`` key, >= 1; our key, not rl-zoo3's);
+        None when the file names none (``agents.train`` then uses 1).
     """
 
     algo: str
@@ -111,6 +115,7 @@ class HyperParams:
     vec_env: str | None = None
     reward_transform: str | None = None
     expert_warmup: tuple[str, int, float] | None = None
+    torch_threads: int | None = None
 
 
 def parse_expert_warmup(value: Any, algo: str, where: str = "expert_warmup") -> tuple[str, int, float] | None:
@@ -274,8 +279,11 @@ def load_hyperparams(algo: str, source: str | Path | None = None, env_id: str = 
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{exc} (in {path})") from exc
     warmup = parse_expert_warmup(raw.get("expert_warmup"), algo, f"expert_warmup (in {path})")
+    threads = raw.get("torch_threads")
+    if threads is not None:
+        threads = as_int(f"torch_threads (in {path})", threads, 1)
     return HyperParams(algo, n_timesteps, str(raw.get("policy", "MlpPolicy")), n_envs, normalize,
-                       kwargs, raw, vec_env, transform, warmup)
+                       kwargs, raw, vec_env, transform, warmup, threads)
 
 
 def make_action_noise(spec: tuple[str, float] | None, n_actions: int) -> Any:

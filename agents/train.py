@@ -209,6 +209,10 @@ class TrainConfig:
     checkpoint_freq: int = field(default=50_000, metadata=_flag(
         "env steps between checkpoints (default 50000)", low=1))
     """env steps between checkpoints"""
+    torch_threads: int | None = field(default=None, metadata=_flag(
+        "torch threads of the run (default: the hyperparameter file's torch_threads, else 1)", low=1))
+    """torch's intra-op threads; None: the file's ``torch_threads`` (``ppo-fast.yml``: 2), else 1 (SB3's
+    small networks train faster on one); the weights do not depend on it (docs/agents.md, "Fast PPO")"""
     vec_env: str | None = field(default=None, metadata=_flag(
         "training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched agents.vec_env.MJSISMSB3VecEnv "
         "(default: the hyperparameter file's vec_env, else dummy)", choices=VEC_ENVS))
@@ -314,6 +318,7 @@ class TrainPlan:
     vec_env: str = "dummy"  # the config's, else the hyperparameter file's, else dummy
     reward_transform: str | None = None  # the config's, else the hyperparameter file's
     stopped_by: str | None = None  # "SIGINT" or "SIGTERM" once training was interrupted
+    torch_threads: int = 1  # the config's, else the hyperparameter file's, else 1
 
 
 def resolve_plan(config: TrainConfig) -> TrainPlan:
@@ -341,8 +346,9 @@ def resolve_plan(config: TrainConfig) -> TrainPlan:
                          f"{config.hyperparams} asks for vec_env 'batched': pass vec_env 'dummy' or "
                          "'subproc'")
     transform = config.reward_transform if config.reward_transform is not None else hp.reward_transform
+    threads = config.torch_threads or hp.torch_threads or 1
     return TrainPlan(config, out, hp, n_envs, total, env_kwargs, eval_env_kwargs, config.seed, record,
-                     config.frame_stack, config.residual, vec_env, transform)
+                     config.frame_stack, config.residual, vec_env, transform, torch_threads=threads)
 
 
 def _new_record(plan: TrainPlan) -> dict[str, Any]:
@@ -355,6 +361,7 @@ def _new_record(plan: TrainPlan) -> dict[str, Any]:
             "eval_seed": c.validation_seed, "bc_warmstart": c.bc_warmstart, "vec_env": plan.vec_env,
             "frame_stack": plan.frame_stack, "residual": plan.residual,
             "reward_transform": plan.reward_transform or "none", "expert_warmup": plan.hp.expert_warmup,
+            "torch_threads": plan.torch_threads,
             "init_model": None if c.init_model is None else str(c.init_model),
             "start": start_to_dict(c.start), "config": config_record(c, plan.n_envs), "invocations": []}
 
@@ -637,8 +644,8 @@ def train(config: TrainConfig | None = None, **kwargs: Any) -> dict[str, Any]:
         raise TypeError(f"config: expected a TrainConfig or None, got {type(config).__name__}")
     elif kwargs:
         config = dataclasses.replace(config, **kwargs)
-    torch.set_num_threads(1)
     plan = resolve_plan(config)
+    torch.set_num_threads(plan.torch_threads)
     config = plan.config  # on resume, with the recorded fields restored
     prepare_out(plan.out, config.force, config.resume)
     record: dict[str, Any] = plan.record or {}

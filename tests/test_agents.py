@@ -678,6 +678,10 @@ def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     record = json.loads((tmp_path / "fast" / "run.json").read_text())
     assert record["result"]["timesteps"] == 256 and record["vec_env"] == "batched"
     assert record["config"]["vec_env"] is None  # the file's choice, found again on resume
+    assert hp.torch_threads == 2 and record["torch_threads"] == 2 and record["config"]["torch_threads"] is None
+    import torch
+
+    assert torch.get_num_threads() == 2  # the file's: what the run just used
     model = load_policy(tmp_path / "fast").model
     assert model.n_epochs == hp.algo_kwargs["n_epochs"]
     # its Adam is the fused one (the same update in one kernel per step: docs/agents.md, "Fast PPO"),
@@ -685,8 +689,14 @@ def test_fast_ppo_recipe_loads_and_trains_on_the_batched_env_it_names(tmp_path):
     assert model.policy.optimizer.defaults["fused"] is True
     # The config's vec_env wins over the file's, and so does the file's key given in params.
     train(hyperparams=FAST_YML, n_envs=2, timesteps=128, params={**tiny, "vec_env": "dummy"}, out=tmp_path / "d",
-          validation_freq=0, test_episodes=0, progress_bar=False)
+          validation_freq=0, test_episodes=0, progress_bar=False, torch_threads=1)
     assert json.loads((tmp_path / "d" / "run.json").read_text())["vec_env"] == "dummy"
+    assert json.loads((tmp_path / "d" / "run.json").read_text())["torch_threads"] == 1  # the config's wins
+    assert torch.get_num_threads() == 1
+    with pytest.raises(ValueError, match=r"torch_threads \(in .*ppo-fast.yml\): expected an int >= 1, got 0"):
+        load_hyperparams("ppo", FAST_YML, overrides={"torch_threads": 0})
+    with pytest.raises(ValueError, match=r"torch_threads: expected an int >= 1, got 0"):
+        TrainConfig(torch_threads=0)
     with pytest.raises(ValueError, match=r"vec_env: expected one of"):
         load_hyperparams("ppo", FAST_YML, overrides={"vec_env": "ray"})
     # A residual agent needs one gym env per copy: refused before any work, naming the file.

@@ -31,7 +31,7 @@ BUDGETS: dict[str, list[str]] = {
                       "--workers", "1", "--no-progress", "--no-plots", "--hindsight-cache", "none"],
     "mjs-ism train": ["--timesteps", "256", "--eval-freq", "128", "--eval-episodes", "1",
                       "--final-eval-episodes", "1", "--bc-episodes", "1", "--bc-epochs", "1"],
-    # The fast recipe's own rollout is 64 envs x 128 steps: a few hundred steps on 4 copies instead.
+    # The fast recipe's own rollout is 256 envs x 32 steps: a few hundred steps on 4 copies instead.
     "mjs-ism train --hyperparams agents/hyperparams/ppo-fast.yml": [
         "--timesteps", "256", "--n-envs", "4", "--params", "n_steps=64", "batch_size=128", "--eval-freq", "128",
         "--eval-episodes", "1", "--final-eval-episodes", "1"],

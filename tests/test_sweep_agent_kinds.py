@@ -39,7 +39,8 @@ def test_default_config_has_every_agent_kind_of_the_frontier() -> None:
     by = {a.label: a for a in cfg.agents}
     assert by["ppo-tuned"].train["hyperparams"] == str(TUNED.resolve())
     fast = by["ppo-fast"].train  # the fast recipe on its batched env, in the time-to-quality table
-    assert fast["hyperparams"] == str((TUNED.parent / "ppo-fast.yml").resolve()) and fast["eval_freq"] == 100_000
+    # the recipe of its report (docs/sweep-suite-report.md): the first fast PPO, by name
+    assert fast["hyperparams"] == str((TUNED.parent / "ppo-fast-64.yml").resolve()) and fast["eval_freq"] == 100_000
     assert by["ppo"].train["eval_freq"] == cfg.validation_freq == 10_000  # the train section's
     residual = by["residual-lq"].train
     assert residual["residual"] == "jump-lq" and residual["bc_value_warmup"] == 20_000

@@ -22,7 +22,7 @@ TRAIN_FLAGS = {
     "--scenario-file", "--reward-transform", "--hyperparams", "--params", "--out", "--resume",
     "--bc-warmstart", "--expert", "--bc-episodes", "--bc-epochs", "--bc-value-warmup", "--residual",
     "--bc-log-std", "--eval-freq", "--eval-episodes", "--eval-seed", "--final-eval-episodes",
-    "--checkpoint-freq", "--vec-env", "--frame-stack", "--init-model", "--freeze-obs-stats",
+    "--checkpoint-freq", "--torch-threads", "--vec-env", "--frame-stack", "--init-model", "--freeze-obs-stats",
     "--no-progress-bar", "--verbose",
 }
 """``mjs-ism train``'s own options (``--json``, ``--force`` and ``-q`` come from the CLI)."""

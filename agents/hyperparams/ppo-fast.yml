@@ -1,22 +1,21 @@
-# Fast PPO on MJS-ISM-v0: 1M steps on 64 batched envs, about 80 s of one core measured (over the 60 s floor). For `mjs-ism train` only:
+# Fast PPO on MJS-ISM-v0: 1M steps on 256 batched envs, torch on 2 threads. For `mjs-ism train` only:
 #   mjs-ism train --hyperparams agents/hyperparams/ppo-fast.yml --eval-freq 0 --out runs/ppo-fast
-# `vec_env: batched` is ours, not rl-zoo3's: the 64 copies are stepped in one batched call
-# (agents.vec_env.MJSISMSB3VecEnv); rl-zoo3 would hand the key to PPO, which refuses it.
-# The values of agents/hyperparams/ppo-tuned-lin.yml (study 'tune-ppo', docs/tuning.md) with the rollout and
-# the minibatch scaled up: 64 envs x 128 steps = 8,192 transitions per update, minibatches of 1,024 (8 per
-# epoch), 10 epochs, 1M env steps. Chosen on validation seeds 2,000,000..2,000,019 (seed 0, final model)
-# among the short probes of docs/agents.md ("Fast PPO"), before any test score of this file.
-# Test seeds, training seeds 0, 1000, .., 4000 x 1M steps, final models: median 1.47x jump-lq [IQR 1.40, 1.69]
-# (ppo-tuned-lin.yml: 1.64x at 300k steps on 8 envs); 89.6 s wall, 80 s of learn, idle (docs/agents.md, "Fast PPO").
-# The Adam is the fused one (torch >= 2.4; the same update in fewer kernels); `--params "policy_kwargs=..."`
-# without optimizer_kwargs gives the file of 2026-12-20 (the same ratios to within 0.03).
+# `vec_env: batched` and `torch_threads` are ours, not rl-zoo3's: the 256 copies are stepped in one batched
+# call (agents.vec_env.MJSISMSB3VecEnv), and torch runs the updates on 2 threads (the weights are the same
+# bit for bit as on one: docs/agents.md, "Fast PPO").
+# ppo-fast-64.yml with the rollout reshaped: 256 envs x 32 steps = the same 8,192 transitions per update,
+# minibatches of 1,024 (8 per epoch), 10 epochs, 1M env steps; collecting 256 copies at a time costs a
+# quarter of 64 per env step. Chosen on validation seeds 2,000,000..2,000,019 (seed 0, final model: 1.45x
+# jump-lq, ppo-fast-64.yml 1.63x) among the probes of docs/agents.md ("Fast PPO"), before any test score.
+# Test seeds, training seeds 0, 1000, .., 4000 x 1M steps, final models: see docs/agents.md, "Fast PPO".
 MJS-ISM-v0:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
-  n_envs: 64
+  n_envs: 256
   vec_env: batched
+  torch_threads: 2
   normalize: '{''norm_obs'': True, ''norm_reward'': True, ''gamma'': 0.98}'
-  n_steps: 128
+  n_steps: 32
   batch_size: 1024
   gamma: 0.98
   gae_lambda: 0.99

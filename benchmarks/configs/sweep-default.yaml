@@ -26,7 +26,7 @@ train:
     # Fast PPO (docs/agents.md, "Fast PPO"): 64 batched envs, 1M steps; its learning curve
     # every 100k steps (one evaluation of 5 episodes costs about as much as 15k of its training steps).
     - {label: ppo-fast, algo: ppo, start: scratch, timesteps: 1000000, eval_freq: 100000,
-       hyperparams: ../../agents/hyperparams/ppo-fast.yml}
+       hyperparams: ../../agents/hyperparams/ppo-fast-64.yml}
     # Imitation of the ISM expert and of the jump-aware LQ (the strongest causal model-based policy,
     # docs/jump-lq.md), and plain PPO fine-tuning of the latter (it drifts away from the clone).
     - {label: bc, algo: ppo, start: bc, timesteps: 0}

@@ -19,7 +19,7 @@ train:
   agents:
     # Fast PPO from scratch (docs/agents.md, "Fast PPO"): its learning curve every 100k steps.
     - {label: ppo-fast, algo: ppo, start: scratch, timesteps: 1000000, eval_freq: 100000,
-       hyperparams: ../../agents/hyperparams/ppo-fast.yml}
+       hyperparams: ../../agents/hyperparams/ppo-fast-64.yml}
     # The clone of jump-lq, on default's episodes and on randomized ones (the shipped bc-pretrained's recipe).
     - {label: bc-lq, algo: ppo, start: bc, timesteps: 0}
     - {label: bc-lq-rand, algo: ppo, start: bc, timesteps: 0, randomize: true, bc_episodes: 128, bc_epochs: 50}

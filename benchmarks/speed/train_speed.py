@@ -9,10 +9,11 @@ jump simulator costs inside a real training loop. MJS-ISM-v0 is timed with ``Dum
 ``agents.train`` uses by default) and with the batched ``agents.vec_env.MJSISMSB3VecEnv``.
 
 The same run then times the learner of each recipe in :data:`RECIPES` (:func:`recipe_speeds`): the
-old one (``ppo.yml``, 8 envs on ``DummyVecEnv``, 10 epochs of minibatches of 256) and the fast one
-(``ppo-fast.yml``: the batched env its file asks for, large minibatches, few epochs), each for
-``--steps`` env steps (rounded up to whole rollouts of ``n_envs x n_steps``; the fast recipe's is
-8,192 steps, so give ``--steps`` 100000 or more for a stable figure).
+old one (``ppo.yml``, 8 envs on ``DummyVecEnv``, 10 epochs of minibatches of 256) and the fast ones
+(``ppo-fast-64.yml``, then ``ppo-fast.yml``: the batched env their files ask for, minibatches of
+1,024; the second on 256 envs and 2 torch threads), each for ``--steps`` env steps (rounded up to
+whole rollouts of ``n_envs x n_steps``; the fast recipes' are 8,192 steps, so give ``--steps`` 100000
+or more for a stable figure), each with its file's ``torch_threads`` (else 1).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from mjs_env.protocol import ENV_ID
 
 __all__ = ["RECIPES", "measure", "recipe_speeds", "report"]
 
-RECIPES = ("ppo.yml", "ppo-fast.yml")
+RECIPES = ("ppo.yml", "ppo-fast-64.yml", "ppo-fast.yml")
 """the recipes :func:`recipe_speeds` times by default: files in ``agents/hyperparams``"""
 
 
@@ -45,8 +46,9 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy
     from agents.envs import make_train_env
     from agents.hyperparameters import load_hyperparams
 
-    torch.set_num_threads(1)
     hp = load_hyperparams("ppo", hyperparams)
+    threads = hp.torch_threads or 1  # the file's torch_threads, else 1, as agents.train
+    torch.set_num_threads(threads)
     n = hp.n_envs if n_envs is None else n_envs
     vec_env = vec_env or hp.vec_env or "dummy"
     if env_id == ENV_ID:
@@ -61,7 +63,7 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy
     wall = time.perf_counter() - t0
     venv.close()
     return {"env": env_id, "vec_env": vec_env, "n_envs": n, "steps": int(model.num_timesteps),
-            "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall,
+            "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall, "torch_threads": threads,
             "hyperparams": Path(hyperparams).name if hyperparams is not None else "ppo.yml"}
 
 

@@ -141,6 +141,7 @@ def _train(spec: dict[str, Any], out: Path) -> dict[str, Any]:
         checkpoint_freq=NO_CHECKPOINTS,
         progress_bar=False,
         verbose=0,
+        torch_threads=1,  # the workers share the cores: one thread each, whatever the file says
     ))
     if summary.get("interrupted"):
         raise RuntimeError("training was interrupted (SIGTERM/Ctrl-C in the worker)")
