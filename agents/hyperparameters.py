@@ -18,16 +18,18 @@ folder, not the hyperparameters). The keys rl-zoo3 itself consumes (``n_timestep
 SB3 algorithm's constructor. ``policy_kwargs`` is a Python expression string, as in rl-zoo3,
 evaluated with only ``dict``, ``nn`` (``torch.nn``) and ``th`` (``torch``) in scope.
 
-One key is ours, not rl-zoo3's: ``vec_env`` (``dummy``, ``subproc`` or ``batched``) names the training
-VecEnv a recipe is meant for (``agents/hyperparams/ppo-fast.yml`` says ``batched``: its 64 envs are
+Keys of ours, not rl-zoo3's: ``vec_env`` (``dummy``, ``subproc`` or ``batched``) names the training
+VecEnv a recipe is meant for (``agents/hyperparams/ppo-fast.yml`` says ``batched``: its 256 envs are
 stepped in one batched call, :mod:`agents.vec_env`). ``agents.train`` uses it unless its own
 ``vec_env`` is given; rl-zoo3 would pass it to the algorithm's constructor, which refuses it, so a file
 with this key is for ``mjs-ism train`` only. So is ``reward_transform`` (``"log1p:1e4"``,
 :mod:`agents.reward_transform`): the training reward the recipe is meant for, used unless
 ``agents.train``'s own ``reward_transform`` is given (``agents/hyperparams/sac-log.yml``, ``td3-log.yml``).
-And ``expert_warmup`` (``"jump-lq:5000:0.1"``: expert, env steps, noise std; SAC and TD3 only): the
-first env steps act with that baseline plus Gaussian noise instead of uniformly at random, and
-learning starts after them (:mod:`agents.expert_warmup`).
+And ``expert_warmup`` (``"jump-lq:5000:0.1"``: expert, env steps, noise std; the algorithms of
+:data:`OFF_POLICY` only): the first env steps act with that baseline plus Gaussian noise instead of
+uniformly at random, and learning starts after them (:mod:`agents.expert_warmup`). And
+``torch_threads`` (``ppo-fast.yml``: 2): torch's threads for the run, unless ``agents.train``'s own
+``torch_threads`` is given.
 """
 
 from __future__ import annotations
