@@ -437,7 +437,7 @@ def test_train_config_names_the_field():
                      "reward_transform", "hyperparams", "params", "out", "force", "resume", "bc_warmstart",
                      "expert", "bc_episodes", "bc_epochs", "bc_value_warmup", "residual", "residual_plant",
                      "bc_log_std", "validation_freq", "validation_episodes", "validation_seed",
-                     "test_episodes", "checkpoint_freq", "vec_env", "frame_stack", "init_model",
+                     "test_episodes", "checkpoint_freq", "torch_threads", "vec_env", "frame_stack", "init_model",
                      "freeze_obs_stats", "progress_bar", "verbose", "command", "callbacks"]
 
 
