@@ -272,8 +272,6 @@ def algorithm_class(algo: str) -> Any:
 
 def algo_of(model_path: Path) -> Any:
     """The SB3 (or sb3-contrib) class that saved ``model_path``, read from the zip's metadata."""
-    from stable_baselines3 import PPO, SAC, TD3
-
     try:
         with zipfile.ZipFile(model_path) as zf:
             data = json.loads(zf.read("data"))
@@ -291,9 +289,9 @@ def algo_of(model_path: Path) -> Any:
                 return getattr(sb3_contrib, name)
         raise ValueError(f"load_policy: {model_path} was saved by an sb3-contrib algorithm this env cannot "
                          f"run ({module!r}: discrete actions or unknown); MJS-ISM-v0 has continuous actions")
-    for name, cls in (("ppo", PPO), ("sac", SAC), ("td3", TD3), ("common.policies", PPO)):
+    for name, algo in (("ppo", "ppo"), ("sac", "sac"), ("td3", "td3"), ("common.policies", "ppo")):
         if f"stable_baselines3.{name}" in module:
-            return cls
+            return algorithm_class(algo)
     raise ValueError(f"load_policy: {model_path} was saved by an unsupported algorithm ({module!r})")
 
 

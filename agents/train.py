@@ -212,7 +212,8 @@ class TrainConfig:
     torch_threads: int | None = field(default=None, metadata=_flag(
         "torch threads of the run (default: the hyperparameter file's torch_threads, else 1)", low=1))
     """torch's intra-op threads; None: the file's ``torch_threads`` (``ppo-fast.yml``: 2), else 1 (SB3's
-    small networks train faster on one); the weights do not depend on it (docs/agents.md, "Fast PPO")"""
+    small networks train faster on one); ``ppo-fast.yml``'s weights came out the same bit for bit on 1
+    and 2 (seed 0, docs/agents.md, "Fast PPO")"""
     vec_env: str | None = field(default=None, metadata=_flag(
         "training VecEnv: DummyVecEnv, SubprocVecEnv, or the batched agents.vec_env.MJSISMSB3VecEnv "
         "(default: the hyperparameter file's vec_env, else dummy)", choices=VEC_ENVS))

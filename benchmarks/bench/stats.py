@@ -36,6 +36,7 @@ __all__ = [
     "aggregate_policy",
     "normalized_scores",
     "performance_profile",
+    "profile_taus",
     "probability_of_improvement",
 ]
 
@@ -115,6 +116,15 @@ def performance_profile(per_task: Sequence[ArrayLike], taus: ArrayLike) -> Float
         return np.full(t.shape, np.nan)
     fractions = [np.mean(v[:, None] <= t.reshape(1, -1), axis=0) for v in tasks]
     return np.asarray(np.mean(fractions, axis=0), dtype=np.float64).reshape(t.shape)
+
+
+def profile_taus(scores: Sequence[ArrayLike], n_tau: int) -> FloatArray:
+    """``n_tau`` log-spaced taus covering every finite positive score of ``scores`` and [0.5, 2] (the
+    grid of a performance profile; [0.1, 10] when there is no such score)."""
+    pooled = np.concatenate([_vector("scores", x) for x in scores]) if len(scores) else np.ones(0)
+    pooled = pooled[np.isfinite(pooled) & (pooled > 0)]
+    lo, hi = (float(pooled.min()), float(pooled.max())) if len(pooled) else (0.1, 10.0)
+    return np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench.scoring import BenchResult
-from benchmarks.bench.stats import normalized_scores, performance_profile
+from benchmarks.bench.stats import normalized_scores, performance_profile, profile_taus
 from mjs_env.outputs import atomic_write
 
 __all__ = ["console_tables", "draw_profiles", "profile_figure", "profile_scores"]
@@ -88,10 +88,7 @@ def draw_profiles(curves: list[tuple[str, np.ndarray, np.ndarray, str]], title: 
 def profile_figure(result: BenchResult, path: str | Path, n_tau: int = 200) -> Path:
     """Performance profiles: fraction of runs with cost / yardstick cost <= tau, tau on a log axis."""
     scores = profile_scores(result)
-    finite = np.concatenate([np.concatenate(v) for v in scores.values()]) if scores else np.array([1.0])
-    finite = finite[np.isfinite(finite) & (finite > 0)]
-    lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.1, 10.0)
-    taus = np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
+    taus = profile_taus([v for per_task in scores.values() for v in per_task] or [np.ones(1)], n_tau)
     curves = [(f"{policy} ({len(per_task)} tasks)", taus, performance_profile(per_task, taus), "-")
               for policy, per_task in scores.items()]
     return draw_profiles(curves, f"{result.suite.name} v{result.suite.version}: performance profiles",

@@ -25,11 +25,17 @@ from typing import Any
 import numpy as np
 
 from benchmarks.aggregate import clustered_bootstrap_ci, stratified_bootstrap_ci
-from benchmarks.bench.stats import normalized_scores, performance_profile, probability_of_improvement
+from benchmarks.bench.stats import (
+    normalized_scores,
+    performance_profile,
+    probability_of_improvement,
+    profile_taus,
+)
 from benchmarks.policies import HINDSIGHT
 from benchmarks.sweep.config import SweepConfig
 
-__all__ = ["TaskScores", "episode_costs", "suite_aggregate", "suite_profiles", "suite_tasks", "task_scores"]
+__all__ = ["TaskScores", "episode_costs", "suite_aggregate", "suite_profiles", "suite_scores", "suite_tasks",
+           "task_scores"]
 
 RunKey = tuple[str, int | None, str]  # (policy, train_seed, scenario)
 Runs = dict[tuple[str, str], list[int | None]]  # (policy, scenario) -> its training seeds (None: baseline)
@@ -103,9 +109,15 @@ def task_scores(config: SweepConfig, policy: str, runs: Runs, costs: Costs, seed
     return TaskScores(names, ratios, policy_costs, yard_costs, same)
 
 
-def suite_aggregate(config: SweepConfig, policies: list[str], runs: Runs, costs: Costs,
-                    seeds: list[int]) -> dict[str, Any]:
-    """The suite's aggregate per policy, as :func:`benchmarks.bench.scoring.run_suite` computes it.
+def suite_scores(config: SweepConfig, policies: list[str], runs: Runs, costs: Costs, seeds: list[int]
+                 ) -> dict[str, TaskScores]:
+    """:func:`task_scores` of every policy, by label: the input of the aggregate and the profiles."""
+    return {p: task_scores(config, p, runs, costs, seeds) for p in policies}
+
+
+def suite_aggregate(config: SweepConfig, scores: dict[str, TaskScores], n_seeds: int) -> dict[str, Any]:
+    """The suite's aggregate per policy of ``scores`` (:func:`suite_scores`; ``n_seeds`` evaluation
+    seeds per run), as :func:`benchmarks.bench.scoring.run_suite` computes it.
 
     IQM of the pooled runs (one run = one episode), median of the per-task means, stratified-bootstrap
     intervals (``report.n_boot``, ``level``, ``seed``) and P(better) per task over every pair of a
@@ -116,11 +128,10 @@ def suite_aggregate(config: SweepConfig, policies: list[str], runs: Runs, costs:
     evaluation seed is the same episode for every model).
     """
     out: dict[str, Any] = {}
-    for p in policies:
-        ts = task_scores(config, p, runs, costs, seeds)
+    for p, ts in scores.items():
         clustered = len(ts.train_seeds) >= 2 and None not in ts.train_seeds
         if clustered:  # per task: (training seeds, evaluation seeds), the order of the pooled runs
-            blocks = [np.reshape(v, (len(ts.train_seeds), len(seeds))) for v in ts.ratios]
+            blocks = [np.reshape(v, (len(ts.train_seeds), n_seeds)) for v in ts.ratios]
             iqm_ci = clustered_bootstrap_ci(blocks, "iqm", config.n_boot, config.level, config.report_seed)
             median_ci = clustered_bootstrap_ci(blocks, "median", config.n_boot, config.level,
                                                config.report_seed)
@@ -164,16 +175,12 @@ def suite_tasks(config: SweepConfig, runs: Runs, costs: Costs, seeds: list[int])
     return out
 
 
-def suite_profiles(config: SweepConfig, policies: list[str], runs: Runs, costs: Costs, seeds: list[int],
-                   n_tau: int = PROFILE_POINTS) -> dict[str, Any]:
-    """Performance profiles on one log-spaced tau grid: per policy, for each tau, the fraction of runs
-    with ratio <= tau averaged over its tasks (:func:`benchmarks.bench.stats.performance_profile`)."""
-    scores = {p: task_scores(config, p, runs, costs, seeds) for p in policies}
-    scores = {p: s for p, s in scores.items() if s.tasks}
-    pooled = np.concatenate([np.concatenate(s.ratios) for s in scores.values()]) if scores else np.ones(1)
-    pooled = pooled[np.isfinite(pooled) & (pooled > 0)]
-    lo, hi = (float(pooled.min()), float(pooled.max())) if len(pooled) else (0.1, 10.0)
-    taus = np.geomspace(min(lo, 0.5), max(hi, 2.0), n_tau)
+def suite_profiles(scores: dict[str, TaskScores], n_tau: int = PROFILE_POINTS) -> dict[str, Any]:
+    """Performance profiles of ``scores`` (:func:`suite_scores`) on one log-spaced tau grid: per policy
+    with a task, for each tau, the fraction of runs with ratio <= tau averaged over its tasks
+    (:func:`benchmarks.bench.stats.performance_profile`)."""
+    entered = {p: s for p, s in scores.items() if s.tasks}
+    taus = profile_taus([v for s in entered.values() for v in s.ratios] or [np.ones(1)], n_tau)
     return {"tau": taus.tolist(),
             "policies": {p: {"tasks": s.tasks, "fraction": performance_profile(s.ratios, taus).tolist()}
-                         for p, s in scores.items()}}
+                         for p, s in entered.items()}}

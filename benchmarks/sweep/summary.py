@@ -45,13 +45,11 @@ import numpy as np
 
 from benchmarks.aggregate import median_iqr, stratified_bootstrap_ci
 from benchmarks.bench.stats import probability_of_improvement
+from benchmarks.sweep import suite_scores
 from benchmarks.sweep.agent_rows import AgentRun
 from benchmarks.sweep.config import VALIDATION, SweepConfig, baseline_label
 from benchmarks.sweep.grid import expand, train_key
 from benchmarks.sweep.store import SweepStore
-from benchmarks.sweep.suite_scores import episode_costs, suite_aggregate
-from benchmarks.sweep.suite_scores import suite_profiles as profiles_of_suite
-from benchmarks.sweep.suite_scores import suite_tasks as tasks_of_suite
 
 __all__ = [
     "ALL_EPISODES",
@@ -358,10 +356,11 @@ def summarize(db: str | Path, config: SweepConfig, config_path: str | None = Non
     suite_tasks: dict[str, Any] = {}
     suite_profiles: dict[str, Any] = {}
     if config.suite is not None:
-        per_episode = episode_costs(results)
-        aggregate = suite_aggregate(config, policies, runs, per_episode, expected)
-        suite_tasks = tasks_of_suite(config, runs, per_episode, expected)
-        suite_profiles = profiles_of_suite(config, policies, runs, per_episode, expected)
+        per_episode = suite_scores.episode_costs(results)
+        scores = suite_scores.suite_scores(config, policies, runs, per_episode, expected)
+        aggregate = suite_scores.suite_aggregate(config, scores, len(expected))
+        suite_tasks = suite_scores.suite_tasks(config, runs, per_episode, expected)
+        suite_profiles = suite_scores.suite_profiles(scores)
     elif config.references:
         ref = config.references[0]
         for p in policies:
