@@ -16,7 +16,8 @@ agents/hyperparams/ppo.yml`` reads the same file (checked with rl-zoo3 2.9.2; it
 folder, not the hyperparameters). The keys rl-zoo3 itself consumes (``n_timesteps``, ``policy``,
 ``n_envs``, ``normalize``, ``noise_type``, ``noise_std``) are split off here; everything else is passed to the
 SB3 algorithm's constructor. ``policy_kwargs`` is a Python expression string, as in rl-zoo3,
-evaluated with only ``dict``, ``nn`` (``torch.nn``) and ``th`` (``torch``) in scope.
+evaluated with only ``dict``, ``nn`` (``torch.nn``), ``th`` (``torch``) and ``LayerNormReLU``
+(:class:`agents.layers.LayerNormReLU`, ours: ``activation_fn=LayerNormReLU``) in scope.
 
 Keys of ours, not rl-zoo3's: ``vec_env`` (``dummy``, ``subproc`` or ``batched``) names the training
 VecEnv a recipe is meant for (``agents/hyperparams/ppo-fast.yml`` says ``batched``: its 256 envs are
@@ -160,8 +161,11 @@ def _eval_policy_kwargs(text: str) -> dict[str, Any]:
     import torch as th
     from torch import nn
 
+    from agents.layers import LayerNormReLU
+
+    scope = {"dict": dict, "nn": nn, "th": th, "LayerNormReLU": LayerNormReLU}
     try:
-        value = eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th})  # noqa: S307
+        value = eval(text, {"__builtins__": {}}, scope)  # noqa: S307
     except Exception as exc:  # a malformed string in a user's YAML file
         raise ValueError(f"policy_kwargs: could not evaluate {text!r}: {exc}") from exc
     if not isinstance(value, dict):

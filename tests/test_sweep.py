@@ -193,14 +193,16 @@ def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_file
 
 
 def test_offpolicy_suite_config_is_the_suite_protocol_for_the_expert_warmup_files() -> None:
-    # configs/sweep-offpolicy-suite.yaml: SAC, TD3 and TQC with their expert warm-up files at 200k steps,
+    # configs/sweep-offpolicy-suite.yaml: SAC, TD3, TQC and TD3 with layer norm with their expert warm-up
+    # files at 200k steps,
     # on the suite sweep's training seeds and test seeds, scored against each task's yardstick.
     from agents.hyperparameters import load_hyperparams
 
     suite = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml")
     cfg = load_config(DEFAULT_CONFIG.parent / "sweep-offpolicy-suite.yaml")
     assert sorted((a.algo, Path(a.train["hyperparams"] or "").name, a.timesteps) for a in cfg.agents) == [
-        ("sac", "sac-expert.yml", 200_000), ("td3", "td3-expert.yml", 200_000), ("tqc", "tqc.yml", 200_000)]
+        ("sac", "sac-expert.yml", 200_000), ("td3", "td3-expert.yml", 200_000), ("td3", "td3-ln.yml", 200_000),
+        ("tqc", "tqc.yml", 200_000)]
     for a in cfg.agents:
         hp = load_hyperparams(a.algo, a.train["hyperparams"])
         assert hp.expert_warmup == ("jump-lq", 5000, 0.1) and hp.reward_transform == "log1p:10000"
@@ -209,7 +211,7 @@ def test_offpolicy_suite_config_is_the_suite_protocol_for_the_expert_warmup_file
         assert getattr(cfg, key) == getattr(suite, key), key
     assert cfg.suite is not None and cfg.references == ("yardstick", "jump-lq")
     assert {"jump-lqg", "jump-lqg-hidden", "hindsight", "jump-lq"} <= set(cfg.baselines)
-    assert sum(t.kind == "train" for t in expand(cfg)) == 15
+    assert sum(t.kind == "train" for t in expand(cfg)) == 20
 
 
 def test_per_agent_expert_overrides_train_expert() -> None:

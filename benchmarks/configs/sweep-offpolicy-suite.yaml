@@ -1,6 +1,7 @@
-# The off-policy recipes that learn, on MJS-Bench v1: SAC, TD3 and TQC from scratch with
-# agents/hyperparams/sac-expert.yml, td3-expert.yml and tqc.yml (log-compressed training reward, raw
-# observations, 32 batched envs, 5,000 warm-up steps acting as jump-lq plus noise, 200k env steps), on
+# The off-policy recipes that learn, on MJS-Bench v1: SAC, TD3, TQC and TD3 with layer norm from scratch
+# with agents/hyperparams/sac-expert.yml, td3-expert.yml, tqc.yml and td3-ln.yml (log-compressed training
+# reward, raw observations, 32 batched envs, 5,000 warm-up steps acting as jump-lq plus noise, 200k env
+# steps; td3-ln.yml's hidden layers layer-normalized), on
 # the training seeds of configs/sweep-suite.yaml, scored as that sweep scores (each task's causal
 # yardstick, 20 test seeds, the hindsight bound), so that the tables compare with its headline.
 #   mjs-ism sweep configs/sweep-offpolicy-suite.yaml     # docs/offpolicy.md, "On the suite"
@@ -20,6 +21,8 @@ train:
        hyperparams: ../../agents/hyperparams/td3-expert.yml}
     - {label: tqc, algo: tqc, start: scratch, timesteps: 200000,
        hyperparams: ../../agents/hyperparams/tqc.yml}
+    - {label: td3-ln, algo: td3, start: scratch, timesteps: 200000,
+       hyperparams: ../../agents/hyperparams/td3-ln.yml}
 evaluate:
   suite: "1"                     # MJS-Bench v1: its tasks and test seeds
   baselines: [jump-lqg, jump-lqg-hidden, hindsight, ism-lq, jump-lq]
