@@ -214,6 +214,23 @@ def test_offpolicy_suite_config_is_the_suite_protocol_for_the_expert_warmup_file
     assert sum(t.kind == "train" for t in expand(cfg)) == 20
 
 
+def test_ppo_fast_suite_config_is_the_suite_protocol_for_both_fast_recipes() -> None:
+    # configs/sweep-ppo-fast-suite.yaml: ppo-fast.yml and ppo-fast-64.yml from scratch at 1M steps, on the
+    # suite sweep's training seeds, test seeds and tasks; the old recipe as the suite sweep trains it.
+    suite = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml")
+    cfg = load_config(DEFAULT_CONFIG.parent / "sweep-ppo-fast-suite.yaml")
+    rows = {a.label: (a.algo, Path(a.train["hyperparams"] or "").name, a.timesteps) for a in cfg.agents}
+    assert rows == {"ppo-fast": ("ppo", "ppo-fast.yml", 1_000_000), "ppo-fast-64": ("ppo", "ppo-fast-64.yml", 1_000_000)}
+    (old,) = [a for a in suite.agents if a.label == "ppo-fast"]
+    (same,) = [a for a in cfg.agents if a.label == "ppo-fast-64"]
+    assert Path(old.train["hyperparams"] or "").resolve() == Path(same.train["hyperparams"] or "").resolve()
+    for key in ("train_scenario", "train_seeds", "train_max_episode_steps", "validation_episodes", "test_seeds",
+                "test_max_episode_steps", "transient", "scenarios"):
+        assert getattr(cfg, key) == getattr(suite, key), key
+    assert cfg.suite is not None and cfg.references == ("yardstick", "jump-lq")
+    assert sum(t.kind == "train" for t in expand(cfg)) == 10
+
+
 def test_per_agent_expert_overrides_train_expert() -> None:
     cfg = parse_config(_base_config(**{"train.agents.1.expert": "jump-lq"}))
     experts = {t.spec["label"]: t.spec["expert"] for t in expand(cfg) if t.kind == "train"}
