@@ -3,8 +3,8 @@
 :class:`LayerNormReLU` is layer normalization without learned gain or bias, then ReLU: as SB3's
 ``activation_fn``, every hidden layer of the actor and of the critics becomes ``Linear -> LayerNorm ->
 ReLU``. Normalizing the critics' hidden features is one of the off-policy literature's remedies for
-critic error (issue 20, item 4); with it TD3 and SAC on ``td3-ln.yml`` and ``sac-ln.yml`` learn much
-closer to ``jump-lq`` (docs/offpolicy.md, "Layer norm"). SB3 calls ``activation_fn()`` with no
+critic error; with it TD3 (``agents/hyperparams/td3-ln.yml``) learns much closer to ``jump-lq``, SAC
+does not (docs/offpolicy.md, "Layer norm"). SB3 calls ``activation_fn()`` with no
 arguments, so the module cannot know its width: the normalization is over the last axis of whatever
 it gets and has no parameters, which is why it is one module and not ``nn.LayerNorm`` plus ``nn.ReLU``.
 """

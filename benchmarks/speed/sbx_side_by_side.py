@@ -7,8 +7,8 @@
 XLA's compilation, which a fresh process pays again), the env steps/s and the final model's mean cost
 on the validation seeds 2,000,000.. over ``jump-lq``'s on the same seeds.
 
-Issue 20 asked for another well-kept learner library only if SB3 cannot reach the 20 s goal, measured
-side by side: this is that measurement (docs/agents.md, "Fast PPO": SBX was not adopted). SBX is not a
+It answers whether another well-kept learner library would train the recipe much faster than SB3
+(docs/agents.md, "Fast PPO": 1.2x, and SBX was not adopted). SBX is not a
 dependency (``pip install sbx-rl``, which brings JAX, flax, optax and tfp-nightly); without it the SBX
 row is refused with the install command. The values are translated, not retuned (:func:`sbx_kwargs`).
 """
@@ -29,6 +29,7 @@ RECIPE = "ppo-fast.yml"
 """the recipe both libraries train: a file in ``agents/hyperparams``"""
 
 LIBRARIES = ("sb3", "sbx")
+"""the libraries :func:`side_by_side` trains, in this order"""
 
 
 def sbx_kwargs(algo_kwargs: dict[str, Any]) -> dict[str, Any]:
