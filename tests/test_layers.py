@@ -12,8 +12,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-torch = pytest.importorskip("torch")
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,6 +27,8 @@ def _reference(x: np.ndarray, eps: float) -> np.ndarray:
                 elements=st.floats(-1e3, 1e3, allow_nan=False)),
        eps=st.sampled_from([1e-5, 1e-3, 1.0]))
 def test_it_is_layer_norm_then_relu_on_any_input(x: np.ndarray, eps: float) -> None:
+    torch = pytest.importorskip("torch")  # in the test, not at collection (tests/test_architecture.py)
+
     from agents.layers import LayerNormReLU
 
     out = LayerNormReLU(eps)(torch.from_numpy(x)).numpy()
@@ -39,6 +39,7 @@ def test_it_is_layer_norm_then_relu_on_any_input(x: np.ndarray, eps: float) -> N
 
 
 def test_it_has_no_parameters_and_refuses_a_bad_eps() -> None:
+    pytest.importorskip("torch")
     from agents.layers import LayerNormReLU
 
     assert list(LayerNormReLU().parameters()) == [] and "eps=1e-05" in repr(LayerNormReLU())
@@ -55,6 +56,8 @@ SAC_PROBE = {"policy_kwargs": "dict(net_arch=[64, 64], log_std_init=-2.0, activa
 def test_the_files_build_every_hidden_layer_with_it_and_the_model_loads_back(
         algo: str, name: str, params: dict[str, str], tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
+    import torch
+
     from agents.hyperparameters import load_hyperparams
     from agents.layers import LayerNormReLU
     from agents.load import algorithm_class, load_policy
