@@ -18,6 +18,20 @@ import pytest  # noqa: E402
 import mjs_env  # noqa: E402
 
 
+@pytest.fixture(autouse=True, scope="session")
+def sb3_logdir(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """SB3 makes a folder in the temp dir (``SB3-<date>``) for every model that learns without a logger
+    of its own; the suite trains hundreds. ``SB3_LOGDIR`` (which SB3 reads first, and subprocesses
+    inherit) points them all at one folder of pytest's own temp tree, which pytest prunes."""
+    folder, before = tmp_path_factory.mktemp("sb3-logs"), os.environ.get("SB3_LOGDIR")
+    os.environ["SB3_LOGDIR"] = str(folder)
+    yield folder
+    if before is None:
+        os.environ.pop("SB3_LOGDIR", None)
+    else:
+        os.environ["SB3_LOGDIR"] = before
+
+
 @pytest.fixture
 def plant() -> mjs_env.MJSPlant:
     return mjs_env.paper_plant()

@@ -83,3 +83,18 @@ def test_command_writes_every_row(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert all(np.isfinite(v) and v > 0 for v in ms.values()) and data["minibatches"] == 80
     assert "network (Identity)" in capsys.readouterr().out
     assert main(["--repeats", "0"]) == 2  # a bad count: the parser's error, not a traceback
+
+
+def test_speed_benchmarks_leave_no_folder_in_the_temp_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SB3's default logger makes an ``SB3-<date>`` folder in the temp dir for every model that learns
+    without one of its own; the speed benchmarks set a silent logger, so timing leaves nothing behind."""
+    import tempfile
+
+    from benchmarks.speed.train_speed import measure
+    from mjs_env.protocol import ENV_ID
+
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)  # the suite's own redirection (conftest) off
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    row = measure(ENV_ID, 64, n_envs=2)
+    assert row["steps"] >= 64
+    assert list(tmp_path.glob("SB3-*")) == []

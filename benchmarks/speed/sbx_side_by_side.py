@@ -89,6 +89,7 @@ def train(library: str, steps: int, seed: int = 0, hyperparams: str | Path | Non
     for ``steps`` env steps; returns the policy and a row (``library``, ``steps``, ``learn_s``,
     ``env_steps_per_s``, ``torch_threads``)."""
     import torch
+    from stable_baselines3.common.logger import Logger
 
     from agents.envs import make_train_env
     from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR, load_hyperparams
@@ -103,6 +104,7 @@ def train(library: str, steps: int, seed: int = 0, hyperparams: str | Path | Non
     kwargs = hp.algo_kwargs if library == "sb3" else sbx_kwargs(hp.algo_kwargs)
     extra = {"device": "cpu"} if library == "sb3" else {}
     model = algorithm(hp.policy, venv, seed=seed, verbose=0, **extra, **kwargs)
+    model.set_logger(Logger(None, []))  # no output (SB3's default logger makes a folder in the temp dir)
     t0 = time.perf_counter()
     model.learn(steps)
     wall = time.perf_counter() - t0

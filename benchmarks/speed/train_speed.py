@@ -40,6 +40,7 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecNormalize
 
     import mjs_env  # noqa: F401
@@ -58,6 +59,7 @@ def measure(env_id: str, steps: int, seed: int = 0, vec_env: str | None = "dummy
         if hp.normalize is not None:
             venv = VecNormalize(venv, **hp.normalize)
     model = PPO(hp.policy, venv, seed=seed, device="cpu", verbose=0, **hp.algo_kwargs)
+    model.set_logger(Logger(None, []))  # no output (SB3's default logger makes a folder in the temp dir)
     t0 = time.perf_counter()
     model.learn(steps)
     wall = time.perf_counter() - t0

@@ -77,6 +77,7 @@ def measure_update(repeats: int = 200, seed: int = 0) -> dict[str, Any]:
 
     repeats = as_int("repeats", repeats, 1)
     from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import Logger
 
     from agents.hyperparameters import DEFAULT_HYPERPARAMS_DIR
     from agents.runs import git_commit, versions
@@ -87,7 +88,7 @@ def measure_update(repeats: int = 200, seed: int = 0) -> dict[str, Any]:
         plan = resolve_plan(TrainConfig(algo="ppo", hyperparams=DEFAULT_HYPERPARAMS_DIR / "ppo-fast.yml",
                                         seed=seed, out=tmp, validation_freq=0, test_episodes=0))
         model, _, _, _ = build_model(plan)
-    model.tensorboard_log = None  # no logger folder for a measurement
+    model.set_logger(Logger(None, []))  # no output (SB3's default logger makes a folder in the temp dir)
     model._setup_learn(10**6, None)
     callback = CallbackList([])
     callback.init_callback(model)

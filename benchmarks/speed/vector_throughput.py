@@ -264,6 +264,7 @@ def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
@@ -281,6 +282,7 @@ def train_ppo_pair(timesteps: int, n_envs: int = 8, seed: int = 0, eval_episodes
         venv = make()
         model = PPO("MlpPolicy", venv, n_steps=max(8, 2048 // n_envs), batch_size=256, seed=seed,
                     device="cpu", verbose=0)
+        model.set_logger(Logger(None, []))  # no output (SB3's default logger makes a folder in the temp dir)
         t0 = time.perf_counter()
         model.learn(timesteps)
         elapsed = time.perf_counter() - t0
