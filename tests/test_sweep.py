@@ -193,9 +193,8 @@ def test_offpolicy_log_config_is_the_offpolicy_protocol_with_the_log_reward_file
 
 
 def test_offpolicy_suite_config_is_the_suite_protocol_for_the_expert_warmup_files() -> None:
-    # configs/sweep-offpolicy-suite.yaml: SAC, TD3, TQC and TD3 with layer norm with their expert warm-up
-    # files at 200k steps,
-    # on the suite sweep's training seeds and test seeds, scored against each task's yardstick.
+    # configs/sweep-offpolicy-suite.yaml: SAC, TD3, TQC and TD3 with layer norm, their expert warm-up files
+    # at 200k steps, on the suite sweep's training seeds and test seeds, scored against each task's yardstick.
     from agents.hyperparameters import load_hyperparams
 
     suite = load_config(DEFAULT_CONFIG.parent / "sweep-suite.yaml")
